@@ -1,0 +1,2 @@
+//! The orchestrator process (see the processes issue; not yet implemented).
+fn main() {}

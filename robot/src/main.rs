@@ -1,0 +1,2 @@
+//! The robot process (see the processes issue; not yet implemented).
+fn main() {}

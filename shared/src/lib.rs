@@ -1,0 +1,49 @@
+/*!
+The mathematics of budget-constrained online active perception, after
+Ghasemi and Topcu, "Online Active Perception for Partially Observable Markov
+Decision Processes with Limited Budget" (CDC 2019).
+
+This crate is pure, deterministic computation: it knows nothing of processes,
+clocks or IO. The `robot`, `uav-swarm` and `orchestrator` binaries call it.
+
+- [`pomdp::Pomdp`]: a finite POMDP `(S, A, T, Ω, O, R, γ)`, validated on
+  construction.
+- [`belief::Belief`]: equation (1) after an action and the robot's own
+  reading, equation (4) after the chosen sources' readings.
+- [`pbvi`]: point-based value iteration (Section II-A): [`pbvi::solve`] gives a
+  [`pbvi::Policy`] of alpha vectors.
+- [`source::Source`]: an information source (a UAV's likelihood `P(ω | s)`) in
+  lumped form.
+- [`mi`]: exact mutual information `I(s; ω^ι)` between the state and a set of
+  conditionally independent sources (equations 5 to 7).
+- [`select`]: the perception policies: the paper's generalized greedy
+  (Algorithm 1), its lazy twin, random-k, none and the brute-force optimum.
+- [`scenario::Scenario`] and [`grid::GridWorld`]: the paper's robotic
+  navigation problem (Section V), from an embedded default or a TOML file.
+
+```
+use shared::belief::Belief;
+use shared::source::Source;
+
+// Two noisy sensors of a two-state world.
+let a = Source::from_rows(&[vec![0.9, 0.2], vec![0.1, 0.8]]).unwrap();
+let b = Source::from_rows(&[vec![0.6, 0.3], vec![0.4, 0.7]]).unwrap();
+let b0 = Belief::uniform(2);
+let one = shared::mi::mutual_information(b0.as_slice(), &[&a]);
+let both = shared::mi::mutual_information(b0.as_slice(), &[&a, &b]);
+assert!(both >= one && one > 0.0);
+```
+*/
+#![deny(missing_docs)]
+
+pub mod belief;
+pub mod grid;
+pub mod limits;
+pub mod mi;
+pub mod pbvi;
+pub mod pomdp;
+pub mod problems;
+pub mod rng;
+pub mod scenario;
+pub mod select;
+pub mod source;

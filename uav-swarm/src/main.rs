@@ -1,0 +1,2 @@
+//! The uav-swarm process (see the processes issue; not yet implemented).
+fn main() {}
