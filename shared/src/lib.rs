@@ -47,3 +47,4 @@ pub mod rng;
 pub mod scenario;
 pub mod select;
 pub mod source;
+pub mod textbook;
