@@ -1,1 +1,935 @@
-//! (being written)
+//! The description of a robotic navigation experiment (paper, Section V): the
+//! map, rewards, motion and sensor noise, the UAVs and their patrol rings, the
+//! per-step budget and the planning settings.
+//!
+//! A [`Scenario`] is plain data. It comes from [`Scenario::paper`] (the
+//! experiment of the paper, exactly) or from a TOML file
+//! ([`Scenario::from_toml_str`], [`Scenario::load`]), and goes back to TOML
+//! with [`Scenario::to_toml`]. Every way in runs [`Scenario::validate`], whose
+//! errors name the offending field and say what is allowed. The schema is
+//! documented in `docs/scenario.md`.
+//!
+//! **Cells** are numbered `cell = width * row + col`, row 0 at the bottom,
+//! column 0 on the left; "up" is `+width`, "right" is `+1`.
+
+use std::collections::HashMap;
+use std::fmt;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::limits;
+
+/// Most belief points that [`PlanningBeliefs::Uniform`] may ask PBVI for.
+pub const MAX_PLANNING_BELIEFS: usize = 100_000;
+
+/// How far the parts of a sensor may sum above 1 and still be accepted.
+const SUM_TOLERANCE: f64 = 1e-12;
+
+/// Why a scenario could not be loaded or is not valid.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario file {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The text is not valid TOML, or does not fit the schema (unknown key,
+    /// wrong type, missing key). The message carries toml's line and column.
+    #[error("invalid scenario TOML: {0}")]
+    Parse(String),
+    /// A value is outside what the schema allows.
+    #[error("{field}: {message}")]
+    Invalid {
+        /// The field, as a path into the file, e.g. `uavs[3].cost`.
+        field: String,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+    /// The model built from a valid scenario was rejected: a bug, please
+    /// report it with the scenario.
+    #[error("internal error building the model from a valid scenario (please report): {0}")]
+    Model(String),
+}
+
+impl ScenarioError {
+    pub(crate) fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        ScenarioError::Invalid {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// The whole experiment. See the module docs and `docs/scenario.md`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Per-step budget `c̄_t` for asking UAVs (the sum of the chosen UAVs'
+    /// costs may not exceed it); `>= 0`.
+    pub budget: f64,
+    /// Cost scaling exponent `β` of the generalized greedy (Algorithm 1);
+    /// `>= 0`. Default 1.
+    #[serde(default = "default_beta")]
+    pub beta: f64,
+    /// Episode horizon in steps; `1..=limits::MAX_HORIZON`. Default 40.
+    #[serde(default = "default_horizon")]
+    pub horizon: usize,
+    /// Discount factor `γ ∈ [0, 1)`. Default 0.95.
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+    /// The robot's initial belief `b_0`. Default uniform.
+    #[serde(default)]
+    pub initial_belief: InitialBelief,
+    /// The grid, its obstacles, goal and start.
+    pub map: Map,
+    /// State rewards `R(s)`.
+    #[serde(default)]
+    pub rewards: Rewards,
+    /// Motion noise.
+    #[serde(default)]
+    pub motion: Motion,
+    /// The robot's own sensor.
+    #[serde(default)]
+    pub robot_sensor: RobotSensor,
+    /// The sensor of every UAV without its own `sensor`.
+    #[serde(default)]
+    pub uav_sensor: UavSensor,
+    /// PBVI settings.
+    #[serde(default)]
+    pub planning: Planning,
+    /// Named patrol rings. Default none.
+    #[serde(default)]
+    pub rings: Vec<Ring>,
+    /// The UAVs (information sources). Default none.
+    #[serde(default)]
+    pub uavs: Vec<Uav>,
+}
+
+fn default_beta() -> f64 {
+    1.0
+}
+
+fn default_horizon() -> usize {
+    40
+}
+
+fn default_gamma() -> f64 {
+    0.95
+}
+
+/// The grid world's layout. Cells are `width * row + col`, row 0 at the bottom.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Map {
+    /// Number of columns; `1..=limits::MAX_MAP_SIDE`.
+    pub width: usize,
+    /// Number of rows; `1..=limits::MAX_MAP_SIDE`, and `width * height <=
+    /// limits::MAX_CELLS`.
+    pub height: usize,
+    /// Obstacle cells (reward [`Rewards::obstacle`]; they do not block motion).
+    /// Default none; no duplicates.
+    #[serde(default)]
+    pub obstacles: Vec<usize>,
+    /// The goal cell (reward [`Rewards::goal`]); must not be an obstacle.
+    pub goal: usize,
+    /// The robot's true start cell (may be an obstacle).
+    pub start: usize,
+}
+
+impl Map {
+    /// `width * height`.
+    pub fn n_cells(&self) -> usize {
+        self.width.saturating_mul(self.height)
+    }
+}
+
+/// State rewards: `R(s, a) = R(s)` for every action.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rewards {
+    /// Reward of the goal cell. Default +10.
+    pub goal: f64,
+    /// Reward of an obstacle cell. Default -5.
+    pub obstacle: f64,
+    /// Reward of every other cell. Default -1.
+    pub other: f64,
+}
+
+impl Default for Rewards {
+    fn default() -> Self {
+        Rewards {
+            goal: 10.0,
+            obstacle: -5.0,
+            other: -1.0,
+        }
+    }
+}
+
+/// Motion noise: a move reaches the intended neighbour with probability
+/// `success`; the rest is split equally over the other in-grid 4-neighbours.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Motion {
+    /// Probability of reaching the intended neighbour; in `[0, 1]`. Default 0.7.
+    pub success: f64,
+}
+
+impl Default for Motion {
+    fn default() -> Self {
+        Motion { success: 0.7 }
+    }
+}
+
+/// The robot's own sensor: a reported cell, given the cell `s'` after the move.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSensor {
+    /// Probability of reporting `s'` itself. Default 0.5.
+    pub hit: f64,
+    /// Total probability of reporting one of the 8-neighbours of `s'`
+    /// (clipped to the grid), split equally. Default 0.4. The remaining
+    /// `1 - hit - neighbourhood` is split equally over all other cells.
+    pub neighbourhood: f64,
+}
+
+impl Default for RobotSensor {
+    fn default() -> Self {
+        RobotSensor {
+            hit: 0.5,
+            neighbourhood: 0.4,
+        }
+    }
+}
+
+/// A UAV's sensor: a reported cell of the robot.
+///
+/// With the robot in the UAV's `fov × fov` view: `hit` on the true cell,
+/// `in_view_other` split equally over the other in-view cells, and the rest
+/// split equally over the out-of-view cells. With the robot out of view: a
+/// uniformly random cell.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UavSensor {
+    /// Side of the square field of view, in cells; odd, `1..=limits::MAX_FOV`
+    /// and at most the map's width and height. Default 3.
+    pub fov: usize,
+    /// Probability of reporting the true cell when it is in view. Default 0.75.
+    pub hit: f64,
+    /// Total probability of reporting another in-view cell when the robot is
+    /// in view. Default 0.2.
+    pub in_view_other: f64,
+}
+
+impl Default for UavSensor {
+    fn default() -> Self {
+        UavSensor {
+            fov: 3,
+            hit: 0.75,
+            in_view_other: 0.2,
+        }
+    }
+}
+
+/// The robot's initial belief `b_0`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialBelief {
+    /// Uniform over all cells (the paper).
+    #[default]
+    Uniform,
+    /// Certain of the true start cell.
+    Start,
+}
+
+/// Point-based value iteration settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Planning {
+    /// The belief points. Default [`PlanningBeliefs::OneHot`].
+    #[serde(default)]
+    pub beliefs: PlanningBeliefs,
+    /// Stop when the L1 change of the belief-point values, relative to their
+    /// L1 norm, is below `epsilon`; `>= 0`. Default 1e-3.
+    #[serde(default = "default_epsilon")]
+    pub epsilon: f64,
+    /// Most backup iterations; `>= 1`. Default 100 (the authors' run).
+    #[serde(default = "default_max_iterations")]
+    pub max_iterations: usize,
+}
+
+fn default_epsilon() -> f64 {
+    1e-3
+}
+
+fn default_max_iterations() -> usize {
+    100
+}
+
+impl Default for Planning {
+    fn default() -> Self {
+        Planning {
+            beliefs: PlanningBeliefs::default(),
+            epsilon: default_epsilon(),
+            max_iterations: default_max_iterations(),
+        }
+    }
+}
+
+/// Which belief points PBVI backs up.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum PlanningBeliefs {
+    /// The one-hot belief of every cell (the authors' code).
+    #[default]
+    OneHot,
+    /// `count` beliefs drawn uniformly from the simplex (the paper's text).
+    Uniform {
+        /// Number of points; `1..=MAX_PLANNING_BELIEFS`.
+        count: usize,
+        /// Seed of the [`crate::rng::Stream::BeliefSampling`] stream.
+        seed: u64,
+    },
+}
+
+/// A named closed patrol loop: a UAV on it moves one cell per step, from each
+/// cell to the next and from the last back to the first.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ring {
+    /// Unique, non-empty name, used by [`Patrol::Ring`].
+    pub name: String,
+    /// The cells, in patrol order; `1..=limits::MAX_RING_LEN` of them, each
+    /// 4-adjacent to the next and the last to the first (unless there is only
+    /// one).
+    pub cells: Vec<usize>,
+}
+
+/// Where a UAV is at each step.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Patrol {
+    /// On ring `ring` at cell `ring[(t + phase) % len]` at step `t`.
+    Ring {
+        /// The ring's name.
+        ring: String,
+        /// Offset into the ring at step 0.
+        phase: usize,
+    },
+    /// Hovering over `cell` at every step.
+    Fixed {
+        /// The cell.
+        cell: usize,
+    },
+}
+
+/// One UAV: an information source the robot can ask, at a cost.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "UavToml", into = "UavToml")]
+pub struct Uav {
+    /// Unique id.
+    pub id: u32,
+    /// Cost of asking it for one reading; `> 0`.
+    pub cost: f64,
+    /// Its trajectory.
+    pub patrol: Patrol,
+    /// Its own sensor, replacing [`Scenario::uav_sensor`].
+    pub sensor: Option<UavSensor>,
+}
+
+impl Uav {
+    /// The sensor of this UAV in `scenario`: its own, or the shared one.
+    pub fn sensor<'a>(&'a self, scenario: &'a Scenario) -> &'a UavSensor {
+        self.sensor.as_ref().unwrap_or(&scenario.uav_sensor)
+    }
+}
+
+/// The TOML form of a [`Uav`]: the patrol is flattened into `ring` + `phase`
+/// or `cell`.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct UavToml {
+    id: u32,
+    cost: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    ring: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    phase: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    cell: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    sensor: Option<UavSensor>,
+}
+
+impl TryFrom<UavToml> for Uav {
+    type Error = String;
+
+    fn try_from(u: UavToml) -> Result<Uav, String> {
+        let patrol = match (u.ring, u.phase, u.cell) {
+            (Some(ring), phase, None) => Patrol::Ring {
+                ring,
+                phase: phase.unwrap_or(0),
+            },
+            (None, None, Some(cell)) => Patrol::Fixed { cell },
+            (None, Some(_), Some(_)) => {
+                return Err(format!(
+                    "UAV id {}: `phase` needs a `ring`; a UAV with a fixed `cell` has no phase",
+                    u.id
+                ));
+            }
+            (Some(_), _, Some(_)) => {
+                return Err(format!(
+                    "UAV id {}: give either `ring` (with `phase`) or `cell`, not both",
+                    u.id
+                ));
+            }
+            (None, _, None) => {
+                return Err(format!(
+                    "UAV id {}: missing its patrol: give `ring` (with `phase`) or a fixed `cell`",
+                    u.id
+                ));
+            }
+        };
+        Ok(Uav {
+            id: u.id,
+            cost: u.cost,
+            patrol,
+            sensor: u.sensor,
+        })
+    }
+}
+
+impl From<Uav> for UavToml {
+    fn from(u: Uav) -> UavToml {
+        let (ring, phase, cell) = match u.patrol {
+            Patrol::Ring { ring, phase } => (Some(ring), Some(phase), None),
+            Patrol::Fixed { cell } => (None, None, Some(cell)),
+        };
+        UavToml {
+            id: u.id,
+            cost: u.cost,
+            ring,
+            phase,
+            cell,
+            sensor: u.sensor,
+        }
+    }
+}
+
+impl Scenario {
+    /// The paper's experiment, exactly as `scenario.md` describes it: the
+    /// 8 × 8 map, 12 UAVs with unit costs on 3 rings, budget 2, `β = 1`.
+    pub fn paper() -> Scenario {
+        let ring = |name: &str, cells: &[usize]| Ring {
+            name: name.to_owned(),
+            cells: cells.to_vec(),
+        };
+        let rings = vec![
+            ring(
+                "outer",
+                &[
+                    0, 1, 2, 3, 4, 5, 6, 7, 15, 23, 31, 39, 47, 55, 63, 62, 61, 60, 59, 58, 57, 56,
+                    48, 40, 32, 24, 16, 8,
+                ],
+            ),
+            ring(
+                "middle",
+                &[
+                    9, 10, 11, 12, 13, 14, 22, 30, 38, 46, 54, 53, 52, 51, 50, 49, 41, 33, 25, 17,
+                ],
+            ),
+            ring("inner", &[18, 19, 20, 21, 29, 37, 45, 44, 43, 42, 34, 26]),
+        ];
+        let placement: [(&str, [usize; 4]); 3] = [
+            ("outer", [0, 7, 14, 21]),
+            ("middle", [0, 5, 10, 15]),
+            ("inner", [0, 3, 6, 9]),
+        ];
+        let uavs = placement
+            .iter()
+            .flat_map(|&(ring, phases)| phases.map(|phase| (ring, phase)))
+            .zip(0u32..)
+            .map(|((ring, phase), id)| Uav {
+                id,
+                cost: 1.0,
+                patrol: Patrol::Ring {
+                    ring: ring.to_owned(),
+                    phase,
+                },
+                sensor: None,
+            })
+            .collect();
+        Scenario {
+            budget: 2.0,
+            beta: 1.0,
+            horizon: 40,
+            gamma: 0.95,
+            initial_belief: InitialBelief::Uniform,
+            map: Map {
+                width: 8,
+                height: 8,
+                obstacles: vec![4, 10, 14, 21, 25, 35, 39, 52, 57, 62],
+                goal: 63,
+                start: 0,
+            },
+            rewards: Rewards::default(),
+            motion: Motion::default(),
+            robot_sensor: RobotSensor::default(),
+            uav_sensor: UavSensor::default(),
+            planning: Planning::default(),
+            rings,
+            uavs,
+        }
+    }
+
+    /// Parses and validates a scenario from TOML text.
+    pub fn from_toml_str(text: &str) -> Result<Scenario, ScenarioError> {
+        let scenario: Scenario =
+            toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+        scenario.validate()?;
+        Ok(scenario)
+    }
+
+    /// Reads, parses and validates a scenario file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Scenario::from_toml_str(&text)
+    }
+
+    /// The scenario as TOML text; [`Scenario::from_toml_str`] reads it back
+    /// to an equal scenario.
+    pub fn to_toml(&self) -> String {
+        // Every field is a number, string, bool, table or array of them, so
+        // serialization cannot fail; fall back to an explanatory comment all
+        // the same rather than panic.
+        toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialize the scenario: {e}\n"))
+    }
+
+    /// A one-line summary, e.g. `8 x 8 map, 10 obstacles, 12 UAVs on 3 rings,
+    /// budget 2, horizon 40`.
+    pub fn summary(&self) -> String {
+        format!(
+            "{} x {} map, {} obstacles, {} UAVs on {} rings, budget {}, horizon {}",
+            self.map.width,
+            self.map.height,
+            self.map.obstacles.len(),
+            self.uavs.len(),
+            self.rings.len(),
+            self.budget,
+            self.horizon
+        )
+    }
+
+    /// Checks every value against the schema. The error names the first bad
+    /// field (as a path into the file) and says what is allowed.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        check_non_negative("budget", self.budget)?;
+        check_non_negative("beta", self.beta)?;
+        if self.horizon == 0 || self.horizon > limits::MAX_HORIZON {
+            return Err(ScenarioError::invalid(
+                "horizon",
+                format!(
+                    "{} must be in 1..={} steps",
+                    self.horizon,
+                    limits::MAX_HORIZON
+                ),
+            ));
+        }
+        if !(0.0..1.0).contains(&self.gamma) {
+            return Err(ScenarioError::invalid(
+                "gamma",
+                format!("{} must be in [0, 1)", self.gamma),
+            ));
+        }
+        let grid = self.validate_map()?;
+        for (field, value) in [
+            ("rewards.goal", self.rewards.goal),
+            ("rewards.obstacle", self.rewards.obstacle),
+            ("rewards.other", self.rewards.other),
+        ] {
+            if !value.is_finite() {
+                return Err(ScenarioError::invalid(
+                    field,
+                    format!("{value} must be a finite number"),
+                ));
+            }
+        }
+        check_probability("motion.success", self.motion.success)?;
+        check_probability("robot_sensor.hit", self.robot_sensor.hit)?;
+        check_probability(
+            "robot_sensor.neighbourhood",
+            self.robot_sensor.neighbourhood,
+        )?;
+        check_parts(
+            "robot_sensor",
+            "hit + neighbourhood",
+            self.robot_sensor.hit + self.robot_sensor.neighbourhood,
+        )?;
+        validate_uav_sensor("uav_sensor", &self.uav_sensor, &grid)?;
+        self.validate_planning()?;
+        self.validate_rings(&grid)?;
+        self.validate_uavs(&grid)
+    }
+
+    fn validate_map(&self) -> Result<GridShape, ScenarioError> {
+        let map = &self.map;
+        for (field, side) in [("map.width", map.width), ("map.height", map.height)] {
+            if side == 0 || side > limits::MAX_MAP_SIDE {
+                return Err(ScenarioError::invalid(
+                    field,
+                    format!("{side} must be in 1..={} cells", limits::MAX_MAP_SIDE),
+                ));
+            }
+        }
+        if map.n_cells() > limits::MAX_CELLS {
+            return Err(ScenarioError::invalid(
+                "map",
+                format!(
+                    "{} x {} = {} cells is more than the limit of {} cells",
+                    map.width,
+                    map.height,
+                    map.n_cells(),
+                    limits::MAX_CELLS
+                ),
+            ));
+        }
+        let grid = GridShape {
+            width: map.width,
+            height: map.height,
+        };
+        let mut seen = HashMap::new();
+        for (i, &cell) in map.obstacles.iter().enumerate() {
+            let field = format!("map.obstacles[{i}]");
+            grid.check_cell(&field, cell)?;
+            if let Some(first) = seen.insert(cell, i) {
+                return Err(ScenarioError::invalid(
+                    field,
+                    format!("cell {cell} is listed twice (also map.obstacles[{first}])"),
+                ));
+            }
+        }
+        grid.check_cell("map.goal", map.goal)?;
+        if seen.contains_key(&map.goal) {
+            return Err(ScenarioError::invalid(
+                "map.goal",
+                format!(
+                    "cell {} is also an obstacle; the goal must be a free cell (a cell has one reward)",
+                    map.goal
+                ),
+            ));
+        }
+        grid.check_cell("map.start", map.start)?;
+        Ok(grid)
+    }
+
+    fn validate_planning(&self) -> Result<(), ScenarioError> {
+        let planning = &self.planning;
+        check_non_negative("planning.epsilon", planning.epsilon)?;
+        if planning.max_iterations == 0 {
+            return Err(ScenarioError::invalid(
+                "planning.max_iterations",
+                "0 must be >= 1",
+            ));
+        }
+        if let PlanningBeliefs::Uniform { count, .. } = planning.beliefs
+            && (count == 0 || count > MAX_PLANNING_BELIEFS)
+        {
+            return Err(ScenarioError::invalid(
+                "planning.beliefs.uniform.count",
+                format!("{count} must be in 1..={MAX_PLANNING_BELIEFS}"),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_rings(&self, grid: &GridShape) -> Result<(), ScenarioError> {
+        if self.rings.len() > limits::MAX_RINGS {
+            return Err(ScenarioError::invalid(
+                "rings",
+                format!(
+                    "{} rings is more than the limit of {}",
+                    self.rings.len(),
+                    limits::MAX_RINGS
+                ),
+            ));
+        }
+        let mut names = HashMap::new();
+        for (i, ring) in self.rings.iter().enumerate() {
+            let field = format!("rings[{i}] ({:?})", ring.name);
+            if ring.name.is_empty() {
+                return Err(ScenarioError::invalid(
+                    format!("rings[{i}].name"),
+                    "a ring needs a non-empty name",
+                ));
+            }
+            if let Some(first) = names.insert(ring.name.as_str(), i) {
+                return Err(ScenarioError::invalid(
+                    format!("rings[{i}].name"),
+                    format!("name {:?} is used twice (also rings[{first}])", ring.name),
+                ));
+            }
+            if ring.cells.is_empty() {
+                return Err(ScenarioError::invalid(
+                    field,
+                    "a ring needs at least one cell",
+                ));
+            }
+            if ring.cells.len() > limits::MAX_RING_LEN {
+                return Err(ScenarioError::invalid(
+                    field,
+                    format!(
+                        "{} cells is more than the limit of {} per ring",
+                        ring.cells.len(),
+                        limits::MAX_RING_LEN
+                    ),
+                ));
+            }
+            for (j, &cell) in ring.cells.iter().enumerate() {
+                grid.check_cell(&format!("rings[{i}].cells[{j}]"), cell)?;
+            }
+            let len = ring.cells.len();
+            if len > 1 {
+                for j in 0..len {
+                    let (a, b) = (ring.cells[j], ring.cells[(j + 1) % len]);
+                    if !grid.four_adjacent(a, b) {
+                        let next = (j + 1) % len;
+                        let what = if next == 0 {
+                            "the last cell must be a 4-neighbour of the first (a ring is a closed loop)"
+                        } else {
+                            "consecutive cells must be 4-neighbours (a UAV moves one cell per step)"
+                        };
+                        return Err(ScenarioError::invalid(
+                            format!("rings[{i}].cells[{j}]"),
+                            format!("cell {a} is not a 4-neighbour of cells[{next}] = {b}: {what}"),
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_uavs(&self, grid: &GridShape) -> Result<(), ScenarioError> {
+        if self.uavs.len() > limits::MAX_UAVS {
+            return Err(ScenarioError::invalid(
+                "uavs",
+                format!(
+                    "{} UAVs is more than the limit of {}",
+                    self.uavs.len(),
+                    limits::MAX_UAVS
+                ),
+            ));
+        }
+        let mut ids = HashMap::new();
+        for (i, uav) in self.uavs.iter().enumerate() {
+            if let Some(first) = ids.insert(uav.id, i) {
+                return Err(ScenarioError::invalid(
+                    format!("uavs[{i}].id"),
+                    format!("id {} is used twice (also uavs[{first}])", uav.id),
+                ));
+            }
+            if !(uav.cost.is_finite() && uav.cost > 0.0) {
+                return Err(ScenarioError::invalid(
+                    format!("uavs[{i}].cost"),
+                    format!("{} must be > 0 (and finite)", uav.cost),
+                ));
+            }
+            match &uav.patrol {
+                Patrol::Ring { ring, .. } => {
+                    if !self.rings.iter().any(|r| &r.name == ring) {
+                        let known: Vec<String> =
+                            self.rings.iter().map(|r| format!("{:?}", r.name)).collect();
+                        let known = if known.is_empty() {
+                            "the scenario defines no rings".to_owned()
+                        } else {
+                            format!("the rings are {}", known.join(", "))
+                        };
+                        return Err(ScenarioError::invalid(
+                            format!("uavs[{i}].ring"),
+                            format!("no ring is named {ring:?}; {known}"),
+                        ));
+                    }
+                }
+                Patrol::Fixed { cell } => grid.check_cell(&format!("uavs[{i}].cell"), *cell)?,
+            }
+            if let Some(sensor) = &uav.sensor {
+                validate_uav_sensor(&format!("uavs[{i}].sensor"), sensor, grid)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Legal but suspicious settings, one sentence each: no UAVs, a budget
+    /// below every UAV's cost (no UAV can ever be asked), UAVs that cost more
+    /// than the budget, unused rings, a start on the goal.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.uavs.is_empty() {
+            out.push(
+                "the scenario has no UAVs: the robot relies on its own sensor only".to_owned(),
+            );
+        } else {
+            let cheapest = self
+                .uavs
+                .iter()
+                .map(|u| u.cost)
+                .fold(f64::INFINITY, f64::min);
+            if self.budget < cheapest {
+                out.push(format!(
+                    "budget {} is below every UAV's cost (the cheapest costs {cheapest}): no UAV can ever be asked",
+                    self.budget
+                ));
+            } else {
+                for (i, uav) in self.uavs.iter().enumerate() {
+                    if uav.cost > self.budget {
+                        out.push(format!(
+                            "uavs[{i}] (id {}) costs {}, more than the budget {}: it can never be asked",
+                            uav.id, uav.cost, self.budget
+                        ));
+                    }
+                }
+            }
+        }
+        for (i, ring) in self.rings.iter().enumerate() {
+            let used = self
+                .uavs
+                .iter()
+                .any(|u| matches!(&u.patrol, Patrol::Ring { ring: r, .. } if r == &ring.name));
+            if !used {
+                out.push(format!(
+                    "rings[{i}] ({:?}) is not patrolled by any UAV",
+                    ring.name
+                ));
+            }
+        }
+        if self.map.start == self.map.goal {
+            out.push(format!(
+                "map.start is the goal (cell {}): every episode ends after one step",
+                self.map.goal
+            ));
+        }
+        out
+    }
+}
+
+impl fmt::Display for Scenario {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.summary())
+    }
+}
+
+/// The grid's dimensions, for validation.
+pub(crate) struct GridShape {
+    pub(crate) width: usize,
+    pub(crate) height: usize,
+}
+
+impl GridShape {
+    fn check_cell(&self, field: &str, cell: usize) -> Result<(), ScenarioError> {
+        let n = self.width * self.height;
+        if cell >= n {
+            return Err(ScenarioError::invalid(
+                field,
+                format!(
+                    "cell {cell} is off the {} x {} grid (cells 0..={})",
+                    self.width,
+                    self.height,
+                    n - 1
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    fn four_adjacent(&self, a: usize, b: usize) -> bool {
+        let (ra, ca) = (a / self.width, a % self.width);
+        let (rb, cb) = (b / self.width, b % self.width);
+        ra.abs_diff(rb) + ca.abs_diff(cb) == 1
+    }
+}
+
+fn check_non_negative(field: &str, value: f64) -> Result<(), ScenarioError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(
+            field,
+            format!("{value} must be >= 0 (and finite)"),
+        ))
+    }
+}
+
+fn check_probability(field: &str, value: f64) -> Result<(), ScenarioError> {
+    if (0.0..=1.0).contains(&value) {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(
+            field,
+            format!("{value} is not a probability: it must be in [0, 1]"),
+        ))
+    }
+}
+
+fn check_parts(field: &str, what: &str, sum: f64) -> Result<(), ScenarioError> {
+    if sum <= 1.0 + SUM_TOLERANCE {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(
+            field,
+            format!("{what} = {sum} must be <= 1 (the rest goes to the remaining cells)"),
+        ))
+    }
+}
+
+/// Checks a UAV sensor against the grid; `field` prefixes the error's field.
+pub(crate) fn validate_uav_sensor(
+    field: &str,
+    sensor: &UavSensor,
+    grid: &GridShape,
+) -> Result<(), ScenarioError> {
+    let fov = sensor.fov;
+    if fov == 0 || fov % 2 == 0 || fov > limits::MAX_FOV {
+        return Err(ScenarioError::invalid(
+            format!("{field}.fov"),
+            format!(
+                "{fov} must be odd and in 1..={} (the UAV sits at the centre of its view)",
+                limits::MAX_FOV
+            ),
+        ));
+    }
+    if fov > grid.width || fov > grid.height {
+        return Err(ScenarioError::invalid(
+            format!("{field}.fov"),
+            format!(
+                "{fov} is larger than the {} x {} map: a view must fit on the grid",
+                grid.width, grid.height
+            ),
+        ));
+    }
+    check_probability(&format!("{field}.hit"), sensor.hit)?;
+    check_probability(&format!("{field}.in_view_other"), sensor.in_view_other)?;
+    check_parts(
+        field,
+        "hit + in_view_other",
+        sensor.hit + sensor.in_view_other,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_paper_scenario_round_trips_through_toml() {
+        let paper = Scenario::paper();
+        paper.validate().unwrap();
+        let text = paper.to_toml();
+        assert_eq!(Scenario::from_toml_str(&text).unwrap(), paper, "{text}");
+    }
+}
