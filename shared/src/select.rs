@@ -1,1 +1,815 @@
-//! (being written)
+//! The perception policies: which sources to ask, under a budget
+//! (Problem 1, equation 8).
+//!
+//! Every policy is a [`SelectionPolicy`] and answers through
+//! [`SelectionPolicy::select`] with a [`Selection`]: the chosen candidate
+//! indices, `f(ι)` ([`crate::mi`]) and the number of objective evaluations.
+//!
+//! - [`greedy_select`]: the paper's generalized greedy, Algorithm 1, exactly.
+//! - [`lazy_greedy_select`]: the same subset, in the same order, with fewer
+//!   evaluations (Minoux's lazy evaluation, plus one evaluation per group of
+//!   identical sources).
+//! - [`random_select`]: a uniformly random feasible subset of size `k`.
+//! - [`optimal_select`]: brute force over every feasible subset (a reference
+//!   for small instances).
+//! - [`SelectionPolicy::None`]: ask nobody.
+//!
+//! **Feasibility.** A set `ι` fits the budget `c̄` iff
+//! [`fits`]`(`[`total_cost`]`(ι), c̄)`: the costs summed in increasing index
+//! order are at most `c̄ + `[`BUDGET_TOLERANCE`]. Every policy, and whoever
+//! checks a request against the budget, uses this one rule.
+//!
+//! **Ties.** On exactly equal computed scores the lowest candidate index
+//! wins (the paper's scenario has exact ties: UAVs with identical views).
+//!
+//! ## Reference
+//! M. Ghasemi and U. Topcu, "Online Active Perception for Partially Observable
+//! Markov Decision Processes with Limited Budget", CDC 2019, Section III.
+//! M. Minoux, "Accelerated greedy algorithms for maximizing submodular set
+//! functions", 1978.
+
+use std::collections::HashMap;
+use std::fmt;
+use std::str::FromStr;
+
+use rand::RngExt;
+
+use crate::belief::validate_distribution;
+use crate::mi::{JointReadings, entropy, mutual_information};
+use crate::source::Source;
+
+/// Slack on the budget: a set fits if its total cost is at most
+/// `budget + BUDGET_TOLERANCE`.
+pub const BUDGET_TOLERANCE: f64 = 1e-9;
+
+/// Most candidates [`optimal_select`] accepts (it visits up to `2^n` sets).
+pub const MAX_OPTIMAL_CANDIDATES: usize = 20;
+
+/// The one feasibility rule (Algorithm 1, line 6; equation 8):
+/// `total_cost ≤ budget + BUDGET_TOLERANCE`.
+#[inline]
+pub fn fits(total_cost: f64, budget: f64) -> bool {
+    total_cost <= budget + BUDGET_TOLERANCE
+}
+
+/// `Σ_{i∈ι} c_i`, summed in increasing index order whatever the order of
+/// `chosen` (so the same set always has the same total). An index out of
+/// range makes the total infinite (it never fits).
+pub fn total_cost(candidates: &[Candidate<'_>], chosen: &[usize]) -> f64 {
+    let mut sorted = chosen.to_vec();
+    sorted.sort_unstable();
+    sorted.iter().fold(0.0, |sum, &i| {
+        sum + candidates.get(i).map_or(f64::INFINITY, |c| c.cost)
+    })
+}
+
+/// An information source offered at this step, with its cost `c_t^i`.
+#[derive(Clone, Copy, Debug)]
+pub struct Candidate<'a> {
+    /// The source's likelihood.
+    pub source: &'a Source,
+    /// Its cost: finite and `> 0`.
+    pub cost: f64,
+}
+
+/// What a policy chose.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Selection {
+    /// Candidate indices, in the order picked (increasing for random-k and
+    /// optimal).
+    pub chosen: Vec<usize>,
+    /// `f(ι) = I(s; ω^ι)` of the chosen set, in nats.
+    pub mutual_information: f64,
+    /// How many times the objective `f` was evaluated.
+    pub evaluations: usize,
+}
+
+impl Selection {
+    fn empty() -> Self {
+        Selection {
+            chosen: Vec::new(),
+            mutual_information: 0.0,
+            evaluations: 0,
+        }
+    }
+}
+
+/// Why a selection could not be made.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SelectError {
+    /// A cost that is not finite and positive.
+    #[error("candidate {index} has cost {cost}; costs must be finite and > 0")]
+    Cost {
+        /// The candidate.
+        index: usize,
+        /// Its cost.
+        cost: f64,
+    },
+    /// A budget that is NaN.
+    #[error("the budget is {0}; it must be a number")]
+    Budget(f64),
+    /// A cost exponent `β` that is not finite and `≥ 0`.
+    #[error("beta is {0}; it must be finite and >= 0")]
+    Beta(f64),
+    /// A source over a different number of states than the belief.
+    #[error("candidate {index} has {states} states, the belief has {belief}")]
+    States {
+        /// The candidate.
+        index: usize,
+        /// Its number of states.
+        states: usize,
+        /// The belief's.
+        belief: usize,
+    },
+    /// The belief is not a distribution.
+    #[error("not a belief: {0}")]
+    Belief(String),
+    /// Too many candidates for brute force.
+    #[error("optimal selection enumerates every subset: {n} candidates, at most {max} allowed")]
+    TooManyForOptimal {
+        /// Number of candidates.
+        n: usize,
+        /// [`MAX_OPTIMAL_CANDIDATES`].
+        max: usize,
+    },
+    /// A joint reading distribution too large to enumerate.
+    #[error("the joint readings of {sources} sources have more than {max} classes")]
+    TooManyReadings {
+        /// The size of the set being evaluated.
+        sources: usize,
+        /// The cap.
+        max: usize,
+    },
+    /// Random-k could not sample exactly within its work cap.
+    #[error("random-{k}: too many subsets to sample exactly within the work cap")]
+    RandomTooHard {
+        /// The requested size.
+        k: usize,
+    },
+}
+
+/// Checks the belief, the candidates and the budget.
+fn validate(b: &[f64], candidates: &[Candidate<'_>], budget: f64) -> Result<(), SelectError> {
+    if budget.is_nan() {
+        return Err(SelectError::Budget(budget));
+    }
+    validate_distribution(b, b.len()).map_err(SelectError::Belief)?;
+    for (index, c) in candidates.iter().enumerate() {
+        if !(c.cost.is_finite() && c.cost > 0.0) {
+            return Err(SelectError::Cost {
+                index,
+                cost: c.cost,
+            });
+        }
+        if c.source.n_states() != b.len() {
+            return Err(SelectError::States {
+                index,
+                states: c.source.n_states(),
+                belief: b.len(),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn validate_beta(beta: f64) -> Result<(), SelectError> {
+    if beta.is_finite() && beta >= 0.0 {
+        Ok(())
+    } else {
+        Err(SelectError::Beta(beta))
+    }
+}
+
+/// Whether `chosen ∪ {j}` fits.
+fn fits_with(candidates: &[Candidate<'_>], chosen: &[usize], j: usize, budget: f64) -> bool {
+    let mut set = Vec::with_capacity(chosen.len() + 1);
+    set.extend_from_slice(chosen);
+    set.push(j);
+    fits(total_cost(candidates, &set), budget)
+}
+
+/// Slack, in nats, within which a rounded value is not trusted to differ:
+/// stale lazy bounds are inflated by it, and the best singleton must beat the
+/// greedy set by more than it (Algorithm 1, line 13).
+fn value_slack(b: &[f64]) -> f64 {
+    1e-10 * (1.0 + entropy(b))
+}
+
+/// The end of Algorithm 1 (lines 12 and 13): `{j_1*}`, the best affordable
+/// singleton, if it beats `ι̃` by more than the rounding slack; `ι̃` otherwise.
+fn best_of(
+    chosen: Vec<usize>,
+    value: f64,
+    singles: &[(usize, f64)],
+    slack: f64,
+    evaluations: usize,
+) -> Selection {
+    let mut best: Option<(usize, f64)> = None;
+    for &(j, v) in singles {
+        if best.is_none_or(|(_, bv)| v > bv) {
+            best = Some((j, v));
+        }
+    }
+    match best {
+        Some((j, v)) if v > value + slack => Selection {
+            chosen: vec![j],
+            mutual_information: v,
+            evaluations,
+        },
+        _ => Selection {
+            chosen,
+            mutual_information: value,
+            evaluations,
+        },
+    }
+}
+
+/// The generalized greedy scheme, Algorithm 1, exactly.
+///
+/// Each round (lines 4 to 10) picks
+/// `j* = argmax_j (f(ι̃ ∪ {j}) − f(ι̃)) / c_j^β` over the remaining candidates
+/// that still fit and adds it (candidates that do not fit now never fit
+/// later, since the remaining budget only shrinks, so Algorithm 1 would only
+/// discard them). Then `j_1* = argmax_{c_j ≤ c̄} f({j})` (line 12) and the
+/// better of `ι̃` and `{j_1*}` is returned (line 13; `ι̃` unless the singleton
+/// is better by more than about `1e-10` nats of rounding). With `β = 1` the
+/// result is within `1 − 1/√e` of the optimum (Theorem 1); `β = 0` uses the
+/// plain gain. Ties go to the lowest index. A budget below every cost gives
+/// the empty set.
+///
+/// Every remaining candidate is evaluated every round; [`lazy_greedy_select`]
+/// returns the same selection with fewer evaluations.
+pub fn greedy_select(
+    b: &[f64],
+    candidates: &[Candidate<'_>],
+    budget: f64,
+    beta: f64,
+) -> Result<Selection, SelectError> {
+    validate(b, candidates, budget)?;
+    validate_beta(beta)?;
+    let scale: Vec<f64> = candidates.iter().map(|c| c.cost.powf(beta)).collect();
+    let mut remaining: Vec<usize> = (0..candidates.len()).collect();
+    let mut f_a = JointReadings::new(b);
+    let mut chosen: Vec<usize> = Vec::new();
+    let mut singles: Vec<(usize, f64)> = Vec::new();
+    let mut value = 0.0;
+    let mut evaluations = 0;
+    loop {
+        remaining.retain(|&j| fits_with(candidates, &chosen, j, budget));
+        if remaining.is_empty() {
+            break;
+        }
+        // The previous round's pick joins A only now that someone may follow.
+        if let Some(&last) = chosen.last()
+            && f_a.len() < chosen.len()
+        {
+            f_a.push_known(candidates[last].source, value);
+        }
+        let mut best: Option<(usize, f64, f64)> = None;
+        for (r, &j) in remaining.iter().enumerate() {
+            let v = f_a.value_with(candidates[j].source);
+            evaluations += 1;
+            if chosen.is_empty() {
+                singles.push((j, v));
+            }
+            let ratio = (v - value) / scale[j];
+            if best.is_none_or(|(_, best_ratio, _)| ratio > best_ratio) {
+                best = Some((r, ratio, v));
+            }
+        }
+        let Some((r, _, v)) = best else { break };
+        chosen.push(remaining.remove(r));
+        value = v;
+    }
+    Ok(best_of(
+        chosen,
+        value,
+        &singles,
+        value_slack(b),
+        evaluations,
+    ))
+}
+
+/// Groups candidates with equal sources: `class_of[j]` and one
+/// representative per group (its lowest index).
+fn source_groups(candidates: &[Candidate<'_>]) -> (Vec<usize>, Vec<usize>) {
+    let fingerprint = |src: &Source| {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |x: u64| {
+            h = (h ^ x).wrapping_mul(0x0000_0100_0000_01b3).rotate_left(29);
+        };
+        eat(src.n_classes() as u64);
+        for c in 0..src.n_classes() {
+            eat(src.multiplicity(c) as u64);
+        }
+        for &x in src.entropy_given_state() {
+            eat(x.to_bits());
+        }
+        for &a in src.state_atom() {
+            eat(a as u64);
+        }
+        h
+    };
+    let mut buckets: HashMap<u64, Vec<usize>> = HashMap::new();
+    let mut reps: Vec<usize> = Vec::new();
+    let mut class_of = Vec::with_capacity(candidates.len());
+    for (j, c) in candidates.iter().enumerate() {
+        let bucket = buckets.entry(fingerprint(c.source)).or_default();
+        let found = bucket.iter().copied().find(|&g| {
+            let other = candidates[reps[g]].source;
+            std::ptr::eq(other, c.source) || other == c.source
+        });
+        let g = found.unwrap_or_else(|| {
+            reps.push(j);
+            bucket.push(reps.len() - 1);
+            reps.len() - 1
+        });
+        class_of.push(g);
+    }
+    (class_of, reps)
+}
+
+/// Algorithm 1 with lazy evaluations: the same selection as
+/// [`greedy_select`], bit for bit and in the same order, with fewer
+/// evaluations of `f`.
+///
+/// - **Identical sources.** Candidates with equal [`Source`]s have equal
+///   marginal gains given the same set, so `f` is evaluated once per group
+///   of equal sources per round.
+/// - **Stale bounds (Minoux).** By submodularity (Lemma 1) a gain computed in
+///   an earlier round bounds the current one from above. Each round the
+///   candidate with the best score is re-evaluated until the best score is a
+///   fresh one; stale bounds are inflated by a rounding slack (about `1e-10`
+///   nats) first, so that a bound within rounding of the best is
+///   re-evaluated rather than trusted. The pick is then greedy's, ties
+///   included.
+///
+/// The first round evaluates every group (its values give `j_1*`, line 12).
+pub fn lazy_greedy_select(
+    b: &[f64],
+    candidates: &[Candidate<'_>],
+    budget: f64,
+    beta: f64,
+) -> Result<Selection, SelectError> {
+    validate(b, candidates, budget)?;
+    validate_beta(beta)?;
+    let scale: Vec<f64> = candidates.iter().map(|c| c.cost.powf(beta)).collect();
+    let slack = value_slack(b);
+    let (class_of, reps) = source_groups(candidates);
+    // Per group: the last computed f(A ∪ {j}), its gain over f(A) then, and
+    // the round it was computed in.
+    let mut group_value = vec![f64::INFINITY; reps.len()];
+    let mut gain = vec![f64::INFINITY; reps.len()];
+    let mut group_round = vec![usize::MAX; reps.len()];
+    let mut remaining: Vec<usize> = (0..candidates.len()).collect();
+    let mut f_a = JointReadings::new(b);
+    let mut chosen: Vec<usize> = Vec::new();
+    let mut singles: Vec<(usize, f64)> = Vec::new();
+    let mut value = 0.0;
+    let mut evaluations = 0;
+    let mut round = 0;
+    loop {
+        remaining.retain(|&j| fits_with(candidates, &chosen, j, budget));
+        if remaining.is_empty() {
+            break;
+        }
+        if let Some(&last) = chosen.last()
+            && f_a.len() < chosen.len()
+        {
+            f_a.push_known(candidates[last].source, value);
+        }
+        if round == 0 {
+            for &j in &remaining {
+                let g = class_of[j];
+                if group_round[g] != 0 {
+                    group_value[g] = f_a.value_with(candidates[reps[g]].source);
+                    gain[g] = group_value[g] - value;
+                    group_round[g] = 0;
+                    evaluations += 1;
+                }
+                singles.push((j, group_value[g]));
+            }
+        }
+        let pick = loop {
+            // The best score: fresh ratios exactly, stale ones inflated.
+            let mut best: Option<(usize, f64)> = None;
+            for (r, &j) in remaining.iter().enumerate() {
+                let g = class_of[j];
+                let score = if group_round[g] == round {
+                    gain[g] / scale[j]
+                } else {
+                    (gain[g] + slack) / scale[j]
+                };
+                if best.is_none_or(|(_, s)| score > s) {
+                    best = Some((r, score));
+                }
+            }
+            let Some((r, _)) = best else { break None };
+            let g = class_of[remaining[r]];
+            if group_round[g] == round {
+                break Some(r);
+            }
+            group_value[g] = f_a.value_with(candidates[reps[g]].source);
+            gain[g] = group_value[g] - value;
+            group_round[g] = round;
+            evaluations += 1;
+        };
+        let Some(r) = pick else { break };
+        let j = remaining.remove(r);
+        value = group_value[class_of[j]];
+        chosen.push(j);
+        round += 1;
+    }
+    Ok(best_of(chosen, value, &singles, slack, evaluations))
+}
+
+/// How many uniform draws random-k tries before its exact fallback.
+const RANDOM_TRIES: usize = 64;
+
+/// Work cap (search nodes) of random-k's exact fallback.
+const RANDOM_NODE_CAP: u64 = 1 << 26;
+
+/// A uniformly random subset of size `k` among those that fit, independent of
+/// the belief; if no subset of size `k` fits, of size `k − 1`, and so on (the
+/// empty set if nothing fits). `k` larger than the number of candidates means
+/// all of them.
+///
+/// Exactly uniform: up to 64 uniform `k`-subsets (Floyd's algorithm) are
+/// drawn and the first that fits is taken; if none does, the feasible
+/// subsets are counted by a depth-first search in index order (pruned by the
+/// cheapest remaining cost) and one is drawn by rank. A rejection step that
+/// succeeds is uniform over the feasible subsets, and so is the fallback, so
+/// the mixture is too. The chosen indices are increasing; `evaluations` is 1
+/// (the reported `f(ι)`), 0 for the empty set. Fails with
+/// [`SelectError::RandomTooHard`] if the count needs more than 2^26 search
+/// nodes (a tight budget among very many subsets).
+pub fn random_select(
+    b: &[f64],
+    candidates: &[Candidate<'_>],
+    budget: f64,
+    k: usize,
+    rng: &mut impl rand::Rng,
+) -> Result<Selection, SelectError> {
+    validate(b, candidates, budget)?;
+    let n = candidates.len();
+    let costs: Vec<f64> = candidates.iter().map(|c| c.cost).collect();
+    // suffix_min[i] = min_{j ≥ i} c_j.
+    let mut suffix_min = vec![f64::INFINITY; n + 1];
+    for i in (0..n).rev() {
+        suffix_min[i] = suffix_min[i + 1].min(costs[i]);
+    }
+    let mut by_cost: Vec<usize> = (0..n).collect();
+    by_cost.sort_by(|&x, &y| costs[x].total_cmp(&costs[y]).then(x.cmp(&y)));
+    let mut taken = vec![false; n];
+    for size in (1..=k.min(n)).rev() {
+        if fits(total_cost(candidates, &by_cost[..size]), budget) {
+            for _ in 0..RANDOM_TRIES {
+                let set = floyd_sample(n, size, rng, &mut taken);
+                if fits(total_cost(candidates, &set), budget) {
+                    return Ok(report(b, candidates, set));
+                }
+            }
+        }
+        let mut nodes = 0;
+        let count = count_feasible(&costs, &suffix_min, budget, 0, size, 0.0, &mut nodes)
+            .ok_or(SelectError::RandomTooHard { k })?;
+        if count > 0 {
+            let rank = rng.random_range(0..count);
+            let mut set = Vec::with_capacity(size);
+            nth_feasible(&costs, &suffix_min, budget, 0, size, 0.0, rank, &mut set);
+            return Ok(report(b, candidates, set));
+        }
+    }
+    Ok(Selection::empty())
+}
+
+/// A uniform `size`-subset of `0..n`, sorted (Floyd's algorithm). `taken` is
+/// scratch of length `n`, all false on entry and on return.
+fn floyd_sample(n: usize, size: usize, rng: &mut impl rand::Rng, taken: &mut [bool]) -> Vec<usize> {
+    let mut set = Vec::with_capacity(size);
+    for j in n - size..n {
+        let t = rng.random_range(0..=j);
+        let x = if taken[t] { j } else { t };
+        taken[x] = true;
+        set.push(x);
+    }
+    for &x in &set {
+        taken[x] = false;
+    }
+    set.sort_unstable();
+    set
+}
+
+/// Whether some extension of a partial set (total `partial`, `r` more picks
+/// from indices `≥ i`) can still fit: each pick costs at least
+/// `suffix_min[i]`, and floating-point addition is monotone.
+fn can_fit(suffix_min: &[f64], budget: f64, i: usize, r: usize, partial: f64) -> bool {
+    let mut lower = partial;
+    for _ in 0..r {
+        lower += suffix_min[i];
+    }
+    fits(lower, budget)
+}
+
+/// The number of feasible sets that extend a partial set (sum `partial` of
+/// costs, `r` more picks from indices `≥ i`, summed in index order); `None`
+/// past the node cap.
+fn count_feasible(
+    costs: &[f64],
+    suffix_min: &[f64],
+    budget: f64,
+    i: usize,
+    r: usize,
+    partial: f64,
+    nodes: &mut u64,
+) -> Option<u64> {
+    *nodes += 1;
+    if *nodes > RANDOM_NODE_CAP {
+        return None;
+    }
+    if r == 0 {
+        return Some(u64::from(fits(partial, budget)));
+    }
+    let mut count = 0;
+    for j in i..=costs.len() - r {
+        if !can_fit(suffix_min, budget, j, r, partial) {
+            break;
+        }
+        count += count_feasible(
+            costs,
+            suffix_min,
+            budget,
+            j + 1,
+            r - 1,
+            partial + costs[j],
+            nodes,
+        )?;
+    }
+    Some(count)
+}
+
+/// Appends to `set` the feasible extension of rank `rank` in index order
+/// (the order [`count_feasible`] counts in).
+#[allow(clippy::too_many_arguments)]
+fn nth_feasible(
+    costs: &[f64],
+    suffix_min: &[f64],
+    budget: f64,
+    i: usize,
+    r: usize,
+    partial: f64,
+    mut rank: u64,
+    set: &mut Vec<usize>,
+) {
+    if r == 0 {
+        return;
+    }
+    for j in i..=costs.len() - r {
+        let mut nodes = 0;
+        let below = count_feasible(
+            costs,
+            suffix_min,
+            budget,
+            j + 1,
+            r - 1,
+            partial + costs[j],
+            &mut nodes,
+        )
+        .unwrap_or(0);
+        if rank < below {
+            set.push(j);
+            nth_feasible(
+                costs,
+                suffix_min,
+                budget,
+                j + 1,
+                r - 1,
+                partial + costs[j],
+                rank,
+                set,
+            );
+            return;
+        }
+        rank -= below;
+    }
+}
+
+/// A selection with its reported `f(ι)`.
+fn report(b: &[f64], candidates: &[Candidate<'_>], chosen: Vec<usize>) -> Selection {
+    let sources: Vec<&Source> = chosen.iter().map(|&i| candidates[i].source).collect();
+    Selection {
+        mutual_information: mutual_information(b, &sources),
+        evaluations: 1,
+        chosen,
+    }
+}
+
+/// Most joint reading classes [`optimal_select`] keeps for one set.
+const MAX_OPTIMAL_CLASSES: usize = 1 << 22;
+
+/// The optimum of equation (8) by brute force: every feasible subset is
+/// evaluated (incrementally, along a depth-first search in lexicographic
+/// order). Ties on the computed value go to the smallest set, then to the
+/// lexicographically smallest index list; the chosen indices are
+/// increasing. A reference for small instances: refuses more than
+/// [`MAX_OPTIMAL_CANDIDATES`] candidates, and sets whose joint readings have
+/// more than 2^22 classes.
+pub fn optimal_select(
+    b: &[f64],
+    candidates: &[Candidate<'_>],
+    budget: f64,
+) -> Result<Selection, SelectError> {
+    validate(b, candidates, budget)?;
+    if candidates.len() > MAX_OPTIMAL_CANDIDATES {
+        return Err(SelectError::TooManyForOptimal {
+            n: candidates.len(),
+            max: MAX_OPTIMAL_CANDIDATES,
+        });
+    }
+    let mut best = Selection::empty();
+    let mut evaluations = 0;
+    let mut set = Vec::new();
+    optimal_dfs(
+        candidates,
+        budget,
+        &JointReadings::new(b),
+        &mut set,
+        &mut best,
+        &mut evaluations,
+    )?;
+    best.evaluations = evaluations;
+    Ok(best)
+}
+
+fn optimal_dfs(
+    candidates: &[Candidate<'_>],
+    budget: f64,
+    f_a: &JointReadings,
+    set: &mut Vec<usize>,
+    best: &mut Selection,
+    evaluations: &mut usize,
+) -> Result<(), SelectError> {
+    let start = set.last().map_or(0, |&i| i + 1);
+    for j in start..candidates.len() {
+        if !fits_with(candidates, set, j, budget) {
+            continue;
+        }
+        let v = f_a.value_with(candidates[j].source);
+        *evaluations += 1;
+        set.push(j);
+        // Pre-order visits sets in lexicographic order: replace only on a
+        // strictly better value, or an equal value with fewer elements.
+        if v > best.mutual_information
+            || (v == best.mutual_information && set.len() < best.chosen.len())
+        {
+            best.chosen.clone_from(set);
+            best.mutual_information = v;
+        }
+        if (j + 1..candidates.len()).any(|i| fits_with(candidates, set, i, budget)) {
+            let src = candidates[j].source;
+            if f_a.n_classes().saturating_mul(src.n_classes()) > MAX_OPTIMAL_CLASSES {
+                return Err(SelectError::TooManyReadings {
+                    sources: set.len(),
+                    max: MAX_OPTIMAL_CLASSES,
+                });
+            }
+            let mut child = f_a.clone();
+            child.push_known(src, v);
+            optimal_dfs(candidates, budget, &child, set, best, evaluations)?;
+        }
+        set.pop();
+    }
+    Ok(())
+}
+
+/// A perception policy `μ_t` (Problem 1), as named on the command line.
+///
+/// Syntax ([`FromStr`] and [`Display`](fmt::Display) agree):
+///
+/// | string | policy |
+/// | --- | --- |
+/// | `none` | [`SelectionPolicy::None`] |
+/// | `random-K` (`K ≥ 1`) | [`SelectionPolicy::Random`] with `k = K` |
+/// | `greedy`, `greedy-beta=B` | [`SelectionPolicy::Greedy`], `β = 1` or `B` |
+/// | `lazy`, `lazy-beta=B` | [`SelectionPolicy::LazyGreedy`], `β = 1` or `B` |
+/// | `optimal` | [`SelectionPolicy::Optimal`] |
+///
+/// `β = 1` is Theorem 1's; with equal costs `β` does not matter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SelectionPolicy {
+    /// No auxiliary information: the empty set.
+    None,
+    /// [`random_select`]: a uniform feasible subset of size `k`.
+    Random {
+        /// The subset size.
+        k: usize,
+    },
+    /// [`greedy_select`]: Algorithm 1.
+    Greedy {
+        /// The cost exponent `β ≥ 0`.
+        beta: f64,
+    },
+    /// [`lazy_greedy_select`]: Algorithm 1 with lazy evaluations (same
+    /// result).
+    LazyGreedy {
+        /// The cost exponent `β ≥ 0`.
+        beta: f64,
+    },
+    /// [`optimal_select`]: brute force.
+    Optimal,
+}
+
+impl SelectionPolicy {
+    /// Chooses the sources to ask for belief `b` among `candidates` within
+    /// `budget`. Only [`SelectionPolicy::Random`] draws from `rng`.
+    pub fn select(
+        &self,
+        b: &[f64],
+        candidates: &[Candidate<'_>],
+        budget: f64,
+        rng: &mut impl rand::Rng,
+    ) -> Result<Selection, SelectError> {
+        match *self {
+            SelectionPolicy::None => {
+                validate(b, candidates, budget)?;
+                Ok(Selection::empty())
+            }
+            SelectionPolicy::Random { k } => random_select(b, candidates, budget, k, rng),
+            SelectionPolicy::Greedy { beta } => greedy_select(b, candidates, budget, beta),
+            SelectionPolicy::LazyGreedy { beta } => lazy_greedy_select(b, candidates, budget, beta),
+            SelectionPolicy::Optimal => optimal_select(b, candidates, budget),
+        }
+    }
+}
+
+/// A policy string that [`SelectionPolicy::from_str`] does not accept.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "unknown selection policy '{0}'; expected one of: none, random-K (K >= 1), greedy, greedy-beta=B, lazy, lazy-beta=B, optimal (B >= 0)"
+)]
+pub struct ParsePolicyError(pub String);
+
+impl FromStr for SelectionPolicy {
+    type Err = ParsePolicyError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let err = || ParsePolicyError(s.to_string());
+        let beta = |rest: &str| -> Result<f64, ParsePolicyError> {
+            match rest {
+                "" => Ok(1.0),
+                _ => {
+                    let b: f64 = rest
+                        .strip_prefix("-beta=")
+                        .ok_or_else(err)?
+                        .parse()
+                        .map_err(|_| err())?;
+                    if b.is_finite() && b >= 0.0 {
+                        Ok(b)
+                    } else {
+                        Err(err())
+                    }
+                }
+            }
+        };
+        match s {
+            "none" => Ok(SelectionPolicy::None),
+            "optimal" => Ok(SelectionPolicy::Optimal),
+            _ => {
+                if let Some(digits) = s.strip_prefix("random-") {
+                    match digits.parse::<usize>() {
+                        // Canonical digits only: no sign, no leading zeros.
+                        Ok(k) if k >= 1 && k.to_string() == digits => {
+                            Ok(SelectionPolicy::Random { k })
+                        }
+                        _ => Err(err()),
+                    }
+                } else if let Some(rest) = s.strip_prefix("greedy") {
+                    Ok(SelectionPolicy::Greedy { beta: beta(rest)? })
+                } else if let Some(rest) = s.strip_prefix("lazy") {
+                    Ok(SelectionPolicy::LazyGreedy { beta: beta(rest)? })
+                } else {
+                    Err(err())
+                }
+            }
+        }
+    }
+}
+
+impl fmt::Display for SelectionPolicy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let with_beta = |f: &mut fmt::Formatter<'_>, name: &str, beta: f64| {
+            if beta == 1.0 {
+                write!(f, "{name}")
+            } else {
+                write!(f, "{name}-beta={beta}")
+            }
+        };
+        match *self {
+            SelectionPolicy::None => write!(f, "none"),
+            SelectionPolicy::Random { k } => write!(f, "random-{k}"),
+            SelectionPolicy::Greedy { beta } => with_beta(f, "greedy", beta),
+            SelectionPolicy::LazyGreedy { beta } => with_beta(f, "lazy", beta),
+            SelectionPolicy::Optimal => write!(f, "optimal"),
+        }
+    }
+}
