@@ -1,2 +1,57 @@
-//! The orchestrator process (see the processes issue; not yet implemented).
-fn main() {}
+//! The orchestrator process: it owns the experiment (scenario, true robot
+//! state, episodes). For now it prints and checks scenario files.
+
+use std::io::Write;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::Parser;
+use shared::scenario::{Scenario, ScenarioError};
+
+mod cli;
+
+use cli::{Cli, Command, ScenarioArgs};
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("orchestrator: error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run() -> anyhow::Result<ExitCode> {
+    // Bad flags exit with clap's usage message and code 2.
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Scenario(args) => scenario(&args),
+    }
+}
+
+/// `orchestrator scenario`.
+fn scenario(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
+    if args.print_default {
+        let mut stdout = std::io::stdout().lock();
+        stdout
+            .write_all(Scenario::paper().to_toml().as_bytes())
+            .context("writing the default scenario to stdout")?;
+    }
+    if let Some(path) = &args.check {
+        let scenario = match Scenario::load(path) {
+            Ok(scenario) => scenario,
+            // The error already names the file.
+            Err(err @ ScenarioError::Io { .. }) => return Err(err.into()),
+            Err(err) => {
+                return Err(anyhow::Error::new(err)
+                    .context(format!("{} is not a valid scenario", path.display())));
+            }
+        };
+        println!("ok: {}", scenario.summary());
+        for warning in scenario.warnings() {
+            eprintln!("orchestrator: warning: {warning}");
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -458,10 +458,10 @@ fn build_pomdp(
     let n = scenario.map.n_cells();
     let rewards = &scenario.rewards;
     let mut b = PomdpBuilder::new(n, Action::ALL.len(), n);
-    for s in 0..n {
+    for (s, &is_obstacle) in obstacle.iter().enumerate() {
         let r = if s == scenario.map.goal {
             rewards.goal
-        } else if obstacle[s] {
+        } else if is_obstacle {
             rewards.obstacle
         } else {
             rewards.other

@@ -30,7 +30,7 @@ const SUM_TOLERANCE: f64 = 1e-12;
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// The file could not be read.
-    #[error("cannot read scenario file {path}: {source}")]
+    #[error("cannot read scenario file {path}")]
     Io {
         /// The file.
         path: String,
@@ -39,7 +39,7 @@ pub enum ScenarioError {
     },
     /// The text is not valid TOML, or does not fit the schema (unknown key,
     /// wrong type, missing key). The message carries toml's line and column.
-    #[error("invalid scenario: {0}")]
+    #[error("{0}")]
     Parse(String),
     /// A value is outside what the schema allows.
     #[error("{field}: {message}")]
@@ -894,7 +894,7 @@ pub(crate) fn validate_uav_sensor(
     grid: &GridShape,
 ) -> Result<(), ScenarioError> {
     let fov = sensor.fov;
-    if fov == 0 || fov % 2 == 0 || fov > limits::MAX_FOV {
+    if fov.is_multiple_of(2) || fov > limits::MAX_FOV {
         return Err(ScenarioError::invalid(
             format!("{field}.fov"),
             format!(
@@ -1284,7 +1284,7 @@ mod tests {
         );
         let e = toml_error("goal = 63", "goal = 63 x");
         assert!(
-            e.starts_with("invalid scenario: TOML parse error at line 11, column 8"),
+            e.starts_with("TOML parse error at line 11, column 8"),
             "{e}"
         );
         let e = toml_error("budget = 2.0\n", "");
@@ -1361,13 +1361,12 @@ mod tests {
 
     #[test]
     fn loading_a_missing_file_names_it() {
-        let e = Scenario::load("/nonexistent/scenario.toml")
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.starts_with("cannot read scenario file /nonexistent/scenario.toml: "),
-            "{e}"
+        let e = Scenario::load("/nonexistent/scenario.toml").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "cannot read scenario file /nonexistent/scenario.toml"
         );
+        assert!(std::error::Error::source(&e).is_some());
     }
 
     #[test]
