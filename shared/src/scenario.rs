@@ -1370,6 +1370,16 @@ mod tests {
     }
 
     #[test]
+    fn the_schema_document_shows_the_default() {
+        let doc = include_str!("../../docs/scenario.md");
+        let example = format!("```toml\n{}```", Scenario::paper().to_toml());
+        assert!(
+            doc.contains(&example),
+            "docs/scenario.md: update the example to `orchestrator scenario --print-default`"
+        );
+    }
+
+    #[test]
     fn warnings_for_legal_but_useless_settings() {
         let mut s = Scenario::paper();
         s.budget = 0.0;
