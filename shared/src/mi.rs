@@ -222,7 +222,10 @@ fn walk(
 /// ```
 ///
 /// where the inner sum runs over `j`'s state atoms (the atom holding the most
-/// states gets its mass by subtraction from `P(o_A)`). One evaluation costs
+/// states gets its mass by subtraction from `P(o_A)`). Sums are compensated,
+/// so the value hardly depends on the order of states, atoms or classes:
+/// candidates that are equal up to a symmetry of the belief get equal
+/// values. One evaluation costs
 /// about `|classes(A)| × (|S| + |classes(j)| × |atoms(j)|)`.
 ///
 /// The result depends only on `b`, the sources pushed so far (in order) and
@@ -247,6 +250,32 @@ pub struct JointReadings {
     value: f64,
     /// `|A|`.
     len: usize,
+}
+
+/// A compensated sum (Knuth's two-sum): about twice the working precision,
+/// so that the same terms summed in another order round to the same value
+/// (in all but astronomically rare cases). This is what makes mathematically
+/// tied candidates, such as UAVs with mirror-image views under a uniform
+/// belief, tie exactly, so that the lowest index wins.
+#[derive(Clone, Copy, Debug, Default)]
+struct Sum {
+    hi: f64,
+    lo: f64,
+}
+
+impl Sum {
+    #[inline]
+    fn add(&mut self, x: f64) {
+        let s = self.hi + x;
+        let bp = s - self.hi;
+        self.lo += (self.hi - (s - bp)) + (x - bp);
+        self.hi = s;
+    }
+
+    #[inline]
+    fn value(self) -> f64 {
+        self.hi + self.lo
+    }
 }
 
 /// One candidate's likelihood restricted to the support, by atom.
@@ -341,12 +370,11 @@ impl JointReadings {
             l.extend(rep.iter().map(|&s| row[s]));
         }
         let h = src.entropy_given_state();
-        let noise = self
-            .support
-            .iter()
-            .zip(&self.b)
-            .map(|(&s, &bs)| bs * h[s as usize])
-            .sum();
+        let mut noise = Sum::default();
+        for (&s, &bs) in self.support.iter().zip(&self.b) {
+            noise.add(bs * h[s as usize]);
+        }
+        let noise = noise.value();
         Compact {
             n_atoms,
             big,
@@ -367,26 +395,34 @@ impl JointReadings {
         }
         let cj = self.compact(src);
         let ns = self.support.len();
-        let mut m = vec![0.0; cj.n_atoms];
-        let mut h = 0.0;
+        let mut m = vec![Sum::default(); cj.n_atoms];
+        let mut mx = vec![0.0; cj.n_atoms];
+        let mut h = Sum::default();
         for (o, (&mult, &mass)) in self.mult.iter().zip(&self.mass).enumerate() {
             let q = &self.q[o * ns..(o + 1) * ns];
-            m.fill(0.0);
-            let mut small_sum = 0.0;
+            m.fill(Sum::default());
+            let mut small = Sum::default();
             for &(x, a) in &cj.small {
                 let v = q[x as usize];
-                m[a as usize] += v;
-                small_sum += v;
+                m[a as usize].add(v);
+                small.add(v);
             }
-            m[cj.big] = (mass - small_sum).max(0.0);
+            for (x, acc) in mx.iter_mut().zip(&m) {
+                *x = acc.value();
+            }
+            mx[cj.big] = ((mass - small.hi) - small.lo).max(0.0);
             for (c, row) in cj.l.chunks_exact(cj.n_atoms).enumerate() {
-                let p: f64 = row.iter().zip(&m).map(|(&l, &x)| l * x).sum();
+                let mut p = Sum::default();
+                for (&l, &x) in row.iter().zip(&mx) {
+                    p.add(l * x);
+                }
+                let p = p.value();
                 if p > 0.0 {
-                    h -= mult * src.multiplicity(c) as f64 * p * p.ln();
+                    h.add(-(mult * src.multiplicity(c) as f64 * p * p.ln()));
                 }
             }
         }
-        (h - (self.noise + cj.noise)).max(0.0)
+        (h.value() - (self.noise + cj.noise)).max(0.0)
     }
 
     /// `A ← A ∪ {src}` (Algorithm 1, line 7). Does nothing if `src` has a
@@ -417,7 +453,9 @@ impl JointReadings {
                         .zip(&self.support)
                         .map(|(&x, &s)| x * l[s as usize]),
                 );
-                let total: f64 = q[start..].iter().sum();
+                let mut total = Sum::default();
+                q[start..].iter().for_each(|&x| total.add(x));
+                let total = total.value();
                 if total > 0.0 {
                     mult.push(m_o * src.multiplicity(c) as f64);
                     mass.push(total);
