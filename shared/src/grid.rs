@@ -306,7 +306,9 @@ impl GridWorld {
         inverse_cdf(cols, probs, u).unwrap_or(cell)
     }
 
-    /// Number of scenario UAVs.
+    /// Number of scenario UAVs. The `uav_*` accessors below take a UAV's
+    /// index in `scenario.uavs` (`0..uav_count()`) and panic on any other,
+    /// like slice indexing.
     pub fn uav_count(&self) -> usize {
         self.uavs.len()
     }
