@@ -278,15 +278,17 @@ impl Sum {
     }
 }
 
-/// One candidate's likelihood restricted to the support, by atom.
-struct Compact {
+/// One candidate's likelihood restricted to the support, by atom: what
+/// [`JointReadings::value_with`] needs of it, built once per belief.
+#[derive(Clone, Debug)]
+pub struct Compact {
     /// Number of atoms present in the support.
     n_atoms: usize,
     /// The atom holding the most support states (mass by subtraction).
     big: usize,
     /// `(support position, atom)` for the states outside `big`.
     small: Vec<(u32, u32)>,
-    /// Class-major `P(c | atom)`.
+    /// Atom-major `P(c | atom)`.
     l: Vec<f64>,
     /// `Σ_s b(s) h_j(s)`.
     noise: f64,
@@ -334,7 +336,10 @@ impl JointReadings {
         self.mult.len()
     }
 
-    fn compact(&self, src: &Source) -> Compact {
+    /// The candidate data that [`JointReadings::value_with_compact`] uses: it
+    /// depends on the belief's support and the source only, so it can be
+    /// built once and reused for every set `A`.
+    pub fn compact(&self, src: &Source) -> Compact {
         let atoms = src.state_atom();
         // Source atom -> local atom, in order of first appearance.
         let mut local = vec![u32::MAX; src.n_atoms()];
@@ -365,9 +370,8 @@ impl JointReadings {
             .collect();
         let n_atoms = rep.len();
         let mut l = Vec::with_capacity(src.n_classes() * n_atoms);
-        for c in 0..src.n_classes() {
-            let row = src.class_likelihood(c);
-            l.extend(rep.iter().map(|&s| row[s]));
+        for &s in &rep {
+            l.extend((0..src.n_classes()).map(|c| src.class_likelihood(c)[s]));
         }
         let h = src.entropy_given_state();
         let mut noise = Sum::default();
@@ -393,10 +397,23 @@ impl JointReadings {
         if self.support.is_empty() {
             return 0.0;
         }
-        let cj = self.compact(src);
+        self.value_with_compact(src, &self.compact(src))
+    }
+
+    /// [`value_with`](Self::value_with) with `cj = self.compact(src)` built
+    /// beforehand (bit-identical result).
+    pub fn value_with_compact(&self, src: &Source, cj: &Compact) -> f64 {
+        if src.n_states() != self.n_states {
+            return f64::NAN;
+        }
+        if self.support.is_empty() {
+            return 0.0;
+        }
         let ns = self.support.len();
         let mut m = vec![Sum::default(); cj.n_atoms];
         let mut mx = vec![0.0; cj.n_atoms];
+        let n_classes = src.n_classes();
+        let mut p = vec![0.0; n_classes];
         let mut h = Sum::default();
         for (o, (&mult, &mass)) in self.mult.iter().zip(&self.mass).enumerate() {
             let q = &self.q[o * ns..(o + 1) * ns];
@@ -411,14 +428,17 @@ impl JointReadings {
                 *x = acc.value();
             }
             mx[cj.big] = ((mass - small.hi) - small.lo).max(0.0);
-            for (c, row) in cj.l.chunks_exact(cj.n_atoms).enumerate() {
-                let mut p = Sum::default();
-                for (&l, &x) in row.iter().zip(&mx) {
-                    p.add(l * x);
+            // p_c = Σ_a P(c | a) M(a), atom-major so the inner loop runs over
+            // contiguous classes.
+            p.fill(0.0);
+            for (col, &x) in cj.l.chunks_exact(n_classes).zip(&mx) {
+                for (pc, &l) in p.iter_mut().zip(col) {
+                    *pc += l * x;
                 }
-                let p = p.value();
-                if p > 0.0 {
-                    h.add(-(mult * src.multiplicity(c) as f64 * p * p.ln()));
+            }
+            for (c, &pc) in p.iter().enumerate() {
+                if pc > 0.0 {
+                    h.add(-(mult * src.multiplicity(c) as f64 * pc * pc.ln()));
                 }
             }
         }

@@ -250,6 +250,7 @@ pub fn greedy_select(
     let scale: Vec<f64> = candidates.iter().map(|c| c.cost.powf(beta)).collect();
     let mut remaining: Vec<usize> = (0..candidates.len()).collect();
     let mut f_a = JointReadings::new(b);
+    let compact: Vec<_> = candidates.iter().map(|c| f_a.compact(c.source)).collect();
     let mut chosen: Vec<usize> = Vec::new();
     let mut singles: Vec<(usize, f64)> = Vec::new();
     let mut value = 0.0;
@@ -267,7 +268,7 @@ pub fn greedy_select(
         }
         let mut best: Option<(usize, f64, f64)> = None;
         for (r, &j) in remaining.iter().enumerate() {
-            let v = f_a.value_with(candidates[j].source);
+            let v = f_a.value_with_compact(candidates[j].source, &compact[j]);
             evaluations += 1;
             if chosen.is_empty() {
                 singles.push((j, v));
@@ -363,6 +364,10 @@ pub fn lazy_greedy_select(
     let mut group_round = vec![usize::MAX; reps.len()];
     let mut remaining: Vec<usize> = (0..candidates.len()).collect();
     let mut f_a = JointReadings::new(b);
+    let compact: Vec<_> = reps
+        .iter()
+        .map(|&j| f_a.compact(candidates[j].source))
+        .collect();
     let mut chosen: Vec<usize> = Vec::new();
     let mut singles: Vec<(usize, f64)> = Vec::new();
     let mut value = 0.0;
@@ -382,7 +387,8 @@ pub fn lazy_greedy_select(
             for &j in &remaining {
                 let g = class_of[j];
                 if group_round[g] != 0 {
-                    group_value[g] = f_a.value_with(candidates[reps[g]].source);
+                    group_value[g] =
+                        f_a.value_with_compact(candidates[reps[g]].source, &compact[g]);
                     gain[g] = group_value[g] - value;
                     group_round[g] = 0;
                     evaluations += 1;
@@ -409,7 +415,7 @@ pub fn lazy_greedy_select(
             if group_round[g] == round {
                 break Some(r);
             }
-            group_value[g] = f_a.value_with(candidates[reps[g]].source);
+            group_value[g] = f_a.value_with_compact(candidates[reps[g]].source, &compact[g]);
             gain[g] = group_value[g] - value;
             group_round[g] = round;
             evaluations += 1;

@@ -80,6 +80,9 @@ pub fn greedy_select(
     let mut spent = 0.0;
     let mut f_chosen = 0.0;
     while !remaining.is_empty() {
+        // Elements that do not fit now never fit later (line 6 would only
+        // discard them): skip them rather than evaluate bigger sets.
+        remaining.retain(|&j| spent + costs[j] <= budget + 1e-9);
         let mut best: Option<(usize, f64, f64)> = None;
         for (r, &j) in remaining.iter().enumerate() {
             let mut with = chosen.clone();

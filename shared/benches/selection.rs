@@ -1,0 +1,124 @@
+//! Selection benchmarks: the paper's 12 UAVs (greedy 2 and its lazy twin,
+//! against the textbook greedy) and scaling to 100 and 1000 candidate
+//! sources.
+//!
+//! The belief is a mid-episode one: two steps of the paper's scenario from
+//! the uniform belief (fixed seed, alternating up/right, equation 1 for the
+//! robot's own reading, equation 4 for two greedy UAV readings), so it is
+//! concentrated but keeps full support. Objective-call counts are printed
+//! once per case on stderr.
+#![allow(clippy::unwrap_used)]
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use rand::RngExt;
+use shared::belief::Belief;
+use shared::grid::{Action, GridWorld};
+use shared::rng::{Stream, stream_rng, uniform01};
+use shared::scenario::Scenario;
+use shared::select::{Candidate, greedy_select, lazy_greedy_select};
+use shared::source::Source;
+use shared::textbook;
+
+fn mid_episode_belief(world: &GridWorld) -> Vec<f64> {
+    let mut b = Belief::initial(world.pomdp());
+    let mut cell = world.start();
+    let mut r = stream_rng(2019, Stream::Test, 4242, 0, 0);
+    for t in 0..2 {
+        let action = [Action::Up, Action::Right][t % 2];
+        cell = world.sample_motion(cell, action, uniform01(&mut r));
+        let o = world.sample_robot_reading(cell, uniform01(&mut r));
+        b.update(world.pomdp(), action.index(), o).unwrap();
+        let sources = world.uav_sources_at(t);
+        let cands: Vec<Candidate> = sources
+            .iter()
+            .map(|source| Candidate { source, cost: 1.0 })
+            .collect();
+        let s = greedy_select(b.as_slice(), &cands, 2.0, 1.0).unwrap();
+        for &i in &s.chosen {
+            let reading = sources[i].reading_for_uniform(cell, uniform01(&mut r));
+            b.fold_likelihood(sources[i].likelihood(reading)).unwrap();
+        }
+    }
+    b.as_slice().to_vec()
+}
+
+fn paper_uavs(c: &mut Criterion) {
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let b = mid_episode_belief(&world);
+    let sources = world.uav_sources_at(4);
+    let cands: Vec<Candidate> = sources
+        .iter()
+        .map(|source| Candidate { source, cost: 1.0 })
+        .collect();
+    let g = greedy_select(&b, &cands, 2.0, 1.0).unwrap();
+    let l = lazy_greedy_select(&b, &cands, 2.0, 1.0).unwrap();
+    assert_eq!(g.chosen, l.chosen);
+    let all: Vec<&Source> = sources.iter().collect();
+    let tb = textbook::mi::greedy_select(&b, &all, &[1.0; 12], 2.0, 1.0);
+    eprintln!(
+        "12 UAVs, budget 2, H(b) = {:.3}: greedy {:?} ({} evaluations), lazy {} evaluations, textbook {:?} (23 evaluations)",
+        shared::mi::entropy(&b),
+        g.chosen,
+        g.evaluations,
+        l.evaluations,
+        tb
+    );
+    let mut group = c.benchmark_group("paper_12_uavs_budget_2");
+    group
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(2));
+    group.bench_function("greedy", |bench| {
+        bench.iter(|| greedy_select(black_box(&b), &cands, 2.0, 1.0).unwrap())
+    });
+    group.bench_function("lazy", |bench| {
+        bench.iter(|| lazy_greedy_select(black_box(&b), &cands, 2.0, 1.0).unwrap())
+    });
+    group.sample_size(10);
+    group.bench_function("textbook_greedy", |bench| {
+        bench.iter(|| textbook::mi::greedy_select(black_box(&b), &all, &[1.0; 12], 2.0, 1.0))
+    });
+    group.finish();
+}
+
+fn scaling(c: &mut Criterion) {
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let b = mid_episode_belief(&world);
+    let sensor = world.uav_sensor(0).clone();
+    let mut r = stream_rng(2019, Stream::Test, 1000, 0, 0);
+    let pool: Vec<Source> = (0..1000)
+        .map(|_| world.uav_source(&sensor, r.random_range(0..64)).unwrap())
+        .collect();
+    let mut group = c.benchmark_group("scaling");
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(2));
+    for n in [100, 1000] {
+        let cands: Vec<Candidate> = pool[..n]
+            .iter()
+            .map(|source| Candidate { source, cost: 1.0 })
+            .collect();
+        for budget in [2.0, 4.0] {
+            let g = greedy_select(&b, &cands, budget, 1.0).unwrap();
+            let l = lazy_greedy_select(&b, &cands, budget, 1.0).unwrap();
+            assert_eq!(g.chosen, l.chosen);
+            eprintln!(
+                "n = {n}, budget {budget}: {:?}, f = {:.4}; greedy {} evaluations, lazy {}",
+                g.chosen, g.mutual_information, g.evaluations, l.evaluations
+            );
+            group.bench_function(format!("greedy/n={n}/k={budget}"), |bench| {
+                bench.iter(|| greedy_select(black_box(&b), &cands, budget, 1.0).unwrap())
+            });
+            group.bench_function(format!("lazy/n={n}/k={budget}"), |bench| {
+                bench.iter(|| lazy_greedy_select(black_box(&b), &cands, budget, 1.0).unwrap())
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, paper_uavs, scaling);
+criterion_main!(benches);

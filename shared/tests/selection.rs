@@ -1,0 +1,580 @@
+//! Mutual information and the selection policies against their references:
+//! the textbook enumeration of equation (7), Lemma 1 (f(∅) = 0, monotone,
+//! submodular), Theorem 1's bound against brute force, lazy = greedy, the
+//! budget, random-k's uniformity, ties and the paper's 12 UAVs.
+//!
+//! Property tests use a fixed seed and no failure files, so every run is the
+//! same whatever the environment.
+
+use proptest::prelude::*;
+use proptest::test_runner::{Config, RngAlgorithm, RngSeed};
+use rand::RngExt;
+use shared::grid::GridWorld;
+use shared::mi::{self, JointReadings};
+use shared::rng::{ChaCha8Rng, Stream, stream_rng};
+use shared::scenario::Scenario;
+use shared::select::{
+    self, Candidate, SelectionPolicy, fits, greedy_select, lazy_greedy_select, optimal_select,
+    random_select, total_cost,
+};
+use shared::source::Source;
+use shared::textbook;
+
+fn config(cases: u32) -> Config {
+    Config {
+        cases,
+        rng_algorithm: RngAlgorithm::ChaCha,
+        rng_seed: RngSeed::Fixed(0x5e1e_c7),
+        failure_persistence: None,
+        ..Config::default()
+    }
+}
+
+fn rng(id: u64) -> ChaCha8Rng {
+    stream_rng(2019, Stream::Test, id, 0, 0)
+}
+
+/// A random source over `n_states` states with duplicated readings (equal
+/// rows), duplicated columns (shared atoms) and zero likelihoods.
+fn random_source(r: &mut ChaCha8Rng, n_states: usize) -> Source {
+    let n_groups = r.random_range(1..=3usize);
+    let group_of: Vec<usize> = (0..r.random_range(n_groups..=5))
+        .map(|o| {
+            if o < n_groups {
+                o
+            } else {
+                r.random_range(0..n_groups)
+            }
+        })
+        .collect();
+    let size: Vec<usize> = (0..n_groups)
+        .map(|g| group_of.iter().filter(|&&x| x == g).count())
+        .collect();
+    let mut columns: Vec<Vec<f64>> = Vec::new();
+    for s in 0..n_states {
+        if s > 0 && r.random_range(0..3) == 0 {
+            let copy = columns[r.random_range(0..s)].clone();
+            columns.push(copy);
+            continue;
+        }
+        let mut w: Vec<f64> = (0..n_groups)
+            .map(|_| {
+                if r.random_range(0..3) == 0 {
+                    0.0
+                } else {
+                    r.random_range(0.05..1.0)
+                }
+            })
+            .collect();
+        if w.iter().all(|&x| x == 0.0) {
+            w[0] = 1.0;
+        }
+        let total: f64 = w.iter().sum();
+        columns.push(
+            group_of
+                .iter()
+                .map(|&g| w[g] / total / size[g] as f64)
+                .collect(),
+        );
+    }
+    Source::from_fn(group_of.len(), n_states, |o, s| columns[s][o]).unwrap()
+}
+
+/// A random belief with some zero entries.
+fn random_belief(r: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
+    let mut b: Vec<f64> = (0..n)
+        .map(|_| {
+            if r.random_range(0..4) == 0 {
+                0.0
+            } else {
+                r.random_range(0.01..1.0)
+            }
+        })
+        .collect();
+    if b.iter().all(|&x| x == 0.0) {
+        b[0] = 1.0;
+    }
+    let total: f64 = b.iter().sum();
+    b.iter_mut().for_each(|x| *x /= total);
+    b
+}
+
+/// A random instance: belief, `n` sources (some exact copies of others).
+fn instance(seed: u64, n: usize) -> (Vec<f64>, Vec<Source>) {
+    let mut r = rng(seed);
+    let n_states = r.random_range(1..=7);
+    let b = random_belief(&mut r, n_states);
+    let mut sources: Vec<Source> = Vec::new();
+    for i in 0..n {
+        if i > 0 && r.random_range(0..4) == 0 {
+            let copy = sources[r.random_range(0..i)].clone();
+            sources.push(copy);
+        } else {
+            sources.push(random_source(&mut r, n_states));
+        }
+    }
+    (b, sources)
+}
+
+fn candidates<'a>(sources: &'a [Source], costs: &[f64]) -> Vec<Candidate<'a>> {
+    sources
+        .iter()
+        .zip(costs)
+        .map(|(source, &cost)| Candidate { source, cost })
+        .collect()
+}
+
+fn f(b: &[f64], sources: &[Source], set: &[usize]) -> f64 {
+    let chosen: Vec<&Source> = set.iter().map(|&i| &sources[i]).collect();
+    mi::mutual_information(b, &chosen)
+}
+
+// --- Equations 5 to 7: lumped and incremental MI against the textbook ---
+
+#[test]
+fn lumped_mi_matches_the_textbook_enumeration() {
+    for seed in 0..400 {
+        let (b, sources) = instance(seed, 4);
+        let k = (seed % 5) as usize;
+        let set: Vec<&Source> = sources.iter().take(k).collect();
+        let fast = mi::mutual_information(&b, &set);
+        let slow = textbook::mi::mutual_information(&b, &set);
+        assert!(
+            (fast - slow).abs() <= 1e-12,
+            "seed {seed}, k {k}: {fast} vs {slow}"
+        );
+        assert!(fast >= 0.0);
+        let h = mi::conditional_entropy(&b, &set);
+        let h_slow = textbook::mi::conditional_entropy(&b, &set);
+        assert!((h - h_slow).abs() <= 1e-12, "seed {seed}: {h} vs {h_slow}");
+        // The incremental evaluator, set by set.
+        let mut joint = JointReadings::new(&b);
+        for (i, src) in set.iter().enumerate() {
+            let with = joint.value_with(src);
+            let slow = textbook::mi::mutual_information(&b, &set[..=i]);
+            assert!(
+                (with - slow).abs() <= 1e-12,
+                "seed {seed}: {with} vs {slow}"
+            );
+            joint.push(src);
+            assert_eq!(joint.value().to_bits(), with.to_bits());
+        }
+    }
+}
+
+#[test]
+fn mi_of_the_paper_uavs_matches_the_textbook() {
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let sources = world.uav_sources_at(0);
+    let b = mid_episode_belief(&world);
+    for set in [vec![0], vec![0, 4], vec![1, 6], vec![3, 8]] {
+        let chosen: Vec<&Source> = set.iter().map(|&i| &sources[i]).collect();
+        let fast = mi::mutual_information(&b, &chosen);
+        let slow = textbook::mi::mutual_information(&b, &chosen);
+        assert!((fast - slow).abs() <= 1e-12, "{set:?}: {fast} vs {slow}");
+    }
+}
+
+// --- Lemma 1 ---
+
+proptest! {
+    #![proptest_config(config(256))]
+
+    #[test]
+    fn f_is_zero_on_the_empty_set_monotone_and_submodular(seed in 0u64..1 << 40, mask in 0u32..1 << 5, extra in 0u32..1 << 5, i in 0usize..6) {
+        let (b, sources) = instance(seed, 6);
+        prop_assert_eq!(f(&b, &sources, &[]), 0.0);
+        // A ⊆ B ⊆ {0..5} \ {i}.
+        let a: Vec<usize> = (0..6).filter(|&x| x != i && mask >> (x % 5) & 1 == 1 && extra >> (x % 5) & 1 == 1).collect();
+        let bb: Vec<usize> = (0..6).filter(|&x| x != i && mask >> (x % 5) & 1 == 1).collect();
+        let with = |set: &[usize]| { let mut s = set.to_vec(); s.push(i); s };
+        let (fa, fb) = (f(&b, &sources, &a), f(&b, &sources, &bb));
+        prop_assert!(fa <= fb + 1e-12, "monotone: f(A) {} > f(B) {}", fa, fb);
+        let gain_a = f(&b, &sources, &with(&a)) - fa;
+        let gain_b = f(&b, &sources, &with(&bb)) - fb;
+        prop_assert!(gain_a >= gain_b - 1e-12, "submodular: {} < {}", gain_a, gain_b);
+    }
+
+    // --- Theorem 1, and brute force as the upper reference ---
+
+    #[test]
+    fn greedy_is_within_one_minus_one_over_root_e_of_optimal(seed in 0u64..1 << 40, n in 1usize..7) {
+        let (b, sources) = instance(seed, n);
+        let mut r = rng(seed ^ 0xc057);
+        let costs: Vec<f64> = (0..n).map(|_| r.random_range(0.2..2.0)).collect();
+        let budget = r.random_range(0.0..4.0);
+        let cands = candidates(&sources, &costs);
+        let g = greedy_select(&b, &cands, budget, 1.0).unwrap();
+        let opt = optimal_select(&b, &cands, budget).unwrap();
+        let bound = 1.0 - 1.0 / std::f64::consts::E.sqrt();
+        prop_assert!(g.mutual_information >= bound * opt.mutual_information - 1e-12,
+            "greedy {} < bound x optimal {}", g.mutual_information, opt.mutual_information);
+        prop_assert!(opt.mutual_information >= g.mutual_information - 1e-12);
+        // The reported value is f of the reported set.
+        prop_assert!((g.mutual_information - f(&b, &sources, &g.chosen)).abs() <= 1e-12);
+        prop_assert!((opt.mutual_information - f(&b, &sources, &opt.chosen)).abs() <= 1e-12);
+    }
+
+    #[test]
+    fn lazy_greedy_returns_exactly_greedys_selection(seed in 0u64..1 << 40, n in 0usize..9, beta_index in 0usize..4, unit in any::<bool>()) {
+        let (b, sources) = instance(seed, n);
+        let mut r = rng(seed ^ 0x1a27);
+        let costs: Vec<f64> = (0..n).map(|_| if unit { 1.0 } else { r.random_range(0.2..2.0) }).collect();
+        let budget = r.random_range(0.0..5.0);
+        let beta = [0.0, 0.5, 1.0, 2.0][beta_index];
+        let cands = candidates(&sources, &costs);
+        let g = greedy_select(&b, &cands, budget, beta).unwrap();
+        let l = lazy_greedy_select(&b, &cands, budget, beta).unwrap();
+        prop_assert_eq!(&g.chosen, &l.chosen);
+        prop_assert_eq!(g.mutual_information.to_bits(), l.mutual_information.to_bits());
+        prop_assert!(l.evaluations <= g.evaluations);
+    }
+
+    #[test]
+    fn no_policy_ever_exceeds_the_budget(seed in 0u64..1 << 40, n in 0usize..8, budget_kind in 0usize..4) {
+        let (b, sources) = instance(seed, n);
+        let mut r = rng(seed ^ 0xb0d6);
+        let costs: Vec<f64> = (0..n).map(|_| r.random_range(0.1..3.0)).collect();
+        let min_cost = costs.iter().copied().fold(f64::INFINITY, f64::min);
+        let budget = match budget_kind {
+            0 => 0.0,
+            1 => -1.0,
+            2 => min_cost * 0.999,
+            _ => r.random_range(0.0..6.0),
+        };
+        let cands = candidates(&sources, &costs);
+        let policies = [
+            SelectionPolicy::None,
+            SelectionPolicy::Random { k: 1 },
+            SelectionPolicy::Random { k: 3 },
+            SelectionPolicy::Greedy { beta: 1.0 },
+            SelectionPolicy::Greedy { beta: 0.0 },
+            SelectionPolicy::LazyGreedy { beta: 1.0 },
+            SelectionPolicy::Optimal,
+        ];
+        for policy in policies {
+            let s = policy.select(&b, &cands, budget, &mut r).unwrap();
+            let spent = total_cost(&cands, &s.chosen);
+            prop_assert!(s.chosen.is_empty() || fits(spent, budget), "{}: cost {} > budget {}", policy, spent, budget);
+            if budget < min_cost {
+                prop_assert!(s.chosen.is_empty());
+            }
+            let mut sorted = s.chosen.clone();
+            sorted.sort_unstable();
+            sorted.dedup();
+            prop_assert_eq!(sorted.len(), s.chosen.len(), "{} repeats a source", policy);
+        }
+    }
+}
+
+// --- Greedy against brute force ---
+
+#[test]
+fn greedy_with_one_unit_is_optimal() {
+    for seed in 0..200 {
+        let (b, sources) = instance(seed, 6);
+        let cands = candidates(&sources, &[1.0; 6]);
+        let g = greedy_select(&b, &cands, 1.0, 1.0).unwrap();
+        let opt = optimal_select(&b, &cands, 1.0).unwrap();
+        assert_eq!(g.mutual_information, opt.mutual_information, "seed {seed}");
+        if opt.mutual_information > 0.0 {
+            assert_eq!(g.chosen, opt.chosen, "seed {seed}");
+        }
+        assert_eq!(g.evaluations, 6);
+    }
+}
+
+#[test]
+fn optimal_is_at_least_greedy_with_unit_costs() {
+    for seed in 0..100 {
+        let (b, sources) = instance(seed, 7);
+        let cands = candidates(&sources, &[1.0; 7]);
+        for budget in [2.0, 3.0] {
+            let g = greedy_select(&b, &cands, budget, 1.0).unwrap();
+            let opt = optimal_select(&b, &cands, budget).unwrap();
+            assert!(opt.mutual_information >= g.mutual_information - 1e-12);
+            assert!(g.chosen.len() <= budget as usize);
+        }
+    }
+}
+
+// --- Ties ---
+
+#[test]
+fn identical_sources_tie_to_the_lower_index() {
+    let a = Source::from_rows(&[vec![0.9, 0.2, 0.5], vec![0.1, 0.8, 0.5]]).unwrap();
+    let weak = Source::from_rows(&[vec![0.6, 0.5, 0.4], vec![0.4, 0.5, 0.6]]).unwrap();
+    let b = [0.3, 0.3, 0.4];
+    let sources = [weak.clone(), a.clone(), a.clone(), weak];
+    let cands = candidates(&sources, &[1.0; 4]);
+    for policy in ["greedy", "lazy", "optimal"] {
+        let policy: SelectionPolicy = policy.parse().unwrap();
+        let s = policy.select(&b, &cands, 1.0, &mut rng(0)).unwrap();
+        assert_eq!(s.chosen, vec![1], "{policy}");
+    }
+    let g = greedy_select(&b, &cands, 2.0, 1.0).unwrap();
+    assert_eq!(g.chosen[0], 1);
+    assert_eq!(
+        g,
+        lazy_greedy_select(&b, &cands, 2.0, 1.0)
+            .map(|mut l| {
+                l.evaluations = g.evaluations;
+                l
+            })
+            .unwrap()
+    );
+}
+
+// --- Random-k ---
+
+/// Pearson's chi-square of `counts` against the uniform distribution.
+fn chi_square(counts: &[usize]) -> f64 {
+    let total: usize = counts.iter().sum();
+    let expected = total as f64 / counts.len() as f64;
+    counts
+        .iter()
+        .map(|&c| (c as f64 - expected).powi(2) / expected)
+        .sum()
+}
+
+fn random_k_frequencies(
+    costs: &[f64],
+    budget: f64,
+    k: usize,
+    draws: usize,
+) -> Vec<(Vec<usize>, usize)> {
+    let src = Source::from_rows(&[vec![0.7, 0.2], vec![0.3, 0.8]]).unwrap();
+    let sources = vec![src; costs.len()];
+    let cands = candidates(&sources, costs);
+    let mut r = rng(77);
+    let mut counts: std::collections::BTreeMap<Vec<usize>, usize> = Default::default();
+    for _ in 0..draws {
+        let s = random_select(&[0.5, 0.5], &cands, budget, k, &mut r).unwrap();
+        assert!(fits(total_cost(&cands, &s.chosen), budget));
+        *counts.entry(s.chosen).or_default() += 1;
+    }
+    counts.into_iter().collect()
+}
+
+#[test]
+fn random_k_is_uniform_over_the_feasible_subsets() {
+    // Five candidates, pairs: {3, 4} (cost 4) does not fit, the other 9 do.
+    let freq = random_k_frequencies(&[1.0, 1.0, 1.0, 2.0, 2.0], 3.0, 2, 18_000);
+    assert_eq!(freq.len(), 9);
+    assert!(
+        freq.iter()
+            .all(|(set, _)| set.len() == 2 && set != &vec![3, 4])
+    );
+    let counts: Vec<usize> = freq.iter().map(|&(_, c)| c).collect();
+    // 8 degrees of freedom: P(chi² > 26.1) = 0.001.
+    assert!(chi_square(&counts) < 26.1, "{freq:?}");
+}
+
+#[test]
+fn random_k_exact_fallback_is_uniform() {
+    // 14 candidates, only the 4 cheap ones can form a triple (4 triples of
+    // 364): rejection almost always fails and the exact count decides.
+    let mut costs = vec![10.0; 14];
+    for i in [2, 5, 9, 13] {
+        costs[i] = 1.0;
+    }
+    let freq = random_k_frequencies(&costs, 3.0, 3, 4_000);
+    assert_eq!(freq.len(), 4, "{freq:?}");
+    let counts: Vec<usize> = freq.iter().map(|&(_, c)| c).collect();
+    // 3 degrees of freedom: P(chi² > 16.3) = 0.001.
+    assert!(chi_square(&counts) < 16.3, "{freq:?}");
+}
+
+#[test]
+fn random_k_shrinks_when_no_k_subset_fits() {
+    let freq = random_k_frequencies(&[1.0, 1.5, 2.5], 2.0, 2, 600);
+    // No pair fits (cheapest pair costs 2.5): singletons {0} and {1}.
+    assert_eq!(
+        freq.iter().map(|(s, _)| s.clone()).collect::<Vec<_>>(),
+        vec![vec![0], vec![1]]
+    );
+    let freq = random_k_frequencies(&[5.0, 5.0], 2.0, 2, 10);
+    assert_eq!(freq, vec![(vec![], 10)]);
+}
+
+// --- The paper's scenario ---
+
+/// A belief a few steps into a greedy-2 episode of the paper's scenario
+/// (fixed seed; equations 1 and 4).
+fn mid_episode_belief(world: &GridWorld) -> Vec<f64> {
+    use shared::belief::Belief;
+    use shared::grid::Action;
+    let mut b = Belief::initial(world.pomdp());
+    let mut cell = world.start();
+    let mut r = rng(4242);
+    for t in 0..4 {
+        let action = [Action::Up, Action::Right][t % 2];
+        cell = world.sample_motion(cell, action, shared::rng::uniform01(&mut r));
+        let o = world.sample_robot_reading(cell, shared::rng::uniform01(&mut r));
+        b.update(world.pomdp(), action.index(), o).unwrap();
+        let sources = world.uav_sources_at(t);
+        let cands = candidates(&sources, &[1.0; 12]);
+        let s = greedy_select(b.as_slice(), &cands, 2.0, 1.0).unwrap();
+        for &i in &s.chosen {
+            let reading = sources[i].reading_for_uniform(cell, shared::rng::uniform01(&mut r));
+            b.fold_likelihood(sources[i].likelihood(reading)).unwrap();
+        }
+    }
+    b.as_slice().to_vec()
+}
+
+#[test]
+fn paper_uavs_at_t0_greedy_two_picks_a_lowest_index_pair() {
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let sources = world.uav_sources_at(0);
+    assert_eq!(
+        sources[0], sources[4],
+        "UAVs 0 and 4 share the bottom-left view at t = 0"
+    );
+    let b = vec![1.0 / 64.0; 64];
+    let cands = candidates(&sources, &[1.0; 12]);
+    let single = |i: usize| f(&b, &sources, &[i]);
+    assert_eq!(single(0), single(4));
+    let g = greedy_select(&b, &cands, 2.0, 1.0).unwrap();
+    assert_eq!(g.chosen.len(), 2);
+    // The first pick is the lowest index among the best singletons.
+    let best = (0..12).map(single).fold(f64::NEG_INFINITY, f64::max);
+    let first = (0..12)
+        .find(|&i| (single(i) - best).abs() <= 1e-12)
+        .unwrap();
+    assert_eq!(g.chosen[0], first);
+    assert!(!g.chosen.contains(&4) || !g.chosen.contains(&0));
+    let l = lazy_greedy_select(&b, &cands, 2.0, 1.0).unwrap();
+    assert_eq!(g.chosen, l.chosen);
+    assert!(l.evaluations < g.evaluations);
+    let opt = optimal_select(&b, &cands, 2.0).unwrap();
+    assert!(opt.mutual_information >= g.mutual_information - 1e-12);
+    // The textbook greedy agrees on the value.
+    let all: Vec<&Source> = sources.iter().collect();
+    let tb = textbook::mi::greedy_select(&b, &all, &[1.0; 12], 2.0, 1.0);
+    assert!(
+        (f(&b, &sources, &tb) - g.mutual_information).abs() <= 1e-12,
+        "{tb:?} vs {:?}",
+        g.chosen
+    );
+}
+
+#[test]
+fn paper_uavs_mid_episode_lazy_matches_greedy() {
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let b = mid_episode_belief(&world);
+    for t in 0..6 {
+        let sources = world.uav_sources_at(t);
+        let cands = candidates(&sources, &[1.0; 12]);
+        for budget in [1.0, 2.0, 3.0] {
+            let g = greedy_select(&b, &cands, budget, 1.0).unwrap();
+            let l = lazy_greedy_select(&b, &cands, budget, 1.0).unwrap();
+            assert_eq!(
+                (&g.chosen, g.mutual_information.to_bits()),
+                (&l.chosen, l.mutual_information.to_bits())
+            );
+        }
+    }
+}
+
+#[test]
+fn policies_parse_and_print() {
+    for s in [
+        "none",
+        "random-1",
+        "random-12",
+        "greedy",
+        "greedy-beta=0.5",
+        "lazy",
+        "lazy-beta=0",
+        "optimal",
+    ] {
+        let p: SelectionPolicy = s.parse().unwrap();
+        assert_eq!(p.to_string(), s);
+    }
+    assert_eq!(
+        "greedy".parse::<SelectionPolicy>().unwrap(),
+        SelectionPolicy::Greedy { beta: 1.0 }
+    );
+    let err = "greedy2"
+        .parse::<SelectionPolicy>()
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        err,
+        "unknown selection policy 'greedy2'; expected one of: none, random-K (K >= 1), greedy, greedy-beta=B, lazy, lazy-beta=B, optimal (B >= 0)"
+    );
+    for bad in [
+        "random-0",
+        "random-",
+        "random-+2",
+        "random-02",
+        "greedy-beta=-1",
+        "greedy-beta=nan",
+        "lazy-beta=",
+        "Greedy",
+        "",
+    ] {
+        assert!(bad.parse::<SelectionPolicy>().is_err(), "{bad}");
+    }
+}
+
+#[test]
+fn bad_inputs_are_errors_not_panics() {
+    let src = Source::from_rows(&[vec![0.7, 0.2], vec![0.3, 0.8]]).unwrap();
+    let b = [0.5, 0.5];
+    let mut r = rng(1);
+    for cost in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let cands = [Candidate { source: &src, cost }];
+        let err = SelectionPolicy::Greedy { beta: 1.0 }
+            .select(&b, &cands, 1.0, &mut r)
+            .unwrap_err();
+        assert!(
+            matches!(err, select::SelectError::Cost { index: 0, .. }),
+            "{err}"
+        );
+    }
+    let cands = [Candidate {
+        source: &src,
+        cost: 1.0,
+    }];
+    assert!(greedy_select(&b, &cands, f64::NAN, 1.0).is_err());
+    assert!(greedy_select(&b, &cands, 1.0, -1.0).is_err());
+    assert!(greedy_select(&[0.2, 0.2], &cands, 1.0, 1.0).is_err());
+    assert!(greedy_select(&[1.0], &cands, 1.0, 1.0).is_err());
+    let many = vec![
+        Candidate {
+            source: &src,
+            cost: 1.0
+        };
+        21
+    ];
+    assert_eq!(
+        optimal_select(&b, &many, 1.0).unwrap_err().to_string(),
+        "optimal selection enumerates every subset: 21 candidates, at most 20 allowed"
+    );
+    assert!(mi::mutual_information(&[1.0], &[&src]).is_nan());
+    // An infinite budget takes everyone that helps; no candidates is fine.
+    assert_eq!(
+        greedy_select(&b, &cands, f64::INFINITY, 1.0)
+            .unwrap()
+            .chosen,
+        vec![0]
+    );
+    assert!(greedy_select(&b, &[], 1.0, 1.0).unwrap().chosen.is_empty());
+}
+
+#[test]
+fn print_paper_pair() {
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let sources = world.uav_sources_at(0);
+    let b = vec![1.0 / 64.0; 64];
+    let cands = candidates(&sources, &[1.0; 12]);
+    let g = greedy_select(&b, &cands, 2.0, 1.0).unwrap();
+    let opt = optimal_select(&b, &cands, 2.0).unwrap();
+    let singles: Vec<f64> = (0..12).map(|i| JointReadings::new(&b).value_with(&sources[i])).collect();
+    eprintln!("greedy {:?} {} opt {:?} {} singles {:?}", g.chosen, g.mutual_information, opt.chosen, opt.mutual_information, singles);
+    let mut j = JointReadings::new(&b); j.push(&sources[0]);
+    let pairs: Vec<f64> = (0..12).map(|i| j.value_with(&sources[i])).collect();
+    eprintln!("pairs {pairs:?}");
+}
