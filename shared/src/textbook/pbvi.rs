@@ -1,1 +1,157 @@
-//! (being written)
+//! Point-based value iteration, Steps 1 to 5 of Section II-A taken literally.
+//!
+//! Every iteration builds `Γ^{a,*}`, the full sets `Γ^{a,ω}` for every alpha
+//! vector of the previous iteration, then `Γ^{b,a}` and `α^b` for every belief
+//! point: no lumping, no caching across iterations, no pruning. The only
+//! liberty taken is to skip the zero entries of `T(s, a, ·)` and of `b` in
+//! the sums, which adds exact zeros and so changes no bit of the result.
+//!
+//! Same initialisation, stopping rule and lowest-index tie rule as
+//! [`crate::pbvi::solve`], which the tests check against this.
+
+use crate::pbvi::{
+    AlphaVector, BeliefSet, PbviConfig, PbviError, TIE_TOLERANCE, initial_alpha_value,
+    relative_l1_change,
+};
+use crate::pomdp::Pomdp;
+
+/// What [`solve`] computed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TextbookSolution {
+    /// `Γ`: one alpha vector per belief point, in the set's order.
+    pub alpha_vectors: Vec<AlphaVector>,
+    /// Number of backups performed.
+    pub iterations: usize,
+    /// Whether the stopping rule fired.
+    pub converged: bool,
+    /// The last relative L1 change of the points' values.
+    pub relative_change: f64,
+    /// `V(b) = α^b · b` at each belief point.
+    pub values: Vec<f64>,
+}
+
+/// Lowest index among the maximisers, scores within
+/// [`TIE_TOLERANCE`](crate::pbvi::TIE_TOLERANCE) of the maximum counting as
+/// maximisers (numpy's `argmax`, made robust to rounding).
+fn argmax(xs: impl IntoIterator<Item = f64>) -> usize {
+    let xs: Vec<f64> = xs.into_iter().collect();
+    let max = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let threshold = max - TIE_TOLERANCE * max.abs().max(1.0);
+    xs.iter().position(|&x| x >= threshold).unwrap_or(0)
+}
+
+fn dot(alpha: &[f64], b: &[f64]) -> f64 {
+    alpha
+        .iter()
+        .zip(b)
+        .filter(|&(_, &p)| p != 0.0)
+        .map(|(x, p)| x * p)
+        .sum()
+}
+
+/// Runs textbook PBVI (see the module documentation).
+pub fn solve(
+    model: &Pomdp,
+    beliefs: &BeliefSet,
+    config: &PbviConfig,
+) -> Result<TextbookSolution, PbviError> {
+    config.validate()?;
+    beliefs.validate_for(model)?;
+    let (n_s, n_a, n_o) = (model.n_states(), model.n_actions(), model.n_observations());
+    let gamma = model.gamma();
+    // O(s', a, ω) as dense tables, indexed [a][s'][ω].
+    let observation: Vec<Vec<Vec<f64>>> = (0..n_a)
+        .map(|a| {
+            (0..n_s)
+                .map(|s_next| model.observation_matrix(a).dense_row(s_next))
+                .collect()
+        })
+        .collect();
+    let v0 = initial_alpha_value(model);
+    let mut gamma_prev: Vec<Vec<f64>> = vec![vec![v0; n_s]];
+    let mut alpha_vectors = Vec::new();
+    let mut values_old: Vec<f64> = beliefs
+        .points()
+        .iter()
+        .map(|b| dot(&gamma_prev[0], b))
+        .collect();
+    let mut values = values_old.clone();
+    let (mut iterations, mut converged, mut relative_change) = (0, false, f64::INFINITY);
+    while iterations < config.max_iterations {
+        iterations += 1;
+        // Step 1: α^{a,*}(s) = R(s, a).
+        let alpha_star: Vec<Vec<f64>> = (0..n_a)
+            .map(|a| (0..n_s).map(|s| model.reward(s, a)).collect())
+            .collect();
+        // Step 2: α^{a,ω}(s) = γ Σ_{s'} O(s', a, ω) T(s, a, s') α(s') for
+        // every α ∈ Γ_{t-1}; indexed [a][ω][k][s].
+        let gamma_ao: Vec<Vec<Vec<Vec<f64>>>> = (0..n_a)
+            .map(|a| {
+                (0..n_o)
+                    .map(|o| {
+                        gamma_prev
+                            .iter()
+                            .map(|alpha| {
+                                (0..n_s)
+                                    .map(|s| {
+                                        let (cols, probs) = model.transition_row(s, a);
+                                        let sum: f64 = cols
+                                            .iter()
+                                            .zip(probs)
+                                            .map(|(&s_next, &t)| {
+                                                let s_next = s_next as usize;
+                                                observation[a][s_next][o] * t * alpha[s_next]
+                                            })
+                                            .sum();
+                                        gamma * sum
+                                    })
+                                    .collect()
+                            })
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        alpha_vectors.clear();
+        for (i, b) in beliefs.points().iter().enumerate() {
+            // Step 3: α^{b,a} = α^{a,*} + Σ_ω argmax_{α ∈ Γ^{a,ω}} α · b.
+            let alpha_ba: Vec<Vec<f64>> = (0..n_a)
+                .map(|a| {
+                    let mut v = alpha_star[a].clone();
+                    for set in &gamma_ao[a] {
+                        let k = argmax(set.iter().map(|alpha| dot(alpha, b)));
+                        for (x, y) in v.iter_mut().zip(&set[k]) {
+                            *x += y;
+                        }
+                    }
+                    v
+                })
+                .collect();
+            // Step 4: α^b = argmax_{a} α^{b,a} · b.
+            let a = argmax(alpha_ba.iter().map(|alpha| dot(alpha, b)));
+            values[i] = dot(&alpha_ba[a], b);
+            alpha_vectors.push(AlphaVector {
+                action: a,
+                values: alpha_ba[a].clone(),
+            });
+        }
+        // Step 5: Γ_t = ∪_b α^b.
+        gamma_prev = alpha_vectors
+            .iter()
+            .map(|alpha| alpha.values.clone())
+            .collect();
+        relative_change = relative_l1_change(&values_old, &values);
+        values_old.clone_from(&values);
+        if relative_change < config.epsilon {
+            converged = true;
+            break;
+        }
+    }
+    Ok(TextbookSolution {
+        alpha_vectors,
+        iterations,
+        converged,
+        relative_change,
+        values,
+    })
+}

@@ -1,0 +1,339 @@
+//! PBVI (`shared::pbvi`) against known values, the paper's run and the
+//! textbook reference (`shared::textbook::pbvi`).
+
+#![allow(clippy::unwrap_used)]
+
+#[path = "support/paper_grid.rs"]
+mod paper_grid;
+
+use proptest::prelude::*;
+use shared::pbvi::{self, BeliefSet, PbviConfig, Policy, PolicyError, Solution};
+use shared::pomdp::{Pomdp, PomdpBuilder};
+use shared::problems::tiger;
+use shared::rng::{Stream, stream_rng};
+use shared::textbook;
+
+fn uniform(n: usize) -> Vec<f64> {
+    vec![1.0 / n as f64; n]
+}
+
+fn one_hot(n: usize, s: usize) -> Vec<f64> {
+    let mut b = vec![0.0; n];
+    b[s] = 1.0;
+    b
+}
+
+/// Tiger's sampled belief set: 100 uniform points (seed 7) plus the 2 corners.
+fn tiger_beliefs() -> BeliefSet {
+    let mut rng = stream_rng(7, Stream::BeliefSampling, 0, 0, 0);
+    BeliefSet::uniform(2, 100, &mut rng).with_corners()
+}
+
+/// Checks the optimised solve against the textbook one: same iteration count,
+/// values at every point within 1e-9, and the same action at every point.
+fn assert_matches_textbook(model: &Pomdp, beliefs: &BeliefSet, config: &PbviConfig) -> Solution {
+    let fast = pbvi::solve(model, beliefs, config).unwrap();
+    let slow = textbook::pbvi::solve(model, beliefs, config).unwrap();
+    assert_eq!(fast.iterations, slow.iterations);
+    assert_eq!(fast.converged, slow.converged);
+    let reference = pbvi::policy_from_alpha_vectors(model, slow.alpha_vectors.clone()).unwrap();
+    for (i, b) in beliefs.points().iter().enumerate() {
+        assert!(
+            (fast.values[i] - slow.values[i]).abs() <= 1e-9,
+            "point {i}: {} vs textbook {}",
+            fast.values[i],
+            slow.values[i]
+        );
+        assert!((fast.policy.value(b) - reference.value(b)).abs() <= 1e-9);
+        assert_eq!(slow.alpha_vectors[i].action, reference.action(b));
+        assert_eq!(
+            fast.policy.action(b),
+            reference.action(b),
+            "action at point {i}"
+        );
+    }
+    fast
+}
+
+// Tiger (Kaelbling, Littman, Cassandra 1998).
+
+#[test]
+fn tiger_converges_to_the_known_value_with_a_sampled_belief_set() {
+    // 100 uniform beliefs + 2 corners, epsilon 1e-9, at most 1000 backups.
+    let model = tiger();
+    let config = PbviConfig {
+        epsilon: 1e-9,
+        max_iterations: 1000,
+        prune: true,
+    };
+    let solution = pbvi::solve(&model, &tiger_beliefs(), &config).unwrap();
+    let v = solution.policy.value(&uniform(2));
+    assert!((v - 19.37).abs() < 1e-2, "V(uniform) = {v}");
+    assert!(solution.converged);
+    assert_eq!(
+        solution.policy.action(&uniform(2)),
+        shared::problems::LISTEN
+    );
+}
+
+#[test]
+fn tiger_with_the_authors_stopping_rule_stops_far_short() {
+    // Same belief set, epsilon 1e-3 and 100 backups: the values are still
+    // rising from Γ_0 = -2000 (γ^100 · 2000 ≈ 12) when the cap stops the run,
+    // and the relative change is still about 0.07.
+    let model = tiger();
+    let solution = pbvi::solve(&model, &tiger_beliefs(), &PbviConfig::authors()).unwrap();
+    let v = solution.policy.value(&uniform(2));
+    assert_eq!((solution.iterations, solution.converged), (100, false));
+    assert!(solution.relative_change > 1e-3);
+    assert!((v - 7.41).abs() < 1e-2, "V(uniform) = {v}");
+}
+
+#[test]
+fn tiger_with_one_hot_beliefs_alone_cannot_reach_the_known_value() {
+    let model = tiger();
+    let config = PbviConfig {
+        epsilon: 1e-9,
+        max_iterations: 1000,
+        prune: true,
+    };
+    let solution = pbvi::solve(&model, &BeliefSet::one_hot(2), &config).unwrap();
+    let v = solution.policy.value(&uniform(2));
+    // The corners alone never see the value of listening: about -58.1.
+    assert!((v + 58.11).abs() < 1e-2, "V(uniform) = {v}");
+}
+
+#[test]
+fn tiger_matches_the_textbook() {
+    let model = tiger();
+    for config in [
+        PbviConfig::authors(),
+        PbviConfig {
+            epsilon: 1e-6,
+            max_iterations: 300,
+            prune: false,
+        },
+    ] {
+        assert_matches_textbook(&model, &tiger_beliefs(), &config);
+    }
+}
+
+// The paper's problem, as the authors ran it.
+
+#[test]
+fn paper_problem_reproduces_the_authors_run() {
+    let model = paper_grid::paper_grid();
+    let beliefs = BeliefSet::one_hot(64);
+    let solution = pbvi::solve(&model, &beliefs, &PbviConfig::authors()).unwrap();
+    assert_eq!(solution.iterations, 100);
+    assert!(!solution.converged);
+    let policy = &solution.policy;
+    assert!((policy.value(&one_hot(64, 0)) - 43.10).abs() < 1e-2);
+    // Staying on the goal from Γ_0 = -100 for 100 backups.
+    let exact = 200.0 - 300.0 * 0.95f64.powi(100);
+    assert!((policy.value(&one_hot(64, 63)) - exact).abs() < 1e-9);
+    assert!((exact - 198.22).abs() < 1e-2);
+    let mut counts = [0; 5];
+    for s in 0..64 {
+        counts[policy.action(&one_hot(64, s))] += 1;
+    }
+    assert_eq!(
+        counts,
+        [33, 31, 0, 0, 0],
+        "greedy actions at the one-hot beliefs"
+    );
+    assert_eq!(
+        policy.action(&uniform(64)),
+        1,
+        "right at the uniform belief"
+    );
+}
+
+#[test]
+fn paper_problem_matches_the_textbook() {
+    let model = paper_grid::paper_grid();
+    assert_matches_textbook(&model, &BeliefSet::one_hot(64), &PbviConfig::authors());
+}
+
+#[test]
+fn pruning_does_not_change_the_result() {
+    let model = paper_grid::paper_grid();
+    let mut rng = stream_rng(3, Stream::BeliefSampling, 0, 0, 0);
+    let sets = [
+        BeliefSet::one_hot(64),
+        BeliefSet::uniform(64, 20, &mut rng).with_corners(),
+    ];
+    for beliefs in &sets {
+        let config = PbviConfig {
+            max_iterations: 40,
+            ..PbviConfig::authors()
+        };
+        let pruned = pbvi::solve(&model, beliefs, &config).unwrap();
+        let unpruned = pbvi::solve(
+            &model,
+            beliefs,
+            &PbviConfig {
+                prune: false,
+                ..config
+            },
+        )
+        .unwrap();
+        assert_eq!(pruned.values, unpruned.values);
+        assert_eq!(pruned.iterations, unpruned.iterations);
+        assert!(pruned.policy.alpha_vectors().len() <= unpruned.policy.alpha_vectors().len());
+        for b in beliefs.points() {
+            assert_eq!(pruned.policy.action(b), unpruned.policy.action(b));
+            assert_eq!(pruned.policy.value(b), unpruned.policy.value(b));
+        }
+    }
+}
+
+#[test]
+fn values_are_the_policy_values_at_the_points() {
+    let model = tiger();
+    let beliefs = tiger_beliefs();
+    let solution = pbvi::solve(&model, &beliefs, &PbviConfig::authors()).unwrap();
+    for (b, v) in beliefs.points().iter().zip(&solution.values) {
+        assert!((solution.policy.value(b) - v).abs() <= 1e-9);
+    }
+}
+
+// Random small POMDPs.
+
+/// A random POMDP from a seed: dense random rows, some exact zeros, rewards
+/// in [-10, 10] rounded to integers so that exact ties happen.
+fn random_pomdp(seed: u64, n_s: usize, n_a: usize, n_o: usize) -> Pomdp {
+    use rand::Rng;
+    let mut rng = stream_rng(seed, Stream::Test, 0, 0, 0);
+    let draw_row = |n: usize, rng: &mut shared::rng::ChaCha8Rng| -> Vec<f64> {
+        let mut row: Vec<f64> = (0..n)
+            .map(|_| {
+                if rng.next_u32() % 3 == 0 {
+                    0.0
+                } else {
+                    f64::from(rng.next_u32() % 8 + 1)
+                }
+            })
+            .collect();
+        if row.iter().all(|&x| x == 0.0) {
+            row[0] = 1.0;
+        }
+        let sum: f64 = row.iter().sum();
+        row.iter().map(|x| x / sum).collect()
+    };
+    let mut m = PomdpBuilder::new(n_s, n_a, n_o);
+    for a in 0..n_a {
+        for s in 0..n_s {
+            for (s_next, p) in draw_row(n_s, &mut rng).into_iter().enumerate() {
+                m.transition(s, a, s_next, p);
+            }
+            for (o, p) in draw_row(n_o, &mut rng).into_iter().enumerate() {
+                m.observation(s, a, o, p);
+            }
+            m.reward(s, a, f64::from(rng.next_u32() % 21) - 10.0);
+        }
+    }
+    m.gamma(0.9);
+    m.build().unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 48,
+        rng_algorithm: proptest::test_runner::RngAlgorithm::ChaCha,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
+
+    #[test]
+    fn random_pomdps_match_the_textbook(
+        seed in any::<u64>(),
+        n_s in 1usize..6,
+        n_a in 1usize..4,
+        n_o in 1usize..5,
+        n_points in 1usize..12,
+        prune in any::<bool>(),
+    ) {
+        let model = random_pomdp(seed, n_s, n_a, n_o);
+        let mut rng = stream_rng(seed, Stream::BeliefSampling, 0, 0, 0);
+        let beliefs = BeliefSet::uniform(n_s, n_points, &mut rng).with_corners();
+        let config = PbviConfig { epsilon: 1e-6, max_iterations: 60, prune };
+        assert_matches_textbook(&model, &beliefs, &config);
+    }
+}
+
+// Saving and loading.
+
+#[test]
+fn policy_round_trips_through_bytes_and_files() {
+    let model = tiger();
+    let policy = pbvi::solve(&model, &tiger_beliefs(), &PbviConfig::authors())
+        .unwrap()
+        .policy;
+    let bytes = policy.save();
+    assert_eq!(Policy::load(&bytes, &model).unwrap(), policy);
+
+    let path = std::env::temp_dir().join(format!("pbvi-policy-{}.bin", std::process::id()));
+    policy.save_to_path(&path).unwrap();
+    assert_eq!(Policy::load_from_path(&path, &model).unwrap(), policy);
+    std::fs::remove_file(&path).unwrap();
+    let err = Policy::load_from_path(&path, &model).unwrap_err();
+    assert!(err.to_string().contains(&path.display().to_string()));
+}
+
+#[test]
+fn loading_a_policy_for_another_model_is_an_error() {
+    let model = tiger();
+    let bytes = pbvi::solve(&model, &tiger_beliefs(), &PbviConfig::authors())
+        .unwrap()
+        .policy
+        .save();
+    let other = random_pomdp(1, 2, 3, 2);
+    let err = Policy::load(&bytes, &other).unwrap_err();
+    assert!(matches!(
+        err,
+        PolicyError::WrongModel {
+            what: "fingerprint",
+            ..
+        }
+    ));
+    let message = err.to_string();
+    assert!(
+        message.contains("another model") && message.contains("recompute"),
+        "{message}"
+    );
+    let err = Policy::load(&bytes, &paper_grid::paper_grid()).unwrap_err();
+    assert!(matches!(
+        err,
+        PolicyError::WrongModel { what: "states", .. }
+    ));
+}
+
+#[test]
+fn corrupt_or_truncated_bytes_are_errors() {
+    let model = tiger();
+    let bytes = pbvi::solve(&model, &tiger_beliefs(), &PbviConfig::authors())
+        .unwrap()
+        .policy
+        .save();
+    assert!(matches!(
+        Policy::load(b"hello", &model),
+        Err(PolicyError::NotAPolicy)
+    ));
+    for len in [10, 26, bytes.len() - 1] {
+        let err = Policy::load(&bytes[..len], &model).unwrap_err();
+        assert!(matches!(err, PolicyError::Corrupt(_)), "{len}: {err}");
+    }
+    let mut flipped = bytes.clone();
+    let last = flipped.len() - 3;
+    flipped[last] ^= 0x10;
+    let err = Policy::load(&flipped, &model).unwrap_err();
+    assert!(err.to_string().contains("corrupt"), "{err}");
+    let mut future = bytes;
+    future[8] = 99;
+    assert!(matches!(
+        Policy::load(&future, &model),
+        Err(PolicyError::UnsupportedVersion { found: 99, .. })
+    ));
+}
