@@ -493,3 +493,38 @@ impl JointReadings {
         self.len += 1;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_binary_symmetric_channel_by_hand() {
+        // Uniform binary state, reading flips with 0.1: I = ln 2 − H(0.1).
+        let src = Source::from_rows(&[vec![0.9, 0.1], vec![0.1, 0.9]]).unwrap();
+        let h01 = -(0.1f64 * 0.1f64.ln() + 0.9 * 0.9f64.ln());
+        let expect = 2f64.ln() - h01;
+        let b = [0.5, 0.5];
+        assert!((mutual_information(&b, &[&src]) - expect).abs() < 1e-15);
+        assert!((JointReadings::new(&b).value_with(&src) - expect).abs() < 1e-15);
+        assert!((conditional_entropy(&b, &[&src]) - h01).abs() < 1e-15);
+        // A certain belief learns nothing; the empty set gives nothing.
+        assert!(mutual_information(&[1.0, 0.0], &[&src, &src]) < 1e-15);
+        assert_eq!(mutual_information(&b, &[]), 0.0);
+    }
+
+    #[test]
+    fn pushing_keeps_only_possible_joint_readings() {
+        // A perfect sensor: after one push, two classes remain (of 2); after
+        // a second copy, still two (the mixed readings are impossible).
+        let src = Source::from_rows(&[vec![1.0, 0.0], vec![0.0, 1.0]]).unwrap();
+        let mut joint = JointReadings::new(&[0.5, 0.5]);
+        joint.push(&src);
+        joint.push(&src);
+        assert_eq!(joint.n_classes(), 2);
+        assert_eq!(joint.len(), 2);
+        assert!((joint.value() - 2f64.ln()).abs() < 1e-15);
+        let other = Source::from_rows(&[vec![1.0, 0.0, 0.5], vec![0.0, 1.0, 0.5]]).unwrap();
+        assert!(joint.value_with(&other).is_nan());
+    }
+}

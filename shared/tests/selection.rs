@@ -563,18 +563,3 @@ fn bad_inputs_are_errors_not_panics() {
     );
     assert!(greedy_select(&b, &[], 1.0, 1.0).unwrap().chosen.is_empty());
 }
-
-#[test]
-fn print_paper_pair() {
-    let world = GridWorld::new(&Scenario::paper()).unwrap();
-    let sources = world.uav_sources_at(0);
-    let b = vec![1.0 / 64.0; 64];
-    let cands = candidates(&sources, &[1.0; 12]);
-    let g = greedy_select(&b, &cands, 2.0, 1.0).unwrap();
-    let opt = optimal_select(&b, &cands, 2.0).unwrap();
-    let singles: Vec<f64> = (0..12).map(|i| JointReadings::new(&b).value_with(&sources[i])).collect();
-    eprintln!("greedy {:?} {} opt {:?} {} singles {:?}", g.chosen, g.mutual_information, opt.chosen, opt.mutual_information, singles);
-    let mut j = JointReadings::new(&b); j.push(&sources[0]);
-    let pairs: Vec<f64> = (0..12).map(|i| j.value_with(&sources[i])).collect();
-    eprintln!("pairs {pairs:?}");
-}
