@@ -1,5 +1,6 @@
-//! The orchestrator process: it owns the experiment (scenario, true robot
-//! state, episodes). For now it prints and checks scenario files.
+//! The orchestrator: it owns the experiment (scenario, true robot state,
+//! episodes). For now it runs episodes in one process (`simulate`, the
+//! default) and prints and checks scenario files (`scenario`).
 
 use std::io::Write;
 use std::process::ExitCode;
@@ -10,11 +11,16 @@ use shared::scenario::{Scenario, ScenarioError};
 
 mod cli;
 
+mod simulate;
+
 use cli::{Cli, Command, ScenarioArgs};
 
 fn main() -> ExitCode {
     match run() {
         Ok(code) => code,
+        // A closed pipe (`orchestrator | head`) is the reader's choice, not
+        // an error.
+        Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("orchestrator: error: {err:#}");
             ExitCode::from(2)
@@ -22,11 +28,21 @@ fn main() -> ExitCode {
     }
 }
 
+fn is_broken_pipe(err: &anyhow::Error) -> bool {
+    err.chain().any(|cause| {
+        cause
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
 fn run() -> anyhow::Result<ExitCode> {
     // Bad flags exit with clap's usage message and code 2.
     let cli = Cli::parse();
     match cli.command {
-        Command::Scenario(args) => scenario(&args),
+        Some(Command::Scenario(args)) => scenario(&args),
+        Some(Command::Simulate(args)) => simulate::run(&args),
+        None => simulate::run(&cli::SimulateArgs::default()),
     }
 }
 

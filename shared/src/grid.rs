@@ -34,7 +34,10 @@ use crate::scenario::{
 use crate::source::Source;
 
 /// The robot's actions. "up" is `+width` (row + 1), "right" is `+1`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
 #[repr(u8)]
 pub enum Action {
     /// Row + 1.

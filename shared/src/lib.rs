@@ -37,6 +37,7 @@ assert!(both >= one && one > 0.0);
 #![deny(missing_docs)]
 
 pub mod belief;
+pub mod episode;
 pub mod grid;
 pub mod limits;
 pub mod mi;

@@ -133,7 +133,9 @@ impl fmt::Display for Table {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ModelError {
     /// The model has no states, actions or observations.
-    #[error("the model needs at least one state, one action and one observation (got {states} states, {actions} actions, {observations} observations)")]
+    #[error(
+        "the model needs at least one state, one action and one observation (got {states} states, {actions} actions, {observations} observations)"
+    )]
     Empty {
         /// |S|
         states: usize,
@@ -153,7 +155,9 @@ pub enum ModelError {
         len: usize,
     },
     /// A probability is not in `[0, 1]` (or is not a number).
-    #[error("{table} has probability {value} at state {state}, action {action}, column {column}: probabilities must lie in [0, 1]")]
+    #[error(
+        "{table} has probability {value} at state {state}, action {action}, column {column}: probabilities must lie in [0, 1]"
+    )]
     Probability {
         /// The table.
         table: Table,
@@ -167,7 +171,9 @@ pub enum ModelError {
         value: f64,
     },
     /// A row does not sum to 1.
-    #[error("{table} row of state {state}, action {action} sums to {sum}, not 1 (tolerance {ROW_SUM_TOLERANCE:e})")]
+    #[error(
+        "{table} row of state {state}, action {action} sums to {sum}, not 1 (tolerance {ROW_SUM_TOLERANCE:e})"
+    )]
     RowSum {
         /// The table.
         table: Table,
@@ -295,7 +301,10 @@ impl Pomdp {
 
     /// `max_{s,a} R(s, a)`.
     pub fn max_reward(&self) -> f64 {
-        self.reward.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        self.reward
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 
     /// A 64-bit digest of the whole model (sizes, `T`, `O`, `R`, `γ`, `b_0`),
@@ -324,6 +333,9 @@ impl Pomdp {
     }
 }
 
+/// Per-action, per-row `(column, probability)` triplets, before compression.
+type RowsPerAction = Vec<Vec<Vec<(u32, f64)>>>;
+
 /// Collects the entries of a [`Pomdp`] and validates them in [`build`](Self::build).
 ///
 /// Entries given twice are summed; entries never given are 0.
@@ -332,8 +344,8 @@ pub struct PomdpBuilder {
     n_states: usize,
     n_actions: usize,
     n_observations: usize,
-    transition: Vec<Vec<Vec<(u32, f64)>>>,
-    observation: Option<Vec<Vec<Vec<(u32, f64)>>>>,
+    transition: RowsPerAction,
+    observation: Option<RowsPerAction>,
     observation_shared: Vec<Vec<(u32, f64)>>,
     reward: Vec<f64>,
     gamma: f64,
@@ -362,7 +374,8 @@ impl PomdpBuilder {
 
     fn check(&mut self, what: &'static str, index: usize, len: usize) -> bool {
         if index >= len {
-            self.error.get_or_insert(ModelError::IndexOutOfRange { what, index, len });
+            self.error
+                .get_or_insert(ModelError::IndexOutOfRange { what, index, len });
             false
         } else {
             true
@@ -641,7 +654,10 @@ mod tests {
         assert_eq!(b.build().unwrap_err(), ModelError::Gamma(1.0));
         let mut b = two_state();
         b.reward(0, 0, f64::NAN);
-        assert!(matches!(b.build(), Err(ModelError::Reward { state: 0, .. })));
+        assert!(matches!(
+            b.build(),
+            Err(ModelError::Reward { state: 0, .. })
+        ));
         let mut b = two_state();
         b.initial_belief(vec![0.7, 0.7]);
         assert!(matches!(b.build(), Err(ModelError::InitialBelief(_))));

@@ -1,0 +1,118 @@
+//! `orchestrator simulate`: episodes in one process, with the same `shared`
+//! code the robot, UAV and orchestrator processes run.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context;
+use shared::episode::{self, EpisodeTrace};
+use shared::grid::GridWorld;
+use shared::scenario::Scenario;
+
+use crate::cli::SimulateArgs;
+
+/// Plans, runs the episodes and prints one summary line per episode and a
+/// total.
+pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
+    let scenario = match &args.scenario {
+        Some(path) => Scenario::load(path)?,
+        None => Scenario::paper(),
+    };
+    for warning in scenario.warnings() {
+        eprintln!("orchestrator: warning: {warning}");
+    }
+    let budget = args.budget.unwrap_or(scenario.budget);
+    let grid = GridWorld::new(&scenario)?;
+    let mut out = std::io::stdout().lock();
+    let started = Instant::now();
+    let solution = episode::plan(&grid).context("planning the policy with PBVI")?;
+    writeln!(
+        out,
+        "planned: PBVI on {:?} beliefs, {} iterations{}, {} alpha vectors, {:.1} ms",
+        scenario.planning.beliefs,
+        solution.iterations,
+        if solution.converged {
+            " (converged)"
+        } else {
+            " (iteration limit)"
+        },
+        solution.policy.alpha_vectors().len(),
+        started.elapsed().as_secs_f64() * 1e3
+    )?;
+    writeln!(
+        out,
+        "run: seed {}, policy {}, budget {budget}, {} episode(s), in one process",
+        args.seed, args.policy, args.episodes
+    )?;
+    let mut trace_out = match &args.trace {
+        Some(path) => {
+            Some(BufWriter::new(File::create(path).with_context(|| {
+                format!("creating trace file {}", path.display())
+            })?))
+        }
+        None => None,
+    };
+    let mut returns = Vec::new();
+    for e in 0..args.episodes {
+        let trace =
+            episode::run_episode(&grid, &solution.policy, args.policy, budget, args.seed, e)?;
+        print_summary(&mut out, &trace)?;
+        if let Some(out) = trace_out.as_mut() {
+            write_trace(out, &trace).context("writing the trace")?;
+        }
+        returns.push(trace.discounted_return);
+    }
+    if let Some(mut out) = trace_out {
+        out.flush().context("writing the trace")?;
+    }
+    if returns.len() > 1 {
+        let n = returns.len() as f64;
+        let mean = returns.iter().sum::<f64>() / n;
+        let var = returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        writeln!(
+            out,
+            "mean discounted return {mean:.3} +- {:.3} (standard error over {} episodes)",
+            (var / n).sqrt(),
+            returns.len()
+        )?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_summary(out: &mut impl Write, trace: &EpisodeTrace) -> std::io::Result<()> {
+    let steps = trace.steps.len();
+    let asked: usize = trace.steps.iter().map(|s| s.asked.len()).sum();
+    let spent: f64 = trace.steps.iter().map(|s| s.spent).sum();
+    writeln!(
+        out,
+        "episode {}: return {:.3}, {steps} steps, goal {}, UAVs asked per step {:.2}, budget spent {spent} ({:.2} per step), refusals 0, final belief entropy {:.3} nats",
+        trace.episode,
+        trace.discounted_return,
+        if trace.reached_goal {
+            "reached"
+        } else {
+            "not reached"
+        },
+        asked as f64 / steps.max(1) as f64,
+        spent / steps.max(1) as f64,
+        trace
+            .steps
+            .last()
+            .map_or(trace.initial_entropy, |s| s.entropy),
+    )
+}
+
+/// One JSON object per step.
+fn write_trace(out: &mut impl Write, trace: &EpisodeTrace) -> anyhow::Result<()> {
+    for step in &trace.steps {
+        let line = serde_json::json!({
+            "seed": trace.seed,
+            "episode": trace.episode,
+            "step": step,
+        });
+        writeln!(out, "{line}")?;
+    }
+    Ok(())
+}

@@ -1,0 +1,472 @@
+//! One episode of the paper's experiment, as pure functions of a seed.
+//!
+//! The step (scenario.md, "One step") is split by who owns each part, so that
+//! the processes and the in-process [`run_episode`] call the very same code:
+//!
+//! | part | owner | here |
+//! | --- | --- | --- |
+//! | the true cell, motion, reward, own reading | orchestrator | [`World`] |
+//! | belief, action, selection, folding readings | robot | [`Robot`] |
+//! | a UAV's reading of the true cell | uav-swarm | [`uav_reading`] |
+//!
+//! Every draw comes from [`stream_rng`] keyed by `(seed, stream, id, episode,
+//! step)`, so a run is a function of its seed alone.
+//!
+//! **Step numbering.** Step `t` (from 0) starts from belief `b_t` and true
+//! cell `s_t`; the robot acts `a_t = π(b_t)`; the world moves to `s_{t+1}` and
+//! earns `R(s_t)`; the own reading and the UAV readings are of `s_{t+1}`; the
+//! UAVs are at their step-`t` positions; the belief after all of step `t`'s
+//! updates is `b_{t+1}`. The step that reaches the goal is completed, then the
+//! episode ends with `t_end = t + 1`; otherwise `t_end = horizon`.
+//!
+//! **Return.** `Σ_{t < t_end} γ^t R(s_t) + γ^{t_end} R(s_{t_end})`.
+
+use crate::belief::{Belief, BeliefError};
+use crate::grid::{Action, GridWorld};
+use crate::pbvi::{self, BeliefSet, PbviConfig, PbviError, Policy, Solution};
+use crate::rng::{Stream, stream_rng, uniform01};
+use crate::scenario::PlanningBeliefs;
+use crate::select::{Candidate, SelectError, SelectionPolicy, total_cost};
+use crate::source::Source;
+
+/// Solves the scenario's POMDP with the scenario's planning settings
+/// (`planning` in the scenario file).
+pub fn plan(grid: &GridWorld) -> Result<Solution, PbviError> {
+    let planning = &grid.scenario().planning;
+    let n = grid.n_cells();
+    let beliefs = match planning.beliefs {
+        PlanningBeliefs::OneHot => BeliefSet::one_hot(n),
+        PlanningBeliefs::Uniform { count, seed } => {
+            let mut rng = stream_rng(seed, Stream::BeliefSampling, 0, 0, 0);
+            BeliefSet::uniform(n, count, &mut rng)
+        }
+    };
+    let config = PbviConfig {
+        epsilon: planning.epsilon,
+        max_iterations: planning.max_iterations,
+        prune: true,
+    };
+    pbvi::solve(grid.pomdp(), &beliefs, &config)
+}
+
+/// What the world reports after the robot's action.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transition {
+    /// `s_t`, the cell the action was taken in.
+    pub cell: usize,
+    /// `s_{t+1}`.
+    pub next_cell: usize,
+    /// `R(s_t)`.
+    pub reward: f64,
+    /// The robot's own reading of `s_{t+1}`.
+    pub own_reading: usize,
+    /// Whether `s_{t+1}` is the goal.
+    pub reached_goal: bool,
+}
+
+/// The ground truth of one episode: the orchestrator's side of a step.
+#[derive(Clone, Debug)]
+pub struct World<'g> {
+    grid: &'g GridWorld,
+    seed: u64,
+    episode: u64,
+    t: usize,
+    cell: usize,
+    discounted: f64,
+    discount: f64,
+}
+
+impl<'g> World<'g> {
+    /// Episode `episode` of the run with `seed`, at the scenario's start cell.
+    pub fn new(grid: &'g GridWorld, seed: u64, episode: u64) -> Self {
+        World {
+            grid,
+            seed,
+            episode,
+            t: 0,
+            cell: grid.start(),
+            discounted: 0.0,
+            discount: 1.0,
+        }
+    }
+
+    /// The step counter `t`.
+    pub fn t(&self) -> usize {
+        self.t
+    }
+
+    /// The true cell `s_t`.
+    pub fn cell(&self) -> usize {
+        self.cell
+    }
+
+    /// `Σ_{τ < t} γ^τ R(s_τ)` so far.
+    pub fn discounted_reward(&self) -> f64 {
+        self.discounted
+    }
+
+    /// Steps 2 and 3 of the step: the true move `s_{t+1} ~ T(s_t, a_t, ·)`,
+    /// the reward `R(s_t)` and the robot's own reading of `s_{t+1}`.
+    pub fn step(&mut self, action: Action) -> Transition {
+        let (seed, episode, t) = (self.seed, self.episode, self.t as u64);
+        let u_motion = uniform01(&mut stream_rng(seed, Stream::Motion, 0, episode, t));
+        let u_sensor = uniform01(&mut stream_rng(seed, Stream::RobotSensor, 0, episode, t));
+        let cell = self.cell;
+        let next_cell = self.grid.sample_motion(cell, action, u_motion);
+        let own_reading = self.grid.sample_robot_reading(next_cell, u_sensor);
+        let reward = self.grid.reward(cell);
+        self.discounted += self.discount * reward;
+        self.discount *= self.grid.pomdp().gamma();
+        self.cell = next_cell;
+        self.t += 1;
+        Transition {
+            cell,
+            next_cell,
+            reward,
+            own_reading,
+            reached_goal: next_cell == self.grid.goal(),
+        }
+    }
+
+    /// The episode's return once it has ended at `t_end = t`: the rewards so
+    /// far plus the terminal `γ^{t_end} R(s_{t_end})`.
+    pub fn episode_return(&self) -> f64 {
+        self.discounted + self.discount * self.grid.reward(self.cell)
+    }
+}
+
+/// A UAV's reading of the true cell `s_{t+1}` at step `t`, drawn from its own
+/// source with the stream of `(seed, UAV id, episode, t)`.
+pub fn uav_reading(
+    seed: u64,
+    uav_id: u32,
+    episode: u64,
+    t: usize,
+    source: &Source,
+    true_cell: usize,
+) -> usize {
+    let mut rng = stream_rng(
+        seed,
+        Stream::UavReading,
+        u64::from(uav_id),
+        episode,
+        t as u64,
+    );
+    source.reading_for_uniform(true_cell, uniform01(&mut rng))
+}
+
+/// The robot's side of a step: its belief, its plan and its perception
+/// policy.
+#[derive(Clone, Debug)]
+pub struct Robot<'p> {
+    grid: &'p GridWorld,
+    policy: &'p Policy,
+    selection: SelectionPolicy,
+    belief: Belief,
+    seed: u64,
+    episode: u64,
+}
+
+impl<'p> Robot<'p> {
+    /// A robot at the start of episode `episode`, with belief `b_0`.
+    pub fn new(
+        grid: &'p GridWorld,
+        policy: &'p Policy,
+        selection: SelectionPolicy,
+        seed: u64,
+        episode: u64,
+    ) -> Self {
+        Robot {
+            grid,
+            policy,
+            selection,
+            belief: Belief::initial(grid.pomdp()),
+            seed,
+            episode,
+        }
+    }
+
+    /// The current belief.
+    pub fn belief(&self) -> &Belief {
+        &self.belief
+    }
+
+    /// Step 1: `a_t`, the action of the best alpha vector at `b_t`.
+    pub fn act(&self) -> Action {
+        Action::from_index(self.policy.action(self.belief.as_slice())).unwrap_or(Action::Stop)
+    }
+
+    /// Step 3: equation (1) with the own reading. The robot's sensor gives
+    /// every cell a positive probability, so this cannot fail on the grid;
+    /// should it, the belief stays as it was and the error is returned.
+    pub fn observe_own(&mut self, action: Action, reading: usize) -> Result<(), BeliefError> {
+        self.belief
+            .update(self.grid.pomdp(), action.index(), reading)
+    }
+
+    /// Step 4: the sources to ask at step `t`, among `candidates`, within
+    /// `budget`. Random selection draws from the stream of `(seed, episode,
+    /// t)`, independent of the belief.
+    pub fn choose(
+        &self,
+        t: usize,
+        candidates: &[Candidate<'_>],
+        budget: f64,
+    ) -> Result<crate::select::Selection, SelectError> {
+        let mut rng = stream_rng(
+            self.seed,
+            Stream::RandomSelection,
+            0,
+            self.episode,
+            t as u64,
+        );
+        self.selection
+            .select(self.belief.as_slice(), candidates, budget, &mut rng)
+    }
+
+    /// Step 5: equation (4) with the readings `(source, reading)` received.
+    /// If one is impossible under the belief, none is applied.
+    pub fn fold_readings<'s>(
+        &mut self,
+        readings: impl IntoIterator<Item = (&'s Source, usize)>,
+    ) -> Result<(), BeliefError> {
+        self.belief
+            .fold_likelihoods(readings.into_iter().map(|(src, o)| src.likelihood(o)))
+    }
+}
+
+/// One step of a trace.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StepRecord {
+    /// `t`.
+    pub t: usize,
+    /// `s_t`.
+    pub cell: usize,
+    /// `a_t`.
+    pub action: Action,
+    /// `s_{t+1}`.
+    pub next_cell: usize,
+    /// `R(s_t)`.
+    pub reward: f64,
+    /// The robot's own reading of `s_{t+1}`.
+    pub own_reading: usize,
+    /// The UAV ids asked, in the order the policy picked them.
+    pub asked: Vec<u32>,
+    /// Their readings, in the same order.
+    pub readings: Vec<usize>,
+    /// Sum of the asked UAVs' costs.
+    pub spent: f64,
+    /// `I(s; ω^ι)` of the chosen set under the belief it was chosen on.
+    pub mutual_information: f64,
+    /// `H(b_{t+1})`, nats.
+    pub entropy: f64,
+}
+
+/// A whole episode.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpisodeTrace {
+    /// The run's seed.
+    pub seed: u64,
+    /// The episode number.
+    pub episode: u64,
+    /// The steps, in order.
+    pub steps: Vec<StepRecord>,
+    /// Whether the goal was reached.
+    pub reached_goal: bool,
+    /// The discounted return.
+    pub discounted_return: f64,
+    /// `H(b_0)`, nats.
+    pub initial_entropy: f64,
+}
+
+/// Why an in-process episode could not run.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum EpisodeError {
+    /// The selection policy rejected its input.
+    #[error("selection at step {t}: {source}")]
+    Select {
+        /// The step.
+        t: usize,
+        /// The cause.
+        source: SelectError,
+    },
+    /// A belief update failed.
+    #[error("belief update at step {t}: {source}")]
+    Belief {
+        /// The step.
+        t: usize,
+        /// The cause.
+        source: BeliefError,
+    },
+}
+
+/// Runs episode `episode` of the scenario in one process: the reference that
+/// the multi-process run must reproduce step for step.
+pub fn run_episode(
+    grid: &GridWorld,
+    policy: &Policy,
+    selection: SelectionPolicy,
+    budget: f64,
+    seed: u64,
+    episode: u64,
+) -> Result<EpisodeTrace, EpisodeError> {
+    let mut world = World::new(grid, seed, episode);
+    let mut robot = Robot::new(grid, policy, selection, seed, episode);
+    let initial_entropy = robot.belief().entropy();
+    let mut steps = Vec::new();
+    let mut reached_goal = false;
+    for t in 0..grid.scenario().horizon {
+        let action = robot.act();
+        let tr = world.step(action);
+        robot
+            .observe_own(action, tr.own_reading)
+            .map_err(|source| EpisodeError::Belief { t, source })?;
+        let candidates: Vec<Candidate<'_>> = (0..grid.uav_count())
+            .map(|k| Candidate {
+                source: grid.uav_source_at(k, t),
+                cost: grid.uav_cost(k),
+            })
+            .collect();
+        let chosen = robot
+            .choose(t, &candidates, budget)
+            .map_err(|source| EpisodeError::Select { t, source })?;
+        let readings: Vec<usize> = chosen
+            .chosen
+            .iter()
+            .map(|&k| {
+                uav_reading(
+                    seed,
+                    grid.uav_id(k),
+                    episode,
+                    t,
+                    candidates[k].source,
+                    tr.next_cell,
+                )
+            })
+            .collect();
+        robot
+            .fold_readings(
+                chosen
+                    .chosen
+                    .iter()
+                    .zip(&readings)
+                    .map(|(&k, &o)| (candidates[k].source, o)),
+            )
+            .map_err(|source| EpisodeError::Belief { t, source })?;
+        steps.push(StepRecord {
+            t,
+            cell: tr.cell,
+            action,
+            next_cell: tr.next_cell,
+            reward: tr.reward,
+            own_reading: tr.own_reading,
+            asked: chosen.chosen.iter().map(|&k| grid.uav_id(k)).collect(),
+            readings,
+            spent: total_cost(&candidates, &chosen.chosen),
+            mutual_information: chosen.mutual_information,
+            entropy: robot.belief().entropy(),
+        });
+        if tr.reached_goal {
+            reached_goal = true;
+            break;
+        }
+    }
+    Ok(EpisodeTrace {
+        seed,
+        episode,
+        steps,
+        reached_goal,
+        discounted_return: world.episode_return(),
+        initial_entropy,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    fn paper() -> (GridWorld, Policy) {
+        let grid = GridWorld::new(&Scenario::paper()).unwrap();
+        let policy = plan(&grid).unwrap().policy;
+        (grid, policy)
+    }
+
+    #[test]
+    fn the_return_follows_the_accounting_rule() {
+        let (grid, policy) = paper();
+        let greedy = SelectionPolicy::Greedy { beta: 1.0 };
+        for episode in 0..5 {
+            let trace = run_episode(&grid, &policy, greedy, 2.0, 11, episode).unwrap();
+            let gamma: f64 = 0.95;
+            let mut expect = 0.0;
+            for s in &trace.steps {
+                expect += gamma.powi(s.t as i32) * grid.reward(s.cell);
+            }
+            let last = trace.steps.last().unwrap();
+            let t_end = trace.steps.len();
+            expect += gamma.powi(t_end as i32) * grid.reward(last.next_cell);
+            assert!((trace.discounted_return - expect).abs() < 1e-12);
+            assert_eq!(trace.reached_goal, last.next_cell == grid.goal());
+            if !trace.reached_goal {
+                assert_eq!(t_end, 40);
+            }
+            // Consecutive steps chain: s_{t+1} of one is s_t of the next.
+            for w in trace.steps.windows(2) {
+                assert_eq!(w[0].next_cell, w[1].cell);
+            }
+            assert_eq!(trace.steps[0].cell, grid.start());
+        }
+    }
+
+    #[test]
+    fn one_seed_one_trace_and_episodes_differ() {
+        let (grid, policy) = paper();
+        let greedy = SelectionPolicy::Greedy { beta: 1.0 };
+        let a = run_episode(&grid, &policy, greedy, 2.0, 3, 0).unwrap();
+        let b = run_episode(&grid, &policy, greedy, 2.0, 3, 0).unwrap();
+        assert_eq!(a, b);
+        let c = run_episode(&grid, &policy, greedy, 2.0, 3, 1).unwrap();
+        assert_ne!(a.steps, c.steps);
+    }
+
+    #[test]
+    fn budgets_are_respected_and_none_asks_nobody() {
+        let (grid, policy) = paper();
+        for (policy_name, budget, most) in [
+            ("greedy", 2.0, 2),
+            ("greedy", 1.0, 1),
+            ("random-2", 2.0, 2),
+            ("none", 2.0, 0),
+            ("greedy", 0.0, 0),
+        ] {
+            let selection: SelectionPolicy = policy_name.parse().unwrap();
+            let trace = run_episode(&grid, &policy, selection, budget, 5, 0).unwrap();
+            for s in &trace.steps {
+                assert!(s.asked.len() <= most, "{policy_name}: {:?}", s.asked);
+                assert!(s.spent <= budget + 1e-9);
+                assert_eq!(s.asked.len(), s.readings.len());
+            }
+        }
+    }
+
+    #[test]
+    fn policies_on_one_seed_share_the_noise_until_their_paths_split() {
+        let (grid, policy) = paper();
+        let none = run_episode(&grid, &policy, SelectionPolicy::None, 2.0, 9, 0).unwrap();
+        let greedy = run_episode(
+            &grid,
+            &policy,
+            SelectionPolicy::Greedy { beta: 1.0 },
+            2.0,
+            9,
+            0,
+        )
+        .unwrap();
+        // Step 0 starts from the same belief, so the same action, the same
+        // motion draw and the same own reading.
+        assert_eq!(none.steps[0].action, greedy.steps[0].action);
+        assert_eq!(none.steps[0].next_cell, greedy.steps[0].next_cell);
+        assert_eq!(none.steps[0].own_reading, greedy.steps[0].own_reading);
+    }
+}
