@@ -826,6 +826,56 @@ fn score_class(alphas: &AlphaSet, support: &[usize], weights: &[f64], scores: &m
     }
 }
 
+/// `max_k Σ_j weights[j] α_k(rows[j])` without storing the scores: the same
+/// arithmetic, in the same order, as [`score_class`] then [`max_of`].
+#[inline(always)]
+fn fused_class_max<const J: usize>(rows: [&[f64]; J], weights: &[f64]) -> f64 {
+    let n = rows[0].len();
+    let rows = rows.map(|r| &r[..n]);
+    let mut w = [0.0; J];
+    w.copy_from_slice(&weights[..J]);
+    let mut lanes = [f64::NEG_INFINITY; 4];
+    let full = n - n % 4;
+    let score = |k: usize| {
+        let mut x = w[0] * rows[0][k];
+        for j in 1..J {
+            x += w[j] * rows[j][k];
+        }
+        x
+    };
+    let mut k = 0;
+    while k < full {
+        for (l, m) in lanes.iter_mut().enumerate() {
+            let x = score(k + l);
+            *m = if x > *m { x } else { *m };
+        }
+        k += 4;
+    }
+    let mut m = lanes[0].max(lanes[1]).max(lanes[2].max(lanes[3]));
+    for k in full..n {
+        let x = score(k);
+        m = if x > m { x } else { m };
+    }
+    m
+}
+
+/// `max_k Σ_j weights[j] α_k(support[j])`, fused for small supports.
+#[inline]
+fn class_max(alphas: &AlphaSet, support: &[usize], weights: &[f64], scores: &mut [f64]) -> f64 {
+    let row = |j: usize| alphas.state_row(support[j]);
+    match support.len() {
+        1 => fused_class_max([row(0)], weights),
+        2 => fused_class_max([row(0), row(1)], weights),
+        3 => fused_class_max([row(0), row(1), row(2)], weights),
+        4 => fused_class_max([row(0), row(1), row(2), row(3)], weights),
+        5 => fused_class_max([row(0), row(1), row(2), row(3), row(4)], weights),
+        _ => {
+            score_class(alphas, support, weights, scores);
+            max_of(scores)
+        }
+    }
+}
+
 /// `max_k scores[k]` (exact; in four lanes so that it vectorises).
 #[inline]
 fn max_of(scores: &[f64]) -> f64 {
@@ -893,8 +943,8 @@ pub fn solve(
                 for class in &pre.classes[pa.classes.clone()] {
                     if !class.impossible {
                         let weights = &pre.weights[class.weights.clone()];
-                        score_class(&alphas, support, weights, &mut scores);
-                        future += class.multiplicity * max_of(&scores);
+                        future +=
+                            class.multiplicity * class_max(&alphas, support, weights, &mut scores);
                     }
                 }
                 action_scores[a] = pa.reward + gamma * future;

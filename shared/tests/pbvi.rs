@@ -7,11 +7,18 @@
 mod paper_grid;
 
 use proptest::prelude::*;
+use shared::grid::GridWorld;
 use shared::pbvi::{self, BeliefSet, PbviConfig, Policy, PolicyError, Solution};
 use shared::pomdp::{Pomdp, PomdpBuilder};
 use shared::problems::tiger;
 use shared::rng::{Stream, stream_rng};
+use shared::scenario::Scenario;
 use shared::textbook;
+
+/// The paper's POMDP, from the embedded default scenario.
+fn paper_pomdp() -> Pomdp {
+    GridWorld::new(&Scenario::paper()).unwrap().pomdp().clone()
+}
 
 fn uniform(n: usize) -> Vec<f64> {
     vec![1.0 / n as f64; n]
@@ -122,7 +129,7 @@ fn tiger_matches_the_textbook() {
 
 #[test]
 fn paper_problem_reproduces_the_authors_run() {
-    let model = paper_grid::paper_grid();
+    let model = paper_pomdp();
     let beliefs = BeliefSet::one_hot(64);
     let solution = pbvi::solve(&model, &beliefs, &PbviConfig::authors()).unwrap();
     assert_eq!(solution.iterations, 100);
@@ -150,14 +157,45 @@ fn paper_problem_reproduces_the_authors_run() {
 }
 
 #[test]
+fn grid_world_builds_the_model_of_scenario_md() {
+    // `support/paper_grid.rs` follows scenario.md's rules independently.
+    let (ours, theirs) = (paper_grid::paper_grid(), paper_pomdp());
+    assert_eq!(
+        (ours.n_states(), ours.n_actions(), ours.n_observations()),
+        (
+            theirs.n_states(),
+            theirs.n_actions(),
+            theirs.n_observations()
+        )
+    );
+    assert_eq!(ours.gamma(), theirs.gamma());
+    for a in 0..5 {
+        for s in 0..64 {
+            assert_eq!(ours.reward(s, a), theirs.reward(s, a));
+            for x in 0..64 {
+                assert!((ours.transition(s, a, x) - theirs.transition(s, a, x)).abs() < 1e-12);
+                assert!((ours.observation(s, a, x) - theirs.observation(s, a, x)).abs() < 1e-12);
+            }
+        }
+    }
+    let config = PbviConfig::authors();
+    let beliefs = BeliefSet::one_hot(64);
+    let a = pbvi::solve(&ours, &beliefs, &config).unwrap();
+    let b = pbvi::solve(&theirs, &beliefs, &config).unwrap();
+    for (x, y) in a.values.iter().zip(&b.values) {
+        assert!((x - y).abs() < 1e-9);
+    }
+}
+
+#[test]
 fn paper_problem_matches_the_textbook() {
-    let model = paper_grid::paper_grid();
+    let model = paper_pomdp();
     assert_matches_textbook(&model, &BeliefSet::one_hot(64), &PbviConfig::authors());
 }
 
 #[test]
 fn pruning_does_not_change_the_result() {
-    let model = paper_grid::paper_grid();
+    let model = paper_pomdp();
     let mut rng = stream_rng(3, Stream::BeliefSampling, 0, 0, 0);
     let sets = [
         BeliefSet::one_hot(64),
@@ -303,7 +341,7 @@ fn loading_a_policy_for_another_model_is_an_error() {
         message.contains("another model") && message.contains("recompute"),
         "{message}"
     );
-    let err = Policy::load(&bytes, &paper_grid::paper_grid()).unwrap_err();
+    let err = Policy::load(&bytes, &paper_pomdp()).unwrap_err();
     assert!(matches!(
         err,
         PolicyError::WrongModel { what: "states", .. }

@@ -40,13 +40,18 @@ fn argmax(xs: impl IntoIterator<Item = f64>) -> usize {
     xs.iter().position(|&x| x >= threshold).unwrap_or(0)
 }
 
-fn dot(alpha: &[f64], b: &[f64]) -> f64 {
-    alpha
-        .iter()
-        .zip(b)
+/// `α · b` over the non-zero entries of `b`, given as `(s, b(s))` in state
+/// order (the zero terms would add exact zeros).
+fn dot(alpha: &[f64], b: &[(usize, f64)]) -> f64 {
+    b.iter().map(|&(s, p)| alpha[s] * p).sum()
+}
+
+fn support(b: &[f64]) -> Vec<(usize, f64)> {
+    b.iter()
+        .enumerate()
         .filter(|&(_, &p)| p != 0.0)
-        .map(|(x, p)| x * p)
-        .sum()
+        .map(|(s, &p)| (s, p))
+        .collect()
 }
 
 /// Runs textbook PBVI (see the module documentation).
@@ -70,11 +75,8 @@ pub fn solve(
     let v0 = initial_alpha_value(model);
     let mut gamma_prev: Vec<Vec<f64>> = vec![vec![v0; n_s]];
     let mut alpha_vectors = Vec::new();
-    let mut values_old: Vec<f64> = beliefs
-        .points()
-        .iter()
-        .map(|b| dot(&gamma_prev[0], b))
-        .collect();
+    let supports: Vec<Vec<(usize, f64)>> = beliefs.points().iter().map(|b| support(b)).collect();
+    let mut values_old: Vec<f64> = supports.iter().map(|b| dot(&gamma_prev[0], b)).collect();
     let mut values = values_old.clone();
     let (mut iterations, mut converged, mut relative_change) = (0, false, f64::INFINITY);
     while iterations < config.max_iterations {
@@ -113,7 +115,7 @@ pub fn solve(
             })
             .collect();
         alpha_vectors.clear();
-        for (i, b) in beliefs.points().iter().enumerate() {
+        for (i, b) in supports.iter().enumerate() {
             // Step 3: α^{b,a} = α^{a,*} + Σ_ω argmax_{α ∈ Γ^{a,ω}} α · b.
             let alpha_ba: Vec<Vec<f64>> = (0..n_a)
                 .map(|a| {
