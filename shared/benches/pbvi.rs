@@ -54,7 +54,7 @@ fn paper_pbvi(c: &mut Criterion) {
     let fast = median_of(15, || {
         black_box(pbvi::solve(model, &beliefs, &config).unwrap());
     });
-    let slow = median_of(3, || {
+    let slow = median_of(1, || {
         black_box(textbook::pbvi::solve(model, &beliefs, &config).unwrap());
     });
     eprintln!(

@@ -596,6 +596,45 @@ struct PointAction {
     classes: std::ops::Range<usize>,
 }
 
+/// An observation matrix by columns: `(s', O(s', a, ω))` for each `ω`.
+struct Columns {
+    offsets: Vec<usize>,
+    rows: Vec<usize>,
+    values: Vec<f64>,
+}
+
+impl Columns {
+    fn new(matrix: &crate::pomdp::SparseMatrix, n_o: usize) -> Self {
+        let mut counts = vec![0usize; n_o + 1];
+        for r in 0..matrix.n_rows() {
+            for &o in matrix.row(r).0 {
+                counts[o as usize + 1] += 1;
+            }
+        }
+        for o in 0..n_o {
+            counts[o + 1] += counts[o];
+        }
+        let offsets = counts.clone();
+        let mut next = counts;
+        let mut rows = vec![0; matrix.nnz()];
+        let mut values = vec![0.0; matrix.nnz()];
+        for r in 0..matrix.n_rows() {
+            let (cols, probs) = matrix.row(r);
+            for (&o, &p) in cols.iter().zip(probs) {
+                let at = &mut next[o as usize];
+                rows[*at] = r;
+                values[*at] = p;
+                *at += 1;
+            }
+        }
+        Columns {
+            offsets,
+            rows,
+            values,
+        }
+    }
+}
+
 /// The per-`(b, a)` tables of one solve, in flat arenas.
 struct Precomputed {
     n_actions: usize,
@@ -622,6 +661,16 @@ impl Precomputed {
             lumped_values: Vec::new(),
             belief_support: Vec::with_capacity(beliefs.len()),
         };
+        let n_matrices = if model.observation_is_action_independent() {
+            1
+        } else {
+            n_a
+        };
+        let columns: Vec<Columns> = (0..n_matrices)
+            .map(|a| Columns::new(model.observation_matrix(a), n_o))
+            .collect();
+        let mut partitions: std::collections::HashMap<(usize, Vec<usize>), usize> =
+            std::collections::HashMap::new();
         let mut predicted = vec![0.0; n_s];
         // O(s', a, ω) on the support, observation-major: row ω has |supp|
         // entries.
@@ -687,6 +736,15 @@ impl Precomputed {
                 for c in class_of.iter_mut() {
                     *c = renumber[*c];
                 }
+                // The classes and their W_c depend only on (O, supp b^a):
+                // reuse them when an earlier (b, a) had the same support.
+                let matrix_id = if model.observation_is_action_independent() {
+                    0
+                } else {
+                    a
+                };
+                let key = (matrix_id, supp.to_vec());
+                let cached = partitions.get(&key).copied();
                 // W_c(s') = Σ_{ω ∈ c} O(s', a, ω), dense per class, then
                 // compressed.
                 lumped.clear();
@@ -695,23 +753,40 @@ impl Precomputed {
                 for &c in &class_of {
                     multiplicity[c] += 1;
                 }
-                for s_next in 0..n_s {
-                    let (cols, probs) = o_matrix.row(s_next);
-                    for (&o, &p) in cols.iter().zip(probs) {
-                        lumped[class_of[o as usize] * n_s + s_next] += p;
+                // Column by column (ascending ω, as a row-wise sum would), so
+                // that consecutive additions hit different entries.
+                let columns = &columns[matrix_id];
+                for (o, &c) in class_of.iter().enumerate() {
+                    if cached.is_some() {
+                        break;
+                    }
+                    let target = &mut lumped[c * n_s..(c + 1) * n_s];
+                    let range = columns.offsets[o]..columns.offsets[o + 1];
+                    for (&s_next, &p) in columns.rows[range.clone()]
+                        .iter()
+                        .zip(&columns.values[range])
+                    {
+                        target[s_next] += p;
                     }
                 }
                 let classes_start = pre.classes.len();
+                if cached.is_none() {
+                    partitions.insert(key, classes_start);
+                }
                 for (c, &(first, _)) in firsts.iter().enumerate() {
-                    let lumped_start = pre.lumped_states.len();
-                    for s_next in 0..n_s {
-                        let w = lumped[c * n_s + s_next];
-                        if w != 0.0 {
-                            pre.lumped_states.push(s_next);
-                            pre.lumped_values.push(w);
+                    let lumped_range = if let Some(start) = cached {
+                        pre.classes[start + c].lumped.clone()
+                    } else {
+                        let lumped_start = pre.lumped_states.len();
+                        for s_next in 0..n_s {
+                            let w = lumped[c * n_s + s_next];
+                            if w != 0.0 {
+                                pre.lumped_states.push(s_next);
+                                pre.lumped_values.push(w);
+                            }
                         }
-                    }
-                    let lumped_range = lumped_start..pre.lumped_states.len();
+                        lumped_start..pre.lumped_states.len()
+                    };
                     let weights_start = pre.weights.len();
                     pre.weights.extend(
                         row(first)
@@ -936,7 +1011,7 @@ pub fn solve(
         for (point, b_support) in pre.belief_support.iter().enumerate() {
             // Steps 3 and 4: α^{b,a} · b = Σ_s b(s) R(s, a)
             //   + γ Σ_ω max_{α ∈ Γ_{t-1}} Σ_{s'} b^a(s') O(s', a, ω) α(s').
-            for a in 0..n_a {
+            for (a, action_score) in action_scores.iter_mut().enumerate() {
                 let pa = pre.point_action(point, a);
                 let support = &pre.support[pa.support.clone()];
                 let mut future = 0.0;
@@ -947,7 +1022,7 @@ pub fn solve(
                             class.multiplicity * class_max(&alphas, support, weights, &mut scores);
                     }
                 }
-                action_scores[a] = pa.reward + gamma * future;
+                *action_score = pa.reward + gamma * future;
             }
             // The winning action's vector, from the argmax α per class:
             // g(s') = Σ_ω O(s', a, ω) α_ω(s'), α(x) = R(x, a) + γ Σ_{s'} T(x, a, s') g(s').

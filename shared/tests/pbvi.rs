@@ -246,7 +246,7 @@ fn random_pomdp(seed: u64, n_s: usize, n_a: usize, n_o: usize) -> Pomdp {
     let draw_row = |n: usize, rng: &mut shared::rng::ChaCha8Rng| -> Vec<f64> {
         let mut row: Vec<f64> = (0..n)
             .map(|_| {
-                if rng.next_u32() % 3 == 0 {
+                if rng.next_u32().is_multiple_of(3) {
                     0.0
                 } else {
                     f64::from(rng.next_u32() % 8 + 1)
