@@ -337,84 +337,15 @@ impl GridWorld {
         track.cells[track.ring_index(t)]
     }
 
-    /// The cells a UAV at `center` sees, sorted: the `fov × fov` block
-    /// centred on it, shifted inward at the border so that every cell is on
-    /// the grid (a UAV at cell 0 of the 8 × 8 map sees 0, 1, 2, 8, 9, 10, 16,
-    /// 17, 18). A block larger than the map is clipped to it.
+    /// The cells a UAV at `center` sees: [`uav_view_on`] on this map.
     pub fn uav_view(&self, center: usize, fov: usize) -> Vec<usize> {
-        let half = fov / 2;
-        let p = self.position(center);
-        let corner = |v: usize, side: usize| v.saturating_sub(half).min(side.saturating_sub(fov));
-        let col0 = corner(p.x as usize, self.width());
-        let row0 = corner(p.y as usize, self.height());
-        let cols = col0..(col0 + fov).min(self.width());
-        (row0..(row0 + fov).min(self.height()))
-            .flat_map(|row| cols.clone().map(move |col| (row, col)))
-            .map(|(row, col)| self.cell(row, col))
-            .collect()
+        uav_view_on(self.width(), self.height(), center, fov)
     }
 
-    /// The information source of a UAV with `sensor` at `center`: a reading
-    /// is a reported cell, with `P(reading | state)`
-    ///
-    /// - robot in view `V`: `hit` on the true cell, `in_view_other / (|V| - 1)`
-    ///   on each other in-view cell, `(1 - hit - in_view_other) / (n - |V|)` on
-    ///   each out-of-view cell;
-    /// - robot out of view: `1 / n` on every cell.
-    ///
-    /// The paper's UAV has 10 reading classes (9 in view, 1 out of view).
-    /// The sensor is validated against this map first.
+    /// The information source of a UAV with `sensor` at `center`:
+    /// [`uav_source_on`] on this map.
     pub fn uav_source(&self, sensor: &UavSensor, center: usize) -> Result<Source, ScenarioError> {
-        let n = self.n_cells();
-        if center >= n {
-            return Err(ScenarioError::invalid(
-                "center",
-                format!(
-                    "cell {center} is off the {} x {} grid (cells 0..={})",
-                    self.width(),
-                    self.height(),
-                    n - 1
-                ),
-            ));
-        }
-        let shape = GridShape {
-            width: self.width(),
-            height: self.height(),
-        };
-        validate_uav_sensor("sensor", sensor, &shape)?;
-        let view = self.uav_view(center, sensor.fov);
-        let mut in_view = vec![false; n];
-        for &c in &view {
-            in_view[c] = true;
-        }
-        let k = view.len();
-        let rest = (1.0 - sensor.hit - sensor.in_view_other).max(0.0);
-        let mut hit = sensor.hit;
-        let per_other = if k > 1 {
-            sensor.in_view_other / (k - 1) as f64
-        } else {
-            hit += sensor.in_view_other;
-            0.0
-        };
-        let per_outside = if n > k {
-            rest / (n - k) as f64
-        } else {
-            hit += rest;
-            0.0
-        };
-        let uniform = 1.0 / n as f64;
-        Source::from_fn(n, n, |reading, state| {
-            if !in_view[state] {
-                uniform
-            } else if reading == state {
-                hit
-            } else if in_view[reading] {
-                per_other
-            } else {
-                per_outside
-            }
-        })
-        .map_err(|e| ScenarioError::Model(e.to_string()))
+        uav_source_on(self.width(), self.height(), sensor, center)
     }
 
     /// The source of UAV `uav_index` at step `t` (built once, at
@@ -430,6 +361,89 @@ impl GridWorld {
             .map(|k| self.uav_source_at(k, t).clone())
             .collect()
     }
+}
+
+/// The cells a UAV at `center` sees on a `width × height` map, sorted: the
+/// `fov × fov` block centred on it, shifted inward at the border so that every
+/// cell is on the grid (a UAV at cell 0 of the 8 × 8 map sees 0, 1, 2, 8, 9,
+/// 10, 16, 17, 18). A block larger than the map is clipped to it.
+pub fn uav_view_on(width: usize, height: usize, center: usize, fov: usize) -> Vec<usize> {
+    let half = fov / 2;
+    let shape = Shape { width, height };
+    let p = shape.position(center);
+    let corner = |v: usize, side: usize| v.saturating_sub(half).min(side.saturating_sub(fov));
+    let col0 = corner(p.x as usize, width);
+    let row0 = corner(p.y as usize, height);
+    let cols = col0..(col0 + fov).min(width);
+    (row0..(row0 + fov).min(height))
+        .flat_map(|row| cols.clone().map(move |col| (row, col)))
+        .map(|(row, col)| row * width + col)
+        .collect()
+}
+
+/// The information source of a UAV with `sensor` at `center` on a `width ×
+/// height` map: a reading is a reported cell, with `P(reading | state)`
+///
+/// - robot in view `V`: `hit` on the true cell, `in_view_other / (|V| - 1)`
+///   on each other in-view cell, `(1 - hit - in_view_other) / (n - |V|)` on
+///   each out-of-view cell;
+/// - robot out of view: `1 / n` on every cell.
+///
+/// The paper's UAV has 10 reading classes (9 in view, 1 out of view). The
+/// sensor is validated against the map first. A UAV process builds its
+/// likelihood with this function from what it knows (map size, its sensor,
+/// its position), and so does the robot from the UAV's announcement.
+pub fn uav_source_on(
+    width: usize,
+    height: usize,
+    sensor: &UavSensor,
+    center: usize,
+) -> Result<Source, ScenarioError> {
+    let n = width * height;
+    if center >= n {
+        return Err(ScenarioError::invalid(
+            "center",
+            format!(
+                "cell {center} is off the {width} x {height} grid (cells 0..={})",
+                n.saturating_sub(1)
+            ),
+        ));
+    }
+    let shape = GridShape { width, height };
+    validate_uav_sensor("sensor", sensor, &shape)?;
+    let view = uav_view_on(width, height, center, sensor.fov);
+    let mut in_view = vec![false; n];
+    for &c in &view {
+        in_view[c] = true;
+    }
+    let k = view.len();
+    let rest = (1.0 - sensor.hit - sensor.in_view_other).max(0.0);
+    let mut hit = sensor.hit;
+    let per_other = if k > 1 {
+        sensor.in_view_other / (k - 1) as f64
+    } else {
+        hit += sensor.in_view_other;
+        0.0
+    };
+    let per_outside = if n > k {
+        rest / (n - k) as f64
+    } else {
+        hit += rest;
+        0.0
+    };
+    let uniform = 1.0 / n as f64;
+    Source::from_fn(n, n, |reading, state| {
+        if !in_view[state] {
+            uniform
+        } else if reading == state {
+            hit
+        } else if in_view[reading] {
+            per_other
+        } else {
+            per_outside
+        }
+    })
+    .map_err(|e| ScenarioError::Model(e.to_string()))
 }
 
 /// The grid's geometry: positions are `(x, y) = (col, row)`.

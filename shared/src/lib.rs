@@ -39,6 +39,7 @@ assert!(both >= one && one > 0.0);
 pub mod belief;
 pub mod episode;
 pub mod grid;
+pub mod ipc;
 pub mod limits;
 pub mod mi;
 pub mod pbvi;
