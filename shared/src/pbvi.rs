@@ -920,8 +920,19 @@ fn fused_class_max<const J: usize>(rows: [&[f64]; J], weights: &[f64]) -> f64 {
     };
     let mut k = 0;
     while k < full {
-        for (l, m) in lanes.iter_mut().enumerate() {
-            let x = score(k + l);
+        // Four scores at once, term by term in the order of `score`.
+        let mut acc = [0.0; 4];
+        let first = &rows[0][k..k + 4];
+        for l in 0..4 {
+            acc[l] = w[0] * first[l];
+        }
+        for j in 1..J {
+            let row = &rows[j][k..k + 4];
+            for l in 0..4 {
+                acc[l] += w[j] * row[l];
+            }
+        }
+        for (m, &x) in lanes.iter_mut().zip(&acc) {
             *m = if x > *m { x } else { *m };
         }
         k += 4;
