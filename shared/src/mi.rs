@@ -213,20 +213,22 @@ fn walk(
 ///
 /// For every joint reading class `o_A` of `A` with nonzero probability it
 /// keeps the unnormalised posterior `q_{o_A}(s) = b(s) Π_{i∈A} P(o_i | s)`
-/// over the states of nonzero belief, its multiplicity (the product of the
-/// classes' multiplicities) and its mass `P(o_A)`. Then
+/// over all states, its multiplicity `m_{o_A}` (the product of the classes'
+/// multiplicities) and its mass `P(o_A)`. Then
 ///
 /// ```text
 /// f(A ∪ {j}) = −Σ_{o_A} Σ_{c ∈ classes(j)} m_{o_A} m_c p ln p − Σ_s b(s) (h_A(s) + h_j(s)),
-/// p = Σ_s q_{o_A}(s) P(c | s),
+/// p = Σ_a P(c | a) M(a),     M(a) = Σ_{s ∈ a} q_{o_A}(s),
 /// ```
 ///
-/// where the inner sum runs over `j`'s state atoms (the atom holding the most
-/// states gets its mass by subtraction from `P(o_A)`). Sums are compensated,
-/// so the value hardly depends on the order of states, atoms or classes:
-/// candidates that are equal up to a symmetry of the belief get equal
-/// values. One evaluation costs
-/// about `|classes(A)| × (|S| + |classes(j)| × |atoms(j)|)`.
+/// over `j`'s state atoms `a`; the biggest atom ([`Source::big_atom`]) gets
+/// its mass by subtraction from `P(o_A)`, so only the few states outside it
+/// are read. `M`, `p` and the outer sum are compensated ([`Sum`]), so the
+/// value hardly depends on the order of states, atoms or classes: candidates
+/// that are equal up to a symmetry of the belief (mirror-image UAV views
+/// under a symmetric belief) tie exactly. One evaluation costs about
+/// `|classes(A)| × (|small states(j)| + |atoms(j)| × |classes(j)| + |classes(j)| ln)`
+/// and allocates nothing (buffers live in a [`Scratch`]).
 ///
 /// The result depends only on `b`, the sources pushed so far (in order) and
 /// the likelihood of `j`, so two policies that push the same sources get
@@ -234,15 +236,15 @@ fn walk(
 #[derive(Clone, Debug)]
 pub struct JointReadings {
     n_states: usize,
-    /// States with `b(s) > 0`.
-    support: Vec<u32>,
-    /// `b` over `support`.
+    /// The belief.
     b: Vec<f64>,
-    /// Class-major `q_{o_A}` over `support`.
+    /// `Σ_s b(s)`.
+    b_mass: f64,
+    /// Class-major `q_{o_A}` over all states.
     q: Vec<f64>,
     /// `m_{o_A}`.
     mult: Vec<f64>,
-    /// `P(o_A) = Σ_s q_{o_A}(s)`.
+    /// `P(o_A)`.
     mass: Vec<f64>,
     /// `H(ω^A | s)`.
     noise: f64,
@@ -250,6 +252,11 @@ pub struct JointReadings {
     value: f64,
     /// `|A|`.
     len: usize,
+    /// Buffers for [`push_known`](Self::push_known).
+    next_q: Vec<f64>,
+    next_mult: Vec<f64>,
+    next_mass: Vec<f64>,
+    scratch: Scratch,
 }
 
 /// A compensated sum (Knuth's two-sum): about twice the working precision,
@@ -258,62 +265,151 @@ pub struct JointReadings {
 /// tied candidates, such as UAVs with mirror-image views under a uniform
 /// belief, tie exactly, so that the lowest index wins.
 #[derive(Clone, Copy, Debug, Default)]
-struct Sum {
-    hi: f64,
-    lo: f64,
+pub(crate) struct Sum {
+    pub(crate) hi: f64,
+    pub(crate) lo: f64,
+}
+
+/// `(hi, lo) += x`, compensated (Knuth's two-sum).
+#[inline(always)]
+fn two_sum(hi: &mut f64, lo: &mut f64, x: f64) {
+    let s = *hi + x;
+    let bp = s - *hi;
+    *lo += (*hi - (s - bp)) + (x - bp);
+    *hi = s;
 }
 
 impl Sum {
-    #[inline]
-    fn add(&mut self, x: f64) {
-        let s = self.hi + x;
-        let bp = s - self.hi;
-        self.lo += (self.hi - (s - bp)) + (x - bp);
-        self.hi = s;
+    #[inline(always)]
+    pub(crate) fn add(&mut self, x: f64) {
+        two_sum(&mut self.hi, &mut self.lo, x);
     }
 
-    #[inline]
-    fn value(self) -> f64 {
+    #[inline(always)]
+    pub(crate) fn value(self) -> f64 {
         self.hi + self.lo
     }
 }
 
-/// One candidate's likelihood restricted to the support, by atom: what
-/// [`JointReadings::value_with`] needs of it, built once per belief.
-#[derive(Clone, Debug)]
-pub struct Compact {
-    /// Number of atoms present in the support.
-    n_atoms: usize,
-    /// The atom holding the most support states (mass by subtraction).
-    big: usize,
-    /// `(support position, atom)` for the states outside `big`.
-    small: Vec<(u32, u32)>,
-    /// Atom-major `P(c | atom)`.
-    l: Vec<f64>,
-    /// `Σ_s b(s) h_j(s)`.
-    noise: f64,
+/// Reusable buffers for [`JointReadings`] evaluations, so that evaluating a
+/// candidate (Algorithm 1, line 5) allocates nothing once they have grown.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    m_hi: Vec<f64>,
+    m_lo: Vec<f64>,
+    /// `M(a)`.
+    mx: Vec<f64>,
+    /// `p_c`.
+    p: Vec<f64>,
+}
+
+impl Scratch {
+    /// Buffers sized for `src`.
+    fn prepare(&mut self, src: &Source) {
+        let (na, nc) = (src.n_atoms(), src.n_classes());
+        for v in [&mut self.m_hi, &mut self.m_lo, &mut self.mx] {
+            v.resize(na, 0.0);
+        }
+        self.p.resize(nc, 0.0);
+    }
+
+    /// `M(a) = Σ_{s∈a} q(s)` for every atom of `src` into `mx`, the biggest
+    /// atom's as `mass − Σ_{other atoms}`. Zero terms are skipped (adding 0
+    /// leaves a compensated sum unchanged). Needs [`prepare`](Self::prepare).
+    #[inline]
+    fn atom_masses(&mut self, src: &Source, q: &[f64], mass: f64) {
+        let na = src.n_atoms();
+        let mut small = Sum::default();
+        if src.small_atoms_are_singletons() {
+            // One state per atom: M(a) = q(s), no per-atom sum.
+            for &(s, a) in src.small_states() {
+                let v = q[s as usize];
+                self.mx[a as usize] = v;
+                if v != 0.0 {
+                    small.add(v);
+                }
+            }
+        } else {
+            let (m_hi, m_lo) = (&mut self.m_hi[..na], &mut self.m_lo[..na]);
+            m_hi.fill(0.0);
+            m_lo.fill(0.0);
+            for &(s, a) in src.small_states() {
+                let v = q[s as usize];
+                if v != 0.0 {
+                    let a = a as usize;
+                    two_sum(&mut m_hi[a], &mut m_lo[a], v);
+                    small.add(v);
+                }
+            }
+            for ((x, &hi), &lo) in self.mx[..na].iter_mut().zip(&*m_hi).zip(&*m_lo) {
+                *x = hi + lo;
+            }
+        }
+        self.mx[src.big_atom()] = ((mass - small.hi) - small.lo).max(0.0);
+    }
+
+    /// `p_c = Σ_a P(c | a) M(a) = λ_c P(o_A) + Σ_{a off λ_c} (P(c | a) − λ_c) M(a)`
+    /// for every class of `src` into `p`, after
+    /// [`atom_masses`](Self::atom_masses) (only the few atoms off each class's
+    /// background are read; [`Source::class_background`]). Compensated, and
+    /// clamped at 0.
+    #[inline]
+    fn class_probabilities(&mut self, src: &Source, mass: f64) {
+        let mx = &self.mx;
+        for (c, (p, &lambda)) in self.p.iter_mut().zip(src.class_background()).enumerate() {
+            let mut sum = Sum {
+                hi: lambda * mass,
+                lo: 0.0,
+            };
+            for &(a, delta) in src.class_exceptions(c) {
+                let x = mx[a as usize];
+                if x != 0.0 {
+                    sum.add(delta * x);
+                }
+            }
+            *p = sum.value().max(0.0);
+        }
+    }
 }
 
 impl JointReadings {
     /// The empty set `A = ∅` for belief `b`: one class, `q = b`, `f(∅) = 0`.
     pub fn new(b: &[f64]) -> Self {
-        let support: Vec<u32> = (0..b.len())
-            .filter(|&s| b[s] > 0.0)
-            .map(|s| s as u32)
-            .collect();
-        let bs: Vec<f64> = support.iter().map(|&s| b[s as usize]).collect();
-        let mass = bs.iter().sum();
-        JointReadings {
-            n_states: b.len(),
-            support,
-            q: bs.clone(),
-            b: bs,
-            mult: vec![1.0],
-            mass: vec![mass],
+        let mut joint = JointReadings {
+            n_states: 0,
+            b: Vec::new(),
+            b_mass: 0.0,
+            q: Vec::new(),
+            mult: Vec::new(),
+            mass: Vec::new(),
             noise: 0.0,
             value: 0.0,
             len: 0,
-        }
+            next_q: Vec::new(),
+            next_mult: Vec::new(),
+            next_mass: Vec::new(),
+            scratch: Scratch::default(),
+        };
+        joint.reset(b);
+        joint
+    }
+
+    /// Back to `A = ∅` for belief `b`, reusing the buffers (the same state
+    /// as [`new`](Self::new)).
+    pub fn reset(&mut self, b: &[f64]) {
+        self.n_states = b.len();
+        self.b.clear();
+        self.b.extend_from_slice(b);
+        self.b_mass = b.iter().sum();
+        self.q.clear();
+        self.q.extend_from_slice(b);
+        self.mult.clear();
+        self.mult.push(1.0);
+        self.mass.clear();
+        self.mass.push(self.b_mass);
+        self.noise = 0.0;
+        self.value = 0.0;
+        self.len = 0;
     }
 
     /// `f(A)`: the value of the sources pushed so far.
@@ -336,113 +432,54 @@ impl JointReadings {
         self.mult.len()
     }
 
-    /// The candidate data that [`JointReadings::value_with_compact`] uses: it
-    /// depends on the belief's support and the source only, so it can be
-    /// built once and reused for every set `A`.
-    pub fn compact(&self, src: &Source) -> Compact {
-        let atoms = src.state_atom();
-        // Source atom -> local atom, in order of first appearance.
-        let mut local = vec![u32::MAX; src.n_atoms()];
-        let mut rep: Vec<usize> = Vec::new();
-        let mut count: Vec<usize> = Vec::new();
-        let mut atom_of: Vec<u32> = Vec::with_capacity(self.support.len());
-        for &s in &self.support {
-            let a = &mut local[atoms[s as usize] as usize];
-            if *a == u32::MAX {
-                *a = rep.len() as u32;
-                rep.push(s as usize);
-                count.push(0);
-            }
-            count[*a as usize] += 1;
-            atom_of.push(*a);
+    /// `H(ω^j | s) = Σ_s b(s) h_j(s) = Σ_a h_j(a) B(a)` over `src`'s atoms:
+    /// the noise term of `src` under the belief, independent of `A`, so a
+    /// selection computes it once per candidate. NaN on a size mismatch.
+    pub fn source_noise(&self, src: &Source, scratch: &mut Scratch) -> f64 {
+        if src.n_states() != self.n_states {
+            return f64::NAN;
         }
-        let mut big = 0;
-        for (a, &n) in count.iter().enumerate() {
-            if n > count[big] {
-                big = a;
-            }
-        }
-        let small = atom_of
-            .iter()
-            .enumerate()
-            .filter(|&(_, &a)| a as usize != big)
-            .map(|(x, &a)| (x as u32, a))
-            .collect();
-        let n_atoms = rep.len();
-        let mut l = Vec::with_capacity(src.n_classes() * n_atoms);
-        for &s in &rep {
-            l.extend((0..src.n_classes()).map(|c| src.class_likelihood(c)[s]));
-        }
-        let h = src.entropy_given_state();
+        scratch.prepare(src);
+        scratch.atom_masses(src, &self.b, self.b_mass);
         let mut noise = Sum::default();
-        for (&s, &bs) in self.support.iter().zip(&self.b) {
-            noise.add(bs * h[s as usize]);
+        for (&x, &h) in scratch.mx.iter().zip(src.atom_entropy()) {
+            if x != 0.0 {
+                noise.add(x * h);
+            }
         }
-        let noise = noise.value();
-        Compact {
-            n_atoms,
-            big,
-            small,
-            l,
-            noise,
-        }
+        noise.value()
     }
 
     /// `f(A ∪ {src})`, never negative. NaN if `src` has a different number of
-    /// states than the belief.
+    /// states than the belief. Allocates its buffers; the selection policies
+    /// use [`value_with_scratch`](Self::value_with_scratch).
     pub fn value_with(&self, src: &Source) -> f64 {
-        if src.n_states() != self.n_states {
-            return f64::NAN;
-        }
-        if self.support.is_empty() {
-            return 0.0;
-        }
-        self.value_with_compact(src, &self.compact(src))
+        let mut scratch = Scratch::default();
+        let noise = self.source_noise(src, &mut scratch);
+        self.value_with_scratch(src, noise, &mut scratch)
     }
 
-    /// [`value_with`](Self::value_with) with `cj = self.compact(src)` built
-    /// beforehand (bit-identical result).
-    pub fn value_with_compact(&self, src: &Source, cj: &Compact) -> f64 {
+    /// [`value_with`](Self::value_with) given `noise = self.source_noise(src)`
+    /// and reusable buffers (bit-identical result, no allocation once the
+    /// buffers have grown).
+    pub fn value_with_scratch(&self, src: &Source, noise: f64, scratch: &mut Scratch) -> f64 {
         if src.n_states() != self.n_states {
             return f64::NAN;
         }
-        if self.support.is_empty() {
-            return 0.0;
-        }
-        let ns = self.support.len();
-        let mut m = vec![Sum::default(); cj.n_atoms];
-        let mut mx = vec![0.0; cj.n_atoms];
-        let n_classes = src.n_classes();
-        let mut p = vec![0.0; n_classes];
+        scratch.prepare(src);
+        let n = self.n_states;
+        let cm = src.class_multiplicities();
         let mut h = Sum::default();
-        for (o, (&mult, &mass)) in self.mult.iter().zip(&self.mass).enumerate() {
-            let q = &self.q[o * ns..(o + 1) * ns];
-            m.fill(Sum::default());
-            let mut small = Sum::default();
-            for &(x, a) in &cj.small {
-                let v = q[x as usize];
-                m[a as usize].add(v);
-                small.add(v);
-            }
-            for (x, acc) in mx.iter_mut().zip(&m) {
-                *x = acc.value();
-            }
-            mx[cj.big] = ((mass - small.hi) - small.lo).max(0.0);
-            // p_c = Σ_a P(c | a) M(a), atom-major so the inner loop runs over
-            // contiguous classes.
-            p.fill(0.0);
-            for (col, &x) in cj.l.chunks_exact(n_classes).zip(&mx) {
-                for (pc, &l) in p.iter_mut().zip(col) {
-                    *pc += l * x;
-                }
-            }
-            for (c, &pc) in p.iter().enumerate() {
-                if pc > 0.0 {
-                    h.add(-(mult * src.multiplicity(c) as f64 * pc * pc.ln()));
+        for ((&mult, &mass), q) in self.mult.iter().zip(&self.mass).zip(self.q.chunks_exact(n)) {
+            scratch.atom_masses(src, q, mass);
+            scratch.class_probabilities(src, mass);
+            for (&p, &m) in scratch.p.iter().zip(cm) {
+                if p > 0.0 {
+                    h.add(-(mult * m * p * p.ln()));
                 }
             }
         }
-        (h.value() - (self.noise + cj.noise)).max(0.0)
+        (h.value() - (self.noise + noise)).max(0.0)
     }
 
     /// `A ← A ∪ {src}` (Algorithm 1, line 7). Does nothing if `src` has a
@@ -453,41 +490,44 @@ impl JointReadings {
     }
 
     /// [`push`](Self::push) when `f(A ∪ {src})` is already known (it must be
-    /// `self.value_with(src)`).
+    /// `self.value_with(src)`). The new classes' masses are the `p` of the
+    /// evaluation; classes whose `q` is identically zero are dropped.
     pub(crate) fn push_known(&mut self, src: &Source, value: f64) {
         if src.n_states() != self.n_states {
             return;
         }
-        let ns = self.support.len();
-        let noise = self.compact(src).noise;
-        let mut q = Vec::with_capacity(self.q.len() * src.n_classes());
-        let mut mult = Vec::new();
-        let mut mass = Vec::new();
-        for (o, &m_o) in self.mult.iter().enumerate() {
-            let q_o = &self.q[o * ns..(o + 1) * ns];
-            for c in 0..src.n_classes() {
-                let l = src.class_likelihood(c);
-                let start = q.len();
-                q.extend(
-                    q_o.iter()
-                        .zip(&self.support)
-                        .map(|(&x, &s)| x * l[s as usize]),
-                );
-                let mut total = Sum::default();
-                q[start..].iter().for_each(|&x| total.add(x));
-                let total = total.value();
-                if total > 0.0 {
-                    mult.push(m_o * src.multiplicity(c) as f64);
-                    mass.push(total);
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let noise = self.source_noise(src, &mut scratch);
+        let n = self.n_states;
+        let cm = src.class_multiplicities();
+        self.next_q.clear();
+        self.next_mult.clear();
+        self.next_mass.clear();
+        for ((&m_o, &mass), q_o) in self.mult.iter().zip(&self.mass).zip(self.q.chunks_exact(n)) {
+            scratch.atom_masses(src, q_o, mass);
+            scratch.class_probabilities(src, mass);
+            for (c, (&p, &m_c)) in scratch.p.iter().zip(cm).enumerate() {
+                let start = self.next_q.len();
+                let mut any = false;
+                self.next_q
+                    .extend(q_o.iter().zip(src.class_likelihood(c)).map(|(&x, &l)| {
+                        let v = x * l;
+                        any |= v != 0.0;
+                        v
+                    }));
+                if any {
+                    self.next_mult.push(m_o * m_c);
+                    self.next_mass.push(p);
                 } else {
                     // A zero-probability joint reading: prune the branch.
-                    q.truncate(start);
+                    self.next_q.truncate(start);
                 }
             }
         }
-        self.q = q;
-        self.mult = mult;
-        self.mass = mass;
+        std::mem::swap(&mut self.q, &mut self.next_q);
+        std::mem::swap(&mut self.mult, &mut self.next_mult);
+        std::mem::swap(&mut self.mass, &mut self.next_mass);
+        self.scratch = scratch;
         self.noise += noise;
         self.value = value;
         self.len += 1;

@@ -28,14 +28,13 @@
 //! M. Minoux, "Accelerated greedy algorithms for maximizing submodular set
 //! functions", 1978.
 
-use std::collections::HashMap;
 use std::fmt;
 use std::str::FromStr;
 
 use rand::RngExt;
 
 use crate::belief::validate_distribution;
-use crate::mi::{JointReadings, entropy, mutual_information};
+use crate::mi::{JointReadings, Scratch, entropy, mutual_information};
 use crate::source::Source;
 
 /// Slack on the budget: a set fits if its total cost is at most
@@ -180,28 +179,67 @@ fn validate_beta(beta: f64) -> Result<(), SelectError> {
     }
 }
 
-/// Whether `chosen ∪ {j}` fits.
-fn fits_with(candidates: &[Candidate<'_>], chosen: &[usize], j: usize, budget: f64) -> bool {
-    let mut set = Vec::with_capacity(chosen.len() + 1);
-    set.extend_from_slice(chosen);
-    set.push(j);
-    fits(total_cost(candidates, &set), budget)
+/// Whether `sorted ∪ {j}` fits: exactly [`fits`]`(`[`total_cost`]`(..))`,
+/// the costs summed in increasing index order, without allocating. `sorted`
+/// must be in increasing order.
+fn fits_with(candidates: &[Candidate<'_>], sorted: &[usize], j: usize, budget: f64) -> bool {
+    let cost = |i: usize| candidates.get(i).map_or(f64::INFINITY, |c| c.cost);
+    let mut sum = 0.0;
+    let mut placed = false;
+    for &i in sorted {
+        if !placed && j < i {
+            sum += cost(j);
+            placed = true;
+        }
+        sum += cost(i);
+    }
+    if !placed {
+        sum += cost(j);
+    }
+    fits(sum, budget)
+}
+
+/// Inserts `j` into the increasing list `sorted`.
+fn insert_sorted(sorted: &mut Vec<usize>, j: usize) {
+    let at = sorted.partition_point(|&i| i < j);
+    sorted.insert(at, j);
 }
 
 /// Slack, in nats, within which a rounded value is not trusted to differ:
-/// stale lazy bounds are inflated by it, and the best singleton must beat the
-/// greedy set by more than it (Algorithm 1, line 13).
+/// the best singleton must beat the greedy set by more than it (Algorithm 1,
+/// line 13).
 fn value_slack(b: &[f64]) -> f64 {
     1e-10 * (1.0 + entropy(b))
 }
 
+/// The slack that inflates the lazy greedy's stale bounds: at least
+/// [`value_slack`], since `H(b) ≤ ln |S|`, without computing `H(b)`. Any
+/// slack above the rounding error keeps the pick greedy's; a larger one can
+/// only cost re-evaluations.
+fn stale_slack(b: &[f64]) -> f64 {
+    1e-10 * (2.0 + (b.len().max(1) as f64).ln())
+}
+
+/// `c^β`; exact shortcuts for `β = 0` and `β = 1` (`pow` returns `1` and `c`
+/// exactly there).
+fn cost_scale(cost: f64, beta: f64) -> f64 {
+    if beta == 1.0 {
+        cost
+    } else if beta == 0.0 {
+        1.0
+    } else {
+        cost.powf(beta)
+    }
+}
+
 /// The end of Algorithm 1 (lines 12 and 13): `{j_1*}`, the best affordable
-/// singleton, if it beats `ι̃` by more than the rounding slack; `ι̃` otherwise.
+/// singleton, if it beats `ι̃` by more than [`value_slack`]; `ι̃` otherwise.
+/// `H(b)` (for the slack) is computed only if the singleton is better at all.
 fn best_of(
     chosen: Vec<usize>,
     value: f64,
     singles: &[(usize, f64)],
-    slack: f64,
+    b: &[f64],
     evaluations: usize,
 ) -> Selection {
     let mut best: Option<(usize, f64)> = None;
@@ -211,7 +249,7 @@ fn best_of(
         }
     }
     match best {
-        Some((j, v)) if v > value + slack => Selection {
+        Some((j, v)) if v > value && v > value + value_slack(b) => Selection {
             chosen: vec![j],
             mutual_information: v,
             evaluations,
@@ -221,6 +259,259 @@ fn best_of(
             mutual_information: value,
             evaluations,
         },
+    }
+}
+
+/// Reusable buffers for [`greedy_select`] and [`lazy_greedy_select`]: a
+/// caller that selects every step can keep one `Selector` and allocate
+/// (almost) nothing per selection. The results are those of the free
+/// functions, bit for bit.
+#[derive(Clone, Debug)]
+pub struct Selector {
+    joint: JointReadings,
+    scratch: Scratch,
+    /// `c_j^β`.
+    scale: Vec<f64>,
+    /// Candidates still in play.
+    remaining: Vec<usize>,
+    /// The chosen set in increasing order (for [`fits_with`]).
+    sorted: Vec<usize>,
+    /// `(j, f({j}))` of the first round (Algorithm 1, line 12).
+    singles: Vec<(usize, f64)>,
+    /// Per candidate (greedy) or group (lazy): `H(ω^j | s)`, NaN until known.
+    noise: Vec<f64>,
+    /// Lazy: candidate -> group.
+    group_of: Vec<usize>,
+    /// Lazy: group -> its lowest candidate.
+    reps: Vec<usize>,
+    /// Lazy: `(fingerprint, candidate)`, sorted.
+    order: Vec<(u64, usize)>,
+    /// Lazy, per group: the last computed `f(A ∪ {j})`, its gain over `f(A)`
+    /// then, and the round it was computed in.
+    group_value: Vec<f64>,
+    gain: Vec<f64>,
+    group_round: Vec<usize>,
+}
+
+impl Default for Selector {
+    fn default() -> Self {
+        Selector::new()
+    }
+}
+
+impl Selector {
+    /// Empty buffers.
+    pub fn new() -> Self {
+        Selector {
+            joint: JointReadings::new(&[]),
+            scratch: Scratch::default(),
+            scale: Vec::new(),
+            remaining: Vec::new(),
+            sorted: Vec::new(),
+            singles: Vec::new(),
+            noise: Vec::new(),
+            group_of: Vec::new(),
+            reps: Vec::new(),
+            order: Vec::new(),
+            group_value: Vec::new(),
+            gain: Vec::new(),
+            group_round: Vec::new(),
+        }
+    }
+
+    /// Clears the buffers shared by both greedy variants for a new selection.
+    fn start(&mut self, b: &[f64], candidates: &[Candidate<'_>], beta: f64) {
+        self.scale.clear();
+        self.scale
+            .extend(candidates.iter().map(|c| cost_scale(c.cost, beta)));
+        self.remaining.clear();
+        self.remaining.extend(0..candidates.len());
+        self.sorted.clear();
+        self.singles.clear();
+        self.joint.reset(b);
+    }
+
+    /// [`greedy_select`] with these buffers.
+    pub fn greedy(
+        &mut self,
+        b: &[f64],
+        candidates: &[Candidate<'_>],
+        budget: f64,
+        beta: f64,
+    ) -> Result<Selection, SelectError> {
+        validate(b, candidates, budget)?;
+        validate_beta(beta)?;
+        self.start(b, candidates, beta);
+        self.noise.clear();
+        self.noise.resize(candidates.len(), f64::NAN);
+        let mut chosen: Vec<usize> = Vec::new();
+        let mut value = 0.0;
+        let mut evaluations = 0;
+        loop {
+            let sorted = &self.sorted;
+            self.remaining
+                .retain(|&j| fits_with(candidates, sorted, j, budget));
+            if self.remaining.is_empty() {
+                break;
+            }
+            // The previous round's pick joins A only now that someone may
+            // follow (Algorithm 1, line 7).
+            if let Some(&last) = chosen.last()
+                && self.joint.len() < chosen.len()
+            {
+                self.joint.push_known(candidates[last].source, value);
+            }
+            // Line 5: the best ratio over the remaining feasible candidates.
+            let mut best: Option<(usize, f64, f64)> = None;
+            for (r, &j) in self.remaining.iter().enumerate() {
+                let src = candidates[j].source;
+                if self.noise[j].is_nan() {
+                    self.noise[j] = self.joint.source_noise(src, &mut self.scratch);
+                }
+                let v = self
+                    .joint
+                    .value_with_scratch(src, self.noise[j], &mut self.scratch);
+                evaluations += 1;
+                if chosen.is_empty() {
+                    self.singles.push((j, v));
+                }
+                let ratio = (v - value) / self.scale[j];
+                if best.is_none_or(|(_, best_ratio, _)| ratio > best_ratio) {
+                    best = Some((r, ratio, v));
+                }
+            }
+            let Some((r, _, v)) = best else { break };
+            let j = self.remaining.remove(r);
+            chosen.push(j);
+            insert_sorted(&mut self.sorted, j);
+            value = v;
+        }
+        Ok(best_of(chosen, value, &self.singles, b, evaluations))
+    }
+
+    /// Groups candidates with equal sources into `group_of` and `reps` (one
+    /// representative per group, its lowest index): by fingerprint, confirmed
+    /// by equality.
+    fn group(&mut self, candidates: &[Candidate<'_>]) {
+        self.order.clear();
+        self.order.extend(
+            candidates
+                .iter()
+                .enumerate()
+                .map(|(j, c)| (c.source.fingerprint(), j)),
+        );
+        self.order.sort_unstable();
+        self.group_of.clear();
+        self.group_of.resize(candidates.len(), 0);
+        self.reps.clear();
+        // Groups of the current run of equal fingerprints start here.
+        let mut run_groups = 0;
+        for i in 0..self.order.len() {
+            let (fp, j) = self.order[i];
+            if i == 0 || self.order[i - 1].0 != fp {
+                run_groups = self.reps.len();
+            }
+            let src = candidates[j].source;
+            let found = (run_groups..self.reps.len()).find(|&g| {
+                let other = candidates[self.reps[g]].source;
+                std::ptr::eq(other, src) || other == src
+            });
+            self.group_of[j] = found.unwrap_or_else(|| {
+                self.reps.push(j);
+                self.reps.len() - 1
+            });
+        }
+    }
+
+    /// [`lazy_greedy_select`] with these buffers.
+    pub fn lazy(
+        &mut self,
+        b: &[f64],
+        candidates: &[Candidate<'_>],
+        budget: f64,
+        beta: f64,
+    ) -> Result<Selection, SelectError> {
+        validate(b, candidates, budget)?;
+        validate_beta(beta)?;
+        self.start(b, candidates, beta);
+        let slack = stale_slack(b);
+        self.group(candidates);
+        let n_groups = self.reps.len();
+        self.noise.clear();
+        self.noise.resize(n_groups, f64::NAN);
+        self.group_value.clear();
+        self.group_value.resize(n_groups, f64::INFINITY);
+        self.gain.clear();
+        self.gain.resize(n_groups, f64::INFINITY);
+        self.group_round.clear();
+        self.group_round.resize(n_groups, usize::MAX);
+        let mut chosen: Vec<usize> = Vec::new();
+        let mut value = 0.0;
+        let mut evaluations = 0;
+        let mut round = 0;
+        loop {
+            let sorted = &self.sorted;
+            self.remaining
+                .retain(|&j| fits_with(candidates, sorted, j, budget));
+            if self.remaining.is_empty() {
+                break;
+            }
+            if let Some(&last) = chosen.last()
+                && self.joint.len() < chosen.len()
+            {
+                self.joint.push_known(candidates[last].source, value);
+            }
+            if round == 0 {
+                for &j in &self.remaining {
+                    let g = self.group_of[j];
+                    if self.group_round[g] != 0 {
+                        let src = candidates[self.reps[g]].source;
+                        self.noise[g] = self.joint.source_noise(src, &mut self.scratch);
+                        self.group_value[g] =
+                            self.joint
+                                .value_with_scratch(src, self.noise[g], &mut self.scratch);
+                        self.gain[g] = self.group_value[g] - value;
+                        self.group_round[g] = 0;
+                        evaluations += 1;
+                    }
+                    self.singles.push((j, self.group_value[g]));
+                }
+            }
+            let pick = loop {
+                // The best score: fresh ratios exactly, stale ones inflated.
+                let mut best: Option<(usize, f64)> = None;
+                for (r, &j) in self.remaining.iter().enumerate() {
+                    let g = self.group_of[j];
+                    let score = if self.group_round[g] == round {
+                        self.gain[g] / self.scale[j]
+                    } else {
+                        (self.gain[g] + slack) / self.scale[j]
+                    };
+                    if best.is_none_or(|(_, s)| score > s) {
+                        best = Some((r, score));
+                    }
+                }
+                let Some((r, _)) = best else { break None };
+                let g = self.group_of[self.remaining[r]];
+                if self.group_round[g] == round {
+                    break Some(r);
+                }
+                let src = candidates[self.reps[g]].source;
+                self.group_value[g] =
+                    self.joint
+                        .value_with_scratch(src, self.noise[g], &mut self.scratch);
+                self.gain[g] = self.group_value[g] - value;
+                self.group_round[g] = round;
+                evaluations += 1;
+            };
+            let Some(r) = pick else { break };
+            let j = self.remaining.remove(r);
+            value = self.group_value[self.group_of[j]];
+            chosen.push(j);
+            insert_sorted(&mut self.sorted, j);
+            round += 1;
+        }
+        Ok(best_of(chosen, value, &self.singles, b, evaluations))
     }
 }
 
@@ -238,96 +529,15 @@ fn best_of(
 /// the empty set.
 ///
 /// Every remaining candidate is evaluated every round; [`lazy_greedy_select`]
-/// returns the same selection with fewer evaluations.
+/// returns the same selection with fewer evaluations. [`Selector::greedy`]
+/// is the same with reusable buffers.
 pub fn greedy_select(
     b: &[f64],
     candidates: &[Candidate<'_>],
     budget: f64,
     beta: f64,
 ) -> Result<Selection, SelectError> {
-    validate(b, candidates, budget)?;
-    validate_beta(beta)?;
-    let scale: Vec<f64> = candidates.iter().map(|c| c.cost.powf(beta)).collect();
-    let mut remaining: Vec<usize> = (0..candidates.len()).collect();
-    let mut f_a = JointReadings::new(b);
-    let compact: Vec<_> = candidates.iter().map(|c| f_a.compact(c.source)).collect();
-    let mut chosen: Vec<usize> = Vec::new();
-    let mut singles: Vec<(usize, f64)> = Vec::new();
-    let mut value = 0.0;
-    let mut evaluations = 0;
-    loop {
-        remaining.retain(|&j| fits_with(candidates, &chosen, j, budget));
-        if remaining.is_empty() {
-            break;
-        }
-        // The previous round's pick joins A only now that someone may follow.
-        if let Some(&last) = chosen.last()
-            && f_a.len() < chosen.len()
-        {
-            f_a.push_known(candidates[last].source, value);
-        }
-        let mut best: Option<(usize, f64, f64)> = None;
-        for (r, &j) in remaining.iter().enumerate() {
-            let v = f_a.value_with_compact(candidates[j].source, &compact[j]);
-            evaluations += 1;
-            if chosen.is_empty() {
-                singles.push((j, v));
-            }
-            let ratio = (v - value) / scale[j];
-            if best.is_none_or(|(_, best_ratio, _)| ratio > best_ratio) {
-                best = Some((r, ratio, v));
-            }
-        }
-        let Some((r, _, v)) = best else { break };
-        chosen.push(remaining.remove(r));
-        value = v;
-    }
-    Ok(best_of(
-        chosen,
-        value,
-        &singles,
-        value_slack(b),
-        evaluations,
-    ))
-}
-
-/// Groups candidates with equal sources: `class_of[j]` and one
-/// representative per group (its lowest index).
-fn source_groups(candidates: &[Candidate<'_>]) -> (Vec<usize>, Vec<usize>) {
-    let fingerprint = |src: &Source| {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        let mut eat = |x: u64| {
-            h = (h ^ x).wrapping_mul(0x0000_0100_0000_01b3).rotate_left(29);
-        };
-        eat(src.n_classes() as u64);
-        for c in 0..src.n_classes() {
-            eat(src.multiplicity(c) as u64);
-        }
-        for &x in src.entropy_given_state() {
-            eat(x.to_bits());
-        }
-        for &a in src.state_atom() {
-            eat(a as u64);
-        }
-        h
-    };
-    let mut buckets: HashMap<u64, Vec<usize>> = HashMap::new();
-    let mut reps: Vec<usize> = Vec::new();
-    let mut class_of = Vec::with_capacity(candidates.len());
-    for (j, c) in candidates.iter().enumerate() {
-        let bucket = buckets.entry(fingerprint(c.source)).or_default();
-        let found = bucket.iter().copied().find(|&g| {
-            let other = candidates[reps[g]].source;
-            std::ptr::eq(other, c.source) || other == c.source
-        });
-        let g = found.unwrap_or_else(|| {
-            reps.push(j);
-            bucket.push(reps.len() - 1);
-            reps.len() - 1
-        });
-        class_of.push(g);
-    }
-    (class_of, reps)
+    Selector::new().greedy(b, candidates, budget, beta)
 }
 
 /// Algorithm 1 with lazy evaluations: the same selection as
@@ -336,97 +546,25 @@ fn source_groups(candidates: &[Candidate<'_>]) -> (Vec<usize>, Vec<usize>) {
 ///
 /// - **Identical sources.** Candidates with equal [`Source`]s have equal
 ///   marginal gains given the same set, so `f` is evaluated once per group
-///   of equal sources per round.
+///   of equal sources per round (grouped by [`Source::fingerprint`], confirmed
+///   by equality).
 /// - **Stale bounds (Minoux).** By submodularity (Lemma 1) a gain computed in
 ///   an earlier round bounds the current one from above. Each round the
 ///   candidate with the best score is re-evaluated until the best score is a
-///   fresh one; stale bounds are inflated by a rounding slack (about `1e-10`
-///   nats) first, so that a bound within rounding of the best is
-///   re-evaluated rather than trusted. The pick is then greedy's, ties
-///   included.
+///   fresh one; stale bounds are inflated by a rounding slack (about
+///   `1e-10 (2 + ln |S|)` nats) first, so that a bound within rounding of the
+///   best is re-evaluated rather than trusted. The pick is then greedy's,
+///   ties included.
 ///
 /// The first round evaluates every group (its values give `j_1*`, line 12).
+/// [`Selector::lazy`] is the same with reusable buffers.
 pub fn lazy_greedy_select(
     b: &[f64],
     candidates: &[Candidate<'_>],
     budget: f64,
     beta: f64,
 ) -> Result<Selection, SelectError> {
-    validate(b, candidates, budget)?;
-    validate_beta(beta)?;
-    let scale: Vec<f64> = candidates.iter().map(|c| c.cost.powf(beta)).collect();
-    let slack = value_slack(b);
-    let (class_of, reps) = source_groups(candidates);
-    // Per group: the last computed f(A ∪ {j}), its gain over f(A) then, and
-    // the round it was computed in.
-    let mut group_value = vec![f64::INFINITY; reps.len()];
-    let mut gain = vec![f64::INFINITY; reps.len()];
-    let mut group_round = vec![usize::MAX; reps.len()];
-    let mut remaining: Vec<usize> = (0..candidates.len()).collect();
-    let mut f_a = JointReadings::new(b);
-    let compact: Vec<_> = reps
-        .iter()
-        .map(|&j| f_a.compact(candidates[j].source))
-        .collect();
-    let mut chosen: Vec<usize> = Vec::new();
-    let mut singles: Vec<(usize, f64)> = Vec::new();
-    let mut value = 0.0;
-    let mut evaluations = 0;
-    let mut round = 0;
-    loop {
-        remaining.retain(|&j| fits_with(candidates, &chosen, j, budget));
-        if remaining.is_empty() {
-            break;
-        }
-        if let Some(&last) = chosen.last()
-            && f_a.len() < chosen.len()
-        {
-            f_a.push_known(candidates[last].source, value);
-        }
-        if round == 0 {
-            for &j in &remaining {
-                let g = class_of[j];
-                if group_round[g] != 0 {
-                    group_value[g] =
-                        f_a.value_with_compact(candidates[reps[g]].source, &compact[g]);
-                    gain[g] = group_value[g] - value;
-                    group_round[g] = 0;
-                    evaluations += 1;
-                }
-                singles.push((j, group_value[g]));
-            }
-        }
-        let pick = loop {
-            // The best score: fresh ratios exactly, stale ones inflated.
-            let mut best: Option<(usize, f64)> = None;
-            for (r, &j) in remaining.iter().enumerate() {
-                let g = class_of[j];
-                let score = if group_round[g] == round {
-                    gain[g] / scale[j]
-                } else {
-                    (gain[g] + slack) / scale[j]
-                };
-                if best.is_none_or(|(_, s)| score > s) {
-                    best = Some((r, score));
-                }
-            }
-            let Some((r, _)) = best else { break None };
-            let g = class_of[remaining[r]];
-            if group_round[g] == round {
-                break Some(r);
-            }
-            group_value[g] = f_a.value_with_compact(candidates[reps[g]].source, &compact[g]);
-            gain[g] = group_value[g] - value;
-            group_round[g] = round;
-            evaluations += 1;
-        };
-        let Some(r) = pick else { break };
-        let j = remaining.remove(r);
-        value = group_value[class_of[j]];
-        chosen.push(j);
-        round += 1;
-    }
-    Ok(best_of(chosen, value, &singles, slack, evaluations))
+    Selector::new().lazy(b, candidates, budget, beta)
 }
 
 /// How many uniform draws random-k tries before its exact fallback.

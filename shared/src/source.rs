@@ -16,14 +16,24 @@
 //!
 //! Lumping is exact: equal rows and columns are detected by exact equality of
 //! `f64`s, so nothing is approximated.
+//!
+//! Everything that does not depend on the belief is precomputed here, once:
+//! the atom-major likelihood table, the biggest atom and the states outside
+//! it (what [`crate::mi::JointReadings`] walks for every candidate of
+//! Algorithm 1, line 5), per-atom entropies and a content fingerprint (for
+//! grouping identical sources in the lazy greedy).
 
 use std::collections::HashMap;
+
+use crate::mi::Sum;
 
 /// Why a likelihood matrix is not a valid source.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum SourceError {
     /// No states or no readings.
-    #[error("a source needs at least one state and one reading (got {states} states, {readings} readings)")]
+    #[error(
+        "a source needs at least one state and one reading (got {states} states, {readings} readings)"
+    )]
     Empty {
         /// |S|
         states: usize,
@@ -51,7 +61,10 @@ pub enum SourceError {
 }
 
 /// One information source `ω^i`, in lumped form (see the module docs).
-#[derive(Clone, Debug, PartialEq)]
+///
+/// Equality compares the likelihood (fingerprint first); everything else is
+/// derived from it.
+#[derive(Clone, Debug)]
 pub struct Source {
     n_states: usize,
     n_readings: usize,
@@ -68,6 +81,48 @@ pub struct Source {
     /// State -> atom (states with identical likelihood columns share one).
     state_atom: Vec<u32>,
     n_atoms: usize,
+    /// Class -> multiplicity, as a float.
+    class_mult: Vec<f64>,
+    /// Atom -> its lowest state.
+    atom_rep: Vec<u32>,
+    /// The atom with the most states (lowest index on ties).
+    big_atom: u32,
+    /// `(state, atom)` for every state outside `big_atom`, increasing states.
+    small: Vec<(u32, u32)>,
+    /// Atom-major likelihoods: `atom_likelihood[a * n_classes + c]`.
+    atom_likelihood: Vec<f64>,
+    /// `h` of each atom's states.
+    atom_entropy: Vec<f64>,
+    /// Whether every atom but `big_atom` holds exactly one state.
+    small_singletons: bool,
+    /// Per class: the most common `P(c | a)` over the atoms (the
+    /// background; smallest value on ties).
+    background: Vec<f64>,
+    /// Per class `c`, `exceptions[exception_start[c]..exception_start[c + 1]]`
+    /// lists `(a, P(c | a) − background[c])` for the atoms off the background.
+    exception_start: Vec<u32>,
+    exceptions: Vec<(u32, f64)>,
+    /// A hash of `(n_states, n_readings, class_of_reading, likelihood)`.
+    fingerprint: u64,
+}
+
+impl PartialEq for Source {
+    fn eq(&self, other: &Source) -> bool {
+        self.fingerprint == other.fingerprint
+            && self.n_states == other.n_states
+            && self.n_readings == other.n_readings
+            && self.class_of_reading == other.class_of_reading
+            && self.likelihood == other.likelihood
+    }
+}
+
+/// A 64-bit mixing step (splitmix64's finaliser over an xor-rotate state).
+#[inline]
+fn mix(h: u64, x: u64) -> u64 {
+    let mut z = (h.rotate_left(23) ^ x).wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
 }
 
 impl Source {
@@ -123,25 +178,108 @@ impl Source {
             return Err(SourceError::ColumnSum { state, sum });
         }
         let n_classes = readings_of_class.len();
-        let mut entropy_given_state = vec![0.0; n_states];
-        for (s, h) in entropy_given_state.iter_mut().enumerate() {
-            for (c, members) in readings_of_class.iter().enumerate() {
-                let l = rows[c * n_states + s];
-                if l > 0.0 {
-                    *h -= members.len() as f64 * l * l.ln();
+        // h(s) = -Σ_c m_c l ln l, summed compensated over the terms sorted by
+        // value: the same multiset of terms gives the same bits whatever the
+        // class order, so mirror-image sources get permuted, equal entropies.
+        let mut terms: Vec<f64> = Vec::with_capacity(n_classes);
+        let entropy_given_state: Vec<f64> = (0..n_states)
+            .map(|s| {
+                terms.clear();
+                for (c, members) in readings_of_class.iter().enumerate() {
+                    let l = rows[c * n_states + s];
+                    if l > 0.0 {
+                        terms.push(-(members.len() as f64 * l * l.ln()));
+                    }
                 }
-            }
-        }
+                terms.sort_unstable_by(f64::total_cmp);
+                let mut h = Sum::default();
+                terms.iter().for_each(|&t| h.add(t));
+                h.value()
+            })
+            .collect();
         let mut atoms: HashMap<Vec<u64>, u32> = HashMap::new();
-        let state_atom = (0..n_states)
+        let mut atom_rep: Vec<u32> = Vec::new();
+        let mut atom_size: Vec<usize> = Vec::new();
+        let state_atom: Vec<u32> = (0..n_states)
             .map(|s| {
                 let key: Vec<u64> = (0..n_classes)
                     .map(|c| rows[c * n_states + s].to_bits())
                     .collect();
                 let next = atoms.len() as u32;
-                *atoms.entry(key).or_insert(next)
+                let a = *atoms.entry(key).or_insert(next);
+                if a == next {
+                    atom_rep.push(s as u32);
+                    atom_size.push(0);
+                }
+                atom_size[a as usize] += 1;
+                a
             })
             .collect();
+        let mut big = 0;
+        for (a, &n) in atom_size.iter().enumerate() {
+            if n > atom_size[big] {
+                big = a;
+            }
+        }
+        let small = state_atom
+            .iter()
+            .enumerate()
+            .filter(|&(_, &a)| a as usize != big)
+            .map(|(s, &a)| (s as u32, a))
+            .collect();
+        let mut atom_likelihood = Vec::with_capacity(atom_rep.len() * n_classes);
+        for &s in &atom_rep {
+            atom_likelihood.extend((0..n_classes).map(|c| rows[c * n_states + s as usize]));
+        }
+        let atom_entropy = atom_rep
+            .iter()
+            .map(|&s| entropy_given_state[s as usize])
+            .collect();
+        let class_mult = readings_of_class.iter().map(|r| r.len() as f64).collect();
+        let small_singletons = atom_size
+            .iter()
+            .enumerate()
+            .all(|(a, &n)| a == big || n == 1);
+        let n_atoms = atom_rep.len();
+        let mut background = Vec::with_capacity(n_classes);
+        let mut exception_start = Vec::with_capacity(n_classes + 1);
+        let mut exceptions = Vec::new();
+        let mut column: Vec<f64> = Vec::with_capacity(n_atoms);
+        for c in 0..n_classes {
+            let l = |a: usize| atom_likelihood[a * n_classes + c];
+            column.clear();
+            column.extend((0..n_atoms).map(l));
+            column.sort_unstable_by(f64::total_cmp);
+            // The longest run of equal values, the first (smallest) on ties:
+            // a choice that does not depend on the order of the atoms.
+            let (mut mode, mut best, mut run) = (column[0], 0, 0);
+            for (i, &x) in column.iter().enumerate() {
+                run = if i > 0 && x == column[i - 1] {
+                    run + 1
+                } else {
+                    1
+                };
+                if run > best {
+                    best = run;
+                    mode = x;
+                }
+            }
+            background.push(mode);
+            exception_start.push(exceptions.len() as u32);
+            exceptions.extend(
+                (0..n_atoms)
+                    .filter(|&a| l(a) != mode)
+                    .map(|a| (a as u32, l(a) - mode)),
+            );
+        }
+        exception_start.push(exceptions.len() as u32);
+        let mut fingerprint = mix(n_states as u64, n_readings as u64);
+        for &c in &class_of_reading {
+            fingerprint = mix(fingerprint, u64::from(c));
+        }
+        for &x in &rows {
+            fingerprint = mix(fingerprint, x.to_bits());
+        }
         Ok(Source {
             n_states,
             n_readings,
@@ -151,6 +289,17 @@ impl Source {
             entropy_given_state,
             state_atom,
             n_atoms: atoms.len(),
+            class_mult,
+            atom_rep,
+            big_atom: big as u32,
+            small,
+            atom_likelihood,
+            atom_entropy,
+            small_singletons,
+            background,
+            exception_start,
+            exceptions,
+            fingerprint,
         })
     }
 
@@ -228,6 +377,75 @@ impl Source {
     /// Number of state atoms.
     pub fn n_atoms(&self) -> usize {
         self.n_atoms
+    }
+
+    /// Class multiplicities as floats (`multiplicity(c) as f64`).
+    #[inline]
+    pub fn class_multiplicities(&self) -> &[f64] {
+        &self.class_mult
+    }
+
+    /// The lowest state of each atom.
+    #[inline]
+    pub fn atom_representatives(&self) -> &[u32] {
+        &self.atom_rep
+    }
+
+    /// The atom with the most states (lowest index on ties): its belief mass
+    /// is obtained by subtraction in [`crate::mi::JointReadings`].
+    #[inline]
+    pub fn big_atom(&self) -> usize {
+        self.big_atom as usize
+    }
+
+    /// `(state, atom)` for every state outside [`big_atom`](Self::big_atom),
+    /// in increasing state order.
+    #[inline]
+    pub fn small_states(&self) -> &[(u32, u32)] {
+        &self.small
+    }
+
+    /// Atom-major likelihoods: entry `a * n_classes() + c` is `P(c | s)` for
+    /// the states `s` of atom `a`.
+    #[inline]
+    pub fn atom_likelihood(&self) -> &[f64] {
+        &self.atom_likelihood
+    }
+
+    /// `h(s)` for the states of each atom.
+    #[inline]
+    pub fn atom_entropy(&self) -> &[f64] {
+        &self.atom_entropy
+    }
+
+    /// Whether every atom but [`big_atom`](Self::big_atom) holds exactly one
+    /// state (true of a UAV: its in-view cells).
+    #[inline]
+    pub fn small_atoms_are_singletons(&self) -> bool {
+        self.small_singletons
+    }
+
+    /// Per class `c`: the background `λ_c`, the most common value of
+    /// `P(c | a)` over the atoms (smallest on ties), so that
+    /// `Σ_a P(c | a) M(a) = λ_c Σ_a M(a) + Σ_{exceptions} δ_a M(a)`.
+    #[inline]
+    pub fn class_background(&self) -> &[f64] {
+        &self.background
+    }
+
+    /// The atoms of class `c` off its background, as
+    /// `(a, P(c | a) − λ_c)`, in atom order.
+    #[inline]
+    pub fn class_exceptions(&self, c: usize) -> &[(u32, f64)] {
+        let (start, end) = (self.exception_start[c], self.exception_start[c + 1]);
+        &self.exceptions[start as usize..end as usize]
+    }
+
+    /// A 64-bit hash of the likelihood: equal sources have equal
+    /// fingerprints (confirm a match with `==`).
+    #[inline]
+    pub fn fingerprint(&self) -> u64 {
+        self.fingerprint
     }
 
     /// Whether two sources have exactly the same likelihood (they may still be
