@@ -18,7 +18,7 @@ use shared::belief::Belief;
 use shared::grid::{Action, GridWorld};
 use shared::rng::{Stream, stream_rng, uniform01};
 use shared::scenario::Scenario;
-use shared::select::{Candidate, greedy_select, lazy_greedy_select};
+use shared::select::{Candidate, Selector, greedy_select, lazy_greedy_select};
 use shared::source::Source;
 use shared::textbook;
 
@@ -75,6 +75,12 @@ fn paper_uavs(c: &mut Criterion) {
     });
     group.bench_function("lazy", |bench| {
         bench.iter(|| lazy_greedy_select(black_box(&b), &cands, 2.0, 1.0).unwrap())
+    });
+    // The same with reusable buffers (what a caller selecting every step can do).
+    let mut selector = Selector::new();
+    assert_eq!(selector.lazy(&b, &cands, 2.0, 1.0).unwrap(), l);
+    group.bench_function("lazy_selector", |bench| {
+        bench.iter(|| selector.lazy(black_box(&b), &cands, 2.0, 1.0).unwrap())
     });
     group.sample_size(10);
     group.bench_function("textbook_greedy", |bench| {

@@ -351,23 +351,35 @@ impl Scratch {
     /// `p_c = Σ_a P(c | a) M(a) = λ_c P(o_A) + Σ_{a off λ_c} (P(c | a) − λ_c) M(a)`
     /// for every class of `src` into `p`, after
     /// [`atom_masses`](Self::atom_masses) (only the few atoms off each class's
-    /// background are read; [`Source::class_background`]). Compensated, and
-    /// clamped at 0.
+    /// background are read; [`Source::class_background`]). A plain sum in the
+    /// canonical exception order where that order is unambiguous, compensated
+    /// otherwise (either way mirror-image sources tie); clamped at 0.
     #[inline]
     fn class_probabilities(&mut self, src: &Source, mass: f64) {
         let mx = &self.mx;
         for (c, (p, &lambda)) in self.p.iter_mut().zip(src.class_background()).enumerate() {
-            let mut sum = Sum {
-                hi: lambda * mass,
-                lo: 0.0,
-            };
-            for &(a, delta) in src.class_exceptions(c) {
-                let x = mx[a as usize];
-                if x != 0.0 {
-                    sum.add(delta * x);
+            let exceptions = src.class_exceptions(c);
+            let sum = if src.class_exceptions_canonical(c) {
+                // A canonical order: a plain sum is order-independent.
+                let mut sum = lambda * mass;
+                for &(a, delta) in exceptions {
+                    sum += delta * mx[a as usize];
                 }
-            }
-            *p = sum.value().max(0.0);
+                sum
+            } else {
+                let mut sum = Sum {
+                    hi: lambda * mass,
+                    lo: 0.0,
+                };
+                for &(a, delta) in exceptions {
+                    let x = mx[a as usize];
+                    if x != 0.0 {
+                        sum.add(delta * x);
+                    }
+                }
+                sum.value()
+            };
+            *p = sum.max(0.0);
         }
     }
 }
@@ -473,9 +485,19 @@ impl JointReadings {
         for ((&mult, &mass), q) in self.mult.iter().zip(&self.mass).zip(self.q.chunks_exact(n)) {
             scratch.atom_masses(src, q, mass);
             scratch.class_probabilities(src, mass);
-            for (&p, &m) in scratch.p.iter().zip(cm) {
-                if p > 0.0 {
-                    h.add(-(mult * m * p * p.ln()));
+            // m_{o_A} m_c p ln p in place: the logarithms are independent of
+            // each other and of the running sum, so they overlap.
+            for (p, &m) in scratch.p.iter_mut().zip(cm) {
+                *p = if *p > 0.0 {
+                    mult * m * *p * p.ln()
+                } else {
+                    0.0
+                };
+            }
+            for &x in &scratch.p {
+                // Skipping zero terms leaves the sum's bits unchanged.
+                if x != 0.0 {
+                    h.add(-x);
                 }
             }
         }

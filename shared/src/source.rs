@@ -102,6 +102,9 @@ pub struct Source {
     /// lists `(a, P(c | a) − background[c])` for the atoms off the background.
     exception_start: Vec<u32>,
     exceptions: Vec<(u32, f64)>,
+    /// Per class: whether its exceptions have distinct `(δ, atom size)` keys
+    /// (then their canonical order makes a plain sum order-independent).
+    canonical: Vec<bool>,
     /// A hash of `(n_states, n_readings, class_of_reading, likelihood)`.
     fingerprint: u64,
 }
@@ -244,6 +247,7 @@ impl Source {
         let mut background = Vec::with_capacity(n_classes);
         let mut exception_start = Vec::with_capacity(n_classes + 1);
         let mut exceptions = Vec::new();
+        let mut canonical = Vec::with_capacity(n_classes);
         let mut column: Vec<f64> = Vec::with_capacity(n_atoms);
         for c in 0..n_classes {
             let l = |a: usize| atom_likelihood[a * n_classes + c];
@@ -265,12 +269,26 @@ impl Source {
                 }
             }
             background.push(mode);
-            exception_start.push(exceptions.len() as u32);
+            let start = exceptions.len();
+            exception_start.push(start as u32);
             exceptions.extend(
                 (0..n_atoms)
                     .filter(|&a| l(a) != mode)
                     .map(|a| (a as u32, l(a) - mode)),
             );
+            // A canonical order, by (δ, atom size): if no two exceptions share
+            // a key, a mirror-image source lists its exceptions in the same
+            // order, and a plain sum in that order gives the same bits.
+            let key = |&(a, d): &(u32, f64)| (d, atom_size[a as usize]);
+            let list = &mut exceptions[start..];
+            list.sort_by(|x, y| {
+                let (kx, ky) = (key(x), key(y));
+                kx.0.total_cmp(&ky.0).then(kx.1.cmp(&ky.1))
+            });
+            canonical.push(list.windows(2).all(|w| {
+                let (kx, ky) = (key(&w[0]), key(&w[1]));
+                kx.0 != ky.0 || kx.1 != ky.1
+            }));
         }
         exception_start.push(exceptions.len() as u32);
         let mut fingerprint = mix(n_states as u64, n_readings as u64);
@@ -299,6 +317,7 @@ impl Source {
             background,
             exception_start,
             exceptions,
+            canonical,
             fingerprint,
         })
     }
@@ -434,11 +453,19 @@ impl Source {
     }
 
     /// The atoms of class `c` off its background, as
-    /// `(a, P(c | a) − λ_c)`, in atom order.
+    /// `(a, P(c | a) − λ_c)`, sorted by `(P(c | a) − λ_c, |a|)`.
     #[inline]
     pub fn class_exceptions(&self, c: usize) -> &[(u32, f64)] {
         let (start, end) = (self.exception_start[c], self.exception_start[c + 1]);
         &self.exceptions[start as usize..end as usize]
+    }
+
+    /// Whether the exceptions of class `c` have pairwise distinct
+    /// `(P(c | a) − λ_c, |a|)`: then summing them in their (canonical) order
+    /// gives the same bits for a mirror-image source, with no compensation.
+    #[inline]
+    pub fn class_exceptions_canonical(&self, c: usize) -> bool {
+        self.canonical[c]
     }
 
     /// A 64-bit hash of the likelihood: equal sources have equal

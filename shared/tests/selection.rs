@@ -6,6 +6,8 @@
 //! Property tests use a fixed seed and no failure files, so every run is the
 //! same whatever the environment.
 
+#![allow(clippy::unwrap_used)]
+
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, RngSeed};
 use rand::RngExt;
@@ -24,7 +26,7 @@ fn config(cases: u32) -> Config {
     Config {
         cases,
         rng_algorithm: RngAlgorithm::ChaCha,
-        rng_seed: RngSeed::Fixed(0x5e1e_c7),
+        rng_seed: RngSeed::Fixed(0x005e_1ec7),
         failure_persistence: None,
         ..Config::default()
     }
@@ -474,6 +476,92 @@ fn paper_uavs_mid_episode_lazy_matches_greedy() {
                 (&l.chosen, l.mutual_information.to_bits())
             );
         }
+    }
+}
+
+/// A symmetry of the square in `(row, col)` coordinates, given the side.
+type SquareMap = fn(usize, usize, usize) -> (usize, usize);
+
+/// The 8 symmetries of the square map, as maps on cells.
+fn square_symmetries(world: &GridWorld) -> Vec<Vec<usize>> {
+    let n = world.width();
+    assert_eq!(n, world.height());
+    let maps: [SquareMap; 8] = [
+        |r, c, _| (r, c),
+        |r, c, n| (r, n - 1 - c),
+        |r, c, n| (n - 1 - r, c),
+        |r, c, n| (n - 1 - r, n - 1 - c),
+        |r, c, _| (c, r),
+        |r, c, n| (c, n - 1 - r),
+        |r, c, n| (n - 1 - c, r),
+        |r, c, n| (n - 1 - c, n - 1 - r),
+    ];
+    maps.iter()
+        .map(|m| {
+            (0..n * n)
+                .map(|cell| {
+                    let (r, c) = m(cell / n, cell % n, n);
+                    world.cell(r, c)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn mirror_image_uav_views_tie_exactly_under_the_uniform_belief() {
+    // Under the uniform belief, two UAVs whose views are images of each other
+    // under a symmetry of the map have equal singleton values mathematically;
+    // the evaluator must make them bit-identical, so that the lowest index
+    // wins the tie (Algorithm 1, line 5).
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let b = vec![1.0 / 64.0; 64];
+    let syms = square_symmetries(&world);
+    let mut mirrored_pairs = 0;
+    for t in 0..28 {
+        let sources = world.uav_sources_at(t);
+        let views: Vec<Vec<usize>> = (0..world.uav_count())
+            .map(|k| world.uav_view(world.uav_position(k, t), world.uav_sensor(k).fov))
+            .collect();
+        let joint = JointReadings::new(&b);
+        let values: Vec<f64> = sources.iter().map(|s| joint.value_with(s)).collect();
+        for i in 0..views.len() {
+            for j in i + 1..views.len() {
+                let image = |m: &Vec<usize>| {
+                    let mut v: Vec<usize> = views[i].iter().map(|&c| m[c]).collect();
+                    v.sort_unstable();
+                    v
+                };
+                if syms.iter().any(|m| image(m) == views[j]) {
+                    if views[i] != views[j] {
+                        mirrored_pairs += 1;
+                    }
+                    assert_eq!(
+                        values[i].to_bits(),
+                        values[j].to_bits(),
+                        "t = {t}: UAVs {i} and {j}: {} vs {}",
+                        values[i],
+                        values[j]
+                    );
+                }
+            }
+        }
+        if t == 0 {
+            assert!(
+                mirrored_pairs > 0,
+                "some UAVs see mirror-image views at t = 0"
+            );
+        }
+    }
+    // The greedy picks the lowest index among the tied best singletons.
+    let sources = world.uav_sources_at(0);
+    let cands = candidates(&sources, &[1.0; 12]);
+    let joint = JointReadings::new(&b);
+    let values: Vec<f64> = sources.iter().map(|s| joint.value_with(s)).collect();
+    let best = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let first = values.iter().position(|&v| v == best).unwrap();
+    for select in [greedy_select, lazy_greedy_select] {
+        assert_eq!(select(&b, &cands, 1.0, 1.0).unwrap().chosen, vec![first]);
     }
 }
 
