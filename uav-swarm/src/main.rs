@@ -1,2 +1,40 @@
-//! The uav-swarm process (see the processes issue; not yet implemented).
-fn main() {}
+//! The uav-swarm process: one UAV of a run (`uav-swarm --id N PATROL ...`),
+//! or `uav-swarm launch`, which starts one such process per UAV of a
+//! scenario.
+
+use std::io::Write;
+use std::process::ExitCode;
+
+use clap::Parser;
+
+mod cli;
+mod launch;
+mod uav;
+mod waiting;
+
+use cli::{Cli, Command};
+
+fn main() -> ExitCode {
+    // Bad flags exit with clap's usage message and code 2.
+    let cli = Cli::parse();
+    let tag = match (&cli.command, cli.uav.id) {
+        (None, Some(id)) => format!("uav-swarm[{id}]"),
+        _ => "uav-swarm".to_string(),
+    };
+    match run(&cli) {
+        Ok(code) => code,
+        Err(err) => {
+            // One write, so that a swarm's lines do not interleave.
+            let line = format!("{tag}: error: {err:#}\n");
+            let _ = std::io::stderr().lock().write_all(line.as_bytes());
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
+    match &cli.command {
+        Some(Command::Launch(args)) => launch::run(args),
+        None => uav::run(&cli.uav),
+    }
+}

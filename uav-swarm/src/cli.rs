@@ -1,0 +1,251 @@
+//! The command line: one UAV (the default), or `launch` for a scenario's
+//! swarm. Every value is checked here, before any IPC happens.
+
+use std::path::PathBuf;
+
+use clap::{ArgGroup, Args, Parser, Subcommand};
+use shared::ipc::{DEFAULT_NAMESPACE, Namespace};
+use shared::limits::{MAX_FOV, MAX_RING_LEN};
+
+/// Tolerance on `hit + in_view_other <= 1`, the same as the scenario
+/// checks use.
+const SUM_TOLERANCE: f64 = 1e-12;
+
+/// A UAV of the active-perception simulator: it joins an orchestrator's run
+/// and answers its requests for readings of the robot's cell.
+#[derive(Debug, Parser)]
+#[command(
+    name = "uav-swarm",
+    version,
+    about,
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true
+)]
+pub struct Cli {
+    /// `launch`: start one UAV process per UAV of a scenario.
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// One UAV (when no subcommand is given).
+    #[command(flatten)]
+    pub uav: UavArgs,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Start one `uav-swarm` process per UAV of a scenario and wait for them.
+    Launch(LaunchArgs),
+}
+
+/// `uav-swarm launch`.
+#[derive(Debug, Args)]
+pub struct LaunchArgs {
+    /// The run to join (the orchestrator's `--namespace`).
+    #[arg(long, default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
+    pub namespace: Namespace,
+    /// Scenario file (TOML) whose UAVs to start; default: the paper's
+    /// experiment.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+}
+
+/// One UAV: its id, patrol (exactly one of `--ring`, `--ring-cells`,
+/// `--cell`), cost and sensor.
+#[derive(Debug, Args)]
+#[command(group(
+    ArgGroup::new("patrol")
+        .required(true)
+        .multiple(false)
+        .args(["ring", "ring_cells", "cell"])
+))]
+pub struct UavArgs {
+    /// The run to join (the orchestrator's `--namespace`).
+    #[arg(long, default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
+    pub namespace: Namespace,
+    /// This UAV's id, unique in the run.
+    #[arg(long, required = true)]
+    pub id: Option<u32>,
+    /// Patrol the ring of this name of the orchestrator's scenario.
+    #[arg(long, value_name = "NAME", value_parser = parse_ring_name)]
+    pub ring: Option<String>,
+    /// Patrol these cells, in order (comma-separated cell numbers).
+    #[arg(long, value_name = "CELLS", value_parser = parse_ring_cells)]
+    pub ring_cells: Option<RingCells>,
+    /// Hover over this cell.
+    #[arg(long, value_name = "CELL")]
+    pub cell: Option<usize>,
+    /// Offset into the ring at step 0 (with `--ring` or `--ring-cells`).
+    #[arg(long, value_name = "P", conflicts_with = "cell")]
+    pub phase: Option<usize>,
+    /// Cost of one reading (finite, > 0).
+    #[arg(long, default_value_t = 1.0, value_parser = parse_cost)]
+    pub cost: f64,
+    /// Side of the square field of view, in cells (odd).
+    #[arg(long, default_value_t = 3, value_parser = parse_fov)]
+    pub fov: usize,
+    /// Probability of reporting the true cell when it is in view.
+    #[arg(long, default_value_t = 0.75, value_parser = parse_probability)]
+    pub hit: f64,
+    /// Total probability of reporting another in-view cell when the robot is
+    /// in view.
+    #[arg(long, default_value_t = 0.2, value_parser = parse_probability)]
+    pub in_view_other: f64,
+}
+
+/// The cells of `--ring-cells`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RingCells(pub Vec<usize>);
+
+/// The patrol a UAV asks for.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum PatrolArg {
+    /// A ring of the orchestrator's scenario, by name.
+    Named { ring: String, phase: usize },
+    /// Explicit ring cells.
+    Cells { cells: Vec<usize>, phase: usize },
+    /// One cell.
+    Fixed { cell: usize },
+}
+
+impl UavArgs {
+    /// The patrol (clap guarantees exactly one of the three flags).
+    pub fn patrol(&self) -> anyhow::Result<PatrolArg> {
+        let phase = self.phase.unwrap_or(0);
+        match (&self.ring, &self.ring_cells, self.cell) {
+            (Some(ring), None, None) => Ok(PatrolArg::Named {
+                ring: ring.clone(),
+                phase,
+            }),
+            (None, Some(cells), None) => Ok(PatrolArg::Cells {
+                cells: cells.0.clone(),
+                phase,
+            }),
+            (None, None, Some(cell)) => Ok(PatrolArg::Fixed { cell }),
+            _ => anyhow::bail!("give exactly one of --ring, --ring-cells or --cell"),
+        }
+    }
+
+    /// Checks what the per-flag parsers cannot see: the two probabilities
+    /// together.
+    pub fn check_sensor(&self) -> anyhow::Result<()> {
+        let sum = self.hit + self.in_view_other;
+        if sum > 1.0 + SUM_TOLERANCE {
+            anyhow::bail!(
+                "--hit {} + --in-view-other {} = {sum} must be <= 1 (the rest goes to the cells out of view)",
+                self.hit,
+                self.in_view_other
+            );
+        }
+        Ok(())
+    }
+}
+
+fn parse_namespace(s: &str) -> Result<Namespace, String> {
+    Namespace::new(s).map_err(|e| e.to_string())
+}
+
+fn parse_ring_name(s: &str) -> Result<String, String> {
+    if s.is_empty() || s.len() > 32 {
+        Err(format!("ring name '{s}' must have 1 to 32 bytes"))
+    } else {
+        Ok(s.to_string())
+    }
+}
+
+fn parse_ring_cells(s: &str) -> Result<RingCells, String> {
+    let cells = s
+        .split(',')
+        .map(|part| {
+            let part = part.trim();
+            part.parse::<u16>().map(usize::from).map_err(|_| {
+                if part.is_empty() {
+                    format!("'{s}' has an empty entry: give cell numbers separated by commas, e.g. 9,10,11")
+                } else {
+                    format!("'{part}' in '{s}' is not a cell number (0 to {})", u16::MAX)
+                }
+            })
+        })
+        .collect::<Result<Vec<usize>, String>>()?;
+    if cells.len() > MAX_RING_LEN {
+        return Err(format!(
+            "a ring has at most {MAX_RING_LEN} cells, '{s}' has {}",
+            cells.len()
+        ));
+    }
+    Ok(RingCells(cells))
+}
+
+fn parse_cost(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(c) if c.is_finite() && c > 0.0 => Ok(c),
+        Ok(c) => Err(format!("{c} is not a cost: it must be a finite number > 0")),
+        Err(_) => Err(format!("'{s}' is not a number")),
+    }
+}
+
+fn parse_probability(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(p) if (0.0..=1.0).contains(&p) => Ok(p),
+        Ok(p) => Err(format!("{p} is not a probability: it must be in [0, 1]")),
+        Err(_) => Err(format!("'{s}' is not a number")),
+    }
+}
+
+fn parse_fov(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(f) if !f.is_multiple_of(2) && f <= MAX_FOV => Ok(f),
+        Ok(f) => Err(format!(
+            "{f} must be odd and in 1..={MAX_FOV} (the UAV sits at the centre of its view)"
+        )),
+        Err(_) => Err(format!("'{s}' is not a whole number")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ring_cells_parse_and_name_the_bad_entry() {
+        assert_eq!(parse_ring_cells("9, 10,11"), Ok(RingCells(vec![9, 10, 11])));
+        let err = parse_ring_cells("1,x").unwrap_err();
+        assert!(err.contains("'x'"), "{err}");
+        assert!(parse_ring_cells("1,,2").unwrap_err().contains("empty"));
+        assert!(parse_ring_cells("").is_err());
+        let long = vec!["1"; MAX_RING_LEN + 1].join(",");
+        assert!(parse_ring_cells(&long).unwrap_err().contains("at most"));
+    }
+
+    #[test]
+    fn numbers_are_checked() {
+        assert!(parse_cost("0").is_err());
+        assert!(parse_cost("inf").is_err());
+        assert!(parse_cost("NaN").is_err());
+        assert_eq!(parse_cost("2.5"), Ok(2.5));
+        assert!(parse_probability("1.5").is_err());
+        assert!(parse_probability("NaN").is_err());
+        assert!(parse_fov("4").is_err());
+        assert!(parse_fov("0").is_err());
+        assert_eq!(parse_fov("5"), Ok(5));
+    }
+
+    #[test]
+    fn the_command_line_needs_exactly_one_patrol_except_for_launch() {
+        use clap::Parser;
+        assert!(Cli::try_parse_from(["uav-swarm", "--id", "3", "--cell", "5"]).is_ok());
+        assert!(Cli::try_parse_from(["uav-swarm", "--id", "3"]).is_err());
+        assert!(Cli::try_parse_from(["uav-swarm", "--cell", "5"]).is_err());
+        assert!(
+            Cli::try_parse_from(["uav-swarm", "--id", "3", "--cell", "5", "--ring", "a"]).is_err()
+        );
+        assert!(
+            Cli::try_parse_from(["uav-swarm", "--id", "3", "--cell", "5", "--phase", "1"]).is_err()
+        );
+        let cli = Cli::try_parse_from(["uav-swarm", "launch", "--namespace", "t1"]).unwrap();
+        assert!(matches!(cli.command, Some(Command::Launch(_))));
+        assert!(
+            Cli::try_parse_from(["uav-swarm", "--id", "3", "launch"]).is_err(),
+            "UAV flags and launch do not mix"
+        );
+    }
+}

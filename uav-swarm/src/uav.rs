@@ -1,0 +1,707 @@
+//! One UAV process: join an orchestrator's run, answer its observe requests
+//! with seeded readings from the UAV's own source, leave on Ctrl-C or when
+//! the run ends.
+//!
+//! The process blocks in one WaitSet on its inbox (wake-up events from the
+//! orchestrator), the shutdown eventfd (SIGINT, SIGTERM) and, once joined, a
+//! pidfd of the orchestrator. It never polls.
+
+use std::collections::HashMap;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use iceoryx2::prelude::ipc as iox;
+use iceoryx2::prelude::*;
+use iceoryx2::service::messaging_pattern::MessagingPattern;
+use shared::episode::uav_reading;
+use shared::grid::uav_source_on;
+use shared::ipc::os::{PidWatch, ShutdownSignal};
+use shared::ipc::{
+    self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Capacity, IpcErrorKind, Namespace,
+    ObserveReply, ObserveRequest, Open, PatrolKind, PatrolWire, Role, SensorWire, Wake,
+};
+use shared::limits::{MAX_CELLS, MAX_MAP_SIDE};
+use shared::scenario::UavSensor;
+use shared::source::Source;
+
+use crate::cli::{PatrolArg, UavArgs};
+use crate::waiting::wait_once;
+
+/// How long the orchestrator has to answer a join.
+const JOIN_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long a leaving UAV waits for the orchestrator's acknowledgement.
+const LEAVE_TIMEOUT: Duration = Duration::from_secs(1);
+/// Pause between attempts while the announcement reaches no server or the
+/// wake-up no listener (both are lost, not queued, before a connection).
+const RETRY_INTERVAL: Duration = Duration::from_millis(100);
+
+type Server = iceoryx2::port::server::Server<iox::Service, ObserveRequest, (), ObserveReply, ()>;
+type Client = iceoryx2::port::client::Client<iox::Service, Announce, (), AnnounceReply, ()>;
+type Pending =
+    iceoryx2::pending_response::PendingResponse<iox::Service, Announce, (), AnnounceReply, ()>;
+type Notifier = iceoryx2::port::notifier::Notifier<iox::Service>;
+type Listener = iceoryx2::port::listener::Listener<iox::Service>;
+
+/// Writes one line to stderr, tagged with the UAV's id, in one write so
+/// that the lines of a swarm sharing a terminal or pipe do not interleave.
+fn log(id: u32, message: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let line = format!("uav-swarm[{id}]: {message}\n");
+    let _ = std::io::stderr().lock().write_all(line.as_bytes());
+}
+
+/// What the user asked for, checked, before any IPC.
+struct Plan {
+    namespace: Namespace,
+    id: u32,
+    cost: f64,
+    sensor: UavSensor,
+    patrol: PatrolWire,
+}
+
+impl Plan {
+    fn from_args(args: &UavArgs) -> anyhow::Result<Plan> {
+        let id = args.id.context("--id is required")?;
+        args.check_sensor()?;
+        let patrol = match args.patrol()? {
+            PatrolArg::Named { ring, phase } => PatrolWire::named(&ring, phase),
+            PatrolArg::Cells { cells, phase } => PatrolWire::ring(&cells, phase),
+            PatrolArg::Fixed { cell } => PatrolWire::fixed(cell),
+        }
+        .context("bad patrol")?;
+        Ok(Plan {
+            namespace: args.namespace.clone(),
+            id,
+            cost: args.cost,
+            sensor: UavSensor {
+                fov: args.fov,
+                hit: args.hit,
+                in_view_other: args.in_view_other,
+            },
+            patrol,
+        })
+    }
+
+    fn announce(&self, kind: AnnounceKind) -> Announce {
+        Announce {
+            kind: kind.code(),
+            uav_id: self.id,
+            pid: std::process::id(),
+            reserved: 0,
+            cost: self.cost,
+            sensor: SensorWire::from_sensor(&self.sensor),
+            patrol: self.patrol,
+        }
+    }
+
+    fn no_orchestrator(&self) -> anyhow::Error {
+        let ns = &self.namespace;
+        anyhow::anyhow!(
+            "no orchestrator is running in namespace {ns}: start one with `orchestrator run --namespace {ns}`"
+        )
+    }
+}
+
+/// Describes a patrol for logs.
+fn describe_patrol(p: &PatrolWire) -> String {
+    let cells = p
+        .cells()
+        .iter()
+        .map(u16::to_string)
+        .collect::<Vec<_>>()
+        .join(",");
+    match p.kind() {
+        Ok(PatrolKind::Fixed) => format!("fixed over cell {cells}"),
+        Ok(PatrolKind::Ring) => format!("ring [{cells}] phase {}", p.phase),
+        Ok(PatrolKind::NamedRing) => format!("ring {:?} phase {}", p.ring_name(), p.phase),
+        Err(e) => format!("({e})"),
+    }
+}
+
+/// Runs one UAV. Exit codes: 0 after a clean leave or the end of the run, 1
+/// if the orchestrator died, errors (bad input, no orchestrator, rejected
+/// join) are returned and exit 2.
+pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
+    let plan = Plan::from_args(args)?;
+    let shutdown = ShutdownSignal::install().context("installing the Ctrl-C handler")?;
+    let config = ipc::config(&plan.namespace, Role::Peer)?;
+
+    // Look before creating a node: a node leaves a small shared-memory file
+    // per namespace behind, which a UAV of a namespace without a run should
+    // not do.
+    let roster_name = ipc::service_name(ipc::ROSTER)?;
+    let exists = iox::Service::does_exist(&roster_name, &config, MessagingPattern::RequestResponse)
+        .map_err(|e| ipc::IpcError::from_iox("looking for the roster service", e))?;
+    if !exists {
+        return Err(plan.no_orchestrator());
+    }
+
+    let node = ipc::node(&config, &format!("uav-{}", plan.id))?;
+    let capacity = Capacity::new(1)?;
+    let not_found = |e: ipc::IpcError| {
+        if e.kind == IpcErrorKind::NotFound {
+            plan.no_orchestrator()
+        } else {
+            e.into()
+        }
+    };
+    let roster = ipc::roster_service(&node, capacity, Open::Existing).map_err(not_found)?;
+    let orchestrator_inbox =
+        ipc::orchestrator_inbox_service(&node, capacity, Open::Existing).map_err(not_found)?;
+    let client = roster
+        .client_builder()
+        .create()
+        .map_err(|e| ipc::IpcError::from_iox("creating the roster client", e))?;
+    let notifier = orchestrator_inbox
+        .notifier_builder()
+        .create()
+        .map_err(|e| ipc::IpcError::from_iox("creating the orchestrator notifier", e))?;
+
+    let taken = |e: ipc::IpcError| {
+        if e.kind == IpcErrorKind::AlreadyExists {
+            anyhow::anyhow!(
+                "UAV id {} is already attached to run {} (pick another --id)",
+                plan.id,
+                plan.namespace
+            )
+        } else {
+            e.into()
+        }
+    };
+    let observe = ipc::uav_observe_service(&node, plan.id, Open::Create).map_err(taken)?;
+    let inbox = ipc::uav_inbox_service(&node, plan.id, Open::Create).map_err(taken)?;
+    let server = observe
+        .server_builder()
+        .create()
+        .map_err(|e| ipc::IpcError::from_iox("creating the observe server", e))?;
+    let listener = inbox
+        .listener_builder()
+        .create()
+        .map_err(|e| ipc::IpcError::from_iox("creating the inbox listener", e))?;
+    let waitset = ipc::waitset()?;
+
+    let reply = match join(&plan, &waitset, &listener, &shutdown, &client, &notifier)? {
+        Joined::Accepted(reply) => *reply,
+        Joined::Interrupted => {
+            log(plan.id, format_args!("interrupted before joining"));
+            return Ok(ExitCode::SUCCESS);
+        }
+        Joined::RunOver => {
+            log(plan.id, format_args!("the run ended before joining"));
+            return Ok(ExitCode::SUCCESS);
+        }
+    };
+    let orchestrator_pid = reply.orchestrator_pid;
+    log(
+        plan.id,
+        format_args!(
+            "joined run {} (orchestrator pid {orchestrator_pid}), patrol {}",
+            plan.namespace,
+            describe_patrol(&reply.patrol)
+        ),
+    );
+
+    let mut observer = match Observer::new(&plan, &reply, &server, &notifier) {
+        Ok(observer) => observer,
+        Err(err) => {
+            // Joined but unable to serve: tell the orchestrator first.
+            leave(&plan, &waitset, &listener, None, &client, &notifier, None);
+            return Err(err);
+        }
+    };
+    let Ok(watch) = PidWatch::new(orchestrator_pid) else {
+        log(plan.id, format_args!("orchestrator exited; leaving"));
+        return Ok(ExitCode::from(1));
+    };
+
+    let end = serve(&waitset, &listener, &shutdown, &watch, &mut observer)?;
+    match end {
+        End::OrchestratorDied => {
+            log(plan.id, format_args!("orchestrator exited; leaving"));
+            Ok(ExitCode::from(1))
+        }
+        End::RunOver => {
+            log(
+                plan.id,
+                format_args!(
+                    "run {} is over; leaving after {} readings",
+                    plan.namespace, observer.answered
+                ),
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        End::Signal => {
+            leave(
+                &plan,
+                &waitset,
+                &listener,
+                Some(&watch),
+                &client,
+                &notifier,
+                Some(&mut observer),
+            );
+            log(
+                plan.id,
+                format_args!(
+                    "left run {} after {} readings",
+                    plan.namespace, observer.answered
+                ),
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+/// Which attachments woke a wait.
+#[derive(Default)]
+struct Fired {
+    inbox: bool,
+    stop: bool,
+    orchestrator: bool,
+}
+
+/// The wake-up ids drained from the inbox.
+#[derive(Default)]
+struct Wakes {
+    shutdown: bool,
+}
+
+fn drain(listener: &Listener) -> anyhow::Result<Wakes> {
+    let mut wakes = Wakes::default();
+    listener
+        .try_wait(|activation| {
+            // `Wake::Reply` needs no action: the reply is read from the
+            // pending response after every wake-up.
+            if activation.id == Wake::Shutdown.id() {
+                wakes.shutdown = true;
+            }
+        })
+        .map_err(|e| ipc::IpcError::from_iox("reading the inbox", e))?;
+    Ok(wakes)
+}
+
+/// Sends one announcement.
+fn send_announce(client: &Client, announce: Announce) -> anyhow::Result<Pending> {
+    let request = client
+        .loan_uninit()
+        .map_err(|e| ipc::IpcError::from_iox("loaning an announcement", e))?;
+    request
+        .write_payload(announce)
+        .send()
+        .map_err(|e| ipc::IpcError::from_iox("sending an announcement", e).into())
+}
+
+enum Joined {
+    Accepted(Box<AnnounceReply>),
+    Interrupted,
+    RunOver,
+}
+
+/// Announces the UAV and waits for the orchestrator's verdict.
+///
+/// An announcement that reached no server is lost, so it is sent again; one
+/// that reached the server is never sent twice (that would be a duplicate
+/// join), only its wake-up is repeated until a listener got it.
+fn join(
+    plan: &Plan,
+    waitset: &WaitSet<iox::Service>,
+    listener: &Listener,
+    shutdown: &ShutdownSignal,
+    client: &Client,
+    notifier: &Notifier,
+) -> anyhow::Result<Joined> {
+    let inbox_guard = waitset
+        .attach_notification(listener)
+        .map_err(|e| ipc::IpcError::from_iox("attaching the inbox", e))?;
+    let stop_guard = waitset
+        .attach_notification(shutdown.attachment())
+        .map_err(|e| ipc::IpcError::from_iox("attaching the shutdown signal", e))?;
+    let deadline = Instant::now() + JOIN_TIMEOUT;
+    let mut pending: Option<Pending> = None;
+    let mut woken = false;
+    loop {
+        if pending.is_none() {
+            let sent = send_announce(client, plan.announce(AnnounceKind::Join))?;
+            if sent.number_of_server_connections() > 0 {
+                pending = Some(sent);
+            }
+        }
+        if pending.is_some() && !woken {
+            woken = ipc::wake(notifier, Wake::Announce)? > 0;
+        }
+        let now = Instant::now();
+        if now >= deadline {
+            if pending.is_none() {
+                bail!(
+                    "run {} has a roster service but no orchestrator serves it (is the orchestrator still starting, or did it die?)",
+                    plan.namespace
+                );
+            }
+            bail!(
+                "the orchestrator of run {} did not answer the join within {} s",
+                plan.namespace,
+                JOIN_TIMEOUT.as_secs()
+            );
+        }
+        let left = deadline - now;
+        let timeout = if pending.is_some() && woken {
+            left
+        } else {
+            left.min(RETRY_INTERVAL)
+        };
+        let mut fired = Fired::default();
+        wait_once(waitset, Some(timeout), |id| {
+            if id.has_event_from(&inbox_guard) {
+                fired.inbox = true;
+            }
+            if id.has_event_from(&stop_guard) {
+                fired.stop = true;
+            }
+            CallbackProgression::Continue
+        })?;
+        if fired.stop || shutdown.requested() {
+            return Ok(Joined::Interrupted);
+        }
+        let wakes = if fired.inbox {
+            drain(listener)?
+        } else {
+            Wakes::default()
+        };
+        if let Some(p) = &pending {
+            let response = p
+                .receive()
+                .map_err(|e| ipc::IpcError::from_iox("receiving the join reply", e))?;
+            if let Some(response) = response {
+                let reply = *response.payload();
+                return check_join_reply(plan, reply).map(|r| Joined::Accepted(Box::new(r)));
+            }
+        }
+        if wakes.shutdown {
+            return Ok(Joined::RunOver);
+        }
+    }
+}
+
+fn check_join_reply(plan: &Plan, reply: AnnounceReply) -> anyhow::Result<AnnounceReply> {
+    let (id, ns) = (plan.id, &plan.namespace);
+    let status = AnnounceStatus::from_code(reply.status)?;
+    match status {
+        AnnounceStatus::Accepted => Ok(reply),
+        AnnounceStatus::DuplicateId => {
+            bail!("UAV id {id} is already attached to run {ns} (pick another --id)")
+        }
+        AnnounceStatus::SwarmFull => bail!("the swarm of run {ns} is full: UAV {id} was refused"),
+        AnnounceStatus::BadPatrol => bail!(
+            "run {ns} refused UAV {id}'s patrol {}: it does not fit the map or names an unknown ring (see the orchestrator's log)",
+            describe_patrol(&plan.patrol)
+        ),
+        AnnounceStatus::BadSensor => bail!(
+            "run {ns} refused UAV {id}'s sensor or cost (fov {}, hit {}, in-view-other {}, cost {}; see the orchestrator's log)",
+            plan.sensor.fov,
+            plan.sensor.hit,
+            plan.sensor.in_view_other,
+            plan.cost
+        ),
+        // Statuses added to the wire later (e.g. the orchestrator could not
+        // reach the UAV's services).
+        #[allow(unreachable_patterns)]
+        other => bail!("run {ns} refused UAV {id}: {other:?} (see the orchestrator's log)"),
+    }
+}
+
+/// Answers observe requests.
+struct Observer<'a> {
+    id: u32,
+    seed: u64,
+    n_cells: usize,
+    patrol: PatrolWire,
+    /// One source per cell of the patrol.
+    sources: HashMap<usize, Source>,
+    server: &'a Server,
+    notifier: &'a Notifier,
+    answered: u64,
+}
+
+impl<'a> Observer<'a> {
+    /// Builds the UAV's source at every cell of its resolved patrol, which
+    /// also checks the orchestrator's map and patrol.
+    fn new(
+        plan: &Plan,
+        reply: &AnnounceReply,
+        server: &'a Server,
+        notifier: &'a Notifier,
+    ) -> anyhow::Result<Observer<'a>> {
+        let (width, height) = (reply.width as usize, reply.height as usize);
+        if !(1..=MAX_MAP_SIDE).contains(&width)
+            || !(1..=MAX_MAP_SIDE).contains(&height)
+            || width * height > MAX_CELLS
+        {
+            bail!("the orchestrator sent an impossible map of {width} x {height} cells");
+        }
+        let patrol = reply.patrol;
+        match patrol.kind() {
+            Ok(PatrolKind::Ring | PatrolKind::Fixed) if !patrol.cells().is_empty() => {}
+            _ => bail!(
+                "the orchestrator sent an unresolved patrol: {}",
+                describe_patrol(&patrol)
+            ),
+        }
+        let mut sources = HashMap::new();
+        for &cell in patrol.cells() {
+            let cell = usize::from(cell);
+            if let std::collections::hash_map::Entry::Vacant(slot) = sources.entry(cell) {
+                let source = uav_source_on(width, height, &plan.sensor, cell)
+                    .with_context(|| format!("UAV {} at cell {cell}", plan.id))?;
+                slot.insert(source);
+            }
+        }
+        Ok(Observer {
+            id: plan.id,
+            seed: reply.seed,
+            n_cells: width * height,
+            patrol,
+            sources,
+            server,
+            notifier,
+            answered: 0,
+        })
+    }
+
+    /// Answers every request that has arrived, then wakes the orchestrator
+    /// once if anything was sent. A request that cannot be answered is
+    /// logged and dropped (the orchestrator counts it missing).
+    fn answer_pending(&mut self) -> anyhow::Result<()> {
+        let mut sent = 0u64;
+        while let Some(active) = self
+            .server
+            .receive()
+            .map_err(|e| ipc::IpcError::from_iox("receiving an observe request", e))?
+        {
+            let request = *active.payload();
+            let Some(reading) = self.reading(&request) else {
+                continue;
+            };
+            let reply = ObserveReply {
+                episode: request.episode,
+                step: request.step,
+                uav_id: self.id,
+                reading,
+            };
+            let result = active
+                .loan_uninit()
+                .map_err(|e| format!("{e:?}"))
+                .and_then(|r| r.write_payload(reply).send().map_err(|e| format!("{e:?}")));
+            match result {
+                Ok(()) => sent += 1,
+                Err(e) => log(
+                    self.id,
+                    format_args!(
+                        "could not reply to episode {} step {}: {e}",
+                        request.episode, request.step
+                    ),
+                ),
+            }
+        }
+        if sent > 0 {
+            self.answered += sent;
+            ipc::wake(self.notifier, Wake::Reading)?;
+        }
+        Ok(())
+    }
+
+    /// The reading for one request, or `None` (logged) if it is malformed.
+    fn reading(&self, request: &ObserveRequest) -> Option<u32> {
+        let (episode, step) = (request.episode, request.step);
+        let true_cell = request.true_cell as usize;
+        if true_cell >= self.n_cells {
+            log(
+                self.id,
+                format_args!(
+                    "ignoring the request of episode {episode} step {step}: true cell {true_cell} is off the map (cells 0..{})",
+                    self.n_cells
+                ),
+            );
+            return None;
+        }
+        let source = self
+            .patrol
+            .position(step)
+            .and_then(|cell| self.sources.get(&cell));
+        let (Some(source), Ok(t)) = (source, usize::try_from(step)) else {
+            log(
+                self.id,
+                format_args!("ignoring the request of episode {episode} step {step}: no position"),
+            );
+            return None;
+        };
+        let reading = uav_reading(self.seed, self.id, episode, t, source, true_cell);
+        u32::try_from(reading).ok()
+    }
+}
+
+enum End {
+    /// SIGINT or SIGTERM: leave.
+    Signal,
+    /// The orchestrator sent `Wake::Shutdown`.
+    RunOver,
+    /// The orchestrator's process is gone.
+    OrchestratorDied,
+}
+
+/// The main loop: block, drain, answer.
+fn serve(
+    waitset: &WaitSet<iox::Service>,
+    listener: &Listener,
+    shutdown: &ShutdownSignal,
+    watch: &PidWatch,
+    observer: &mut Observer<'_>,
+) -> anyhow::Result<End> {
+    let inbox_guard = waitset
+        .attach_notification(listener)
+        .map_err(|e| ipc::IpcError::from_iox("attaching the inbox", e))?;
+    let stop_guard = waitset
+        .attach_notification(shutdown.attachment())
+        .map_err(|e| ipc::IpcError::from_iox("attaching the shutdown signal", e))?;
+    let watch_guard = waitset
+        .attach_notification(watch.attachment())
+        .map_err(|e| ipc::IpcError::from_iox("attaching the orchestrator's pidfd", e))?;
+    // Requests may have arrived while the join reply was awaited (and their
+    // wake-ups drained with it).
+    observer.answer_pending()?;
+    loop {
+        let mut fired = Fired::default();
+        wait_once(waitset, None, |id| {
+            if id.has_event_from(&inbox_guard) {
+                fired.inbox = true;
+            }
+            if id.has_event_from(&stop_guard) {
+                fired.stop = true;
+            }
+            if id.has_event_from(&watch_guard) {
+                fired.orchestrator = true;
+            }
+            CallbackProgression::Continue
+        })?;
+        let wakes = if fired.inbox {
+            drain(listener)?
+        } else {
+            Wakes::default()
+        };
+        if wakes.shutdown {
+            observer.answer_pending()?;
+            return Ok(End::RunOver);
+        }
+        if fired.orchestrator && watch.has_exited() {
+            return Ok(End::OrchestratorDied);
+        }
+        observer.answer_pending()?;
+        if fired.stop || shutdown.requested() {
+            return Ok(End::Signal);
+        }
+    }
+}
+
+/// Announces the leave and waits at most [`LEAVE_TIMEOUT`] for the
+/// acknowledgement, answering requests meanwhile. Best effort: problems are
+/// logged, not returned.
+fn leave(
+    plan: &Plan,
+    waitset: &WaitSet<iox::Service>,
+    listener: &Listener,
+    watch: Option<&PidWatch>,
+    client: &Client,
+    notifier: &Notifier,
+    mut observer: Option<&mut Observer<'_>>,
+) {
+    if let Err(err) = try_leave(
+        plan,
+        waitset,
+        listener,
+        watch,
+        client,
+        notifier,
+        &mut observer,
+    ) {
+        log(plan.id, format_args!("leaving: {err:#}"));
+    }
+}
+
+fn try_leave(
+    plan: &Plan,
+    waitset: &WaitSet<iox::Service>,
+    listener: &Listener,
+    watch: Option<&PidWatch>,
+    client: &Client,
+    notifier: &Notifier,
+    observer: &mut Option<&mut Observer<'_>>,
+) -> anyhow::Result<()> {
+    if let Some(observer) = observer.as_deref_mut() {
+        observer.answer_pending()?;
+    }
+    let pending = send_announce(client, plan.announce(AnnounceKind::Leave))?;
+    if pending.number_of_server_connections() == 0 {
+        bail!("no orchestrator received the leave");
+    }
+    let mut woken = ipc::wake(notifier, Wake::Announce)? > 0;
+    // The shutdown eventfd stays readable: only the inbox and the
+    // orchestrator's pidfd are watched now.
+    let inbox_guard = waitset
+        .attach_notification(listener)
+        .map_err(|e| ipc::IpcError::from_iox("attaching the inbox", e))?;
+    let watch_guard = match watch {
+        Some(w) => Some(
+            waitset
+                .attach_notification(w.attachment())
+                .map_err(|e| ipc::IpcError::from_iox("attaching the orchestrator's pidfd", e))?,
+        ),
+        None => None,
+    };
+    let deadline = Instant::now() + LEAVE_TIMEOUT;
+    loop {
+        if let Some(response) = pending
+            .receive()
+            .map_err(|e| ipc::IpcError::from_iox("receiving the leave reply", e))?
+        {
+            let status = AnnounceStatus::from_code(response.payload().status)?;
+            if status != AnnounceStatus::Accepted {
+                bail!("the orchestrator answered the leave with {status:?}");
+            }
+            return Ok(());
+        }
+        let now = Instant::now();
+        if now >= deadline {
+            bail!(
+                "no acknowledgement within {} s; leaving anyway",
+                LEAVE_TIMEOUT.as_secs()
+            );
+        }
+        let timeout = if woken {
+            deadline - now
+        } else {
+            (deadline - now).min(RETRY_INTERVAL)
+        };
+        let mut fired = Fired::default();
+        wait_once(waitset, Some(timeout), |id| {
+            if id.has_event_from(&inbox_guard) {
+                fired.inbox = true;
+            }
+            if watch_guard.as_ref().is_some_and(|g| id.has_event_from(g)) {
+                fired.orchestrator = true;
+            }
+            CallbackProgression::Continue
+        })?;
+        if fired.inbox {
+            drain(listener)?;
+        }
+        if fired.orchestrator {
+            bail!("the orchestrator exited before acknowledging");
+        }
+        if let Some(observer) = observer.as_deref_mut() {
+            observer.answer_pending()?;
+        }
+        if !woken {
+            woken = ipc::wake(notifier, Wake::Announce)? > 0;
+        }
+    }
+}
