@@ -1,6 +1,7 @@
 //! The command line: one subcommand per [`Command`] variant.
 
 use std::path::PathBuf;
+use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
 use shared::select::SelectionPolicy;
@@ -23,6 +24,113 @@ pub enum Command {
     /// Run episodes in this one process (the reference the multi-process run
     /// reproduces) and print a summary.
     Simulate(SimulateArgs),
+    /// Run episodes through the real processes: this orchestrator, a robot
+    /// process and one process per UAV, over iceoryx2 shared memory.
+    Run(RunArgs),
+    /// Remove what crashed processes of a run left in shared memory.
+    Cleanup(CleanupArgs),
+}
+
+/// `orchestrator run`.
+#[derive(Clone, Debug, Args)]
+pub struct RunArgs {
+    /// The run's name (its iceoryx2 namespace); other processes join with
+    /// the same `--namespace`.
+    #[arg(long, default_value = shared::ipc::DEFAULT_NAMESPACE)]
+    pub namespace: String,
+    /// Scenario file (TOML); default: the paper's experiment.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// The robot's perception policy: none, random-K, greedy, greedy-beta=B,
+    /// lazy, lazy-beta=B, optimal.
+    #[arg(long, default_value = "greedy", value_parser = parse_policy)]
+    pub policy: SelectionPolicy,
+    /// Per-step budget; default: the scenario's.
+    #[arg(long, value_parser = parse_budget, allow_negative_numbers = true)]
+    pub budget: Option<f64>,
+    /// Run seed: the same seed gives the same trace.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Number of episodes; 0 runs until Ctrl-C.
+    #[arg(long, default_value_t = 1)]
+    pub episodes: u64,
+    /// Wait this long between steps (e.g. 200ms, 1s), so that a person can
+    /// watch and attach UAVs.
+    #[arg(long, value_parser = parse_duration)]
+    pub step_interval: Option<Duration>,
+    /// Largest swarm the run accepts (scenario UAVs plus attached ones).
+    #[arg(long, default_value_t = 256)]
+    pub max_uavs: usize,
+    /// Perception requests the robot may send per step (the ones past it are
+    /// refused).
+    #[arg(long, default_value_t = 2)]
+    pub max_requests_per_step: u32,
+    /// How long a UAV may take to answer before its reading counts as
+    /// missing (bounds a hung UAV; a dead one is noticed at once).
+    #[arg(long, default_value = "10s", value_parser = parse_duration)]
+    pub uav_deadline: Duration,
+    /// Write every step (true cell, action, readings, ledger, entropy) to
+    /// FILE as JSON lines.
+    #[arg(long, value_name = "FILE")]
+    pub trace: Option<PathBuf>,
+    /// The robot's policy file (loaded if present, else computed and saved).
+    #[arg(long, value_name = "FILE")]
+    pub policy_file: Option<PathBuf>,
+    /// Do not start the robot: wait for one started by hand (`robot
+    /// --namespace ...`).
+    #[arg(long)]
+    pub no_robot: bool,
+}
+
+impl Default for RunArgs {
+    fn default() -> Self {
+        RunArgs {
+            namespace: shared::ipc::DEFAULT_NAMESPACE.to_string(),
+            scenario: None,
+            policy: SelectionPolicy::Greedy { beta: 1.0 },
+            budget: None,
+            seed: 1,
+            episodes: 1,
+            step_interval: None,
+            max_uavs: 256,
+            max_requests_per_step: 2,
+            uav_deadline: Duration::from_secs(10),
+            trace: None,
+            policy_file: None,
+            no_robot: false,
+        }
+    }
+}
+
+/// `orchestrator cleanup`.
+#[derive(Clone, Debug, Args)]
+pub struct CleanupArgs {
+    /// The run whose leftovers to remove.
+    #[arg(long, default_value = shared::ipc::DEFAULT_NAMESPACE)]
+    pub namespace: String,
+}
+
+/// Parses `200ms`, `1.5s`, `2m`.
+fn parse_duration(s: &str) -> Result<Duration, String> {
+    let (number, scale) = if let Some(n) = s.strip_suffix("ms") {
+        (n, 1e-3)
+    } else if let Some(n) = s.strip_suffix('s') {
+        (n, 1.0)
+    } else if let Some(n) = s.strip_suffix('m') {
+        (n, 60.0)
+    } else {
+        return Err(format!(
+            "'{s}' is not a duration: write e.g. 200ms, 1.5s or 2m"
+        ));
+    };
+    match number.parse::<f64>() {
+        Ok(x) if x.is_finite() && x >= 0.0 && x * scale < 1e9 => {
+            Ok(Duration::from_secs_f64(x * scale))
+        }
+        _ => Err(format!(
+            "'{s}' is not a duration: write e.g. 200ms, 1.5s or 2m"
+        )),
+    }
 }
 
 /// `orchestrator simulate`.

@@ -1,6 +1,8 @@
 //! The orchestrator: it owns the experiment (scenario, true robot state,
-//! episodes). For now it runs episodes in one process (`simulate`, the
-//! default) and prints and checks scenario files (`scenario`).
+//! episodes, the budget ledger). `run` (the default) runs episodes through
+//! the real robot and UAV processes; `simulate` runs the same logic in one
+//! process; `scenario` prints and checks scenario files; `cleanup` removes
+//! what a crashed run left.
 
 use std::io::Write;
 use std::process::ExitCode;
@@ -11,6 +13,8 @@ use shared::scenario::{Scenario, ScenarioError};
 
 mod cli;
 
+mod cleanup;
+mod run;
 mod simulate;
 
 use cli::{Cli, Command, ScenarioArgs};
@@ -42,7 +46,9 @@ fn run() -> anyhow::Result<ExitCode> {
     match cli.command {
         Some(Command::Scenario(args)) => scenario(&args),
         Some(Command::Simulate(args)) => simulate::run(&args),
-        None => simulate::run(&cli::SimulateArgs::default()),
+        Some(Command::Run(args)) => run::run(&args),
+        Some(Command::Cleanup(args)) => cleanup::run(&args),
+        None => run::run(&cli::RunArgs::default()),
     }
 }
 

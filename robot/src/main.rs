@@ -1,2 +1,532 @@
-//! The robot process (see the processes issue; not yet implemented).
-fn main() {}
+//! The robot process: it plans with PBVI, then, step by step, acts on its
+//! belief, folds in its own reading (equation 1), chooses which UAVs to ask
+//! with its perception policy and folds in their readings (equation 4).
+//!
+//! It knows the UAVs only from what they announce at runtime (the roster the
+//! orchestrator publishes), and it talks only to the orchestrator, over
+//! iceoryx2 (see `shared::ipc`).
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use clap::Parser;
+use iceoryx2::prelude::CallbackProgression;
+use shared::episode::{self, Robot};
+use shared::grid::{self, GridWorld};
+use shared::ipc::os::{PidWatch, ShutdownSignal};
+use shared::ipc::{
+    self, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply, ReplyKind, RequestKind,
+    RobotRequest, RosterChange, RosterEntry, Wake,
+};
+use shared::limits::MAX_UAVS_PER_REQUEST;
+use shared::pbvi::Policy;
+use shared::scenario::{Scenario, UavSensor};
+use shared::select::{Candidate, SelectionPolicy};
+use shared::source::Source;
+
+/// The robot of a run: plans, then follows the orchestrator's steps.
+#[derive(Debug, Parser)]
+#[command(name = "robot", version, about)]
+struct Cli {
+    /// The run to join (its iceoryx2 namespace).
+    #[arg(long, default_value = ipc::DEFAULT_NAMESPACE)]
+    namespace: String,
+    /// Scenario file (TOML); default: the paper's experiment. Must be the
+    /// orchestrator's.
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<PathBuf>,
+    /// Perception policy: none, random-K, greedy, greedy-beta=B, lazy,
+    /// lazy-beta=B, optimal.
+    #[arg(long, default_value = "greedy", value_parser = parse_policy)]
+    policy: SelectionPolicy,
+    /// Load the PBVI policy from FILE if it exists (and was computed for this
+    /// scenario), else compute it and save it there.
+    #[arg(long, value_name = "FILE")]
+    policy_file: Option<PathBuf>,
+    /// Seconds to wait for the orchestrator's replies before giving up.
+    #[arg(long, default_value_t = 60.0)]
+    reply_timeout: f64,
+}
+
+fn parse_policy(s: &str) -> Result<SelectionPolicy, String> {
+    s.parse()
+        .map_err(|e: shared::select::ParsePolicyError| e.to_string())
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("robot: error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run() -> anyhow::Result<ExitCode> {
+    let cli = Cli::parse();
+    let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
+    let namespace = Namespace::new(&cli.namespace)?;
+    if !(cli.reply_timeout.is_finite() && cli.reply_timeout > 0.0) {
+        bail!("--reply-timeout must be a positive number of seconds");
+    }
+    let scenario = match &cli.scenario {
+        Some(path) => Scenario::load(path)?,
+        None => Scenario::paper(),
+    };
+    let grid = GridWorld::new(&scenario)?;
+    let Some(policy) = plan(&grid, cli.policy_file.as_deref(), &shutdown)? else {
+        eprintln!("robot: interrupted while planning");
+        return Ok(ExitCode::from(130));
+    };
+    let ports = Ports::open(&namespace)?;
+    let waitset = ipc::waitset()?;
+    let _inbox_guard = waitset
+        .attach_notification(&ports.listener)
+        .map_err(|e| ipc::IpcError::from_iox("attaching the inbox", e))?;
+    let _shutdown_guard = waitset
+        .attach_notification(shutdown.attachment())
+        .map_err(|e| ipc::IpcError::from_iox("attaching the shutdown signal", e))?;
+    let mut link = Link {
+        ports: &ports,
+        waitset: &waitset,
+        shutdown: &shutdown,
+        timeout: Duration::from_secs_f64(cli.reply_timeout),
+        roster_epoch: 0,
+        uavs: BTreeMap::new(),
+        sources: HashMap::new(),
+        last_entropy: f64::NAN,
+    };
+    let outcome = link.follow(&grid, &policy, cli.policy);
+    match outcome {
+        Ok(End::Shutdown) => Ok(ExitCode::SUCCESS),
+        Ok(End::Interrupted) => {
+            link.bye();
+            eprintln!("robot: interrupted");
+            Ok(ExitCode::from(130))
+        }
+        Ok(End::OrchestratorGone) => {
+            eprintln!("robot: the orchestrator exited; leaving");
+            Ok(ExitCode::from(1))
+        }
+        Err(e) => {
+            link.bye();
+            Err(e)
+        }
+    }
+}
+
+/// Computes (or loads) the PBVI policy in a worker thread, so that Ctrl-C is
+/// honoured within a few milliseconds even while planning. `None` if
+/// interrupted.
+fn plan(
+    grid: &GridWorld,
+    policy_file: Option<&std::path::Path>,
+    shutdown: &ShutdownSignal,
+) -> anyhow::Result<Option<Policy>> {
+    if let Some(path) = policy_file
+        && path.exists()
+    {
+        let policy = Policy::load_from_path(path, grid.pomdp())?;
+        eprintln!("robot: loaded the policy from {}", path.display());
+        return Ok(Some(policy));
+    }
+    let started = Instant::now();
+    let worker_grid = grid.clone();
+    let worker = std::thread::spawn(move || episode::plan(&worker_grid));
+    while !worker.is_finished() {
+        if shutdown.requested() {
+            // The worker holds no IPC resources; the process exits now.
+            return Ok(None);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let solution = worker
+        .join()
+        .map_err(|_| anyhow::anyhow!("the planner thread panicked"))?
+        .context("planning with PBVI")?;
+    eprintln!(
+        "robot: planned in {:.1} ms ({} iterations, {} alpha vectors)",
+        started.elapsed().as_secs_f64() * 1e3,
+        solution.iterations,
+        solution.policy.alpha_vectors().len()
+    );
+    if let Some(path) = policy_file {
+        solution.policy.save_to_path(path)?;
+        eprintln!("robot: saved the policy to {}", path.display());
+    }
+    Ok(Some(solution.policy))
+}
+
+/// Why the robot stopped following the run.
+enum End {
+    /// The orchestrator ended the run.
+    Shutdown,
+    /// Ctrl-C / SIGTERM.
+    Interrupted,
+    /// The orchestrator's process is gone.
+    OrchestratorGone,
+}
+
+/// A UAV as announced.
+struct KnownUav {
+    cost: f64,
+    sensor: UavSensor,
+    patrol: ipc::PatrolWire,
+}
+
+/// The robot's iceoryx2 ports.
+struct Ports {
+    _node: ipc::RunNode,
+    client: ipc::Client<RobotRequest, OrchestratorReply>,
+    listener: ipc::Listener,
+    notifier: ipc::Notifier,
+    roster: ipc::Subscriber<RosterEntry>,
+}
+
+impl Ports {
+    fn open(namespace: &Namespace) -> anyhow::Result<Ports> {
+        let config = ipc::config(namespace, ipc::Role::Peer)?;
+        let node = ipc::node(&config, "robot")?;
+        let capacity = Capacity::new(1)?;
+        let control = ipc::control_service(&node, capacity, Open::Existing).map_err(|e| {
+            if e.kind == IpcErrorKind::NotFound {
+                anyhow::anyhow!(
+                    "no orchestrator is running in namespace {namespace}: start one with `orchestrator run --namespace {namespace}`"
+                )
+            } else {
+                e.into()
+            }
+        })?;
+        let client = control
+            .client_builder()
+            .create()
+            .map_err(|e| ipc::IpcError::from_iox("creating the control client", e))?;
+        let inbox = ipc::robot_inbox_service(&node, capacity, Open::Existing)?;
+        let listener = inbox
+            .listener_builder()
+            .create()
+            .map_err(|e| ipc::IpcError::from_iox("creating the robot's listener", e))?;
+        let orchestrator_inbox = ipc::orchestrator_inbox_service(&node, capacity, Open::Existing)?;
+        let notifier = orchestrator_inbox
+            .notifier_builder()
+            .create()
+            .map_err(|e| ipc::IpcError::from_iox("creating the orchestrator notifier", e))?;
+        let roster = ipc::roster_updates_service(&node, capacity, Open::Existing)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| ipc::IpcError::from_iox("subscribing to the roster", e))?;
+        Ok(Ports {
+            _node: node,
+            client,
+            listener,
+            notifier,
+            roster,
+        })
+    }
+}
+
+/// The robot's side of the run: its ports and what it knows.
+struct Link<'a> {
+    ports: &'a Ports,
+    waitset: &'a ipc::RunWaitSet,
+    shutdown: &'a ShutdownSignal,
+    timeout: Duration,
+    roster_epoch: u64,
+    uavs: BTreeMap<u32, KnownUav>,
+    sources: HashMap<SourceKey, Source>,
+    last_entropy: f64,
+}
+
+impl Link<'_> {
+    /// Sends `request` and blocks until its reply, Ctrl-C, the orchestrator's
+    /// death or the timeout.
+    fn exchange(
+        &self,
+        request: RobotRequest,
+        orchestrator: Option<&PidWatch>,
+    ) -> anyhow::Result<Result<OrchestratorReply, End>> {
+        let pending = self
+            .ports
+            .client
+            .loan_uninit()
+            .map_err(|e| ipc::IpcError::from_iox("loaning a request", e))?
+            .write_payload(request)
+            .send()
+            .map_err(|e| ipc::IpcError::from_iox("sending a request", e))?;
+        ipc::wake(&self.ports.notifier, Wake::RobotRequest)?;
+        let deadline = Instant::now() + self.timeout;
+        loop {
+            if let Some(reply) = pending
+                .receive()
+                .map_err(|e| ipc::IpcError::from_iox("receiving a reply", e))?
+            {
+                return Ok(Ok(*reply));
+            }
+            if self.shutdown.requested() {
+                return Ok(Err(End::Interrupted));
+            }
+            if orchestrator.is_some_and(PidWatch::has_exited) {
+                return Ok(Err(End::OrchestratorGone));
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                bail!(
+                    "no reply from the orchestrator within {:.0} s",
+                    self.timeout.as_secs_f64()
+                );
+            }
+            self.waitset
+                .wait_and_process_once_with_timeout(
+                    |_| CallbackProgression::Continue,
+                    deadline - now,
+                )
+                .map_err(|e| ipc::IpcError::from_iox("waiting", e))?;
+            self.ports
+                .listener
+                .try_wait(|_| {})
+                .map_err(|e| ipc::IpcError::from_iox("draining the inbox", e))?;
+        }
+    }
+
+    /// Best-effort goodbye (Ctrl-C, errors): the orchestrator ends the run.
+    fn bye(&self) {
+        let mut request = RobotRequest::new(RequestKind::Bye);
+        request.entropy = self.last_entropy;
+        if let Ok(sample) = self.ports.client.loan_uninit()
+            && sample.write_payload(request).send().is_ok()
+        {
+            let _ = ipc::wake(&self.ports.notifier, Wake::RobotRequest);
+        }
+    }
+
+    /// Reads roster entries up to `epoch` (the robot's view of the swarm at
+    /// this step).
+    fn sync_roster(&mut self, epoch: u64, grid: &GridWorld) -> anyhow::Result<()> {
+        let started = Instant::now();
+        while self.roster_epoch < epoch {
+            let Some(sample) = self
+                .ports
+                .roster
+                .receive()
+                .map_err(|e| ipc::IpcError::from_iox("reading the roster", e))?
+            else {
+                // Published before the reply, so it is there; allow a moment
+                // for visibility, then fail loudly rather than guess.
+                if started.elapsed() > Duration::from_secs(5) {
+                    bail!(
+                        "roster entries {}..={epoch} did not arrive",
+                        self.roster_epoch + 1
+                    );
+                }
+                std::thread::sleep(Duration::from_micros(50));
+                continue;
+            };
+            let entry = *sample;
+            if entry.epoch != self.roster_epoch + 1 {
+                bail!(
+                    "roster entry {} arrived, expected {}: entries were lost",
+                    entry.epoch,
+                    self.roster_epoch + 1
+                );
+            }
+            self.roster_epoch = entry.epoch;
+            match RosterChange::from_code(entry.change)? {
+                RosterChange::Joined => {
+                    let sensor = entry.sensor.to_sensor();
+                    if let Some(&cell) = entry.patrol.cells().first()
+                        && let Err(e) =
+                            grid::uav_source_on(grid.width(), grid.height(), &sensor, cell.into())
+                    {
+                        eprintln!("robot: ignoring UAV {}: {e}", entry.uav_id);
+                        continue;
+                    }
+                    self.uavs.insert(
+                        entry.uav_id,
+                        KnownUav {
+                            cost: entry.cost,
+                            sensor,
+                            patrol: entry.patrol,
+                        },
+                    );
+                }
+                RosterChange::Left | RosterChange::Died => {
+                    self.uavs.remove(&entry.uav_id);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The announced UAVs at step `t`, in increasing id: ids and sources.
+    fn candidates_at(
+        &mut self,
+        t: u64,
+        grid: &GridWorld,
+    ) -> anyhow::Result<Vec<(u32, f64, SourceKey)>> {
+        let mut out = Vec::with_capacity(self.uavs.len());
+        for (&id, uav) in &self.uavs {
+            let Some(cell) = uav.patrol.position(t) else {
+                continue;
+            };
+            let key = (
+                uav.sensor.hit.to_bits(),
+                uav.sensor.in_view_other.to_bits(),
+                uav.sensor.fov,
+                cell,
+            );
+            if let std::collections::hash_map::Entry::Vacant(slot) = self.sources.entry(key) {
+                slot.insert(grid::uav_source_on(
+                    grid.width(),
+                    grid.height(),
+                    &uav.sensor,
+                    cell,
+                )?);
+            }
+            out.push((id, uav.cost, key));
+        }
+        Ok(out)
+    }
+
+    /// Follows the run: episodes until the orchestrator says it is over.
+    fn follow(
+        &mut self,
+        grid: &GridWorld,
+        policy: &Policy,
+        selection: SelectionPolicy,
+    ) -> anyhow::Result<End> {
+        let mut hello = RobotRequest::new(RequestKind::Hello);
+        hello.pid = std::process::id();
+        hello.fingerprint = grid.pomdp().fingerprint();
+        let welcome = match self.exchange(hello, None)? {
+            Ok(reply) => reply,
+            Err(end) => return Ok(end),
+        };
+        match ReplyKind::from_code(welcome.kind)? {
+            ReplyKind::Welcome => {}
+            ReplyKind::Shutdown => return Ok(End::Shutdown),
+            _ => bail!(
+                "the orchestrator refused the robot: {}",
+                ipc::Refusal::from_code(welcome.refusal)?.describe()
+            ),
+        }
+        let orchestrator = PidWatch::new(welcome.pid).context("watching the orchestrator")?;
+        let _orchestrator_guard = self
+            .waitset
+            .attach_notification(orchestrator.attachment())
+            .map_err(|e| ipc::IpcError::from_iox("attaching the orchestrator watch", e))?;
+        let watch = Some(&orchestrator);
+        let seed = welcome.seed;
+        let budget = welcome.budget;
+        eprintln!("robot: joined (seed {seed}, budget {budget}, policy {selection})");
+        let mut episode = welcome.episode;
+        loop {
+            let mut robot = Robot::new(grid, policy, selection, seed, episode);
+            let mut t: u64 = 0;
+            loop {
+                let action = robot.act();
+                let mut act = RobotRequest::new(RequestKind::Act);
+                act.episode = episode;
+                act.step = t;
+                act.action = action.index() as u32;
+                act.entropy = self.last_entropy;
+                let moved = match self.exchange(act, watch)? {
+                    Ok(reply) => reply,
+                    Err(end) => return Ok(end),
+                };
+                match ReplyKind::from_code(moved.kind)? {
+                    ReplyKind::Moved => {}
+                    ReplyKind::Shutdown => return Ok(End::Shutdown),
+                    other => bail!(
+                        "unexpected reply {other:?} to an action: {}",
+                        ipc::Refusal::from_code(moved.refusal)?.describe()
+                    ),
+                }
+                robot.observe_own(action, moved.own_reading as usize)?;
+                self.sync_roster(moved.roster_epoch, grid)?;
+                if let Some(end) = self.perceive(&mut robot, grid, episode, t, budget, watch)? {
+                    return Ok(end);
+                }
+                self.last_entropy = robot.belief().entropy();
+                if moved.last_step != 0 {
+                    break;
+                }
+                t += 1;
+            }
+            episode += 1;
+        }
+    }
+
+    /// Steps 4 and 5: choose, ask, fold in.
+    fn perceive(
+        &mut self,
+        robot: &mut Robot<'_>,
+        grid: &GridWorld,
+        episode: u64,
+        t: u64,
+        budget: f64,
+        orchestrator: Option<&PidWatch>,
+    ) -> anyhow::Result<Option<End>> {
+        let listed = self.candidates_at(t, grid)?;
+        let candidates: Vec<Candidate<'_>> = listed
+            .iter()
+            .filter_map(|(_, cost, key)| {
+                self.sources.get(key).map(|source| Candidate {
+                    source,
+                    cost: *cost,
+                })
+            })
+            .collect();
+        let selection = robot.choose(t as usize, &candidates, budget)?;
+        if selection.chosen.is_empty() {
+            return Ok(None);
+        }
+        let mut request = RobotRequest::new(RequestKind::Perceive);
+        request.episode = episode;
+        request.step = t;
+        request.mutual_information = selection.mutual_information;
+        let chosen = &selection.chosen[..selection.chosen.len().min(MAX_UAVS_PER_REQUEST)];
+        for (slot, &k) in request.uav_ids.iter_mut().zip(chosen) {
+            *slot = listed[k].0;
+        }
+        request.n_uavs = chosen.len() as u32;
+        let reply = match self.exchange(request, orchestrator)? {
+            Ok(reply) => reply,
+            Err(end) => return Ok(Some(end)),
+        };
+        let refusal = ipc::Refusal::from_code(reply.refusal)?;
+        if refusal != ipc::Refusal::None {
+            eprintln!(
+                "robot: episode {episode} step {t}: perception request refused: {}",
+                refusal.describe()
+            );
+            return Ok(None);
+        }
+        let mut readings = Vec::new();
+        for (i, &k) in chosen.iter().enumerate() {
+            if reply.missing[i] != 0 {
+                eprintln!(
+                    "robot: episode {episode} step {t}: UAV {} sent no reading",
+                    listed[k].0
+                );
+                continue;
+            }
+            let reading = reply.readings[i] as usize;
+            if reading >= grid.n_cells() {
+                eprintln!("robot: ignoring reading {reading} off the map");
+                continue;
+            }
+            readings.push((candidates[k].source, reading));
+        }
+        if let Err(e) = robot.fold_readings(readings) {
+            eprintln!("robot: episode {episode} step {t}: readings ignored: {e}");
+        }
+        Ok(None)
+    }
+}
+
+/// A UAV source's cache key: sensor bits and cell.
+type SourceKey = (u64, u64, usize, usize);

@@ -18,7 +18,9 @@ use crate::pomdp::Pomdp;
 pub enum BeliefError {
     /// The reading has probability zero under the belief: the belief is left
     /// as it was.
-    #[error("the reading has probability 0 under the current belief; the belief was left unchanged")]
+    #[error(
+        "the reading has probability 0 under the current belief; the belief was left unchanged"
+    )]
     ImpossibleReading,
     /// A likelihood vector of the wrong length, or with a negative or
     /// non-finite entry.
@@ -33,7 +35,10 @@ pub enum BeliefError {
 /// 1e-9). The error text says what is wrong.
 pub(crate) fn validate_distribution(p: &[f64], n: usize) -> Result<(), String> {
     if p.len() != n {
-        return Err(format!("it has {} entries, the model has {n} states", p.len()));
+        return Err(format!(
+            "it has {} entries, the model has {n} states",
+            p.len()
+        ));
     }
     if let Some((s, &x)) = p
         .iter()

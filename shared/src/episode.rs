@@ -252,8 +252,9 @@ pub struct StepRecord {
     pub own_reading: usize,
     /// The UAV ids asked, in the order the policy picked them.
     pub asked: Vec<u32>,
-    /// Their readings, in the same order.
-    pub readings: Vec<usize>,
+    /// Their readings, in the same order (`None`: the UAV died or timed out
+    /// before replying).
+    pub readings: Vec<Option<usize>>,
     /// Sum of the asked UAVs' costs.
     pub spent: f64,
     /// `I(s; ω^ι)` of the chosen set under the belief it was chosen on.
@@ -315,14 +316,18 @@ pub fn run_episode(
     let initial_entropy = robot.belief().entropy();
     let mut steps = Vec::new();
     let mut reached_goal = false;
+    // Candidates in increasing UAV id, as the robot process lists them.
+    let mut by_id: Vec<usize> = (0..grid.uav_count()).collect();
+    by_id.sort_by_key(|&k| grid.uav_id(k));
     for t in 0..grid.scenario().horizon {
         let action = robot.act();
         let tr = world.step(action);
         robot
             .observe_own(action, tr.own_reading)
             .map_err(|source| EpisodeError::Belief { t, source })?;
-        let candidates: Vec<Candidate<'_>> = (0..grid.uav_count())
-            .map(|k| Candidate {
+        let candidates: Vec<Candidate<'_>> = by_id
+            .iter()
+            .map(|&k| Candidate {
                 source: grid.uav_source_at(k, t),
                 cost: grid.uav_cost(k),
             })
@@ -336,7 +341,7 @@ pub fn run_episode(
             .map(|&k| {
                 uav_reading(
                     seed,
-                    grid.uav_id(k),
+                    grid.uav_id(by_id[k]),
                     episode,
                     t,
                     candidates[k].source,
@@ -360,8 +365,12 @@ pub fn run_episode(
             next_cell: tr.next_cell,
             reward: tr.reward,
             own_reading: tr.own_reading,
-            asked: chosen.chosen.iter().map(|&k| grid.uav_id(k)).collect(),
-            readings,
+            asked: chosen
+                .chosen
+                .iter()
+                .map(|&k| grid.uav_id(by_id[k]))
+                .collect(),
+            readings: readings.into_iter().map(Some).collect(),
             spent: total_cost(&candidates, &chosen.chosen),
             mutual_information: chosen.mutual_information,
             entropy: robot.belief().entropy(),

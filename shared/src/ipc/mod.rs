@@ -354,6 +354,13 @@ pub struct RobotRequest {
     pub uav_ids: [u32; MAX_UAVS_PER_REQUEST],
     /// The robot's model fingerprint (`Hello`).
     pub fingerprint: u64,
+    /// `I(s; ω^ι)` of the chosen set under the belief it was chosen on
+    /// (`Perceive`; for the trace).
+    pub mutual_information: f64,
+    /// `H(b)` of the belief after all of the previous step's updates (`Act`
+    /// and `Bye`; NaN before the first step of the run). It completes the
+    /// previous step's trace record.
+    pub entropy: f64,
 }
 
 impl RobotRequest {
@@ -368,6 +375,8 @@ impl RobotRequest {
             n_uavs: 0,
             uav_ids: [0; MAX_UAVS_PER_REQUEST],
             fingerprint: 0,
+            mutual_information: 0.0,
+            entropy: f64::NAN,
         }
     }
 
@@ -643,6 +652,8 @@ wire_enum! {
         BadPatrol = 4,
         /// Bad sensor or cost.
         BadSensor = 5,
+        /// The orchestrator could not open the UAV's services.
+        Unreachable = 6,
     }
 }
 
@@ -739,6 +750,31 @@ pub enum Open {
     /// Open an existing one; fails if it does not exist.
     Existing,
 }
+
+/// The iceoryx2 service flavour of every port: inter-process, shared
+/// memory.
+pub type Transport = ipc::Service;
+/// A client port.
+pub type Client<Req, Resp> = iceoryx2::port::client::Client<Transport, Req, (), Resp, ()>;
+/// A server port.
+pub type Server<Req, Resp> = iceoryx2::port::server::Server<Transport, Req, (), Resp, ()>;
+/// A pending response (the client's side of one request).
+pub type Pending<Req, Resp> =
+    iceoryx2::pending_response::PendingResponse<Transport, Req, (), Resp, ()>;
+/// An active request (the server's side of one request).
+pub type Active<Req, Resp> = iceoryx2::active_request::ActiveRequest<Transport, Req, (), Resp, ()>;
+/// A listener port.
+pub type Listener = iceoryx2::port::listener::Listener<Transport>;
+/// A notifier port.
+pub type Notifier = iceoryx2::port::notifier::Notifier<Transport>;
+/// A publisher port.
+pub type Publisher<T> = iceoryx2::port::publisher::Publisher<Transport, T, ()>;
+/// A subscriber port.
+pub type Subscriber<T> = iceoryx2::port::subscriber::Subscriber<Transport, T, ()>;
+/// A node of the run.
+pub type RunNode = Node<Transport>;
+/// A WaitSet of the run.
+pub type RunWaitSet = WaitSet<Transport>;
 
 /// A request-response service of the run.
 pub type RrService<Req, Resp> =
@@ -946,13 +982,26 @@ pub fn uav_inbox_service(
 
 /// Sends `event` to every listener of `notifier`'s service; returns how many
 /// it reached.
-pub fn wake(
-    notifier: &iceoryx2::port::notifier::Notifier<ipc::Service>,
-    event: Wake,
-) -> Result<usize, IpcError> {
+pub fn wake(notifier: &Notifier, event: Wake) -> Result<usize, IpcError> {
     notifier
         .notify_with_custom_event_id(event.id())
         .map_err(|e| IpcError::from_iox("sending a wake-up event", e))
+}
+
+/// Removes the run's last file in `/dev/shm` that iceoryx2 keeps on purpose
+/// (its per-prefix node counter). Call only when no process of the run is
+/// alive.
+pub fn remove_run_leftovers(namespace: &Namespace) {
+    let prefix = namespace.prefix();
+    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+        for entry in dir.flatten() {
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            if name.starts_with(&prefix) && name.ends_with("global_mgmt") {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
 }
 
 /// Service sizes for a swarm of at most `max_uavs` UAVs (the orchestrator

@@ -10,6 +10,7 @@
 //!   add or drop peers while it waits.
 //! - [`die_with_parent`]: `PR_SET_PDEATHSIG` for spawned children.
 
+use std::cell::RefCell;
 use std::collections::HashMap;
 use std::io;
 use std::sync::Arc;
@@ -159,7 +160,7 @@ fn poll_readable(fd: i32) -> bool {
 #[derive(Debug)]
 pub struct DeathWatch {
     epoll: Attachment,
-    watched: HashMap<u64, PidWatch>,
+    watched: RefCell<HashMap<u64, PidWatch>>,
 }
 
 impl DeathWatch {
@@ -172,13 +173,13 @@ impl DeathWatch {
         }
         Ok(DeathWatch {
             epoll: Attachment::own(raw, "epoll")?,
-            watched: HashMap::new(),
+            watched: RefCell::new(HashMap::new()),
         })
     }
 
     /// Watches process `pid` under `key` (e.g. a UAV id). Fails if the
     /// process is already gone.
-    pub fn watch(&mut self, key: u64, pid: u32) -> io::Result<()> {
+    pub fn watch(&self, key: u64, pid: u32) -> io::Result<()> {
         self.forget(key);
         let w = PidWatch::new(pid)?;
         let mut ev = libc::epoll_event {
@@ -197,13 +198,14 @@ impl DeathWatch {
         if rc < 0 {
             return Err(io::Error::last_os_error());
         }
-        self.watched.insert(key, w);
+        self.watched.borrow_mut().insert(key, w);
         Ok(())
     }
 
     /// Stops watching `key`.
-    pub fn forget(&mut self, key: u64) {
-        if let Some(w) = self.watched.remove(&key) {
+    pub fn forget(&self, key: u64) {
+        let removed = self.watched.borrow_mut().remove(&key);
+        if let Some(w) = removed {
             // SAFETY: removing a registered descriptor; errors are harmless.
             unsafe {
                 libc::epoll_ctl(
@@ -218,7 +220,7 @@ impl DeathWatch {
 
     /// Whether `key` is being watched.
     pub fn is_watched(&self, key: u64) -> bool {
-        self.watched.contains_key(&key)
+        self.watched.borrow().contains_key(&key)
     }
 
     /// The keys whose process has exited, in increasing order (does not
@@ -226,6 +228,7 @@ impl DeathWatch {
     pub fn exited(&self) -> Vec<u64> {
         let mut keys: Vec<u64> = self
             .watched
+            .borrow()
             .iter()
             .filter(|(_, w)| w.has_exited())
             .map(|(&k, _)| k)
@@ -314,7 +317,7 @@ mod tests {
         let watch = PidWatch::new(pid).unwrap();
         child.wait().unwrap();
         assert!(watch.has_exited());
-        let mut deaths = DeathWatch::new().unwrap();
+        let deaths = DeathWatch::new().unwrap();
         let mut sleeper = Command::new("sleep").arg("30").spawn().unwrap();
         deaths.watch(7, sleeper.id()).unwrap();
         assert!(deaths.exited().is_empty());

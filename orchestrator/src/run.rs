@@ -1,0 +1,1340 @@
+//! `orchestrator run`: the multi-process run. The orchestrator owns the
+//! ground truth (true cell, step counter, rewards), the roster of attached
+//! UAVs and the budget ledger; the robot and every UAV are separate
+//! processes that talk to it over iceoryx2 (`shared::ipc`).
+//!
+//! One event loop, blocked in a WaitSet on three things: the inbox (every
+//! request of the robot and the UAVs is followed by a wake-up event), the
+//! Ctrl-C eventfd and an epoll set of the pidfds of the robot and every UAV.
+//! Each wake-up drains the inbox and serves whatever is ready; nothing polls.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use iceoryx2::prelude::CallbackProgression;
+use shared::episode::{StepRecord, Transition, World};
+use shared::grid::{self, Action, GridWorld};
+use shared::ipc::os::{DeathWatch, ShutdownSignal, send_signal};
+use shared::ipc::{
+    self, Active, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Capacity, IpcErrorKind,
+    Namespace, ObserveReply, ObserveRequest, Open, OrchestratorReply, PatrolKind, PatrolWire,
+    Pending, Refusal, ReplyKind, RequestKind, RobotRequest, RosterChange, RosterEntry, SensorWire,
+    Wake,
+};
+use shared::limits::MAX_UAVS_PER_REQUEST;
+use shared::scenario::{Patrol, Scenario};
+use shared::select::fits;
+
+use crate::cli::RunArgs;
+
+/// The death-watch key of the robot (UAV keys are their ids).
+const ROBOT_KEY: u64 = u64::MAX;
+
+/// How long children get to exit on their own at the end of a run.
+const EXIT_GRACE: Duration = Duration::from_secs(2);
+
+/// Runs the experiment through the processes and prints its summary.
+pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    let namespace = Namespace::new(&args.namespace)?;
+    let code = serve_run(args, &namespace);
+    // Every process of the run is gone and every port dropped by now.
+    ipc::remove_run_leftovers(&namespace);
+    code
+}
+
+fn serve_run(args: &RunArgs, namespace: &Namespace) -> anyhow::Result<ExitCode> {
+    let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
+    let scenario = match &args.scenario {
+        Some(path) => Scenario::load(path)?,
+        None => Scenario::paper(),
+    };
+    for warning in scenario.warnings() {
+        eprintln!("orchestrator: warning: {warning}");
+    }
+    let grid = GridWorld::new(&scenario)?;
+    let capacity = Capacity::new(args.max_uavs)?;
+    if capacity.max_uavs < grid.uav_count() {
+        bail!(
+            "--max-uavs {} is smaller than the scenario's {} UAVs",
+            capacity.max_uavs,
+            grid.uav_count()
+        );
+    }
+    let budget = args.budget.unwrap_or(scenario.budget);
+    let config = ipc::config(namespace, ipc::Role::Orchestrator)?;
+    let node = ipc::node(&config, "orchestrator")?;
+    // Resources left by crashed processes of this namespace go first.
+    let stale = node.try_cleanup_dead_nodes();
+    if stale.cleanups > 0 {
+        eprintln!(
+            "orchestrator: removed the resources of {} dead process(es) of run {namespace}",
+            stale.cleanups
+        );
+    }
+    let ports = Ports::create(&node, capacity).map_err(|e| {
+        if e.kind == IpcErrorKind::AlreadyExists {
+            anyhow::anyhow!(
+                "namespace {namespace} is in use by another orchestrator: choose another with --namespace, or, if that run crashed, remove its leftovers with `orchestrator cleanup --namespace {namespace}`"
+            )
+        } else {
+            e.into()
+        }
+    })?;
+    println!(
+        "run {namespace}: seed {}, policy {}, budget {budget}, {} UAV(s) in the scenario, {}",
+        args.seed,
+        args.policy,
+        grid.uav_count(),
+        match args.episodes {
+            0 => "episodes until Ctrl-C".to_string(),
+            n => format!("{n} episode(s)"),
+        }
+    );
+    let waitset = ipc::waitset()?;
+    let deaths = DeathWatch::new().context("creating the death watch")?;
+    let _inbox_guard = waitset
+        .attach_notification(&ports.inbox)
+        .map_err(|e| ipc::IpcError::from_iox("attaching the inbox", e))?;
+    let _shutdown_guard = waitset
+        .attach_notification(shutdown.attachment())
+        .map_err(|e| ipc::IpcError::from_iox("attaching the shutdown signal", e))?;
+    let _deaths_guard = waitset
+        .attach_notification(deaths.attachment())
+        .map_err(|e| ipc::IpcError::from_iox("attaching the death watch", e))?;
+    let trace = match &args.trace {
+        Some(path) => {
+            Some(BufWriter::new(File::create(path).with_context(|| {
+                format!("creating trace file {}", path.display())
+            })?))
+        }
+        None => None,
+    };
+    let mut run = Run {
+        args,
+        grid: &grid,
+        budget,
+        node: &node,
+        ports: &ports,
+        waitset: &waitset,
+        deaths: &deaths,
+        shutdown: &shutdown,
+        children: Vec::new(),
+        uavs: BTreeMap::new(),
+        expected_uavs: grid.uav_count(),
+        roster_epoch: 0,
+        roster_log: Vec::new(),
+        robot_subscribed: false,
+        welcome: None,
+        robot_ready: false,
+        episode: 0,
+        world: None,
+        step: None,
+        paced_reply: None,
+        last_release: None,
+        record: None,
+        trace,
+        episodes: Vec::new(),
+        current: EpisodeSummary::new(0),
+    };
+    let result = run.start_processes().and_then(|()| run.serve());
+    run.finish(result)
+}
+
+/// The orchestrator's ports: it creates every shared service.
+struct Ports {
+    control: ipc::Server<RobotRequest, OrchestratorReply>,
+    roster: ipc::Server<Announce, AnnounceReply>,
+    roster_updates: ipc::Publisher<RosterEntry>,
+    inbox: ipc::Listener,
+    robot_inbox: ipc::Notifier,
+    _services: SharedServices,
+}
+
+/// The shared services, open as long as the run.
+struct SharedServices {
+    _control: ipc::RrService<RobotRequest, OrchestratorReply>,
+    _roster: ipc::RrService<Announce, AnnounceReply>,
+    _roster_updates: ipc::PubSubService<RosterEntry>,
+    _inbox: ipc::EventService,
+    _robot_inbox: ipc::EventService,
+}
+
+impl Ports {
+    fn create(node: &ipc::RunNode, capacity: Capacity) -> Result<Ports, ipc::IpcError> {
+        let control_service = ipc::control_service(node, capacity, Open::Create)?;
+        let roster_service = ipc::roster_service(node, capacity, Open::Create)?;
+        let updates_service = ipc::roster_updates_service(node, capacity, Open::Create)?;
+        let inbox_service = ipc::orchestrator_inbox_service(node, capacity, Open::Create)?;
+        let robot_inbox_service = ipc::robot_inbox_service(node, capacity, Open::Create)?;
+        let err = |what: &str| {
+            let what = what.to_string();
+            move |e: &dyn std::fmt::Debug| ipc::IpcError::new(format!("creating {what}: {e:?}"))
+        };
+        Ok(Ports {
+            control: control_service
+                .server_builder()
+                .create()
+                .map_err(|e| err("the control server")(&e))?,
+            roster: roster_service
+                .server_builder()
+                .create()
+                .map_err(|e| err("the roster server")(&e))?,
+            roster_updates: updates_service
+                .publisher_builder()
+                .max_loaned_samples(4)
+                .create()
+                .map_err(|e| err("the roster publisher")(&e))?,
+            inbox: inbox_service
+                .listener_builder()
+                .create()
+                .map_err(|e| err("the inbox listener")(&e))?,
+            robot_inbox: robot_inbox_service
+                .notifier_builder()
+                .create()
+                .map_err(|e| err("the robot notifier")(&e))?,
+            _services: SharedServices {
+                _control: control_service,
+                _roster: roster_service,
+                _roster_updates: updates_service,
+                _inbox: inbox_service,
+                _robot_inbox: robot_inbox_service,
+            },
+        })
+    }
+}
+
+/// An attached UAV, as announced.
+struct Attached {
+    pid: u32,
+    cost: f64,
+    client: ipc::Client<ObserveRequest, ObserveReply>,
+    notifier: ipc::Notifier,
+    _services: (
+        ipc::RrService<ObserveRequest, ObserveReply>,
+        ipc::EventService,
+    ),
+}
+
+/// One UAV asked in the outstanding perception request.
+struct Asked {
+    uav_id: u32,
+    pending: Option<Pending<ObserveRequest, ObserveReply>>,
+    reading: Option<u32>,
+    missing: bool,
+}
+
+/// A granted perception request waiting for its readings.
+struct Outstanding {
+    active: Active<RobotRequest, OrchestratorReply>,
+    asked: Vec<Asked>,
+    deadline: Instant,
+}
+
+/// One perception request in the ledger.
+#[derive(Clone, Debug, serde::Serialize)]
+struct LedgerRequest {
+    uavs: Vec<u32>,
+    granted: bool,
+    refusal: &'static str,
+    cost: f64,
+}
+
+/// The current step.
+struct Step {
+    t: u64,
+    transition: Transition,
+    last: bool,
+    requests: Vec<LedgerRequest>,
+    spent: f64,
+    missing: u64,
+    outstanding: Option<Outstanding>,
+}
+
+/// An episode's totals.
+struct EpisodeSummary {
+    episode: u64,
+    discounted_return: f64,
+    steps: u64,
+    reached_goal: bool,
+    asked: u64,
+    spent: f64,
+    refusals: u64,
+    missing: u64,
+}
+
+impl EpisodeSummary {
+    fn new(episode: u64) -> Self {
+        EpisodeSummary {
+            episode,
+            discounted_return: 0.0,
+            steps: 0,
+            reached_goal: false,
+            asked: 0,
+            spent: 0.0,
+            refusals: 0,
+            missing: 0,
+        }
+    }
+}
+
+/// A step record waiting for the robot's entropy (sent with its next
+/// request).
+struct OpenRecord {
+    episode: u64,
+    record: StepRecord,
+    ledger: Vec<LedgerRequest>,
+    missing: Vec<u32>,
+}
+
+struct Run<'a> {
+    args: &'a RunArgs,
+    grid: &'a GridWorld,
+    budget: f64,
+    node: &'a ipc::RunNode,
+    ports: &'a Ports,
+    waitset: &'a ipc::RunWaitSet,
+    deaths: &'a DeathWatch,
+    shutdown: &'a ShutdownSignal,
+    children: Vec<Child>,
+    uavs: BTreeMap<u32, Attached>,
+    /// Scenario UAVs still to join before the first episode.
+    expected_uavs: usize,
+    roster_epoch: u64,
+    /// Every roster entry of the run, in order.
+    roster_log: Vec<RosterEntry>,
+    robot_subscribed: bool,
+    /// The robot's `Hello`, answered once the swarm is up.
+    welcome: Option<Active<RobotRequest, OrchestratorReply>>,
+    robot_ready: bool,
+    episode: u64,
+    world: Option<World<'a>>,
+    step: Option<Step>,
+    /// A `Moved` reply held back by `--step-interval`.
+    paced_reply: Option<(
+        Active<RobotRequest, OrchestratorReply>,
+        OrchestratorReply,
+        Instant,
+    )>,
+    last_release: Option<Instant>,
+    record: Option<OpenRecord>,
+    trace: Option<BufWriter<File>>,
+    episodes: Vec<EpisodeSummary>,
+    current: EpisodeSummary,
+}
+
+/// How the event loop ended.
+enum Ended {
+    /// All episodes done.
+    Done,
+    /// Ctrl-C / SIGTERM.
+    Interrupted,
+}
+
+impl<'a> Run<'a> {
+    fn exe(name: &str) -> anyhow::Result<PathBuf> {
+        let me = std::env::current_exe().context("locating the orchestrator executable")?;
+        let dir = me.parent().unwrap_or(Path::new("."));
+        let path = dir.join(name);
+        if !path.is_file() {
+            bail!(
+                "cannot find the {name} executable at {}: build all binaries with `cargo build --release --workspace` (the orchestrator starts {name} from its own folder)",
+                path.display()
+            );
+        }
+        Ok(path)
+    }
+
+    fn spawn(&mut self, mut cmd: Command, key: u64) -> anyhow::Result<u32> {
+        let parent = std::process::id();
+        // SAFETY: `die_with_parent` only calls async-signal-safe functions.
+        unsafe {
+            cmd.pre_exec(move || ipc::os::die_with_parent(parent));
+        }
+        cmd.stdin(Stdio::null());
+        let child = cmd.spawn().context("starting a child process")?;
+        let pid = child.id();
+        self.children.push(child);
+        self.deaths
+            .watch(key, pid)
+            .with_context(|| format!("watching child process {pid}"))?;
+        Ok(pid)
+    }
+
+    /// Starts the robot and the scenario's UAVs, each as its own process.
+    fn start_processes(&mut self) -> anyhow::Result<()> {
+        let uav = Self::exe("uav-swarm")?;
+        if self.args.no_robot {
+            eprintln!(
+                "orchestrator: waiting for a robot: start one with `robot --namespace {}`",
+                self.args.namespace
+            );
+        } else {
+            self.start_robot()?;
+        }
+        let scenario = self.grid.scenario();
+        for spec in &scenario.uavs {
+            let sensor = spec.sensor(scenario);
+            let mut cmd = Command::new(&uav);
+            cmd.arg("--namespace")
+                .arg(&self.args.namespace)
+                .arg("--id")
+                .arg(spec.id.to_string())
+                .arg("--cost")
+                .arg(spec.cost.to_string())
+                .arg("--fov")
+                .arg(sensor.fov.to_string())
+                .arg("--hit")
+                .arg(sensor.hit.to_string())
+                .arg("--in-view-other")
+                .arg(sensor.in_view_other.to_string());
+            match &spec.patrol {
+                Patrol::Ring { ring, phase } => {
+                    let cells = scenario
+                        .rings
+                        .iter()
+                        .find(|r| &r.name == ring)
+                        .map(|r| {
+                            r.cells
+                                .iter()
+                                .map(usize::to_string)
+                                .collect::<Vec<_>>()
+                                .join(",")
+                        })
+                        .with_context(|| format!("UAV {}: unknown ring {ring}", spec.id))?;
+                    cmd.arg("--ring-cells")
+                        .arg(cells)
+                        .arg("--phase")
+                        .arg(phase.to_string());
+                }
+                Patrol::Fixed { cell } => {
+                    cmd.arg("--cell").arg(cell.to_string());
+                }
+            }
+            self.spawn(cmd, u64::from(spec.id))?;
+        }
+        eprintln!(
+            "orchestrator: started {} UAV process(es)",
+            scenario.uavs.len()
+        );
+        Ok(())
+    }
+
+    fn start_robot(&mut self) -> anyhow::Result<()> {
+        let robot = Self::exe("robot")?;
+        let mut cmd = Command::new(&robot);
+        cmd.arg("--namespace")
+            .arg(&self.args.namespace)
+            .arg("--policy")
+            .arg(self.args.policy.to_string());
+        if let Some(path) = &self.args.scenario {
+            cmd.arg("--scenario").arg(path);
+        }
+        if let Some(path) = &self.args.policy_file {
+            cmd.arg("--policy-file").arg(path);
+        }
+        let pid = self.spawn(cmd, ROBOT_KEY)?;
+        eprintln!("orchestrator: started the robot (pid {pid})");
+        Ok(())
+    }
+
+    /// The event loop.
+    fn serve(&mut self) -> anyhow::Result<Ended> {
+        loop {
+            let timeout = self
+                .next_timer()
+                .map(|t| t.saturating_duration_since(Instant::now()));
+            let wait = match timeout {
+                Some(t) => self
+                    .waitset
+                    .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, t),
+                None => self
+                    .waitset
+                    .wait_and_process_once(|_| CallbackProgression::Continue),
+            };
+            wait.map_err(|e| ipc::IpcError::from_iox("waiting for events", e))?;
+            self.ports
+                .inbox
+                .try_wait(|_| {})
+                .map_err(|e| ipc::IpcError::from_iox("draining the inbox", e))?;
+            if self.shutdown.requested() {
+                return Ok(Ended::Interrupted);
+            }
+            self.handle_deaths()?;
+            self.serve_roster()?;
+            self.collect_readings()?;
+            if let Some(ended) = self.serve_robot()? {
+                return Ok(ended);
+            }
+            self.release_paced_reply()?;
+        }
+    }
+
+    /// The earliest of: the paced reply's release, the readings' deadline.
+    fn next_timer(&self) -> Option<Instant> {
+        let paced = self.paced_reply.as_ref().map(|(_, _, at)| *at);
+        let deadline = self
+            .step
+            .as_ref()
+            .and_then(|s| s.outstanding.as_ref())
+            .map(|o| o.deadline);
+        match (paced, deadline) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
+    fn handle_deaths(&mut self) -> anyhow::Result<()> {
+        let mut dead = self.deaths.drain();
+        dead.extend(self.deaths.exited());
+        dead.sort_unstable();
+        dead.dedup();
+        for key in dead {
+            if !self.deaths.is_watched(key) {
+                continue;
+            }
+            self.deaths.forget(key);
+            if key == ROBOT_KEY {
+                bail!("the robot process exited unexpectedly (see its messages above)");
+            }
+            let id = key as u32;
+            if let Some(uav) = self.uavs.remove(&id) {
+                eprintln!(
+                    "orchestrator: UAV {id} (pid {}) died; it is dropped from the roster",
+                    uav.pid
+                );
+                drop(uav);
+                self.mark_missing(id);
+                let cleaned = self.node.try_cleanup_dead_nodes();
+                if cleaned.failed_cleanups > 0 {
+                    eprintln!(
+                        "orchestrator: warning: {} dead node(s) could not be cleaned up",
+                        cleaned.failed_cleanups
+                    );
+                }
+                self.publish_roster(RosterChange::Died, id, 0.0, None)?;
+            } else if self.expected_uavs > 0 && key <= u64::from(u32::MAX) {
+                bail!("UAV process {id} exited before it joined (see its messages above)");
+            }
+        }
+        Ok(())
+    }
+
+    /// A UAV that will not answer: its reading in the outstanding request is
+    /// missing.
+    fn mark_missing(&mut self, id: u32) {
+        if let Some(o) = self.step.as_mut().and_then(|s| s.outstanding.as_mut()) {
+            for a in o
+                .asked
+                .iter_mut()
+                .filter(|a| a.uav_id == id && a.reading.is_none())
+            {
+                a.missing = true;
+                a.pending = None;
+            }
+        }
+    }
+
+    fn publish_roster(
+        &mut self,
+        change: RosterChange,
+        uav_id: u32,
+        cost: f64,
+        details: Option<(SensorWire, PatrolWire)>,
+    ) -> anyhow::Result<()> {
+        let (sensor, patrol) = details.unwrap_or((
+            SensorWire {
+                fov: 0,
+                reserved: 0,
+                hit: 0.0,
+                in_view_other: 0.0,
+            },
+            PatrolWire::fixed(0)?,
+        ));
+        let next_step = self.step.as_ref().map_or(0, |s| s.t + 1);
+        let entry = RosterEntry {
+            epoch: self.roster_epoch + 1,
+            change: change.code(),
+            uav_id,
+            episode: self.episode,
+            step: next_step,
+            cost,
+            sensor,
+            patrol,
+        };
+        self.roster_epoch += 1;
+        self.roster_log.push(entry);
+        if self.robot_subscribed {
+            self.send_roster_entry(entry)?;
+        }
+        Ok(())
+    }
+
+    fn send_roster_entry(&self, entry: RosterEntry) -> anyhow::Result<()> {
+        self.ports
+            .roster_updates
+            .loan_uninit()
+            .map_err(|e| ipc::IpcError::from_iox("loaning a roster entry", e))?
+            .write_payload(entry)
+            .send()
+            .map_err(|e| ipc::IpcError::from_iox("publishing a roster entry", e))?;
+        Ok(())
+    }
+
+    /// The robot subscribed before its `Hello`: connect it and send it the
+    /// whole roster so far (entries published before a subscriber connects
+    /// would be lost).
+    fn connect_robot_to_roster(&mut self) -> anyhow::Result<()> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.ports
+            .roster_updates
+            .update_connections()
+            .map_err(|e| ipc::IpcError::from_iox("connecting the robot to the roster", e))?;
+        for &entry in &self.roster_log {
+            self.send_roster_entry(entry)?;
+        }
+        self.robot_subscribed = true;
+        Ok(())
+    }
+
+    fn serve_roster(&mut self) -> anyhow::Result<()> {
+        while let Some(active) = self
+            .ports
+            .roster
+            .receive()
+            .map_err(|e| ipc::IpcError::from_iox("receiving an announcement", e))?
+        {
+            let announce = *active;
+            let reply = match AnnounceKind::from_code(announce.kind) {
+                Ok(AnnounceKind::Join) => self.join(&announce)?,
+                Ok(AnnounceKind::Leave) => self.leave(announce.uav_id)?,
+                Err(e) => {
+                    eprintln!("orchestrator: ignoring an announcement: {e}");
+                    continue;
+                }
+            };
+            let sent = active
+                .loan_uninit()
+                .map_err(|e| ipc::IpcError::from_iox("loaning an announce reply", e))?
+                .write_payload(reply)
+                .send();
+            if let Err(e) = sent {
+                eprintln!(
+                    "orchestrator: could not answer UAV {}: {e:?}",
+                    announce.uav_id
+                );
+            }
+            // Wake the UAV, through its own inbox (it may not be attached).
+            let inbox = ipc::uav_inbox_service(self.node, announce.uav_id, Open::Existing)
+                .ok()
+                .and_then(|s| s.notifier_builder().create().ok());
+            if let Some(n) = inbox {
+                let _ = ipc::wake(&n, Wake::Reply);
+            }
+        }
+        Ok(())
+    }
+
+    fn announce_reply(&self, status: AnnounceStatus, patrol: PatrolWire) -> AnnounceReply {
+        AnnounceReply {
+            status: status.code(),
+            orchestrator_pid: std::process::id(),
+            seed: self.args.seed,
+            width: self.grid.width() as u32,
+            height: self.grid.height() as u32,
+            patrol,
+        }
+    }
+
+    fn join(&mut self, a: &Announce) -> anyhow::Result<AnnounceReply> {
+        let id = a.uav_id;
+        let refuse = |run: &Self, status: AnnounceStatus, why: String| {
+            eprintln!("orchestrator: UAV {id} refused: {why}");
+            Ok(run.announce_reply(status, a.patrol))
+        };
+        if self.uavs.contains_key(&id) {
+            return refuse(
+                self,
+                AnnounceStatus::DuplicateId,
+                format!("id {id} is attached already"),
+            );
+        }
+        if self.uavs.len() >= self.args.max_uavs {
+            return refuse(
+                self,
+                AnnounceStatus::SwarmFull,
+                format!("the swarm is full ({} UAVs)", self.args.max_uavs),
+            );
+        }
+        if !(a.cost.is_finite() && a.cost > 0.0) {
+            return refuse(
+                self,
+                AnnounceStatus::BadSensor,
+                format!("cost {} must be > 0", a.cost),
+            );
+        }
+        let patrol = match self.resolve_patrol(&a.patrol) {
+            Ok(p) => p,
+            Err(why) => return refuse(self, AnnounceStatus::BadPatrol, why),
+        };
+        let sensor = a.sensor.to_sensor();
+        let first = patrol.position(0).unwrap_or(0);
+        if let Err(e) = grid::uav_source_on(self.grid.width(), self.grid.height(), &sensor, first) {
+            return refuse(self, AnnounceStatus::BadSensor, e.to_string());
+        }
+        let observe = ipc::uav_observe_service(self.node, id, Open::Existing);
+        let inbox = ipc::uav_inbox_service(self.node, id, Open::Existing);
+        let (Ok(observe), Ok(inbox)) = (observe, inbox) else {
+            return refuse(
+                self,
+                AnnounceStatus::Unreachable,
+                "its services cannot be opened".into(),
+            );
+        };
+        let client = observe.client_builder().create();
+        let notifier = inbox.notifier_builder().create();
+        let (Ok(client), Ok(notifier)) = (client, notifier) else {
+            return refuse(
+                self,
+                AnnounceStatus::Unreachable,
+                "its ports cannot be created".into(),
+            );
+        };
+        if let Err(e) = self.deaths.watch(u64::from(id), a.pid) {
+            return refuse(
+                self,
+                AnnounceStatus::Unreachable,
+                format!("process {}: {e}", a.pid),
+            );
+        }
+        self.uavs.insert(
+            id,
+            Attached {
+                pid: a.pid,
+                cost: a.cost,
+                client,
+                notifier,
+                _services: (observe, inbox),
+            },
+        );
+        self.publish_roster(RosterChange::Joined, id, a.cost, Some((a.sensor, patrol)))?;
+        let from = self.step.as_ref().map_or(0, |s| s.t + 1);
+        eprintln!(
+            "orchestrator: UAV {id} joined (pid {}, cost {}, {} patrol cell(s)); the robot sees it from episode {} step {from}",
+            a.pid,
+            a.cost,
+            patrol.cells().len(),
+            self.episode
+        );
+        if self.expected_uavs > 0 {
+            self.expected_uavs -= 1;
+            if self.expected_uavs == 0 {
+                eprintln!("orchestrator: all scenario UAVs joined");
+            }
+        }
+        self.send_welcome_if_ready()?;
+        Ok(self.announce_reply(AnnounceStatus::Accepted, patrol))
+    }
+
+    fn resolve_patrol(&self, p: &PatrolWire) -> Result<PatrolWire, String> {
+        let n = self.grid.n_cells();
+        let resolved = match p.kind().map_err(|e| e.to_string())? {
+            PatrolKind::NamedRing => {
+                let name = p.ring_name();
+                let ring = self
+                    .grid
+                    .scenario()
+                    .rings
+                    .iter()
+                    .find(|r| r.name == name)
+                    .ok_or_else(|| format!("the scenario has no ring named {name:?}"))?;
+                PatrolWire::ring(&ring.cells, p.phase as usize).map_err(|e| e.to_string())?
+            }
+            PatrolKind::Ring | PatrolKind::Fixed => *p,
+        };
+        if resolved.cells().is_empty() {
+            return Err("the patrol has no cells".into());
+        }
+        if let Some(c) = resolved.cells().iter().find(|&&c| usize::from(c) >= n) {
+            return Err(format!("cell {c} is off the map (cells 0..={})", n - 1));
+        }
+        Ok(resolved)
+    }
+
+    fn leave(&mut self, id: u32) -> anyhow::Result<AnnounceReply> {
+        let patrol = PatrolWire::fixed(0)?;
+        if self.uavs.remove(&id).is_some() {
+            self.deaths.forget(u64::from(id));
+            self.mark_missing(id);
+            self.publish_roster(RosterChange::Left, id, 0.0, None)?;
+            eprintln!("orchestrator: UAV {id} left");
+            Ok(self.announce_reply(AnnounceStatus::Accepted, patrol))
+        } else {
+            Ok(self.announce_reply(AnnounceStatus::BadPatrol, patrol))
+        }
+    }
+
+    fn reply_robot(
+        &self,
+        active: Active<RobotRequest, OrchestratorReply>,
+        reply: OrchestratorReply,
+    ) -> anyhow::Result<()> {
+        active
+            .loan_uninit()
+            .map_err(|e| ipc::IpcError::from_iox("loaning a reply", e))?
+            .write_payload(reply)
+            .send()
+            .map_err(|e| ipc::IpcError::from_iox("replying to the robot", e))?;
+        ipc::wake(&self.ports.robot_inbox, Wake::Reply)?;
+        Ok(())
+    }
+
+    fn refuse_robot(
+        &self,
+        active: Active<RobotRequest, OrchestratorReply>,
+        request: &RobotRequest,
+        refusal: Refusal,
+    ) -> anyhow::Result<()> {
+        eprintln!(
+            "orchestrator: refused the robot's request (episode {} step {}): {}",
+            request.episode,
+            request.step,
+            refusal.describe()
+        );
+        let mut reply = OrchestratorReply::new(ReplyKind::Refused);
+        reply.refusal = refusal.code();
+        reply.episode = request.episode;
+        reply.step = request.step;
+        reply.budget = self.budget;
+        reply.spent = self.step.as_ref().map_or(0.0, |s| s.spent);
+        self.reply_robot(active, reply)
+    }
+
+    fn send_welcome_if_ready(&mut self) -> anyhow::Result<()> {
+        if self.expected_uavs > 0 {
+            return Ok(());
+        }
+        if let Some(active) = self.welcome.take() {
+            let mut reply = OrchestratorReply::new(ReplyKind::Welcome);
+            reply.seed = self.args.seed;
+            reply.budget = self.budget;
+            reply.pid = std::process::id();
+            reply.max_requests_per_step = self.args.max_requests_per_step;
+            reply.fingerprint = self.grid.pomdp().fingerprint();
+            reply.roster_epoch = self.roster_epoch;
+            self.reply_robot(active, reply)?;
+            self.robot_ready = true;
+            eprintln!("orchestrator: the robot is ready; episode 0 starts");
+        }
+        Ok(())
+    }
+
+    /// Serves the robot's requests. `Some` once the run is over.
+    fn serve_robot(&mut self) -> anyhow::Result<Option<Ended>> {
+        // One request at a time: the robot waits for each reply.
+        if self.paced_reply.is_some() || self.step.as_ref().is_some_and(|s| s.outstanding.is_some())
+        {
+            return Ok(None);
+        }
+        while let Some(active) = self
+            .ports
+            .control
+            .receive()
+            .map_err(|e| ipc::IpcError::from_iox("receiving a robot request", e))?
+        {
+            let request = *active;
+            match RequestKind::from_code(request.kind) {
+                Ok(RequestKind::Hello) => {
+                    if request.fingerprint != self.grid.pomdp().fingerprint() {
+                        self.refuse_robot(active, &request, Refusal::ModelMismatch)?;
+                        bail!(
+                            "the robot's model differs from the orchestrator's: start both with the same --scenario"
+                        );
+                    }
+                    if !self.deaths.is_watched(ROBOT_KEY) && request.pid != 0 {
+                        // A robot started by hand (`--no-robot`).
+                        self.deaths
+                            .watch(ROBOT_KEY, request.pid)
+                            .context("watching the robot process")?;
+                    }
+                    self.connect_robot_to_roster()?;
+                    self.welcome = Some(active);
+                    self.send_welcome_if_ready()?;
+                }
+                Ok(RequestKind::Act) => {
+                    if let Some(ended) = self.act(active, &request)? {
+                        return Ok(Some(ended));
+                    }
+                }
+                Ok(RequestKind::Perceive) => self.perceive(active, &request)?,
+                Ok(RequestKind::Bye) => {
+                    self.close_record(request.entropy)?;
+                    bail!("the robot left the run");
+                }
+                Err(e) => {
+                    eprintln!("orchestrator: {e}");
+                    self.refuse_robot(active, &request, Refusal::OutOfOrder)?;
+                }
+            }
+            if self.paced_reply.is_some()
+                || self.step.as_ref().is_some_and(|s| s.outstanding.is_some())
+            {
+                break;
+            }
+        }
+        Ok(None)
+    }
+
+    /// Writes the previous step's record, now that its entropy is known.
+    fn close_record(&mut self, entropy: f64) -> anyhow::Result<()> {
+        if let Some(mut open) = self.record.take() {
+            open.record.entropy = entropy;
+            if let Some(out) = self.trace.as_mut() {
+                let line = serde_json::json!({
+                    "seed": self.args.seed,
+                    "episode": open.episode,
+                    "step": open.record,
+                    "ledger": {
+                        "requests": open.ledger,
+                        "missing": open.missing,
+                        "budget": self.budget,
+                    },
+                });
+                writeln!(out, "{line}").context("writing the trace")?;
+            }
+        }
+        Ok(())
+    }
+
+    fn act(
+        &mut self,
+        active: Active<RobotRequest, OrchestratorReply>,
+        request: &RobotRequest,
+    ) -> anyhow::Result<Option<Ended>> {
+        if !self.robot_ready {
+            self.refuse_robot(active, request, Refusal::OutOfOrder)?;
+            return Ok(None);
+        }
+        // The expected (episode, step): the next step of this episode, or
+        // step 0 of the next one after the last step.
+        let (expect_episode, expect_t) = match &self.step {
+            Some(s) if s.last => (self.episode + 1, 0),
+            Some(s) => (self.episode, s.t + 1),
+            None => (self.episode, 0),
+        };
+        if request.episode != expect_episode || request.step != expect_t {
+            self.refuse_robot(active, request, Refusal::WrongStep)?;
+            return Ok(None);
+        }
+        let Some(action) = Action::from_index(request.action as usize) else {
+            self.refuse_robot(active, request, Refusal::BadAction)?;
+            return Ok(None);
+        };
+        self.close_record(request.entropy)?;
+        if let Some(s) = self.step.take() {
+            self.record_step_summary(&s);
+            if s.last {
+                self.end_episode();
+                self.episode += 1;
+            }
+        }
+        if self.args.episodes != 0 && self.episode >= self.args.episodes {
+            let mut reply = OrchestratorReply::new(ReplyKind::Shutdown);
+            reply.episode = request.episode;
+            reply.step = request.step;
+            self.reply_robot(active, reply)?;
+            return Ok(Some(Ended::Done));
+        }
+        if request.step == 0 {
+            self.world = Some(World::new(self.grid, self.args.seed, self.episode));
+        }
+        let Some(world) = self.world.as_mut() else {
+            bail!("internal error: no world for episode {}", self.episode);
+        };
+        let t = request.step;
+        let transition = world.step(action);
+        let last = transition.reached_goal || world.t() >= self.grid.scenario().horizon;
+        let mut reply = OrchestratorReply::new(ReplyKind::Moved);
+        reply.episode = self.episode;
+        reply.step = t;
+        reply.own_reading = transition.own_reading as u32;
+        reply.last_step = u32::from(last);
+        reply.roster_epoch = self.roster_epoch;
+        reply.budget = self.budget;
+        self.step = Some(Step {
+            t,
+            transition,
+            last,
+            requests: Vec::new(),
+            spent: 0.0,
+            missing: 0,
+            outstanding: None,
+        });
+        self.record = Some(OpenRecord {
+            episode: self.episode,
+            record: StepRecord {
+                t: t as usize,
+                cell: transition.cell,
+                action,
+                next_cell: transition.next_cell,
+                reward: transition.reward,
+                own_reading: transition.own_reading,
+                asked: Vec::new(),
+                readings: Vec::new(),
+                spent: 0.0,
+                mutual_information: 0.0,
+                entropy: f64::NAN,
+            },
+            ledger: Vec::new(),
+            missing: Vec::new(),
+        });
+        match self.args.step_interval {
+            Some(interval) => {
+                let at = self
+                    .last_release
+                    .map_or_else(Instant::now, |l| l + interval);
+                self.paced_reply = Some((active, reply, at));
+            }
+            None => self.reply_robot(active, reply)?,
+        }
+        Ok(None)
+    }
+
+    fn release_paced_reply(&mut self) -> anyhow::Result<()> {
+        if let Some((_, _, at)) = &self.paced_reply
+            && Instant::now() >= *at
+            && let Some((active, reply, _)) = self.paced_reply.take()
+        {
+            self.last_release = Some(Instant::now());
+            self.reply_robot(active, reply)?;
+        }
+        Ok(())
+    }
+
+    fn perceive(
+        &mut self,
+        active: Active<RobotRequest, OrchestratorReply>,
+        request: &RobotRequest,
+    ) -> anyhow::Result<()> {
+        let refusal = self.check_perception(request);
+        let ids: Vec<u32> = request.uavs().to_vec();
+        let cost = self.request_cost(&ids);
+        let Some(step) = self.step.as_mut() else {
+            return self.refuse_robot(active, request, Refusal::OutOfOrder);
+        };
+        step.requests.push(LedgerRequest {
+            uavs: ids.clone(),
+            granted: refusal == Refusal::None,
+            refusal: refusal.describe(),
+            cost: if refusal == Refusal::None { cost } else { 0.0 },
+        });
+        if let Some(open) = self.record.as_mut() {
+            open.ledger = step.requests.clone();
+        }
+        if refusal != Refusal::None {
+            return self.refuse_robot(active, request, refusal);
+        }
+        step.spent += cost;
+        let true_cell = step.transition.next_cell as u32;
+        let (episode, t) = (self.episode, step.t);
+        let mut asked = Vec::with_capacity(ids.len());
+        for &id in &ids {
+            let mut entry = Asked {
+                uav_id: id,
+                pending: None,
+                reading: None,
+                missing: false,
+            };
+            if let Some(uav) = self.uavs.get(&id) {
+                let sent = uav
+                    .client
+                    .loan_uninit()
+                    .map_err(|e| format!("{e:?}"))
+                    .and_then(|r| {
+                        r.write_payload(ObserveRequest {
+                            episode,
+                            step: t,
+                            true_cell,
+                            reserved: 0,
+                        })
+                        .send()
+                        .map_err(|e| format!("{e:?}"))
+                    });
+                match sent {
+                    Ok(pending) => {
+                        let _ = ipc::wake(&uav.notifier, Wake::Observe);
+                        entry.pending = Some(pending);
+                    }
+                    Err(e) => {
+                        eprintln!("orchestrator: could not ask UAV {id}: {e}");
+                        entry.missing = true;
+                    }
+                }
+            } else {
+                entry.missing = true;
+            }
+            asked.push(entry);
+        }
+        if let Some(open) = self.record.as_mut() {
+            open.record.mutual_information = request.mutual_information;
+        }
+        let deadline = Instant::now() + self.args.uav_deadline;
+        if let Some(step) = self.step.as_mut() {
+            step.outstanding = Some(Outstanding {
+                active,
+                asked,
+                deadline,
+            });
+        }
+        self.collect_readings()
+    }
+
+    fn request_cost(&self, ids: &[u32]) -> f64 {
+        let mut sorted = ids.to_vec();
+        sorted.sort_unstable();
+        sorted
+            .iter()
+            .map(|id| self.uavs.get(id).map_or(f64::INFINITY, |u| u.cost))
+            .sum()
+    }
+
+    /// The orchestrator's budget check: the only authority.
+    fn check_perception(&self, request: &RobotRequest) -> Refusal {
+        let Some(step) = &self.step else {
+            return Refusal::OutOfOrder;
+        };
+        if request.episode != self.episode || request.step != step.t {
+            return Refusal::WrongStep;
+        }
+        if step.requests.len() >= self.args.max_requests_per_step as usize {
+            return Refusal::TooManyRequests;
+        }
+        if request.n_uavs as usize > MAX_UAVS_PER_REQUEST {
+            return Refusal::TooManyUavs;
+        }
+        let ids = request.uavs();
+        for (i, id) in ids.iter().enumerate() {
+            if ids[..i].contains(id) {
+                return Refusal::DuplicateUav;
+            }
+        }
+        if ids.iter().any(|id| !self.uavs.contains_key(id)) {
+            return Refusal::UnknownUav;
+        }
+        if !fits(step.spent + self.request_cost(ids), self.budget) {
+            return Refusal::OverBudget;
+        }
+        Refusal::None
+    }
+
+    /// Gathers the readings of the outstanding request; replies once every
+    /// UAV answered, died or missed the deadline.
+    fn collect_readings(&mut self) -> anyhow::Result<()> {
+        let now = Instant::now();
+        let Some(step) = self.step.as_mut() else {
+            return Ok(());
+        };
+        let Some(outstanding) = step.outstanding.as_mut() else {
+            return Ok(());
+        };
+        for asked in &mut outstanding.asked {
+            if asked.reading.is_some() || asked.missing {
+                continue;
+            }
+            if let Some(pending) = &asked.pending {
+                match pending.receive() {
+                    Ok(Some(reply)) => {
+                        asked.reading = Some(reply.reading);
+                        asked.pending = None;
+                    }
+                    Ok(None) => {}
+                    Err(e) => {
+                        eprintln!("orchestrator: UAV {}: {e:?}", asked.uav_id);
+                        asked.missing = true;
+                        asked.pending = None;
+                    }
+                }
+            }
+            if asked.reading.is_none() && !asked.missing && now >= outstanding.deadline {
+                eprintln!(
+                    "orchestrator: UAV {} did not answer within {:.1} s; its reading is missing",
+                    asked.uav_id,
+                    self.args.uav_deadline.as_secs_f64()
+                );
+                asked.missing = true;
+                asked.pending = None;
+            }
+        }
+        if outstanding
+            .asked
+            .iter()
+            .any(|a| a.reading.is_none() && !a.missing)
+        {
+            return Ok(());
+        }
+        let Some(outstanding) = step.outstanding.take() else {
+            return Ok(());
+        };
+        step.missing += outstanding
+            .asked
+            .iter()
+            .filter(|a| a.reading.is_none())
+            .count() as u64;
+        let mut reply = OrchestratorReply::new(ReplyKind::Readings);
+        reply.episode = self.episode;
+        reply.step = step.t;
+        reply.spent = step.spent;
+        reply.budget = self.budget;
+        reply.n_uavs = outstanding.asked.len() as u32;
+        for (i, a) in outstanding.asked.iter().enumerate() {
+            reply.uav_ids[i] = a.uav_id;
+            reply.readings[i] = a.reading.unwrap_or(0);
+            reply.missing[i] = u8::from(a.reading.is_none());
+        }
+        if let Some(open) = self.record.as_mut() {
+            for a in &outstanding.asked {
+                open.record.asked.push(a.uav_id);
+                open.record.readings.push(a.reading.map(|r| r as usize));
+                if a.reading.is_none() {
+                    open.missing.push(a.uav_id);
+                }
+            }
+            open.record.spent = step.spent;
+        }
+        self.reply_robot(outstanding.active, reply)
+    }
+
+    fn record_step_summary(&mut self, step: &Step) {
+        let c = &mut self.current;
+        c.steps += 1;
+        c.spent += step.spent;
+        for r in &step.requests {
+            if r.granted {
+                c.asked += r.uavs.len() as u64;
+            } else {
+                c.refusals += 1;
+            }
+        }
+        c.reached_goal = step.transition.reached_goal;
+        c.missing += step.missing;
+    }
+
+    fn end_episode(&mut self) {
+        let mut done = std::mem::replace(&mut self.current, EpisodeSummary::new(self.episode + 1));
+        done.discounted_return = self.world.as_ref().map_or(0.0, World::episode_return);
+        println!(
+            "episode {}: return {:.3}, {} steps, goal {}, UAVs asked per step {:.2}, budget spent {} ({:.2} per step), refusals {}, missing readings {}",
+            done.episode,
+            done.discounted_return,
+            done.steps,
+            if done.reached_goal {
+                "reached"
+            } else {
+                "not reached"
+            },
+            done.asked as f64 / done.steps.max(1) as f64,
+            done.spent,
+            done.spent / done.steps.max(1) as f64,
+            done.refusals,
+            done.missing,
+        );
+        self.episodes.push(done);
+    }
+
+    /// Ends the run whatever happened: the UAVs are told to leave, every
+    /// child exits (or is killed after a grace period) and is reaped, dead
+    /// nodes' resources are removed, and the summary is printed.
+    fn finish(&mut self, result: anyhow::Result<Ended>) -> anyhow::Result<ExitCode> {
+        // A step cut short still counts in the summary.
+        if let Some(step) = self.step.take() {
+            self.record_step_summary(&step);
+            if step.last {
+                self.end_episode();
+            }
+        }
+        let _ = self.close_record(f64::NAN);
+        if let Some(out) = self.trace.as_mut() {
+            let _ = out.flush();
+        }
+        for uav in self.uavs.values() {
+            let _ = ipc::wake(&uav.notifier, Wake::Shutdown);
+        }
+        if !matches!(result, Ok(Ended::Done)) {
+            // The robot may be blocked in a request: tell it to stop.
+            for child in &self.children {
+                let _ = send_signal(child.id(), libc_sigterm());
+            }
+        }
+        let started = Instant::now();
+        while self
+            .children
+            .iter_mut()
+            .any(|c| matches!(c.try_wait(), Ok(None)))
+            || self.uavs.values().any(|u| ipc::os::process_exists(u.pid))
+        {
+            let left = EXIT_GRACE.saturating_sub(started.elapsed());
+            if left.is_zero() {
+                break;
+            }
+            let _ = self.waitset.wait_and_process_once_with_timeout(
+                |_| CallbackProgression::Continue,
+                left.min(Duration::from_millis(50)),
+            );
+            let _ = self.deaths.drain();
+        }
+        for child in &mut self.children {
+            if matches!(child.try_wait(), Ok(None)) {
+                eprintln!(
+                    "orchestrator: process {} did not exit; killing it",
+                    child.id()
+                );
+                let _ = child.kill();
+            }
+            let _ = child.wait();
+        }
+        self.uavs.clear();
+        let cleaned = self.node.try_cleanup_dead_nodes();
+        if cleaned.cleanups > 0 {
+            eprintln!(
+                "orchestrator: removed the resources of {} dead process(es)",
+                cleaned.cleanups
+            );
+        }
+        let n = self.episodes.len();
+        if n > 0 {
+            let mean = self
+                .episodes
+                .iter()
+                .map(|e| e.discounted_return)
+                .sum::<f64>()
+                / n as f64;
+            let goals = self.episodes.iter().filter(|e| e.reached_goal).count();
+            let refusals: u64 = self.episodes.iter().map(|e| e.refusals).sum();
+            let missing: u64 = self.episodes.iter().map(|e| e.missing).sum();
+            println!(
+                "summary: run {} seed {}: {n} episode(s), mean return {mean:.3}, goal reached {goals}/{n}, refusals {refusals}, missing readings {missing}",
+                self.args.namespace, self.args.seed
+            );
+        }
+        match result {
+            Ok(Ended::Done) => Ok(ExitCode::SUCCESS),
+            Ok(Ended::Interrupted) => {
+                eprintln!("orchestrator: interrupted; all processes of the run stopped");
+                Ok(ExitCode::from(130))
+            }
+            Err(e) => {
+                eprintln!("orchestrator: error: {e:#}");
+                Ok(ExitCode::from(1))
+            }
+        }
+    }
+}
+
+fn libc_sigterm() -> i32 {
+    15
+}

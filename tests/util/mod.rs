@@ -1,0 +1,351 @@
+//! Helpers of the end-to-end tests: fresh binaries, unique namespaces, and a
+//! guard that ends every process a test starts, even when an assertion
+//! fails.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
+use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+/// Generous limits: a loaded 2-core CI machine must not make tests flake.
+pub const PATIENCE: Duration = Duration::from_secs(120);
+
+/// The folder of the binaries, built from the current source once per test
+/// run (`cargo test` alone does not build other packages' binaries).
+pub fn bin_dir() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let status = Command::new(env!("CARGO"))
+            .args([
+                "build",
+                "--quiet",
+                "-p",
+                "orchestrator",
+                "-p",
+                "robot",
+                "-p",
+                "uav-swarm",
+            ])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .status()
+            .expect("running cargo build for the binaries");
+        assert!(status.success(), "building the binaries failed");
+        // target/<profile>/deps/<test binary> -> target/<profile>
+        let exe = std::env::current_exe().expect("test executable path");
+        let dir = exe
+            .parent()
+            .and_then(Path::parent)
+            .expect("target directory")
+            .to_path_buf();
+        for name in ["orchestrator", "robot", "uav-swarm"] {
+            assert!(dir.join(name).is_file(), "{name} was not built in {dir:?}");
+        }
+        dir
+    })
+}
+
+/// A namespace no other test (or test run) uses.
+pub fn namespace() -> String {
+    static N: AtomicUsize = AtomicUsize::new(0);
+    format!(
+        "t{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst)
+    )
+}
+
+/// A temporary file path for this test process.
+pub fn temp_path(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("ap-test-{}-{name}", std::process::id()))
+}
+
+/// The iceoryx2 files of a namespace in `/dev/shm`.
+pub fn shm_files(namespace: &str) -> Vec<String> {
+    let prefix = format!("iox2_ap-{namespace}_");
+    std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with(&prefix))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Whether process `pid` exists.
+pub fn alive(pid: u32) -> bool {
+    // SAFETY: signal 0 only probes for existence.
+    unsafe { libc::kill(pid as i32, 0) == 0 }
+}
+
+/// A started process (its own process group) whose stderr lines are
+/// collected; dropping it kills the whole group and removes what the run
+/// left in shared memory.
+pub struct Proc {
+    child: Child,
+    namespace: Option<String>,
+    lines: Receiver<String>,
+    pub stderr: Vec<String>,
+    status: Option<ExitStatus>,
+    stdout: Option<std::thread::JoinHandle<String>>,
+}
+
+static SPAWN: Mutex<()> = Mutex::new(());
+
+impl Proc {
+    /// Starts `bin` (one of the workspace binaries) with `args`.
+    pub fn start(bin: &str, args: &[&str], namespace: Option<&str>) -> Proc {
+        let _serial = SPAWN.lock().unwrap_or_else(|e| e.into_inner());
+        let mut cmd = Command::new(bin_dir().join(bin));
+        cmd.args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+        let mut child = cmd.spawn().expect("starting a process");
+        let (tx, lines) = channel();
+        let stderr = child.stderr.take().expect("stderr");
+        std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        let mut out = child.stdout.take().expect("stdout");
+        let stdout = std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = std::io::Read::read_to_string(&mut out, &mut s);
+            s
+        });
+        Proc {
+            child,
+            namespace: namespace.map(str::to_string),
+            lines,
+            stderr: Vec::new(),
+            status: None,
+            stdout: Some(stdout),
+        }
+    }
+
+    /// The process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Reads stderr until a line contains `needle`; returns that line.
+    pub fn wait_for_line(&mut self, needle: &str) -> String {
+        let deadline = Instant::now() + PATIENCE;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(line) => {
+                    self.stderr.push(line.clone());
+                    if line.contains(needle) {
+                        return line;
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => {
+                    panic!(
+                        "no line with {needle:?} within {PATIENCE:?}; stderr so far:\n{}",
+                        self.stderr.join("\n")
+                    )
+                }
+                Err(RecvTimeoutError::Disconnected) => {
+                    panic!(
+                        "the process ended before printing {needle:?}; stderr:\n{}",
+                        self.stderr.join("\n")
+                    )
+                }
+            }
+        }
+    }
+
+    /// Waits for the process to exit (at most [`PATIENCE`]); returns its
+    /// status and stdout.
+    pub fn wait(&mut self) -> (ExitStatus, String) {
+        let deadline = Instant::now() + PATIENCE;
+        let status = loop {
+            if let Some(status) = self.child.try_wait().expect("try_wait") {
+                break status;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the process did not exit within {PATIENCE:?}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        self.status = Some(status);
+        while let Ok(line) = self.lines.recv_timeout(Duration::from_secs(5)) {
+            self.stderr.push(line);
+        }
+        let stdout = self
+            .stdout
+            .take()
+            .and_then(|h| h.join().ok())
+            .unwrap_or_default();
+        (status, stdout)
+    }
+
+    /// Sends `signal` to the process itself.
+    pub fn signal(&self, signal: i32) {
+        // SAFETY: kill by the child's own pid.
+        unsafe { libc::kill(self.pid() as i32, signal) };
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if self.status.is_none() {
+            // SAFETY: the child leads its own process group: this ends it and
+            // every process it started.
+            unsafe { libc::kill(-(self.pid() as i32), libc::SIGKILL) };
+            let _ = self.child.wait();
+        }
+        if let Some(ns) = &self.namespace
+            && !shm_files(ns).is_empty()
+        {
+            // Whatever a killed run left: the product's own cleanup command.
+            let _ = Command::new(bin_dir().join("orchestrator"))
+                .args(["cleanup", "--namespace", ns])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .status();
+        }
+    }
+}
+
+/// Parses a JSON-lines trace.
+pub fn read_trace(path: &Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(path).expect("reading a trace");
+    text.lines()
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect()
+}
+
+/// A robot played by the test itself, to send requests a real robot never
+/// would.
+pub mod fake_robot {
+    use std::time::{Duration, Instant};
+
+    use iceoryx2::prelude::CallbackProgression;
+    use shared::ipc::{
+        self, Capacity, Namespace, Open, OrchestratorReply, RequestKind, RobotRequest, Wake,
+    };
+
+    /// The fake robot's ports.
+    pub struct FakeRobot {
+        _node: ipc::RunNode,
+        client: ipc::Client<RobotRequest, OrchestratorReply>,
+        listener: ipc::Listener,
+        notifier: ipc::Notifier,
+        _roster: ipc::Subscriber<ipc::RosterEntry>,
+        waitset: ipc::RunWaitSet,
+    }
+
+    impl FakeRobot {
+        /// Connects to run `namespace`, retrying until the orchestrator has
+        /// created its services.
+        pub fn connect(namespace: &str) -> FakeRobot {
+            let ns = Namespace::new(namespace).unwrap();
+            let config = ipc::config(&ns, ipc::Role::Peer).unwrap();
+            let node = ipc::node(&config, "fake-robot").unwrap();
+            let cap = Capacity::new(1).unwrap();
+            let deadline = Instant::now() + super::PATIENCE;
+            let control = loop {
+                match ipc::control_service(&node, cap, Open::Existing) {
+                    Ok(s) => break s,
+                    Err(e) if Instant::now() < deadline => {
+                        let _ = e;
+                        std::thread::sleep(Duration::from_millis(20));
+                    }
+                    Err(e) => panic!("no orchestrator: {e}"),
+                }
+            };
+            let client = control.client_builder().create().unwrap();
+            let listener = ipc::robot_inbox_service(&node, cap, Open::Existing)
+                .unwrap()
+                .listener_builder()
+                .create()
+                .unwrap();
+            let notifier = ipc::orchestrator_inbox_service(&node, cap, Open::Existing)
+                .unwrap()
+                .notifier_builder()
+                .create()
+                .unwrap();
+            let roster = ipc::roster_updates_service(&node, cap, Open::Existing)
+                .unwrap()
+                .subscriber_builder()
+                .create()
+                .unwrap();
+            FakeRobot {
+                _node: node,
+                client,
+                listener,
+                notifier,
+                _roster: roster,
+                waitset: ipc::waitset().unwrap(),
+            }
+        }
+
+        /// Sends a request and waits for its reply.
+        pub fn exchange(&self, request: RobotRequest) -> OrchestratorReply {
+            let pending = self
+                .client
+                .loan_uninit()
+                .unwrap()
+                .write_payload(request)
+                .send()
+                .unwrap();
+            ipc::wake(&self.notifier, Wake::RobotRequest).unwrap();
+            let guard = self.waitset.attach_notification(&self.listener).unwrap();
+            let deadline = Instant::now() + super::PATIENCE;
+            loop {
+                if let Some(reply) = pending.receive().unwrap() {
+                    drop(guard);
+                    return *reply;
+                }
+                assert!(Instant::now() < deadline, "no reply");
+                self.waitset
+                    .wait_and_process_once_with_timeout(
+                        |_| CallbackProgression::Continue,
+                        Duration::from_millis(200),
+                    )
+                    .unwrap();
+                self.listener.try_wait(|_| {}).unwrap();
+            }
+        }
+
+        /// Says goodbye (the orchestrator ends the run; no reply).
+        pub fn exchange_bye(&self) {
+            let r = Self::request(RequestKind::Bye, 0, 0);
+            self.client
+                .loan_uninit()
+                .unwrap()
+                .write_payload(r)
+                .send()
+                .unwrap();
+            ipc::wake(&self.notifier, Wake::RobotRequest).unwrap();
+        }
+
+        /// A request of `kind` for `(episode, step)`.
+        pub fn request(kind: RequestKind, episode: u64, step: u64) -> RobotRequest {
+            let mut r = RobotRequest::new(kind);
+            r.episode = episode;
+            r.step = step;
+            r.pid = std::process::id();
+            r
+        }
+
+        /// A perception request for `uavs`.
+        pub fn perceive(episode: u64, step: u64, uavs: &[u32]) -> RobotRequest {
+            let mut r = Self::request(RequestKind::Perceive, episode, step);
+            r.uav_ids[..uavs.len()].copy_from_slice(uavs);
+            r.n_uavs = uavs.len() as u32;
+            r
+        }
+    }
+}
