@@ -230,3 +230,252 @@ fn sigterm_stops_the_whole_run_and_leaves_nothing_behind() {
     );
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
+
+/// The paper's scenario without its UAVs, written to a file: UAVs attached
+/// by hand are then the only sources.
+fn scenario_without_uavs() -> std::path::PathBuf {
+    let mut scenario = shared::scenario::Scenario::paper();
+    scenario.uavs.clear();
+    let path = temp_path(&format!("no-uavs-{}.toml", namespace()));
+    std::fs::write(&path, scenario.to_toml()).unwrap();
+    path
+}
+
+/// The steps of a trace that asked `uav`, and those with a missing reading.
+fn asked_steps(trace: &[serde_json::Value], uav: u64) -> (Vec<usize>, Vec<usize>) {
+    let mut asked = Vec::new();
+    let mut missing = Vec::new();
+    for (i, line) in trace.iter().enumerate() {
+        let step = &line["step"];
+        if step["asked"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|v| v.as_u64() == Some(uav))
+        {
+            asked.push(i);
+        }
+        if step["readings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|v| v.is_null())
+        {
+            missing.push(i);
+        }
+    }
+    (asked, missing)
+}
+
+// A UAV attached by hand while the orchestrator runs joins from the next
+// step, and is asked when it is the best (here the only) choice; a UAV that
+// leaves with Ctrl-C leaves cleanly.
+#[test]
+fn a_uav_attached_mid_run_is_asked_from_the_next_step() {
+    let ns = namespace();
+    let scenario = scenario_without_uavs();
+    let trace = temp_path(&format!("attach-{ns}.jsonl"));
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--episodes",
+            "4",
+            "--step-interval",
+            "25ms",
+            "--trace",
+            trace.to_str().unwrap(),
+        ],
+        Some(&ns),
+    );
+    run.wait_for_line("episode 0 starts");
+    let mut uav = Proc::start(
+        "uav-swarm",
+        &[
+            "--namespace",
+            &ns,
+            "--id",
+            "13",
+            "--ring",
+            "outer",
+            "--phase",
+            "3",
+        ],
+        None,
+    );
+    uav.wait_for_line("joined run");
+    run.wait_for_line("UAV 13 joined");
+    let (status, stdout) = run.wait();
+    assert!(status.success(), "{stdout}\n{}", run.stderr.join("\n"));
+    let (status, _) = uav.wait();
+    assert!(status.success(), "the UAV leaves when the run ends");
+    let lines = read_trace(&trace);
+    let (asked, missing) = asked_steps(&lines, 13);
+    assert!(!asked.is_empty(), "UAV 13 was never asked");
+    let first = asked[0];
+    assert!(first > 0, "the UAV joined while the run was going");
+    // From its first step on, it is asked at every step: the only source.
+    assert_eq!(asked, (first..lines.len()).collect::<Vec<_>>());
+    assert!(missing.is_empty());
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+    let _ = std::fs::remove_file(trace);
+    let _ = std::fs::remove_file(scenario);
+}
+
+// A UAV SIGKILLed while the orchestrator waits for its reading: the step
+// completes with the reading marked missing, the roster drops the UAV, its
+// shared memory is reclaimed, and the run goes on to its end.
+#[test]
+fn a_uav_killed_mid_step_is_reported_missing_and_the_run_goes_on() {
+    let ns = namespace();
+    let scenario = scenario_without_uavs();
+    let trace = temp_path(&format!("kill-{ns}.jsonl"));
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--episodes",
+            "3",
+            "--step-interval",
+            "10ms",
+            "--trace",
+            trace.to_str().unwrap(),
+        ],
+        Some(&ns),
+    );
+    run.wait_for_line("episode 0 starts");
+    // Dies by SIGKILL on its 3rd request, without replying.
+    let mut uav = Proc::start(
+        "uav-swarm",
+        &[
+            "--namespace",
+            &ns,
+            "--id",
+            "5",
+            "--cell",
+            "27",
+            "--die-on-request",
+            "3",
+        ],
+        None,
+    );
+    run.wait_for_line("died; it is dropped from the roster");
+    let (status, _) = uav.wait();
+    assert_eq!(status.code(), None, "killed by a signal");
+    let (status, stdout) = run.wait();
+    assert!(status.success(), "{stdout}\n{}", run.stderr.join("\n"));
+    assert!(stdout.contains("missing readings 1"), "{stdout}");
+    let lines = read_trace(&trace);
+    let (asked, missing) = asked_steps(&lines, 5);
+    assert_eq!(asked.len(), 3, "asked twice, then the fatal third time");
+    assert_eq!(missing, vec![asked[2]]);
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+    let _ = std::fs::remove_file(trace);
+    let _ = std::fs::remove_file(scenario);
+}
+
+// SIGKILL of the orchestrator: the robot and the UAVs notice and exit; the
+// `cleanup` command removes what the dead orchestrator left; a new run in the
+// same namespace starts cleanly.
+#[test]
+fn a_killed_orchestrator_takes_its_run_down_and_cleanup_recovers() {
+    let ns = namespace();
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--episodes",
+            "0",
+            "--step-interval",
+            "20ms",
+        ],
+        Some(&ns),
+    );
+    run.wait_for_line("episode 0 starts");
+    let pids: Vec<u32> = run
+        .stderr
+        .iter()
+        .filter_map(|l| l.split("(pid ").nth(1))
+        .filter_map(|rest| rest.split(|c: char| !c.is_ascii_digit()).next())
+        .filter_map(|digits| digits.parse().ok())
+        .collect();
+    assert_eq!(pids.len(), 13);
+    run.signal(libc::SIGKILL);
+    let _ = run.wait();
+    let deadline = std::time::Instant::now() + util::PATIENCE;
+    while pids.iter().any(|&p| util::alive(p)) {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "children outlived the orchestrator"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(
+        !shm_files(&ns).is_empty(),
+        "a SIGKILLed orchestrator leaves its files"
+    );
+    let mut cleanup = Proc::start("orchestrator", &["cleanup", "--namespace", &ns], None);
+    let (status, stdout) = cleanup.wait();
+    assert!(status.success(), "{stdout}");
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+    let mut again = Proc::start("orchestrator", &["run", "--namespace", &ns], Some(&ns));
+    let (status, _) = again.wait();
+    assert!(status.success(), "{}", again.stderr.join("\n"));
+}
+
+// Two runs with the same seed, at the same time, in different namespaces:
+// no crosstalk, identical traces.
+#[test]
+fn two_runs_at_once_with_one_seed_give_one_trace() {
+    let (a, b) = (namespace(), namespace());
+    let (ta, tb) = (
+        temp_path(&format!("{a}.jsonl")),
+        temp_path(&format!("{b}.jsonl")),
+    );
+    let args = |ns: &str, t: &std::path::Path| {
+        vec![
+            "run".to_string(),
+            "--namespace".into(),
+            ns.into(),
+            "--seed".into(),
+            "11".into(),
+            "--episodes".into(),
+            "2".into(),
+            "--trace".into(),
+            t.to_str().unwrap().into(),
+        ]
+    };
+    let (args_a, args_b) = (args(&a, &ta), args(&b, &tb));
+    let mut run_a = Proc::start(
+        "orchestrator",
+        &args_a.iter().map(String::as_str).collect::<Vec<_>>(),
+        Some(&a),
+    );
+    let mut run_b = Proc::start(
+        "orchestrator",
+        &args_b.iter().map(String::as_str).collect::<Vec<_>>(),
+        Some(&b),
+    );
+    let (sa, _) = run_a.wait();
+    let (sb, _) = run_b.wait();
+    assert!(
+        sa.success() && sb.success(),
+        "{}\n{}",
+        run_a.stderr.join("\n"),
+        run_b.stderr.join("\n")
+    );
+    assert_eq!(steps(&read_trace(&ta)), steps(&read_trace(&tb)));
+    assert!(shm_files(&a).is_empty() && shm_files(&b).is_empty());
+    let _ = std::fs::remove_file(ta);
+    let _ = std::fs::remove_file(tb);
+}

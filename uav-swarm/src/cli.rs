@@ -90,6 +90,10 @@ pub struct UavArgs {
     /// in view.
     #[arg(long, default_value_t = 0.2, value_parser = parse_probability)]
     pub in_view_other: f64,
+    /// Fault injection for tests: on the N-th observe request, die at once
+    /// by SIGKILL, without replying (a UAV lost mid-step).
+    #[arg(long, value_name = "N", hide = true)]
+    pub die_on_request: Option<u64>,
 }
 
 /// The cells of `--ring-cells`.

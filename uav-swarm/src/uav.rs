@@ -58,6 +58,7 @@ struct Plan {
     cost: f64,
     sensor: UavSensor,
     patrol: PatrolWire,
+    die_on_request: Option<u64>,
 }
 
 impl Plan {
@@ -80,6 +81,7 @@ impl Plan {
                 in_view_other: args.in_view_other,
             },
             patrol,
+            die_on_request: args.die_on_request,
         })
     }
 
@@ -421,6 +423,8 @@ struct Observer<'a> {
     server: &'a Server,
     notifier: &'a Notifier,
     answered: u64,
+    received: u64,
+    die_on_request: Option<u64>,
 }
 
 impl<'a> Observer<'a> {
@@ -465,6 +469,8 @@ impl<'a> Observer<'a> {
             server,
             notifier,
             answered: 0,
+            received: 0,
+            die_on_request: plan.die_on_request,
         })
     }
 
@@ -479,6 +485,12 @@ impl<'a> Observer<'a> {
             .map_err(|e| ipc::IpcError::from_iox("receiving an observe request", e))?
         {
             let request = *active.payload();
+            self.received += 1;
+            if self.die_on_request == Some(self.received) {
+                // Fault injection (`--die-on-request`): a UAV lost mid-step.
+                // SAFETY: kill by this process's own id.
+                unsafe { libc::kill(libc::getpid(), libc::SIGKILL) };
+            }
             let Some(reading) = self.reading(&request) else {
                 continue;
             };
