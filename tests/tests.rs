@@ -192,43 +192,57 @@ fn the_orchestrator_refuses_bad_perception_requests_with_their_reason() {
     let _ = std::fs::remove_file(trace);
 }
 
-// Ctrl-C or SIGTERM of the orchestrator stops every process of the run and
-// leaves nothing in /dev/shm.
-#[test]
-fn sigterm_stops_the_whole_run_and_leaves_nothing_behind() {
-    let ns = namespace();
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--episodes",
-            "0",
-            "--step-interval",
-            "20ms",
-        ],
-        Some(&ns),
-    );
-    run.wait_for_line("episode 0 starts");
-    let pids: Vec<u32> = run
-        .stderr
+/// The pids the orchestrator logged for the robot and the UAVs it started.
+fn child_pids(run: &Proc) -> Vec<u32> {
+    run.stderr
         .iter()
+        .filter(|l| l.starts_with("orchestrator:"))
         .filter_map(|l| l.split("(pid ").nth(1))
         .filter_map(|rest| rest.split(|c: char| !c.is_ascii_digit()).next())
         .filter_map(|digits| digits.parse().ok())
-        .collect();
-    assert_eq!(pids.len(), 13, "robot and 12 UAVs: {:?}", run.stderr);
-    assert!(pids.iter().all(|&p| util::alive(p)));
-    run.signal(libc::SIGTERM);
-    let (status, _) = run.wait();
-    assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
-    assert!(
-        pids.iter().all(|&p| !util::alive(p)),
-        "children still alive: {:?}",
-        pids.iter().filter(|&&p| util::alive(p)).collect::<Vec<_>>()
-    );
-    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+        .collect()
+}
+
+// Ctrl-C (SIGINT to the whole process group, as a terminal sends it) or
+// SIGTERM of the orchestrator alone: every process of the run stops and
+// nothing is left in /dev/shm.
+#[test]
+fn ctrl_c_or_sigterm_stops_the_whole_run_and_leaves_nothing_behind() {
+    for (signal, whole_group) in [(libc::SIGTERM, false), (libc::SIGINT, true)] {
+        let ns = namespace();
+        let mut run = Proc::start(
+            "orchestrator",
+            &[
+                "run",
+                "--namespace",
+                &ns,
+                "--episodes",
+                "0",
+                "--step-interval",
+                "20ms",
+            ],
+            Some(&ns),
+        );
+        run.wait_for_line("episode 0 starts");
+        let pids = child_pids(&run);
+        assert_eq!(pids.len(), 13, "robot and 12 UAVs: {:?}", run.stderr);
+        assert!(pids.iter().all(|&p| util::alive(p)));
+        let sent = std::time::Instant::now();
+        if whole_group {
+            run.signal_group(signal);
+        } else {
+            run.signal(signal);
+        }
+        let (status, _) = run.wait();
+        eprintln!("signal {signal}: the run ended in {:?}", sent.elapsed());
+        assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
+        assert!(
+            pids.iter().all(|&p| !util::alive(p)),
+            "children still alive: {:?}",
+            pids.iter().filter(|&&p| util::alive(p)).collect::<Vec<_>>()
+        );
+        assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+    }
 }
 
 /// The paper's scenario without its UAVs, written to a file: UAVs attached
@@ -402,13 +416,7 @@ fn a_killed_orchestrator_takes_its_run_down_and_cleanup_recovers() {
         Some(&ns),
     );
     run.wait_for_line("episode 0 starts");
-    let pids: Vec<u32> = run
-        .stderr
-        .iter()
-        .filter_map(|l| l.split("(pid ").nth(1))
-        .filter_map(|rest| rest.split(|c: char| !c.is_ascii_digit()).next())
-        .filter_map(|digits| digits.parse().ok())
-        .collect();
+    let pids = child_pids(&run);
     assert_eq!(pids.len(), 13);
     run.signal(libc::SIGKILL);
     let _ = run.wait();

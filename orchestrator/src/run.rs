@@ -1285,7 +1285,10 @@ impl<'a> Run<'a> {
                 |_| CallbackProgression::Continue,
                 left.min(Duration::from_millis(50)),
             );
+            let _ = self.ports.inbox.try_wait(|_| {});
             let _ = self.deaths.drain();
+            // UAVs stopped by the same Ctrl-C say goodbye: answer at once.
+            let _ = self.serve_roster();
         }
         for child in &mut self.children {
             if matches!(child.try_wait(), Ok(None)) {

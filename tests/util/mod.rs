@@ -75,10 +75,18 @@ pub fn shm_files(namespace: &str) -> Vec<String> {
         .unwrap_or_default()
 }
 
-/// Whether process `pid` exists.
+/// Whether process `pid` is still running (a zombie waiting to be reaped by
+/// whoever adopted it has exited).
 pub fn alive(pid: u32) -> bool {
-    // SAFETY: signal 0 only probes for existence.
-    unsafe { libc::kill(pid as i32, 0) == 0 }
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        // The state follows the parenthesised command name.
+        Ok(stat) => stat
+            .rsplit(')')
+            .next()
+            .and_then(|rest| rest.split_whitespace().next())
+            .is_some_and(|state| state != "Z" && state != "X"),
+        Err(_) => false,
+    }
 }
 
 /// A started process (its own process group) whose stderr lines are
@@ -188,6 +196,13 @@ impl Proc {
             .and_then(|h| h.join().ok())
             .unwrap_or_default();
         (status, stdout)
+    }
+
+    /// Sends `signal` to the whole process group, as a terminal's Ctrl-C
+    /// does.
+    pub fn signal_group(&self, signal: i32) {
+        // SAFETY: kill of the child's own process group.
+        unsafe { libc::kill(-(self.pid() as i32), signal) };
     }
 
     /// Sends `signal` to the process itself.
