@@ -1324,6 +1324,12 @@ impl<'a> Run<'a> {
                 self.args.namespace, self.args.seed
             );
         }
+        // A terminal's Ctrl-C reaches every process of the group at once: the
+        // robot's goodbye may have been seen before our own signal.
+        let result = match result {
+            Err(_) if self.shutdown.requested() => Ok(Ended::Interrupted),
+            other => other,
+        };
         match result {
             Ok(Ended::Done) => Ok(ExitCode::SUCCESS),
             Ok(Ended::Interrupted) => {
