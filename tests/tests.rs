@@ -487,3 +487,48 @@ fn two_runs_at_once_with_one_seed_give_one_trace() {
     let _ = std::fs::remove_file(ta);
     let _ = std::fs::remove_file(tb);
 }
+
+// Ctrl-C while the robot is still planning (a long PBVI run): every process
+// stops and nothing is left behind.
+#[test]
+fn ctrl_c_while_the_robot_plans_stops_everything() {
+    let ns = namespace();
+    let mut scenario = shared::scenario::Scenario::paper();
+    scenario.planning.beliefs = shared::scenario::PlanningBeliefs::Uniform {
+        count: 20_000,
+        seed: 1,
+    };
+    scenario.planning.epsilon = 1e-12;
+    scenario.planning.max_iterations = 1000;
+    let path = temp_path(&format!("slow-plan-{ns}.toml"));
+    std::fs::write(&path, scenario.to_toml()).unwrap();
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--scenario",
+            path.to_str().unwrap(),
+        ],
+        Some(&ns),
+    );
+    run.wait_for_line("all scenario UAVs joined");
+    assert!(
+        !run.stderr.iter().any(|l| l.contains("robot: planned")),
+        "planning should still be running"
+    );
+    let pids = child_pids(&run);
+    assert_eq!(pids.len(), 13);
+    let sent = std::time::Instant::now();
+    run.signal_group(libc::SIGINT);
+    let (status, _) = run.wait();
+    eprintln!(
+        "Ctrl-C during planning: the run ended in {:?}",
+        sent.elapsed()
+    );
+    assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
+    assert!(pids.iter().all(|&p| !util::alive(p)));
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+    let _ = std::fs::remove_file(path);
+}
