@@ -126,5 +126,33 @@ fn scaling(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, paper_uavs, scaling);
+/// The logarithms of one paper selection's worth of probabilities (~220):
+/// libm one by one against [`shared::fastmath::ln_in_place`].
+fn logarithms(c: &mut Criterion) {
+    let mut r = stream_rng(2019, Stream::Test, 77, 0, 0);
+    let xs: Vec<f64> = (0..220).map(|_| 1.0 - uniform01(&mut r)).collect();
+    let mut buf = xs.clone();
+    let mut group = c.benchmark_group("ln_220");
+    group
+        .warm_up_time(Duration::from_millis(200))
+        .measurement_time(Duration::from_secs(1));
+    group.bench_function("libm", |bench| {
+        bench.iter(|| {
+            for (y, x) in buf.iter_mut().zip(black_box(&xs)) {
+                *y = x.ln();
+            }
+            black_box(&buf);
+        })
+    });
+    group.bench_function("fastmath", |bench| {
+        bench.iter(|| {
+            buf.copy_from_slice(black_box(&xs));
+            shared::fastmath::ln_in_place(&mut buf);
+            black_box(&buf);
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, paper_uavs, scaling, logarithms);
 criterion_main!(benches);
