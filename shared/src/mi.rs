@@ -27,6 +27,7 @@
 use std::collections::HashMap;
 
 pub use crate::belief::entropy;
+use crate::fastmath;
 use crate::source::Source;
 
 /// `f(ι) = I(s; ω^ι) = H(ω^ι) − H(ω^ι | s)` (equations 5 and 6), exact, in
@@ -301,6 +302,12 @@ pub struct Scratch {
     mx: Vec<f64>,
     /// `p_c`.
     p: Vec<f64>,
+    /// Every `p` of one evaluation (zeros replaced by 1), then their logs.
+    logs: Vec<f64>,
+    /// The weights `m_{o_A} m_c` of `logs`.
+    weights: Vec<f64>,
+    /// The probabilities `p` of `logs`.
+    probs: Vec<f64>,
 }
 
 impl Scratch {
@@ -481,25 +488,32 @@ impl JointReadings {
         scratch.prepare(src);
         let n = self.n_states;
         let cm = src.class_multiplicities();
-        let mut h = Sum::default();
+        scratch.logs.clear();
+        scratch.weights.clear();
+        scratch.probs.clear();
         for ((&mult, &mass), q) in self.mult.iter().zip(&self.mass).zip(self.q.chunks_exact(n)) {
             scratch.atom_masses(src, q, mass);
             scratch.class_probabilities(src, mass);
-            // m_{o_A} m_c p ln p in place: the logarithms are independent of
-            // each other and of the running sum, so they overlap.
-            for (p, &m) in scratch.p.iter_mut().zip(cm) {
-                *p = if *p > 0.0 {
-                    mult * m * *p * p.ln()
-                } else {
-                    0.0
-                };
+            for (&p, &m) in scratch.p.iter().zip(cm) {
+                // p = 0 contributes 0 ln 0 = 0: weight 0 and ln 1 = 0.
+                let positive = p > 0.0;
+                scratch.probs.push(p);
+                scratch.weights.push(if positive { mult * m } else { 0.0 });
+                scratch.logs.push(if positive { p } else { 1.0 });
             }
-            for &x in &scratch.p {
-                // Skipping zero terms leaves the sum's bits unchanged.
-                if x != 0.0 {
-                    h.add(-x);
-                }
-            }
+        }
+        // All the logarithms of the evaluation in one vectorised pass
+        // (within 1 ulp of f64::ln; crate::fastmath).
+        fastmath::ln_in_place(&mut scratch.logs);
+        let mut h = Sum::default();
+        for ((&w, &p), &l) in scratch
+            .weights
+            .iter()
+            .zip(&scratch.probs)
+            .zip(&scratch.logs)
+        {
+            // Zero terms leave the compensated sum's bits unchanged.
+            h.add(-(w * p * l));
         }
         (h.value() - (self.noise + noise)).max(0.0)
     }

@@ -111,12 +111,25 @@ pub struct Source {
 
 impl PartialEq for Source {
     fn eq(&self, other: &Source) -> bool {
+        // The lumped form is a deterministic function of the likelihood and
+        // determines it (`likelihood[c][s] = atom_likelihood[state_atom[s]][c]`),
+        // so comparing it is comparing the likelihood, in a fraction of the
+        // bytes. Bitwise equality of the probabilities is `==` on them: they
+        // lie in [0, 1] with -0.0 stored as 0.0.
         self.fingerprint == other.fingerprint
             && self.n_states == other.n_states
             && self.n_readings == other.n_readings
             && self.class_of_reading == other.class_of_reading
-            && self.likelihood == other.likelihood
+            && self.state_atom == other.state_atom
+            && f64_bits(&self.atom_likelihood) == f64_bits(&other.atom_likelihood)
     }
+}
+
+/// The bits of `xs`, as a slice (so that `==` is one `memcmp`).
+fn f64_bits(xs: &[f64]) -> &[u64] {
+    // SAFETY: f64 and u64 have the same size and alignment, and every bit
+    // pattern is a valid u64.
+    unsafe { std::slice::from_raw_parts(xs.as_ptr().cast::<u64>(), xs.len()) }
 }
 
 /// A 64-bit mixing step (splitmix64's finaliser over an xor-rotate state).
