@@ -463,6 +463,7 @@ impl<'a> Run<'a> {
                 .try_wait(|_| {})
                 .map_err(|e| ipc::IpcError::from_iox("draining the inbox", e))?;
             if self.shutdown.requested() {
+                self.shutdown.acknowledge();
                 return Ok(Ended::Interrupted);
             }
             self.handle_deaths()?;
@@ -610,8 +611,8 @@ impl<'a> Run<'a> {
             .map_err(|e| ipc::IpcError::from_iox("receiving an announcement", e))?
         {
             let announce = *active;
-            let reply = match AnnounceKind::from_code(announce.kind) {
-                Ok(AnnounceKind::Join) => self.join(&announce)?,
+            let (reply, departed) = match AnnounceKind::from_code(announce.kind) {
+                Ok(AnnounceKind::Join) => (self.join(&announce)?, None),
                 Ok(AnnounceKind::Leave) => self.leave(announce.uav_id)?,
                 Err(e) => {
                     eprintln!("orchestrator: ignoring an announcement: {e}");
@@ -629,13 +630,26 @@ impl<'a> Run<'a> {
                     announce.uav_id
                 );
             }
-            // Wake the UAV, through its own inbox (it may not be attached).
-            let inbox = ipc::uav_inbox_service(self.node, announce.uav_id, Open::Existing)
-                .ok()
-                .and_then(|s| s.notifier_builder().create().ok());
-            if let Some(n) = inbox {
-                let _ = ipc::wake(&n, Wake::Reply);
+            // Wake the UAV through its own inbox: the notifier we hold, or, for
+            // a UAV refused before it was attached, a passing one.
+            match departed
+                .as_ref()
+                .or_else(|| self.uavs.get(&announce.uav_id))
+            {
+                Some(uav) => {
+                    let _ = ipc::wake(&uav.notifier, Wake::Reply);
+                }
+                None => {
+                    let passing =
+                        ipc::uav_inbox_service(self.node, announce.uav_id, Open::Existing)
+                            .ok()
+                            .and_then(|s| s.notifier_builder().create().ok());
+                    if let Some(n) = passing {
+                        let _ = ipc::wake(&n, Wake::Reply);
+                    }
+                }
             }
+            drop(departed);
         }
         Ok(())
     }
@@ -766,16 +780,21 @@ impl<'a> Run<'a> {
         Ok(resolved)
     }
 
-    fn leave(&mut self, id: u32) -> anyhow::Result<AnnounceReply> {
+    /// A UAV leaves cleanly; returns its ports, to wake it once more.
+    fn leave(&mut self, id: u32) -> anyhow::Result<(AnnounceReply, Option<Attached>)> {
         let patrol = PatrolWire::fixed(0)?;
-        if self.uavs.remove(&id).is_some() {
-            self.deaths.forget(u64::from(id));
-            self.mark_missing(id);
-            self.publish_roster(RosterChange::Left, id, 0.0, None)?;
-            eprintln!("orchestrator: UAV {id} left");
-            Ok(self.announce_reply(AnnounceStatus::Accepted, patrol))
-        } else {
-            Ok(self.announce_reply(AnnounceStatus::BadPatrol, patrol))
+        match self.uavs.remove(&id) {
+            Some(uav) => {
+                self.deaths.forget(u64::from(id));
+                self.mark_missing(id);
+                self.publish_roster(RosterChange::Left, id, 0.0, None)?;
+                eprintln!("orchestrator: UAV {id} left");
+                Ok((
+                    self.announce_reply(AnnounceStatus::Accepted, patrol),
+                    Some(uav),
+                ))
+            }
+            None => Ok((self.announce_reply(AnnounceStatus::BadPatrol, patrol), None)),
         }
     }
 
@@ -1270,13 +1289,26 @@ impl<'a> Run<'a> {
                 let _ = send_signal(child.id(), libc_sigterm());
             }
         }
+        // Nobody reads the roster any more.
+        self.robot_subscribed = false;
+        self.shutdown.acknowledge();
         let started = Instant::now();
-        while self
-            .children
-            .iter_mut()
-            .any(|c| matches!(c.try_wait(), Ok(None)))
-            || self.uavs.values().any(|u| ipc::os::process_exists(u.pid))
-        {
+        loop {
+            let mut running = false;
+            for child in &mut self.children {
+                running |= matches!(child.try_wait(), Ok(None));
+            }
+            // Hand-attached UAVs are not our children: their pidfds tell.
+            for key in self.deaths.exited() {
+                self.deaths.forget(key);
+            }
+            running |= self
+                .uavs
+                .keys()
+                .any(|&id| self.deaths.is_watched(u64::from(id)));
+            if !running {
+                break;
+            }
             let left = EXIT_GRACE.saturating_sub(started.elapsed());
             if left.is_zero() {
                 break;
@@ -1286,7 +1318,6 @@ impl<'a> Run<'a> {
                 left.min(Duration::from_millis(50)),
             );
             let _ = self.ports.inbox.try_wait(|_| {});
-            let _ = self.deaths.drain();
             // UAVs stopped by the same Ctrl-C say goodbye: answer at once.
             let _ = self.serve_roster();
         }

@@ -85,6 +85,16 @@ impl ShutdownSignal {
         self.requested.load(Ordering::SeqCst)
     }
 
+    /// Resets the eventfd (the request itself stays set), so that a WaitSet
+    /// that goes on waiting after a shutdown request (to let children exit,
+    /// say) is not woken again and again by it.
+    pub fn acknowledge(&self) {
+        let mut counter: u64 = 0;
+        // SAFETY: reads at most 8 bytes into a live u64 from our eventfd,
+        // which is non-blocking.
+        unsafe { libc::read(self.attachment.raw(), (&mut counter as *mut u64).cast(), 8) };
+    }
+
     /// Requests a shutdown from inside the process.
     pub fn request(&self) {
         self.requested.store(true, Ordering::SeqCst);
