@@ -31,13 +31,9 @@ pub enum Command {
     Cleanup(CleanupArgs),
 }
 
-/// `orchestrator run`.
+/// What `run` and `simulate` share: the experiment and its output.
 #[derive(Clone, Debug, Args)]
-pub struct RunArgs {
-    /// The run's name (its iceoryx2 namespace); other processes join with
-    /// the same `--namespace`.
-    #[arg(long, default_value = shared::ipc::DEFAULT_NAMESPACE)]
-    pub namespace: String,
+pub struct ExperimentArgs {
     /// Scenario file (TOML); default: the paper's experiment.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
@@ -48,9 +44,37 @@ pub struct RunArgs {
     /// Per-step budget; default: the scenario's.
     #[arg(long, value_parser = parse_budget, allow_negative_numbers = true)]
     pub budget: Option<f64>,
-    /// Run seed: the same seed gives the same trace.
+    /// Run seed: the same seed gives the same trace, in one process or many.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Write every step (true cell, action, readings, reward, belief entropy;
+    /// for `run` also the budget ledger) to FILE as JSON lines.
+    #[arg(long, value_name = "FILE")]
+    pub trace: Option<PathBuf>,
+}
+
+impl Default for ExperimentArgs {
+    fn default() -> Self {
+        ExperimentArgs {
+            scenario: None,
+            policy: SelectionPolicy::Greedy { beta: 1.0 },
+            budget: None,
+            seed: 1,
+            trace: None,
+        }
+    }
+}
+
+/// `orchestrator run`.
+#[derive(Clone, Debug, Args)]
+pub struct RunArgs {
+    /// The run's name (its iceoryx2 namespace); other processes join with
+    /// the same `--namespace`.
+    #[arg(long, default_value = shared::ipc::DEFAULT_NAMESPACE)]
+    pub namespace: String,
+    /// The experiment.
+    #[command(flatten)]
+    pub experiment: ExperimentArgs,
     /// Number of episodes; 0 runs until Ctrl-C.
     #[arg(long, default_value_t = 1)]
     pub episodes: u64,
@@ -69,10 +93,6 @@ pub struct RunArgs {
     /// missing (bounds a hung UAV; a dead one is noticed at once).
     #[arg(long, default_value = "10s", value_parser = parse_duration)]
     pub uav_deadline: Duration,
-    /// Write every step (true cell, action, readings, ledger, entropy) to
-    /// FILE as JSON lines.
-    #[arg(long, value_name = "FILE")]
-    pub trace: Option<PathBuf>,
     /// The robot's policy file (loaded if present, else computed and saved).
     #[arg(long, value_name = "FILE")]
     pub policy_file: Option<PathBuf>,
@@ -86,16 +106,12 @@ impl Default for RunArgs {
     fn default() -> Self {
         RunArgs {
             namespace: shared::ipc::DEFAULT_NAMESPACE.to_string(),
-            scenario: None,
-            policy: SelectionPolicy::Greedy { beta: 1.0 },
-            budget: None,
-            seed: 1,
+            experiment: ExperimentArgs::default(),
             episodes: 1,
             step_interval: None,
             max_uavs: 256,
             max_requests_per_step: 2,
             uav_deadline: Duration::from_secs(10),
-            trace: None,
             policy_file: None,
             no_robot: false,
         }
@@ -136,36 +152,19 @@ fn parse_duration(s: &str) -> Result<Duration, String> {
 /// `orchestrator simulate`.
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
-    /// Scenario file (TOML); default: the paper's experiment.
-    #[arg(long, value_name = "FILE")]
-    pub scenario: Option<PathBuf>,
-    /// Perception policy: none, random-K, greedy, greedy-beta=B, lazy,
-    /// lazy-beta=B, optimal.
-    #[arg(long, default_value = "greedy", value_parser = parse_policy)]
-    pub policy: SelectionPolicy,
-    /// Per-step budget; default: the scenario's.
-    #[arg(long, value_parser = parse_budget, allow_negative_numbers = true)]
-    pub budget: Option<f64>,
-    /// Run seed: the same seed gives the same episodes.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    /// The experiment.
+    #[command(flatten)]
+    pub experiment: ExperimentArgs,
     /// Number of episodes.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
     pub episodes: u64,
-    /// Write every step of every episode to FILE as JSON lines.
-    #[arg(long, value_name = "FILE")]
-    pub trace: Option<PathBuf>,
 }
 
 impl Default for SimulateArgs {
     fn default() -> Self {
         SimulateArgs {
-            scenario: None,
-            policy: SelectionPolicy::Greedy { beta: 1.0 },
-            budget: None,
-            seed: 1,
+            experiment: ExperimentArgs::default(),
             episodes: 1,
-            trace: None,
         }
     }
 }

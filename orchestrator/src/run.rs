@@ -50,7 +50,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
 
 fn serve_run(args: &RunArgs, namespace: &Namespace) -> anyhow::Result<ExitCode> {
     let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
-    let scenario = match &args.scenario {
+    let scenario = match &args.experiment.scenario {
         Some(path) => Scenario::load(path)?,
         None => Scenario::paper(),
     };
@@ -66,7 +66,7 @@ fn serve_run(args: &RunArgs, namespace: &Namespace) -> anyhow::Result<ExitCode> 
             grid.uav_count()
         );
     }
-    let budget = args.budget.unwrap_or(scenario.budget);
+    let budget = args.experiment.budget.unwrap_or(scenario.budget);
     let config = ipc::config(namespace, ipc::Role::Orchestrator)?;
     let node = ipc::node(&config, "orchestrator")?;
     // Resources left by crashed processes of this namespace go first.
@@ -88,8 +88,8 @@ fn serve_run(args: &RunArgs, namespace: &Namespace) -> anyhow::Result<ExitCode> 
     })?;
     println!(
         "run {namespace}: seed {}, policy {}, budget {budget}, {} UAV(s) in the scenario, {}",
-        args.seed,
-        args.policy,
+        args.experiment.seed,
+        args.experiment.policy,
         grid.uav_count(),
         match args.episodes {
             0 => "episodes until Ctrl-C".to_string(),
@@ -107,7 +107,7 @@ fn serve_run(args: &RunArgs, namespace: &Namespace) -> anyhow::Result<ExitCode> 
     let _deaths_guard = waitset
         .attach_notification(deaths.attachment())
         .map_err(|e| ipc::IpcError::from_iox("attaching the death watch", e))?;
-    let trace = match &args.trace {
+    let trace = match &args.experiment.trace {
         Some(path) => {
             Some(BufWriter::new(File::create(path).with_context(|| {
                 format!("creating trace file {}", path.display())
@@ -431,8 +431,8 @@ impl<'a> Run<'a> {
         cmd.arg("--namespace")
             .arg(&self.args.namespace)
             .arg("--policy")
-            .arg(self.args.policy.to_string());
-        if let Some(path) = &self.args.scenario {
+            .arg(self.args.experiment.policy.to_string());
+        if let Some(path) = &self.args.experiment.scenario {
             cmd.arg("--scenario").arg(path);
         }
         if let Some(path) = &self.args.policy_file {
@@ -658,7 +658,7 @@ impl<'a> Run<'a> {
         AnnounceReply {
             status: status.code(),
             orchestrator_pid: std::process::id(),
-            seed: self.args.seed,
+            seed: self.args.experiment.seed,
             width: self.grid.width() as u32,
             height: self.grid.height() as u32,
             patrol,
@@ -840,7 +840,7 @@ impl<'a> Run<'a> {
         }
         if let Some(active) = self.welcome.take() {
             let mut reply = OrchestratorReply::new(ReplyKind::Welcome);
-            reply.seed = self.args.seed;
+            reply.seed = self.args.experiment.seed;
             reply.budget = self.budget;
             reply.pid = std::process::id();
             reply.max_requests_per_step = self.args.max_requests_per_step;
@@ -915,7 +915,7 @@ impl<'a> Run<'a> {
             open.record.entropy = entropy;
             if let Some(out) = self.trace.as_mut() {
                 let line = serde_json::json!({
-                    "seed": self.args.seed,
+                    "seed": self.args.experiment.seed,
                     "episode": open.episode,
                     "step": open.record,
                     "ledger": {
@@ -970,7 +970,11 @@ impl<'a> Run<'a> {
             return Ok(Some(Ended::Done));
         }
         if request.step == 0 {
-            self.world = Some(World::new(self.grid, self.args.seed, self.episode));
+            self.world = Some(World::new(
+                self.grid,
+                self.args.experiment.seed,
+                self.episode,
+            ));
         }
         let Some(world) = self.world.as_mut() else {
             bail!("internal error: no world for episode {}", self.episode);
@@ -1352,7 +1356,7 @@ impl<'a> Run<'a> {
             let missing: u64 = self.episodes.iter().map(|e| e.missing).sum();
             println!(
                 "summary: run {} seed {}: {n} episode(s), mean return {mean:.3}, goal reached {goals}/{n}, refusals {refusals}, missing readings {missing}",
-                self.args.namespace, self.args.seed
+                self.args.namespace, self.args.experiment.seed
             );
         }
         // A terminal's Ctrl-C reaches every process of the group at once: the

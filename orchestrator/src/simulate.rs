@@ -16,14 +16,14 @@ use crate::cli::SimulateArgs;
 /// Plans, runs the episodes and prints one summary line per episode and a
 /// total.
 pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
-    let scenario = match &args.scenario {
+    let scenario = match &args.experiment.scenario {
         Some(path) => Scenario::load(path)?,
         None => Scenario::paper(),
     };
     for warning in scenario.warnings() {
         eprintln!("orchestrator: warning: {warning}");
     }
-    let budget = args.budget.unwrap_or(scenario.budget);
+    let budget = args.experiment.budget.unwrap_or(scenario.budget);
     let grid = GridWorld::new(&scenario)?;
     let mut out = std::io::stdout().lock();
     let started = Instant::now();
@@ -44,9 +44,9 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     writeln!(
         out,
         "run: seed {}, policy {}, budget {budget}, {} episode(s), in one process",
-        args.seed, args.policy, args.episodes
+        args.experiment.seed, args.experiment.policy, args.episodes
     )?;
-    let mut trace_out = match &args.trace {
+    let mut trace_out = match &args.experiment.trace {
         Some(path) => {
             Some(BufWriter::new(File::create(path).with_context(|| {
                 format!("creating trace file {}", path.display())
@@ -56,8 +56,14 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     };
     let mut returns = Vec::new();
     for e in 0..args.episodes {
-        let trace =
-            episode::run_episode(&grid, &solution.policy, args.policy, budget, args.seed, e)?;
+        let trace = episode::run_episode(
+            &grid,
+            &solution.policy,
+            args.experiment.policy,
+            budget,
+            args.experiment.seed,
+            e,
+        )?;
         print_summary(&mut out, &trace)?;
         if let Some(out) = trace_out.as_mut() {
             write_trace(out, &trace).context("writing the trace")?;
