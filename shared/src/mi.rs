@@ -292,6 +292,30 @@ impl Sum {
     }
 }
 
+/// `−Σ_k w_k p_k l_k`, compensated: four independent two-sum accumulators
+/// (by `k mod 4`, so that the additions overlap), merged by two-sums. About
+/// twice the working precision, like [`Sum`], so the same terms in another
+/// order give the same bits (mirror-image candidates tie). Zero terms leave
+/// it unchanged.
+#[inline]
+fn sum_of_terms(w: &[f64], p: &[f64], l: &[f64]) -> f64 {
+    let mut hi = [0.0; 4];
+    let mut lo = [0.0; 4];
+    let (w4, p4, l4) = (w.chunks_exact(4), p.chunks_exact(4), l.chunks_exact(4));
+    let (wr, pr, lr) = (w4.remainder(), p4.remainder(), l4.remainder());
+    for ((w, p), l) in w4.zip(p4).zip(l4) {
+        for k in 0..4 {
+            two_sum(&mut hi[k], &mut lo[k], -(w[k] * p[k] * l[k]));
+        }
+    }
+    for (k, ((&w, &p), &l)) in wr.iter().zip(pr).zip(lr).enumerate() {
+        two_sum(&mut hi[k], &mut lo[k], -(w * p * l));
+    }
+    let mut total = Sum::default();
+    hi.iter().chain(&lo).for_each(|&x| total.add(x));
+    total.value()
+}
+
 /// Reusable buffers for [`JointReadings`] evaluations, so that evaluating a
 /// candidate (Algorithm 1, line 5) allocates nothing once they have grown.
 #[derive(Clone, Debug, Default)]
@@ -363,8 +387,14 @@ impl Scratch {
     /// otherwise (either way mirror-image sources tie); clamped at 0.
     #[inline]
     fn class_probabilities(&mut self, src: &Source, mass: f64) {
-        let mx = &self.mx;
-        for (c, (p, &lambda)) in self.p.iter_mut().zip(src.class_background()).enumerate() {
+        Self::class_probabilities_into(&self.mx, src, mass, &mut self.p);
+    }
+
+    /// [`class_probabilities`](Self::class_probabilities) from the atom
+    /// masses `mx` into `out` (one entry per class).
+    #[inline]
+    fn class_probabilities_into(mx: &[f64], src: &Source, mass: f64, out: &mut [f64]) {
+        for (c, (p, &lambda)) in out.iter_mut().zip(src.class_background()).enumerate() {
             let exceptions = src.class_exceptions(c);
             let sum = if src.class_exceptions_canonical(c) {
                 // A canonical order: a plain sum is order-independent.
@@ -488,34 +518,48 @@ impl JointReadings {
         scratch.prepare(src);
         let n = self.n_states;
         let cm = src.class_multiplicities();
-        scratch.logs.clear();
-        scratch.weights.clear();
-        scratch.probs.clear();
-        for ((&mult, &mass), q) in self.mult.iter().zip(&self.mass).zip(self.q.chunks_exact(n)) {
+        let nc = cm.len();
+        let total = self.mult.len() * nc;
+        let mut all_probs = std::mem::take(&mut scratch.probs);
+        let mut all_weights = std::mem::take(&mut scratch.weights);
+        all_probs.resize(total, 0.0);
+        all_weights.resize(total, 0.0);
+        scratch.logs.resize(total, 0.0);
+        for (((&mult, &mass), q), (probs, weights)) in self
+            .mult
+            .iter()
+            .zip(&self.mass)
+            .zip(self.q.chunks_exact(n))
+            .zip(
+                all_probs
+                    .chunks_exact_mut(nc)
+                    .zip(all_weights.chunks_exact_mut(nc)),
+            )
+        {
             scratch.atom_masses(src, q, mass);
-            scratch.class_probabilities(src, mass);
-            for (&p, &m) in scratch.p.iter().zip(cm) {
-                // p = 0 contributes 0 ln 0 = 0: weight 0 and ln 1 = 0.
-                let positive = p > 0.0;
-                scratch.probs.push(p);
-                scratch.weights.push(if positive { mult * m } else { 0.0 });
-                scratch.logs.push(if positive { p } else { 1.0 });
+            Scratch::class_probabilities_into(&scratch.mx, src, mass, probs);
+            for (w, &m) in weights.iter_mut().zip(cm) {
+                *w = mult * m;
             }
+        }
+        scratch.probs = all_probs;
+        scratch.weights = all_weights;
+        // p = 0 contributes 0 ln 0 = 0: weight 0 and ln 1 = 0.
+        for ((l, w), &p) in scratch
+            .logs
+            .iter_mut()
+            .zip(scratch.weights.iter_mut())
+            .zip(&scratch.probs)
+        {
+            let positive = p > 0.0;
+            *l = if positive { p } else { 1.0 };
+            *w = if positive { *w } else { 0.0 };
         }
         // All the logarithms of the evaluation in one vectorised pass
         // (within 1 ulp of f64::ln; crate::fastmath).
         fastmath::ln_in_place(&mut scratch.logs);
-        let mut h = Sum::default();
-        for ((&w, &p), &l) in scratch
-            .weights
-            .iter()
-            .zip(&scratch.probs)
-            .zip(&scratch.logs)
-        {
-            // Zero terms leave the compensated sum's bits unchanged.
-            h.add(-(w * p * l));
-        }
-        (h.value() - (self.noise + noise)).max(0.0)
+        let h = sum_of_terms(&scratch.weights, &scratch.probs, &scratch.logs);
+        (h - (self.noise + noise)).max(0.0)
     }
 
     /// `A ← A ∪ {src}` (Algorithm 1, line 7). Does nothing if `src` has a

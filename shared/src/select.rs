@@ -537,7 +537,29 @@ pub fn greedy_select(
     budget: f64,
     beta: f64,
 ) -> Result<Selection, SelectError> {
-    Selector::new().greedy(b, candidates, budget, beta)
+    with_selector(|selector| selector.greedy(b, candidates, budget, beta))
+}
+
+thread_local! {
+    /// The buffers of [`greedy_select`] and [`lazy_greedy_select`], kept per
+    /// thread so that a selection every step allocates nothing once they
+    /// have grown (a [`Selector`]'s results do not depend on its history).
+    static SELECTOR: std::cell::RefCell<Selector> = std::cell::RefCell::new(Selector::new());
+}
+
+/// Runs `f` with this thread's [`Selector`] (a fresh one if it is in use).
+fn with_selector<T>(f: impl FnOnce(&mut Selector) -> T) -> T {
+    let mut f = Some(f);
+    let reused = SELECTOR.try_with(|cell| {
+        cell.try_borrow_mut()
+            .ok()
+            .map(|mut selector| (f.take().expect("not yet called"))(&mut selector))
+    });
+    match (reused, f) {
+        (Ok(Some(out)), _) => out,
+        (_, Some(f)) => f(&mut Selector::new()),
+        (_, None) => unreachable!("f ran but returned nothing"),
+    }
 }
 
 /// Algorithm 1 with lazy evaluations: the same selection as
@@ -564,7 +586,7 @@ pub fn lazy_greedy_select(
     budget: f64,
     beta: f64,
 ) -> Result<Selection, SelectError> {
-    Selector::new().lazy(b, candidates, budget, beta)
+    with_selector(|selector| selector.lazy(b, candidates, budget, beta))
 }
 
 /// How many uniform draws random-k tries before its exact fallback.
