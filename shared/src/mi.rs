@@ -224,10 +224,15 @@ fn walk(
 ///
 /// over `j`'s state atoms `a`; the biggest atom ([`Source::big_atom`]) gets
 /// its mass by subtraction from `P(o_A)`, so only the few states outside it
-/// are read. `M`, `p` and the outer sum are compensated ([`Sum`]), so the
-/// value hardly depends on the order of states, atoms or classes: candidates
-/// that are equal up to a symmetry of the belief (mirror-image UAV views
-/// under a symmetric belief) tie exactly. One evaluation costs about
+/// are read. Sums whose order a symmetry could permute are compensated (the
+/// big atom's `Σ M`, `p` where its exceptions have no canonical order, and
+/// the outer sum, four-way), so that the value does not depend on the order
+/// of states, atoms or classes: candidates that are equal up to a symmetry
+/// of the belief (mirror-image UAV views under a symmetric belief) tie
+/// exactly. Every `p` of an evaluation is collected first and their
+/// logarithms taken in one SSE2 pass by [`crate::fastmath::ln_in_place`]
+/// (within 1 ulp of `f64::ln`; not an approximation beyond libm's, see
+/// there). One evaluation costs about
 /// `|classes(A)| × (|small states(j)| + |atoms(j)| × |classes(j)| + |classes(j)| ln)`
 /// and allocates nothing (buffers live in a [`Scratch`]).
 ///
@@ -394,18 +399,19 @@ impl Scratch {
     /// masses `mx` into `out` (one entry per class).
     #[inline]
     fn class_probabilities_into(mx: &[f64], src: &Source, mass: f64, out: &mut [f64]) {
-        for (c, (p, &lambda)) in out.iter_mut().zip(src.class_background()).enumerate() {
-            let exceptions = src.class_exceptions(c);
-            let sum = if src.class_exceptions_canonical(c) {
+        let all = src.exceptions();
+        for (p, class) in out.iter_mut().zip(src.class_sums()) {
+            let exceptions = &all[class.start as usize..class.end as usize];
+            let sum = if class.canonical {
                 // A canonical order: a plain sum is order-independent.
-                let mut sum = lambda * mass;
+                let mut sum = class.background * mass;
                 for &(a, delta) in exceptions {
                     sum += delta * mx[a as usize];
                 }
                 sum
             } else {
                 let mut sum = Sum {
-                    hi: lambda * mass,
+                    hi: class.background * mass,
                     lo: 0.0,
                 };
                 for &(a, delta) in exceptions {

@@ -105,6 +105,8 @@ pub struct Source {
     /// Per class: whether its exceptions have distinct `(δ, atom size)` keys
     /// (then their canonical order makes a plain sum order-independent).
     canonical: Vec<bool>,
+    /// The same per class, together (what an evaluation reads per class).
+    class_sums: Vec<ClassSum>,
     /// A hash of `(n_states, n_readings, class_of_reading, likelihood)`.
     fingerprint: u64,
 }
@@ -130,6 +132,21 @@ fn f64_bits(xs: &[f64]) -> &[u64] {
     // SAFETY: f64 and u64 have the same size and alignment, and every bit
     // pattern is a valid u64.
     unsafe { std::slice::from_raw_parts(xs.as_ptr().cast::<u64>(), xs.len()) }
+}
+
+/// How to sum `p_c = λ_c P(o_A) + Σ δ_a M(a)` for one class `c`
+/// ([`Source::class_sums`]): the background, the class's range of
+/// [`Source::exceptions`] and whether their order is canonical.
+#[derive(Clone, Copy, Debug)]
+pub struct ClassSum {
+    /// `λ_c` ([`Source::class_background`]).
+    pub background: f64,
+    /// `class_exceptions(c)` is `exceptions()[start..end]`.
+    pub start: u32,
+    /// See `start`.
+    pub end: u32,
+    /// [`Source::class_exceptions_canonical`].
+    pub canonical: bool,
 }
 
 /// A 64-bit mixing step (splitmix64's finaliser over an xor-rotate state).
@@ -304,6 +321,14 @@ impl Source {
             }));
         }
         exception_start.push(exceptions.len() as u32);
+        let class_sums = (0..n_classes)
+            .map(|c| ClassSum {
+                background: background[c],
+                start: exception_start[c],
+                end: exception_start[c + 1],
+                canonical: canonical[c],
+            })
+            .collect();
         let mut fingerprint = mix(n_states as u64, n_readings as u64);
         for &c in &class_of_reading {
             fingerprint = mix(fingerprint, u64::from(c));
@@ -331,6 +356,7 @@ impl Source {
             exception_start,
             exceptions,
             canonical,
+            class_sums,
             fingerprint,
         })
     }
@@ -471,6 +497,20 @@ impl Source {
     pub fn class_exceptions(&self, c: usize) -> &[(u32, f64)] {
         let (start, end) = (self.exception_start[c], self.exception_start[c + 1]);
         &self.exceptions[start as usize..end as usize]
+    }
+
+    /// Every class's background, exception range and canonical flag, in
+    /// class order.
+    #[inline]
+    pub fn class_sums(&self) -> &[ClassSum] {
+        &self.class_sums
+    }
+
+    /// The exceptions of all classes, concatenated (see
+    /// [`class_sums`](Self::class_sums)).
+    #[inline]
+    pub fn exceptions(&self) -> &[(u32, f64)] {
+        &self.exceptions
     }
 
     /// Whether the exceptions of class `c` have pairwise distinct

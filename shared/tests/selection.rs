@@ -177,6 +177,30 @@ fn mi_of_the_paper_uavs_matches_the_textbook() {
     }
 }
 
+#[test]
+fn incremental_evaluator_with_batched_logs_matches_the_textbook_on_the_paper_uavs() {
+    // JointReadings takes its logarithms with shared::fastmath (within 1 ulp
+    // of f64::ln); the value stays within 1e-12 of the textbook's.
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let b = mid_episode_belief(&world);
+    for t in [0, 3, 7] {
+        let sources = world.uav_sources_at(t);
+        for set in [vec![2], vec![5, 9], vec![0, 6, 11]] {
+            let mut joint = JointReadings::new(&b);
+            for (i, &k) in set.iter().enumerate() {
+                let with = joint.value_with(&sources[k]);
+                let chosen: Vec<&Source> = set[..=i].iter().map(|&x| &sources[x]).collect();
+                let slow = textbook::mi::mutual_information(&b, &chosen);
+                assert!(
+                    (with - slow).abs() <= 1e-12,
+                    "t {t}, {set:?}: {with} vs {slow}"
+                );
+                joint.push(&sources[k]);
+            }
+        }
+    }
+}
+
 // --- Lemma 1 ---
 
 proptest! {
