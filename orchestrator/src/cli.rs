@@ -100,6 +100,10 @@ pub struct RunArgs {
     /// --namespace ...`).
     #[arg(long)]
     pub no_robot: bool,
+    /// Do not start the scenario's UAVs: wait until they have joined (e.g.
+    /// from `uav-swarm launch --namespace ...`).
+    #[arg(long)]
+    pub no_uavs: bool,
 }
 
 impl Default for RunArgs {
@@ -114,6 +118,7 @@ impl Default for RunArgs {
             uav_deadline: Duration::from_secs(10),
             policy_file: None,
             no_robot: false,
+            no_uavs: false,
         }
     }
 }

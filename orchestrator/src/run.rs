@@ -378,6 +378,14 @@ impl<'a> Run<'a> {
             self.start_robot()?;
         }
         let scenario = self.grid.scenario();
+        if self.args.no_uavs {
+            eprintln!(
+                "orchestrator: waiting for the scenario's {} UAV(s) to join: start them with `uav-swarm launch --namespace {}`",
+                scenario.uavs.len(),
+                self.args.namespace
+            );
+            return Ok(());
+        }
         for spec in &scenario.uavs {
             let sensor = spec.sensor(scenario);
             let mut cmd = Command::new(&uav);
