@@ -62,17 +62,26 @@ pub fn temp_path(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("ap-test-{}-{name}", std::process::id()))
 }
 
-/// The iceoryx2 files of a namespace in `/dev/shm`.
+/// The iceoryx2 files of a namespace: in `/dev/shm` and in iceoryx2's
+/// service directory (`/tmp/iceoryx2`: services, nodes, event sockets).
 pub fn shm_files(namespace: &str) -> Vec<String> {
     let prefix = format!("iox2_ap-{namespace}_");
-    std::fs::read_dir("/dev/shm")
-        .map(|d| {
-            d.flatten()
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .filter(|n| n.starts_with(&prefix))
-                .collect()
-        })
-        .unwrap_or_default()
+    let mut found = Vec::new();
+    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
+    while let Some(dir) = dirs.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if entry.file_type().is_ok_and(|t| t.is_dir()) && dir != Path::new("/dev/shm") {
+                dirs.push(entry.path());
+            } else if name.starts_with(&prefix) {
+                found.push(entry.path().display().to_string());
+            }
+        }
+    }
+    found
 }
 
 /// Whether process `pid` is still running (a zombie waiting to be reaped by
