@@ -337,6 +337,8 @@ pub struct Scratch {
     weights: Vec<f64>,
     /// The probabilities `p` of `logs`.
     probs: Vec<f64>,
+    /// Batched evaluations: where each candidate's terms end.
+    ends: Vec<usize>,
 }
 
 impl Scratch {
@@ -382,6 +384,18 @@ impl Scratch {
             }
         }
         self.mx[src.big_atom()] = ((mass - small.hi) - small.lo).max(0.0);
+    }
+
+    /// `Σ_a h(a) M(a)` from the atom masses of the belief, compensated.
+    #[inline]
+    fn noise_from_masses(&self, src: &Source) -> f64 {
+        let mut noise = Sum::default();
+        for (&x, &h) in self.mx.iter().zip(src.atom_entropy()) {
+            if x != 0.0 {
+                noise.add(x * h);
+            }
+        }
+        noise.value()
     }
 
     /// `p_c = Σ_a P(c | a) M(a) = λ_c P(o_A) + Σ_{a off λ_c} (P(c | a) − λ_c) M(a)`
@@ -496,13 +510,7 @@ impl JointReadings {
         }
         scratch.prepare(src);
         scratch.atom_masses(src, &self.b, self.b_mass);
-        let mut noise = Sum::default();
-        for (&x, &h) in scratch.mx.iter().zip(src.atom_entropy()) {
-            if x != 0.0 {
-                noise.add(x * h);
-            }
-        }
-        noise.value()
+        scratch.noise_from_masses(src)
     }
 
     /// `f(A ∪ {src})`, never negative. NaN if `src` has a different number of
@@ -518,54 +526,89 @@ impl JointReadings {
     /// and reusable buffers (bit-identical result, no allocation once the
     /// buffers have grown).
     pub fn value_with_scratch(&self, src: &Source, noise: f64, scratch: &mut Scratch) -> f64 {
-        if src.n_states() != self.n_states {
-            return f64::NAN;
-        }
-        scratch.prepare(src);
+        let mut value = [0.0];
+        self.values_with_batch(&[src], &mut [noise], &mut value, scratch);
+        value[0]
+    }
+
+    /// [`value_with_scratch`](Self::value_with_scratch) for many candidates
+    /// at once, bit for bit: `values[i] = f(A ∪ {srcs[i]})`. A NaN
+    /// `noises[i]` is replaced by `self.source_noise(srcs[i])` first (for
+    /// `A = ∅` from the atom masses the evaluation computes anyway). Every
+    /// candidate's terms are summed on their own, in the same order as one
+    /// evaluation; only the logarithms of all candidates are taken in one
+    /// batched pass (elementwise, so the bits do not depend on the batch).
+    pub fn values_with_batch(
+        &self,
+        srcs: &[&Source],
+        noises: &mut [f64],
+        values: &mut [f64],
+        scratch: &mut Scratch,
+    ) {
+        debug_assert!(srcs.len() == noises.len() && srcs.len() == values.len());
         let n = self.n_states;
-        let cm = src.class_multiplicities();
-        let nc = cm.len();
-        let total = self.mult.len() * nc;
-        let mut all_probs = std::mem::take(&mut scratch.probs);
-        let mut all_weights = std::mem::take(&mut scratch.weights);
-        all_probs.resize(total, 0.0);
-        all_weights.resize(total, 0.0);
-        scratch.logs.resize(total, 0.0);
-        for (((&mult, &mass), q), (probs, weights)) in self
-            .mult
-            .iter()
-            .zip(&self.mass)
-            .zip(self.q.chunks_exact(n))
-            .zip(
-                all_probs
-                    .chunks_exact_mut(nc)
-                    .zip(all_weights.chunks_exact_mut(nc)),
-            )
-        {
-            scratch.atom_masses(src, q, mass);
-            Scratch::class_probabilities_into(&scratch.mx, src, mass, probs);
-            for (w, &m) in weights.iter_mut().zip(cm) {
-                *w = mult * m;
+        let mut probs = std::mem::take(&mut scratch.probs);
+        let mut weights = std::mem::take(&mut scratch.weights);
+        let mut ends = std::mem::take(&mut scratch.ends);
+        probs.clear();
+        weights.clear();
+        ends.clear();
+        for (src, noise) in srcs.iter().zip(noises.iter_mut()) {
+            if src.n_states() != n {
+                ends.push(probs.len());
+                continue;
             }
+            scratch.prepare(src);
+            let cm = src.class_multiplicities();
+            let nc = cm.len();
+            // With A = ∅ the one class is q = b with mass Σ b: the atom
+            // masses of the evaluation are those of the noise term.
+            let empty = self.len == 0 && self.mult.len() == 1;
+            for (o, ((&mult, &mass), q)) in self
+                .mult
+                .iter()
+                .zip(&self.mass)
+                .zip(self.q.chunks_exact(n))
+                .enumerate()
+            {
+                scratch.atom_masses(src, q, mass);
+                if o == 0 && empty && noise.is_nan() {
+                    *noise = scratch.noise_from_masses(src);
+                }
+                let start = probs.len();
+                probs.resize(start + nc, 0.0);
+                Scratch::class_probabilities_into(&scratch.mx, src, mass, &mut probs[start..]);
+                weights.extend(cm.iter().map(|&m| mult * m));
+            }
+            if noise.is_nan() {
+                *noise = self.source_noise(src, scratch);
+            }
+            ends.push(probs.len());
         }
-        scratch.probs = all_probs;
-        scratch.weights = all_weights;
-        // p = 0 contributes 0 ln 0 = 0: weight 0 and ln 1 = 0.
-        for ((l, w), &p) in scratch
-            .logs
-            .iter_mut()
-            .zip(scratch.weights.iter_mut())
-            .zip(&scratch.probs)
-        {
+        scratch.logs.resize(probs.len(), 0.0);
+        for ((l, w), &p) in scratch.logs.iter_mut().zip(weights.iter_mut()).zip(&probs) {
             let positive = p > 0.0;
             *l = if positive { p } else { 1.0 };
             *w = if positive { *w } else { 0.0 };
         }
-        // All the logarithms of the evaluation in one vectorised pass
-        // (within 1 ulp of f64::ln; crate::fastmath).
         fastmath::ln_in_place(&mut scratch.logs);
-        let h = sum_of_terms(&scratch.weights, &scratch.probs, &scratch.logs);
-        (h - (self.noise + noise)).max(0.0)
+        let mut start = 0;
+        for (((src, &noise), value), &end) in srcs.iter().zip(&*noises).zip(values).zip(&ends) {
+            *value = if src.n_states() != n {
+                f64::NAN
+            } else {
+                let h = sum_of_terms(
+                    &weights[start..end],
+                    &probs[start..end],
+                    &scratch.logs[start..end],
+                );
+                (h - (self.noise + noise)).max(0.0)
+            };
+            start = end;
+        }
+        scratch.probs = probs;
+        scratch.weights = weights;
+        scratch.ends = ends;
     }
 
     /// `A ← A ∪ {src}` (Algorithm 1, line 7). Does nothing if `src` has a

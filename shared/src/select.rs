@@ -291,6 +291,10 @@ pub struct Selector {
     group_value: Vec<f64>,
     gain: Vec<f64>,
     group_round: Vec<usize>,
+    /// Batched evaluations: the groups, noises and values.
+    batch_groups: Vec<usize>,
+    batch_noise: Vec<f64>,
+    batch_value: Vec<f64>,
 }
 
 impl Default for Selector {
@@ -316,6 +320,9 @@ impl Selector {
             group_value: Vec::new(),
             gain: Vec::new(),
             group_round: Vec::new(),
+            batch_groups: Vec::new(),
+            batch_noise: Vec::new(),
+            batch_value: Vec::new(),
         }
     }
 
@@ -362,15 +369,28 @@ impl Selector {
                 self.joint.push_known(candidates[last].source, value);
             }
             // Line 5: the best ratio over the remaining feasible candidates.
+            // Every remaining candidate, in one batch (bit for bit one
+            // evaluation each).
+            let srcs: Vec<&Source> = self
+                .remaining
+                .iter()
+                .map(|&j| candidates[j].source)
+                .collect();
+            self.batch_noise.clear();
+            self.batch_noise
+                .extend(self.remaining.iter().map(|&j| self.noise[j]));
+            self.batch_value.clear();
+            self.batch_value.resize(srcs.len(), 0.0);
+            self.joint.values_with_batch(
+                &srcs,
+                &mut self.batch_noise,
+                &mut self.batch_value,
+                &mut self.scratch,
+            );
             let mut best: Option<(usize, f64, f64)> = None;
             for (r, &j) in self.remaining.iter().enumerate() {
-                let src = candidates[j].source;
-                if self.noise[j].is_nan() {
-                    self.noise[j] = self.joint.source_noise(src, &mut self.scratch);
-                }
-                let v = self
-                    .joint
-                    .value_with_scratch(src, self.noise[j], &mut self.scratch);
+                self.noise[j] = self.batch_noise[r];
+                let v = self.batch_value[r];
                 evaluations += 1;
                 if chosen.is_empty() {
                     self.singles.push((j, v));
@@ -462,19 +482,39 @@ impl Selector {
                 self.joint.push_known(candidates[last].source, value);
             }
             if round == 0 {
+                // Every group among the remaining candidates, in one batch.
+                self.batch_groups.clear();
                 for &j in &self.remaining {
                     let g = self.group_of[j];
                     if self.group_round[g] != 0 {
-                        let src = candidates[self.reps[g]].source;
-                        self.noise[g] = self.joint.source_noise(src, &mut self.scratch);
-                        self.group_value[g] =
-                            self.joint
-                                .value_with_scratch(src, self.noise[g], &mut self.scratch);
-                        self.gain[g] = self.group_value[g] - value;
                         self.group_round[g] = 0;
-                        evaluations += 1;
+                        self.batch_groups.push(g);
                     }
-                    self.singles.push((j, self.group_value[g]));
+                }
+                let srcs: Vec<&Source> = self
+                    .batch_groups
+                    .iter()
+                    .map(|&g| candidates[self.reps[g]].source)
+                    .collect();
+                let m = srcs.len();
+                self.batch_noise.clear();
+                self.batch_noise.resize(m, f64::NAN);
+                self.batch_value.clear();
+                self.batch_value.resize(m, 0.0);
+                self.joint.values_with_batch(
+                    &srcs,
+                    &mut self.batch_noise,
+                    &mut self.batch_value,
+                    &mut self.scratch,
+                );
+                for (i, &g) in self.batch_groups.iter().enumerate() {
+                    self.noise[g] = self.batch_noise[i];
+                    self.group_value[g] = self.batch_value[i];
+                    self.gain[g] = self.group_value[g] - value;
+                }
+                evaluations += m;
+                for &j in &self.remaining {
+                    self.singles.push((j, self.group_value[self.group_of[j]]));
                 }
             }
             let pick = loop {
