@@ -488,6 +488,12 @@ impl Link<'_> {
         request.episode = episode;
         request.step = t;
         request.mutual_information = selection.mutual_information;
+        if selection.chosen.len() > MAX_UAVS_PER_REQUEST {
+            eprintln!(
+                "robot: episode {episode} step {t}: the policy chose {} UAVs; a request carries at most {MAX_UAVS_PER_REQUEST}: asking the first {MAX_UAVS_PER_REQUEST}",
+                selection.chosen.len()
+            );
+        }
         let chosen = &selection.chosen[..selection.chosen.len().min(MAX_UAVS_PER_REQUEST)];
         for (slot, &k) in request.uav_ids.iter_mut().zip(chosen) {
             *slot = listed[k].0;

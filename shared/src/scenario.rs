@@ -786,6 +786,25 @@ impl Scenario {
                     self.budget
                 ));
             } else {
+                // The cheapest UAVs first: how many could one step afford?
+                let mut costs: Vec<f64> = self.uavs.iter().map(|u| u.cost).collect();
+                costs.sort_by(f64::total_cmp);
+                let mut total = 0.0;
+                let affordable = costs
+                    .iter()
+                    .take_while(|&&c| {
+                        total += c;
+                        total <= self.budget
+                    })
+                    .count();
+                if affordable > limits::MAX_UAVS_PER_REQUEST {
+                    out.push(format!(
+                        "budget {} affords up to {affordable} UAVs in one step, but a request carries at most {} (limits::MAX_UAVS_PER_REQUEST): the robot asks the first {} its policy picks",
+                        self.budget,
+                        limits::MAX_UAVS_PER_REQUEST,
+                        limits::MAX_UAVS_PER_REQUEST
+                    ));
+                }
                 for (i, uav) in self.uavs.iter().enumerate() {
                     if uav.cost > self.budget {
                         out.push(format!(
@@ -1392,6 +1411,21 @@ mod tests {
         assert_eq!(
             s.warnings(),
             ["uavs[0] (id 0) costs 3, more than the budget 2: it can never be asked"]
+        );
+        let mut s = Scenario::paper();
+        s.budget = 12.0;
+        assert!(s.warnings().is_empty(), "12 UAVs fit one request");
+        let mut extra = s.uavs.clone();
+        for (k, uav) in extra.iter_mut().enumerate() {
+            uav.id = 100 + k as u32;
+        }
+        s.uavs.extend(extra);
+        s.budget = 20.0;
+        assert_eq!(
+            s.warnings(),
+            [
+                "budget 20 affords up to 20 UAVs in one step, but a request carries at most 16 (limits::MAX_UAVS_PER_REQUEST): the robot asks the first 16 its policy picks"
+            ]
         );
         let mut s = bare(4, 4);
         s.map.start = s.map.goal;
