@@ -203,6 +203,29 @@ fn child_pids(run: &Proc) -> Vec<u32> {
         .collect()
 }
 
+/// A paced run of the default scenario that goes on until stopped, once its
+/// first episode has started; and the pids of the robot and the 12 UAVs.
+fn endless_run(ns: &str) -> (Proc, Vec<u32>) {
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            ns,
+            "--episodes",
+            "0",
+            "--step-interval",
+            "20ms",
+        ],
+        Some(ns),
+    );
+    run.wait_for_line("episode 0 starts");
+    let pids = child_pids(&run);
+    assert_eq!(pids.len(), 13, "robot and 12 UAVs: {:?}", run.stderr);
+    assert!(pids.iter().all(|&p| util::alive(p)));
+    (run, pids)
+}
+
 // Ctrl-C (SIGINT to the whole process group, as a terminal sends it) or
 // SIGTERM of the orchestrator alone: every process of the run stops and
 // nothing is left in /dev/shm.
@@ -210,23 +233,7 @@ fn child_pids(run: &Proc) -> Vec<u32> {
 fn ctrl_c_or_sigterm_stops_the_whole_run_and_leaves_nothing_behind() {
     for (signal, whole_group) in [(libc::SIGTERM, false), (libc::SIGINT, true)] {
         let ns = namespace();
-        let mut run = Proc::start(
-            "orchestrator",
-            &[
-                "run",
-                "--namespace",
-                &ns,
-                "--episodes",
-                "0",
-                "--step-interval",
-                "20ms",
-            ],
-            Some(&ns),
-        );
-        run.wait_for_line("episode 0 starts");
-        let pids = child_pids(&run);
-        assert_eq!(pids.len(), 13, "robot and 12 UAVs: {:?}", run.stderr);
-        assert!(pids.iter().all(|&p| util::alive(p)));
+        let (mut run, pids) = endless_run(&ns);
         let sent = std::time::Instant::now();
         if whole_group {
             run.signal_group(signal);
@@ -402,22 +409,7 @@ fn a_uav_killed_mid_step_is_reported_missing_and_the_run_goes_on() {
 #[test]
 fn a_killed_orchestrator_takes_its_run_down_and_cleanup_recovers() {
     let ns = namespace();
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--episodes",
-            "0",
-            "--step-interval",
-            "20ms",
-        ],
-        Some(&ns),
-    );
-    run.wait_for_line("episode 0 starts");
-    let pids = child_pids(&run);
-    assert_eq!(pids.len(), 13);
+    let (mut run, pids) = endless_run(&ns);
     run.signal(libc::SIGKILL);
     let _ = run.wait();
     let deadline = std::time::Instant::now() + util::PATIENCE;
