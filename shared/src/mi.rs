@@ -246,7 +246,9 @@ pub struct JointReadings {
     b: Vec<f64>,
     /// `Σ_s b(s)`.
     b_mass: f64,
-    /// Class-major `q_{o_A}` over all states.
+    /// State-major `q_{o_A}(s)`: entry `s * n_classes() + o_A`, so that
+    /// an evaluation reads every joint class of a state together and
+    /// vectorises across them.
     q: Vec<f64>,
     /// `m_{o_A}`.
     mult: Vec<f64>,
@@ -339,6 +341,11 @@ pub struct Scratch {
     probs: Vec<f64>,
     /// Batched evaluations: where each candidate's terms end.
     ends: Vec<usize>,
+    /// Per joint class: the compensated sum of the small atoms' masses.
+    s_hi: Vec<f64>,
+    s_lo: Vec<f64>,
+    /// Per new joint class: whether its `q` is nonzero somewhere.
+    alive: Vec<bool>,
 }
 
 impl Scratch {
@@ -386,31 +393,12 @@ impl Scratch {
         self.mx[src.big_atom()] = ((mass - small.hi) - small.lo).max(0.0);
     }
 
-    /// `Σ_a h(a) M(a)` from the atom masses of the belief, compensated.
-    #[inline]
-    fn noise_from_masses(&self, src: &Source) -> f64 {
-        let mut noise = Sum::default();
-        for (&x, &h) in self.mx.iter().zip(src.atom_entropy()) {
-            if x != 0.0 {
-                noise.add(x * h);
-            }
-        }
-        noise.value()
-    }
-
     /// `p_c = Σ_a P(c | a) M(a) = λ_c P(o_A) + Σ_{a off λ_c} (P(c | a) − λ_c) M(a)`
-    /// for every class of `src` into `p`, after
-    /// [`atom_masses`](Self::atom_masses) (only the few atoms off each class's
-    /// background are read; [`Source::class_background`]). A plain sum in the
-    /// canonical exception order where that order is unambiguous, compensated
+    /// for every class of `src` into `out` from the atom masses `mx` of one
+    /// joint class (only the few atoms off each class's background are
+    /// read; [`Source::class_background`]). A plain sum in the canonical
+    /// exception order where that order is unambiguous, compensated
     /// otherwise (either way mirror-image sources tie); clamped at 0.
-    #[inline]
-    fn class_probabilities(&mut self, src: &Source, mass: f64) {
-        Self::class_probabilities_into(&self.mx, src, mass, &mut self.p);
-    }
-
-    /// [`class_probabilities`](Self::class_probabilities) from the atom
-    /// masses `mx` into `out` (one entry per class).
     #[inline]
     fn class_probabilities_into(mx: &[f64], src: &Source, mass: f64, out: &mut [f64]) {
         let all = src.exceptions();
@@ -437,6 +425,144 @@ impl Scratch {
                 sum.value()
             };
             *p = sum.max(0.0);
+        }
+    }
+
+    /// `Σ_a h(a) M(a)` from the atom masses of the belief, compensated.
+    #[inline]
+    fn noise_from_masses(&self, src: &Source) -> f64 {
+        let mut noise = Sum::default();
+        for (&x, &h) in self.mx.iter().zip(src.atom_entropy()) {
+            if x != 0.0 {
+                noise.add(x * h);
+            }
+        }
+        noise.value()
+    }
+}
+
+impl Scratch {
+    /// The terms of `f(A ∪ {src})` for every joint class `o` of `A` at once,
+    /// from the state-major `qt[s * na + o]` (`na` classes of masses `mass`
+    /// and multiplicities `mult`): `M(a)` for every atom into `mx[a * na + o]`
+    /// (as [`atom_masses`](Self::atom_masses), lane by lane), then `p` and the
+    /// weights `m_{o_A} m_c` appended class-major (`c * na + o`) to `probs`
+    /// and `weights` (as `p_c = λ_c P(o_A) + Σ_{a off λ_c} (P(c | a) − λ_c) M(a)`, a plain
+    /// sum in the canonical exception order where that order is unambiguous,
+    /// compensated otherwise, clamped at 0). Every loop over `o` is independent across lanes, so it
+    /// vectorises; each lane performs the operations of one scalar
+    /// evaluation in the same order, and adding a zero to a compensated sum
+    /// leaves it unchanged, so no zero test is needed.
+    fn joint_terms(
+        &mut self,
+        src: &Source,
+        qt: &[f64],
+        mult: &[f64],
+        mass: &[f64],
+        probs: &mut Vec<f64>,
+        weights: &mut Vec<f64>,
+    ) {
+        let na = mult.len();
+        let n_atoms = src.n_atoms();
+        if na == 1 {
+            // One joint class (A = ∅ among others): the same operations,
+            // without the per-lane loops.
+            self.prepare(src);
+            self.atom_masses(src, qt, mass[0]);
+            let start = probs.len();
+            probs.resize(start + src.n_classes(), 0.0);
+            Self::class_probabilities_into(&self.mx, src, mass[0], &mut probs[start..]);
+            weights.extend(src.class_multiplicities().iter().map(|&m_c| mult[0] * m_c));
+            return;
+        }
+        self.mx.resize(n_atoms * na, 0.0);
+        self.s_hi.clear();
+        self.s_hi.resize(na, 0.0);
+        self.s_lo.clear();
+        self.s_lo.resize(na, 0.0);
+        if src.small_atoms_are_singletons() {
+            for &(s, a) in src.small_states() {
+                let (s, a) = (s as usize, a as usize);
+                let row = &qt[s * na..(s + 1) * na];
+                self.mx[a * na..(a + 1) * na].copy_from_slice(row);
+                for ((hi, lo), &v) in self.s_hi.iter_mut().zip(self.s_lo.iter_mut()).zip(row) {
+                    two_sum(hi, lo, v);
+                }
+            }
+        } else {
+            self.m_hi.clear();
+            self.m_hi.resize(n_atoms * na, 0.0);
+            self.m_lo.clear();
+            self.m_lo.resize(n_atoms * na, 0.0);
+            for &(s, a) in src.small_states() {
+                let (s, a) = (s as usize, a as usize);
+                let row = &qt[s * na..(s + 1) * na];
+                let (m_hi, m_lo) = (
+                    &mut self.m_hi[a * na..(a + 1) * na],
+                    &mut self.m_lo[a * na..(a + 1) * na],
+                );
+                for ((hi, lo), &v) in m_hi.iter_mut().zip(m_lo.iter_mut()).zip(row) {
+                    two_sum(hi, lo, v);
+                }
+                for ((hi, lo), &v) in self.s_hi.iter_mut().zip(self.s_lo.iter_mut()).zip(row) {
+                    two_sum(hi, lo, v);
+                }
+            }
+            for ((x, &hi), &lo) in self.mx.iter_mut().zip(&self.m_hi).zip(&self.m_lo) {
+                *x = hi + lo;
+            }
+        }
+        let big = src.big_atom();
+        for (((x, &m), &hi), &lo) in self.mx[big * na..(big + 1) * na]
+            .iter_mut()
+            .zip(mass)
+            .zip(&self.s_hi)
+            .zip(&self.s_lo)
+        {
+            *x = ((m - hi) - lo).max(0.0);
+        }
+        let all = src.exceptions();
+        let start = probs.len();
+        let nc = src.n_classes();
+        probs.resize(start + nc * na, 0.0);
+        for (out, class) in probs[start..].chunks_exact_mut(na).zip(src.class_sums()) {
+            let exceptions = &all[class.start as usize..class.end as usize];
+            if class.canonical {
+                for (p, &m) in out.iter_mut().zip(mass) {
+                    *p = class.background * m;
+                }
+                for &(a, delta) in exceptions {
+                    let a = a as usize;
+                    for (p, &x) in out.iter_mut().zip(&self.mx[a * na..(a + 1) * na]) {
+                        *p += delta * x;
+                    }
+                }
+                for p in out.iter_mut() {
+                    *p = p.max(0.0);
+                }
+            } else {
+                self.s_lo.clear();
+                self.s_lo.resize(na, 0.0);
+                for (p, &m) in out.iter_mut().zip(mass) {
+                    *p = class.background * m;
+                }
+                for &(a, delta) in exceptions {
+                    let a = a as usize;
+                    for ((hi, lo), &x) in out
+                        .iter_mut()
+                        .zip(self.s_lo.iter_mut())
+                        .zip(&self.mx[a * na..(a + 1) * na])
+                    {
+                        two_sum(hi, lo, delta * x);
+                    }
+                }
+                for (p, &lo) in out.iter_mut().zip(&self.s_lo) {
+                    *p = (*p + lo).max(0.0);
+                }
+            }
+        }
+        for &m_c in src.class_multiplicities() {
+            weights.extend(mult.iter().map(|&m_o| m_o * m_c));
         }
     }
 }
@@ -558,27 +684,18 @@ impl JointReadings {
                 ends.push(probs.len());
                 continue;
             }
-            scratch.prepare(src);
-            let cm = src.class_multiplicities();
-            let nc = cm.len();
+            scratch.joint_terms(
+                src,
+                &self.q,
+                &self.mult,
+                &self.mass,
+                &mut probs,
+                &mut weights,
+            );
             // With A = ∅ the one class is q = b with mass Σ b: the atom
             // masses of the evaluation are those of the noise term.
-            let empty = self.len == 0 && self.mult.len() == 1;
-            for (o, ((&mult, &mass), q)) in self
-                .mult
-                .iter()
-                .zip(&self.mass)
-                .zip(self.q.chunks_exact(n))
-                .enumerate()
-            {
-                scratch.atom_masses(src, q, mass);
-                if o == 0 && empty && noise.is_nan() {
-                    *noise = scratch.noise_from_masses(src);
-                }
-                let start = probs.len();
-                probs.resize(start + nc, 0.0);
-                Scratch::class_probabilities_into(&scratch.mx, src, mass, &mut probs[start..]);
-                weights.extend(cm.iter().map(|&m| mult * m));
+            if self.len == 0 && self.mult.len() == 1 && noise.is_nan() {
+                *noise = scratch.noise_from_masses(src);
             }
             if noise.is_nan() {
                 *noise = self.source_noise(src, scratch);
@@ -628,31 +745,75 @@ impl JointReadings {
         let mut scratch = std::mem::take(&mut self.scratch);
         let noise = self.source_noise(src, &mut scratch);
         let n = self.n_states;
-        let cm = src.class_multiplicities();
+        let na = self.mult.len();
+        let nc = src.n_classes();
+        let width = na * nc;
+        // The evaluation's p, class-major (c * na + o), and the weights.
+        let mut probs = std::mem::take(&mut scratch.probs);
+        let mut weights = std::mem::take(&mut scratch.weights);
+        probs.clear();
+        weights.clear();
+        scratch.joint_terms(
+            src,
+            &self.q,
+            &self.mult,
+            &self.mass,
+            &mut probs,
+            &mut weights,
+        );
+        // New class o * nc + c: q(s) = q_o(s) P(c | s), state-major.
         self.next_q.clear();
-        self.next_mult.clear();
-        self.next_mass.clear();
-        for ((&m_o, &mass), q_o) in self.mult.iter().zip(&self.mass).zip(self.q.chunks_exact(n)) {
-            scratch.atom_masses(src, q_o, mass);
-            scratch.class_probabilities(src, mass);
-            for (c, (&p, &m_c)) in scratch.p.iter().zip(cm).enumerate() {
-                let start = self.next_q.len();
-                let mut any = false;
-                self.next_q
-                    .extend(q_o.iter().zip(src.class_likelihood(c)).map(|(&x, &l)| {
-                        let v = x * l;
-                        any |= v != 0.0;
-                        v
-                    }));
-                if any {
-                    self.next_mult.push(m_o * m_c);
-                    self.next_mass.push(p);
-                } else {
-                    // A zero-probability joint reading: prune the branch.
-                    self.next_q.truncate(start);
+        self.next_q.resize(n * width, 0.0);
+        scratch.alive.clear();
+        scratch.alive.resize(width, false);
+        // P(· | s) is contiguous in the atom-major table (the states of an
+        // atom have bit-identical columns).
+        let table = src.atom_likelihood();
+        for ((row, out), &a) in self
+            .q
+            .chunks_exact(na)
+            .zip(self.next_q.chunks_exact_mut(width))
+            .zip(src.state_atom())
+        {
+            let a = a as usize;
+            let column = &table[a * nc..(a + 1) * nc];
+            for (&x, out) in row.iter().zip(out.chunks_exact_mut(nc)) {
+                for (y, &l) in out.iter_mut().zip(column) {
+                    *y = x * l;
                 }
             }
         }
+        for out in self.next_q.chunks_exact(width) {
+            for (alive, &y) in scratch.alive.iter_mut().zip(out) {
+                *alive |= y != 0.0;
+            }
+        }
+        self.next_mult.clear();
+        self.next_mass.clear();
+        let cm = src.class_multiplicities();
+        for (k, &alive) in scratch.alive.iter().enumerate() {
+            if alive {
+                let (o, c) = (k / nc, k % nc);
+                self.next_mult.push(self.mult[o] * cm[c]);
+                self.next_mass.push(probs[c * na + o]);
+            }
+        }
+        let kept = self.next_mult.len();
+        if kept < width {
+            // Zero-probability joint readings: prune the branches, in place.
+            let mut w = 0;
+            for s in 0..n {
+                for k in 0..width {
+                    if scratch.alive[k] {
+                        self.next_q[w] = self.next_q[s * width + k];
+                        w += 1;
+                    }
+                }
+            }
+            self.next_q.truncate(n * kept);
+        }
+        scratch.probs = probs;
+        scratch.weights = weights;
         std::mem::swap(&mut self.q, &mut self.next_q);
         std::mem::swap(&mut self.mult, &mut self.next_mult);
         std::mem::swap(&mut self.mass, &mut self.next_mass);

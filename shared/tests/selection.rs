@@ -201,6 +201,44 @@ fn incremental_evaluator_with_batched_logs_matches_the_textbook_on_the_paper_uav
     }
 }
 
+#[test]
+fn batched_evaluations_equal_single_ones_bit_for_bit_after_pushes() {
+    // values_with_batch (one ln pass for many candidates, the state-major
+    // joint classes) gives exactly value_with's bits for every candidate,
+    // whatever the batch, on random sources (some with multi-state small
+    // atoms) and on the paper's UAVs, for |A| = 0 to 3.
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let b = mid_episode_belief(&world);
+    let uavs = world.uav_sources_at(5);
+    let (rb, random) = instance(77, 7);
+    for (b, sources) in [(&b, &uavs), (&rb, &random)] {
+        let mut joint = JointReadings::new(b);
+        let refs: Vec<&Source> = sources.iter().collect();
+        for k in 0..4 {
+            let single: Vec<f64> = refs.iter().map(|s| joint.value_with(s)).collect();
+            let mut noises = vec![f64::NAN; refs.len()];
+            let mut values = vec![0.0; refs.len()];
+            let mut scratch = mi::Scratch::default();
+            joint.values_with_batch(&refs, &mut noises, &mut values, &mut scratch);
+            for (i, (&x, &y)) in values.iter().zip(&single).enumerate() {
+                assert_eq!(x.to_bits(), y.to_bits(), "|A| = {k}, candidate {i}");
+            }
+            // A batch of one, reusing the noises, again the same bits.
+            let mut one = [0.0];
+            joint.values_with_batch(&refs[1..2], &mut noises[1..2], &mut one, &mut scratch);
+            assert_eq!(one[0].to_bits(), single[1].to_bits());
+            // Up to three sources the textbook enumeration itself is
+            // accurate to 1e-12 (with four, its own cancellation is ~1e-11).
+            if k < 3 {
+                let chosen: Vec<&Source> = (0..=k).map(|i| refs[i]).collect();
+                let slow = textbook::mi::mutual_information(b, &chosen);
+                assert!((single[k] - slow).abs() <= 1e-12, "{} vs {slow}", single[k]);
+            }
+            joint.push(refs[k]);
+        }
+    }
+}
+
 // --- Lemma 1 ---
 
 proptest! {
