@@ -62,8 +62,8 @@ pub enum SourceError {
 
 /// One information source `ω^i`, in lumped form (see the module docs).
 ///
-/// Equality compares the likelihood (fingerprint first); everything else is
-/// derived from it.
+/// Equality compares the likelihood (fingerprint first, then a compact
+/// canonical key of the lumped form); everything else is derived from it.
 #[derive(Clone, Debug)]
 pub struct Source {
     n_states: usize,
@@ -109,6 +109,8 @@ pub struct Source {
     class_sums: Vec<ClassSum>,
     /// A hash of `(n_states, n_readings, class_of_reading, likelihood)`.
     fingerprint: u64,
+    /// The lumped form, encoded injectively and compactly (equality).
+    key: Vec<u8>,
 }
 
 impl PartialEq for Source {
@@ -118,20 +120,67 @@ impl PartialEq for Source {
         // so comparing it is comparing the likelihood, in a fraction of the
         // bytes. Bitwise equality of the probabilities is `==` on them: they
         // lie in [0, 1] with -0.0 stored as 0.0.
-        self.fingerprint == other.fingerprint
-            && self.n_states == other.n_states
-            && self.n_readings == other.n_readings
-            && self.class_of_reading == other.class_of_reading
-            && self.state_atom == other.state_atom
-            && f64_bits(&self.atom_likelihood) == f64_bits(&other.atom_likelihood)
+        // The canonical key encodes the lumped form injectively, in a few
+        // hundred bytes (one `memcmp`).
+        self.fingerprint == other.fingerprint && self.key == other.key
     }
 }
 
-/// The bits of `xs`, as a slice (so that `==` is one `memcmp`).
-fn f64_bits(xs: &[f64]) -> &[u64] {
-    // SAFETY: f64 and u64 have the same size and alignment, and every bit
-    // pattern is a valid u64.
-    unsafe { std::slice::from_raw_parts(xs.as_ptr().cast::<u64>(), xs.len()) }
+/// Appends `xs` to `out` in the narrowest of 1, 2 or 4 bytes per entry that
+/// holds every value below `count` (the width is a function of `count`,
+/// which the key records first, so the encoding is decodable).
+fn push_narrow(out: &mut Vec<u8>, xs: impl Iterator<Item = u32>, count: usize) {
+    if count <= 1 << 8 {
+        out.extend(xs.map(|x| x as u8));
+    } else if count <= 1 << 16 {
+        xs.for_each(|x| out.extend_from_slice(&(x as u16).to_le_bytes()));
+    } else {
+        xs.for_each(|x| out.extend_from_slice(&x.to_le_bytes()));
+    }
+}
+
+/// The canonical key of a lumped form: `n_states`, `n_readings`, the number
+/// of classes, atoms and distinct likelihood values, the distinct values'
+/// bits in increasing order, then `class_of_reading`, `state_atom` and the
+/// atom-major table as indices into those values, each in the narrowest
+/// width for its count. Every part can be read back, so two keys are equal
+/// iff the lumped forms are, iff the likelihoods are.
+fn canonical_key(
+    n_states: usize,
+    class_of_reading: &[u32],
+    n_classes: usize,
+    state_atom: &[u32],
+    n_atoms: usize,
+    atom_likelihood: &[f64],
+) -> Vec<u8> {
+    let mut values: Vec<u64> = atom_likelihood.iter().map(|x| x.to_bits()).collect();
+    values.sort_unstable();
+    values.dedup();
+    let mut key = Vec::new();
+    for x in [
+        n_states,
+        class_of_reading.len(),
+        n_classes,
+        n_atoms,
+        values.len(),
+    ] {
+        key.extend_from_slice(&(x as u64).to_le_bytes());
+    }
+    for v in &values {
+        key.extend_from_slice(&v.to_le_bytes());
+    }
+    push_narrow(&mut key, class_of_reading.iter().copied(), n_classes);
+    push_narrow(&mut key, state_atom.iter().copied(), n_atoms);
+    push_narrow(
+        &mut key,
+        atom_likelihood.iter().map(|x| {
+            values
+                .binary_search(&x.to_bits())
+                .expect("a value of the table") as u32
+        }),
+        values.len(),
+    );
+    key
 }
 
 /// How to sum `p_c = λ_c P(o_A) + Σ δ_a M(a)` for one class `c`
@@ -336,7 +385,16 @@ impl Source {
         for &x in &rows {
             fingerprint = mix(fingerprint, x.to_bits());
         }
+        let key = canonical_key(
+            n_states,
+            &class_of_reading,
+            n_classes,
+            &state_atom,
+            atom_rep.len(),
+            &atom_likelihood,
+        );
         Ok(Source {
+            key,
             n_states,
             n_readings,
             class_of_reading,
@@ -578,6 +636,31 @@ mod tests {
         assert_eq!(src.state_atom(), &[0, 1, 1]);
         let h0 = -(0.5f64 * 0.5f64.ln() + 0.1 * 0.1f64.ln() + 2.0 * 0.2 * 0.2f64.ln());
         assert!((src.entropy_given_state()[0] - h0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn equality_is_equality_of_the_likelihood() {
+        let rows = vec![vec![0.5, 0.1, 0.1], vec![0.5, 0.9, 0.9]];
+        let a = Source::from_rows(&rows).unwrap();
+        let b = Source::from_rows(&rows).unwrap();
+        assert_eq!(a, b);
+        // One entry off by an ulp; the readings swapped; the states permuted.
+        let ulp = |x: f64| f64::from_bits(x.to_bits() + 1);
+        let nudged = vec![vec![0.5, ulp(0.1), 0.1], vec![0.5, 0.9, 0.9]];
+        let swapped = vec![rows[1].clone(), rows[0].clone()];
+        let permuted = vec![vec![0.1, 0.5, 0.1], vec![0.9, 0.5, 0.9]];
+        for other in [nudged, swapped, permuted] {
+            // (The nudged column sums to 1 within the 1e-9 tolerance.)
+            let c = Source::from_fn(2, 3, |o, s| other[o][s]).unwrap();
+            assert_ne!(a, c);
+        }
+        // Many atoms and classes (two-byte indices) still compare exactly.
+        let n = 300;
+        let big = |shift: usize| {
+            Source::from_fn(n, n, |o, s| if (s + shift) % n == o { 1.0 } else { 0.0 }).unwrap()
+        };
+        assert_eq!(big(0), big(0));
+        assert_ne!(big(0), big(1));
     }
 
     #[test]
