@@ -344,8 +344,8 @@ pub struct Scratch {
     /// Per joint class: the compensated sum of the small atoms' masses.
     s_hi: Vec<f64>,
     s_lo: Vec<f64>,
-    /// Per new joint class: whether its `q` is nonzero somewhere.
-    alive: Vec<bool>,
+    /// Per new joint class: the OR of its `q`'s bits (nonzero iff alive).
+    alive: Vec<u64>,
 }
 
 impl Scratch {
@@ -765,9 +765,11 @@ impl JointReadings {
         self.next_q.clear();
         self.next_q.resize(n * width, 0.0);
         scratch.alive.clear();
-        scratch.alive.resize(width, false);
+        scratch.alive.resize(width, 0);
         // P(· | s) is contiguous in the atom-major table (the states of an
-        // atom have bit-identical columns).
+        // atom have bit-identical columns). A class is alive iff some
+        // product is nonzero: iff the OR of their bits without the sign
+        // (±0 have none) is.
         let table = src.atom_likelihood();
         for ((row, out), &a) in self
             .q
@@ -777,22 +779,22 @@ impl JointReadings {
         {
             let a = a as usize;
             let column = &table[a * nc..(a + 1) * nc];
-            for (&x, out) in row.iter().zip(out.chunks_exact_mut(nc)) {
-                for (y, &l) in out.iter_mut().zip(column) {
+            for ((&x, out), alive) in row
+                .iter()
+                .zip(out.chunks_exact_mut(nc))
+                .zip(scratch.alive.chunks_exact_mut(nc))
+            {
+                for ((y, &l), alive) in out.iter_mut().zip(column).zip(alive) {
                     *y = x * l;
+                    *alive |= y.to_bits() << 1;
                 }
-            }
-        }
-        for out in self.next_q.chunks_exact(width) {
-            for (alive, &y) in scratch.alive.iter_mut().zip(out) {
-                *alive |= y != 0.0;
             }
         }
         self.next_mult.clear();
         self.next_mass.clear();
         let cm = src.class_multiplicities();
         for (k, &alive) in scratch.alive.iter().enumerate() {
-            if alive {
+            if alive != 0 {
                 let (o, c) = (k / nc, k % nc);
                 self.next_mult.push(self.mult[o] * cm[c]);
                 self.next_mass.push(probs[c * na + o]);
@@ -804,7 +806,7 @@ impl JointReadings {
             let mut w = 0;
             for s in 0..n {
                 for k in 0..width {
-                    if scratch.alive[k] {
+                    if scratch.alive[k] != 0 {
                         self.next_q[w] = self.next_q[s * width + k];
                         w += 1;
                     }
