@@ -1353,12 +1353,8 @@ impl<'a> Run<'a> {
         }
         let n = self.episodes.len();
         if n > 0 {
-            let mean = self
-                .episodes
-                .iter()
-                .map(|e| e.discounted_return)
-                .sum::<f64>()
-                / n as f64;
+            let returns: Vec<f64> = self.episodes.iter().map(|e| e.discounted_return).collect();
+            let mean = shared::stats::Summary::of(&returns).mean;
             let goals = self.episodes.iter().filter(|e| e.reached_goal).count();
             let refusals: u64 = self.episodes.iter().map(|e| e.refusals).sum();
             let missing: u64 = self.episodes.iter().map(|e| e.missing).sum();

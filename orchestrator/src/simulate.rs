@@ -10,6 +10,7 @@ use anyhow::Context;
 use shared::episode::{self, EpisodeTrace};
 use shared::grid::GridWorld;
 use shared::scenario::Scenario;
+use shared::stats::Summary;
 
 use crate::cli::SimulateArgs;
 
@@ -74,14 +75,11 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
         out.flush().context("writing the trace")?;
     }
     if returns.len() > 1 {
-        let n = returns.len() as f64;
-        let mean = returns.iter().sum::<f64>() / n;
-        let var = returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let s = Summary::of(&returns);
         writeln!(
             out,
-            "mean discounted return {mean:.3} +- {:.3} (standard error over {} episodes)",
-            (var / n).sqrt(),
-            returns.len()
+            "mean discounted return {:.3} +- {:.3} (standard error over {} episodes)",
+            s.mean, s.se, s.n
         )?;
     }
     Ok(ExitCode::SUCCESS)

@@ -50,4 +50,5 @@ pub mod rng;
 pub mod scenario;
 pub mod select;
 pub mod source;
+pub mod stats;
 pub mod textbook;
