@@ -346,9 +346,19 @@ pub struct Scratch {
     s_lo: Vec<f64>,
     /// Per new joint class: the OR of its `q`'s bits (nonzero iff alive).
     alive: Vec<u64>,
+    /// The live new joint classes `(o, c)`, in order.
+    keep: Vec<(u32, u32)>,
 }
 
 impl Scratch {
+    /// The class probabilities `p` (class-major, unclamped zeros kept) of
+    /// candidate `i` of the last [`JointReadings::values_with_batch`] call
+    /// with these buffers (or of the last single evaluation, `i = 0`).
+    pub(crate) fn candidate_probs(&self, i: usize) -> &[f64] {
+        let start = if i == 0 { 0 } else { self.ends[i - 1] };
+        &self.probs[start..self.ends[i]]
+    }
+
     /// Buffers sized for `src`.
     fn prepare(&mut self, src: &Source) {
         let (na, nc) = (src.n_atoms(), src.n_classes());
@@ -744,10 +754,6 @@ impl JointReadings {
         }
         let mut scratch = std::mem::take(&mut self.scratch);
         let noise = self.source_noise(src, &mut scratch);
-        let n = self.n_states;
-        let na = self.mult.len();
-        let nc = src.n_classes();
-        let width = na * nc;
         // The evaluation's p, class-major (c * na + o), and the weights.
         let mut probs = std::mem::take(&mut scratch.probs);
         let mut weights = std::mem::take(&mut scratch.weights);
@@ -761,61 +767,97 @@ impl JointReadings {
             &mut probs,
             &mut weights,
         );
-        // New class o * nc + c: q(s) = q_o(s) P(c | s), state-major.
-        self.next_q.clear();
-        self.next_q.resize(n * width, 0.0);
+        scratch.probs = probs;
+        scratch.weights = weights;
+        self.scratch = scratch;
+        let probs = std::mem::take(&mut self.scratch.probs);
+        self.push_evaluated(src, value, noise, &probs);
+        self.scratch.probs = probs;
+    }
+
+    /// [`push_known`](Self::push_known) given also the evaluation's noise
+    /// term (`self.source_noise(src)`) and class probabilities `probs`
+    /// (class-major `c * n_classes() + o`, as the evaluation of `src`
+    /// against this `A` left them in a [`Scratch`]; see
+    /// [`Scratch::candidate_probs`]): no recomputation, bit-identical state.
+    pub(crate) fn push_evaluated(&mut self, src: &Source, value: f64, noise: f64, probs: &[f64]) {
+        if src.n_states() != self.n_states {
+            return;
+        }
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let n = self.n_states;
+        let na = self.mult.len();
+        let nc = src.n_classes();
+        let width = na * nc;
+        debug_assert_eq!(probs.len(), width);
+        // New class o * nc + c: q(s) = q_o(s) P(c | s), state-major. P(· | s)
+        // is contiguous in the atom-major table (the states of an atom have
+        // bit-identical columns). A class is alive iff some product is
+        // nonzero: iff the OR of their bits without the sign (±0 have none)
+        // is. First the liveness (a zero q_o(s) gives only ±0 products), then
+        // the products of the live classes only, so that dead ones are never
+        // written (every entry of `next_q` is written: no clearing).
+        let table = src.atom_likelihood();
         scratch.alive.clear();
         scratch.alive.resize(width, 0);
-        // P(· | s) is contiguous in the atom-major table (the states of an
-        // atom have bit-identical columns). A class is alive iff some
-        // product is nonzero: iff the OR of their bits without the sign
-        // (±0 have none) is.
-        let table = src.atom_likelihood();
-        for ((row, out), &a) in self
-            .q
-            .chunks_exact(na)
-            .zip(self.next_q.chunks_exact_mut(width))
-            .zip(src.state_atom())
-        {
+        for (row, &a) in self.q.chunks_exact(na).zip(src.state_atom()) {
             let a = a as usize;
             let column = &table[a * nc..(a + 1) * nc];
-            for ((&x, out), alive) in row
-                .iter()
-                .zip(out.chunks_exact_mut(nc))
-                .zip(scratch.alive.chunks_exact_mut(nc))
-            {
-                for ((y, &l), alive) in out.iter_mut().zip(column).zip(alive) {
-                    *y = x * l;
-                    *alive |= y.to_bits() << 1;
+            for (&x, alive) in row.iter().zip(scratch.alive.chunks_exact_mut(nc)) {
+                if x != 0.0 {
+                    for (alive, &l) in alive.iter_mut().zip(column) {
+                        *alive |= (x * l).to_bits() << 1;
+                    }
                 }
             }
         }
         self.next_mult.clear();
         self.next_mass.clear();
+        scratch.keep.clear();
         let cm = src.class_multiplicities();
         for (k, &alive) in scratch.alive.iter().enumerate() {
             if alive != 0 {
                 let (o, c) = (k / nc, k % nc);
                 self.next_mult.push(self.mult[o] * cm[c]);
                 self.next_mass.push(probs[c * na + o]);
+                scratch.keep.push((o as u32, c as u32));
             }
         }
         let kept = self.next_mult.len();
-        if kept < width {
-            // Zero-probability joint readings: prune the branches, in place.
-            let mut w = 0;
-            for s in 0..n {
-                for k in 0..width {
-                    if scratch.alive[k] != 0 {
-                        self.next_q[w] = self.next_q[s * width + k];
-                        w += 1;
+        if self.next_q.len() < n * kept {
+            self.next_q.resize(n * kept, 0.0);
+        } else {
+            self.next_q.truncate(n * kept);
+        }
+        if kept == width {
+            for ((row, out), &a) in self
+                .q
+                .chunks_exact(na)
+                .zip(self.next_q.chunks_exact_mut(width))
+                .zip(src.state_atom())
+            {
+                let a = a as usize;
+                let column = &table[a * nc..(a + 1) * nc];
+                for (&x, out) in row.iter().zip(out.chunks_exact_mut(nc)) {
+                    for (y, &l) in out.iter_mut().zip(column) {
+                        *y = x * l;
                     }
                 }
             }
-            self.next_q.truncate(n * kept);
+        } else if kept > 0 {
+            // Zero-probability joint readings: their branches are pruned.
+            for ((row, out), &a) in self
+                .q
+                .chunks_exact(na)
+                .zip(self.next_q.chunks_exact_mut(kept))
+                .zip(src.state_atom())
+            {
+                let column = &table[a as usize * nc..(a as usize + 1) * nc];
+                for (y, &(o, c)) in out.iter_mut().zip(&scratch.keep) {
+                    *y = row[o as usize] * column[c as usize];
+                }
+            }
         }
-        scratch.probs = probs;
-        scratch.weights = weights;
         std::mem::swap(&mut self.q, &mut self.next_q);
         std::mem::swap(&mut self.mult, &mut self.next_mult);
         std::mem::swap(&mut self.mass, &mut self.next_mass);

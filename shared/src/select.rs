@@ -295,6 +295,10 @@ pub struct Selector {
     batch_groups: Vec<usize>,
     batch_noise: Vec<f64>,
     batch_value: Vec<f64>,
+    /// The keys (candidates for greedy, groups for lazy) of the evaluations
+    /// whose terms `scratch` holds, in batch order: a pick among them joins
+    /// `A` from those terms instead of being evaluated again.
+    held: Vec<usize>,
 }
 
 impl Default for Selector {
@@ -323,6 +327,7 @@ impl Selector {
             batch_groups: Vec::new(),
             batch_noise: Vec::new(),
             batch_value: Vec::new(),
+            held: Vec::new(),
         }
     }
 
@@ -335,7 +340,22 @@ impl Selector {
         self.remaining.extend(0..candidates.len());
         self.sorted.clear();
         self.singles.clear();
+        self.held.clear();
         self.joint.reset(b);
+    }
+
+    /// `A ← A ∪ {src}` (Algorithm 1, line 7) for the previous pick, of key
+    /// `key` (see `held`), value `value` and noise term `noise`: from the
+    /// terms of its evaluation if `scratch` still holds them (bit for bit
+    /// what evaluating it again gives), else by evaluating it.
+    fn push_pick(&mut self, src: &Source, key: usize, value: f64, noise: f64) {
+        match self.held.iter().position(|&k| k == key) {
+            Some(i) if !noise.is_nan() => {
+                let probs = self.scratch.candidate_probs(i);
+                self.joint.push_evaluated(src, value, noise, probs);
+            }
+            _ => self.joint.push_known(src, value),
+        }
     }
 
     /// [`greedy_select`] with these buffers.
@@ -366,7 +386,7 @@ impl Selector {
             if let Some(&last) = chosen.last()
                 && self.joint.len() < chosen.len()
             {
-                self.joint.push_known(candidates[last].source, value);
+                self.push_pick(candidates[last].source, last, value, self.noise[last]);
             }
             // Line 5: the best ratio over the remaining feasible candidates.
             // Every remaining candidate, in one batch (bit for bit one
@@ -401,6 +421,7 @@ impl Selector {
                 }
             }
             let Some((r, _, v)) = best else { break };
+            self.held.clone_from(&self.remaining);
             let j = self.remaining.remove(r);
             chosen.push(j);
             insert_sorted(&mut self.sorted, j);
@@ -479,7 +500,8 @@ impl Selector {
             if let Some(&last) = chosen.last()
                 && self.joint.len() < chosen.len()
             {
-                self.joint.push_known(candidates[last].source, value);
+                let g = self.group_of[last];
+                self.push_pick(candidates[last].source, g, value, self.noise[g]);
             }
             if round == 0 {
                 // Every group among the remaining candidates, in one batch.
@@ -513,6 +535,7 @@ impl Selector {
                     self.gain[g] = self.group_value[g] - value;
                 }
                 evaluations += m;
+                self.held.clone_from(&self.batch_groups);
                 for &j in &self.remaining {
                     self.singles.push((j, self.group_value[self.group_of[j]]));
                 }
@@ -542,6 +565,8 @@ impl Selector {
                         .value_with_scratch(src, self.noise[g], &mut self.scratch);
                 self.gain[g] = self.group_value[g] - value;
                 self.group_round[g] = round;
+                self.held.clear();
+                self.held.push(g);
                 evaluations += 1;
             };
             let Some(r) = pick else { break };
