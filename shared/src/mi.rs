@@ -800,17 +800,7 @@ impl JointReadings {
         let table = src.atom_likelihood();
         scratch.alive.clear();
         scratch.alive.resize(width, 0);
-        for (row, &a) in self.q.chunks_exact(na).zip(src.state_atom()) {
-            let a = a as usize;
-            let column = &table[a * nc..(a + 1) * nc];
-            for (&x, alive) in row.iter().zip(scratch.alive.chunks_exact_mut(nc)) {
-                if x != 0.0 {
-                    for (alive, &l) in alive.iter_mut().zip(column) {
-                        *alive |= (x * l).to_bits() << 1;
-                    }
-                }
-            }
-        }
+        liveness(&self.q, src.state_atom(), table, nc, &mut scratch.alive);
         self.next_mult.clear();
         self.next_mass.clear();
         scratch.keep.clear();
@@ -824,40 +814,21 @@ impl JointReadings {
             }
         }
         let kept = self.next_mult.len();
-        if self.next_q.len() < n * kept {
-            self.next_q.resize(n * kept, 0.0);
-        } else {
-            self.next_q.truncate(n * kept);
-        }
+        // Written in place of the old contents or in spare capacity: every
+        // one of the `n * kept` entries is written before the length covers it.
+        assert!(self.q.len() == n * na && src.state_atom().len() == n);
+        self.next_q.clear();
+        self.next_q.reserve(n * kept);
+        let out = &mut self.next_q.spare_capacity_mut()[..n * kept];
         if kept == width {
-            for ((row, out), &a) in self
-                .q
-                .chunks_exact(na)
-                .zip(self.next_q.chunks_exact_mut(width))
-                .zip(src.state_atom())
-            {
-                let a = a as usize;
-                let column = &table[a * nc..(a + 1) * nc];
-                for (&x, out) in row.iter().zip(out.chunks_exact_mut(nc)) {
-                    for (y, &l) in out.iter_mut().zip(column) {
-                        *y = x * l;
-                    }
-                }
-            }
+            products(&self.q, src.state_atom(), table, nc, out);
         } else if kept > 0 {
             // Zero-probability joint readings: their branches are pruned.
-            for ((row, out), &a) in self
-                .q
-                .chunks_exact(na)
-                .zip(self.next_q.chunks_exact_mut(kept))
-                .zip(src.state_atom())
-            {
-                let column = &table[a as usize * nc..(a as usize + 1) * nc];
-                for (y, &(o, c)) in out.iter_mut().zip(&scratch.keep) {
-                    *y = row[o as usize] * column[c as usize];
-                }
-            }
+            live_products(&self.q, src.state_atom(), table, nc, &scratch.keep, out);
         }
+        // SAFETY: `products` and `live_products` wrote all `n * kept` entries
+        // (`n` rows of `kept`), within the reserved capacity.
+        unsafe { self.next_q.set_len(n * kept) };
         std::mem::swap(&mut self.q, &mut self.next_q);
         std::mem::swap(&mut self.mult, &mut self.next_mult);
         std::mem::swap(&mut self.mass, &mut self.next_mass);
@@ -865,6 +836,75 @@ impl JointReadings {
         self.noise += noise;
         self.value = value;
         self.len += 1;
+    }
+}
+
+/// `alive[o * nc + c] |= bits(q_o(s) P(c | s)) << 1` over the states, from
+/// the state-major `q` (`na = alive.len() / nc` classes per state) and the
+/// atom-major `table` (free function: its slices cannot alias, so the inner
+/// loops vectorise without run-time checks).
+#[inline(never)]
+fn liveness(q: &[f64], state_atom: &[u32], table: &[f64], nc: usize, alive: &mut [u64]) {
+    let na = alive.len() / nc;
+    for (row, &a) in q.chunks_exact(na).zip(state_atom) {
+        let a = a as usize;
+        let column = &table[a * nc..(a + 1) * nc];
+        for (&x, alive) in row.iter().zip(alive.chunks_exact_mut(nc)) {
+            if x != 0.0 {
+                for (alive, &l) in alive.iter_mut().zip(column) {
+                    *alive |= (x * l).to_bits() << 1;
+                }
+            }
+        }
+    }
+}
+
+/// `out[s * na * nc + o * nc + c] = q_o(s) P(c | s)` for every state (see
+/// [`liveness`]).
+#[inline(never)]
+fn products(
+    q: &[f64],
+    state_atom: &[u32],
+    table: &[f64],
+    nc: usize,
+    out: &mut [std::mem::MaybeUninit<f64>],
+) {
+    let na = q.len() / state_atom.len().max(1);
+    for ((row, out), &a) in q
+        .chunks_exact(na)
+        .zip(out.chunks_exact_mut(na * nc))
+        .zip(state_atom)
+    {
+        let a = a as usize;
+        let column = &table[a * nc..(a + 1) * nc];
+        for (&x, out) in row.iter().zip(out.chunks_exact_mut(nc)) {
+            for (y, &l) in out.iter_mut().zip(column) {
+                y.write(x * l);
+            }
+        }
+    }
+}
+
+/// [`products`] of the live classes `keep` only, in their order.
+#[inline(never)]
+fn live_products(
+    q: &[f64],
+    state_atom: &[u32],
+    table: &[f64],
+    nc: usize,
+    keep: &[(u32, u32)],
+    out: &mut [std::mem::MaybeUninit<f64>],
+) {
+    let na = q.len() / state_atom.len().max(1);
+    for ((row, out), &a) in q
+        .chunks_exact(na)
+        .zip(out.chunks_exact_mut(keep.len()))
+        .zip(state_atom)
+    {
+        let column = &table[a as usize * nc..(a as usize + 1) * nc];
+        for (y, &(o, c)) in out.iter_mut().zip(keep) {
+            y.write(row[o as usize] * column[c as usize]);
+        }
     }
 }
 
