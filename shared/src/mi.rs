@@ -348,6 +348,8 @@ pub struct Scratch {
     alive: Vec<u64>,
     /// The live new joint classes `(o, c)`, in order.
     keep: Vec<(u32, u32)>,
+    /// Per atom and joint class: the largest `q` (for liveness).
+    qmax: Vec<f64>,
 }
 
 impl Scratch {
@@ -800,7 +802,16 @@ impl JointReadings {
         let table = src.atom_likelihood();
         scratch.alive.clear();
         scratch.alive.resize(width, 0);
-        liveness(&self.q, src.state_atom(), table, nc, &mut scratch.alive);
+        scratch.qmax.clear();
+        scratch.qmax.resize(src.n_atoms() * na, 0.0);
+        liveness(
+            &self.q,
+            src.state_atom(),
+            table,
+            nc,
+            &mut scratch.qmax,
+            &mut scratch.alive,
+        );
         self.next_mult.clear();
         self.next_mass.clear();
         scratch.keep.clear();
@@ -839,16 +850,31 @@ impl JointReadings {
     }
 }
 
-/// `alive[o * nc + c] |= bits(q_o(s) P(c | s)) << 1` over the states, from
-/// the state-major `q` (`na = alive.len() / nc` classes per state) and the
-/// atom-major `table` (free function: its slices cannot alias, so the inner
-/// loops vectorise without run-time checks).
+/// `alive[o * nc + c]` nonzero iff some state's product `q_o(s) P(c | s)` is
+/// nonzero, from the state-major `q` (`na = alive.len() / nc` classes per
+/// state) and the atom-major `table`. Every `q ≥ 0` and `P(c | s)` is the
+/// same on an atom, and rounding is monotone, so some product on atom `a` is
+/// nonzero iff `max_{s∈a} q_o(s) · P(c | a)` is: the maxima per atom
+/// (`qmax[a * na + o]`, zeros on entry) are taken first, then one product
+/// per atom and class. (Free function: the slices cannot alias, so the
+/// loops vectorise without run-time checks.)
 #[inline(never)]
-fn liveness(q: &[f64], state_atom: &[u32], table: &[f64], nc: usize, alive: &mut [u64]) {
+fn liveness(
+    q: &[f64],
+    state_atom: &[u32],
+    table: &[f64],
+    nc: usize,
+    qmax: &mut [f64],
+    alive: &mut [u64],
+) {
     let na = alive.len() / nc;
     for (row, &a) in q.chunks_exact(na).zip(state_atom) {
         let a = a as usize;
-        let column = &table[a * nc..(a + 1) * nc];
+        for (m, &x) in qmax[a * na..(a + 1) * na].iter_mut().zip(row) {
+            *m = if x > *m { x } else { *m };
+        }
+    }
+    for (row, column) in qmax.chunks_exact(na).zip(table.chunks_exact(nc)) {
         for (&x, alive) in row.iter().zip(alive.chunks_exact_mut(nc)) {
             if x != 0.0 {
                 for (alive, &l) in alive.iter_mut().zip(column) {
@@ -870,6 +896,15 @@ fn products(
     out: &mut [std::mem::MaybeUninit<f64>],
 ) {
     let na = q.len() / state_atom.len().max(1);
+    if na == 1 {
+        for ((&x, out), &a) in q.iter().zip(out.chunks_exact_mut(nc)).zip(state_atom) {
+            let a = a as usize;
+            for (y, &l) in out.iter_mut().zip(&table[a * nc..(a + 1) * nc]) {
+                y.write(x * l);
+            }
+        }
+        return;
+    }
     for ((row, out), &a) in q
         .chunks_exact(na)
         .zip(out.chunks_exact_mut(na * nc))
