@@ -713,3 +713,22 @@ fn bad_inputs_are_errors_not_panics() {
     );
     assert!(greedy_select(&b, &[], 1.0, 1.0).unwrap().chosen.is_empty());
 }
+
+#[test]
+fn pushing_keeps_exactly_the_joint_readings_whose_products_do_not_underflow() {
+    // Reading 1 has likelihood 1e-30 on states 1 and 2 (one atom): with
+    // b = (1, 1e-300, x) its products are 1e-330 (underflows to 0) and
+    // 1e-30 x, so the class survives iff some product of its atom is nonzero.
+    let src =
+        Source::from_rows(&[vec![1.0, 1.0 - 1e-30, 1.0 - 1e-30], vec![0.0, 1e-30, 1e-30]]).unwrap();
+    let other = Source::from_rows(&[vec![0.5, 0.25, 0.75], vec![0.5, 0.75, 0.25]]).unwrap();
+    for x in [1e-290, 1e-300, 1e-293, 0.0] {
+        let b = [1.0, 1e-300, x];
+        let expect = 1 + usize::from((0..3).any(|s| b[s] * src.likelihood(1)[s] != 0.0));
+        let mut joint = JointReadings::new(&b);
+        joint.push(&src);
+        assert_eq!(joint.n_classes(), expect, "x = {x:e}");
+        let v = joint.value_with(&other);
+        assert!((v - mi::mutual_information(&b, &[&src, &other])).abs() < 1e-12);
+    }
+}
