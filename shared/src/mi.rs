@@ -413,6 +413,15 @@ impl Scratch {
     /// otherwise (either way mirror-image sources tie); clamped at 0.
     #[inline]
     fn class_probabilities_into(mx: &[f64], src: &Source, mass: f64, out: &mut [f64]) {
+        if let Some(dense) = src.dense_classes() {
+            // Every class canonical: the same plain sums, padded with
+            // `+ 0 · M(a)` (which leaves a sum `≥ 0` unchanged bit for bit).
+            for (p, &(background, [(a0, d0), (a1, d1)])) in out.iter_mut().zip(dense) {
+                let sum = background * mass + d0 * mx[a0 as usize] + d1 * mx[a1 as usize];
+                *p = sum.max(0.0);
+            }
+            return;
+        }
         let all = src.exceptions();
         for (p, class) in out.iter_mut().zip(src.class_sums()) {
             let exceptions = &all[class.start as usize..class.end as usize];

@@ -107,6 +107,10 @@ pub struct Source {
     canonical: Vec<bool>,
     /// The same per class, together (what an evaluation reads per class).
     class_sums: Vec<ClassSum>,
+    /// If every class is canonical with at most 2 exceptions: per class,
+    /// `(λ_c, [(a, δ); 2])`, the exceptions in order, padded with `δ = 0`
+    /// on the big atom (adding `0 · M ≥ 0` leaves a sum `≥ 0` unchanged).
+    dense_classes: Option<Vec<(f64, [(u32, f64); 2])>>,
     /// A hash of `(n_states, n_readings, class_of_reading, likelihood)`.
     fingerprint: u64,
     /// The lumped form, encoded injectively and compactly (equality).
@@ -378,6 +382,19 @@ impl Source {
                 canonical: canonical[c],
             })
             .collect();
+        let dense_classes = (canonical.iter().all(|&c| c)
+            && (0..n_classes).all(|c| exception_start[c + 1] - exception_start[c] <= 2))
+        .then(|| {
+            (0..n_classes)
+                .map(|c| {
+                    let mut row = [(big as u32, 0.0); 2];
+                    let list =
+                        &exceptions[exception_start[c] as usize..exception_start[c + 1] as usize];
+                    row[..list.len()].copy_from_slice(list);
+                    (background[c], row)
+                })
+                .collect()
+        });
         let mut fingerprint = mix(n_states as u64, n_readings as u64);
         for &c in &class_of_reading {
             fingerprint = mix(fingerprint, u64::from(c));
@@ -415,6 +432,7 @@ impl Source {
             exceptions,
             canonical,
             class_sums,
+            dense_classes,
             fingerprint,
         })
     }
@@ -562,6 +580,14 @@ impl Source {
     #[inline]
     pub fn class_sums(&self) -> &[ClassSum] {
         &self.class_sums
+    }
+
+    /// If every class's exceptions are canonical and at most 2: per class,
+    /// `(λ_c, [(a, δ); 2])`, its exceptions in order padded with `(big
+    /// atom, 0.0)` (a fixed-width form of [`class_sums`](Self::class_sums)).
+    #[inline]
+    pub fn dense_classes(&self) -> Option<&[(f64, [(u32, f64); 2])]> {
+        self.dense_classes.as_deref()
     }
 
     /// The exceptions of all classes, concatenated (see
