@@ -110,7 +110,7 @@ pub struct Source {
     /// If every class is canonical with at most 2 exceptions: per class,
     /// `(λ_c, [(a, δ); 2])`, the exceptions in order, padded with `δ = 0`
     /// on the big atom (adding `0 · M ≥ 0` leaves a sum `≥ 0` unchanged).
-    dense_classes: Option<Vec<(f64, [(u32, f64); 2])>>,
+    dense_classes: Option<Vec<DenseClass>>,
     /// A hash of `(n_states, n_readings, class_of_reading, likelihood)`.
     fingerprint: u64,
     /// The lumped form, encoded injectively and compactly (equality).
@@ -201,6 +201,11 @@ pub struct ClassSum {
     /// [`Source::class_exceptions_canonical`].
     pub canonical: bool,
 }
+
+/// One class in fixed-width form ([`Source::dense_classes`]): `λ_c` and its
+/// (at most 2) exceptions `(a, δ)` in canonical order, padded with
+/// `(big atom, 0.0)`.
+pub type DenseClass = (f64, [(u32, f64); 2]);
 
 /// A 64-bit mixing step (splitmix64's finaliser over an xor-rotate state).
 #[inline]
@@ -586,7 +591,7 @@ impl Source {
     /// `(λ_c, [(a, δ); 2])`, its exceptions in order padded with `(big
     /// atom, 0.0)` (a fixed-width form of [`class_sums`](Self::class_sums)).
     #[inline]
-    pub fn dense_classes(&self) -> Option<&[(f64, [(u32, f64); 2])]> {
+    pub fn dense_classes(&self) -> Option<&[DenseClass]> {
         self.dense_classes.as_deref()
     }
 
