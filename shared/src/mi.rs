@@ -724,11 +724,7 @@ impl JointReadings {
             ends.push(probs.len());
         }
         scratch.logs.resize(probs.len(), 0.0);
-        for ((l, w), &p) in scratch.logs.iter_mut().zip(weights.iter_mut()).zip(&probs) {
-            let positive = p > 0.0;
-            *l = if positive { p } else { 1.0 };
-            *w = if positive { *w } else { 0.0 };
-        }
+        log_arguments(&probs, &mut weights, &mut scratch.logs);
         fastmath::ln_in_place(&mut scratch.logs);
         let mut start = 0;
         for (((src, &noise), value), &end) in srcs.iter().zip(&*noises).zip(values).zip(&ends) {
@@ -856,6 +852,19 @@ impl JointReadings {
         self.noise += noise;
         self.value = value;
         self.len += 1;
+    }
+}
+
+/// `logs[k] = p_k` where `p_k > 0`, else `1` with its weight set to `+0`
+/// (zero-probability terms drop out), branch-free (bit masks), so that it
+/// vectorises.
+#[inline(never)]
+fn log_arguments(probs: &[f64], weights: &mut [f64], logs: &mut [f64]) {
+    let one = 1f64.to_bits();
+    for ((l, w), &p) in logs.iter_mut().zip(weights.iter_mut()).zip(probs) {
+        let keep = 0u64.wrapping_sub(u64::from(p > 0.0));
+        *l = f64::from_bits((p.to_bits() & keep) | (one & !keep));
+        *w = f64::from_bits(w.to_bits() & keep);
     }
 }
 
