@@ -379,12 +379,12 @@ impl Scratch {
         let mut small = Sum::default();
         if src.small_atoms_are_singletons() {
             // One state per atom: M(a) = q(s), no per-atom sum.
+            // (Adding a zero, or a product with one, leaves these sums
+            // of nonnegative terms unchanged bit for bit: no zero test.)
             for &(s, a) in src.small_states() {
                 let v = q[s as usize];
                 self.mx[a as usize] = v;
-                if v != 0.0 {
-                    small.add(v);
-                }
+                small.add(v);
             }
         } else {
             let (m_hi, m_lo) = (&mut self.m_hi[..na], &mut self.m_lo[..na]);
@@ -454,9 +454,7 @@ impl Scratch {
     fn noise_from_masses(&self, src: &Source) -> f64 {
         let mut noise = Sum::default();
         for (&x, &h) in self.mx.iter().zip(src.atom_entropy()) {
-            if x != 0.0 {
-                noise.add(x * h);
-            }
+            noise.add(x * h);
         }
         noise.value()
     }
