@@ -262,6 +262,36 @@ fn scenario_without_uavs() -> std::path::PathBuf {
     path
 }
 
+/// A paced run of the paper's scenario without UAVs, writing a trace, once
+/// its first episode has started; and the scenario and trace files.
+fn paced_run_without_uavs(
+    ns: &str,
+    episodes: &str,
+    interval: &str,
+) -> (Proc, std::path::PathBuf, std::path::PathBuf) {
+    let scenario = scenario_without_uavs();
+    let trace = temp_path(&format!("trace-{ns}.jsonl"));
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            ns,
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--episodes",
+            episodes,
+            "--step-interval",
+            interval,
+            "--trace",
+            trace.to_str().unwrap(),
+        ],
+        Some(ns),
+    );
+    run.wait_for_line("episode 0 starts");
+    (run, scenario, trace)
+}
+
 /// The steps of a trace that asked `uav`, and those with a missing reading.
 fn asked_steps(trace: &[serde_json::Value], uav: u64) -> (Vec<usize>, Vec<usize>) {
     let mut asked = Vec::new();
@@ -294,26 +324,7 @@ fn asked_steps(trace: &[serde_json::Value], uav: u64) -> (Vec<usize>, Vec<usize>
 #[test]
 fn a_uav_attached_mid_run_is_asked_from_the_next_step() {
     let ns = namespace();
-    let scenario = scenario_without_uavs();
-    let trace = temp_path(&format!("attach-{ns}.jsonl"));
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--scenario",
-            scenario.to_str().unwrap(),
-            "--episodes",
-            "4",
-            "--step-interval",
-            "25ms",
-            "--trace",
-            trace.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
-    run.wait_for_line("episode 0 starts");
+    let (mut run, scenario, trace) = paced_run_without_uavs(&ns, "4", "25ms");
     let mut uav = Proc::start(
         "uav-swarm",
         &[
@@ -353,26 +364,7 @@ fn a_uav_attached_mid_run_is_asked_from_the_next_step() {
 #[test]
 fn a_uav_killed_mid_step_is_reported_missing_and_the_run_goes_on() {
     let ns = namespace();
-    let scenario = scenario_without_uavs();
-    let trace = temp_path(&format!("kill-{ns}.jsonl"));
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--scenario",
-            scenario.to_str().unwrap(),
-            "--episodes",
-            "3",
-            "--step-interval",
-            "10ms",
-            "--trace",
-            trace.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
-    run.wait_for_line("episode 0 starts");
+    let (mut run, scenario, trace) = paced_run_without_uavs(&ns, "3", "10ms");
     // Dies by SIGKILL on its 3rd request, without replying.
     let mut uav = Proc::start(
         "uav-swarm",

@@ -1298,7 +1298,7 @@ impl<'a> Run<'a> {
         if !matches!(result, Ok(Ended::Done)) {
             // The robot may be blocked in a request: tell it to stop.
             for child in &self.children {
-                let _ = send_signal(child.id(), libc_sigterm());
+                let _ = send_signal(child.id(), libc::SIGTERM);
             }
         }
         // Nobody reads the roster any more.
@@ -1381,8 +1381,4 @@ impl<'a> Run<'a> {
             }
         }
     }
-}
-
-fn libc_sigterm() -> i32 {
-    15
 }
