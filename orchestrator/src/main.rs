@@ -13,7 +13,9 @@ use shared::scenario::{Scenario, ScenarioError};
 
 mod cli;
 
+mod bench;
 mod cleanup;
+mod experiment;
 mod run;
 mod simulate;
 
