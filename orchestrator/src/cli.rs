@@ -27,6 +27,9 @@ pub enum Command {
     /// Run episodes through the real processes: this orchestrator, a robot
     /// process and one process per UAV, over iceoryx2 shared memory.
     Run(RunArgs),
+    /// Reproduce the paper's Monte Carlo study (Fig. 2, Fig. 3) through the
+    /// real processes: a table, CSV/JSON files and figures.
+    Experiment(crate::experiment::Args),
     /// Remove what crashed processes of a run left in shared memory.
     Cleanup(CleanupArgs),
 }

@@ -50,6 +50,7 @@ fn run() -> anyhow::Result<ExitCode> {
         Some(Command::Scenario(args)) => scenario(&args),
         Some(Command::Simulate(args)) => simulate::run(&args),
         Some(Command::Run(args)) => run::run(&args),
+        Some(Command::Experiment(args)) => experiment::run(&args),
         Some(Command::Cleanup(args)) => cleanup::run(&args),
         None => run::run(&cli::RunArgs::default()),
     }

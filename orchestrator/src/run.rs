@@ -41,15 +41,83 @@ const EXIT_GRACE: Duration = Duration::from_secs(2);
 
 /// Runs the experiment through the processes and prints its summary.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
+    execute(args, &Hooks::default(), &shutdown).map(|(code, _)| code)
+}
+
+/// How a caller inside this binary (the experiment, the benchmarks) drives a
+/// run; `orchestrator run` uses the defaults.
+#[derive(Debug, Default)]
+pub struct Hooks {
+    /// No banner and no per-episode lines (the summary line stays).
+    pub quiet: bool,
+    /// Advanced by one at the end of every episode.
+    pub progress: Option<indicatif::ProgressBar>,
+    /// Append the children's stdout and stderr to this file instead of the
+    /// terminal.
+    pub child_log: Option<PathBuf>,
+    /// Start the robot with `--audit-optimal`.
+    pub audit_optimal: bool,
+    /// Keep every step of every episode ([`Outcome::episodes`]).
+    pub collect: bool,
+}
+
+/// One step as the orchestrator saw it.
+#[derive(Clone, Debug)]
+pub struct CollectedStep {
+    /// The trace record (true cells, action, readings, spent, MI, entropy).
+    pub record: StepRecord,
+    /// The optimal subset's mutual information, if the robot audited it.
+    pub optimal_mutual_information: Option<f64>,
+    /// Perception requests the robot sent this step.
+    pub requests: u32,
+    /// How many of them were refused.
+    pub refusals: u32,
+}
+
+/// One finished episode.
+#[derive(Clone, Debug)]
+pub struct CollectedEpisode {
+    /// The episode number (its seed streams).
+    pub episode: u64,
+    /// Its steps, in order.
+    pub steps: Vec<CollectedStep>,
+    /// The discounted return.
+    pub discounted_return: f64,
+    /// Whether the goal was reached.
+    pub reached_goal: bool,
+    /// UAV readings that never came (dead or late UAVs).
+    pub missing: u64,
+}
+
+/// What [`execute`] collected.
+#[derive(Debug, Default)]
+pub struct Outcome {
+    /// Every finished episode, if [`Hooks::collect`].
+    pub episodes: Vec<CollectedEpisode>,
+}
+
+/// Runs `args` through the processes: the exit code `orchestrator run`
+/// would return, and what `hooks` asked to collect.
+/// `shutdown` is the process's Ctrl-C signal (installed once per process).
+pub fn execute(
+    args: &RunArgs,
+    hooks: &Hooks,
+    shutdown: &ShutdownSignal,
+) -> anyhow::Result<(ExitCode, Outcome)> {
     let namespace = Namespace::new(&args.namespace)?;
-    let code = serve_run(args, &namespace);
+    let code = serve_run(args, hooks, shutdown, &namespace);
     // Every process of the run is gone and every port dropped by now.
     ipc::remove_run_leftovers(&namespace);
     code
 }
 
-fn serve_run(args: &RunArgs, namespace: &Namespace) -> anyhow::Result<ExitCode> {
-    let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
+fn serve_run(
+    args: &RunArgs,
+    hooks: &Hooks,
+    shutdown: &ShutdownSignal,
+    namespace: &Namespace,
+) -> anyhow::Result<(ExitCode, Outcome)> {
     let scenario = match &args.experiment.scenario {
         Some(path) => Scenario::load(path)?,
         None => Scenario::paper(),
@@ -86,16 +154,18 @@ fn serve_run(args: &RunArgs, namespace: &Namespace) -> anyhow::Result<ExitCode> 
             e.into()
         }
     })?;
-    println!(
-        "run {namespace}: seed {}, policy {}, budget {budget}, {} UAV(s) in the scenario, {}",
-        args.experiment.seed,
-        args.experiment.policy,
-        grid.uav_count(),
-        match args.episodes {
-            0 => "episodes until Ctrl-C".to_string(),
-            n => format!("{n} episode(s)"),
-        }
-    );
+    if !hooks.quiet {
+        println!(
+            "run {namespace}: seed {}, policy {}, budget {budget}, {} UAV(s) in the scenario, {}",
+            args.experiment.seed,
+            args.experiment.policy,
+            grid.uav_count(),
+            match args.episodes {
+                0 => "episodes until Ctrl-C".to_string(),
+                n => format!("{n} episode(s)"),
+            }
+        );
+    }
     let waitset = ipc::waitset()?;
     let deaths = DeathWatch::new().context("creating the death watch")?;
     let _inbox_guard = waitset
@@ -115,15 +185,29 @@ fn serve_run(args: &RunArgs, namespace: &Namespace) -> anyhow::Result<ExitCode> 
         }
         None => None,
     };
+    let child_output = match &hooks.child_log {
+        Some(path) => Some(
+            std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(path)
+                .with_context(|| format!("opening the log file {}", path.display()))?,
+        ),
+        None => None,
+    };
     let mut run = Run {
         args,
+        hooks,
+        child_output,
+        collected: Vec::new(),
+        current_steps: Vec::new(),
         grid: &grid,
         budget,
         node: &node,
         ports: &ports,
         waitset: &waitset,
         deaths: &deaths,
-        shutdown: &shutdown,
+        shutdown,
         children: Vec::new(),
         uavs: BTreeMap::new(),
         expected_uavs: grid.uav_count(),
@@ -143,7 +227,13 @@ fn serve_run(args: &RunArgs, namespace: &Namespace) -> anyhow::Result<ExitCode> 
         current: EpisodeSummary::new(0),
     };
     let result = run.start_processes().and_then(|()| run.serve());
-    run.finish(result)
+    let code = run.finish(result)?;
+    Ok((
+        code,
+        Outcome {
+            episodes: std::mem::take(&mut run.collected),
+        },
+    ))
 }
 
 /// The orchestrator's ports: it creates every shared service.
@@ -288,12 +378,21 @@ impl EpisodeSummary {
 struct OpenRecord {
     episode: u64,
     record: StepRecord,
+    /// From the robot's audit (NaN: none).
+    optimal_mutual_information: f64,
     ledger: Vec<LedgerRequest>,
     missing: Vec<u32>,
 }
 
 struct Run<'a> {
     args: &'a RunArgs,
+    hooks: &'a Hooks,
+    /// Where the children write, if not to the terminal.
+    child_output: Option<File>,
+    /// Finished episodes ([`Hooks::collect`]).
+    collected: Vec<CollectedEpisode>,
+    /// The current episode's closed steps ([`Hooks::collect`]).
+    current_steps: Vec<CollectedStep>,
     grid: &'a GridWorld,
     budget: f64,
     node: &'a ipc::RunNode,
@@ -337,6 +436,14 @@ enum Ended {
 }
 
 impl<'a> Run<'a> {
+    /// A progress message on stderr, unless quiet (warnings and errors are
+    /// always printed).
+    fn say(&self, message: std::fmt::Arguments<'_>) {
+        if !self.hooks.quiet {
+            eprintln!("{message}");
+        }
+    }
+
     fn exe(name: &str) -> anyhow::Result<PathBuf> {
         let me = std::env::current_exe().context("locating the orchestrator executable")?;
         let dir = me.parent().unwrap_or(Path::new("."));
@@ -357,6 +464,11 @@ impl<'a> Run<'a> {
             cmd.pre_exec(move || ipc::os::die_with_parent(parent));
         }
         cmd.stdin(Stdio::null());
+        if let Some(log) = &self.child_output {
+            let out = log.try_clone().context("sharing the log file")?;
+            cmd.stdout(out);
+            cmd.stderr(log.try_clone().context("sharing the log file")?);
+        }
         let child = cmd.spawn().context("starting a child process")?;
         let pid = child.id();
         self.children.push(child);
@@ -426,10 +538,12 @@ impl<'a> Run<'a> {
             }
             self.spawn(cmd, u64::from(spec.id))?;
         }
-        eprintln!(
-            "orchestrator: started {} UAV process(es)",
-            scenario.uavs.len()
-        );
+        if !self.hooks.quiet {
+            eprintln!(
+                "orchestrator: started {} UAV process(es)",
+                scenario.uavs.len()
+            );
+        }
         Ok(())
     }
 
@@ -446,8 +560,13 @@ impl<'a> Run<'a> {
         if let Some(path) = &self.args.policy_file {
             cmd.arg("--policy-file").arg(path);
         }
+        if self.hooks.audit_optimal {
+            cmd.arg("--audit-optimal");
+        }
         let pid = self.spawn(cmd, ROBOT_KEY)?;
-        eprintln!("orchestrator: started the robot (pid {pid})");
+        if !self.hooks.quiet {
+            eprintln!("orchestrator: started the robot (pid {pid})");
+        }
         Ok(())
     }
 
@@ -746,17 +865,17 @@ impl<'a> Run<'a> {
         );
         self.publish_roster(RosterChange::Joined, id, a.cost, Some((a.sensor, patrol)))?;
         let from = self.step.as_ref().map_or(0, |s| s.t + 1);
-        eprintln!(
+        self.say(format_args!(
             "orchestrator: UAV {id} joined (pid {}, cost {}, {} patrol cell(s)); the robot sees it from episode {} step {from}",
             a.pid,
             a.cost,
             patrol.cells().len(),
             self.episode
-        );
+        ));
         if self.expected_uavs > 0 {
             self.expected_uavs -= 1;
             if self.expected_uavs == 0 {
-                eprintln!("orchestrator: all scenario UAVs joined");
+                self.say(format_args!("orchestrator: all scenario UAVs joined"));
             }
         }
         self.send_welcome_if_ready()?;
@@ -796,7 +915,7 @@ impl<'a> Run<'a> {
                 self.deaths.forget(u64::from(id));
                 self.mark_missing(id);
                 self.publish_roster(RosterChange::Left, id, 0.0, None)?;
-                eprintln!("orchestrator: UAV {id} left");
+                self.say(format_args!("orchestrator: UAV {id} left"));
                 Ok((
                     self.announce_reply(AnnounceStatus::Accepted, patrol),
                     Some(uav),
@@ -856,7 +975,9 @@ impl<'a> Run<'a> {
             reply.roster_epoch = self.roster_epoch;
             self.reply_robot(active, reply)?;
             self.robot_ready = true;
-            eprintln!("orchestrator: the robot is ready; episode 0 starts");
+            self.say(format_args!(
+                "orchestrator: the robot is ready; episode 0 starts"
+            ));
         }
         Ok(())
     }
@@ -921,11 +1042,22 @@ impl<'a> Run<'a> {
     fn close_record(&mut self, entropy: f64) -> anyhow::Result<()> {
         if let Some(mut open) = self.record.take() {
             open.record.entropy = entropy;
+            if self.hooks.collect {
+                let refusals = open.ledger.iter().filter(|r| !r.granted).count() as u32;
+                self.current_steps.push(CollectedStep {
+                    record: open.record.clone(),
+                    optimal_mutual_information: Some(open.optimal_mutual_information)
+                        .filter(|v| !v.is_nan()),
+                    requests: open.ledger.len() as u32,
+                    refusals,
+                });
+            }
             if let Some(out) = self.trace.as_mut() {
                 let line = serde_json::json!({
                     "seed": self.args.experiment.seed,
                     "episode": open.episode,
                     "step": open.record,
+                    "optimal_mutual_information": Some(open.optimal_mutual_information).filter(|v| !v.is_nan()),
                     "ledger": {
                         "requests": open.ledger,
                         "missing": open.missing,
@@ -1021,6 +1153,7 @@ impl<'a> Run<'a> {
                 mutual_information: 0.0,
                 entropy: f64::NAN,
             },
+            optimal_mutual_information: f64::NAN,
             ledger: Vec::new(),
             missing: Vec::new(),
         });
@@ -1113,6 +1246,7 @@ impl<'a> Run<'a> {
         }
         if let Some(open) = self.record.as_mut() {
             open.record.mutual_information = request.mutual_information;
+            open.optimal_mutual_information = request.optimal_mutual_information;
         }
         let deadline = Instant::now() + self.args.uav_deadline;
         if let Some(step) = self.step.as_mut() {
@@ -1258,22 +1392,36 @@ impl<'a> Run<'a> {
     fn end_episode(&mut self) {
         let mut done = std::mem::replace(&mut self.current, EpisodeSummary::new(self.episode + 1));
         done.discounted_return = self.world.as_ref().map_or(0.0, World::episode_return);
-        println!(
-            "episode {}: return {:.3}, {} steps, goal {}, UAVs asked per step {:.2}, budget spent {} ({:.2} per step), refusals {}, missing readings {}",
-            done.episode,
-            done.discounted_return,
-            done.steps,
-            if done.reached_goal {
-                "reached"
-            } else {
-                "not reached"
-            },
-            done.asked as f64 / done.steps.max(1) as f64,
-            done.spent,
-            done.spent / done.steps.max(1) as f64,
-            done.refusals,
-            done.missing,
-        );
+        if self.hooks.collect {
+            self.collected.push(CollectedEpisode {
+                episode: done.episode,
+                steps: std::mem::take(&mut self.current_steps),
+                discounted_return: done.discounted_return,
+                reached_goal: done.reached_goal,
+                missing: done.missing,
+            });
+        }
+        if let Some(bar) = &self.hooks.progress {
+            bar.inc(1);
+        }
+        if !self.hooks.quiet {
+            println!(
+                "episode {}: return {:.3}, {} steps, goal {}, UAVs asked per step {:.2}, budget spent {} ({:.2} per step), refusals {}, missing readings {}",
+                done.episode,
+                done.discounted_return,
+                done.steps,
+                if done.reached_goal {
+                    "reached"
+                } else {
+                    "not reached"
+                },
+                done.asked as f64 / done.steps.max(1) as f64,
+                done.spent,
+                done.spent / done.steps.max(1) as f64,
+                done.refusals,
+                done.missing,
+            );
+        }
         self.episodes.push(done);
     }
 
@@ -1282,13 +1430,13 @@ impl<'a> Run<'a> {
     /// nodes' resources are removed, and the summary is printed.
     fn finish(&mut self, result: anyhow::Result<Ended>) -> anyhow::Result<ExitCode> {
         // A step cut short still counts in the summary.
+        let _ = self.close_record(f64::NAN);
         if let Some(step) = self.step.take() {
             self.record_step_summary(&step);
             if step.last {
                 self.end_episode();
             }
         }
-        let _ = self.close_record(f64::NAN);
         if let Some(out) = self.trace.as_mut() {
             let _ = out.flush();
         }
@@ -1358,10 +1506,12 @@ impl<'a> Run<'a> {
             let goals = self.episodes.iter().filter(|e| e.reached_goal).count();
             let refusals: u64 = self.episodes.iter().map(|e| e.refusals).sum();
             let missing: u64 = self.episodes.iter().map(|e| e.missing).sum();
-            println!(
-                "summary: run {} seed {}: {n} episode(s), mean return {mean:.3}, goal reached {goals}/{n}, refusals {refusals}, missing readings {missing}",
-                self.args.namespace, self.args.experiment.seed
-            );
+            if !self.hooks.quiet {
+                println!(
+                    "summary: run {} seed {}: {n} episode(s), mean return {mean:.3}, goal reached {goals}/{n}, refusals {refusals}, missing readings {missing}",
+                    self.args.namespace, self.args.experiment.seed
+                );
+            }
         }
         // A terminal's Ctrl-C reaches every process of the group at once: the
         // robot's goodbye may have been seen before our own signal.

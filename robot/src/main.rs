@@ -18,7 +18,7 @@ use shared::episode::{self, Robot};
 use shared::grid::{self, GridWorld};
 use shared::ipc::os::{PidWatch, ShutdownSignal};
 use shared::ipc::{
-    self, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply, ReplyKind, RequestKind,
+    self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply, ReplyKind, RequestKind,
     RobotRequest, RosterChange, RosterEntry, Wake,
 };
 use shared::limits::MAX_UAVS_PER_REQUEST;
@@ -46,6 +46,11 @@ struct Cli {
     /// scenario), else compute it and save it there.
     #[arg(long, value_name = "FILE")]
     policy_file: Option<PathBuf>,
+    /// Also compute the optimal subset's mutual information at every step
+    /// (brute force) and report it with each perception request, so that a
+    /// run measures the greedy / optimal ratio. Costs time; for experiments.
+    #[arg(long)]
+    audit_optimal: bool,
     /// Seconds to wait for the orchestrator's replies before giving up.
     #[arg(long, default_value_t = 60.0)]
     reply_timeout: f64,
@@ -99,6 +104,8 @@ fn run() -> anyhow::Result<ExitCode> {
         uavs: BTreeMap::new(),
         sources: HashMap::new(),
         last_entropy: f64::NAN,
+        audit_optimal: cli.audit_optimal,
+        audit_failed: false,
     };
     let outcome = link.follow(&grid, &policy, cli.policy);
     match outcome {
@@ -185,6 +192,8 @@ struct Ports {
     listener: ipc::Listener,
     notifier: ipc::Notifier,
     roster: ipc::Subscriber<RosterEntry>,
+    /// The live view's belief stream, if the orchestrator watches.
+    belief: Option<ipc::Publisher<BeliefSnapshot>>,
 }
 
 impl Ports {
@@ -219,12 +228,24 @@ impl Ports {
             .subscriber_builder()
             .create()
             .map_err(|e| ipc::IpcError::from_iox("subscribing to the roster", e))?;
+        // The orchestrator creates the belief stream only when it watches.
+        let belief = match ipc::robot_belief_service(&node, capacity, Open::Existing) {
+            Ok(service) => Some(
+                service
+                    .publisher_builder()
+                    .create()
+                    .map_err(|e| ipc::IpcError::from_iox("creating the belief publisher", e))?,
+            ),
+            Err(e) if e.kind == IpcErrorKind::NotFound => None,
+            Err(e) => return Err(e.into()),
+        };
         Ok(Ports {
             _node: node,
             client,
             listener,
             notifier,
             roster,
+            belief,
         })
     }
 }
@@ -239,6 +260,9 @@ struct Link<'a> {
     uavs: BTreeMap<u32, KnownUav>,
     sources: HashMap<SourceKey, Source>,
     last_entropy: f64,
+    audit_optimal: bool,
+    /// Set once the audit could not run (said once, then skipped).
+    audit_failed: bool,
 }
 
 impl Link<'_> {
@@ -433,6 +457,7 @@ impl Link<'_> {
                 act.step = t;
                 act.action = action.index() as u32;
                 act.entropy = self.last_entropy;
+                self.publish_belief(&robot, episode, t);
                 let moved = match self.exchange(act, watch)? {
                     Ok(reply) => reply,
                     Err(end) => return Ok(end),
@@ -457,6 +482,19 @@ impl Link<'_> {
                 t += 1;
             }
             episode += 1;
+        }
+    }
+
+    /// Publishes `b_t` for the live view, if the orchestrator watches (best
+    /// effort: a display must never stop the run).
+    fn publish_belief(&self, robot: &Robot<'_>, episode: u64, t: u64) {
+        if let Some(publisher) = &self.ports.belief
+            && let Ok(sample) = publisher.loan_uninit()
+        {
+            let belief = robot.belief();
+            let snapshot =
+                BeliefSnapshot::of(episode, t, belief.as_slice(), self.last_entropy);
+            let _ = sample.write_payload(snapshot).send();
         }
     }
 
@@ -488,6 +526,15 @@ impl Link<'_> {
         request.episode = episode;
         request.step = t;
         request.mutual_information = selection.mutual_information;
+        if self.audit_optimal && !self.audit_failed {
+            match robot.optimal_mutual_information(&candidates, budget) {
+                Ok(v) => request.optimal_mutual_information = v,
+                Err(e) => {
+                    eprintln!("robot: --audit-optimal skipped from episode {episode} step {t}: {e}");
+                    self.audit_failed = true;
+                }
+            }
+        }
         if selection.chosen.len() > MAX_UAVS_PER_REQUEST {
             eprintln!(
                 "robot: episode {episode} step {t}: the policy chose {} UAVs; a request carries at most {MAX_UAVS_PER_REQUEST}: asking the first {MAX_UAVS_PER_REQUEST}",

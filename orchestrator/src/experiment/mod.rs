@@ -1,6 +1,692 @@
-//! `orchestrator experiment`: the paper's Monte Carlo study through the real
-//! processes (work in progress).
+//! `orchestrator experiment`: the paper's Monte Carlo study (Fig. 2 and
+//! Fig. 3) through the real processes.
+//!
+//! Each arm (a policy with a budget) is one multi-process run
+//! ([`crate::run::execute`]): one robot process and one process per UAV,
+//! started once and kept for all of the arm's runs (episodes). Every arm uses
+//! the same run seed, so episode `e` of every arm draws from the same
+//! streams and the arms can be compared pairwise. The first robot computes
+//! the PBVI policy and saves it in the output folder; the others load it.
 
-// Used once the experiment lands (this commit fixes the interface).
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::fs;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use clap::Args as ClapArgs;
+use indicatif::{ProgressBar, ProgressStyle};
+use shared::grid::GridWorld;
+use shared::ipc::os::ShutdownSignal;
+use shared::scenario::{Patrol, Scenario};
+use shared::select::SelectionPolicy;
+
+use crate::cli::{ExperimentArgs, RunArgs};
+use crate::run::{self, CollectedEpisode, Hooks};
+
+pub mod arms;
+// The stub draws nothing yet.
 #[allow(dead_code)]
 pub mod plots;
+pub mod summary;
+
+use arms::{Arm, PAPER_ARMS};
+use summary::{ArmSummary, ENTROPY_STEPS, Paired, RunRow};
+
+/// `orchestrator experiment`.
+#[derive(Clone, Debug, ClapArgs)]
+pub struct Args {
+    /// Scenario file (TOML); default: the paper's experiment.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Runs (episodes) per arm; the paper used 50.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
+    pub runs: u64,
+    /// Run seed: the same seed gives the same table.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// The arms, comma-separated: none, random-K, greedy-K, lazy-K,
+    /// optimal-K (K: the budget, in unit-cost UAVs), or POLICY@BUDGET (e.g.
+    /// greedy-beta=0.5@3).
+    #[arg(long, default_value = PAPER_ARMS)]
+    pub arms: String,
+    /// Also run Algorithm 1 with each of these cost exponents (e.g.
+    /// 0,0.5,1,2) at the budget of `--budget` (default: the scenario's).
+    #[arg(long, value_name = "BETAS")]
+    pub beta_sweep: Option<String>,
+    /// The budget of arms that do not fix their own; default: the
+    /// scenario's.
+    #[arg(long)]
+    pub budget: Option<f64>,
+    /// Output folder for results.csv, runs.csv, results.json and the figures
+    /// (created if missing).
+    #[arg(long, default_value = "results")]
+    pub out: PathBuf,
+    /// No progress bar and no table (the files are still written).
+    #[arg(long)]
+    pub quiet: bool,
+    /// Do not draw the figures.
+    #[arg(long)]
+    pub no_figures: bool,
+    /// Do not measure the greedy arms' mutual information against the
+    /// optimal subset's (the audit costs a brute-force search per step).
+    #[arg(long)]
+    pub no_audit: bool,
+}
+
+/// One arm's results.
+struct ArmResult {
+    arm: Arm,
+    episodes: Vec<CollectedEpisode>,
+    summary: ArmSummary,
+    wall: Duration,
+}
+
+/// Runs the study and writes its files.
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    let started = Instant::now();
+    let scenario = match &args.scenario {
+        Some(path) => Scenario::load(path)?,
+        None => Scenario::paper(),
+    };
+    for warning in scenario.warnings() {
+        eprintln!("orchestrator: warning: {warning}");
+    }
+    let grid = GridWorld::new(&scenario)?;
+    let default_budget = match args.budget {
+        Some(b) if b.is_finite() && b >= 0.0 => b,
+        Some(b) => bail!("--budget {b}: a budget is a finite number >= 0"),
+        None => scenario.budget,
+    };
+    let mut arms = Arm::parse_list(&args.arms, default_budget).map_err(anyhow::Error::msg)?;
+    if let Some(text) = &args.beta_sweep {
+        let betas = arms::parse_betas(text).map_err(anyhow::Error::msg)?;
+        for arm in Arm::beta_sweep(&betas, default_budget) {
+            if arms.iter().all(|a| a.label != arm.label) {
+                arms.push(arm);
+            }
+        }
+    }
+    if arms.is_empty() {
+        bail!("no arms to run: give --arms (e.g. {PAPER_ARMS})");
+    }
+    fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating the output folder {}", args.out.display()))?;
+    let logs = args.out.join("logs");
+    fs::create_dir_all(&logs)
+        .with_context(|| format!("creating the log folder {}", logs.display()))?;
+    // The first robot plans and saves; a policy left by an earlier study is
+    // removed so that planning is part of this one.
+    let policy_file = args.out.join("policy.postcard");
+    if policy_file.exists() {
+        fs::remove_file(&policy_file)
+            .with_context(|| format!("removing the old policy {}", policy_file.display()))?;
+    }
+
+    let total = arms.len() as u64 * args.runs;
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        let bar = ProgressBar::new(total);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{prefix:>24} [{bar:32}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
+            )
+            .context("the progress bar's template")?
+            .progress_chars("=> "),
+        );
+        bar
+    };
+    if !args.quiet {
+        eprintln!(
+            "experiment: {} arm(s) x {} run(s), seed {}, scenario {}, through the processes (logs in {})",
+            arms.len(),
+            args.runs,
+            args.seed,
+            args.scenario
+                .as_ref()
+                .map_or("the paper's (embedded)".to_string(), |p| p
+                    .display()
+                    .to_string()),
+            logs.display()
+        );
+    }
+    let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
+    let mut results = Vec::with_capacity(arms.len());
+    for (i, arm) in arms.iter().enumerate() {
+        bar.set_prefix(arm.label.clone());
+        let arm_started = Instant::now();
+        let episodes = run_arm(args, arm, i, &policy_file, &logs, &bar, &shutdown)?;
+        let Some(episodes) = episodes else {
+            bar.abandon();
+            eprintln!(
+                "experiment: interrupted during arm {}; nothing written",
+                arm.label
+            );
+            return Ok(ExitCode::from(130));
+        };
+        let summary = summary::summarise(
+            &arm.label,
+            &arm.policy.to_string(),
+            arm.budget,
+            &episodes,
+            grid.n_cells(),
+        );
+        results.push(ArmResult {
+            arm: arm.clone(),
+            episodes,
+            summary,
+            wall: arm_started.elapsed(),
+        });
+    }
+    bar.finish_and_clear();
+    let wall = started.elapsed();
+
+    let paired = comparisons(&results);
+    let checks = checks(&results);
+    let table = render_table(&results, &paired, &checks, args, wall);
+    if !args.quiet {
+        print!("{table}");
+    }
+    write_files(args, &scenario, &results, &paired, &checks, &table, wall)?;
+    if !args.no_figures {
+        let map = map_figure(&grid, &scenario);
+        let policies: Vec<plots::PolicyFigure> = results
+            .iter()
+            .map(|r| plots::PolicyFigure {
+                name: r.arm.label.clone(),
+                visits: r.summary.visits.clone(),
+                mean_return: r.summary.mean_return,
+                se_return: r.summary.se_return,
+                entropy: r.summary.entropy_curve.clone(),
+            })
+            .collect();
+        let figures = plots::Figures {
+            caption: format!(
+                "{}, seed {}, {} runs per arm, through the processes",
+                args.scenario
+                    .as_ref()
+                    .map_or("the paper's scenario".to_string(), |p| p
+                        .display()
+                        .to_string()),
+                args.seed,
+                args.runs
+            ),
+            map: &map,
+            policies: &policies,
+        };
+        let written = plots::write_all(&figures, &args.out)?;
+        if !args.quiet {
+            eprintln!("experiment: wrote {} figure file(s)", written.len());
+        }
+    }
+    if !args.quiet {
+        eprintln!(
+            "experiment: done in {:.1} s; results in {}",
+            wall.as_secs_f64(),
+            args.out.display()
+        );
+    }
+    if checks.iter().any(|c| !c.passed) {
+        eprintln!("experiment: some checks failed (see the table)");
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// One arm through the processes.
+fn run_arm(
+    args: &Args,
+    arm: &Arm,
+    index: usize,
+    policy_file: &Path,
+    logs: &Path,
+    bar: &ProgressBar,
+    shutdown: &ShutdownSignal,
+) -> anyhow::Result<Option<Vec<CollectedEpisode>>> {
+    let run_args = RunArgs {
+        // One namespace per arm and study, so studies can run side by side.
+        namespace: format!("exp{}-{index}", std::process::id()),
+        experiment: ExperimentArgs {
+            scenario: args.scenario.clone(),
+            policy: arm.policy,
+            budget: Some(arm.budget),
+            seed: args.seed,
+            trace: None,
+        },
+        episodes: args.runs,
+        policy_file: Some(policy_file.to_path_buf()),
+        ..RunArgs::default()
+    };
+    let log = logs.join(format!("{}.log", file_safe(&arm.label)));
+    // A fresh log per study.
+    fs::write(&log, "").with_context(|| format!("creating the log file {}", log.display()))?;
+    let hooks = Hooks {
+        quiet: true,
+        progress: Some(bar.clone()),
+        child_log: Some(log.clone()),
+        audit_optimal: arm.audited() && !args.no_audit,
+        collect: true,
+    };
+    let (code, outcome) = run::execute(&run_args, &hooks, shutdown)?;
+    if shutdown.requested() {
+        return Ok(None);
+    }
+    if code != ExitCode::SUCCESS || outcome.episodes.len() as u64 != args.runs {
+        bail!(
+            "arm {}: the run stopped after {} of {} run(s); see {} and the messages above",
+            arm.label,
+            outcome.episodes.len(),
+            args.runs,
+            log.display()
+        );
+    }
+    Ok(Some(outcome.episodes))
+}
+
+/// A label as a file name.
+fn file_safe(label: &str) -> String {
+    label
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// The paired comparisons the issue asks for, where both arms ran: greedy-2
+/// vs none, greedy-2 vs random-2, greedy-1 vs random-1; and, for a beta
+/// sweep, each beta against plain greedy (beta = 0) and against the random
+/// arms at the same budget.
+fn comparisons(results: &[ArmResult]) -> Vec<Paired> {
+    let by_label: BTreeMap<&str, &ArmResult> =
+        results.iter().map(|r| (r.arm.label.as_str(), r)).collect();
+    let mut pairs: Vec<(&str, &str)> = vec![
+        ("greedy-2", "none"),
+        ("greedy-2", "random-2"),
+        ("greedy-1", "random-1"),
+        ("greedy-1", "none"),
+        ("random-2", "none"),
+        ("greedy-2", "greedy-1"),
+    ];
+    let sweep: Vec<&ArmResult> = results
+        .iter()
+        .filter(|r| r.arm.label.starts_with("greedy-beta="))
+        .collect();
+    let plain = sweep
+        .iter()
+        .find(|r| r.arm.policy == SelectionPolicy::Greedy { beta: 0.0 });
+    for r in &sweep {
+        if let Some(p) = plain
+            && p.arm.label != r.arm.label
+        {
+            pairs.push((r.arm.label.as_str(), p.arm.label.as_str()));
+        }
+        for other in results {
+            if matches!(
+                other.arm.policy,
+                SelectionPolicy::Random { .. } | SelectionPolicy::None
+            ) && (other.arm.budget == r.arm.budget || other.arm.policy == SelectionPolicy::None)
+            {
+                pairs.push((r.arm.label.as_str(), other.arm.label.as_str()));
+            }
+        }
+    }
+    let mut out: Vec<Paired> = Vec::new();
+    for (a, b) in pairs {
+        if out.iter().any(|p| p.a == a && p.b == b) {
+            continue;
+        }
+        if let (Some(ra), Some(rb)) = (by_label.get(a), by_label.get(b))
+            && let Some(p) = summary::paired((a, &ra.episodes), (b, &rb.episodes))
+        {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// A check the study makes on itself.
+#[derive(Clone, Debug, serde::Serialize)]
+struct Check {
+    what: String,
+    passed: bool,
+}
+
+/// Built-in policies are never refused and never exceed their budget; lazy
+/// greedy reproduces greedy exactly; no policy beats the optimum's mutual
+/// information; greedy stays above Theorem 1's 1 - 1/sqrt(e).
+fn checks(results: &[ArmResult]) -> Vec<Check> {
+    let mut out = Vec::new();
+    for r in results {
+        let s = &r.summary;
+        out.push(Check {
+            what: format!(
+                "{}: no refusals, at most {} spent per step (spent at most {})",
+                s.arm, s.budget, s.max_spent
+            ),
+            passed: s.refusals == 0
+                && shared::select::fits(s.max_spent, s.budget)
+                && s.missing == 0,
+        });
+        if let SelectionPolicy::Random { k } = r.arm.policy {
+            out.push(Check {
+                what: format!(
+                    "{}: at most {k} UAV(s) per step (asked at most {})",
+                    s.arm, s.max_uavs
+                ),
+                passed: s.max_uavs <= k,
+            });
+        }
+        if let Some(min) = s.mi_ratio_min {
+            out.push(Check {
+                what: format!(
+                    "{}: mutual information never above the optimum's (max ratio within 1e-9)",
+                    s.arm
+                ),
+                passed: r.episodes.iter().flat_map(|e| &e.steps).all(|st| {
+                    st.optimal_mutual_information
+                        .is_none_or(|opt| st.record.mutual_information <= opt + 1e-9)
+                }),
+            });
+            if matches!(r.arm.policy, SelectionPolicy::Greedy { beta } | SelectionPolicy::LazyGreedy { beta } if beta == 1.0)
+            {
+                out.push(Check {
+                    what: format!(
+                        "{}: greedy / optimal >= 1 - 1/sqrt(e) = 0.393 at every step (min {min:.3})",
+                        s.arm
+                    ),
+                    passed: min >= 1.0 - (-0.5f64).exp() - 1e-12,
+                });
+            }
+        }
+    }
+    for lazy in results {
+        if let SelectionPolicy::LazyGreedy { beta } = lazy.arm.policy
+            && let Some(greedy) = results.iter().find(|g| {
+                g.arm.policy == SelectionPolicy::Greedy { beta } && g.arm.budget == lazy.arm.budget
+            })
+        {
+            out.push(Check {
+                what: format!(
+                    "{} reproduces {} exactly (same UAVs, readings, paths and returns)",
+                    lazy.arm.label, greedy.arm.label
+                ),
+                passed: summary::identical(&lazy.episodes, &greedy.episodes),
+            });
+        }
+    }
+    out
+}
+
+/// A number for the table (`-` when absent).
+fn opt(v: Option<f64>, decimals: usize) -> String {
+    v.map_or("-".to_string(), |x| format!("{x:.decimals$}"))
+}
+
+/// The terminal table (also saved as `table.txt`).
+fn render_table(
+    results: &[ArmResult],
+    paired: &[Paired],
+    checks: &[Check],
+    args: &Args,
+    wall: Duration,
+) -> String {
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "\nDiscounted return over {} run(s) per arm, seed {} (mean ± standard error; entropy in nats, after all of step t's updates, over the runs still going)\n",
+        args.runs, args.seed
+    );
+    let header = [
+        "arm",
+        "return",
+        "±SE",
+        "SD",
+        "goal%",
+        "steps",
+        "H(t=1)",
+        "H(t=5)",
+        "H(t=10)",
+        "H(t=20)",
+        "UAVs/step",
+        "spent/step",
+        "refusals",
+        "MI/opt min",
+        "MI/opt mean",
+    ];
+    let mut rows: Vec<Vec<String>> = vec![header.iter().map(|h| (*h).to_string()).collect()];
+    for r in results {
+        let s = &r.summary;
+        let mut row = vec![
+            s.arm.clone(),
+            format!("{:.3}", s.mean_return),
+            format!("{:.3}", s.se_return),
+            format!("{:.3}", s.sd_return),
+            format!("{:.1}", 100.0 * s.goal_rate),
+            format!("{:.2}", s.mean_steps),
+        ];
+        row.extend(s.entropy_at.iter().map(|h| opt(*h, 3)));
+        row.extend([
+            format!("{:.3}", s.uavs_per_step),
+            format!("{:.3}", s.spent_per_step),
+            s.refusals.to_string(),
+            opt(s.mi_ratio_min, 3),
+            opt(s.mi_ratio_mean, 3),
+        ]);
+        rows.push(row);
+    }
+    let widths: Vec<usize> = (0..header.len())
+        .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
+        .collect();
+    for row in &rows {
+        let cells: Vec<String> = row
+            .iter()
+            .enumerate()
+            .map(|(c, v)| {
+                if c == 0 {
+                    format!("{v:<w$}", w = widths[c])
+                } else {
+                    format!("{v:>w$}", w = widths[c])
+                }
+            })
+            .collect();
+        let _ = writeln!(t, "{}", cells.join("  ").trim_end());
+    }
+    if !paired.is_empty() {
+        let _ = writeln!(
+            t,
+            "\nPaired differences of the mean return (same seeds per run):\n"
+        );
+        for p in paired {
+            let _ = writeln!(
+                t,
+                "  {:<24} - {:<24} {:+.3} ± {:.3}  ({:+.1} SE)",
+                p.a, p.b, p.mean_difference, p.se, p.z
+            );
+        }
+    }
+    let _ = writeln!(t, "\nChecks:\n");
+    for c in checks {
+        let _ = writeln!(
+            t,
+            "  [{}] {}",
+            if c.passed { "ok" } else { "FAILED" },
+            c.what
+        );
+    }
+    let _ = writeln!(
+        t,
+        "\nWall time {:.1} s for {} arm(s) x {} run(s), PBVI and process start-up included ({}).",
+        wall.as_secs_f64(),
+        results.len(),
+        args.runs,
+        results
+            .iter()
+            .map(|r| format!("{} {:.1} s", r.arm.label, r.wall.as_secs_f64()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    t
+}
+
+/// The summary as CSV: one row per arm.
+fn summary_csv(results: &[ArmResult]) -> String {
+    let mut out =
+        String::from("arm,policy,budget,runs,mean_return,se_return,sd_return,goal_rate,mean_steps");
+    for t in ENTROPY_STEPS {
+        let _ = write!(out, ",entropy_t{t}");
+    }
+    out.push_str(",uavs_per_step,spent_per_step,max_spent,max_uavs,requests_per_step,refusals,missing,mi_per_step,mi_ratio_min,mi_ratio_mean,mi_ratio_steps\n");
+    let o = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
+    for r in results {
+        let s = &r.summary;
+        let _ = write!(
+            out,
+            "{},{},{},{},{},{},{},{},{}",
+            csv_field(&s.arm),
+            csv_field(&s.policy),
+            s.budget,
+            s.runs,
+            s.mean_return,
+            s.se_return,
+            s.sd_return,
+            s.goal_rate,
+            s.mean_steps
+        );
+        for h in &s.entropy_at {
+            let _ = write!(out, ",{}", o(*h));
+        }
+        let _ = writeln!(
+            out,
+            ",{},{},{},{},{},{},{},{},{},{},{}",
+            s.uavs_per_step,
+            s.spent_per_step,
+            s.max_spent,
+            s.max_uavs,
+            s.requests_per_step,
+            s.refusals,
+            s.missing,
+            s.mi_per_step,
+            o(s.mi_ratio_min),
+            o(s.mi_ratio_mean),
+            s.mi_ratio_steps
+        );
+    }
+    out
+}
+
+/// Every run as CSV.
+fn runs_csv(rows: &[RunRow]) -> String {
+    let mut out = String::from(
+        "arm,episode,discounted_return,reached_goal,steps,uavs_asked,spent,refusals,missing",
+    );
+    for t in ENTROPY_STEPS {
+        let _ = write!(out, ",entropy_t{t}");
+    }
+    out.push('\n');
+    for r in rows {
+        let _ = write!(
+            out,
+            "{},{},{},{},{},{},{},{},{}",
+            csv_field(&r.arm),
+            r.episode,
+            r.discounted_return,
+            r.reached_goal,
+            r.steps,
+            r.uavs_asked,
+            r.spent,
+            r.refusals,
+            r.missing
+        );
+        for h in &r.entropy {
+            let _ = write!(out, ",{}", h.map_or(String::new(), |x| x.to_string()));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// Quotes a CSV field when it needs it.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+fn write_files(
+    args: &Args,
+    scenario: &Scenario,
+    results: &[ArmResult],
+    paired: &[Paired],
+    checks: &[Check],
+    table: &str,
+    wall: Duration,
+) -> anyhow::Result<()> {
+    let rows: Vec<RunRow> = results
+        .iter()
+        .flat_map(|r| summary::run_rows(&r.arm.label, &r.episodes))
+        .collect();
+    let json = serde_json::json!({
+        "seed": args.seed,
+        "runs_per_arm": args.runs,
+        "scenario": args.scenario.as_ref().map(|p| p.display().to_string()),
+        "scenario_summary": scenario.summary(),
+        "wall_seconds": wall.as_secs_f64(),
+        "entropy_steps": ENTROPY_STEPS,
+        "summary": results.iter().map(|r| &r.summary).collect::<Vec<_>>(),
+        "paired": paired,
+        "checks": checks,
+        "runs": rows,
+    });
+    let write = |name: &str, text: &str| -> anyhow::Result<()> {
+        let path = args.out.join(name);
+        let mut f =
+            fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        f.write_all(text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))
+    };
+    write("results.csv", &summary_csv(results))?;
+    write("runs.csv", &runs_csv(&rows))?;
+    write(
+        "results.json",
+        &serde_json::to_string_pretty(&json).context("encoding results.json")?,
+    )?;
+    write("table.txt", table)?;
+    Ok(())
+}
+
+/// Fig. 2's map from the scenario.
+fn map_figure(grid: &GridWorld, scenario: &Scenario) -> plots::MapFigure {
+    let mut rings = Vec::new();
+    let mut ring_uavs = Vec::new();
+    for ring in &scenario.rings {
+        rings.push(ring.cells.clone());
+        ring_uavs.push(
+            scenario
+                .uavs
+                .iter()
+                .filter(|u| matches!(&u.patrol, Patrol::Ring { ring: r, .. } if *r == ring.name))
+                .map(|u| u.id)
+                .collect(),
+        );
+    }
+    plots::MapFigure {
+        width: grid.width(),
+        height: grid.height(),
+        obstacles: scenario.map.obstacles.clone(),
+        goal: grid.goal(),
+        start: grid.start(),
+        rings,
+        ring_uavs,
+    }
+}

@@ -27,7 +27,7 @@ pub mod os;
 
 use iceoryx2::prelude::*;
 
-use crate::limits::{MAX_RING_LEN, MAX_UAVS, MAX_UAVS_PER_REQUEST};
+use crate::limits::{MAX_CELLS, MAX_RING_LEN, MAX_UAVS, MAX_UAVS_PER_REQUEST};
 use crate::scenario::UavSensor;
 
 /// The robot's requests to the orchestrator.
@@ -40,6 +40,9 @@ pub const ROSTER_UPDATES: &str = "ap/roster-updates";
 pub const ORCHESTRATOR_INBOX: &str = "ap/inbox/orchestrator";
 /// The robot's wake-up events.
 pub const ROBOT_INBOX: &str = "ap/inbox/robot";
+/// The robot's belief after each step, for the live view (`run --watch`);
+/// the orchestrator creates it only when watching.
+pub const ROBOT_BELIEF: &str = "ap/robot-belief";
 
 /// The observe service of UAV `id`.
 pub fn uav_observe(id: u32) -> String {
@@ -336,7 +339,7 @@ impl Refusal {
 /// The robot's request on [`CONTROL`].
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
-#[type_name("ap.RobotRequest.v1")]
+#[type_name("ap.RobotRequest.v2")]
 pub struct RobotRequest {
     /// [`RequestKind`] code.
     pub kind: u32,
@@ -357,6 +360,10 @@ pub struct RobotRequest {
     /// `I(s; ω^ι)` of the chosen set under the belief it was chosen on
     /// (`Perceive`; for the trace).
     pub mutual_information: f64,
+    /// The optimum of equation (8) on the same belief and candidates, by
+    /// brute force (`Perceive` of a robot run with `--audit-optimal`; NaN
+    /// otherwise): the experiment's measured greedy / optimal ratio.
+    pub optimal_mutual_information: f64,
     /// `H(b)` of the belief after all of the previous step's updates (`Act`
     /// and `Bye`; NaN before the first step of the run). It completes the
     /// previous step's trace record.
@@ -376,6 +383,7 @@ impl RobotRequest {
             uav_ids: [0; MAX_UAVS_PER_REQUEST],
             fingerprint: 0,
             mutual_information: 0.0,
+            optimal_mutual_information: f64::NAN,
             entropy: f64::NAN,
         }
     }
@@ -711,6 +719,49 @@ pub struct RosterEntry {
     pub patrol: PatrolWire,
 }
 
+/// The robot's belief `b_t` (after all of step `t - 1`'s updates), published
+/// on [`ROBOT_BELIEF`] just before the `Act` of step `t`.
+#[derive(Clone, Copy, Debug, ZeroCopySend)]
+#[repr(C)]
+#[type_name("ap.BeliefSnapshot.v1")]
+pub struct BeliefSnapshot {
+    /// The episode.
+    pub episode: u64,
+    /// The step `t` of the belief `b_t`.
+    pub step: u64,
+    /// How many entries of `belief` are used (the grid's cells).
+    pub n_cells: u32,
+    /// Reserved (zero).
+    pub reserved: u32,
+    /// `H(b_t)`, nats.
+    pub entropy: f64,
+    /// `b_t(s)` (single precision: it is for display).
+    pub belief: [f32; MAX_CELLS],
+}
+
+impl BeliefSnapshot {
+    /// The snapshot of `belief` (extra cells past [`MAX_CELLS`] are dropped).
+    pub fn of(episode: u64, step: u64, belief: &[f64], entropy: f64) -> Self {
+        let mut out = BeliefSnapshot {
+            episode,
+            step,
+            n_cells: belief.len().min(MAX_CELLS) as u32,
+            reserved: 0,
+            entropy,
+            belief: [0.0; MAX_CELLS],
+        };
+        for (slot, &p) in out.belief.iter_mut().zip(belief) {
+            *slot = p as f32;
+        }
+        out
+    }
+
+    /// The cells in use.
+    pub fn cells(&self) -> &[f32] {
+        &self.belief[..(self.n_cells as usize).min(MAX_CELLS)]
+    }
+}
+
 /// The orchestrator's request to one UAV: report on the true cell.
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
@@ -899,6 +950,39 @@ pub fn roster_updates_service(
                 IpcErrorKind::Other
             };
             IpcError::from_iox(&format!("opening service {ROSTER_UPDATES}"), e).with_kind(kind)
+        }),
+    }
+}
+
+/// The belief stream for the live view ([`ROBOT_BELIEF`]): only the latest
+/// snapshot matters, so the buffer is one sample that overflows safely.
+pub fn robot_belief_service(
+    node: &Node<ipc::Service>,
+    capacity: Capacity,
+    open: Open,
+) -> Result<PubSubService<BeliefSnapshot>, IpcError> {
+    let builder = node
+        .service_builder(&service_name(ROBOT_BELIEF)?)
+        .publish_subscribe::<BeliefSnapshot>();
+    match open {
+        Open::Create => builder
+            .max_publishers(1)
+            .max_subscribers(2)
+            .max_nodes(capacity.nodes())
+            .subscriber_max_buffer_size(1)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .create()
+            .map_err(|e: PublishSubscribeCreateError| {
+                IpcError::from_iox(&format!("creating service {ROBOT_BELIEF}"), e)
+            }),
+        Open::Existing => builder.open().map_err(|e: PublishSubscribeOpenError| {
+            let kind = if matches!(e, PublishSubscribeOpenError::DoesNotExist) {
+                IpcErrorKind::NotFound
+            } else {
+                IpcErrorKind::Other
+            };
+            IpcError::from_iox(&format!("opening service {ROBOT_BELIEF}"), e).with_kind(kind)
         }),
     }
 }
