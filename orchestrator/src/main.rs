@@ -18,6 +18,7 @@ mod cleanup;
 mod experiment;
 mod run;
 mod simulate;
+#[allow(dead_code)]
 mod watch;
 
 use cli::{Cli, Command, ScenarioArgs};
