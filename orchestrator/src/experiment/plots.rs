@@ -25,7 +25,8 @@ pub struct MapFigure {
     pub obstacles: Vec<usize>,
     pub goal: usize,
     pub start: usize,
-    /// Each patrol ring's cells in patrol order (UAV ids on it in `ring_uavs`).
+    /// Each patrol ring's cells in patrol order (UAV ids on it in `ring_uavs`);
+    /// a one-cell ring is drawn as a hovering position.
     pub rings: Vec<Vec<usize>>,
     pub ring_uavs: Vec<Vec<u32>>,
 }
@@ -499,7 +500,7 @@ where
             .map(|&c| cell_center(map, grid, cell, c))
             .collect();
         if points.len() == 1 {
-            root.draw(&Circle::new(points[0], cell / 5, color.stroke_width(3)))?;
+            root.draw(&Circle::new(points[0], cell / 3, color.stroke_width(3)))?;
             continue;
         }
         if let Some(&first) = points.first() {
@@ -709,7 +710,10 @@ where
             many => format!("UAVs {}", id_ranges(many)),
         };
         root.draw(&Text::new(
-            format!("ring {} ({} cells): {ids}", i + 1, ring.len()),
+            match ring.as_slice() {
+                [cell] => format!("hovering over cell {cell}: {ids}"),
+                _ => format!("ring {} ({} cells): {ids}", i + 1, ring.len()),
+            },
             (x + 52, y),
             label.clone(),
         ))?;
@@ -1089,7 +1093,9 @@ mod tests {
 
     #[test]
     fn degenerate_inputs_still_draw() {
-        let (map, mut policies) = synthetic();
+        let (mut map, mut policies) = synthetic();
+        map.rings.push(vec![27]);
+        map.ring_uavs.push(vec![12]);
         policies.truncate(2);
         policies[0].visits = vec![0; 3];
         policies[0].entropy.clear();
