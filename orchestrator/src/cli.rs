@@ -32,6 +32,12 @@ pub enum Command {
     Experiment(crate::experiment::Args),
     /// Remove what crashed processes of a run left in shared memory.
     Cleanup(CleanupArgs),
+    /// Latency benchmarks, with iceoryx2 and Unix-socket baselines measured
+    /// in the same run.
+    Bench(crate::bench::BenchArgs),
+    /// The other end of a benchmark ping-pong (started by `bench`).
+    #[command(hide = true)]
+    BenchPeer(crate::bench::PeerArgs),
 }
 
 /// What `run` and `simulate` share: the experiment and its output.

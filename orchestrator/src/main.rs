@@ -53,6 +53,8 @@ fn run() -> anyhow::Result<ExitCode> {
         Some(Command::Run(args)) => run::run(&args),
         Some(Command::Experiment(args)) => experiment::run(&args),
         Some(Command::Cleanup(args)) => cleanup::run(&args),
+        Some(Command::Bench(args)) => bench::run(&args),
+        Some(Command::BenchPeer(args)) => bench::run_peer(&args),
         None => run::run(&cli::RunArgs::default()),
     }
 }

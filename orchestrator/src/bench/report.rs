@@ -1,0 +1,286 @@
+//! The benchmark's results: percentiles of each measurement, printed as a
+//! table and written as CSV and JSON.
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::Context;
+use hdrhistogram::Histogram;
+use serde::Serialize;
+
+/// The machine a benchmark ran on.
+#[derive(Clone, Debug, Serialize)]
+pub struct Machine {
+    /// CPUs this process may use.
+    pub cpus: usize,
+    /// The CPU model (`/proc/cpuinfo`).
+    pub cpu_model: String,
+    /// The kernel release.
+    pub kernel: String,
+}
+
+impl Machine {
+    /// This machine.
+    pub fn here() -> Machine {
+        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let cpu_model = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|info| {
+                info.lines()
+                    .find(|l| l.starts_with("model name"))
+                    .and_then(|l| l.split_once(':'))
+                    .map(|(_, v)| v.trim().to_string())
+            })
+            .unwrap_or_else(|| "unknown".to_string());
+        let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
+            .map(|s| s.trim().to_string())
+            .unwrap_or_else(|_| "unknown".to_string());
+        Machine {
+            cpus,
+            cpu_model,
+            kernel,
+        }
+    }
+}
+
+/// One measurement's distribution, in microseconds.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Row {
+    /// What was measured (a short key, e.g. `iceoryx2-rtt`).
+    pub name: String,
+    /// A sentence for the table.
+    pub what: String,
+    /// Samples.
+    pub count: u64,
+    /// Median.
+    pub p50_us: f64,
+    /// 90th percentile.
+    pub p90_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// 99.9th percentile.
+    pub p999_us: f64,
+    /// Largest sample.
+    pub max_us: f64,
+    /// Mean.
+    pub mean_us: f64,
+}
+
+impl Row {
+    /// The percentiles of `hist` (nanoseconds).
+    pub fn from_histogram(name: &str, what: &str, hist: &Histogram<u64>) -> Row {
+        let us = |ns: u64| ns as f64 / 1e3;
+        let empty = hist.is_empty();
+        let q = |q: f64| {
+            if empty {
+                0.0
+            } else {
+                us(hist.value_at_quantile(q))
+            }
+        };
+        Row {
+            name: name.to_string(),
+            what: what.to_string(),
+            count: hist.len(),
+            p50_us: q(0.5),
+            p90_us: q(0.9),
+            p99_us: q(0.99),
+            p999_us: q(0.999),
+            max_us: if empty { 0.0 } else { us(hist.max()) },
+            mean_us: if empty { 0.0 } else { hist.mean() / 1e3 },
+        }
+    }
+}
+
+/// A ratio of two medians (e.g. the step's IPC to three raw round trips).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Ratio {
+    /// A short key.
+    pub name: String,
+    /// A sentence for the table.
+    pub what: String,
+    /// The ratio.
+    pub value: f64,
+    /// The target it is compared with, if any (the ratio must be at most
+    /// this).
+    pub target: Option<f64>,
+}
+
+/// Everything a benchmark run measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    /// The machine.
+    pub machine: Machine,
+    /// The waiting discipline of every receive path.
+    pub wait: String,
+    /// The CPU placement of the processes.
+    pub placement: String,
+    /// Round trips per baseline (after the warm-up).
+    pub round_trips: u64,
+    /// Warm-up round trips (not recorded).
+    pub warmup: u64,
+    /// Bytes of a request / a reply.
+    pub request_bytes: usize,
+    /// Bytes of a reply.
+    pub reply_bytes: usize,
+    /// The distributions.
+    pub rows: Vec<Row>,
+    /// Ratios of medians.
+    pub ratios: Vec<Ratio>,
+    /// Anything the reader needs to know (a missed target, a skipped part).
+    pub notes: Vec<String>,
+}
+
+/// The CSV header: one line per row.
+pub const CSV_HEADER: &str =
+    "name,count,p50_us,p90_us,p99_us,p999_us,max_us,mean_us,wait,placement";
+
+impl Report {
+    /// The table printed on stdout.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let m = &self.machine;
+        s.push_str(&format!(
+            "orchestrator bench: {}, {} CPU(s), Linux {}\n",
+            m.cpu_model, m.cpus, m.kernel
+        ));
+        s.push_str(&format!(
+            "placement {}, wait {}; baselines: {} round trips after {} warm-up; request {} B, reply {} B\n",
+            self.placement,
+            self.wait,
+            self.round_trips,
+            self.warmup,
+            self.request_bytes,
+            self.reply_bytes
+        ));
+        let width = self
+            .rows
+            .iter()
+            .map(|r| r.what.len())
+            .chain(self.ratios.iter().map(|r| r.what.len()))
+            .max()
+            .unwrap_or(0)
+            .max(11);
+        s.push_str(&format!(
+            "{:<width$} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10}\n",
+            "latency (us)", "count", "p50", "p90", "p99", "p99.9", "max"
+        ));
+        for r in &self.rows {
+            s.push_str(&format!(
+                "{:<width$} {:>8} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2}\n",
+                r.what, r.count, r.p50_us, r.p90_us, r.p99_us, r.p999_us, r.max_us
+            ));
+        }
+        if !self.ratios.is_empty() {
+            s.push_str(&format!("{:<width$} {:>8}\n", "ratio of medians", "value"));
+            for r in &self.ratios {
+                let verdict = match r.target {
+                    Some(t) if r.value <= t => format!("  (target <= {t}: met)"),
+                    Some(t) => format!("  (target <= {t}: MISSED)"),
+                    None => String::new(),
+                };
+                s.push_str(&format!("{:<width$} {:>8.2}{verdict}\n", r.what, r.value));
+            }
+        }
+        for note in &self.notes {
+            s.push_str(&format!("note: {note}\n"));
+        }
+        s
+    }
+
+    /// The rows as CSV (with [`CSV_HEADER`]).
+    pub fn csv(&self) -> String {
+        let mut s = String::from(CSV_HEADER);
+        s.push('\n');
+        for r in &self.rows {
+            s.push_str(&format!(
+                "{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{},{}\n",
+                r.name,
+                r.count,
+                r.p50_us,
+                r.p90_us,
+                r.p99_us,
+                r.p999_us,
+                r.max_us,
+                r.mean_us,
+                self.wait,
+                self.placement
+            ));
+        }
+        s
+    }
+
+    /// Writes `bench.csv` and `bench.json` into `dir` (created if needed).
+    pub fn write_files(&self, dir: &Path) -> anyhow::Result<()> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating the output folder {}", dir.display()))?;
+        let csv = dir.join("bench.csv");
+        std::fs::write(&csv, self.csv()).with_context(|| format!("writing {}", csv.display()))?;
+        let json = dir.join("bench.json");
+        let mut file =
+            std::fs::File::create(&json).with_context(|| format!("writing {}", json.display()))?;
+        serde_json::to_writer_pretty(&mut file, self)
+            .with_context(|| format!("writing {}", json.display()))?;
+        writeln!(file).with_context(|| format!("writing {}", json.display()))?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report() -> Report {
+        let mut h = Histogram::<u64>::new_with_bounds(1, 1_000_000_000, 3).unwrap();
+        for ns in 1..=1000u64 {
+            h.record(ns * 1000).unwrap();
+        }
+        Report {
+            machine: Machine::here(),
+            wait: "blocking".into(),
+            placement: "unpinned".into(),
+            round_trips: 1000,
+            warmup: 100,
+            request_bytes: 1,
+            reply_bytes: 2,
+            rows: vec![Row::from_histogram("x-rtt", "x round trip", &h)],
+            ratios: vec![Ratio {
+                name: "r".into(),
+                what: "a ratio".into(),
+                value: 2.0,
+                target: Some(1.5),
+            }],
+            notes: vec!["a note".into()],
+        }
+    }
+
+    #[test]
+    fn percentiles_in_microseconds() {
+        let r = &report().rows[0];
+        assert_eq!(r.count, 1000);
+        assert!((r.p50_us - 500.0).abs() < 1.0, "{}", r.p50_us);
+        assert!((r.max_us - 1000.0).abs() < 1.0, "{}", r.max_us);
+        assert!(r.p50_us <= r.p90_us && r.p90_us <= r.p99_us && r.p99_us <= r.p999_us);
+    }
+
+    #[test]
+    fn table_csv_and_json_are_well_formed() {
+        let report = report();
+        let table = report.table();
+        assert!(table.contains("x round trip"));
+        assert!(table.contains("MISSED"));
+        let csv = report.csv();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines[0], CSV_HEADER);
+        assert_eq!(lines.len(), 2);
+        assert_eq!(lines[1].split(',').count(), CSV_HEADER.split(',').count());
+        let dir = std::env::temp_dir().join(format!("ap-bench-report-{}", std::process::id()));
+        report.write_files(&dir).unwrap();
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("bench.json")).unwrap())
+                .unwrap();
+        assert_eq!(json["rows"][0]["name"], "x-rtt");
+        assert_eq!(std::fs::read_to_string(dir.join("bench.csv")).unwrap(), csv);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
