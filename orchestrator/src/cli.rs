@@ -91,6 +91,11 @@ pub struct RunArgs {
     /// watch and attach UAVs.
     #[arg(long, value_parser = parse_duration)]
     pub step_interval: Option<Duration>,
+    /// Draw the live view after every step: the grid, the robot's true cell,
+    /// its belief, the UAVs, the ones asked and the budget spent. Paces the
+    /// run at 500ms per step unless `--step-interval` says otherwise.
+    #[arg(long)]
+    pub watch: bool,
     /// Largest swarm the run accepts (scenario UAVs plus attached ones).
     #[arg(long, default_value_t = 256)]
     pub max_uavs: usize,
@@ -115,6 +120,14 @@ pub struct RunArgs {
     pub no_uavs: bool,
 }
 
+impl RunArgs {
+    /// The wait between steps: `--step-interval`, or 500ms when watching.
+    pub fn pacing(&self) -> Option<Duration> {
+        self.step_interval
+            .or(self.watch.then(|| Duration::from_millis(500)))
+    }
+}
+
 impl Default for RunArgs {
     fn default() -> Self {
         RunArgs {
@@ -122,6 +135,7 @@ impl Default for RunArgs {
             experiment: ExperimentArgs::default(),
             episodes: 1,
             step_interval: None,
+            watch: false,
             max_uavs: 256,
             max_requests_per_step: 2,
             uav_deadline: Duration::from_secs(10),

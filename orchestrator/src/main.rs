@@ -18,7 +18,6 @@ mod cleanup;
 mod experiment;
 mod run;
 mod simulate;
-#[allow(dead_code)]
 mod watch;
 
 use cli::{Cli, Command, ScenarioArgs};

@@ -22,14 +22,17 @@ use shared::episode::{StepRecord, Transition, World};
 use shared::grid::{self, Action, GridWorld};
 use shared::ipc::os::{DeathWatch, ShutdownSignal, send_signal};
 use shared::ipc::{
-    self, Active, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Capacity, IpcErrorKind,
-    Namespace, ObserveReply, ObserveRequest, Open, OrchestratorReply, PatrolKind, PatrolWire,
-    Pending, Refusal, ReplyKind, RequestKind, RobotRequest, RosterChange, RosterEntry, SensorWire,
-    Wake,
+    self, Active, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, BeliefSnapshot, Capacity,
+    IpcErrorKind, Namespace, ObserveReply, ObserveRequest, Open, OrchestratorReply, PatrolKind,
+    PatrolWire, Pending, Refusal, ReplyKind, RequestKind, RobotRequest, RosterChange, RosterEntry,
+    SensorWire, Wake,
 };
 use shared::limits::MAX_UAVS_PER_REQUEST;
 use shared::scenario::{Patrol, Scenario};
 use shared::select::fits;
+use std::io::IsTerminal;
+
+use crate::watch;
 
 use crate::cli::RunArgs;
 
@@ -185,6 +188,17 @@ fn serve_run(
         }
         None => None,
     };
+    // The live view: the robot publishes its belief only if this exists.
+    let watch = if args.watch {
+        let service = ipc::robot_belief_service(&node, capacity, Open::Create)?;
+        let subscriber = service
+            .subscriber_builder()
+            .create()
+            .map_err(|e| ipc::IpcError::from_iox("subscribing to the robot's belief", e))?;
+        Some((subscriber, service))
+    } else {
+        None
+    };
     let child_output = match &hooks.child_log {
         Some(path) => Some(
             std::fs::OpenOptions::new()
@@ -198,6 +212,7 @@ fn serve_run(
     let mut run = Run {
         args,
         hooks,
+        watch: watch.as_ref().map(|(subscriber, _)| subscriber),
         child_output,
         collected: Vec::new(),
         current_steps: Vec::new(),
@@ -303,6 +318,9 @@ impl Ports {
 struct Attached {
     pid: u32,
     cost: f64,
+    /// Where it is at each step, and its view's side (for the live view).
+    patrol: PatrolWire,
+    fov: usize,
     client: ipc::Client<ObserveRequest, ObserveReply>,
     notifier: ipc::Notifier,
     _services: (
@@ -387,6 +405,8 @@ struct OpenRecord {
 struct Run<'a> {
     args: &'a RunArgs,
     hooks: &'a Hooks,
+    /// The robot's belief stream, when watching (`--watch`).
+    watch: Option<&'a ipc::Subscriber<BeliefSnapshot>>,
     /// Where the children write, if not to the terminal.
     child_output: Option<File>,
     /// Finished episodes ([`Hooks::collect`]).
@@ -858,6 +878,8 @@ impl<'a> Run<'a> {
             Attached {
                 pid: a.pid,
                 cost: a.cost,
+                patrol,
+                fov: a.sensor.fov as usize,
                 client,
                 notifier,
                 _services: (observe, inbox),
@@ -1042,6 +1064,11 @@ impl<'a> Run<'a> {
     fn close_record(&mut self, entropy: f64) -> anyhow::Result<()> {
         if let Some(mut open) = self.record.take() {
             open.record.entropy = entropy;
+            // A record closed without the robot (the run was cut short) has
+            // no belief to show.
+            if self.watch.is_some() && !entropy.is_nan() {
+                self.show(&open);
+            }
             if self.hooks.collect {
                 let refusals = open.ledger.iter().filter(|r| !r.granted).count() as u32;
                 self.current_steps.push(CollectedStep {
@@ -1068,6 +1095,70 @@ impl<'a> Run<'a> {
             }
         }
         Ok(())
+    }
+
+    /// Draws the live view of a finished step: the robot's true cell after
+    /// the move, its belief after all of the step's updates, the UAVs at
+    /// their step-`t` positions and the ones asked.
+    fn show(&self, open: &OpenRecord) {
+        let Some(subscriber) = self.watch else {
+            return;
+        };
+        // Only the newest snapshot counts (the buffer holds one).
+        let mut belief = None;
+        while let Ok(Some(sample)) = subscriber.receive() {
+            belief = Some(*sample);
+        }
+        let r = &open.record;
+        let belief: Vec<f64> = match belief {
+            Some(b) if b.episode == open.episode && b.step == r.t as u64 + 1 => {
+                b.cells().iter().map(|&p| f64::from(p)).collect()
+            }
+            // The robot's snapshot of this step is not there (the step ended
+            // the episode): show none rather than a stale one.
+            _ => vec![0.0; self.grid.n_cells()],
+        };
+        let uavs = self
+            .uavs
+            .iter()
+            .filter_map(|(&id, uav)| {
+                let center = uav.patrol.position(r.t as u64)?;
+                let asked = r.asked.iter().position(|&a| a == id);
+                Some(watch::UavFrame {
+                    id,
+                    center,
+                    view: grid::uav_view_on(self.grid.width(), self.grid.height(), center, uav.fov),
+                    asked: asked.is_some(),
+                    reading: asked.and_then(|k| r.readings.get(k).copied().flatten()),
+                })
+            })
+            .collect();
+        let frame = watch::Frame {
+            episode: open.episode,
+            t: r.t as u64,
+            horizon: self.grid.scenario().horizon as u64,
+            action: Some(r.action),
+            true_cell: r.next_cell,
+            width: self.grid.width(),
+            height: self.grid.height(),
+            obstacles: self.grid.scenario().map.obstacles.clone(),
+            goal: self.grid.goal(),
+            belief,
+            uavs,
+            budget: self.budget,
+            spent: r.spent,
+            return_so_far: self.world.as_ref().map_or(0.0, World::discounted_reward),
+            entropy: r.entropy,
+        };
+        let color = std::io::stdout().is_terminal();
+        let mut out = std::io::stdout().lock();
+        let _ = write!(
+            out,
+            "{}{}",
+            watch::clear_and_home(),
+            watch::render(&frame, color)
+        );
+        let _ = out.flush();
     }
 
     fn act(
@@ -1157,7 +1248,7 @@ impl<'a> Run<'a> {
             ledger: Vec::new(),
             missing: Vec::new(),
         });
-        match self.args.step_interval {
+        match self.args.pacing() {
             Some(interval) => {
                 let at = self
                     .last_release

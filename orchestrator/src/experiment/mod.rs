@@ -28,8 +28,6 @@ use crate::cli::{ExperimentArgs, RunArgs};
 use crate::run::{self, CollectedEpisode, Hooks};
 
 pub mod arms;
-// The stub draws nothing yet.
-#[allow(dead_code)]
 pub mod plots;
 pub mod summary;
 
