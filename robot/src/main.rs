@@ -18,8 +18,8 @@ use shared::episode::{self, Robot};
 use shared::grid::{self, GridWorld};
 use shared::ipc::os::{PidWatch, ShutdownSignal};
 use shared::ipc::{
-    self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply, ReplyKind, RequestKind,
-    RobotRequest, RosterChange, RosterEntry, Wake,
+    self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply, ReplyKind,
+    RequestKind, RobotRequest, RosterChange, RosterEntry, Wake,
 };
 use shared::limits::MAX_UAVS_PER_REQUEST;
 use shared::pbvi::Policy;
@@ -492,8 +492,7 @@ impl Link<'_> {
             && let Ok(sample) = publisher.loan_uninit()
         {
             let belief = robot.belief();
-            let snapshot =
-                BeliefSnapshot::of(episode, t, belief.as_slice(), self.last_entropy);
+            let snapshot = BeliefSnapshot::of(episode, t, belief.as_slice(), self.last_entropy);
             let _ = sample.write_payload(snapshot).send();
         }
     }
@@ -530,7 +529,9 @@ impl Link<'_> {
             match robot.optimal_mutual_information(&candidates, budget) {
                 Ok(v) => request.optimal_mutual_information = v,
                 Err(e) => {
-                    eprintln!("robot: --audit-optimal skipped from episode {episode} step {t}: {e}");
+                    eprintln!(
+                        "robot: --audit-optimal skipped from episode {episode} step {t}: {e}"
+                    );
                     self.audit_failed = true;
                 }
             }

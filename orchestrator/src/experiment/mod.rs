@@ -66,6 +66,10 @@ pub struct Args {
     /// No progress bar and no table (the files are still written).
     #[arg(long)]
     pub quiet: bool,
+    /// Name the arms' runs (iceoryx2 namespaces) PREFIX-0, PREFIX-1, ...;
+    /// default: exp<process id>.
+    #[arg(long, value_name = "PREFIX")]
+    pub namespace: Option<String>,
     /// Do not draw the figures.
     #[arg(long)]
     pub no_figures: bool,
@@ -247,7 +251,12 @@ fn run_arm(
 ) -> anyhow::Result<Option<Vec<CollectedEpisode>>> {
     let run_args = RunArgs {
         // One namespace per arm and study, so studies can run side by side.
-        namespace: format!("exp{}-{index}", std::process::id()),
+        namespace: format!(
+            "{}-{index}",
+            args.namespace
+                .clone()
+                .unwrap_or_else(|| format!("exp{}", std::process::id()))
+        ),
         experiment: ExperimentArgs {
             scenario: args.scenario.clone(),
             policy: arm.policy,
