@@ -19,6 +19,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
+use shared::belief::Belief;
 use shared::grid::GridWorld;
 use shared::ipc::os::ShutdownSignal;
 use shared::scenario::{Patrol, Scenario};
@@ -156,6 +157,8 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             logs.display()
         );
     }
+    // H(b_0): the robot's initial belief is the model's.
+    let initial_entropy = Belief::initial(grid.pomdp()).entropy();
     let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
     let mut results = Vec::with_capacity(arms.len());
     for (i, arm) in arms.iter().enumerate() {
@@ -176,6 +179,8 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             arm.budget,
             &episodes,
             grid.n_cells(),
+            &scenario.map.obstacles,
+            initial_entropy,
         );
         results.push(ArmResult {
             arm: arm.clone(),
@@ -320,6 +325,7 @@ fn comparisons(results: &[ArmResult]) -> Vec<Paired> {
         ("greedy-2", "random-2"),
         ("greedy-1", "random-1"),
         ("greedy-1", "none"),
+        ("greedy-1", "random-2"),
         ("random-2", "none"),
         ("greedy-2", "greedy-1"),
     ];
@@ -449,8 +455,14 @@ fn render_table(
     let mut t = String::new();
     let _ = writeln!(
         t,
-        "\nDiscounted return over {} run(s) per arm, seed {} (mean ± standard error; entropy in nats, after all of step t's updates, over the runs still going)\n",
-        args.runs, args.seed
+        "\nDiscounted return over {} run(s) per arm, seed {} (mean ± standard error). H(t): mean belief entropy in nats after all of the t-th step's updates, over the runs still going (H(0) = {:.3}).\n",
+        args.runs,
+        args.seed,
+        results
+            .first()
+            .and_then(|r| r.summary.entropy_curve.first())
+            .copied()
+            .unwrap_or(f64::NAN)
     );
     let header = [
         "arm",
@@ -459,6 +471,7 @@ fn render_table(
         "SD",
         "goal%",
         "steps",
+        "obst%",
         "H(t=1)",
         "H(t=5)",
         "H(t=10)",
@@ -479,6 +492,7 @@ fn render_table(
             format!("{:.3}", s.sd_return),
             format!("{:.1}", 100.0 * s.goal_rate),
             format!("{:.2}", s.mean_steps),
+            format!("{:.2}", 100.0 * s.obstacle_share),
         ];
         row.extend(s.entropy_at.iter().map(|h| opt(*h, 3)));
         row.extend([
@@ -546,8 +560,9 @@ fn render_table(
 
 /// The summary as CSV: one row per arm.
 fn summary_csv(results: &[ArmResult]) -> String {
-    let mut out =
-        String::from("arm,policy,budget,runs,mean_return,se_return,sd_return,goal_rate,mean_steps");
+    let mut out = String::from(
+        "arm,policy,budget,runs,mean_return,se_return,sd_return,goal_rate,mean_steps,obstacle_share",
+    );
     for t in ENTROPY_STEPS {
         let _ = write!(out, ",entropy_t{t}");
     }
@@ -557,7 +572,7 @@ fn summary_csv(results: &[ArmResult]) -> String {
         let s = &r.summary;
         let _ = write!(
             out,
-            "{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{}",
             csv_field(&s.arm),
             csv_field(&s.policy),
             s.budget,
@@ -566,7 +581,8 @@ fn summary_csv(results: &[ArmResult]) -> String {
             s.se_return,
             s.sd_return,
             s.goal_rate,
-            s.mean_steps
+            s.mean_steps,
+            s.obstacle_share
         );
         for h in &s.entropy_at {
             let _ = write!(out, ",{}", o(*h));

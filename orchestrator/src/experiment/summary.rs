@@ -6,7 +6,10 @@ use shared::stats::{Summary, paired_difference};
 
 use crate::run::CollectedEpisode;
 
-/// The steps at which the tables report the mean belief entropy.
+/// The steps at which the tables report the mean belief entropy. Steps count
+/// from 1 here, as in scenario.md: the entropy "at t" is that of the belief
+/// after all of the t-th step's updates, `H(b_t)` (the trace's step `t - 1`),
+/// and `H(b_0)` is the initial belief's (ln 64 for the paper).
 pub const ENTROPY_STEPS: [usize; 4] = [1, 5, 10, 20];
 
 /// The mutual information below which a step's greedy / optimal ratio is not
@@ -25,8 +28,7 @@ pub struct RunRow {
     pub spent: f64,
     pub refusals: u32,
     pub missing: u64,
-    /// `H(b)` after all of step t's updates, t in [`ENTROPY_STEPS`] (None:
-    /// the run ended before).
+    /// `H(b_t)`, t in [`ENTROPY_STEPS`] (None: the run ended before).
     pub entropy: Vec<Option<f64>>,
 }
 
@@ -46,7 +48,8 @@ pub struct ArmSummary {
     /// Mean entropy at [`ENTROPY_STEPS`], over the runs still going (None:
     /// no run got there).
     pub entropy_at: Vec<Option<f64>>,
-    /// Mean entropy after step t, t = 0, 1, ... (for the figure).
+    /// Mean `H(b_t)`, t = 0, 1, ... over the runs still going at t (for the
+    /// figure); t = 0 is the initial belief.
     pub entropy_curve: Vec<f64>,
     /// UAVs asked per step (granted requests only).
     pub uavs_per_step: f64,
@@ -71,6 +74,8 @@ pub struct ArmSummary {
     pub mi_ratio_steps: usize,
     /// Visits per cell (true cells `s_t`, and the final cell of each run).
     pub visits: Vec<u64>,
+    /// The share of those visits on obstacle cells.
+    pub obstacle_share: f64,
 }
 
 /// A paired comparison of two arms on the same seeds.
@@ -102,19 +107,22 @@ pub fn run_rows(arm: &str, episodes: &[CollectedEpisode]) -> Vec<RunRow> {
             missing: e.missing,
             entropy: ENTROPY_STEPS
                 .iter()
-                .map(|&t| e.steps.get(t).map(|s| s.record.entropy))
+                .map(|&t| e.steps.get(t - 1).map(|s| s.record.entropy))
                 .collect(),
         })
         .collect()
 }
 
-/// Summarises one arm's runs on a grid of `n_cells` cells.
+/// Summarises one arm's runs on a grid of `n_cells` cells whose initial
+/// belief has entropy `initial_entropy`.
 pub fn summarise(
     arm: &str,
     policy: &str,
     budget: f64,
     episodes: &[CollectedEpisode],
     n_cells: usize,
+    obstacles: &[usize],
+    initial_entropy: f64,
 ) -> ArmSummary {
     let returns: Vec<f64> = episodes.iter().map(|e| e.discounted_return).collect();
     let r = Summary::of(&returns);
@@ -146,10 +154,8 @@ pub fn summarise(
             *v += 1;
         }
     }
-    let entropy_curve: Vec<f64> = sums
-        .iter()
-        .zip(&counts)
-        .map(|(s, &c)| s / c as f64)
+    let entropy_curve: Vec<f64> = std::iter::once(initial_entropy)
+        .chain(sums.iter().zip(&counts).map(|(s, &c)| s / c as f64))
         .collect();
     let ratios: Vec<f64> = all_steps()
         .filter_map(|s| {
@@ -158,7 +164,14 @@ pub fn summarise(
                 .map(|opt| s.record.mutual_information / opt)
         })
         .collect();
+    let total_visits: u64 = visits.iter().sum();
+    let on_obstacles: u64 = obstacles.iter().filter_map(|&c| visits.get(c)).sum();
     ArmSummary {
+        obstacle_share: if total_visits == 0 {
+            0.0
+        } else {
+            on_obstacles as f64 / total_visits as f64
+        },
         arm: arm.to_string(),
         policy: policy.to_string(),
         budget,
@@ -283,27 +296,29 @@ mod tests {
             ),
             episode(1, 3.0, vec![step(0, 0, 0, &[], 4.0)], false),
         ];
-        let s = summarise("greedy-2", "greedy", 2.0, &eps, 4);
+        let s = summarise("greedy-2", "greedy", 2.0, &eps, 4, &[1], 5.0);
         assert_eq!(s.runs, 2);
         assert_eq!(s.mean_return, 2.0);
         assert_eq!(s.goal_rate, 0.5);
         assert_eq!(s.mean_steps, 1.5);
-        // Entropy after step 0 averages both runs; after step 1 only the one
-        // still going.
-        assert_eq!(s.entropy_curve, vec![3.0, 1.0]);
-        assert_eq!(s.entropy_at, vec![Some(1.0), None, None, None]);
+        // H(b_0), then H(b_1) over both runs, H(b_2) over the one still
+        // going.
+        assert_eq!(s.entropy_curve, vec![5.0, 3.0, 1.0]);
+        assert_eq!(s.entropy_at, vec![Some(3.0), None, None, None]);
         assert_eq!(s.uavs_per_step, 1.0);
         assert_eq!(s.max_uavs, 2);
         assert_eq!(s.max_spent, 2.0);
         // s_0 of both runs at cell 0, s_1 = 1 and the final cells 2 and 0.
         assert_eq!(s.visits, vec![3, 1, 1, 0]);
+        assert_eq!(s.obstacle_share, 0.2);
         // Ratios: 0.5, 1.0, 0.0 (the empty set at a positive optimum).
         assert_eq!(s.mi_ratio_steps, 3);
         assert_eq!(s.mi_ratio_min, Some(0.0));
         assert_eq!(s.mi_ratio_mean, Some(0.5));
         let rows = run_rows("greedy-2", &eps);
         assert_eq!(rows[0].uavs_asked, 3);
-        assert_eq!(rows[1].entropy, vec![None, None, None, None]);
+        assert_eq!(rows[0].entropy, vec![Some(2.0), None, None, None]);
+        assert_eq!(rows[1].entropy, vec![Some(4.0), None, None, None]);
     }
 
     #[test]
