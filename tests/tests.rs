@@ -90,6 +90,10 @@ fn bad_command_line_input_exits_with_code_2() {
         (vec!["run", "--budget", "-1"], "not a budget"),
         (vec!["run", "--namespace", "no/slash"], "namespace"),
         (vec!["simulate", "--budget", "-1"], "not a budget"),
+        (vec!["experiment", "--arms", "greedy-x"], "unknown arm 'greedy-x'"),
+        (vec!["experiment", "--arms", "none,none"], "listed twice"),
+        (vec!["experiment", "--beta-sweep", "0,-1"], "not a cost exponent"),
+        (vec!["experiment", "--runs", "0"], "--runs"),
     ] {
         let mut p = Proc::start("orchestrator", &args, None);
         let (status, _) = p.wait();
