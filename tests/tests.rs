@@ -90,9 +90,15 @@ fn bad_command_line_input_exits_with_code_2() {
         (vec!["run", "--budget", "-1"], "not a budget"),
         (vec!["run", "--namespace", "no/slash"], "namespace"),
         (vec!["simulate", "--budget", "-1"], "not a budget"),
-        (vec!["experiment", "--arms", "greedy-x"], "unknown arm 'greedy-x'"),
+        (
+            vec!["experiment", "--arms", "greedy-x"],
+            "unknown arm 'greedy-x'",
+        ),
         (vec!["experiment", "--arms", "none,none"], "listed twice"),
-        (vec!["experiment", "--beta-sweep", "0,-1"], "not a cost exponent"),
+        (
+            vec!["experiment", "--beta-sweep", "0,-1"],
+            "not a cost exponent",
+        ),
         (vec!["experiment", "--runs", "0"], "--runs"),
     ] {
         let mut p = Proc::start("orchestrator", &args, None);
@@ -719,4 +725,51 @@ fn an_experiment_is_reproducible() {
         let _ = std::fs::remove_dir_all(&out);
     }
     assert_eq!(tables[0], tables[1]);
+}
+
+// The live view: one frame per step, in plain text when the output is not a
+// terminal, showing the robot's belief (it reaches the orchestrator over the
+// belief service); the run ends cleanly.
+#[test]
+fn the_live_view_draws_every_step() {
+    let ns = namespace();
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--watch",
+            "--step-interval",
+            "1ms",
+            "--seed",
+            "4",
+        ],
+        Some(&ns),
+    );
+    let (status, stdout) = run.wait();
+    assert!(status.success(), "{}", run.stderr.join("\n"));
+    assert!(!stdout.contains('\u{1b}'), "escape codes in a pipe");
+    let frames: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.contains("belief   likeliest"))
+        .collect();
+    let steps: usize = stdout
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("episode 0: return ")
+                .and_then(|rest| rest.split(", ").nth(1))
+                .and_then(|s| s.strip_suffix(" steps"))
+                .and_then(|n| n.parse().ok())
+        })
+        .unwrap_or_else(|| panic!("no episode line:\n{stdout}"));
+    assert_eq!(frames.len(), steps, "{stdout}");
+    // The robot's belief arrived: the frames name a likeliest cell with a
+    // positive probability.
+    assert!(
+        frames.iter().all(|f| !f.contains(" 0%, true cell")),
+        "{frames:?}"
+    );
+    assert!(stdout.contains("spent this step"), "{stdout}");
+    assert!(shm_files(&ns).is_empty());
 }

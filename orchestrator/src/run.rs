@@ -1150,13 +1150,19 @@ impl<'a> Run<'a> {
             return_so_far: self.world.as_ref().map_or(0.0, World::discounted_reward),
             entropy: r.entropy,
         };
-        let color = std::io::stdout().is_terminal();
+        // A terminal gets colour and a redrawn screen; a pipe gets plain
+        // frames one after the other.
+        let terminal = std::io::stdout().is_terminal();
         let mut out = std::io::stdout().lock();
         let _ = write!(
             out,
             "{}{}",
-            watch::clear_and_home(),
-            watch::render(&frame, color)
+            if terminal {
+                watch::clear_and_home()
+            } else {
+                "\n"
+            },
+            watch::render(&frame, terminal)
         );
         let _ = out.flush();
     }

@@ -457,7 +457,6 @@ impl Link<'_> {
                 act.step = t;
                 act.action = action.index() as u32;
                 act.entropy = self.last_entropy;
-                self.publish_belief(&robot, episode, t);
                 let moved = match self.exchange(act, watch)? {
                     Ok(reply) => reply,
                     Err(end) => return Ok(end),
@@ -476,6 +475,7 @@ impl Link<'_> {
                     return Ok(end);
                 }
                 self.last_entropy = robot.belief().entropy();
+                self.publish_belief(&robot, episode, t + 1);
                 if moved.last_step != 0 {
                     break;
                 }
@@ -485,8 +485,9 @@ impl Link<'_> {
         }
     }
 
-    /// Publishes `b_t` for the live view, if the orchestrator watches (best
-    /// effort: a display must never stop the run).
+    /// Publishes `b_t` (the belief after all of step `t - 1`'s updates) for
+    /// the live view, if the orchestrator watches (best effort: a display
+    /// must never stop the run).
     fn publish_belief(&self, robot: &Robot<'_>, episode: u64, t: u64) {
         if let Some(publisher) = &self.ports.belief
             && let Ok(sample) = publisher.loan_uninit()

@@ -720,7 +720,8 @@ pub struct RosterEntry {
 }
 
 /// The robot's belief `b_t` (after all of step `t - 1`'s updates), published
-/// on [`ROBOT_BELIEF`] just before the `Act` of step `t`.
+/// on [`ROBOT_BELIEF`] as soon as step `t - 1` is complete (so before the
+/// next `Act`, also when step `t - 1` ended the episode).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
 #[type_name("ap.BeliefSnapshot.v1")]
