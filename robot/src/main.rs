@@ -47,7 +47,7 @@ struct Cli {
     #[arg(long, value_name = "FILE")]
     policy_file: Option<PathBuf>,
     /// Also compute the optimal subset's mutual information at every step
-    /// (brute force) and report it with each perception request, so that a
+    /// (exact, by branch and bound) and report it with each perception request, so that a
     /// run measures the greedy / optimal ratio. Costs time; for experiments.
     #[arg(long)]
     audit_optimal: bool,

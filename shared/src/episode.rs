@@ -224,16 +224,15 @@ impl<'p> Robot<'p> {
             .select(self.belief.as_slice(), candidates, budget, &mut rng)
     }
 
-    /// The optimum of equation (8) at step `t` on the current belief, by brute
-    /// force ([`crate::select::optimal_select`]): the reference against which
-    /// a run measures its policy's mutual information.
+    /// The optimum of equation (8) on the current belief, exact, by branch
+    /// and bound ([`crate::select::optimal_value`]): the reference against
+    /// which a run measures its policy's mutual information.
     pub fn optimal_mutual_information(
         &self,
         candidates: &[Candidate<'_>],
         budget: f64,
     ) -> Result<f64, SelectError> {
-        crate::select::optimal_select(self.belief.as_slice(), candidates, budget)
-            .map(|s| s.mutual_information)
+        crate::select::optimal_value(self.belief.as_slice(), candidates, budget)
     }
 
     /// Step 5: equation (4) with the readings `(source, reading)` received.

@@ -280,6 +280,19 @@ proptest! {
     }
 
     #[test]
+    fn branch_and_bound_finds_the_brute_force_optimum(seed in 0u64..1 << 40, n in 0usize..9, unit in any::<bool>()) {
+        let (b, sources) = instance(seed, n);
+        let mut r = rng(seed ^ 0xbb00);
+        let costs: Vec<f64> = (0..n).map(|_| if unit { 1.0 } else { r.random_range(0.2..2.0) }).collect();
+        let budget = r.random_range(0.0..5.0);
+        let cands = candidates(&sources, &costs);
+        let opt = optimal_select(&b, &cands, budget).unwrap();
+        let v = select::optimal_value(&b, &cands, budget).unwrap();
+        prop_assert!((v - opt.mutual_information).abs() <= 1e-12 * opt.mutual_information.max(1.0),
+            "branch and bound {} vs brute force {}", v, opt.mutual_information);
+    }
+
+    #[test]
     fn lazy_greedy_returns_exactly_greedys_selection(seed in 0u64..1 << 40, n in 0usize..9, beta_index in 0usize..4, unit in any::<bool>()) {
         let (b, sources) = instance(seed, n);
         let mut r = rng(seed ^ 0x1a27);
@@ -521,6 +534,28 @@ fn paper_uavs_at_t0_greedy_two_picks_a_lowest_index_pair() {
         "{tb:?} vs {:?}",
         g.chosen
     );
+}
+
+#[test]
+fn branch_and_bound_matches_brute_force_on_the_paper_uavs() {
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let b = mid_episode_belief(&world);
+    let uniform = vec![1.0 / 64.0; 64];
+    for t in [0, 2, 7] {
+        let sources = world.uav_sources_at(t);
+        let cands = candidates(&sources, &[1.0; 12]);
+        for belief in [&b, &uniform] {
+            for budget in [1.0, 2.0, 3.0] {
+                let opt = optimal_select(belief, &cands, budget).unwrap();
+                let v = select::optimal_value(belief, &cands, budget).unwrap();
+                assert!(
+                    (v - opt.mutual_information).abs() <= 1e-12,
+                    "t {t} budget {budget}: {v} vs {}",
+                    opt.mutual_information
+                );
+            }
+        }
+    }
 }
 
 #[test]

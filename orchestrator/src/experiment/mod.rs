@@ -75,7 +75,7 @@ pub struct Args {
     #[arg(long)]
     pub no_figures: bool,
     /// Do not measure the greedy arms' mutual information against the
-    /// optimal subset's (the audit costs a brute-force search per step).
+    /// optimal subset's (the audit costs an exact branch-and-bound search per step).
     #[arg(long)]
     pub no_audit: bool,
 }
