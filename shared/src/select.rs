@@ -850,13 +850,7 @@ pub fn optimal_select(
     candidates: &[Candidate<'_>],
     budget: f64,
 ) -> Result<Selection, SelectError> {
-    validate(b, candidates, budget)?;
-    if candidates.len() > MAX_OPTIMAL_CANDIDATES {
-        return Err(SelectError::TooManyForOptimal {
-            n: candidates.len(),
-            max: MAX_OPTIMAL_CANDIDATES,
-        });
-    }
+    validate_optimal(b, candidates, budget)?;
     let mut best = Selection::empty();
     let mut evaluations = 0;
     let mut set = Vec::new();
@@ -870,6 +864,22 @@ pub fn optimal_select(
     )?;
     best.evaluations = evaluations;
     Ok(best)
+}
+
+/// [`validate`], and the size cap of the exact searches.
+fn validate_optimal(
+    b: &[f64],
+    candidates: &[Candidate<'_>],
+    budget: f64,
+) -> Result<(), SelectError> {
+    validate(b, candidates, budget)?;
+    if candidates.len() > MAX_OPTIMAL_CANDIDATES {
+        return Err(SelectError::TooManyForOptimal {
+            n: candidates.len(),
+            max: MAX_OPTIMAL_CANDIDATES,
+        });
+    }
+    Ok(())
 }
 
 fn optimal_dfs(
@@ -929,13 +939,7 @@ pub fn optimal_value(
     candidates: &[Candidate<'_>],
     budget: f64,
 ) -> Result<f64, SelectError> {
-    validate(b, candidates, budget)?;
-    if candidates.len() > MAX_OPTIMAL_CANDIDATES {
-        return Err(SelectError::TooManyForOptimal {
-            n: candidates.len(),
-            max: MAX_OPTIMAL_CANDIDATES,
-        });
-    }
+    validate_optimal(b, candidates, budget)?;
     let root = JointReadings::new(b);
     let mut values = vec![f64::NEG_INFINITY; candidates.len()];
     for (j, c) in candidates.iter().enumerate() {

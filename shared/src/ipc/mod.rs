@@ -863,6 +863,24 @@ fn rr_open_error(name: &str, e: RequestResponseOpenError) -> IpcError {
     IpcError::from_iox(&format!("opening service {name}"), e).with_kind(kind)
 }
 
+fn pubsub_create_error(name: &str, e: PublishSubscribeCreateError) -> IpcError {
+    let kind = if matches!(e, PublishSubscribeCreateError::AlreadyExists) {
+        IpcErrorKind::AlreadyExists
+    } else {
+        IpcErrorKind::Other
+    };
+    IpcError::from_iox(&format!("creating service {name}"), e).with_kind(kind)
+}
+
+fn pubsub_open_error(name: &str, e: PublishSubscribeOpenError) -> IpcError {
+    let kind = if matches!(e, PublishSubscribeOpenError::DoesNotExist) {
+        IpcErrorKind::NotFound
+    } else {
+        IpcErrorKind::Other
+    };
+    IpcError::from_iox(&format!("opening service {name}"), e).with_kind(kind)
+}
+
 fn event_create_error(name: &str, e: EventCreateError) -> IpcError {
     let kind = if matches!(e, EventCreateError::AlreadyExists) {
         IpcErrorKind::AlreadyExists
@@ -941,17 +959,10 @@ pub fn roster_updates_service(
             .history_size(0)
             .enable_safe_overflow(false)
             .create()
-            .map_err(|e: PublishSubscribeCreateError| {
-                IpcError::from_iox(&format!("creating service {ROSTER_UPDATES}"), e)
-            }),
-        Open::Existing => builder.open().map_err(|e: PublishSubscribeOpenError| {
-            let kind = if matches!(e, PublishSubscribeOpenError::DoesNotExist) {
-                IpcErrorKind::NotFound
-            } else {
-                IpcErrorKind::Other
-            };
-            IpcError::from_iox(&format!("opening service {ROSTER_UPDATES}"), e).with_kind(kind)
-        }),
+            .map_err(|e| pubsub_create_error(ROSTER_UPDATES, e)),
+        Open::Existing => builder
+            .open()
+            .map_err(|e| pubsub_open_error(ROSTER_UPDATES, e)),
     }
 }
 
@@ -974,17 +985,10 @@ pub fn robot_belief_service(
             .history_size(0)
             .enable_safe_overflow(true)
             .create()
-            .map_err(|e: PublishSubscribeCreateError| {
-                IpcError::from_iox(&format!("creating service {ROBOT_BELIEF}"), e)
-            }),
-        Open::Existing => builder.open().map_err(|e: PublishSubscribeOpenError| {
-            let kind = if matches!(e, PublishSubscribeOpenError::DoesNotExist) {
-                IpcErrorKind::NotFound
-            } else {
-                IpcErrorKind::Other
-            };
-            IpcError::from_iox(&format!("opening service {ROBOT_BELIEF}"), e).with_kind(kind)
-        }),
+            .map_err(|e| pubsub_create_error(ROBOT_BELIEF, e)),
+        Open::Existing => builder
+            .open()
+            .map_err(|e| pubsub_open_error(ROBOT_BELIEF, e)),
     }
 }
 
