@@ -118,6 +118,20 @@ pub struct RunArgs {
     /// from `uav-swarm launch --namespace ...`).
     #[arg(long)]
     pub no_uavs: bool,
+    /// How every process of the run waits for its messages: blocking (a
+    /// WaitSet), busy-poll (check in a loop; block after 1 s without data)
+    /// or spin-then-block[=DURATION] (check for DURATION, default 100us, then
+    /// block).
+    #[arg(long, default_value = "blocking", value_parser = parse_wait)]
+    pub wait: shared::ipc::wait::WaitMode,
+    /// Have the robot write every step's phase durations to FILE at the end
+    /// (for `orchestrator bench`).
+    #[arg(long, value_name = "FILE", hide = true)]
+    pub robot_phase_times: Option<PathBuf>,
+}
+
+fn parse_wait(s: &str) -> Result<shared::ipc::wait::WaitMode, String> {
+    s.parse()
 }
 
 impl RunArgs {
@@ -142,6 +156,8 @@ impl Default for RunArgs {
             policy_file: None,
             no_robot: false,
             no_uavs: false,
+            wait: shared::ipc::wait::WaitMode::Blocking,
+            robot_phase_times: None,
         }
     }
 }

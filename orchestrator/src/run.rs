@@ -21,6 +21,7 @@ use iceoryx2::prelude::CallbackProgression;
 use shared::episode::{StepRecord, Transition, World};
 use shared::grid::{self, Action, GridWorld};
 use shared::ipc::os::{DeathWatch, ShutdownSignal, send_signal};
+use shared::ipc::wait::spin_until;
 use shared::ipc::{
     self, Active, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, BeliefSnapshot, Capacity,
     IpcErrorKind, Namespace, ObserveReply, ObserveRequest, Open, OrchestratorReply, PatrolKind,
@@ -38,6 +39,9 @@ use crate::cli::RunArgs;
 
 /// The death-watch key of the robot (UAV keys are their ids).
 const ROBOT_KEY: u64 = u64::MAX;
+
+/// Wake-ups found by spinning before the inbox is drained (`--wait`).
+const DRAIN_EVERY: u32 = 64;
 
 /// How long children get to exit on their own at the end of a run.
 const EXIT_GRACE: Duration = Duration::from_secs(2);
@@ -523,6 +527,8 @@ impl<'a> Run<'a> {
             let mut cmd = Command::new(&uav);
             cmd.arg("--namespace")
                 .arg(&self.args.namespace)
+                .arg("--wait")
+                .arg(self.args.wait.to_string())
                 .arg("--id")
                 .arg(spec.id.to_string())
                 .arg("--cost")
@@ -583,6 +589,10 @@ impl<'a> Run<'a> {
         if self.hooks.audit_optimal {
             cmd.arg("--audit-optimal");
         }
+        cmd.arg("--wait").arg(self.args.wait.to_string());
+        if let Some(path) = &self.args.robot_phase_times {
+            cmd.arg("--phase-times").arg(path);
+        }
         let pid = self.spawn(cmd, ROBOT_KEY)?;
         if !self.hooks.quiet {
             eprintln!("orchestrator: started the robot (pid {pid})");
@@ -592,23 +602,32 @@ impl<'a> Run<'a> {
 
     /// The event loop.
     fn serve(&mut self) -> anyhow::Result<Ended> {
+        // Wake-ups found by spinning since the inbox was last drained (they
+        // stay pending meanwhile, which spares their senders the syscall;
+        // every DRAIN_EVERY, the blocking path drains them).
+        let mut spun = 0u32;
         loop {
             let timeout = self
                 .next_timer()
                 .map(|t| t.saturating_duration_since(Instant::now()));
-            let wait = match timeout {
-                Some(t) => self
-                    .waitset
-                    .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, t),
-                None => self
-                    .waitset
-                    .wait_and_process_once(|_| CallbackProgression::Continue),
-            };
-            wait.map_err(|e| ipc::IpcError::from_iox("waiting for events", e))?;
-            self.ports
-                .inbox
-                .try_wait(|_| {})
-                .map_err(|e| ipc::IpcError::from_iox("draining the inbox", e))?;
+            if spun < DRAIN_EVERY && self.spin_for_work(timeout)? {
+                spun += 1;
+            } else {
+                spun = 0;
+                let wait = match timeout {
+                    Some(t) => self
+                        .waitset
+                        .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, t),
+                    None => self
+                        .waitset
+                        .wait_and_process_once(|_| CallbackProgression::Continue),
+                };
+                wait.map_err(|e| ipc::IpcError::from_iox("waiting for events", e))?;
+                self.ports
+                    .inbox
+                    .try_wait(|_| {})
+                    .map_err(|e| ipc::IpcError::from_iox("draining the inbox", e))?;
+            }
             if self.shutdown.requested() {
                 self.shutdown.acknowledge();
                 return Ok(Ended::Interrupted);
@@ -621,6 +640,29 @@ impl<'a> Run<'a> {
             }
             self.release_paced_reply()?;
         }
+    }
+
+    /// `--wait` other than blocking: looks for a robot request, an
+    /// announcement or an outstanding UAV reading without syscalls, for the
+    /// mode's spin (at most until `timeout`). Whether something came.
+    fn spin_for_work(&self, timeout: Option<Duration>) -> anyhow::Result<bool> {
+        let mut spin = self.args.wait.spin();
+        if let Some(t) = timeout {
+            spin = spin.min(t);
+        }
+        let ports = self.ports;
+        let outstanding = self.step.as_ref().and_then(|s| s.outstanding.as_ref());
+        let found = spin_until(spin, || -> anyhow::Result<Option<()>> {
+            let ready = ports.control.has_requests().unwrap_or(true)
+                || ports.roster.has_requests().unwrap_or(true)
+                || outstanding.is_some_and(|o| {
+                    o.asked
+                        .iter()
+                        .any(|a| a.pending.as_ref().is_some_and(|p| p.has_response()))
+                });
+            Ok(ready.then_some(()))
+        })?;
+        Ok(found.is_some())
     }
 
     /// The earliest of: the paced reply's release, the readings' deadline.
@@ -639,6 +681,13 @@ impl<'a> Run<'a> {
 
     fn handle_deaths(&mut self) -> anyhow::Result<()> {
         let mut dead = self.deaths.drain();
+        // The epoll set is level-triggered: a dead process stays reported
+        // until forgotten. Polling every pidfd (`exited`, one syscall per
+        // process) only after a report keeps a wake-up's cost independent
+        // of the swarm's size.
+        if dead.is_empty() {
+            return Ok(());
+        }
         dead.extend(self.deaths.exited());
         dead.sort_unstable();
         dead.dedup();

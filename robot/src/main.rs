@@ -17,6 +17,7 @@ use iceoryx2::prelude::CallbackProgression;
 use shared::episode::{self, Robot};
 use shared::grid::{self, GridWorld};
 use shared::ipc::os::{PidWatch, ShutdownSignal};
+use shared::ipc::wait::{WaitMode, spin_until};
 use shared::ipc::{
     self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply, ReplyKind,
     RequestKind, RobotRequest, RosterChange, RosterEntry, Wake,
@@ -54,6 +55,19 @@ struct Cli {
     /// Seconds to wait for the orchestrator's replies before giving up.
     #[arg(long, default_value_t = 60.0)]
     reply_timeout: f64,
+    /// How to wait for a reply: blocking (the WaitSet), busy-poll or
+    /// spin-then-block[=DURATION].
+    #[arg(long, default_value = "blocking", value_parser = parse_wait)]
+    wait: WaitMode,
+    /// Record every step's phases (action round trip, selection, perception
+    /// round trip, belief updates) and write them to FILE when the run ends
+    /// (for `orchestrator bench`).
+    #[arg(long, value_name = "FILE", hide = true)]
+    phase_times: Option<PathBuf>,
+}
+
+fn parse_wait(s: &str) -> Result<WaitMode, String> {
+    s.parse()
 }
 
 fn parse_policy(s: &str) -> Result<SelectionPolicy, String> {
@@ -106,8 +120,15 @@ fn run() -> anyhow::Result<ExitCode> {
         last_entropy: f64::NAN,
         audit_optimal: cli.audit_optimal,
         audit_failed: false,
+        wait: cli.wait,
+        spun: std::cell::Cell::new(0),
+        phases: cli.phase_times.as_ref().map(|_| Vec::new()),
+        current: StepPhases::default(),
     };
     let outcome = link.follow(&grid, &policy, cli.policy);
+    if let (Some(path), Some(phases)) = (&cli.phase_times, &link.phases) {
+        write_phases(path, phases)?;
+    }
     match outcome {
         Ok(End::Shutdown) => Ok(ExitCode::SUCCESS),
         Ok(End::Interrupted) => {
@@ -263,6 +284,65 @@ struct Link<'a> {
     audit_optimal: bool,
     /// Set once the audit could not run (said once, then skipped).
     audit_failed: bool,
+    /// How to wait for replies.
+    wait: WaitMode,
+    /// Replies found by spinning since the inbox was last drained.
+    spun: std::cell::Cell<u32>,
+    /// Every step's phases, if recorded (`--phase-times`).
+    phases: Option<Vec<StepPhases>>,
+    /// The current step's phases.
+    current: StepPhases,
+}
+
+/// After this many replies found by spinning, the robot drains its inbox
+/// (a spinning receiver leaves the wake-up pending, which also spares the
+/// orchestrator the wake-up syscall).
+const DRAIN_EVERY: u32 = 64;
+
+/// One step's phases, in nanoseconds (`--phase-times`).
+#[derive(Clone, Copy, Debug, Default)]
+struct StepPhases {
+    /// `Act` sent to `Moved` received.
+    act: u64,
+    /// Choosing the UAVs (candidates, the policy, the request).
+    select: u64,
+    /// `Perceive` sent to `Readings` received (0 if nobody was asked).
+    perceive: u64,
+    /// Equation (1), the roster, equation (4) and the entropy.
+    update: u64,
+    /// `Act` sent to the end of the step's updates.
+    step: u64,
+    /// From this step's `Act` to the next one's (0 for the last step).
+    period: u64,
+    /// UAVs asked.
+    asked: u32,
+}
+
+fn nanos(d: Duration) -> u64 {
+    u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
+}
+
+/// Writes the recorded phases, one step a line.
+fn write_phases(path: &std::path::Path, phases: &[StepPhases]) -> anyhow::Result<()> {
+    use std::io::Write;
+    let file = std::fs::File::create(path)
+        .with_context(|| format!("creating the phase-times file {}", path.display()))?;
+    let mut out = std::io::BufWriter::new(file);
+    let mut write = || -> std::io::Result<()> {
+        writeln!(
+            out,
+            "# act_ns select_ns perceive_ns update_ns step_ns period_ns asked"
+        )?;
+        for p in phases {
+            writeln!(
+                out,
+                "{} {} {} {} {} {} {}",
+                p.act, p.select, p.perceive, p.update, p.step, p.period, p.asked
+            )?;
+        }
+        out.flush()
+    };
+    write().with_context(|| format!("writing the phase-times file {}", path.display()))
 }
 
 impl Link<'_> {
@@ -282,18 +362,35 @@ impl Link<'_> {
             .send()
             .map_err(|e| ipc::IpcError::from_iox("sending a request", e))?;
         ipc::wake(&self.ports.notifier, Wake::RobotRequest)?;
-        let deadline = Instant::now() + self.timeout;
-        loop {
-            if let Some(reply) = pending
+        let receive = || {
+            pending
                 .receive()
-                .map_err(|e| ipc::IpcError::from_iox("receiving a reply", e))?
-            {
-                return Ok(Ok(*reply));
+                .map(|reply| reply.map(|r| *r))
+                .map_err(|e| ipc::IpcError::from_iox("receiving a reply", e))
+        };
+        if let Some(reply) = spin_until(self.wait.spin(), receive)? {
+            self.spun.set(self.spun.get() + 1);
+            if self.spun.get() >= DRAIN_EVERY {
+                self.spun.set(0);
+                self.ports
+                    .listener
+                    .try_wait(|_| {})
+                    .map_err(|e| ipc::IpcError::from_iox("draining the inbox", e))?;
+            }
+            return Ok(Ok(reply));
+        }
+        let deadline = Instant::now() + self.timeout;
+        // The orchestrator's pidfd is checked only after a wake-up without a
+        // reply (its death wakes the WaitSet): one syscall fewer a request.
+        let mut woken = false;
+        loop {
+            if let Some(reply) = receive()? {
+                return Ok(Ok(reply));
             }
             if self.shutdown.requested() {
                 return Ok(Err(End::Interrupted));
             }
-            if orchestrator.is_some_and(PidWatch::has_exited) {
+            if woken && orchestrator.is_some_and(PidWatch::has_exited) {
                 return Ok(Err(End::OrchestratorGone));
             }
             let now = Instant::now();
@@ -313,6 +410,7 @@ impl Link<'_> {
                 .listener
                 .try_wait(|_| {})
                 .map_err(|e| ipc::IpcError::from_iox("draining the inbox", e))?;
+            woken = true;
         }
     }
 
@@ -447,6 +545,7 @@ impl Link<'_> {
         let budget = welcome.budget;
         eprintln!("robot: joined (seed {seed}, budget {budget}, policy {selection})");
         let mut episode = welcome.episode;
+        let mut last_act: Option<Instant> = None;
         loop {
             let mut robot = Robot::new(grid, policy, selection, seed, episode);
             let mut t: u64 = 0;
@@ -457,10 +556,20 @@ impl Link<'_> {
                 act.step = t;
                 act.action = action.index() as u32;
                 act.entropy = self.last_entropy;
+                let act_sent = Instant::now();
+                if let (Some(phases), Some(last)) = (self.phases.as_mut(), last_act)
+                    && let Some(previous) = phases.last_mut()
+                {
+                    previous.period = nanos(act_sent - last);
+                }
+                last_act = Some(act_sent);
+                self.current = StepPhases::default();
                 let moved = match self.exchange(act, watch)? {
                     Ok(reply) => reply,
                     Err(end) => return Ok(end),
                 };
+                let moved_at = Instant::now();
+                self.current.act = nanos(moved_at - act_sent);
                 match ReplyKind::from_code(moved.kind)? {
                     ReplyKind::Moved => {}
                     ReplyKind::Shutdown => return Ok(End::Shutdown),
@@ -471,10 +580,18 @@ impl Link<'_> {
                 }
                 robot.observe_own(action, moved.own_reading as usize)?;
                 self.sync_roster(moved.roster_epoch, grid)?;
+                self.current.update = nanos(moved_at.elapsed());
                 if let Some(end) = self.perceive(&mut robot, grid, episode, t, budget, watch)? {
                     return Ok(end);
                 }
+                let entropy_from = Instant::now();
                 self.last_entropy = robot.belief().entropy();
+                let done = Instant::now();
+                self.current.update += nanos(done - entropy_from);
+                self.current.step = nanos(done - act_sent);
+                if let Some(phases) = self.phases.as_mut() {
+                    phases.push(self.current);
+                }
                 self.publish_belief(&robot, episode, t + 1);
                 if moved.last_step != 0 {
                     break;
@@ -508,6 +625,7 @@ impl Link<'_> {
         budget: f64,
         orchestrator: Option<&PidWatch>,
     ) -> anyhow::Result<Option<End>> {
+        let select_from = Instant::now();
         let listed = self.candidates_at(t, grid)?;
         let candidates: Vec<Candidate<'_>> = listed
             .iter()
@@ -520,6 +638,7 @@ impl Link<'_> {
             .collect();
         let selection = robot.choose(t as usize, &candidates, budget)?;
         if selection.chosen.is_empty() {
+            self.current.select = nanos(select_from.elapsed());
             return Ok(None);
         }
         let mut request = RobotRequest::new(RequestKind::Perceive);
@@ -548,10 +667,15 @@ impl Link<'_> {
             *slot = listed[k].0;
         }
         request.n_uavs = chosen.len() as u32;
+        let perceive_sent = Instant::now();
+        self.current.select = nanos(perceive_sent - select_from);
+        self.current.asked = request.n_uavs;
         let reply = match self.exchange(request, orchestrator)? {
             Ok(reply) => reply,
             Err(end) => return Ok(Some(end)),
         };
+        let readings_at = Instant::now();
+        self.current.perceive = nanos(readings_at - perceive_sent);
         let refusal = ipc::Refusal::from_code(reply.refusal)?;
         if refusal != ipc::Refusal::None {
             eprintln!(
@@ -579,6 +703,7 @@ impl Link<'_> {
         if let Err(e) = robot.fold_readings(readings) {
             eprintln!("robot: episode {episode} step {t}: readings ignored: {e}");
         }
+        self.current.update += nanos(readings_at.elapsed());
         Ok(None)
     }
 }

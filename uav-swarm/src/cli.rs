@@ -94,6 +94,14 @@ pub struct UavArgs {
     /// by SIGKILL, without replying (a UAV lost mid-step).
     #[arg(long, value_name = "N", hide = true)]
     pub die_on_request: Option<u64>,
+    /// How to wait for requests: blocking (the WaitSet), busy-poll or
+    /// spin-then-block[=DURATION].
+    #[arg(long, default_value = "blocking", value_parser = parse_wait)]
+    pub wait: shared::ipc::wait::WaitMode,
+}
+
+fn parse_wait(s: &str) -> Result<shared::ipc::wait::WaitMode, String> {
+    s.parse()
 }
 
 /// The cells of `--ring-cells`.

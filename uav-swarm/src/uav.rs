@@ -17,6 +17,7 @@ use iceoryx2::service::messaging_pattern::MessagingPattern;
 use shared::episode::uav_reading;
 use shared::grid::uav_source_on;
 use shared::ipc::os::{PidWatch, ShutdownSignal};
+use shared::ipc::wait::{WaitMode, spin_until};
 use shared::ipc::{
     self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Capacity, IpcErrorKind, Namespace,
     ObserveReply, ObserveRequest, Open, PatrolKind, PatrolWire, Role, SensorWire, Wake,
@@ -27,6 +28,10 @@ use shared::source::Source;
 
 use crate::cli::{PatrolArg, UavArgs};
 use crate::waiting::wait_once;
+
+/// Requests answered after spinning before the inbox is drained (see
+/// [`serve`]).
+const DRAIN_EVERY: u32 = 64;
 
 /// How long the orchestrator has to answer a join.
 const JOIN_TIMEOUT: Duration = Duration::from_secs(10);
@@ -217,7 +222,14 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(1));
     };
 
-    let end = serve(&waitset, &listener, &shutdown, &watch, &mut observer)?;
+    let end = serve(
+        &waitset,
+        &listener,
+        &shutdown,
+        &watch,
+        &mut observer,
+        args.wait,
+    )?;
     match end {
         End::OrchestratorDied => {
             log(plan.id, format_args!("orchestrator exited; leaving"));
@@ -568,6 +580,7 @@ fn serve(
     shutdown: &ShutdownSignal,
     watch: &PidWatch,
     observer: &mut Observer<'_>,
+    wait: WaitMode,
 ) -> anyhow::Result<End> {
     let inbox_guard = waitset
         .attach_notification(listener)
@@ -581,7 +594,30 @@ fn serve(
     // Requests may have arrived while the join reply was awaited (and their
     // wake-ups drained with it).
     observer.answer_pending()?;
+    // Requests found by spinning since the inbox was last drained: the
+    // wake-ups stay pending meanwhile (and spare the orchestrator their
+    // syscalls); every DRAIN_EVERY, the blocking path below drains them and
+    // sees a shutdown.
+    let mut spun = 0u32;
     loop {
+        if spun < DRAIN_EVERY {
+            let server = observer.server;
+            let found = spin_until(wait.spin(), || {
+                server
+                    .has_requests()
+                    .map(|ready| ready.then_some(()))
+                    .map_err(|e| ipc::IpcError::from_iox("looking for observe requests", e))
+            })?;
+            if found.is_some() {
+                spun += 1;
+                observer.answer_pending()?;
+                if shutdown.requested() {
+                    return Ok(End::Signal);
+                }
+                continue;
+            }
+        }
+        spun = 0;
         let mut fired = Fired::default();
         wait_once(waitset, None, |id| {
             if id.has_event_from(&inbox_guard) {

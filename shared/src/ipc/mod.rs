@@ -24,6 +24,7 @@
 //! attached.
 
 pub mod os;
+pub mod wait;
 
 use iceoryx2::prelude::*;
 

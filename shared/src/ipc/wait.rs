@@ -1,0 +1,172 @@
+//! How a process waits for a message: block at once in its WaitSet (the
+//! default), poll in a loop, or poll for a bounded time and then block.
+//!
+//! A receiver that finds its data by polling leaves the wake-up event
+//! pending in its inbox; iceoryx2 then skips the syscall of the sender's
+//! next wake-up (the listener is still marked notified), so a spinning pair
+//! exchanges messages without syscalls. Drain the inbox before blocking.
+
+use std::fmt;
+use std::str::FromStr;
+use std::time::{Duration, Instant};
+
+/// How long a busy-polling receiver spins without seeing data before it
+/// falls back to blocking: a dead or stalled peer never leaves a process
+/// spinning for ever.
+pub const BUSY_POLL_LIMIT: Duration = Duration::from_secs(1);
+
+/// The default spin of `spin-then-block`.
+pub const DEFAULT_SPIN: Duration = Duration::from_micros(100);
+
+/// Longest spin `spin-then-block=DURATION` accepts.
+pub const MAX_SPIN: Duration = Duration::from_secs(1);
+
+/// How a receiver waits for data.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WaitMode {
+    /// Block at once (a WaitSet, a blocking read): no CPU while waiting.
+    Blocking,
+    /// Check for data in a loop; after [`BUSY_POLL_LIMIT`] without data,
+    /// block.
+    BusyPoll,
+    /// Check for data in a loop for at most this long, then block.
+    SpinThenBlock(Duration),
+}
+
+impl WaitMode {
+    /// How long to spin before blocking (zero: block at once).
+    pub fn spin(self) -> Duration {
+        match self {
+            WaitMode::Blocking => Duration::ZERO,
+            WaitMode::BusyPoll => BUSY_POLL_LIMIT,
+            WaitMode::SpinThenBlock(d) => d,
+        }
+    }
+}
+
+impl fmt::Display for WaitMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            WaitMode::Blocking => f.write_str("blocking"),
+            WaitMode::BusyPoll => f.write_str("busy-poll"),
+            WaitMode::SpinThenBlock(d) => write!(f, "spin-then-block={}us", d.as_micros()),
+        }
+    }
+}
+
+impl FromStr for WaitMode {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "blocking" => Ok(WaitMode::Blocking),
+            "busy-poll" => Ok(WaitMode::BusyPoll),
+            "spin-then-block" => Ok(WaitMode::SpinThenBlock(DEFAULT_SPIN)),
+            _ => match s.strip_prefix("spin-then-block=") {
+                Some(d) => {
+                    let d = parse_short_duration(d)?;
+                    if d.is_zero() || d > MAX_SPIN {
+                        Err(format!(
+                            "the spin of spin-then-block must be more than 0 and at most {} ms, got {s}",
+                            MAX_SPIN.as_millis()
+                        ))
+                    } else {
+                        Ok(WaitMode::SpinThenBlock(d))
+                    }
+                }
+                None => Err(format!(
+                    "unknown waiting discipline '{s}': use blocking, busy-poll or spin-then-block[=DURATION] (e.g. spin-then-block=50us)"
+                )),
+            },
+        }
+    }
+}
+
+/// Parses `500ns`, `50us`, `2ms`, `1s` (a number and a unit).
+pub fn parse_short_duration(s: &str) -> Result<Duration, String> {
+    let units = [("ns", 1e-9), ("us", 1e-6), ("ms", 1e-3), ("s", 1.0)];
+    for (suffix, scale) in units {
+        if let Some(number) = s.strip_suffix(suffix) {
+            return match number.parse::<f64>() {
+                Ok(x) if x.is_finite() && x >= 0.0 && x * scale < 1e6 => {
+                    Ok(Duration::from_secs_f64(x * scale))
+                }
+                _ => Err(format!(
+                    "'{s}' is not a duration: write e.g. 500ns, 50us, 2ms or 1s"
+                )),
+            };
+        }
+    }
+    Err(format!(
+        "'{s}' is not a duration: write a number and a unit, e.g. 500ns, 50us, 2ms or 1s"
+    ))
+}
+
+/// Calls `check` in a loop, without sleeping, until it returns something or
+/// `spin` has passed (then `None`). `check` must not block.
+pub fn spin_until<T, E>(
+    spin: Duration,
+    mut check: impl FnMut() -> Result<Option<T>, E>,
+) -> Result<Option<T>, E> {
+    if spin.is_zero() {
+        return Ok(None);
+    }
+    let started = Instant::now();
+    let mut tries: u32 = 0;
+    loop {
+        if let Some(found) = check()? {
+            return Ok(Some(found));
+        }
+        tries = tries.wrapping_add(1);
+        // Reading the clock costs about as much as a check: look every 16.
+        if tries.is_multiple_of(16) && started.elapsed() >= spin {
+            return Ok(None);
+        }
+        std::hint::spin_loop();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wait_modes_parse_and_print() {
+        assert_eq!("blocking".parse(), Ok(WaitMode::Blocking));
+        assert_eq!("busy-poll".parse(), Ok(WaitMode::BusyPoll));
+        assert_eq!(
+            "spin-then-block".parse(),
+            Ok(WaitMode::SpinThenBlock(DEFAULT_SPIN))
+        );
+        let m: WaitMode = "spin-then-block=50us".parse().unwrap();
+        assert_eq!(m, WaitMode::SpinThenBlock(Duration::from_micros(50)));
+        assert_eq!(m.to_string(), "spin-then-block=50us");
+        assert_eq!(m.to_string().parse(), Ok(m));
+        for bad in [
+            "spin",
+            "spin-then-block=",
+            "spin-then-block=0us",
+            "spin-then-block=5",
+            "spin-then-block=2s",
+            "spin-then-block=-1us",
+        ] {
+            assert!(bad.parse::<WaitMode>().is_err(), "{bad}");
+        }
+        assert_eq!(WaitMode::Blocking.spin(), Duration::ZERO);
+    }
+
+    #[test]
+    fn spinning_stops_at_data_or_after_its_time() {
+        let mut n = 0;
+        let found = spin_until(Duration::from_secs(5), || {
+            n += 1;
+            Ok::<_, ()>((n == 3).then_some(n))
+        })
+        .unwrap();
+        assert_eq!(found, Some(3));
+        let none: Option<()> = spin_until(Duration::from_micros(10), || Ok::<_, ()>(None)).unwrap();
+        assert_eq!(none, None);
+        let zero: Option<u8> = spin_until(Duration::ZERO, || Ok::<_, ()>(Some(1))).unwrap();
+        assert_eq!(zero, None);
+    }
+}
