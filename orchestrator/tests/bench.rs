@@ -37,6 +37,10 @@ fn a_tiny_bench_prints_a_table_and_writes_csv_and_json() {
             "bench",
             "--round-trips",
             "50",
+            "--steps",
+            "0",
+            "--uavs",
+            "none",
             "--wait",
             "spin-then-block=20us",
             "--out",
@@ -98,7 +102,11 @@ fn bad_bench_flags_are_errors_with_code_2() {
     for args in [
         &["bench", "--wait", "spin"][..],
         &["bench", "--pin", "numa"][..],
+        &["bench", "--uavs", "12,x"][..],
+        &["bench", "--budgets", "-1"][..],
         &["bench", "--round-trips", "0"][..],
+        &["bench", "--uavs", "12,x"][..],
+        &["bench", "--budgets", "-1"][..],
     ] {
         let output = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
             .args(args)

@@ -8,19 +8,23 @@
 //! over a Unix domain socket ([`pingpong`]).
 
 mod pingpong;
+mod placement;
 mod report;
-mod wait;
+mod steps;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
+use anyhow::{Context, bail};
 use clap::Args;
 use shared::ipc::Namespace;
+use shared::ipc::os::ShutdownSignal;
 
 use pingpong::{REPLY_BYTES, REQUEST_BYTES, Transport};
-use report::{Machine, Report, Row};
-use wait::{PinGuard, Placement, WaitMode};
+use placement::{PinGuard, Placement};
+use report::{Machine, Ratio, Report, Row, ScaleRow};
+use shared::ipc::wait::WaitMode;
+use steps::StepStats;
 
 /// `orchestrator bench`.
 #[derive(Clone, Debug, Args)]
@@ -29,6 +33,16 @@ pub struct BenchArgs {
     /// many, at least 10).
     #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
     pub round_trips: u64,
+    /// Steps of each run through the processes (whole episodes of about 20
+    /// steps); 0 skips the runs (baselines only).
+    #[arg(long, default_value_t = 1000)]
+    pub steps: u64,
+    /// Swarm sizes of the scaling runs (comma-separated), or `none`.
+    #[arg(long, default_value = "12,64,128,256", value_parser = parse_sizes)]
+    pub uavs: Sizes,
+    /// Budgets of the scaling runs (comma-separated).
+    #[arg(long, default_value = "2,4", value_parser = parse_budgets)]
+    pub budgets: Budgets,
     /// How every receive path waits: blocking (a WaitSet, a blocking read),
     /// busy-poll (check in a loop; block after 1 s without data) or
     /// spin-then-block[=DURATION] (check in a loop for DURATION, default
@@ -36,15 +50,51 @@ pub struct BenchArgs {
     #[arg(long, default_value = "blocking", value_parser = parse_wait)]
     pub wait: WaitMode,
     /// Pin the processes: same-core (all on one CPU) or cross-core (the two
-    /// ends of a ping-pong on two CPUs). Default: unpinned.
+    /// ends of a ping-pong on two CPUs; the runs stay unpinned). Default:
+    /// unpinned.
     #[arg(long, value_parser = parse_placement)]
     pub pin: Option<Placement>,
     /// Write bench.csv and bench.json into DIR.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// A smoke run: 200 round trips (overrides --round-trips).
+    /// A smoke run: 200 round trips, 40 steps, scaling at 12 UAVs and
+    /// budget 2 only.
     #[arg(long)]
     pub quick: bool,
+}
+
+/// Swarm sizes (`--uavs`).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Sizes(pub Vec<usize>);
+
+/// Budgets (`--budgets`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Budgets(pub Vec<f64>);
+
+fn parse_sizes(s: &str) -> Result<Sizes, String> {
+    if s == "none" {
+        return Ok(Sizes(Vec::new()));
+    }
+    s.split(',')
+        .map(|x| match x.trim().parse::<usize>() {
+            Ok(n) if (1..=shared::limits::MAX_UAVS - 8).contains(&n) => Ok(n),
+            _ => Err(format!(
+                "'{x}' is not a swarm size: use 1 to {} UAVs, e.g. 12,64,128,256 (or none)",
+                shared::limits::MAX_UAVS - 8
+            )),
+        })
+        .collect::<Result<_, _>>()
+        .map(Sizes)
+}
+
+fn parse_budgets(s: &str) -> Result<Budgets, String> {
+    s.split(',')
+        .map(|x| match x.trim().parse::<f64>() {
+            Ok(b) if b.is_finite() && b >= 0.0 => Ok(b),
+            _ => Err(format!("'{x}' is not a budget: use numbers >= 0, e.g. 2,4")),
+        })
+        .collect::<Result<_, _>>()
+        .map(Budgets)
 }
 
 /// `orchestrator bench-peer` (hidden): the other end of a baseline
@@ -79,39 +129,208 @@ fn parse_placement(s: &str) -> Result<Placement, String> {
     s.parse()
 }
 
+/// Removes the benchmark's scratch folder (policy, scenarios, phase files)
+/// on drop.
+struct Scratch(PathBuf);
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Three round trips: the floor of a step (the action, and the two hops of
+/// a perception request).
+const FLOOR_ROUND_TRIPS: f64 = 3.0;
+
 /// Runs the benchmarks and prints the table.
 pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
+    let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
     let count = if args.quick { 200 } else { args.round_trips };
+    let steps = if args.quick {
+        args.steps.min(40)
+    } else {
+        args.steps
+    };
+    let (sizes, budgets) = if args.quick {
+        (
+            args.uavs.0.iter().copied().take(1).collect(),
+            args.budgets.0.iter().copied().take(1).collect(),
+        )
+    } else {
+        (args.uavs.0.clone(), args.budgets.0.clone())
+    };
     let warmup = (count / 10).max(10);
     let placement = args.pin.unwrap_or_default();
     let (own_cpu, peer_cpu) = placement.cpus()?;
-    let namespace = Namespace::new(&format!("bench-{}", std::process::id()))?;
+    let pid = std::process::id();
+    let scratch = Scratch(std::env::temp_dir().join(format!("ap-bench-{pid}")));
+    std::fs::create_dir_all(&scratch.0)
+        .with_context(|| format!("creating the scratch folder {}", scratch.0.display()))?;
+    let namespace = Namespace::new(&format!("bench-{pid}"))?;
     let mut rows = Vec::new();
-    {
+    let mut ratios = Vec::new();
+    let mut notes = Vec::new();
+    let (iox_p50, socket_p50) = {
         let _pinned = PinGuard::pin(own_cpu)?;
         eprintln!(
             "orchestrator bench: iceoryx2 ping-pong, {count} round trips ({}, {placement})",
             args.wait
         );
-        let iox = pingpong::iceoryx2_client(&namespace, args.wait, warmup, count, peer_cpu)
-            .context("the iceoryx2 ping-pong")?;
-        rows.push(Row::from_histogram(
+        let iox =
+            pingpong::iceoryx2_client(&namespace, args.wait, warmup, count, peer_cpu, &shutdown)
+                .context("the iceoryx2 ping-pong")?;
+        let iox = Row::from_histogram(
             "iceoryx2-rtt",
             "iceoryx2 request-response round trip",
             &iox.round_trips,
-        ));
+        );
         eprintln!(
             "orchestrator bench: Unix socket ping-pong, {count} round trips ({}, {placement})",
             args.wait
         );
         let uds =
-            pingpong::socket_client(&std::env::temp_dir(), args.wait, warmup, count, peer_cpu)
+            pingpong::socket_client(&scratch.0, args.wait, warmup, count, peer_cpu, &shutdown)
                 .context("the Unix socket ping-pong")?;
+        let uds = Row::from_histogram("socket-rtt", "Unix socket round trip", &uds.round_trips);
+        let p50s = (iox.p50_us, uds.p50_us);
+        rows.push(iox);
+        rows.push(uds);
+        p50s
+    };
+    let policy_file = scratch.0.join("policy.bin");
+    let mut scaling = Vec::new();
+    if steps > 0 {
+        // Same-core: the whole process tree inherits the CPU; cross-core has
+        // no meaning for a tree of many processes: the runs stay unpinned.
+        let run_cpu = if placement == Placement::SameCore {
+            own_cpu
+        } else {
+            None
+        };
+        if placement == Placement::CrossCore {
+            notes.push(
+                "--pin cross-core pins the baselines only; the runs through the processes are unpinned"
+                    .to_string(),
+            );
+        }
+        let spec = |name: &str, scenario: Option<PathBuf>, budget| steps::RunSpec {
+            namespace: format!("bench-{pid}-{name}"),
+            extra_uav: scenario.is_some(),
+            scenario,
+            budget,
+            steps,
+            wait: args.wait,
+            policy_file: policy_file.clone(),
+            phase_file: scratch.0.join(format!("phases-{name}.txt")),
+            max_uavs: sizes.iter().copied().max().unwrap_or(12).max(12) + 1,
+        };
+        eprintln!(
+            "orchestrator bench: {steps} steps of the paper's scenario through the processes ({})",
+            args.wait
+        );
+        let paper = {
+            let _pinned = PinGuard::pin(run_cpu)?;
+            steps::measure_run(&spec("paper", None, None), &shutdown)
+                .context("the run of the paper's scenario")?
+        };
+        let stats = StepStats::of(&paper.phases)?;
+        let what = |phase: &str| format!("paper step: {phase}");
         rows.push(Row::from_histogram(
-            "socket-rtt",
-            "Unix socket round trip",
-            &uds.round_trips,
+            "step-act",
+            &what("action round trip"),
+            &stats.act,
         ));
+        rows.push(Row::from_histogram(
+            "step-select",
+            &what("selection (robot)"),
+            &stats.select,
+        ));
+        rows.push(Row::from_histogram(
+            "step-perceive",
+            &what("perception round trip"),
+            &stats.perceive,
+        ));
+        rows.push(Row::from_histogram(
+            "step-update",
+            &what("belief updates (robot)"),
+            &stats.update,
+        ));
+        rows.push(Row::from_histogram(
+            "step",
+            &what("whole step"),
+            &stats.step,
+        ));
+        let ipc_row = Row::from_histogram(
+            "step-ipc",
+            &what("step IPC (step - robot compute)"),
+            &stats.ipc,
+        );
+        ratios.push(Ratio {
+            name: "step-ipc-vs-3-iceoryx2-rtt".into(),
+            what: "step IPC p50 / 3 iceoryx2 round trips p50".into(),
+            value: ipc_row.p50_us / (FLOOR_ROUND_TRIPS * iox_p50),
+            target: Some(1.5),
+        });
+        ratios.push(Ratio {
+            name: "step-ipc-vs-3-socket-rtt".into(),
+            what: "step IPC p50 / 3 Unix socket round trips p50".into(),
+            value: ipc_row.p50_us / (FLOOR_ROUND_TRIPS * socket_p50),
+            target: Some(1.0),
+        });
+        rows.push(ipc_row);
+        notes.push(format!(
+            "paper run: {} steps, {:.2} UAVs asked per step, {:.0} steps/s",
+            stats.steps, stats.mean_asked, stats.steps_per_s
+        ));
+        for &n in &sizes {
+            for &budget in &budgets {
+                if shutdown.requested() {
+                    bail!("interrupted");
+                }
+                let name = format!("n{n}-b{budget}");
+                let file = scratch.0.join(format!("swarm-{name}.toml"));
+                std::fs::write(&file, steps::swarm_scenario(n, budget).to_toml())
+                    .with_context(|| format!("writing {}", file.display()))?;
+                eprintln!(
+                    "orchestrator bench: {steps} steps with {n} UAV processes, budget {budget} ({})",
+                    args.wait
+                );
+                let result = {
+                    let _pinned = PinGuard::pin(run_cpu)?;
+                    steps::measure_run(&spec(&name, Some(file.clone()), Some(budget)), &shutdown)
+                        .with_context(|| format!("the run with {n} UAVs and budget {budget}"))?
+                };
+                let stats = StepStats::of(&result.phases)?;
+                scaling.push(ScaleRow::of(n, budget, &stats, &result));
+            }
+        }
+    }
+    let at = |n: usize, budget: f64| {
+        scaling
+            .iter()
+            .find(|r: &&ScaleRow| r.uavs == n && r.budget == budget)
+    };
+    let largest = sizes.iter().copied().max();
+    if let (Some(small), Some(large)) = (at(12, 2.0), largest.and_then(|n| at(n, 2.0)))
+        && large.uavs > small.uavs
+    {
+        ratios.push(Ratio {
+            name: format!("step-ipc-{}-vs-12-uavs", large.uavs),
+            what: format!("step IPC p50, {} UAVs / 12 UAVs (budget 2)", large.uavs),
+            value: large.ipc_p50_us / small.ipc_p50_us,
+            target: Some(2.0),
+        });
+    }
+    if let Some(row) = largest.and_then(|n| scaling.iter().find(|r| r.uavs == n))
+        && let Some(secs) = row.swarm_attach_s
+    {
+        ratios.push(Ratio {
+            name: format!("swarm-attach-{}-s", row.uavs),
+            what: format!("attach of {} UAV processes (s)", row.uavs),
+            value: secs,
+            target: (row.uavs >= 256).then_some(5.0),
+        });
     }
     let report = Report {
         machine: Machine::here(),
@@ -122,8 +341,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         request_bytes: REQUEST_BYTES,
         reply_bytes: REPLY_BYTES,
         rows,
-        ratios: Vec::new(),
-        notes: Vec::new(),
+        ratios,
+        scaling,
+        notes,
     };
     print!("{}", report.table());
     if let Some(dir) = &args.out {
@@ -140,7 +360,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
 /// The peer of a baseline ping-pong.
 pub fn run_peer(args: &PeerArgs) -> anyhow::Result<ExitCode> {
     if let Some(cpu) = args.cpu {
-        wait::pin_to(&[cpu]).with_context(|| format!("pinning the peer to CPU {cpu}"))?;
+        placement::pin_to(&[cpu]).with_context(|| format!("pinning the peer to CPU {cpu}"))?;
     }
     match args.transport {
         Transport::Iceoryx2 => {

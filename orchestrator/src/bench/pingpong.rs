@@ -22,12 +22,12 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use hdrhistogram::Histogram;
 use iceoryx2::prelude::CallbackProgression;
-use shared::ipc::os::PidWatch;
+use shared::ipc::os::{PidWatch, ShutdownSignal};
 use shared::ipc::{
     self, Capacity, Namespace, Open, OrchestratorReply, ReplyKind, RequestKind, RobotRequest, Wake,
 };
 
-use super::wait::{WaitMode, spin_until};
+use shared::ipc::wait::{WaitMode, spin_until};
 
 /// How long either side waits for the other before giving up.
 pub const PATIENCE: Duration = Duration::from_secs(10);
@@ -225,6 +225,7 @@ pub fn iceoryx2_client(
     warmup: u64,
     count: u64,
     peer_cpu: Option<usize>,
+    shutdown: &ShutdownSignal,
 ) -> anyhow::Result<Measured> {
     let measured = {
         let config = ipc::config(namespace, ipc::Role::Orchestrator)?;
@@ -274,6 +275,9 @@ pub fn iceoryx2_client(
         };
         let mut hist = histogram()?;
         for i in 0..warmup + count {
+            if shutdown.requested() {
+                bail!("interrupted");
+            }
             let mut request = RobotRequest::new(RequestKind::Act);
             request.step = i;
             request.action = (i % 4) as u32;
@@ -546,6 +550,7 @@ pub fn socket_client(
     warmup: u64,
     count: u64,
     peer_cpu: Option<usize>,
+    shutdown: &ShutdownSignal,
 ) -> anyhow::Result<Measured> {
     let path = dir.join(format!("ap-bench-{}.sock", std::process::id()));
     let _ = std::fs::remove_file(&path);
@@ -576,6 +581,9 @@ pub fn socket_client(
     let mut reply = [0u8; REPLY_BYTES];
     let mut hist = histogram()?;
     for i in 0..warmup + count {
+        if shutdown.requested() {
+            bail!("interrupted");
+        }
         put_header(&mut request, RequestKind::Act, i);
         let started = Instant::now();
         send_all(&mut stream, &request)?;

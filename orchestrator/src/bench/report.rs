@@ -106,6 +106,64 @@ pub struct Ratio {
     pub target: Option<f64>,
 }
 
+/// One scaling run: a swarm size and a budget.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ScaleRow {
+    /// UAV processes.
+    pub uavs: usize,
+    /// The budget.
+    pub budget: f64,
+    /// Steps recorded.
+    pub steps: usize,
+    /// Mean UAVs asked per step.
+    pub mean_asked: f64,
+    /// The whole step.
+    pub step: Row,
+    /// The step minus the robot's computation.
+    pub ipc: Row,
+    /// The robot's selection.
+    pub select: Row,
+    /// Median step IPC (us).
+    pub ipc_p50_us: f64,
+    /// Steps per second.
+    pub steps_per_s: f64,
+    /// `orchestrator run` started to the last scenario UAV joined (s).
+    pub swarm_attach_s: Option<f64>,
+    /// One more UAV's process started to its join served (ms).
+    pub extra_attach_ms: Option<f64>,
+}
+
+impl ScaleRow {
+    /// The row of a scaling run.
+    pub fn of(
+        uavs: usize,
+        budget: f64,
+        stats: &super::steps::StepStats,
+        run: &super::steps::RunResult,
+    ) -> ScaleRow {
+        let key = |what: &str| format!("scale-n{uavs}-b{budget}-{what}");
+        let label = |what: &str| format!("{uavs} UAVs, budget {budget}: {what}");
+        let ipc = Row::from_histogram(&key("ipc"), &label("step IPC"), &stats.ipc);
+        ScaleRow {
+            uavs,
+            budget,
+            steps: stats.steps,
+            mean_asked: stats.mean_asked,
+            step: Row::from_histogram(&key("step"), &label("whole step"), &stats.step),
+            ipc_p50_us: ipc.p50_us,
+            ipc,
+            select: Row::from_histogram(&key("select"), &label("selection"), &stats.select),
+            steps_per_s: stats.steps_per_s,
+            swarm_attach_s: run.swarm_attach.map(|d| d.as_secs_f64()),
+            extra_attach_ms: run.extra_attach.map(|d| d.as_secs_f64() * 1e3),
+        }
+    }
+
+    fn rows(&self) -> [&Row; 3] {
+        [&self.step, &self.ipc, &self.select]
+    }
+}
+
 /// Everything a benchmark run measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct Report {
@@ -125,8 +183,10 @@ pub struct Report {
     pub reply_bytes: usize,
     /// The distributions.
     pub rows: Vec<Row>,
-    /// Ratios of medians.
+    /// Ratios of medians, and the swarm's attach time.
     pub ratios: Vec<Ratio>,
+    /// The scaling runs.
+    pub scaling: Vec<ScaleRow>,
     /// Anything the reader needs to know (a missed target, a skipped part).
     pub notes: Vec<String>,
 }
@@ -156,6 +216,7 @@ impl Report {
         let width = self
             .rows
             .iter()
+            .chain(self.scaling.iter().flat_map(ScaleRow::rows))
             .map(|r| r.what.len())
             .chain(self.ratios.iter().map(|r| r.what.len()))
             .max()
@@ -165,11 +226,48 @@ impl Report {
             "{:<width$} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10}\n",
             "latency (us)", "count", "p50", "p90", "p99", "p99.9", "max"
         ));
-        for r in &self.rows {
+        for r in self
+            .rows
+            .iter()
+            .chain(self.scaling.iter().flat_map(ScaleRow::rows))
+        {
             s.push_str(&format!(
                 "{:<width$} {:>8} {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>10.2}\n",
                 r.what, r.count, r.p50_us, r.p90_us, r.p99_us, r.p999_us, r.max_us
             ));
+        }
+        if !self.scaling.is_empty() {
+            s.push_str(&format!(
+                "{:>6} {:>6} {:>6} {:>6} {:>12} {:>12} {:>12} {:>10} {:>12} {:>12}\n",
+                "UAVs",
+                "budget",
+                "steps",
+                "asked",
+                "step p50 us",
+                "IPC p50 us",
+                "select p50",
+                "steps/s",
+                "attach all s",
+                "attach 1 ms"
+            ));
+            let opt = |x: Option<f64>, digits: usize| {
+                x.map_or("-".to_string(), |v| format!("{v:.digits$}"))
+            };
+            for r in &self.scaling {
+                s.push_str(&format!(
+                    "{:>6} {:>6} {:>6} {:>6.2} {:>12.1} {:>12.1} {:>12.1} {:>10.0} {:>12} {:>12}\n",
+                    r.uavs,
+                    r.budget,
+                    r.steps,
+                    r.mean_asked,
+                    r.step.p50_us,
+                    r.ipc_p50_us,
+                    r.select.p50_us,
+                    r.steps_per_s,
+                    opt(r.swarm_attach_s, 2),
+                    opt(r.extra_attach_ms, 1)
+                ));
+            }
         }
         if !self.ratios.is_empty() {
             s.push_str(&format!("{:<width$} {:>8}\n", "ratio of medians", "value"));
@@ -192,7 +290,11 @@ impl Report {
     pub fn csv(&self) -> String {
         let mut s = String::from(CSV_HEADER);
         s.push('\n');
-        for r in &self.rows {
+        for r in self
+            .rows
+            .iter()
+            .chain(self.scaling.iter().flat_map(ScaleRow::rows))
+        {
             s.push_str(&format!(
                 "{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{},{}\n",
                 r.name,
@@ -250,6 +352,7 @@ mod tests {
                 value: 2.0,
                 target: Some(1.5),
             }],
+            scaling: Vec::new(),
             notes: vec!["a note".into()],
         }
     }

@@ -1,0 +1,443 @@
+//! Steps through the real processes: `orchestrator run` (this binary) as a
+//! child, with the robot recording every step's phases
+//! (`--robot-phase-times`), and the run's log read line by line to time the
+//! swarm's attach and one extra UAV's.
+
+use std::io::{BufRead, BufReader, Read};
+use std::os::unix::process::CommandExt;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use hdrhistogram::Histogram;
+use shared::ipc::os::ShutdownSignal;
+use shared::ipc::wait::WaitMode;
+use shared::ipc::{self, Namespace};
+use shared::scenario::{Patrol, Scenario, Uav};
+
+use super::pingpong::{histogram, record};
+
+/// Steps per episode assumed when choosing the number of episodes (the
+/// paper's episodes take about 20 steps).
+const STEPS_PER_EPISODE: u64 = 20;
+
+/// How long a run may stay silent on stderr and still be alive.
+const QUIET_LIMIT: Duration = Duration::from_secs(600);
+
+/// The id of the extra UAV attached to a running swarm.
+const EXTRA_UAV: u32 = 100_000;
+
+/// One step's phases as the robot recorded them (nanoseconds).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Phases {
+    /// `Act` sent to `Moved` received.
+    pub act: u64,
+    /// Choosing the UAVs.
+    pub select: u64,
+    /// `Perceive` sent to `Readings` received (0: nobody asked).
+    pub perceive: u64,
+    /// Belief updates (equations 1 and 4, roster, entropy).
+    pub update: u64,
+    /// `Act` sent to the end of the updates.
+    pub step: u64,
+    /// This step's `Act` to the next one's (0: the run's last step).
+    pub period: u64,
+    /// UAVs asked.
+    pub asked: u32,
+}
+
+impl Phases {
+    /// The step minus the robot's own computation.
+    pub fn ipc(&self) -> u64 {
+        self.step.saturating_sub(self.select + self.update)
+    }
+}
+
+/// Parses the robot's phase file.
+pub fn parse_phases(text: &str) -> anyhow::Result<Vec<Phases>> {
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        if line.starts_with('#') || line.trim().is_empty() {
+            continue;
+        }
+        let v: Vec<u64> = line
+            .split_whitespace()
+            .map(str::parse)
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("phase file line {}: {line:?}", n + 1))?;
+        let [act, select, perceive, update, step, period, asked] = v[..] else {
+            bail!("phase file line {}: expected 7 numbers: {line:?}", n + 1);
+        };
+        out.push(Phases {
+            act,
+            select,
+            perceive,
+            update,
+            step,
+            period,
+            asked: u32::try_from(asked).unwrap_or(u32::MAX),
+        });
+    }
+    Ok(out)
+}
+
+/// Histograms of the recorded steps.
+pub struct StepStats {
+    /// Steps recorded.
+    pub steps: usize,
+    /// Action round trip.
+    pub act: Histogram<u64>,
+    /// Selection compute.
+    pub select: Histogram<u64>,
+    /// Perception round trip (steps that asked somebody).
+    pub perceive: Histogram<u64>,
+    /// Belief updates.
+    pub update: Histogram<u64>,
+    /// The step.
+    pub step: Histogram<u64>,
+    /// The step minus selection and updates.
+    pub ipc: Histogram<u64>,
+    /// Steps per second (steps over the sum of the periods).
+    pub steps_per_s: f64,
+    /// Mean UAVs asked per step.
+    pub mean_asked: f64,
+}
+
+impl StepStats {
+    /// The statistics of `phases`.
+    pub fn of(phases: &[Phases]) -> anyhow::Result<StepStats> {
+        let mut s = StepStats {
+            steps: phases.len(),
+            act: histogram()?,
+            select: histogram()?,
+            perceive: histogram()?,
+            update: histogram()?,
+            step: histogram()?,
+            ipc: histogram()?,
+            steps_per_s: 0.0,
+            mean_asked: 0.0,
+        };
+        let ns = Duration::from_nanos;
+        let (mut periods, mut timed, mut asked) = (0u64, 0u64, 0u64);
+        for p in phases {
+            record(&mut s.act, ns(p.act));
+            record(&mut s.select, ns(p.select));
+            if p.asked > 0 {
+                record(&mut s.perceive, ns(p.perceive));
+            }
+            record(&mut s.update, ns(p.update));
+            record(&mut s.step, ns(p.step));
+            record(&mut s.ipc, ns(p.ipc()));
+            if p.period > 0 {
+                periods += p.period;
+                timed += 1;
+            }
+            asked += u64::from(p.asked);
+        }
+        if periods > 0 {
+            s.steps_per_s = timed as f64 / (periods as f64 * 1e-9);
+        }
+        if !phases.is_empty() {
+            s.mean_asked = asked as f64 / phases.len() as f64;
+        }
+        Ok(s)
+    }
+}
+
+/// The swarm scenario of the scaling runs: the paper's map, rings, sensors
+/// and costs, with `n` UAVs, `n / 3` per ring (the remainder on the outer
+/// rings first), evenly phased on their ring. `n = 12` is the paper's
+/// scenario exactly.
+pub fn swarm_scenario(n: usize, budget: f64) -> Scenario {
+    let mut scenario = Scenario::paper();
+    let rings: Vec<(String, usize)> = scenario
+        .rings
+        .iter()
+        .map(|r| (r.name.clone(), r.cells.len()))
+        .collect();
+    let k = rings.len().max(1);
+    let mut uavs = Vec::with_capacity(n);
+    let mut id = 0u32;
+    for (i, (name, len)) in rings.iter().enumerate() {
+        let count = n / k + usize::from(i < n % k);
+        for j in 0..count {
+            uavs.push(Uav {
+                id,
+                cost: 1.0,
+                patrol: Patrol::Ring {
+                    ring: name.clone(),
+                    phase: j * len / count,
+                },
+                sensor: None,
+            });
+            id += 1;
+        }
+    }
+    scenario.uavs = uavs;
+    scenario.budget = budget;
+    scenario
+}
+
+/// A run to measure.
+pub struct RunSpec {
+    /// Its namespace.
+    pub namespace: String,
+    /// Its scenario file (`None`: the paper's).
+    pub scenario: Option<PathBuf>,
+    /// Its budget (`None`: the scenario's).
+    pub budget: Option<f64>,
+    /// Steps wanted (rounded up to whole episodes).
+    pub steps: u64,
+    /// Every process's waiting discipline.
+    pub wait: WaitMode,
+    /// The robot's PBVI policy, computed once and shared by every run (the
+    /// scenarios differ only in their UAVs).
+    pub policy_file: PathBuf,
+    /// Where the robot writes its phases.
+    pub phase_file: PathBuf,
+    /// Attach one UAV to the running swarm and time it.
+    pub extra_uav: bool,
+    /// Largest swarm.
+    pub max_uavs: usize,
+}
+
+/// What a run measured.
+pub struct RunResult {
+    /// Every step's phases.
+    pub phases: Vec<Phases>,
+    /// `orchestrator run` started to the last scenario UAV joined.
+    pub swarm_attach: Option<Duration>,
+    /// The extra UAV's process started to its join served.
+    pub extra_attach: Option<Duration>,
+}
+
+/// A child process killed (by its pid) and reaped on drop.
+struct Guard(Child);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        if matches!(self.0.try_wait(), Ok(None)) {
+            let _ = self.0.kill();
+        }
+        let _ = self.0.wait();
+    }
+}
+
+fn spawn(mut cmd: Command) -> anyhow::Result<Guard> {
+    let parent = std::process::id();
+    // SAFETY: `die_with_parent` only calls async-signal-safe functions.
+    unsafe {
+        cmd.pre_exec(move || shared::ipc::os::die_with_parent(parent));
+    }
+    cmd.stdin(Stdio::null());
+    Ok(Guard(cmd.spawn().context("starting a benchmark process")?))
+}
+
+/// Lines of `from`, each with the instant it was read, on a channel.
+fn lines_of(from: impl Read + Send + 'static) -> Receiver<(Instant, String)> {
+    let (tx, rx) = channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(from).lines() {
+            let Ok(line) = line else { break };
+            if tx.send((Instant::now(), line)).is_err() {
+                break;
+            }
+        }
+    });
+    rx
+}
+
+/// The id in "orchestrator: UAV <id> joined ...".
+fn joined_id(line: &str) -> Option<u32> {
+    line.strip_prefix("orchestrator: UAV ")?
+        .split_once(" joined")?
+        .0
+        .parse()
+        .ok()
+}
+
+/// Removes the resources of the dead processes of `namespace` and, if no
+/// process of it is alive, its last file.
+fn remove_dead(namespace: &str) -> anyhow::Result<()> {
+    use iceoryx2::prelude::{CallbackProgression, Node, NodeState};
+    let namespace = Namespace::new(namespace)?;
+    let config = ipc::config(&namespace, ipc::Role::Orchestrator)?;
+    let mut alive = 0usize;
+    Node::<ipc::Transport>::list(&config, |state| {
+        match state {
+            NodeState::Alive(_) => alive += 1,
+            NodeState::Dead(view) => {
+                let _ = view.try_remove_stale_resources();
+            }
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| ipc::IpcError::from_iox("listing the run's processes", e))?;
+    if alive == 0 {
+        ipc::remove_run_leftovers(&namespace);
+    }
+    Ok(())
+}
+
+/// Runs `spec` through the processes and collects the robot's phases.
+pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<RunResult> {
+    let exe = std::env::current_exe().context("locating the orchestrator executable")?;
+    let uav_exe = exe.with_file_name("uav-swarm");
+    let episodes = spec.steps.div_ceil(STEPS_PER_EPISODE).max(1);
+    let mut cmd = Command::new(&exe);
+    cmd.arg("run")
+        .arg("--namespace")
+        .arg(&spec.namespace)
+        .arg("--episodes")
+        .arg(episodes.to_string())
+        .arg("--wait")
+        .arg(spec.wait.to_string())
+        .arg("--policy-file")
+        .arg(&spec.policy_file)
+        .arg("--robot-phase-times")
+        .arg(&spec.phase_file)
+        .arg("--max-uavs")
+        .arg(spec.max_uavs.to_string());
+    if let Some(path) = &spec.scenario {
+        cmd.arg("--scenario").arg(path);
+    }
+    if let Some(b) = spec.budget {
+        cmd.arg("--budget").arg(b.to_string());
+    }
+    cmd.stdout(Stdio::piped()).stderr(Stdio::piped());
+    let _ = std::fs::remove_file(&spec.phase_file);
+    let started = Instant::now();
+    let mut run = spawn(cmd)?;
+    let out = run.0.stdout.take().map(lines_of);
+    let err = run
+        .0
+        .stderr
+        .take()
+        .map(lines_of)
+        .context("the run has no stderr pipe")?;
+    let mut log: Vec<String> = Vec::new();
+    let mut swarm_attach = None;
+    let mut extra: Option<(Instant, Guard)> = None;
+    let mut extra_attach = None;
+    loop {
+        if shutdown.requested() {
+            bail!("interrupted");
+        }
+        let (at, line) = match err.recv_timeout(Duration::from_millis(200)) {
+            Ok(got) => got,
+            Err(RecvTimeoutError::Timeout) => {
+                if started.elapsed() > QUIET_LIMIT && log.is_empty() {
+                    bail!("the run said nothing for {} s", QUIET_LIMIT.as_secs());
+                }
+                continue;
+            }
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        if line == "orchestrator: all scenario UAVs joined" {
+            swarm_attach = Some(at - started);
+        }
+        // As soon as the swarm is in (the robot is still loading its policy),
+        // so that even a short run is still going when the UAV joins.
+        if line == "orchestrator: all scenario UAVs joined" && spec.extra_uav && extra.is_none() {
+            let mut cmd = Command::new(&uav_exe);
+            cmd.arg("--namespace")
+                .arg(&spec.namespace)
+                .arg("--wait")
+                .arg(spec.wait.to_string())
+                .arg("--id")
+                .arg(EXTRA_UAV.to_string())
+                .arg("--ring")
+                .arg("outer")
+                .arg("--phase")
+                .arg("3")
+                .stdout(Stdio::null())
+                .stderr(Stdio::null());
+            let at = Instant::now();
+            extra = Some((at, spawn(cmd)?));
+        }
+        if joined_id(&line) == Some(EXTRA_UAV)
+            && let Some((spawned, _)) = &extra
+        {
+            extra_attach = Some(at - *spawned);
+        }
+        log.push(line);
+        if log.len() > 400 {
+            log.drain(..200);
+        }
+    }
+    let status = run.0.wait().context("waiting for the run")?;
+    if let Some((_, mut uav)) = extra.take() {
+        // Woken with the run's shutdown (or still trying to join a run that
+        // ended first): ask it to leave, then kill it.
+        if matches!(uav.0.try_wait(), Ok(None)) {
+            let _ = shared::ipc::os::send_signal(uav.0.id(), libc::SIGTERM);
+        }
+        let until = Instant::now() + Duration::from_secs(3);
+        while matches!(uav.0.try_wait(), Ok(None)) && Instant::now() < until {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+    drop(out);
+    // Whatever a killed process left in the run's namespace goes too.
+    remove_dead(&spec.namespace)?;
+    if !status.success() {
+        let tail = log[log.len().saturating_sub(15)..].join("\n");
+        bail!("the benchmark run failed ({status}); its last messages:\n{tail}");
+    }
+    let text = std::fs::read_to_string(&spec.phase_file).with_context(|| {
+        format!(
+            "reading the robot's phase times {}",
+            spec.phase_file.display()
+        )
+    })?;
+    let _ = std::fs::remove_file(&spec.phase_file);
+    Ok(RunResult {
+        phases: parse_phases(&text)?,
+        swarm_attach,
+        extra_attach,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_swarm_scenario_of_12_is_the_papers() {
+        assert_eq!(swarm_scenario(12, 2.0), Scenario::paper());
+        for n in [64, 128, 256] {
+            let s = swarm_scenario(n, 4.0);
+            assert_eq!(s.uavs.len(), n);
+            assert_eq!(s.budget, 4.0);
+            s.validate().unwrap();
+        }
+    }
+
+    #[test]
+    fn phase_files_parse_and_summarise() {
+        let text = "# act_ns select_ns perceive_ns update_ns step_ns period_ns asked\n\
+                    1000 2000 3000 4000 11000 20000 2\n\
+                    1000 2000 0 4000 8000 0 0\n";
+        let phases = parse_phases(text).unwrap();
+        assert_eq!(phases.len(), 2);
+        assert_eq!(phases[0].ipc(), 5000);
+        let stats = StepStats::of(&phases).unwrap();
+        assert_eq!(stats.perceive.len(), 1);
+        assert!((stats.steps_per_s - 50_000.0).abs() < 1e-6);
+        assert!((stats.mean_asked - 1.0).abs() < 1e-12);
+        assert!(parse_phases("1 2 3").is_err());
+        assert!(parse_phases("a b c d e f g").is_err());
+    }
+
+    #[test]
+    fn join_lines_name_their_uav() {
+        assert_eq!(
+            joined_id("orchestrator: UAV 13 joined (pid 5, cost 1, 28 patrol cell(s))"),
+            Some(13)
+        );
+        assert_eq!(joined_id("orchestrator: UAV 13 left"), None);
+    }
+}

@@ -1,0 +1,78 @@
+//! Smoke test of `orchestrator bench` through the real processes: a quick
+//! run (baselines, the paper's scenario, one small scaling run) prints every
+//! row and ratio and writes well-formed files, and leaves nothing in shared
+//! memory. No timing is checked: benchmarks are not tests.
+#![allow(clippy::unwrap_used)]
+
+#[allow(dead_code)]
+mod util;
+
+use std::process::{Command, Stdio};
+
+#[test]
+fn a_quick_bench_through_the_processes_reports_every_phase() {
+    let dir = util::temp_path("bench-out");
+    let _ = std::fs::remove_dir_all(&dir);
+    let child = Command::new(util::bin_dir().join("orchestrator"))
+        .args(["bench", "--quick", "--round-trips", "50", "--out"])
+        .arg(&dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let output = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "bench failed:\n{stdout}\n{stderr}");
+    for row in [
+        "iceoryx2 request-response round trip",
+        "Unix socket round trip",
+        "paper step: action round trip",
+        "paper step: selection (robot)",
+        "paper step: perception round trip",
+        "paper step: belief updates (robot)",
+        "paper step: whole step",
+        "paper step: step IPC (step - robot compute)",
+        "12 UAVs, budget 2: step IPC",
+        "step IPC p50 / 3 iceoryx2 round trips p50",
+        "step IPC p50 / 3 Unix socket round trips p50",
+    ] {
+        assert!(
+            stdout.lines().any(|l| l.starts_with(row)),
+            "no {row} in\n{stdout}"
+        );
+    }
+    let csv = std::fs::read_to_string(dir.join("bench.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    let columns = lines[0].split(',').count();
+    assert!(lines.len() >= 1 + 2 + 6 + 3, "{csv}");
+    assert!(
+        lines.iter().all(|l| l.split(',').count() == columns),
+        "{csv}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("bench.json")).unwrap()).unwrap();
+    assert_eq!(json["scaling"][0]["uavs"], 12);
+    assert_eq!(
+        json["scaling"][0]["steps"].as_u64().map(|n| n > 0),
+        Some(true)
+    );
+    assert_eq!(json["ratios"].as_array().map(|r| r.len() >= 2), Some(true));
+    let prefix = format!("bench-{pid}");
+    assert!(
+        util::shm_files(&prefix).is_empty(),
+        "{:?}",
+        util::shm_files(&prefix)
+    );
+    for suffix in ["-paper", "-n12-b2"] {
+        let ns = format!("{prefix}{suffix}");
+        assert!(
+            util::shm_files(&ns).is_empty(),
+            "{:?}",
+            util::shm_files(&ns)
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
