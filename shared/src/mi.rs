@@ -30,6 +30,58 @@ pub use crate::belief::entropy;
 use crate::fastmath;
 use crate::source::Source;
 
+/// A class count: a compile-time constant ([`Fixed`], for the common sizes
+/// of a UAV's view: 10 classes for a full 3 × 3 view, 7 and 5 for views
+/// clipped by an edge or a corner) or a run-time one ([`Dyn`]). The kernels
+/// are generic over it so that their inner loops over classes unroll.
+trait Width: Copy {
+    fn get(self) -> usize;
+}
+
+#[derive(Clone, Copy)]
+struct Fixed<const N: usize>;
+
+#[derive(Clone, Copy)]
+struct Dyn(usize);
+
+impl<const N: usize> Width for Fixed<N> {
+    #[inline(always)]
+    fn get(self) -> usize {
+        N
+    }
+}
+
+impl Width for Dyn {
+    #[inline(always)]
+    fn get(self) -> usize {
+        self.0
+    }
+}
+
+/// Runs `$body` with `$w` the [`Width`] for `$n`.
+macro_rules! with_width {
+    ($n:expr, |$w:ident| $body:expr) => {
+        match $n {
+            10 => {
+                let $w = Fixed::<10>;
+                $body
+            }
+            7 => {
+                let $w = Fixed::<7>;
+                $body
+            }
+            5 => {
+                let $w = Fixed::<5>;
+                $body
+            }
+            n => {
+                let $w = Dyn(n);
+                $body
+            }
+        }
+    };
+}
+
 /// `f(ι) = I(s; ω^ι) = H(ω^ι) − H(ω^ι | s)` (equations 5 and 6), exact, in
 /// nats, for conditionally independent sources (Assumption 1).
 ///
@@ -310,6 +362,9 @@ fn sum_of_terms(w: &[f64], p: &[f64], l: &[f64]) -> f64 {
     let mut lo = [0.0; 4];
     let (w4, p4, l4) = (w.chunks_exact(4), p.chunks_exact(4), l.chunks_exact(4));
     let (wr, pr, lr) = (w4.remainder(), p4.remainder(), l4.remainder());
+    #[cfg(target_arch = "x86_64")]
+    sse2::terms_by_four(w4, p4, l4, &mut hi, &mut lo);
+    #[cfg(not(target_arch = "x86_64"))]
     for ((w, p), l) in w4.zip(p4).zip(l4) {
         for k in 0..4 {
             two_sum(&mut hi[k], &mut lo[k], -(w[k] * p[k] * l[k]));
@@ -321,6 +376,49 @@ fn sum_of_terms(w: &[f64], p: &[f64], l: &[f64]) -> f64 {
     let mut total = Sum::default();
     hi.iter().chain(&lo).for_each(|&x| total.add(x));
     total.value()
+}
+
+/// The four accumulators of [`sum_of_terms`] as two SSE2 vectors: lane by
+/// lane the same operations as the scalar loop, so the same bits.
+#[cfg(target_arch = "x86_64")]
+mod sse2 {
+    use std::arch::x86_64::*;
+    use std::slice::ChunksExact;
+
+    #[inline(always)]
+    pub(super) fn terms_by_four(
+        w4: ChunksExact<'_, f64>,
+        p4: ChunksExact<'_, f64>,
+        l4: ChunksExact<'_, f64>,
+        hi: &mut [f64; 4],
+        lo: &mut [f64; 4],
+    ) {
+        // SAFETY: SSE2 is part of the x86_64 baseline; every chunk holds four
+        // f64s and loadu/storeu have no alignment requirement.
+        unsafe {
+            let sign = _mm_set1_pd(-0.0);
+            let mut h = [_mm_loadu_pd(hi.as_ptr()), _mm_loadu_pd(hi.as_ptr().add(2))];
+            let mut e = [_mm_loadu_pd(lo.as_ptr()), _mm_loadu_pd(lo.as_ptr().add(2))];
+            for ((w, p), l) in w4.zip(p4).zip(l4) {
+                for k in 0..2 {
+                    let wk = _mm_loadu_pd(w.as_ptr().add(2 * k));
+                    let pk = _mm_loadu_pd(p.as_ptr().add(2 * k));
+                    let lk = _mm_loadu_pd(l.as_ptr().add(2 * k));
+                    // −(w p l), then (hi, lo) += it (Knuth's two-sum).
+                    let x = _mm_xor_pd(_mm_mul_pd(_mm_mul_pd(wk, pk), lk), sign);
+                    let s = _mm_add_pd(h[k], x);
+                    let bp = _mm_sub_pd(s, h[k]);
+                    let err = _mm_add_pd(_mm_sub_pd(h[k], _mm_sub_pd(s, bp)), _mm_sub_pd(x, bp));
+                    e[k] = _mm_add_pd(e[k], err);
+                    h[k] = s;
+                }
+            }
+            _mm_storeu_pd(hi.as_mut_ptr(), h[0]);
+            _mm_storeu_pd(hi.as_mut_ptr().add(2), h[1]);
+            _mm_storeu_pd(lo.as_mut_ptr(), e[0]);
+            _mm_storeu_pd(lo.as_mut_ptr().add(2), e[1]);
+        }
+    }
 }
 
 /// Reusable buffers for [`JointReadings`] evaluations, so that evaluating a
@@ -883,6 +981,20 @@ fn liveness(
     qmax: &mut [f64],
     alive: &mut [u64],
 ) {
+    with_width!(nc, |w| liveness_w(q, state_atom, table, w, qmax, alive));
+}
+
+/// [`liveness`] for a class count known at compile time where `W` says so.
+#[inline(always)]
+fn liveness_w<W: Width>(
+    q: &[f64],
+    state_atom: &[u32],
+    table: &[f64],
+    w: W,
+    qmax: &mut [f64],
+    alive: &mut [u64],
+) {
+    let nc = w.get();
     let na = alive.len() / nc;
     for (row, &a) in q.chunks_exact(na).zip(state_atom) {
         let a = a as usize;
@@ -911,6 +1023,19 @@ fn products(
     nc: usize,
     out: &mut [std::mem::MaybeUninit<f64>],
 ) {
+    with_width!(nc, |w| products_w(q, state_atom, table, w, out));
+}
+
+/// [`products`] for a class count known at compile time where `W` says so.
+#[inline(always)]
+fn products_w<W: Width>(
+    q: &[f64],
+    state_atom: &[u32],
+    table: &[f64],
+    w: W,
+    out: &mut [std::mem::MaybeUninit<f64>],
+) {
+    let nc = w.get();
     let na = q.len() / state_atom.len().max(1);
     if na == 1 {
         for ((&x, out), &a) in q.iter().zip(out.chunks_exact_mut(nc)).zip(state_atom) {
