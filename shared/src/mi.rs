@@ -901,8 +901,50 @@ impl JointReadings {
         // the products of the live classes only, so that dead ones are never
         // written (every entry of `next_q` is written: no clearing).
         let table = src.atom_likelihood();
+        assert!(self.q.len() == n * na && src.state_atom().len() == n);
         scratch.alive.clear();
         scratch.alive.resize(width, 0);
+        if na == 1 {
+            // A = ∅ (one class): every product at once, the liveness from
+            // the products themselves, then the dead classes squeezed out.
+            self.next_q.clear();
+            self.next_q.reserve(n * nc);
+            let out = &mut self.next_q.spare_capacity_mut()[..n * nc];
+            first_products(&self.q, src.state_atom(), table, out, &mut scratch.alive);
+            // SAFETY: `first_products` wrote all `n * nc` entries (`n` rows
+            // of `nc`), within the reserved capacity.
+            unsafe { self.next_q.set_len(n * nc) };
+            self.next_mult.clear();
+            self.next_mass.clear();
+            scratch.keep.clear();
+            let cm = src.class_multiplicities();
+            for (c, &alive) in scratch.alive.iter().enumerate() {
+                if alive != 0 {
+                    self.next_mult.push(self.mult[0] * cm[c]);
+                    self.next_mass.push(probs[c]);
+                    scratch.keep.push((0, c as u32));
+                }
+            }
+            let kept = self.next_mult.len();
+            if kept < nc {
+                // Forward, in place: entry `s * kept + i` comes from
+                // `s * nc + c_i` with `c_i ≥ i`, never from before it.
+                for s in 0..n {
+                    for (i, &(_, c)) in scratch.keep.iter().enumerate() {
+                        self.next_q[s * kept + i] = self.next_q[s * nc + c as usize];
+                    }
+                }
+                self.next_q.truncate(n * kept);
+            }
+            std::mem::swap(&mut self.q, &mut self.next_q);
+            std::mem::swap(&mut self.mult, &mut self.next_mult);
+            std::mem::swap(&mut self.mass, &mut self.next_mass);
+            self.scratch = scratch;
+            self.noise += noise;
+            self.value = value;
+            self.len += 1;
+            return;
+        }
         scratch.qmax.clear();
         scratch.qmax.resize(src.n_atoms() * na, 0.0);
         liveness(
@@ -928,7 +970,6 @@ impl JointReadings {
         let kept = self.next_mult.len();
         // Written in place of the old contents or in spare capacity: every
         // one of the `n * kept` entries is written before the length covers it.
-        assert!(self.q.len() == n * na && src.state_atom().len() == n);
         self.next_q.clear();
         self.next_q.reserve(n * kept);
         let out = &mut self.next_q.spare_capacity_mut()[..n * kept];
@@ -1057,6 +1098,47 @@ fn products_w<W: Width>(
             for (y, &l) in out.iter_mut().zip(column) {
                 y.write(x * l);
             }
+        }
+    }
+}
+
+/// [`products`] for `A = ∅` (`q` one value per state), and `alive[c]`
+/// nonzero iff some product of class `c` is (the OR of their bits without
+/// the sign, as in [`liveness`]; `alive` zeroed on entry).
+#[inline(never)]
+fn first_products(
+    q: &[f64],
+    state_atom: &[u32],
+    table: &[f64],
+    out: &mut [std::mem::MaybeUninit<f64>],
+    alive: &mut [u64],
+) {
+    with_width!(alive.len(), |w| first_products_w(
+        q, state_atom, table, w, out, alive
+    ));
+}
+
+#[inline(always)]
+fn first_products_w<W: Width>(
+    q: &[f64],
+    state_atom: &[u32],
+    table: &[f64],
+    w: W,
+    out: &mut [std::mem::MaybeUninit<f64>],
+    alive: &mut [u64],
+) {
+    let nc = w.get();
+    let alive = &mut alive[..nc];
+    for ((&x, out), &a) in q.iter().zip(out.chunks_exact_mut(nc)).zip(state_atom) {
+        let a = a as usize;
+        for ((y, &l), alive) in out
+            .iter_mut()
+            .zip(&table[a * nc..(a + 1) * nc])
+            .zip(alive.iter_mut())
+        {
+            let v = x * l;
+            y.write(v);
+            *alive |= v.to_bits() << 1;
         }
     }
 }
