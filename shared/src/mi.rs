@@ -558,7 +558,123 @@ impl Scratch {
     }
 }
 
+/// Whether `a` and `b` are both in the fixed-width form (singleton small
+/// atoms, [`Source::dense_classes`]) with the same numbers of states, small
+/// states, atoms and classes, so that [`Scratch::first_terms_pair`] can
+/// evaluate them side by side.
+#[inline]
+fn same_dense_shape(a: &Source, b: &Source) -> bool {
+    a.n_states() == b.n_states()
+        && a.small_atoms_are_singletons()
+        && b.small_atoms_are_singletons()
+        && a.dense_classes().is_some()
+        && b.dense_classes().is_some()
+        && a.small_states().len() == b.small_states().len()
+        && a.n_atoms() == b.n_atoms()
+        && a.n_classes() == b.n_classes()
+}
+
 impl Scratch {
+    /// [`joint_terms`](Self::joint_terms) with one joint class (`q` one value
+    /// per state, of multiplicity `mult` and mass `mass`) for two candidates
+    /// of the same dense shape ([`same_dense_shape`]) at once, appending
+    /// their `p` and weights (first `srcs[0]`'s, then `srcs[1]`'s) and their
+    /// ends; with `want_noise[l]` also `noise[l] = Σ_a h(a) M(a)` (the noise
+    /// term when `q = b`). Lane by lane exactly the operations of
+    /// [`atom_masses`](Self::atom_masses), [`class_probabilities_into`](Self::class_probabilities_into)
+    /// and [`noise_from_masses`](Self::noise_from_masses), in the same order:
+    /// the same bits. Interleaving two candidates overlaps their dependency
+    /// chains (the compensated sums are serial).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
+    fn first_terms_pair(
+        &mut self,
+        srcs: [&Source; 2],
+        q: &[f64],
+        mult: f64,
+        mass: f64,
+        want_noise: [bool; 2],
+        noise: [&mut f64; 2],
+        probs: &mut Vec<f64>,
+        weights: &mut Vec<f64>,
+        ends: &mut Vec<usize>,
+    ) {
+        with_width!(srcs[0].n_classes(), |w| self.first_terms_pair_w(
+            srcs, q, mult, mass, want_noise, noise, probs, weights, ends, w
+        ));
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn first_terms_pair_w<W: Width>(
+        &mut self,
+        srcs: [&Source; 2],
+        q: &[f64],
+        mult: f64,
+        mass: f64,
+        want_noise: [bool; 2],
+        noise: [&mut f64; 2],
+        probs: &mut Vec<f64>,
+        weights: &mut Vec<f64>,
+        ends: &mut Vec<usize>,
+        w: W,
+    ) {
+        let nc = w.get();
+        let n_atoms = srcs[0].n_atoms();
+        self.mx.resize(2 * n_atoms, 0.0);
+        let (mx0, mx1) = self.mx.split_at_mut(n_atoms);
+        let mx1 = &mut mx1[..n_atoms];
+        let mut small = [Sum::default(); 2];
+        for (&(s0, a0), &(s1, a1)) in srcs[0].small_states().iter().zip(srcs[1].small_states()) {
+            let (v0, v1) = (q[s0 as usize], q[s1 as usize]);
+            mx0[a0 as usize] = v0;
+            mx1[a1 as usize] = v1;
+            small[0].add(v0);
+            small[1].add(v1);
+        }
+        mx0[srcs[0].big_atom()] = ((mass - small[0].hi) - small[0].lo).max(0.0);
+        mx1[srcs[1].big_atom()] = ((mass - small[1].hi) - small[1].lo).max(0.0);
+        let (Some(d0), Some(d1)) = (srcs[0].dense_classes(), srcs[1].dense_classes()) else {
+            unreachable!("same_dense_shape checked the dense form");
+        };
+        let (d0, d1) = (&d0[..nc], &d1[..nc]);
+        let start = probs.len();
+        probs.resize(start + 2 * nc, 0.0);
+        let (p0, p1) = probs[start..].split_at_mut(nc);
+        for ((p0, p1), (&(bg0, [(x0, e0), (y0, f0)]), &(bg1, [(x1, e1), (y1, f1)]))) in
+            p0.iter_mut().zip(p1.iter_mut()).zip(d0.iter().zip(d1))
+        {
+            let sum0 = bg0 * mass + e0 * mx0[x0 as usize] + f0 * mx0[y0 as usize];
+            let sum1 = bg1 * mass + e1 * mx1[x1 as usize] + f1 * mx1[y1 as usize];
+            *p0 = sum0.max(0.0);
+            *p1 = sum1.max(0.0);
+        }
+        if want_noise[0] || want_noise[1] {
+            let mut sums = [Sum::default(); 2];
+            let (h0, h1) = (srcs[0].atom_entropy(), srcs[1].atom_entropy());
+            for (((&x0, &h0), &x1), &h1) in mx0.iter().zip(h0).zip(&*mx1).zip(h1) {
+                sums[0].add(x0 * h0);
+                sums[1].add(x1 * h1);
+            }
+            let [n0, n1] = noise;
+            if want_noise[0] {
+                *n0 = sums[0].value();
+            }
+            if want_noise[1] {
+                *n1 = sums[1].value();
+            }
+        }
+        for src in srcs {
+            weights.extend(
+                src.class_multiplicities()[..nc]
+                    .iter()
+                    .map(|&m_c| mult * m_c),
+            );
+        }
+        ends.push(start + nc);
+        ends.push(start + 2 * nc);
+    }
+
     /// The terms of `f(A ∪ {src})` for every joint class `o` of `A` at once,
     /// from the state-major `qt[s * na + o]` (`na` classes of masses `mass`
     /// and multiplicities `mult`): `M(a)` for every atom into `mx[a * na + o]`
@@ -796,9 +912,40 @@ impl JointReadings {
         probs.clear();
         weights.clear();
         ends.clear();
-        for (src, noise) in srcs.iter().zip(noises.iter_mut()) {
+        let mut i = 0;
+        while i < srcs.len() {
+            let (src, noise) = (srcs[i], &mut noises[i]);
+            i += 1;
             if src.n_states() != n {
                 ends.push(probs.len());
+                continue;
+            }
+            if self.mult.len() == 1
+                && let Some(&other) = srcs.get(i)
+                && same_dense_shape(src, other)
+            {
+                // Two candidates against one joint class, interleaved (bit
+                // for bit two single evaluations).
+                let first = self.len == 0;
+                let (a, b) = noises.split_at_mut(i);
+                let pair = [&mut a[i - 1], &mut b[0]];
+                scratch.first_terms_pair(
+                    [src, other],
+                    &self.q,
+                    self.mult[0],
+                    self.mass[0],
+                    [first && pair[0].is_nan(), first && pair[1].is_nan()],
+                    pair,
+                    &mut probs,
+                    &mut weights,
+                    &mut ends,
+                );
+                for k in [i - 1, i] {
+                    if noises[k].is_nan() {
+                        noises[k] = self.source_noise(srcs[k], scratch);
+                    }
+                }
+                i += 1;
                 continue;
             }
             scratch.joint_terms(
