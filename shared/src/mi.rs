@@ -696,7 +696,6 @@ impl Scratch {
         weights: &mut Vec<f64>,
     ) {
         let na = mult.len();
-        let n_atoms = src.n_atoms();
         if na == 1 {
             // One joint class (A = ∅ among others): the same operations,
             // without the per-lane loops.
@@ -708,6 +707,27 @@ impl Scratch {
             weights.extend(src.class_multiplicities().iter().map(|&m_c| mult[0] * m_c));
             return;
         }
+        with_width!(na, |w| self
+            .joint_terms_many(src, qt, mult, mass, probs, weights, w));
+    }
+
+    /// [`joint_terms`](Self::joint_terms) for `na = w.get() > 1` joint
+    /// classes (the lanes), a compile-time constant for the common counts.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn joint_terms_many<W: Width>(
+        &mut self,
+        src: &Source,
+        qt: &[f64],
+        mult: &[f64],
+        mass: &[f64],
+        probs: &mut Vec<f64>,
+        weights: &mut Vec<f64>,
+        w: W,
+    ) {
+        let na = w.get();
+        let (mult, mass) = (&mult[..na], &mass[..na]);
+        let n_atoms = src.n_atoms();
         self.mx.resize(n_atoms * na, 0.0);
         self.s_hi.clear();
         self.s_hi.resize(na, 0.0);
@@ -758,6 +778,26 @@ impl Scratch {
         let start = probs.len();
         let nc = src.n_classes();
         probs.resize(start + nc * na, 0.0);
+        if let Some(dense) = src.dense_classes() {
+            // Every class canonical with at most two exceptions: the same
+            // plain sums in one pass, padded with `+ 0 · M(big)` (which
+            // leaves a sum `≥ 0` unchanged bit for bit; a negative one is
+            // clamped to zero either way).
+            for (out, &(background, [(a0, d0), (a1, d1)])) in
+                probs[start..].chunks_exact_mut(na).zip(dense)
+            {
+                let (a0, a1) = (a0 as usize, a1 as usize);
+                let m0 = &self.mx[a0 * na..(a0 + 1) * na];
+                let m1 = &self.mx[a1 * na..(a1 + 1) * na];
+                for (((p, &m), &x0), &x1) in out.iter_mut().zip(mass).zip(m0).zip(m1) {
+                    *p = (background * m + d0 * x0 + d1 * x1).max(0.0);
+                }
+            }
+            for &m_c in src.class_multiplicities() {
+                weights.extend(mult.iter().map(|&m_o| m_o * m_c));
+            }
+            return;
+        }
         for (out, class) in probs[start..].chunks_exact_mut(na).zip(src.class_sums()) {
             let exceptions = &all[class.start as usize..class.end as usize];
             if class.canonical {
@@ -1275,18 +1315,28 @@ fn first_products_w<W: Width>(
     alive: &mut [u64],
 ) {
     let nc = w.get();
-    let alive = &mut alive[..nc];
+    // The ORs in a local array (registers for a fixed width), not through
+    // memory from one state to the next.
+    let mut local = [0u64; 16];
+    let acc = if nc <= local.len() {
+        &mut local[..nc]
+    } else {
+        &mut alive[..nc]
+    };
     for ((&x, out), &a) in q.iter().zip(out.chunks_exact_mut(nc)).zip(state_atom) {
         let a = a as usize;
-        for ((y, &l), alive) in out
+        for ((y, &l), acc) in out
             .iter_mut()
             .zip(&table[a * nc..(a + 1) * nc])
-            .zip(alive.iter_mut())
+            .zip(acc.iter_mut())
         {
             let v = x * l;
             y.write(v);
-            *alive |= v.to_bits() << 1;
+            *acc |= v.to_bits() << 1;
         }
+    }
+    if nc <= local.len() {
+        alive[..nc].copy_from_slice(&local[..nc]);
     }
 }
 
