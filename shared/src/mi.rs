@@ -865,10 +865,16 @@ impl JointReadings {
     /// Back to `A = ∅` for belief `b`, reusing the buffers (the same state
     /// as [`new`](Self::new)).
     pub fn reset(&mut self, b: &[f64]) {
+        self.reset_with_mass(b, b.iter().sum());
+    }
+
+    /// [`reset`](Self::reset) given `b_mass = b.iter().sum()` (already
+    /// computed by the caller's validation).
+    pub(crate) fn reset_with_mass(&mut self, b: &[f64], b_mass: f64) {
         self.n_states = b.len();
         self.b.clear();
         self.b.extend_from_slice(b);
-        self.b_mass = b.iter().sum();
+        self.b_mass = b_mass;
         self.q.clear();
         self.q.extend_from_slice(b);
         self.mult.clear();
@@ -944,7 +950,21 @@ impl JointReadings {
         values: &mut [f64],
         scratch: &mut Scratch,
     ) {
-        debug_assert!(srcs.len() == noises.len() && srcs.len() == values.len());
+        let m = srcs.len().min(noises.len()).min(values.len());
+        self.values_with_batch_by(|i| srcs[i], &mut noises[..m], &mut values[..m], scratch);
+    }
+
+    /// [`values_with_batch`](Self::values_with_batch) with candidate `i`
+    /// given by `src(i)` for `i < values.len()` (no slice to collect).
+    pub(crate) fn values_with_batch_by<'s>(
+        &self,
+        src_of: impl Fn(usize) -> &'s Source,
+        noises: &mut [f64],
+        values: &mut [f64],
+        scratch: &mut Scratch,
+    ) {
+        debug_assert!(noises.len() == values.len());
+        let count = values.len();
         let n = self.n_states;
         let mut probs = std::mem::take(&mut scratch.probs);
         let mut weights = std::mem::take(&mut scratch.weights);
@@ -953,15 +973,16 @@ impl JointReadings {
         weights.clear();
         ends.clear();
         let mut i = 0;
-        while i < srcs.len() {
-            let (src, noise) = (srcs[i], &mut noises[i]);
+        while i < count {
+            let (src, noise) = (src_of(i), &mut noises[i]);
             i += 1;
             if src.n_states() != n {
                 ends.push(probs.len());
                 continue;
             }
             if self.mult.len() == 1
-                && let Some(&other) = srcs.get(i)
+                && i < count
+                && let other = src_of(i)
                 && same_dense_shape(src, other)
             {
                 // Two candidates against one joint class, interleaved (bit
@@ -982,7 +1003,7 @@ impl JointReadings {
                 );
                 for k in [i - 1, i] {
                     if noises[k].is_nan() {
-                        noises[k] = self.source_noise(srcs[k], scratch);
+                        noises[k] = self.source_noise(src_of(k), scratch);
                     }
                 }
                 i += 1;
@@ -1010,7 +1031,8 @@ impl JointReadings {
         log_arguments(&probs, &mut weights, &mut scratch.logs);
         fastmath::ln_in_place(&mut scratch.logs);
         let mut start = 0;
-        for (((src, &noise), value), &end) in srcs.iter().zip(&*noises).zip(values).zip(&ends) {
+        for (i, ((&noise, value), &end)) in noises.iter().zip(values).zip(&ends).enumerate() {
+            let src = src_of(i);
             *value = if src.n_states() != n {
                 f64::NAN
             } else {

@@ -147,12 +147,23 @@ pub enum SelectError {
     },
 }
 
-/// Checks the belief, the candidates and the budget.
-fn validate(b: &[f64], candidates: &[Candidate<'_>], budget: f64) -> Result<(), SelectError> {
+/// Checks the belief, the candidates and the budget; returns `Σ_s b(s)`
+/// (summed in state order, as `b.iter().sum()`).
+fn validate(b: &[f64], candidates: &[Candidate<'_>], budget: f64) -> Result<f64, SelectError> {
     if budget.is_nan() {
         return Err(SelectError::Budget(budget));
     }
-    validate_distribution(b, b.len()).map_err(SelectError::Belief)?;
+    // One pass for the common, valid case; the full check (and its message)
+    // only if something is off.
+    let mut in_range = true;
+    let mut mass = -0.0;
+    for &x in b {
+        in_range &= (0.0..=1.0).contains(&x);
+        mass += x;
+    }
+    if !in_range || (mass - 1.0).abs() > 1e-9 {
+        validate_distribution(b, b.len()).map_err(SelectError::Belief)?;
+    }
     for (index, c) in candidates.iter().enumerate() {
         if !(c.cost.is_finite() && c.cost > 0.0) {
             return Err(SelectError::Cost {
@@ -168,7 +179,7 @@ fn validate(b: &[f64], candidates: &[Candidate<'_>], budget: f64) -> Result<(), 
             });
         }
     }
-    Ok(())
+    Ok(mass)
 }
 
 fn validate_beta(beta: f64) -> Result<(), SelectError> {
@@ -220,18 +231,6 @@ fn stale_slack(b: &[f64]) -> f64 {
     1e-10 * (2.0 + (b.len().max(1) as f64).ln())
 }
 
-/// `c^β`; exact shortcuts for `β = 0` and `β = 1` (`pow` returns `1` and `c`
-/// exactly there).
-fn cost_scale(cost: f64, beta: f64) -> f64 {
-    if beta == 1.0 {
-        cost
-    } else if beta == 0.0 {
-        1.0
-    } else {
-        cost.powf(beta)
-    }
-}
-
 /// The end of Algorithm 1 (lines 12 and 13): `{j_1*}`, the best affordable
 /// singleton, if it beats `ι̃` by more than [`value_slack`]; `ι̃` otherwise.
 /// `H(b)` (for the slack) is computed only if the singleton is better at all.
@@ -272,6 +271,8 @@ pub struct Selector {
     scratch: Scratch,
     /// `c_j^β`.
     scale: Vec<f64>,
+    /// Whether every `c_j^β` is 1.
+    unit_scale: bool,
     /// Candidates still in play.
     remaining: Vec<usize>,
     /// The chosen set in increasing order (for [`fits_with`]).
@@ -314,6 +315,7 @@ impl Selector {
             joint: JointReadings::new(&[]),
             scratch: Scratch::default(),
             scale: Vec::new(),
+            unit_scale: false,
             remaining: Vec::new(),
             sorted: Vec::new(),
             singles: Vec::new(),
@@ -332,16 +334,55 @@ impl Selector {
     }
 
     /// Clears the buffers shared by both greedy variants for a new selection.
-    fn start(&mut self, b: &[f64], candidates: &[Candidate<'_>], beta: f64) {
+    fn start(&mut self, b: &[f64], b_mass: f64, candidates: &[Candidate<'_>], beta: f64) {
         self.scale.clear();
-        self.scale
-            .extend(candidates.iter().map(|c| cost_scale(c.cost, beta)));
+        // `c^β`, with exact shortcuts for `β = 1` and `β = 0` (where `pow`
+        // returns `c` and `1` exactly), the branch outside the loop (inside
+        // it, `powf` may be evaluated speculatively for every candidate).
+        if beta == 1.0 {
+            self.scale.extend(candidates.iter().map(|c| c.cost));
+        } else if beta == 0.0 {
+            self.scale.resize(candidates.len(), 1.0);
+        } else {
+            self.scale
+                .extend(candidates.iter().map(|c| c.cost.powf(beta)));
+        }
+        // `x / 1.0 == x` exactly: unit scales need no division.
+        self.unit_scale = self.scale.iter().all(|&c| c == 1.0);
         self.remaining.clear();
         self.remaining.extend(0..candidates.len());
         self.sorted.clear();
         self.singles.clear();
         self.held.clear();
-        self.joint.reset(b);
+        self.joint.reset_with_mass(b, b_mass);
+    }
+
+    /// `x / c_j^β` (exactly `x` when every scale is 1).
+    #[inline]
+    fn ratio(&self, x: f64, j: usize) -> f64 {
+        if self.unit_scale {
+            x
+        } else {
+            x / self.scale[j]
+        }
+    }
+
+    /// Keeps the remaining candidates `j` for which `sorted ∪ {j}` fits.
+    fn retain_fitting(&mut self, candidates: &[Candidate<'_>], budget: f64) {
+        if self.sorted.is_empty() {
+            // `0 + c_j = c_j`: each candidate on its own.
+            self.remaining.retain(|&j| fits(candidates[j].cost, budget));
+            return;
+        }
+        let mut kept = 0;
+        for r in 0..self.remaining.len() {
+            let j = self.remaining[r];
+            if fits_with(candidates, &self.sorted, j, budget) {
+                self.remaining[kept] = j;
+                kept += 1;
+            }
+        }
+        self.remaining.truncate(kept);
     }
 
     /// `A ← A ∪ {src}` (Algorithm 1, line 7) for the previous pick, of key
@@ -366,18 +407,16 @@ impl Selector {
         budget: f64,
         beta: f64,
     ) -> Result<Selection, SelectError> {
-        validate(b, candidates, budget)?;
+        let b_mass = validate(b, candidates, budget)?;
         validate_beta(beta)?;
-        self.start(b, candidates, beta);
+        self.start(b, b_mass, candidates, beta);
         self.noise.clear();
         self.noise.resize(candidates.len(), f64::NAN);
         let mut chosen: Vec<usize> = Vec::new();
         let mut value = 0.0;
         let mut evaluations = 0;
         loop {
-            let sorted = &self.sorted;
-            self.remaining
-                .retain(|&j| fits_with(candidates, sorted, j, budget));
+            self.retain_fitting(candidates, budget);
             if self.remaining.is_empty() {
                 break;
             }
@@ -391,18 +430,14 @@ impl Selector {
             // Line 5: the best ratio over the remaining feasible candidates.
             // Every remaining candidate, in one batch (bit for bit one
             // evaluation each).
-            let srcs: Vec<&Source> = self
-                .remaining
-                .iter()
-                .map(|&j| candidates[j].source)
-                .collect();
             self.batch_noise.clear();
             self.batch_noise
                 .extend(self.remaining.iter().map(|&j| self.noise[j]));
             self.batch_value.clear();
-            self.batch_value.resize(srcs.len(), 0.0);
-            self.joint.values_with_batch(
-                &srcs,
+            self.batch_value.resize(self.remaining.len(), 0.0);
+            let remaining = &self.remaining;
+            self.joint.values_with_batch_by(
+                |r| candidates[remaining[r]].source,
                 &mut self.batch_noise,
                 &mut self.batch_value,
                 &mut self.scratch,
@@ -415,7 +450,7 @@ impl Selector {
                 if chosen.is_empty() {
                     self.singles.push((j, v));
                 }
-                let ratio = (v - value) / self.scale[j];
+                let ratio = self.ratio(v - value, j);
                 if best.is_none_or(|(_, best_ratio, _)| ratio > best_ratio) {
                     best = Some((r, ratio, v));
                 }
@@ -434,6 +469,25 @@ impl Selector {
     /// representative per group, its lowest index): by fingerprint, confirmed
     /// by equality.
     fn group(&mut self, candidates: &[Candidate<'_>]) {
+        if candidates.len() <= 32 {
+            // Few candidates: compare with every earlier group directly (the
+            // same groups and representatives as sorting; only the group
+            // numbers differ, and nothing depends on them).
+            self.group_of.clear();
+            self.reps.clear();
+            for (j, c) in candidates.iter().enumerate() {
+                let (src, fp) = (c.source, c.source.fingerprint());
+                let found = self.reps.iter().position(|&r| {
+                    let other = candidates[r].source;
+                    other.fingerprint() == fp && (std::ptr::eq(other, src) || other == src)
+                });
+                self.group_of.push(found.unwrap_or_else(|| {
+                    self.reps.push(j);
+                    self.reps.len() - 1
+                }));
+            }
+            return;
+        }
         self.order.clear();
         self.order.extend(
             candidates
@@ -472,9 +526,9 @@ impl Selector {
         budget: f64,
         beta: f64,
     ) -> Result<Selection, SelectError> {
-        validate(b, candidates, budget)?;
+        let b_mass = validate(b, candidates, budget)?;
         validate_beta(beta)?;
-        self.start(b, candidates, beta);
+        self.start(b, b_mass, candidates, beta);
         let slack = stale_slack(b);
         self.group(candidates);
         let n_groups = self.reps.len();
@@ -491,9 +545,7 @@ impl Selector {
         let mut evaluations = 0;
         let mut round = 0;
         loop {
-            let sorted = &self.sorted;
-            self.remaining
-                .retain(|&j| fits_with(candidates, sorted, j, budget));
+            self.retain_fitting(candidates, budget);
             if self.remaining.is_empty() {
                 break;
             }
@@ -513,18 +565,14 @@ impl Selector {
                         self.batch_groups.push(g);
                     }
                 }
-                let srcs: Vec<&Source> = self
-                    .batch_groups
-                    .iter()
-                    .map(|&g| candidates[self.reps[g]].source)
-                    .collect();
-                let m = srcs.len();
+                let m = self.batch_groups.len();
                 self.batch_noise.clear();
                 self.batch_noise.resize(m, f64::NAN);
                 self.batch_value.clear();
                 self.batch_value.resize(m, 0.0);
-                self.joint.values_with_batch(
-                    &srcs,
+                let (groups, reps) = (&self.batch_groups, &self.reps);
+                self.joint.values_with_batch_by(
+                    |i| candidates[reps[groups[i]]].source,
                     &mut self.batch_noise,
                     &mut self.batch_value,
                     &mut self.scratch,
@@ -546,9 +594,9 @@ impl Selector {
                 for (r, &j) in self.remaining.iter().enumerate() {
                     let g = self.group_of[j];
                     let score = if self.group_round[g] == round {
-                        self.gain[g] / self.scale[j]
+                        self.ratio(self.gain[g], j)
                     } else {
-                        (self.gain[g] + slack) / self.scale[j]
+                        self.ratio(self.gain[g] + slack, j)
                     };
                     if best.is_none_or(|(_, s)| score > s) {
                         best = Some((r, score));
