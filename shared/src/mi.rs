@@ -358,6 +358,12 @@ impl Sum {
 /// it unchanged.
 #[inline]
 fn sum_of_terms(w: &[f64], p: &[f64], l: &[f64]) -> f64 {
+    merge_partials(term_partials(w, p, l))
+}
+
+/// The four accumulators of [`sum_of_terms`], `(hi, lo)`, before merging.
+#[inline(always)]
+fn term_partials(w: &[f64], p: &[f64], l: &[f64]) -> [f64; 8] {
     let mut hi = [0.0; 4];
     let mut lo = [0.0; 4];
     let (w4, p4, l4) = (w.chunks_exact(4), p.chunks_exact(4), l.chunks_exact(4));
@@ -373,9 +379,29 @@ fn sum_of_terms(w: &[f64], p: &[f64], l: &[f64]) -> f64 {
     for (k, ((&w, &p), &l)) in wr.iter().zip(pr).zip(lr).enumerate() {
         two_sum(&mut hi[k], &mut lo[k], -(w * p * l));
     }
+    [hi[0], hi[1], hi[2], hi[3], lo[0], lo[1], lo[2], lo[3]]
+}
+
+/// The end of [`sum_of_terms`]: the accumulators merged by two-sums, `hi`
+/// first.
+#[inline(always)]
+fn merge_partials(x: [f64; 8]) -> f64 {
     let mut total = Sum::default();
-    hi.iter().chain(&lo).for_each(|&x| total.add(x));
+    x.iter().for_each(|&x| total.add(x));
     total.value()
+}
+
+/// [`sum_of_terms`] of two candidates, their serial merges interleaved
+/// (the same operations for each, so the same bits).
+#[inline]
+fn sum_of_terms_pair(a: [&[f64]; 3], b: [&[f64]; 3]) -> [f64; 2] {
+    let (x, y) = (term_partials(a[0], a[1], a[2]), term_partials(b[0], b[1], b[2]));
+    let (mut s, mut t) = (Sum::default(), Sum::default());
+    for (&x, &y) in x.iter().zip(&y) {
+        s.add(x);
+        t.add(y);
+    }
+    [s.value(), t.value()]
 }
 
 /// The four accumulators of [`sum_of_terms`] as two SSE2 vectors: lane by
@@ -1031,7 +1057,31 @@ impl JointReadings {
         log_arguments(&probs, &mut weights, &mut scratch.logs);
         fastmath::ln_in_place(&mut scratch.logs);
         let mut start = 0;
-        for (i, ((&noise, value), &end)) in noises.iter().zip(values).zip(&ends).enumerate() {
+        let mut i = 0;
+        // Two valid candidates at a time, their sums interleaved.
+        while i + 1 < count {
+            let (a, b) = (src_of(i), src_of(i + 1));
+            if a.n_states() != n || b.n_states() != n {
+                break;
+            }
+            let (mid, end) = (ends[i], ends[i + 1]);
+            let logs = &scratch.logs;
+            let [h0, h1] = sum_of_terms_pair(
+                [&weights[start..mid], &probs[start..mid], &logs[start..mid]],
+                [&weights[mid..end], &probs[mid..end], &logs[mid..end]],
+            );
+            values[i] = (h0 - (self.noise + noises[i])).max(0.0);
+            values[i + 1] = (h1 - (self.noise + noises[i + 1])).max(0.0);
+            start = end;
+            i += 2;
+        }
+        for (i, ((&noise, value), &end)) in noises
+            .iter()
+            .zip(values.iter_mut())
+            .zip(&ends)
+            .enumerate()
+            .skip(i)
+        {
             let src = src_of(i);
             *value = if src.n_states() != n {
                 f64::NAN
