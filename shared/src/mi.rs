@@ -395,7 +395,10 @@ fn merge_partials(x: [f64; 8]) -> f64 {
 /// (the same operations for each, so the same bits).
 #[inline]
 fn sum_of_terms_pair(a: [&[f64]; 3], b: [&[f64]; 3]) -> [f64; 2] {
-    let (x, y) = (term_partials(a[0], a[1], a[2]), term_partials(b[0], b[1], b[2]));
+    let (x, y) = (
+        term_partials(a[0], a[1], a[2]),
+        term_partials(b[0], b[1], b[2]),
+    );
     let (mut s, mut t) = (Sum::default(), Sum::default());
     for (&x, &y) in x.iter().zip(&y) {
         s.add(x);

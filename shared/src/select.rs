@@ -285,7 +285,8 @@ pub struct Selector {
     group_of: Vec<usize>,
     /// Lazy: group -> its lowest candidate.
     reps: Vec<usize>,
-    /// Lazy: `(fingerprint, candidate)`, sorted.
+    /// Lazy: `(fingerprint, candidate)`, sorted (for few candidates: per
+    /// group, its fingerprint and representative).
     order: Vec<(u64, usize)>,
     /// Lazy, per group: the last computed `f(A ∪ {j})`, its gain over `f(A)`
     /// then, and the round it was computed in.
@@ -475,12 +476,17 @@ impl Selector {
             // numbers differ, and nothing depends on them).
             self.group_of.clear();
             self.reps.clear();
+            // `order[g] = (fingerprint, representative)` of group `g`.
+            self.order.clear();
             for (j, c) in candidates.iter().enumerate() {
                 let (src, fp) = (c.source, c.source.fingerprint());
-                let found = self.reps.iter().position(|&r| {
+                let found = self.order.iter().position(|&(f, r)| {
                     let other = candidates[r].source;
-                    other.fingerprint() == fp && (std::ptr::eq(other, src) || other == src)
+                    f == fp && (std::ptr::eq(other, src) || other == src)
                 });
+                if found.is_none() {
+                    self.order.push((fp, j));
+                }
                 self.group_of.push(found.unwrap_or_else(|| {
                     self.reps.push(j);
                     self.reps.len() - 1
