@@ -1,9 +1,11 @@
 //! A batched natural logarithm as accurate as the platform's `f64::ln`.
 //!
 //! [`ln_in_place`] replaces every element of a buffer by its natural
-//! logarithm. It is what [`crate::mi`] uses for the `p ln p` terms of
-//! `H(ω^ι)`: an evaluation collects all its probabilities into one buffer
-//! and takes their logarithms in one pass, four at a time with SSE2 (part of
+//! logarithm. Its variant `ln_of_positive_into` (the same bits, `0` for
+//! non-positive entries, into a second buffer) is what [`crate::mi`] uses
+//! for the `p ln p` terms of `H(ω^ι)`: an evaluation collects all its
+//! probabilities into one buffer and takes their logarithms in one pass,
+//! four at a time with SSE2 (part of
 //! the default x86-64 target: no FMA, no other target feature, no
 //! fast-math; other architectures run the same code one element at a time),
 //! instead of one libm call per probability.
@@ -263,6 +265,21 @@ pub fn ln_in_place(xs: &mut [f64]) {
     }
 }
 
+/// `out[k] = ln xs[k]` for `0 < xs[k] ≤ `[`LN_IN_PLACE_MAX`], and `ln 1 = 0`
+/// (exactly) where `xs[k]` is not positive: [`ln_in_place`] of the
+/// arguments with every non-positive one replaced by 1, in one pass, the
+/// same bits. `out` must be as long as `xs`.
+pub(crate) fn ln_of_positive_into(xs: &[f64], out: &mut [f64]) {
+    assert_eq!(xs.len(), out.len());
+    #[cfg(target_arch = "x86_64")]
+    let (xs, out) = sse2::ln_of_positive_by_four(xs, out);
+    for (y, &x) in out.iter_mut().zip(xs) {
+        let x = if x > 0.0 { x } else { 1.0 };
+        debug_assert!(x <= LN_IN_PLACE_MAX, "ln_of_positive_into({x})");
+        *y = ln_scaled(x * TWO_54, 54.0);
+    }
+}
+
 /// [`ln_scaled`] on four arguments at a time, as two SSE2 vectors whose
 /// operations are interleaved (the dependency chain of one argument is long;
 /// two independent chains keep the floating-point pipes busy). The same
@@ -394,6 +411,38 @@ mod sse2 {
         let low = add(p23, mul(r2, p45));
         let high = sub(p67, mul(splat(0.125), r2));
         mul(r2, add(low, mul(r4, high)))
+    }
+
+    /// [`super::ln_of_positive_into`] on the leading multiple of four
+    /// elements; returns the rest of both slices.
+    pub(super) fn ln_of_positive_by_four<'a, 'b>(
+        xs: &'a [f64],
+        out: &'b mut [f64],
+    ) -> (&'a [f64], &'b mut [f64]) {
+        let split = xs.len() - xs.len() % 4;
+        let (xs, xs_rest) = xs.split_at(split);
+        let (out, out_rest) = out.split_at_mut(split);
+        for (x, y) in xs.chunks_exact(4).zip(out.chunks_exact_mut(4)) {
+            // SAFETY: SSE2 is part of the x86_64 baseline; both chunks hold
+            // four f64s, and loadu/storeu have no alignment requirement.
+            unsafe {
+                let one = _mm_set1_pd(1.0);
+                let zero = _mm_setzero_pd();
+                let p = x.as_ptr();
+                let v = [_mm_loadu_pd(p), _mm_loadu_pd(p.add(2))];
+                // x > 0 ? x : 1 (a NaN compares false and becomes 1).
+                let keep = [_mm_cmpgt_pd(v[0], zero), _mm_cmpgt_pd(v[1], zero)];
+                let v = [
+                    _mm_or_pd(_mm_and_pd(keep[0], v[0]), _mm_andnot_pd(keep[0], one)),
+                    _mm_or_pd(_mm_and_pd(keep[1], v[1]), _mm_andnot_pd(keep[1], one)),
+                ];
+                let r = ln4(v);
+                let q = y.as_mut_ptr();
+                _mm_storeu_pd(q, r[0]);
+                _mm_storeu_pd(q.add(2), r[1]);
+            }
+        }
+        (xs_rest, out_rest)
     }
 
     /// Takes the logarithms of the leading multiple of four elements and
@@ -708,6 +757,36 @@ mod tests {
         ln_in_place(&mut ys);
         for (x, y) in xs.iter().zip(&ys) {
             assert_eq!(y.to_bits(), ln(*x).to_bits(), "{x:e}");
+        }
+    }
+
+    #[test]
+    fn logs_of_the_positive_entries_are_the_batch_and_zero_elsewhere() {
+        // Every length up to 13 (the SSE2 chunks and every remainder), with
+        // zeros, negative zeros and negatives among the arguments.
+        let mut args = Vec::new();
+        random_arguments(5, 1000, |x| {
+            if x <= LN_IN_PLACE_MAX {
+                args.push(x);
+            }
+        });
+        for (k, x) in args.iter_mut().enumerate() {
+            match k % 5 {
+                1 => *x = 0.0,
+                3 => *x = -0.0,
+                4 if k % 10 == 4 => *x = -*x,
+                _ => {}
+            }
+        }
+        for len in 0..14 {
+            for xs in args.chunks(len.max(1)).filter(|c| c.len() == len) {
+                let mut out = vec![f64::NAN; len];
+                ln_of_positive_into(xs, &mut out);
+                for (x, y) in xs.iter().zip(&out) {
+                    let expect = if *x > 0.0 { ln(*x) } else { 0.0 };
+                    assert_eq!(y.to_bits(), expect.to_bits(), "{x:e}");
+                }
+            }
         }
     }
 }

@@ -1056,9 +1056,10 @@ impl JointReadings {
             }
             ends.push(probs.len());
         }
+        // ln p, and 0 where p = 0: a zero term `−w · (±0) · 0` leaves the
+        // compensated sums unchanged bit for bit, whatever its weight.
         scratch.logs.resize(probs.len(), 0.0);
-        log_arguments(&probs, &mut weights, &mut scratch.logs);
-        fastmath::ln_in_place(&mut scratch.logs);
+        fastmath::ln_of_positive_into(&probs, &mut scratch.logs);
         let mut start = 0;
         let mut i = 0;
         // Two valid candidates at a time, their sums interleaved.
@@ -1251,19 +1252,6 @@ impl JointReadings {
         self.noise += noise;
         self.value = value;
         self.len += 1;
-    }
-}
-
-/// `logs[k] = p_k` where `p_k > 0`, else `1` with its weight set to `+0`
-/// (zero-probability terms drop out), branch-free (bit masks), so that it
-/// vectorises.
-#[inline(never)]
-fn log_arguments(probs: &[f64], weights: &mut [f64], logs: &mut [f64]) {
-    let one = 1f64.to_bits();
-    for ((l, w), &p) in logs.iter_mut().zip(weights.iter_mut()).zip(probs) {
-        let keep = 0u64.wrapping_sub(u64::from(p > 0.0));
-        *l = f64::from_bits((p.to_bits() & keep) | (one & !keep));
-        *w = f64::from_bits(w.to_bits() & keep);
     }
 }
 
