@@ -47,6 +47,10 @@ pub struct LaunchArgs {
     /// experiment.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// How every UAV waits for requests: blocking (the WaitSet), busy-poll
+    /// or spin-then-block[=DURATION] (the orchestrator's `--wait`).
+    #[arg(long, default_value = "blocking", value_parser = parse_wait)]
+    pub wait: shared::ipc::wait::WaitMode,
 }
 
 /// One UAV: its id, patrol (exactly one of `--ring`, `--ring-cells`,

@@ -36,11 +36,18 @@ struct Spec {
     args: Vec<String>,
 }
 
-fn spec(namespace: &Namespace, scenario: &Scenario, uav: &Uav) -> anyhow::Result<Spec> {
+fn spec(
+    namespace: &Namespace,
+    scenario: &Scenario,
+    uav: &Uav,
+    wait: shared::ipc::wait::WaitMode,
+) -> anyhow::Result<Spec> {
     let sensor = uav.sensor(scenario);
     let mut args = vec![
         "--namespace".to_string(),
         namespace.to_string(),
+        "--wait".to_string(),
+        wait.to_string(),
         "--id".to_string(),
         uav.id.to_string(),
     ];
@@ -198,7 +205,7 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     let specs = scenario
         .uavs
         .iter()
-        .map(|uav| spec(&args.namespace, &scenario, uav))
+        .map(|uav| spec(&args.namespace, &scenario, uav, args.wait))
         .collect::<anyhow::Result<Vec<Spec>>>()?;
     if specs.is_empty() {
         say(format_args!("the scenario has no UAVs; nothing to start"));
