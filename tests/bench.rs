@@ -76,3 +76,33 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn spinning_before_blocking_gives_the_blocking_run_bit_for_bit() {
+    let mut traces = Vec::new();
+    for wait in ["blocking", "spin-then-block=20us"] {
+        let ns = util::namespace();
+        let trace = util::temp_path(&format!("wait-{ns}.jsonl"));
+        let output = Command::new(util::bin_dir().join("orchestrator"))
+            .args(["run", "--namespace", &ns, "--episodes", "2", "--wait", wait])
+            .arg("--trace")
+            .arg(&trace)
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success(),
+            "run --wait {wait} failed:\n{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        assert!(
+            util::shm_files(&ns).is_empty(),
+            "{:?}",
+            util::shm_files(&ns)
+        );
+        traces.push(std::fs::read_to_string(&trace).unwrap());
+        std::fs::remove_file(&trace).unwrap();
+    }
+    assert!(!traces[0].is_empty());
+    assert_eq!(traces[0], traces[1]);
+}
