@@ -773,3 +773,45 @@ fn the_live_view_draws_every_step() {
     assert!(stdout.contains("spent this step"), "{stdout}");
     assert!(shm_files(&ns).is_empty());
 }
+
+// Ctrl-C during a study: the arm's processes stop, nothing is left in shared
+// memory, no result files are written and the exit code says interrupted.
+#[test]
+fn an_interrupted_experiment_stops_cleanly() {
+    let ns = namespace();
+    let _cleanup = ArmNamespaces((0..5).map(|i| format!("{ns}-{i}")).collect());
+    let out = temp_path("experiment-interrupted");
+    let _ = std::fs::remove_dir_all(&out);
+    let mut exp = Proc::start(
+        "orchestrator",
+        &[
+            "experiment",
+            "--runs",
+            "100000",
+            "--namespace",
+            &ns,
+            "--no-figures",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        None,
+    );
+    exp.wait_for_line("experiment: 5 arm(s)");
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    exp.signal(libc::SIGINT);
+    let (status, _) = exp.wait();
+    assert_eq!(status.code(), Some(130), "{}", exp.stderr.join("\n"));
+    assert!(
+        exp.stderr
+            .iter()
+            .any(|l| l.contains("interrupted during arm")),
+        "{}",
+        exp.stderr.join("\n")
+    );
+    assert!(!out.join("results.csv").exists());
+    for i in 0..5 {
+        let left = shm_files(&format!("{ns}-{i}"));
+        assert!(left.is_empty(), "arm {i} left {left:?}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
