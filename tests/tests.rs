@@ -264,7 +264,7 @@ fn ctrl_c_or_sigterm_stops_the_whole_run_and_leaves_nothing_behind() {
 
 /// The paper's scenario without its UAVs, written to a file: UAVs attached
 /// by hand are then the only sources.
-fn scenario_without_uavs() -> std::path::PathBuf {
+fn scenario_without_uavs() -> util::TempPath {
     let mut scenario = shared::scenario::Scenario::paper();
     scenario.uavs.clear();
     let path = temp_path(&format!("no-uavs-{}.toml", namespace()));
@@ -278,7 +278,7 @@ fn paced_run_without_uavs(
     ns: &str,
     episodes: &str,
     interval: &str,
-) -> (Proc, std::path::PathBuf, std::path::PathBuf) {
+) -> (Proc, util::TempPath, util::TempPath) {
     let scenario = scenario_without_uavs();
     let trace = temp_path(&format!("trace-{ns}.jsonl"));
     let mut run = Proc::start(

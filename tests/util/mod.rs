@@ -57,9 +57,42 @@ pub fn namespace() -> String {
     )
 }
 
-/// A temporary file path for this test process.
-pub fn temp_path(name: &str) -> PathBuf {
-    std::env::temp_dir().join(format!("ap-test-{}-{name}", std::process::id()))
+/// A temporary path for this test process (a file or a folder), removed
+/// when the guard is dropped, whatever the test's outcome.
+pub fn temp_path(name: &str) -> TempPath {
+    TempPath(std::env::temp_dir().join(format!("ap-test-{}-{name}", std::process::id())))
+}
+
+/// See [`temp_path`].
+pub struct TempPath(PathBuf);
+
+impl std::ops::Deref for TempPath {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for TempPath {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for TempPath {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+impl Drop for TempPath {
+    fn drop(&mut self) {
+        if self.0.is_dir() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        } else {
+            let _ = std::fs::remove_file(&self.0);
+        }
+    }
 }
 
 /// The iceoryx2 files of a namespace: in `/dev/shm` and in iceoryx2's
