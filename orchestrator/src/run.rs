@@ -28,9 +28,7 @@ use shared::ipc::{
     PatrolWire, Pending, Refusal, ReplyKind, RequestKind, RobotRequest, RosterChange, RosterEntry,
     SensorWire, Wake,
 };
-use shared::limits::MAX_UAVS_PER_REQUEST;
 use shared::scenario::{Patrol, Scenario};
-use shared::select::fits;
 use std::io::IsTerminal;
 
 use crate::watch;
@@ -1333,7 +1331,7 @@ impl<'a> Run<'a> {
     ) -> anyhow::Result<()> {
         let refusal = self.check_perception(request);
         let ids: Vec<u32> = request.uavs().to_vec();
-        let cost = self.request_cost(&ids);
+        let cost = ipc::request_cost(&ids, |id| self.cost_of(id));
         let Some(step) = self.step.as_mut() else {
             return self.refuse_robot(active, request, Refusal::OutOfOrder);
         };
@@ -1405,13 +1403,9 @@ impl<'a> Run<'a> {
         self.collect_readings()
     }
 
-    fn request_cost(&self, ids: &[u32]) -> f64 {
-        let mut sorted = ids.to_vec();
-        sorted.sort_unstable();
-        sorted
-            .iter()
-            .map(|id| self.uavs.get(id).map_or(f64::INFINITY, |u| u.cost))
-            .sum()
+    /// An attached UAV's cost.
+    fn cost_of(&self, id: u32) -> Option<f64> {
+        self.uavs.get(&id).map(|u| u.cost)
     }
 
     /// The orchestrator's budget check: the only authority.
@@ -1425,22 +1419,7 @@ impl<'a> Run<'a> {
         if step.requests.len() >= self.args.max_requests_per_step as usize {
             return Refusal::TooManyRequests;
         }
-        if request.n_uavs as usize > MAX_UAVS_PER_REQUEST {
-            return Refusal::TooManyUavs;
-        }
-        let ids = request.uavs();
-        for (i, id) in ids.iter().enumerate() {
-            if ids[..i].contains(id) {
-                return Refusal::DuplicateUav;
-            }
-        }
-        if ids.iter().any(|id| !self.uavs.contains_key(id)) {
-            return Refusal::UnknownUav;
-        }
-        if !fits(step.spent + self.request_cost(ids), self.budget) {
-            return Refusal::OverBudget;
-        }
-        Refusal::None
+        ipc::check_uavs(request, |id| self.cost_of(id), step.spent, self.budget)
     }
 
     /// Gathers the readings of the outstanding request; replies once every

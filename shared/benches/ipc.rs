@@ -13,7 +13,6 @@ use shared::ipc::{
     ObserveRequest, OrchestratorReply, PatrolWire, Refusal, ReplyKind, RequestKind, RobotRequest,
     RosterChange, RosterEntry, SensorWire,
 };
-use shared::limits::MAX_UAVS_PER_REQUEST;
 use shared::scenario::UavSensor;
 use shared::select::fits;
 
@@ -99,36 +98,15 @@ fn payloads(c: &mut Criterion) {
     g.finish();
 }
 
-/// The orchestrator's checks of a perception request, on a roster of
-/// `roster` UAVs of cost 1 (as `orchestrator run` makes them).
+/// The orchestrator's checks of a perception request (`ipc::check_uavs`,
+/// the code `orchestrator run` calls) on a roster of UAVs of cost 1.
 fn ledger_check(
     request: &RobotRequest,
     uavs: &BTreeMap<u32, f64>,
     spent: f64,
     budget: f64,
 ) -> Refusal {
-    if request.n_uavs as usize > MAX_UAVS_PER_REQUEST {
-        return Refusal::TooManyUavs;
-    }
-    let ids = request.uavs();
-    for (i, id) in ids.iter().enumerate() {
-        if ids[..i].contains(id) {
-            return Refusal::DuplicateUav;
-        }
-    }
-    if ids.iter().any(|id| !uavs.contains_key(id)) {
-        return Refusal::UnknownUav;
-    }
-    let mut sorted = ids.to_vec();
-    sorted.sort_unstable();
-    let cost: f64 = sorted
-        .iter()
-        .map(|id| uavs.get(id).copied().unwrap_or(f64::INFINITY))
-        .sum();
-    if !fits(spent + cost, budget) {
-        return Refusal::OverBudget;
-    }
-    Refusal::None
+    shared::ipc::check_uavs(request, |id| uavs.get(&id).copied(), spent, budget)
 }
 
 fn ledger(c: &mut Criterion) {

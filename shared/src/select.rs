@@ -1045,7 +1045,7 @@ impl Bound<'_, '_> {
                 continue;
             }
             // Every set left at this level holds order[p..] only.
-            if v_s + self.knapsack(&gains[p - start..], start + (p - start), spent) <= *self.best {
+            if v_s + self.knapsack(&gains[p - start..], p, spent) <= *self.best {
                 return Ok(());
             }
             let j = self.order[p];

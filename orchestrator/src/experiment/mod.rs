@@ -373,16 +373,17 @@ struct Check {
     passed: bool,
 }
 
-/// Built-in policies are never refused and never exceed their budget; lazy
-/// greedy reproduces greedy exactly; no policy beats the optimum's mutual
-/// information; greedy stays above Theorem 1's 1 - 1/sqrt(e).
+/// Built-in policies are never refused, miss no reading and never exceed
+/// their budget; lazy greedy reproduces greedy exactly; no policy beats the
+/// optimum's mutual information; greedy stays above Theorem 1's
+/// 1 - 1/sqrt(e).
 fn checks(results: &[ArmResult]) -> Vec<Check> {
     let mut out = Vec::new();
     for r in results {
         let s = &r.summary;
         out.push(Check {
             what: format!(
-                "{}: no refusals, at most {} spent per step (spent at most {})",
+                "{}: no refusals, no missing readings, at most {} spent per step (spent at most {})",
                 s.arm, s.budget, s.max_spent
             ),
             passed: s.refusals == 0

@@ -337,6 +337,46 @@ impl Refusal {
     }
 }
 
+/// The cost of asking `ids`, summed in increasing UAV id (the one order of
+/// the budget rule); `cost_of` gives an attached UAV's cost (`None`: not
+/// attached, which costs infinitely much).
+pub fn request_cost(ids: &[u32], cost_of: impl Fn(u32) -> Option<f64>) -> f64 {
+    let mut sorted = ids.to_vec();
+    sorted.sort_unstable();
+    sorted
+        .iter()
+        .map(|&id| cost_of(id).unwrap_or(f64::INFINITY))
+        .sum()
+}
+
+/// The orchestrator's checks of the UAVs of a perception request, with
+/// `spent` of `budget` already spent this step: at most
+/// [`MAX_UAVS_PER_REQUEST`], none twice, all attached (`cost_of`), within
+/// the budget ([`crate::select::fits`]).
+pub fn check_uavs(
+    request: &RobotRequest,
+    cost_of: impl Fn(u32) -> Option<f64>,
+    spent: f64,
+    budget: f64,
+) -> Refusal {
+    if request.n_uavs as usize > MAX_UAVS_PER_REQUEST {
+        return Refusal::TooManyUavs;
+    }
+    let ids = request.uavs();
+    for (i, id) in ids.iter().enumerate() {
+        if ids[..i].contains(id) {
+            return Refusal::DuplicateUav;
+        }
+    }
+    if ids.iter().any(|&id| cost_of(id).is_none()) {
+        return Refusal::UnknownUav;
+    }
+    if !crate::select::fits(spent + request_cost(ids, cost_of), budget) {
+        return Refusal::OverBudget;
+    }
+    Refusal::None
+}
+
 /// The robot's request on [`CONTROL`].
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
@@ -1130,6 +1170,38 @@ impl Capacity {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_ledger_check_names_what_is_wrong() {
+        let cost_of = |id: u32| [1.0, 2.0, 0.5].get(id as usize).copied();
+        let ask = |ids: &[u32]| {
+            let mut r = RobotRequest::new(RequestKind::Perceive);
+            r.uav_ids[..ids.len()].copy_from_slice(ids);
+            r.n_uavs = ids.len() as u32;
+            r
+        };
+        assert_eq!(check_uavs(&ask(&[0, 2]), cost_of, 0.0, 1.5), Refusal::None);
+        assert_eq!(
+            check_uavs(&ask(&[0, 2]), cost_of, 0.5, 1.5),
+            Refusal::OverBudget
+        );
+        assert_eq!(
+            check_uavs(&ask(&[2, 2]), cost_of, 0.0, 9.0),
+            Refusal::DuplicateUav
+        );
+        assert_eq!(
+            check_uavs(&ask(&[7]), cost_of, 0.0, 9.0),
+            Refusal::UnknownUav
+        );
+        let mut too_many = ask(&[0]);
+        too_many.n_uavs = MAX_UAVS_PER_REQUEST as u32 + 1;
+        assert_eq!(
+            check_uavs(&too_many, cost_of, 0.0, 9.0),
+            Refusal::TooManyUavs
+        );
+        assert_eq!(request_cost(&[2, 0], cost_of), 1.5);
+        assert_eq!(request_cost(&[7], cost_of), f64::INFINITY);
+    }
 
     #[test]
     fn namespaces_are_checked() {
