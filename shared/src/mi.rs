@@ -107,6 +107,125 @@ pub fn conditional_entropy(b: &[f64], sources: &[&Source]) -> f64 {
     (entropy(b) - mutual_information(b, sources)).max(0.0)
 }
 
+/// An upper bound on `f({src}) = I(s; ω)`, without a logarithm: never below
+/// what [`mutual_information`]`(b, &[src])` returns (a margin of `1e-12`
+/// absolute and relative covers the rounding of both), `+∞` if `src` keeps no
+/// divergence table ([`Source::divergence_to`]) or its size differs from
+/// `b`'s.
+///
+/// For any reading distribution `r`, `Σ_s b(s) D(P(· | s) ‖ r) = I(s; ω) +
+/// D(P(ω) ‖ r) ≥ I(s; ω)` (the mixture `P(ω)` is the distribution nearest
+/// to all the `P(· | s)` on average). With `r = P(· | a*)`, the reading
+/// distribution of the atom `a*` with the most belief mass `M(a)`:
+///
+/// ```text
+/// f({src}) ≤ Σ_a M(a) D(P(· | a) ‖ P(· | a*)),
+/// ```
+///
+/// a dot product with a precomputed column. It is tight when the belief is
+/// concentrated on one atom (what the lazy greedy meets mid-episode: most
+/// UAVs see only cells of small belief), and `0` when all of it is on one
+/// atom. [`crate::select::lazy_greedy_select`] evaluates a candidate only if
+/// its bound can beat the best value found.
+pub fn mutual_information_bound(b: &[f64], src: &Source) -> f64 {
+    single_bound(b, b.iter().sum(), src, &mut Vec::new())
+}
+
+/// The first, cheapest bound of the lazy greedy: [`mutual_information_bound`]
+/// with the big atom as the reference, whatever the masses, `Σ_s b(s) D(P(·
+/// | s) ‖ P(· | big))` over the states outside the big atom (its own terms
+/// are 0), one dot product with [`Source::small_divergence_to_big`]. Tight
+/// when most of the belief lies where the source sees nothing particular (a
+/// UAV whose view holds little belief). Same margin; `+∞` without a table.
+pub(crate) fn quick_bound(b: &[f64], src: &Source) -> f64 {
+    let d = src.small_divergence_to_big();
+    let small = src.small_states();
+    if d.len() != small.len() || src.n_states() != b.len() {
+        return f64::INFINITY;
+    }
+    // Four accumulators (the order of a bound's terms does not matter).
+    let mut acc = [0.0; 4];
+    let (s4, d4) = (small.chunks_exact(4), d.chunks_exact(4));
+    let (sr, dr) = (s4.remainder(), d4.remainder());
+    let term = |(s, _): (u32, u32), d: f64| {
+        let v = b[s as usize];
+        // `0 · ∞` must not turn an impossible state into NaN.
+        if v > 0.0 { v * d } else { 0.0 }
+    };
+    for (s, d) in s4.zip(d4) {
+        for k in 0..4 {
+            acc[k] += term(s[k], d[k]);
+        }
+    }
+    for (k, (&s, &d)) in sr.iter().zip(dr).enumerate() {
+        acc[k] += term(s, d);
+    }
+    let sum = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    if sum <= f64::MAX {
+        sum + 1e-12 * (1.0 + sum)
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// [`mutual_information_bound`] given `b_mass = Σ_s b(s)`, with a buffer for
+/// the atom masses (used only if `src`'s small atoms are not singletons).
+pub(crate) fn single_bound(b: &[f64], b_mass: f64, src: &Source, masses: &mut Vec<f64>) -> f64 {
+    let big = src.big_atom();
+    if src.n_states() != b.len() {
+        return f64::INFINITY;
+    }
+    let (mut small, mut top, mut top_atom) = (0.0, -1.0, big);
+    let sum = if src.small_atoms_are_singletons() {
+        for &(s, a) in src.small_states() {
+            let v = b[s as usize];
+            small += v;
+            if v > top {
+                (top, top_atom) = (v, a as usize);
+            }
+        }
+        let m_big = (b_mass - small).max(0.0);
+        let r = if m_big >= top { big } else { top_atom };
+        let Some(d) = src.divergence_to(r) else {
+            return f64::INFINITY;
+        };
+        // `0 · ∞` must not turn an impossible atom into NaN.
+        let mut sum = if m_big > 0.0 { m_big * d[big] } else { 0.0 };
+        for &(s, a) in src.small_states() {
+            let v = b[s as usize];
+            sum += if v > 0.0 { v * d[a as usize] } else { 0.0 };
+        }
+        sum
+    } else {
+        masses.clear();
+        masses.resize(src.n_atoms(), 0.0);
+        for &(s, a) in src.small_states() {
+            masses[a as usize] += b[s as usize];
+            small += b[s as usize];
+        }
+        masses[big] = (b_mass - small).max(0.0);
+        for (a, &m) in masses.iter().enumerate() {
+            if m > top {
+                (top, top_atom) = (m, a);
+            }
+        }
+        let Some(d) = src.divergence_to(top_atom) else {
+            return f64::INFINITY;
+        };
+        masses
+            .iter()
+            .zip(d)
+            .map(|(&m, &d)| if m > 0.0 { m * d } else { 0.0 })
+            .sum()
+    };
+    // NaN (a NaN belief) or ∞ (an impossible reading): no bound.
+    if sum <= f64::MAX {
+        sum + 1e-12 * (1.0 + sum)
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// `Σ_s b(s) h_i(s) = H(ω^i | s)` for one source (`b.len() == n_states`).
 fn expected_noise(b: &[f64], src: &Source) -> f64 {
     b.iter()
@@ -258,6 +377,21 @@ fn walk(
             walk(sources, levels, deeper, d + 1, q_next, m, h);
         }
     }
+}
+
+/// The joint reading classes that an evaluation runs against: those of the
+/// chosen set, or of the empty set.
+struct Classes<'a> {
+    /// State-major `q_{o_A}(s)`.
+    q: &'a [f64],
+    /// `m_{o_A}`.
+    mult: &'a [f64],
+    /// `P(o_A)`.
+    mass: &'a [f64],
+    /// `H(ω^A | s)`.
+    noise: f64,
+    /// Whether `A = ∅`.
+    empty: bool,
 }
 
 /// The joint reading classes of a chosen set `A`, for evaluating
@@ -992,6 +1126,49 @@ impl JointReadings {
         values: &mut [f64],
         scratch: &mut Scratch,
     ) {
+        let classes = Classes {
+            q: &self.q,
+            mult: &self.mult,
+            mass: &self.mass,
+            noise: self.noise,
+            empty: self.len == 0,
+        };
+        self.values_against(&classes, src_of, noises, values, scratch);
+    }
+
+    /// [`values_with_batch_by`](Self::values_with_batch_by) against the empty
+    /// set whatever has been pushed: `values[i] = f({src(i)})`, bit for bit
+    /// what the evaluation before the first push gives (the lazy greedy's
+    /// exact singletons after its bounds, Algorithm 1, line 12).
+    pub(crate) fn values_alone_batch_by<'s>(
+        &self,
+        src_of: impl Fn(usize) -> &'s Source,
+        noises: &mut [f64],
+        values: &mut [f64],
+        scratch: &mut Scratch,
+    ) {
+        // A = ∅: one class, q = b, multiplicity 1, mass Σ b (what `reset`
+        // sets up).
+        let classes = Classes {
+            q: &self.b,
+            mult: &[1.0],
+            mass: std::slice::from_ref(&self.b_mass),
+            noise: 0.0,
+            empty: true,
+        };
+        self.values_against(&classes, src_of, noises, values, scratch);
+    }
+
+    /// The evaluations of [`values_with_batch_by`](Self::values_with_batch_by)
+    /// against the joint classes `cl`.
+    fn values_against<'s>(
+        &self,
+        cl: &Classes<'_>,
+        src_of: impl Fn(usize) -> &'s Source,
+        noises: &mut [f64],
+        values: &mut [f64],
+        scratch: &mut Scratch,
+    ) {
         debug_assert!(noises.len() == values.len());
         let count = values.len();
         let n = self.n_states;
@@ -1009,21 +1186,21 @@ impl JointReadings {
                 ends.push(probs.len());
                 continue;
             }
-            if self.mult.len() == 1
+            if cl.mult.len() == 1
                 && i < count
                 && let other = src_of(i)
                 && same_dense_shape(src, other)
             {
                 // Two candidates against one joint class, interleaved (bit
                 // for bit two single evaluations).
-                let first = self.len == 0;
+                let first = cl.empty;
                 let (a, b) = noises.split_at_mut(i);
                 let pair = [&mut a[i - 1], &mut b[0]];
                 scratch.first_terms_pair(
                     [src, other],
-                    &self.q,
-                    self.mult[0],
-                    self.mass[0],
+                    cl.q,
+                    cl.mult[0],
+                    cl.mass[0],
                     [first && pair[0].is_nan(), first && pair[1].is_nan()],
                     pair,
                     &mut probs,
@@ -1040,15 +1217,15 @@ impl JointReadings {
             }
             scratch.joint_terms(
                 src,
-                &self.q,
-                &self.mult,
-                &self.mass,
+                cl.q,
+                &cl.mult,
+                &cl.mass,
                 &mut probs,
                 &mut weights,
             );
             // With A = ∅ the one class is q = b with mass Σ b: the atom
             // masses of the evaluation are those of the noise term.
-            if self.len == 0 && self.mult.len() == 1 && noise.is_nan() {
+            if cl.empty && cl.mult.len() == 1 && noise.is_nan() {
                 *noise = scratch.noise_from_masses(src);
             }
             if noise.is_nan() {
@@ -1074,8 +1251,8 @@ impl JointReadings {
                 [&weights[start..mid], &probs[start..mid], &logs[start..mid]],
                 [&weights[mid..end], &probs[mid..end], &logs[mid..end]],
             );
-            values[i] = (h0 - (self.noise + noises[i])).max(0.0);
-            values[i + 1] = (h1 - (self.noise + noises[i + 1])).max(0.0);
+            values[i] = (h0 - (cl.noise + noises[i])).max(0.0);
+            values[i + 1] = (h1 - (cl.noise + noises[i + 1])).max(0.0);
             start = end;
             i += 2;
         }
@@ -1095,7 +1272,7 @@ impl JointReadings {
                     &probs[start..end],
                     &scratch.logs[start..end],
                 );
-                (h - (self.noise + noise)).max(0.0)
+                (h - (cl.noise + noise)).max(0.0)
             };
             start = end;
         }

@@ -34,7 +34,7 @@ use std::str::FromStr;
 use rand::RngExt;
 
 use crate::belief::validate_distribution;
-use crate::mi::{JointReadings, Scratch, entropy, mutual_information};
+use crate::mi::{JointReadings, Scratch, entropy, mutual_information, quick_bound, single_bound};
 use crate::source::Source;
 
 /// Slack on the budget: a set fits if its total cost is at most
@@ -293,8 +293,17 @@ pub struct Selector {
     group_value: Vec<f64>,
     gain: Vec<f64>,
     group_round: Vec<usize>,
-    /// Batched evaluations: the groups, noises and values.
-    batch_groups: Vec<usize>,
+    /// Lazy, per group: `f({j})` exactly (NaN until evaluated alone) and an
+    /// upper bound on it (`mutual_information_bound`).
+    single: Vec<f64>,
+    bound: Vec<f64>,
+    /// Lazy, per group: whether `bound` is the refined one.
+    refined: Vec<bool>,
+    /// Lazy: the candidates affordable on their own (Algorithm 1, line 12).
+    affordable: Vec<usize>,
+    /// Lazy: atom masses for the bounds.
+    masses: Vec<f64>,
+    /// Batched evaluations: the noises and values.
     batch_noise: Vec<f64>,
     batch_value: Vec<f64>,
     /// The keys (candidates for greedy, groups for lazy) of the evaluations
@@ -327,7 +336,11 @@ impl Selector {
             group_value: Vec::new(),
             gain: Vec::new(),
             group_round: Vec::new(),
-            batch_groups: Vec::new(),
+            single: Vec::new(),
+            bound: Vec::new(),
+            refined: Vec::new(),
+            affordable: Vec::new(),
+            masses: Vec::new(),
             batch_noise: Vec::new(),
             batch_value: Vec::new(),
             held: Vec::new(),
@@ -546,6 +559,13 @@ impl Selector {
         self.gain.resize(n_groups, f64::INFINITY);
         self.group_round.clear();
         self.group_round.resize(n_groups, usize::MAX);
+        self.single.clear();
+        self.single.resize(n_groups, f64::NAN);
+        self.bound.clear();
+        self.bound.resize(n_groups, f64::INFINITY);
+        self.refined.clear();
+        self.refined.resize(n_groups, false);
+        self.affordable.clear();
         let mut chosen: Vec<usize> = Vec::new();
         let mut value = 0.0;
         let mut evaluations = 0;
@@ -562,36 +582,18 @@ impl Selector {
                 self.push_pick(candidates[last].source, g, value, self.noise[g]);
             }
             if round == 0 {
-                // Every group among the remaining candidates, in one batch.
-                self.batch_groups.clear();
+                // Every group starts from an upper bound on f({j}) (no
+                // logarithm, `mutual_information_bound`), stale: the pick
+                // loop evaluates only groups whose bound can win.
+                self.affordable.clone_from(&self.remaining);
                 for &j in &self.remaining {
                     let g = self.group_of[j];
-                    if self.group_round[g] != 0 {
-                        self.group_round[g] = 0;
-                        self.batch_groups.push(g);
+                    if self.bound[g] == f64::INFINITY {
+                        let src = candidates[self.reps[g]].source;
+                        self.bound[g] = quick_bound(b, src);
+                        self.gain[g] = self.bound[g];
+                        self.refined[g] = false;
                     }
-                }
-                let m = self.batch_groups.len();
-                self.batch_noise.clear();
-                self.batch_noise.resize(m, f64::NAN);
-                self.batch_value.clear();
-                self.batch_value.resize(m, 0.0);
-                let (groups, reps) = (&self.batch_groups, &self.reps);
-                self.joint.values_with_batch_by(
-                    |i| candidates[reps[groups[i]]].source,
-                    &mut self.batch_noise,
-                    &mut self.batch_value,
-                    &mut self.scratch,
-                );
-                for (i, &g) in self.batch_groups.iter().enumerate() {
-                    self.noise[g] = self.batch_noise[i];
-                    self.group_value[g] = self.batch_value[i];
-                    self.gain[g] = self.group_value[g] - value;
-                }
-                evaluations += m;
-                self.held.clone_from(&self.batch_groups);
-                for &j in &self.remaining {
-                    self.singles.push((j, self.group_value[self.group_of[j]]));
                 }
             }
             let pick = loop {
@@ -614,10 +616,26 @@ impl Selector {
                     break Some(r);
                 }
                 let src = candidates[self.reps[g]].source;
-                self.group_value[g] =
-                    self.joint
-                        .value_with_scratch(src, self.noise[g], &mut self.scratch);
-                self.gain[g] = self.group_value[g] - value;
+                if round == 0 && !self.refined[g] {
+                    // A tighter bound first (the reference atom of the most
+                    // mass), still without a logarithm.
+                    self.refined[g] = true;
+                    let refined = single_bound(b, b_mass, src, &mut self.masses);
+                    if refined < self.bound[g] {
+                        self.bound[g] = refined;
+                        self.gain[g] = refined;
+                        continue;
+                    }
+                }
+                let (mut noise, mut v) = ([self.noise[g]], [0.0]);
+                self.joint
+                    .values_with_batch_by(|_| src, &mut noise, &mut v, &mut self.scratch);
+                self.noise[g] = noise[0];
+                self.group_value[g] = v[0];
+                if round == 0 {
+                    self.single[g] = v[0];
+                }
+                self.gain[g] = v[0] - value;
                 self.group_round[g] = round;
                 self.held.clear();
                 self.held.push(g);
@@ -629,6 +647,23 @@ impl Selector {
             chosen.push(j);
             insert_sorted(&mut self.sorted, j);
             round += 1;
+        }
+        // Line 12 needs f({j}) exactly only where it could beat ι̃: a group
+        // never evaluated alone whose bound is at most f(ι̃) cannot.
+        for &j in &self.affordable {
+            let g = self.group_of[j];
+            if self.single[g].is_nan() && self.bound[g] > value {
+                let src = candidates[self.reps[g]].source;
+                let (mut noise, mut v) = ([self.noise[g]], [0.0]);
+                self.joint
+                    .values_alone_batch_by(|_| src, &mut noise, &mut v, &mut self.scratch);
+                self.noise[g] = noise[0];
+                self.single[g] = v[0];
+                evaluations += 1;
+            }
+            if !self.single[g].is_nan() {
+                self.singles.push((j, self.single[g]));
+            }
         }
         Ok(best_of(chosen, value, &self.singles, b, evaluations))
     }

@@ -111,10 +111,46 @@ pub struct Source {
     /// `(λ_c, [(a, δ); 2])`, the exceptions in order, padded with `δ = 0`
     /// on the big atom (adding `0 · M ≥ 0` leaves a sum `≥ 0` unchanged).
     dense_classes: Option<Vec<DenseClass>>,
+    /// Reference-major `D(P(· | a) ‖ P(· | r))` at `r * n_atoms + a`, empty
+    /// above [`DIVERGENCE_MAX_ATOMS`] atoms (see [`Source::divergence_to`]).
+    divergence: Vec<f64>,
+    /// Per entry of `small`: `D(P(· | s) ‖ P(· | big atom))` (empty without
+    /// a divergence table).
+    small_divergence: Vec<f64>,
     /// A hash of `(n_states, n_readings, class_of_reading, likelihood)`.
     fingerprint: u64,
     /// The lumped form, encoded injectively and compactly (equality).
     key: Vec<u8>,
+}
+
+/// The most atoms for which a [`Source`] keeps its table of divergences
+/// between atoms (`n_atoms²` entries): a UAV has 10 atoms, a 5 × 5 view 26.
+pub const DIVERGENCE_MAX_ATOMS: usize = 32;
+
+/// `D(P(· | a) ‖ P(· | r))` for every pair of atoms, reference-major (entry
+/// `r * n_atoms + a`), from the atom-major likelihood table: `Σ_c m_c l_a
+/// (ln l_a − ln l_r)` over the classes with `l_a = P(c | a) > 0`, `+∞` where
+/// `P(c | r) = 0 < P(c | a)`, exactly `0` on the diagonal, never negative.
+fn atom_divergences(atom_likelihood: &[f64], class_mult: &[f64], n_atoms: usize) -> Vec<f64> {
+    let nc = class_mult.len();
+    let logs: Vec<f64> = atom_likelihood.iter().map(|&l| l.ln()).collect();
+    let mut table = vec![0.0; n_atoms * n_atoms];
+    for r in 0..n_atoms {
+        for a in 0..n_atoms {
+            if a == r {
+                continue;
+            }
+            let mut d = 0.0;
+            for c in 0..nc {
+                let l = atom_likelihood[a * nc + c];
+                if l > 0.0 {
+                    d += class_mult[c] * l * (logs[a * nc + c] - logs[r * nc + c]);
+                }
+            }
+            table[r * n_atoms + a] = d.max(0.0);
+        }
+    }
+    table
 }
 
 impl PartialEq for Source {
@@ -312,7 +348,7 @@ impl Source {
                 big = a;
             }
         }
-        let small = state_atom
+        let small: Vec<(u32, u32)> = state_atom
             .iter()
             .enumerate()
             .filter(|&(_, &a)| a as usize != big)
@@ -326,7 +362,7 @@ impl Source {
             .iter()
             .map(|&s| entropy_given_state[s as usize])
             .collect();
-        let class_mult = readings_of_class.iter().map(|r| r.len() as f64).collect();
+        let class_mult: Vec<f64> = readings_of_class.iter().map(|r| r.len() as f64).collect();
         let small_singletons = atom_size
             .iter()
             .enumerate()
@@ -400,6 +436,19 @@ impl Source {
                 })
                 .collect()
         });
+        let divergence = if n_atoms <= DIVERGENCE_MAX_ATOMS {
+            atom_divergences(&atom_likelihood, &class_mult, n_atoms)
+        } else {
+            Vec::new()
+        };
+        let small_divergence = if divergence.is_empty() {
+            Vec::new()
+        } else {
+            small
+                .iter()
+                .map(|&(_, a)| divergence[big * n_atoms + a as usize])
+                .collect()
+        };
         let mut fingerprint = mix(n_states as u64, n_readings as u64);
         for &c in &class_of_reading {
             fingerprint = mix(fingerprint, u64::from(c));
@@ -438,6 +487,8 @@ impl Source {
             canonical,
             class_sums,
             dense_classes,
+            divergence,
+            small_divergence,
             fingerprint,
         })
     }
@@ -593,6 +644,26 @@ impl Source {
     #[inline]
     pub fn dense_classes(&self) -> Option<&[DenseClass]> {
         self.dense_classes.as_deref()
+    }
+
+    /// `D(P(· | a) ‖ P(· | r))` in nats for every atom `a` (indexed by atom):
+    /// the Kullback-Leibler divergence of atom `a`'s reading distribution from
+    /// that of the reference atom `r`, `+∞` where `a` can give a reading that
+    /// `r` cannot, `0` for `a = r`. Precomputed for sources with at most
+    /// [`DIVERGENCE_MAX_ATOMS`] atoms (`None` beyond, or if `r` is out of
+    /// range). [`crate::mi::mutual_information_bound`] uses it.
+    #[inline]
+    pub fn divergence_to(&self, r: usize) -> Option<&[f64]> {
+        let n = self.n_atoms;
+        self.divergence.get(r * n..(r + 1) * n)
+    }
+
+    /// [`divergence_to`](Self::divergence_to) the big atom, per entry of
+    /// [`small_states`](Self::small_states) (the big atom's own entry is 0);
+    /// empty if there is no table.
+    #[inline]
+    pub fn small_divergence_to_big(&self) -> &[f64] {
+        &self.small_divergence
     }
 
     /// The exceptions of all classes, concatenated (see
