@@ -273,6 +273,8 @@ pub struct Selector {
     scale: Vec<f64>,
     /// Whether every `c_j^β` is 1.
     unit_scale: bool,
+    /// The cheapest and the dearest cost.
+    cost_range: (f64, f64),
     /// Candidates still in play.
     remaining: Vec<usize>,
     /// The chosen set in increasing order (for [`fits_with`]).
@@ -326,6 +328,7 @@ impl Selector {
             scratch: Scratch::default(),
             scale: Vec::new(),
             unit_scale: false,
+            cost_range: (0.0, 0.0),
             remaining: Vec::new(),
             sorted: Vec::new(),
             singles: Vec::new(),
@@ -361,6 +364,9 @@ impl Selector {
             self.scale
                 .extend(candidates.iter().map(|c| c.cost.powf(beta)));
         }
+        self.cost_range = candidates
+            .iter()
+            .fold((f64::INFINITY, 0.0), |(lo, hi), c| (lo.min(c.cost), hi.max(c.cost)));
         // `x / 1.0 == x` exactly: unit scales need no division.
         self.unit_scale = self.scale.iter().all(|&c| c == 1.0);
         self.remaining.clear();
@@ -383,6 +389,20 @@ impl Selector {
 
     /// Keeps the remaining candidates `j` for which `sorted ∪ {j}` fits.
     fn retain_fitting(&mut self, candidates: &[Candidate<'_>], budget: f64) {
+        // Shortcuts where rounding cannot decide: every `sorted ∪ {j}` summed
+        // in any order is within a relative `(|sorted| + 1) ε` of
+        // `spent + c_j`, so if even the dearest fits by four times that margin,
+        // all fit; if even the cheapest misses by as much, none does.
+        let spent: f64 = self.sorted.iter().map(|&i| candidates[i].cost).sum();
+        let margin = 4.0 * (self.sorted.len() + 2) as f64 * f64::EPSILON;
+        if (spent + self.cost_range.1) * (1.0 + margin) <= budget {
+            return;
+        }
+        if (spent + self.cost_range.0) * (1.0 - margin) > (budget + BUDGET_TOLERANCE) * (1.0 + margin)
+        {
+            self.remaining.clear();
+            return;
+        }
         if self.sorted.is_empty() {
             // `0 + c_j = c_j`: each candidate on its own.
             self.remaining.retain(|&j| fits(candidates[j].cost, budget));
