@@ -383,7 +383,7 @@ fn walk(
 /// chosen set, or of the empty set.
 struct Classes<'a> {
     /// State-major `q_{o_A}(s)`.
-    q: &'a [f64],
+    q: Rows<'a>,
     /// `m_{o_A}`.
     mult: &'a [f64],
     /// `P(o_A)`.
@@ -392,6 +392,39 @@ struct Classes<'a> {
     noise: f64,
     /// Whether `A = ∅`.
     empty: bool,
+}
+
+/// The rows `q_{o_A}(s)` (one lane per joint class `o_A`) of the state-major
+/// table that an evaluation reads for the states it needs.
+#[derive(Clone, Copy)]
+enum Rows<'a> {
+    /// Stored: row `s` is `q[s * na..(s + 1) * na]`.
+    Dense(&'a [f64]),
+    /// After the first push, not stored: row `s` is `b(s) P(· | atom(s))`,
+    /// `b(s) × table[atom[s] * na..][..na]` (the very products that storing
+    /// it would compute, so the same bits).
+    Scaled {
+        b: &'a [f64],
+        table: &'a [f64],
+        atom: &'a [u32],
+    },
+}
+
+impl Rows<'_> {
+    /// Row `s` into `out` (`na = out.len()` lanes).
+    #[inline(always)]
+    fn row_into(self, s: usize, out: &mut [f64]) {
+        let na = out.len();
+        match self {
+            Rows::Dense(q) => out.copy_from_slice(&q[s * na..(s + 1) * na]),
+            Rows::Scaled { b, table, atom } => {
+                let (x, a) = (b[s], atom[s] as usize);
+                for (y, &l) in out.iter_mut().zip(&table[a * na..(a + 1) * na]) {
+                    *y = x * l;
+                }
+            }
+        }
+    }
 }
 
 /// The joint reading classes of a chosen set `A`, for evaluating
@@ -450,6 +483,13 @@ pub struct JointReadings {
     next_q: Vec<f64>,
     next_mult: Vec<f64>,
     next_mass: Vec<f64>,
+    /// After a first push whose classes all have nonzero probability, `q`
+    /// is not stored: its rows are `b(s) P(· | s)` from a copy of the
+    /// source's atom-major table and state atoms ([`Rows::Scaled`]), until
+    /// a second push needs all of them.
+    deferred: bool,
+    first_table: Vec<f64>,
+    first_atom: Vec<u32>,
     scratch: Scratch,
 }
 
@@ -611,6 +651,8 @@ pub struct Scratch {
     keep: Vec<(u32, u32)>,
     /// Per atom and joint class: the largest `q` (for liveness).
     qmax: Vec<f64>,
+    /// One row of `q` (deferred rows, [`Rows::Scaled`]).
+    row: Vec<f64>,
 }
 
 impl Scratch {
@@ -852,7 +894,7 @@ impl Scratch {
     fn joint_terms(
         &mut self,
         src: &Source,
-        qt: &[f64],
+        qt: Rows<'_>,
         mult: &[f64],
         mass: &[f64],
         probs: &mut Vec<f64>,
@@ -861,7 +903,11 @@ impl Scratch {
         let na = mult.len();
         if na == 1 {
             // One joint class (A = ∅ among others): the same operations,
-            // without the per-lane loops.
+            // without the per-lane loops. (Rows are deferred only after a
+            // first push with several classes.)
+            let Rows::Dense(qt) = qt else {
+                unreachable!("deferred rows have several joint classes")
+            };
             self.prepare(src);
             self.atom_masses(src, qt, mass[0]);
             let start = probs.len();
@@ -881,7 +927,7 @@ impl Scratch {
     fn joint_terms_many<W: Width>(
         &mut self,
         src: &Source,
-        qt: &[f64],
+        qt: Rows<'_>,
         mult: &[f64],
         mass: &[f64],
         probs: &mut Vec<f64>,
@@ -899,9 +945,9 @@ impl Scratch {
         if src.small_atoms_are_singletons() {
             for &(s, a) in src.small_states() {
                 let (s, a) = (s as usize, a as usize);
-                let row = &qt[s * na..(s + 1) * na];
-                self.mx[a * na..(a + 1) * na].copy_from_slice(row);
-                for ((hi, lo), &v) in self.s_hi.iter_mut().zip(self.s_lo.iter_mut()).zip(row) {
+                let row = &mut self.mx[a * na..(a + 1) * na];
+                qt.row_into(s, row);
+                for ((hi, lo), &v) in self.s_hi.iter_mut().zip(self.s_lo.iter_mut()).zip(&*row) {
                     two_sum(hi, lo, v);
                 }
             }
@@ -910,9 +956,12 @@ impl Scratch {
             self.m_hi.resize(n_atoms * na, 0.0);
             self.m_lo.clear();
             self.m_lo.resize(n_atoms * na, 0.0);
+            self.row.resize(na, 0.0);
             for &(s, a) in src.small_states() {
                 let (s, a) = (s as usize, a as usize);
-                let row = &qt[s * na..(s + 1) * na];
+                let row = &mut self.row[..na];
+                qt.row_into(s, row);
+                let row = &*row;
                 let (m_hi, m_lo) = (
                     &mut self.m_hi[a * na..(a + 1) * na],
                     &mut self.m_lo[a * na..(a + 1) * na],
@@ -1019,6 +1068,9 @@ impl JointReadings {
             next_q: Vec::new(),
             next_mult: Vec::new(),
             next_mass: Vec::new(),
+            deferred: false,
+            first_table: Vec::new(),
+            first_atom: Vec::new(),
             scratch: Scratch::default(),
         };
         joint.reset(b);
@@ -1038,8 +1090,9 @@ impl JointReadings {
         self.b.clear();
         self.b.extend_from_slice(b);
         self.b_mass = b_mass;
+        // With A = ∅, `q` is `b` itself (see `rows`): not copied.
         self.q.clear();
-        self.q.extend_from_slice(b);
+        self.deferred = false;
         self.mult.clear();
         self.mult.push(1.0);
         self.mass.clear();
@@ -1047,6 +1100,76 @@ impl JointReadings {
         self.noise = 0.0;
         self.value = 0.0;
         self.len = 0;
+    }
+
+    /// The rows of `q`: `b` itself for `A = ∅`, deferred or stored after.
+    #[inline]
+    fn rows(&self) -> Rows<'_> {
+        if self.len == 0 {
+            Rows::Dense(&self.b)
+        } else if self.deferred {
+            Rows::Scaled {
+                b: &self.b,
+                table: &self.first_table,
+                atom: &self.first_atom,
+            }
+        } else {
+            Rows::Dense(&self.q)
+        }
+    }
+
+    /// The first push (`A = ∅`, one class) without storing `q`, if every new
+    /// class is alive: if the products `b(s*) P(c | s*)` at the state `s*`
+    /// of the most belief are all nonzero, the liveness test of the stored
+    /// push keeps every class, in order, so the state is the same. Returns
+    /// whether it deferred.
+    fn defer_first(&mut self, src: &Source, probs: &[f64]) -> bool {
+        let (table, nc) = (src.atom_likelihood(), src.n_classes());
+        let mut top = 0;
+        for (s, &x) in self.b.iter().enumerate() {
+            if x > self.b[top] {
+                top = s;
+            }
+        }
+        let Some(&a) = src.state_atom().get(top) else {
+            return false;
+        };
+        let (x, a) = (self.b[top], a as usize);
+        if !table[a * nc..(a + 1) * nc].iter().all(|&l| x * l != 0.0) {
+            return false;
+        }
+        self.first_table.clear();
+        self.first_table.extend_from_slice(table);
+        self.first_atom.clear();
+        self.first_atom.extend_from_slice(src.state_atom());
+        let m0 = self.mult[0];
+        self.mult.clear();
+        self.mult
+            .extend(src.class_multiplicities().iter().map(|&m_c| m0 * m_c));
+        self.mass.clear();
+        self.mass.extend_from_slice(&probs[..nc]);
+        self.deferred = true;
+        true
+    }
+
+    /// Stores deferred rows (bit for bit the products of a stored push).
+    fn materialize(&mut self) {
+        if !self.deferred {
+            return;
+        }
+        let na = self.mult.len();
+        let rows = Rows::Scaled {
+            b: &self.b,
+            table: &self.first_table,
+            atom: &self.first_atom,
+        };
+        self.next_q.clear();
+        self.next_q.resize(self.n_states * na, 0.0);
+        for (s, out) in self.next_q.chunks_exact_mut(na).enumerate() {
+            rows.row_into(s, out);
+        }
+        std::mem::swap(&mut self.q, &mut self.next_q);
+        self.deferred = false;
     }
 
     /// `f(A)`: the value of the sources pushed so far.
@@ -1127,7 +1250,7 @@ impl JointReadings {
         scratch: &mut Scratch,
     ) {
         let classes = Classes {
-            q: &self.q,
+            q: self.rows(),
             mult: &self.mult,
             mass: &self.mass,
             noise: self.noise,
@@ -1150,7 +1273,7 @@ impl JointReadings {
         // A = ∅: one class, q = b, multiplicity 1, mass Σ b (what `reset`
         // sets up).
         let classes = Classes {
-            q: &self.b,
+            q: Rows::Dense(&self.b),
             mult: &[1.0],
             mass: std::slice::from_ref(&self.b_mass),
             noise: 0.0,
@@ -1188,6 +1311,7 @@ impl JointReadings {
             }
             if cl.mult.len() == 1
                 && i < count
+                && let Rows::Dense(q) = cl.q
                 && let other = src_of(i)
                 && same_dense_shape(src, other)
             {
@@ -1198,7 +1322,7 @@ impl JointReadings {
                 let pair = [&mut a[i - 1], &mut b[0]];
                 scratch.first_terms_pair(
                     [src, other],
-                    cl.q,
+                    q,
                     cl.mult[0],
                     cl.mass[0],
                     [first && pair[0].is_nan(), first && pair[1].is_nan()],
@@ -1304,7 +1428,7 @@ impl JointReadings {
         weights.clear();
         scratch.joint_terms(
             src,
-            &self.q,
+            self.rows(),
             &self.mult,
             &self.mass,
             &mut probs,
@@ -1327,12 +1451,20 @@ impl JointReadings {
         if src.n_states() != self.n_states {
             return;
         }
-        let mut scratch = std::mem::take(&mut self.scratch);
+        self.materialize();
         let n = self.n_states;
         let na = self.mult.len();
         let nc = src.n_classes();
         let width = na * nc;
         debug_assert_eq!(probs.len(), width);
+        let table = src.atom_likelihood();
+        if self.len == 0 && na == 1 && nc > 1 && self.defer_first(src, probs) {
+            self.noise += noise;
+            self.value = value;
+            self.len += 1;
+            return;
+        }
+        let mut scratch = std::mem::take(&mut self.scratch);
         // New class o * nc + c: q(s) = q_o(s) P(c | s), state-major. P(· | s)
         // is contiguous in the atom-major table (the states of an atom have
         // bit-identical columns). A class is alive iff some product is
@@ -1340,8 +1472,7 @@ impl JointReadings {
         // is. First the liveness (a zero q_o(s) gives only ±0 products), then
         // the products of the live classes only, so that dead ones are never
         // written (every entry of `next_q` is written: no clearing).
-        let table = src.atom_likelihood();
-        assert!(self.q.len() == n * na && src.state_atom().len() == n);
+        assert!((self.len == 0 || self.q.len() == n * na) && src.state_atom().len() == n);
         scratch.alive.clear();
         scratch.alive.resize(width, 0);
         if na == 1 {
@@ -1350,7 +1481,9 @@ impl JointReadings {
             self.next_q.clear();
             self.next_q.reserve(n * nc);
             let out = &mut self.next_q.spare_capacity_mut()[..n * nc];
-            first_products(&self.q, src.state_atom(), table, out, &mut scratch.alive);
+            // (`q` is `b` itself while `A = ∅`.)
+            let q = if self.len == 0 { &self.b } else { &self.q };
+            first_products(q, src.state_atom(), table, out, &mut scratch.alive);
             // SAFETY: `first_products` wrote all `n * nc` entries (`n` rows
             // of `nc`), within the reserved capacity.
             unsafe { self.next_q.set_len(n * nc) };
