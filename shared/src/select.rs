@@ -281,7 +281,7 @@ pub struct Selector {
     sorted: Vec<usize>,
     /// `(j, f({j}))` of the first round (Algorithm 1, line 12).
     singles: Vec<(usize, f64)>,
-    /// Per candidate (greedy) or group (lazy): `H(ω^j | s)`, NaN until known.
+    /// Greedy, per candidate: `H(ω^j | s)`, NaN until known.
     noise: Vec<f64>,
     /// Lazy: candidate -> group.
     group_of: Vec<usize>,
@@ -290,17 +290,10 @@ pub struct Selector {
     /// Lazy: `(fingerprint, candidate)`, sorted (for few candidates: per
     /// group, its fingerprint and representative).
     order: Vec<(u64, usize)>,
-    /// Lazy, per group: the last computed `f(A ∪ {j})`, its gain over `f(A)`
-    /// then, and the round it was computed in.
-    group_value: Vec<f64>,
-    gain: Vec<f64>,
-    group_round: Vec<usize>,
-    /// Lazy, per group: `f({j})` exactly (NaN until evaluated alone) and an
-    /// upper bound on it (`mutual_information_bound`).
-    single: Vec<f64>,
-    bound: Vec<f64>,
-    /// Lazy, per group: whether `bound` is the refined one.
-    refined: Vec<bool>,
+    /// Lazy: per group, what is known of it.
+    groups: Vec<GroupState>,
+    /// Lazy: the score of each remaining candidate, in `remaining` order.
+    scores: Vec<f64>,
     /// Lazy: the candidates affordable on their own (Algorithm 1, line 12).
     affordable: Vec<usize>,
     /// Lazy: atom masses for the bounds.
@@ -336,12 +329,8 @@ impl Selector {
             group_of: Vec::new(),
             reps: Vec::new(),
             order: Vec::new(),
-            group_value: Vec::new(),
-            gain: Vec::new(),
-            group_round: Vec::new(),
-            single: Vec::new(),
-            bound: Vec::new(),
-            refined: Vec::new(),
+            groups: Vec::new(),
+            scores: Vec::new(),
             affordable: Vec::new(),
             masses: Vec::new(),
             batch_noise: Vec::new(),
@@ -570,21 +559,8 @@ impl Selector {
         self.start(b, b_mass, candidates, beta);
         let slack = stale_slack(b);
         self.group(candidates);
-        let n_groups = self.reps.len();
-        self.noise.clear();
-        self.noise.resize(n_groups, f64::NAN);
-        self.group_value.clear();
-        self.group_value.resize(n_groups, f64::INFINITY);
-        self.gain.clear();
-        self.gain.resize(n_groups, f64::INFINITY);
-        self.group_round.clear();
-        self.group_round.resize(n_groups, usize::MAX);
-        self.single.clear();
-        self.single.resize(n_groups, f64::NAN);
-        self.bound.clear();
-        self.bound.resize(n_groups, f64::INFINITY);
-        self.refined.clear();
-        self.refined.resize(n_groups, false);
+        self.groups.clear();
+        self.groups.extend(self.reps.iter().map(|&rep| GroupState::new(rep)));
         self.affordable.clear();
         let mut chosen: Vec<usize> = Vec::new();
         let mut value = 0.0;
@@ -599,7 +575,7 @@ impl Selector {
                 && self.joint.len() < chosen.len()
             {
                 let g = self.group_of[last];
-                self.push_pick(candidates[last].source, g, value, self.noise[g]);
+                self.push_pick(candidates[last].source, g, value, self.groups[g].noise);
             }
             if round == 0 {
                 // Every group starts from an upper bound on f({j}) (no
@@ -607,63 +583,67 @@ impl Selector {
                 // loop evaluates only groups whose bound can win.
                 self.affordable.clone_from(&self.remaining);
                 for &j in &self.remaining {
-                    let g = self.group_of[j];
-                    if self.bound[g] == f64::INFINITY {
-                        let src = candidates[self.reps[g]].source;
-                        self.bound[g] = quick_bound(b, src);
-                        self.gain[g] = self.bound[g];
-                        self.refined[g] = false;
+                    let state = &mut self.groups[self.group_of[j]];
+                    if state.bound == f64::INFINITY {
+                        state.bound = quick_bound(b, candidates[state.rep].source);
+                        state.gain = state.bound;
                     }
                 }
             }
+            // Every score is stale at the start of a round: inflated.
+            self.scores.clear();
+            for &j in &self.remaining {
+                let gain = self.groups[self.group_of[j]].gain;
+                self.scores.push(self.ratio(gain + slack, j));
+            }
             let pick = loop {
-                // The best score: fresh ratios exactly, stale ones inflated.
-                let mut best: Option<(usize, f64)> = None;
-                for (r, &j) in self.remaining.iter().enumerate() {
-                    let g = self.group_of[j];
-                    let score = if self.group_round[g] == round {
-                        self.ratio(self.gain[g], j)
-                    } else {
-                        self.ratio(self.gain[g] + slack, j)
-                    };
-                    if best.is_none_or(|(_, s)| score > s) {
-                        best = Some((r, score));
+                // The best score (the first on ties: the lowest index).
+                let Some(mut r) = (!self.scores.is_empty()).then_some(0) else {
+                    break None;
+                };
+                for (i, &score) in self.scores.iter().enumerate().skip(1) {
+                    if score > self.scores[r] {
+                        r = i;
                     }
                 }
-                let Some((r, _)) = best else { break None };
                 let g = self.group_of[self.remaining[r]];
-                if self.group_round[g] == round {
+                let state = self.groups[g];
+                if state.round == round {
                     break Some(r);
                 }
-                let src = candidates[self.reps[g]].source;
-                if round == 0 && !self.refined[g] {
+                let src = candidates[state.rep].source;
+                let state = &mut self.groups[g];
+                if round == 0 && !state.refined {
                     // A tighter bound first (the reference atom of the most
                     // mass), still without a logarithm.
-                    self.refined[g] = true;
+                    state.refined = true;
                     let refined = single_bound(b, b_mass, src, &mut self.masses);
-                    if refined < self.bound[g] {
-                        self.bound[g] = refined;
-                        self.gain[g] = refined;
+                    if refined < state.bound {
+                        state.bound = refined;
+                        state.gain = refined;
+                        self.rescore(g, slack, false);
                         continue;
                     }
                 }
-                let (mut noise, mut v) = ([self.noise[g]], [0.0]);
+                let (mut noise, mut v) = ([state.noise], [0.0]);
                 self.joint
                     .values_with_batch_by(|_| src, &mut noise, &mut v, &mut self.scratch);
-                self.noise[g] = noise[0];
-                self.group_value[g] = v[0];
+                let state = &mut self.groups[g];
+                state.noise = noise[0];
+                state.value = v[0];
                 if round == 0 {
-                    self.single[g] = v[0];
+                    state.single = v[0];
                 }
-                self.gain[g] = v[0] - value;
-                self.group_round[g] = round;
+                state.gain = v[0] - value;
+                state.round = round;
+                self.rescore(g, slack, true);
                 self.held.clear();
                 self.held.push(g);
                 evaluations += 1;
             };
             let Some(r) = pick else { break };
             let j = self.remaining.remove(r);
-            value = self.group_value[self.group_of[j]];
+            value = self.groups[self.group_of[j]].value;
             chosen.push(j);
             insert_sorted(&mut self.sorted, j);
             round += 1;
@@ -672,20 +652,71 @@ impl Selector {
         // never evaluated alone whose bound is at most f(ι̃) cannot.
         for &j in &self.affordable {
             let g = self.group_of[j];
-            if self.single[g].is_nan() && self.bound[g] > value {
-                let src = candidates[self.reps[g]].source;
-                let (mut noise, mut v) = ([self.noise[g]], [0.0]);
+            let state = self.groups[g];
+            if state.single.is_nan() && state.bound > value {
+                let src = candidates[state.rep].source;
+                let (mut noise, mut v) = ([state.noise], [0.0]);
                 self.joint
                     .values_alone_batch_by(|_| src, &mut noise, &mut v, &mut self.scratch);
-                self.noise[g] = noise[0];
-                self.single[g] = v[0];
+                self.groups[g].noise = noise[0];
+                self.groups[g].single = v[0];
+                self.held.clear();
                 evaluations += 1;
             }
-            if !self.single[g].is_nan() {
-                self.singles.push((j, self.single[g]));
+            let single = self.groups[g].single;
+            if !single.is_nan() {
+                self.singles.push((j, single));
             }
         }
         Ok(best_of(chosen, value, &self.singles, b, evaluations))
+    }
+
+    /// The scores of the remaining members of group `g` after its gain
+    /// changed: exact if `fresh`, inflated by `slack` if not.
+    fn rescore(&mut self, g: usize, slack: f64, fresh: bool) {
+        let gain = self.groups[g].gain;
+        let gain = if fresh { gain } else { gain + slack };
+        for r in 0..self.remaining.len() {
+            let j = self.remaining[r];
+            if self.group_of[j] == g {
+                self.scores[r] = self.ratio(gain, j);
+            }
+        }
+    }
+}
+
+/// What the lazy greedy knows of one group of equal sources.
+#[derive(Clone, Copy, Debug)]
+struct GroupState {
+    /// The group's lowest candidate.
+    rep: usize,
+    /// `H(ω^j | s)`, NaN until known.
+    noise: f64,
+    /// The last computed `f(A ∪ {j})`, its gain over `f(A)` then (or an
+    /// upper bound on the gain), and the round it was computed in.
+    value: f64,
+    gain: f64,
+    round: usize,
+    /// `f({j})` exactly, NaN until evaluated alone.
+    single: f64,
+    /// An upper bound on `f({j})` (`mutual_information_bound`), and
+    /// whether it is the refined one.
+    bound: f64,
+    refined: bool,
+}
+
+impl GroupState {
+    fn new(rep: usize) -> Self {
+        GroupState {
+            rep,
+            noise: f64::NAN,
+            value: f64::INFINITY,
+            gain: f64::INFINITY,
+            round: usize::MAX,
+            single: f64::NAN,
+            bound: f64::INFINITY,
+            refined: false,
+        }
     }
 }
 
