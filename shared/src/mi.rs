@@ -504,6 +504,13 @@ pub(crate) struct Sum {
     pub(crate) lo: f64,
 }
 
+/// `max(x, 0)` with `0` for a NaN, in the form of SSE2's `maxpd(x, 0)` (so
+/// that a loop of them vectorises; `f64::max` must return a non-NaN operand).
+#[inline(always)]
+fn clamp0(x: f64) -> f64 {
+    if x > 0.0 { x } else { 0.0 }
+}
+
 /// `(hi, lo) += x`, compensated (Knuth's two-sum).
 #[inline(always)]
 fn two_sum(hi: &mut f64, lo: &mut f64, x: f64) {
@@ -587,6 +594,101 @@ fn sum_of_terms_pair(a: [&[f64]; 3], b: [&[f64]; 3]) -> [f64; 2] {
 mod sse2 {
     use std::arch::x86_64::*;
     use std::slice::ChunksExact;
+
+    /// [`super::Scratch::joint_terms_dense`] for an even number of lanes
+    /// `na = w.get() ≤ 16`, two lanes per SSE2 vector: lane by lane the
+    /// same operations in the same order (`maxpd(x, 0)` is `clamp0`), so
+    /// the same bits. `mx` holds `n_atoms × na` entries; `probs` and
+    /// `weights` exactly `n_classes × na`, class-major.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(super) fn dense_terms<W: super::Width>(
+        src: &crate::source::Source,
+        qt: super::Rows<'_>,
+        mult: &[f64],
+        mass: &[f64],
+        dense: &[crate::source::DenseClass],
+        mx: &mut [f64],
+        probs: &mut [f64],
+        weights: &mut [f64],
+        w: W,
+    ) {
+        let na = w.get();
+        let nv = na / 2;
+        assert!(na % 2 == 0 && nv <= 8 && mult.len() >= na && mass.len() >= na);
+        assert!(probs.len() == src.n_classes() * na && weights.len() == probs.len());
+        assert!(mx.len() >= src.n_atoms() * na && dense.len() >= src.n_classes());
+        let n = src.n_states();
+        // SAFETY: SSE2 is part of the x86_64 baseline; every pointer below
+        // stays within the slices whose lengths were asserted above (`a` is an
+        // atom below `n_atoms`, `s` a state below `n`, every class row of
+        // `probs`/`weights` and atom row of `mx` holds `na = 2 nv` lanes, a
+        // stored `q` row `na` entries and a deferred table row `na`: the
+        // source's and the first push's shapes, checked by the callers' size
+        // tests); loadu/storeu have no alignment requirement.
+        unsafe {
+            let zero = _mm_setzero_pd();
+            let mut hi = [zero; 8];
+            let mut lo = [zero; 8];
+            for &(s, a) in src.small_states() {
+                let (s, a) = (s as usize, a as usize);
+                assert!(s < n && a < src.n_atoms());
+                let out = mx.as_mut_ptr().add(a * na);
+                // The stored row, or the deferred one's table row and scale.
+                let (row, scale) = match qt {
+                    super::Rows::Dense(q) => (&q[s * na..(s + 1) * na], None),
+                    super::Rows::Scaled { b, table, atom } => {
+                        let t = atom[s] as usize;
+                        (&table[t * na..(t + 1) * na], Some(_mm_set1_pd(b[s])))
+                    }
+                };
+                for k in 0..nv {
+                    let l = _mm_loadu_pd(row.as_ptr().add(2 * k));
+                    let x = match scale {
+                        Some(x) => _mm_mul_pd(x, l),
+                        None => l,
+                    };
+                    _mm_storeu_pd(out.add(2 * k), x);
+                    // (hi, lo) += x (Knuth's two-sum), as `two_sum`.
+                    let sum = _mm_add_pd(hi[k], x);
+                    let bp = _mm_sub_pd(sum, hi[k]);
+                    let err = _mm_add_pd(_mm_sub_pd(hi[k], _mm_sub_pd(sum, bp)), _mm_sub_pd(x, bp));
+                    lo[k] = _mm_add_pd(lo[k], err);
+                    hi[k] = sum;
+                }
+            }
+            let big = src.big_atom();
+            let out = mx.as_mut_ptr().add(big * na);
+            for k in 0..nv {
+                let m = _mm_loadu_pd(mass.as_ptr().add(2 * k));
+                let x = _mm_sub_pd(_mm_sub_pd(m, hi[k]), lo[k]);
+                _mm_storeu_pd(out.add(2 * k), _mm_max_pd(x, zero));
+            }
+            let cm = src.class_multiplicities();
+            for (c, &(background, [(a0, d0), (a1, d1)])) in
+                dense[..src.n_classes()].iter().enumerate()
+            {
+                let (a0, a1) = (a0 as usize, a1 as usize);
+                assert!(a0 < src.n_atoms() && a1 < src.n_atoms());
+                let (m0, m1) = (mx.as_ptr().add(a0 * na), mx.as_ptr().add(a1 * na));
+                let (bg, d0, d1) = (_mm_set1_pd(background), _mm_set1_pd(d0), _mm_set1_pd(d1));
+                let m_c = _mm_set1_pd(cm[c]);
+                let (p, wt) = (probs.as_mut_ptr().add(c * na), weights.as_mut_ptr().add(c * na));
+                for k in 0..nv {
+                    let m = _mm_loadu_pd(mass.as_ptr().add(2 * k));
+                    let x0 = _mm_loadu_pd(m0.add(2 * k));
+                    let x1 = _mm_loadu_pd(m1.add(2 * k));
+                    let sum = _mm_add_pd(
+                        _mm_add_pd(_mm_mul_pd(bg, m), _mm_mul_pd(d0, x0)),
+                        _mm_mul_pd(d1, x1),
+                    );
+                    _mm_storeu_pd(p.add(2 * k), _mm_max_pd(sum, zero));
+                    let m_o = _mm_loadu_pd(mult.as_ptr().add(2 * k));
+                    _mm_storeu_pd(wt.add(2 * k), _mm_mul_pd(m_o, m_c));
+                }
+            }
+        }
+    }
 
     #[inline(always)]
     pub(super) fn terms_by_four(
@@ -920,6 +1022,81 @@ impl Scratch {
             .joint_terms_many(src, qt, mult, mass, probs, weights, w));
     }
 
+    /// [`joint_terms_many`](Self::joint_terms_many) for at most 16 lanes and a
+    /// source in the fixed-width form (singleton small atoms, dense classes:
+    /// a UAV), the same operations in the same order, with the compensated
+    /// sums of the small atoms in local arrays (registers, not memory) and
+    /// the clamps in a form that vectorises.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn joint_terms_dense<W: Width>(
+        &mut self,
+        src: &Source,
+        qt: Rows<'_>,
+        mult: &[f64],
+        mass: &[f64],
+        dense: &[crate::source::DenseClass],
+        probs: &mut Vec<f64>,
+        weights: &mut Vec<f64>,
+        w: W,
+    ) {
+        let na = w.get();
+        let n_atoms = src.n_atoms();
+        self.mx.resize(n_atoms * na, 0.0);
+        #[cfg(target_arch = "x86_64")]
+        if na % 2 == 0 {
+            let start = probs.len();
+            probs.resize(start + src.n_classes() * na, 0.0);
+            weights.resize(start + src.n_classes() * na, 0.0);
+            sse2::dense_terms(
+                src,
+                qt,
+                mult,
+                mass,
+                dense,
+                &mut self.mx,
+                &mut probs[start..],
+                &mut weights[start..],
+                w,
+            );
+            return;
+        }
+        let (mut hi, mut lo) = ([0.0f64; 16], [0.0f64; 16]);
+        let (hi, lo) = (&mut hi[..na], &mut lo[..na]);
+        for &(s, a) in src.small_states() {
+            let (s, a) = (s as usize, a as usize);
+            let row = &mut self.mx[a * na..(a + 1) * na];
+            qt.row_into(s, row);
+            for ((hi, lo), &v) in hi.iter_mut().zip(lo.iter_mut()).zip(&*row) {
+                two_sum(hi, lo, v);
+            }
+        }
+        let big = src.big_atom();
+        for (((x, &m), &hi), &lo) in self.mx[big * na..(big + 1) * na]
+            .iter_mut()
+            .zip(mass)
+            .zip(&*hi)
+            .zip(&*lo)
+        {
+            *x = clamp0((m - hi) - lo);
+        }
+        let start = probs.len();
+        probs.resize(start + src.n_classes() * na, 0.0);
+        for (out, &(background, [(a0, d0), (a1, d1)])) in
+            probs[start..].chunks_exact_mut(na).zip(dense)
+        {
+            let (a0, a1) = (a0 as usize, a1 as usize);
+            let m0 = &self.mx[a0 * na..(a0 + 1) * na];
+            let m1 = &self.mx[a1 * na..(a1 + 1) * na];
+            for (((p, &m), &x0), &x1) in out.iter_mut().zip(mass).zip(m0).zip(m1) {
+                *p = clamp0(background * m + d0 * x0 + d1 * x1);
+            }
+        }
+        for &m_c in src.class_multiplicities() {
+            weights.extend(mult.iter().map(|&m_o| m_o * m_c));
+        }
+    }
+
     /// [`joint_terms`](Self::joint_terms) for `na = w.get() > 1` joint
     /// classes (the lanes), a compile-time constant for the common counts.
     #[allow(clippy::too_many_arguments)]
@@ -936,6 +1113,13 @@ impl Scratch {
     ) {
         let na = w.get();
         let (mult, mass) = (&mult[..na], &mass[..na]);
+        if na <= 16
+            && src.small_atoms_are_singletons()
+            && let Some(dense) = src.dense_classes()
+        {
+            self.joint_terms_dense(src, qt, mult, mass, dense, probs, weights, w);
+            return;
+        }
         let n_atoms = src.n_atoms();
         self.mx.resize(n_atoms * na, 0.0);
         self.s_hi.clear();
