@@ -272,7 +272,19 @@ pub fn ln_in_place(xs: &mut [f64]) {
 pub(crate) fn ln_of_positive_into(xs: &[f64], out: &mut [f64]) {
     assert_eq!(xs.len(), out.len());
     #[cfg(target_arch = "x86_64")]
-    let (xs, out) = sse2::ln_of_positive_by_four(xs, out);
+    let (xs, out) = {
+        let (xs, out) = sse2::ln_of_positive_by_four(xs, out);
+        if !xs.is_empty() {
+            // The last one to three, padded with ones into a vector of four
+            // (the same operations per element as the scalar code).
+            let mut pad = [1.0; 4];
+            let mut logs = [0.0; 4];
+            pad[..xs.len()].copy_from_slice(xs);
+            sse2::ln_of_positive_by_four(&pad, &mut logs);
+            out.copy_from_slice(&logs[..xs.len()]);
+        }
+        (&xs[..0], &mut out[..0])
+    };
     for (y, &x) in out.iter_mut().zip(xs) {
         let x = if x > 0.0 { x } else { 1.0 };
         debug_assert!(x <= LN_IN_PLACE_MAX, "ln_of_positive_into({x})");

@@ -599,7 +599,8 @@ mod sse2 {
     /// `na = w.get() ≤ 16`, two lanes per SSE2 vector: lane by lane the
     /// same operations in the same order (`maxpd(x, 0)` is `clamp0`), so
     /// the same bits. `mx` holds `n_atoms × na` entries; `probs` and
-    /// `weights` exactly `n_classes × na`, class-major.
+    /// `weights` exactly `n_classes × na`, class-major, every one of them
+    /// written.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub(super) fn dense_terms<W: super::Width>(
@@ -609,8 +610,8 @@ mod sse2 {
         mass: &[f64],
         dense: &[crate::source::DenseClass],
         mx: &mut [f64],
-        probs: &mut [f64],
-        weights: &mut [f64],
+        probs: &mut [std::mem::MaybeUninit<f64>],
+        weights: &mut [std::mem::MaybeUninit<f64>],
         w: W,
     ) {
         let na = w.get();
@@ -673,7 +674,10 @@ mod sse2 {
                 let (m0, m1) = (mx.as_ptr().add(a0 * na), mx.as_ptr().add(a1 * na));
                 let (bg, d0, d1) = (_mm_set1_pd(background), _mm_set1_pd(d0), _mm_set1_pd(d1));
                 let m_c = _mm_set1_pd(cm[c]);
-                let (p, wt) = (probs.as_mut_ptr().add(c * na), weights.as_mut_ptr().add(c * na));
+                let (p, wt) = (
+                    probs.as_mut_ptr().add(c * na).cast::<f64>(),
+                    weights.as_mut_ptr().add(c * na).cast::<f64>(),
+                );
                 for k in 0..nv {
                     let m = _mm_loadu_pd(mass.as_ptr().add(2 * k));
                     let x0 = _mm_loadu_pd(m0.add(2 * k));
@@ -1026,7 +1030,8 @@ impl Scratch {
     /// source in the fixed-width form (singleton small atoms, dense classes:
     /// a UAV), the same operations in the same order, with the compensated
     /// sums of the small atoms in local arrays (registers, not memory) and
-    /// the clamps in a form that vectorises.
+    /// the clamps in a form that vectorises (explicit SSE2 for an even lane
+    /// count, writing every entry of `probs` and `weights` exactly once).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn joint_terms_dense<W: Width>(
@@ -1045,9 +1050,10 @@ impl Scratch {
         self.mx.resize(n_atoms * na, 0.0);
         #[cfg(target_arch = "x86_64")]
         if na % 2 == 0 {
-            let start = probs.len();
-            probs.resize(start + src.n_classes() * na, 0.0);
-            weights.resize(start + src.n_classes() * na, 0.0);
+            let len = src.n_classes() * na;
+            let (p0, w0) = (probs.len(), weights.len());
+            probs.reserve(len);
+            weights.reserve(len);
             sse2::dense_terms(
                 src,
                 qt,
@@ -1055,10 +1061,16 @@ impl Scratch {
                 mass,
                 dense,
                 &mut self.mx,
-                &mut probs[start..],
-                &mut weights[start..],
+                &mut probs.spare_capacity_mut()[..len],
+                &mut weights.spare_capacity_mut()[..len],
                 w,
             );
+            // SAFETY: `dense_terms` wrote all `len` entries of both (every
+            // class row of `na` lanes), within the reserved capacity.
+            unsafe {
+                probs.set_len(p0 + len);
+                weights.set_len(w0 + len);
+            }
             return;
         }
         let (mut hi, mut lo) = ([0.0f64; 16], [0.0f64; 16]);

@@ -224,11 +224,14 @@ fn value_slack(b: &[f64]) -> f64 {
 }
 
 /// The slack that inflates the lazy greedy's stale bounds: at least
-/// [`value_slack`], since `H(b) ≤ ln |S|`, without computing `H(b)`. Any
+/// [`value_slack`], since `H(b) ≤ ln |S|`, without computing `H(b)` (or a
+/// logarithm). Any
 /// slack above the rounding error keeps the pick greedy's; a larger one can
 /// only cost re-evaluations.
 fn stale_slack(b: &[f64]) -> f64 {
-    1e-10 * (2.0 + (b.len().max(1) as f64).ln())
+    // ln |S| ≤ ln 2 × (bits of |S|): no logarithm per selection.
+    let bits = usize::BITS - b.len().max(1).leading_zeros();
+    1e-10 * (2.0 + f64::from(bits) * std::f64::consts::LN_2)
 }
 
 /// The end of Algorithm 1 (lines 12 and 13): `{j_1*}`, the best affordable
