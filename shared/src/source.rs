@@ -64,9 +64,23 @@ pub enum SourceError {
 ///
 /// Equality compares the likelihood (fingerprint first, then a compact
 /// canonical key of the lumped form); everything else is derived from it.
+/// `repr(C)`, aligned to a cache line, with what the lazy greedy reads of
+/// every candidate (the fingerprint, the small states and their divergences
+/// for its first bound) in the first line.
 #[derive(Clone, Debug)]
+#[repr(C, align(64))]
 pub struct Source {
+    /// A hash of `(n_states, n_readings, class_of_reading, likelihood)`.
+    fingerprint: u64,
     n_states: usize,
+    /// `(state, atom)` for every state outside `big_atom`, increasing states.
+    small: Vec<(u32, u32)>,
+    /// Per entry of `small`: `D(P(· | s) ‖ P(· | big atom))` (empty without
+    /// a divergence table).
+    small_divergence: Vec<f64>,
+    /// The atom with the most states (lowest index on ties).
+    big_atom: u32,
+    n_atoms: usize,
     n_readings: usize,
     /// Reading -> class.
     class_of_reading: Vec<u32>,
@@ -80,15 +94,10 @@ pub struct Source {
     entropy_given_state: Vec<f64>,
     /// State -> atom (states with identical likelihood columns share one).
     state_atom: Vec<u32>,
-    n_atoms: usize,
     /// Class -> multiplicity, as a float.
     class_mult: Vec<f64>,
     /// Atom -> its lowest state.
     atom_rep: Vec<u32>,
-    /// The atom with the most states (lowest index on ties).
-    big_atom: u32,
-    /// `(state, atom)` for every state outside `big_atom`, increasing states.
-    small: Vec<(u32, u32)>,
     /// Atom-major likelihoods: `atom_likelihood[a * n_classes + c]`.
     atom_likelihood: Vec<f64>,
     /// `h` of each atom's states.
@@ -114,11 +123,6 @@ pub struct Source {
     /// Reference-major `D(P(· | a) ‖ P(· | r))` at `r * n_atoms + a`, empty
     /// above [`DIVERGENCE_MAX_ATOMS`] atoms (see [`Source::divergence_to`]).
     divergence: Vec<f64>,
-    /// Per entry of `small`: `D(P(· | s) ‖ P(· | big atom))` (empty without
-    /// a divergence table).
-    small_divergence: Vec<f64>,
-    /// A hash of `(n_states, n_readings, class_of_reading, likelihood)`.
-    fingerprint: u64,
     /// The lumped form, encoded injectively and compactly (equality).
     key: Vec<u8>,
 }
