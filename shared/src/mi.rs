@@ -107,6 +107,25 @@ pub fn conditional_entropy(b: &[f64], sources: &[&Source]) -> f64 {
     (entropy(b) - mutual_information(b, sources)).max(0.0)
 }
 
+/// `Σ_s b(s)`, in four interleaved partial sums (by `s mod 4`, merged
+/// pairwise): a fixed order, so the same bits everywhere, and no chain of
+/// `|S|` dependent additions. [`JointReadings`] uses it for the mass of the
+/// empty set's one class, the selection policies to check the belief.
+pub fn belief_mass(b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let chunks = b.chunks_exact(4);
+    let rest = chunks.remainder();
+    for x in chunks {
+        for k in 0..4 {
+            acc[k] += x[k];
+        }
+    }
+    for (k, &x) in rest.iter().enumerate() {
+        acc[k] += x;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
+}
+
 /// An upper bound on `f({src}) = I(s; ω)`, without a logarithm: never below
 /// what [`mutual_information`]`(b, &[src])` returns (a margin of `1e-12`
 /// absolute and relative covers the rounding of both), `+∞` if `src` keeps no
@@ -128,7 +147,7 @@ pub fn conditional_entropy(b: &[f64], sources: &[&Source]) -> f64 {
 /// atom. [`crate::select::lazy_greedy_select`] evaluates a candidate only if
 /// its bound can beat the best value found.
 pub fn mutual_information_bound(b: &[f64], src: &Source) -> f64 {
-    single_bound(b, b.iter().sum(), src, &mut Vec::new())
+    single_bound(b, belief_mass(b), src, &mut Vec::new())
 }
 
 /// The first, cheapest bound of the lazy greedy: [`mutual_information_bound`]
@@ -1276,10 +1295,10 @@ impl JointReadings {
     /// Back to `A = ∅` for belief `b`, reusing the buffers (the same state
     /// as [`new`](Self::new)).
     pub fn reset(&mut self, b: &[f64]) {
-        self.reset_with_mass(b, b.iter().sum());
+        self.reset_with_mass(b, belief_mass(b));
     }
 
-    /// [`reset`](Self::reset) given `b_mass = b.iter().sum()` (already
+    /// [`reset`](Self::reset) given `b_mass = belief_mass(b)` (already
     /// computed by the caller's validation).
     pub(crate) fn reset_with_mass(&mut self, b: &[f64], b_mass: f64) {
         self.n_states = b.len();

@@ -148,19 +148,15 @@ pub enum SelectError {
 }
 
 /// Checks the belief, the candidates and the budget; returns `Σ_s b(s)`
-/// (summed in state order, as `b.iter().sum()`).
+/// (as [`crate::mi::belief_mass`] sums it).
 fn validate(b: &[f64], candidates: &[Candidate<'_>], budget: f64) -> Result<f64, SelectError> {
     if budget.is_nan() {
         return Err(SelectError::Budget(budget));
     }
     // One pass for the common, valid case; the full check (and its message)
     // only if something is off.
-    let mut in_range = true;
-    let mut mass = -0.0;
-    for &x in b {
-        in_range &= (0.0..=1.0).contains(&x);
-        mass += x;
-    }
+    let in_range = b.iter().fold(true, |ok, &x| ok & (0.0..=1.0).contains(&x));
+    let mass = crate::mi::belief_mass(b);
     if !in_range || (mass - 1.0).abs() > 1e-9 {
         validate_distribution(b, b.len()).map_err(SelectError::Belief)?;
     }
