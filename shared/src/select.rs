@@ -383,7 +383,8 @@ impl Selector {
         // all fit; if even the cheapest misses by as much, none does.
         let spent: f64 = self.sorted.iter().map(|&i| candidates[i].cost).sum();
         let margin = 4.0 * (self.sorted.len() + 2) as f64 * f64::EPSILON;
-        if (spent + self.cost_range.1) * (1.0 + margin) <= budget {
+        // (`fits` compares with the same rounded `budget + tolerance`.)
+        if (spent + self.cost_range.1) * (1.0 + margin) <= budget + BUDGET_TOLERANCE {
             return;
         }
         if (spent + self.cost_range.0) * (1.0 - margin) > (budget + BUDGET_TOLERANCE) * (1.0 + margin)
