@@ -635,7 +635,7 @@ mod sse2 {
     ) {
         let na = w.get();
         let nv = na / 2;
-        assert!(na % 2 == 0 && nv <= 8 && mult.len() >= na && mass.len() >= na);
+        assert!(na.is_multiple_of(2) && nv <= 8 && mult.len() >= na && mass.len() >= na);
         assert!(probs.len() == src.n_classes() * na && weights.len() == probs.len());
         assert!(mx.len() >= src.n_atoms() * na && dense.len() >= src.n_classes());
         let n = src.n_states();
@@ -1068,7 +1068,7 @@ impl Scratch {
         let n_atoms = src.n_atoms();
         self.mx.resize(n_atoms * na, 0.0);
         #[cfg(target_arch = "x86_64")]
-        if na % 2 == 0 {
+        if na.is_multiple_of(2) {
             let len = src.n_classes() * na;
             let (p0, w0) = (probs.len(), weights.len());
             probs.reserve(len);
@@ -1554,14 +1554,7 @@ impl JointReadings {
                 i += 1;
                 continue;
             }
-            scratch.joint_terms(
-                src,
-                cl.q,
-                &cl.mult,
-                &cl.mass,
-                &mut probs,
-                &mut weights,
-            );
+            scratch.joint_terms(src, cl.q, cl.mult, cl.mass, &mut probs, &mut weights);
             // With A = ∅ the one class is q = b with mass Σ b: the atom
             // masses of the evaluation are those of the noise term.
             if cl.empty && cl.mult.len() == 1 && noise.is_nan() {

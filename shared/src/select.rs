@@ -352,9 +352,9 @@ impl Selector {
             self.scale
                 .extend(candidates.iter().map(|c| c.cost.powf(beta)));
         }
-        self.cost_range = candidates
-            .iter()
-            .fold((f64::INFINITY, 0.0), |(lo, hi), c| (lo.min(c.cost), hi.max(c.cost)));
+        self.cost_range = candidates.iter().fold((f64::INFINITY, 0.0), |(lo, hi), c| {
+            (lo.min(c.cost), hi.max(c.cost))
+        });
         // `x / 1.0 == x` exactly: unit scales need no division.
         self.unit_scale = self.scale.iter().all(|&c| c == 1.0);
         self.remaining.clear();
@@ -387,7 +387,8 @@ impl Selector {
         if (spent + self.cost_range.1) * (1.0 + margin) <= budget + BUDGET_TOLERANCE {
             return;
         }
-        if (spent + self.cost_range.0) * (1.0 - margin) > (budget + BUDGET_TOLERANCE) * (1.0 + margin)
+        if (spent + self.cost_range.0) * (1.0 - margin)
+            > (budget + BUDGET_TOLERANCE) * (1.0 + margin)
         {
             self.remaining.clear();
             return;
@@ -560,7 +561,8 @@ impl Selector {
         let slack = stale_slack(b);
         self.group(candidates);
         self.groups.clear();
-        self.groups.extend(self.reps.iter().map(|&rep| GroupState::new(rep)));
+        self.groups
+            .extend(self.reps.iter().map(|&rep| GroupState::new(rep)));
         self.affordable.clear();
         let mut chosen: Vec<usize> = Vec::new();
         let mut value = 0.0;
