@@ -16,8 +16,8 @@ use shared::mi::{self, JointReadings};
 use shared::rng::{ChaCha8Rng, Stream, stream_rng};
 use shared::scenario::Scenario;
 use shared::select::{
-    self, Candidate, SelectionPolicy, fits, greedy_select, lazy_greedy_select, optimal_select,
-    random_select, total_cost,
+    self, Candidate, Selection, SelectionPolicy, fits, greedy_select, lazy_greedy_select,
+    optimal_select, random_select, total_cost,
 };
 use shared::source::Source;
 use shared::textbook;
@@ -766,4 +766,86 @@ fn pushing_keeps_exactly_the_joint_readings_whose_products_do_not_underflow() {
         let v = joint.value_with(&other);
         assert!((v - mi::mutual_information(&b, &[&src, &other])).abs() < 1e-12);
     }
+}
+
+// --- The log-free upper bound that the lazy greedy starts from ---
+
+#[test]
+fn the_log_free_bound_is_never_below_the_mutual_information() {
+    // Random sources and beliefs (with zeros, impossible readings and
+    // repeated columns), then beliefs concentrated on one state or one atom.
+    for seed in 0..2000 {
+        let (b, sources) = instance(seed, 3);
+        for src in &sources {
+            let f = mi::mutual_information(&b, &[src]);
+            let bound = mi::mutual_information_bound(&b, src);
+            assert!(bound >= f, "seed {seed}: bound {bound} < f {f}");
+        }
+    }
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let sources = world.uav_sources_at(3);
+    let mut r = rng(31);
+    for trial in 0..500 {
+        // Most of the mass on one random cell, the rest spread at random.
+        let mut b: Vec<f64> = (0..64).map(|_| r.random_range(0.0..1.0)).collect();
+        let peak = r.random_range(0..64);
+        let rest: f64 = b.iter().sum();
+        let share = [0.5, 0.9, 0.99, 0.999][trial % 4];
+        b.iter_mut().for_each(|x| *x *= (1.0 - share) / rest);
+        b[peak] += share;
+        for src in &sources {
+            let f = mi::mutual_information(&b, &[src]);
+            let bound = mi::mutual_information_bound(&b, src);
+            assert!(bound >= f, "trial {trial}: bound {bound} < f {f}");
+            // The slack of the bound is D(P(ω) ‖ P(· | a*)): small when one
+            // atom holds almost everything.
+            if share == 0.999 {
+                assert!(bound <= 1.1 * f + 1e-6, "trial {trial}: {bound} vs {f}");
+            }
+        }
+    }
+    // All the mass on one atom: nothing to learn, and the bound knows it.
+    let mut b = vec![0.0; 64];
+    b[27] = 1.0;
+    for src in &sources {
+        assert!(mi::mutual_information(&b, &[src]) < 1e-14);
+        assert!(mi::mutual_information_bound(&b, src) <= 1e-11);
+    }
+}
+
+#[test]
+fn the_lazy_greedy_evaluates_only_the_candidates_whose_bound_can_win() {
+    // The benchmark's belief: two steps from the uniform one, concentrated
+    // on one cell. Lazy returns greedy's pick with a couple of evaluations.
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let mut b = shared::belief::Belief::initial(world.pomdp());
+    let mut cell = world.start();
+    let mut r = stream_rng(2019, Stream::Test, 4242, 0, 0);
+    for t in 0..2 {
+        let action = [shared::grid::Action::Up, shared::grid::Action::Right][t % 2];
+        cell = world.sample_motion(cell, action, shared::rng::uniform01(&mut r));
+        let o = world.sample_robot_reading(cell, shared::rng::uniform01(&mut r));
+        b.update(world.pomdp(), action.index(), o).unwrap();
+        let sources = world.uav_sources_at(t);
+        let cands = candidates(&sources, &[1.0; 12]);
+        let s = greedy_select(b.as_slice(), &cands, 2.0, 1.0).unwrap();
+        for &i in &s.chosen {
+            let reading = sources[i].reading_for_uniform(cell, shared::rng::uniform01(&mut r));
+            b.fold_likelihood(sources[i].likelihood(reading)).unwrap();
+        }
+    }
+    let sources = world.uav_sources_at(4);
+    let cands = candidates(&sources, &[1.0; 12]);
+    let g = greedy_select(b.as_slice(), &cands, 2.0, 1.0).unwrap();
+    let l = lazy_greedy_select(b.as_slice(), &cands, 2.0, 1.0).unwrap();
+    assert_eq!(
+        g,
+        Selection {
+            evaluations: g.evaluations,
+            ..l.clone()
+        }
+    );
+    assert_eq!(g.evaluations, 23);
+    // One singleton (the UAV over the likely cell) and one pair.
+    assert_eq!(l.evaluations, 2, "{l:?}");
 }
