@@ -89,6 +89,108 @@ fn paper_uavs(c: &mut Criterion) {
     group.finish();
 }
 
+/// Every selection of 20 episodes of the paper's greedy-2 policy (the
+/// beliefs after the robot's own reading, the UAVs at that step): what a
+/// selection costs on average along real episodes, early ones (diffuse
+/// beliefs) included. Criterion's figure is for all of them; the
+/// per-selection mean is that divided by the count printed.
+fn paper_episodes(c: &mut Criterion) {
+    use shared::episode::{Robot, World, plan, uav_reading};
+    use shared::select::SelectionPolicy;
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let solution = plan(&world).unwrap();
+    let mut steps: Vec<(Vec<f64>, usize)> = Vec::new();
+    for episode in 0..20 {
+        let mut w = World::new(&world, 7, episode);
+        let policy = SelectionPolicy::Greedy { beta: 1.0 };
+        let mut robot = Robot::new(&world, &solution.policy, policy, 7, episode);
+        for t in 0..world.scenario().horizon {
+            let action = robot.act();
+            let tr = w.step(action);
+            robot.observe_own(action, tr.own_reading).unwrap();
+            steps.push((robot.belief().as_slice().to_vec(), t));
+            let sources = world.uav_sources_at(t);
+            let cands: Vec<Candidate> = sources
+                .iter()
+                .map(|source| Candidate { source, cost: 1.0 })
+                .collect();
+            let chosen = robot.choose(t, &cands, 2.0).unwrap();
+            let readings: Vec<usize> = chosen
+                .chosen
+                .iter()
+                .map(|&k| {
+                    uav_reading(
+                        7,
+                        world.uav_id(k),
+                        episode,
+                        t,
+                        cands[k].source,
+                        tr.next_cell,
+                    )
+                })
+                .collect();
+            robot
+                .fold_readings(
+                    chosen
+                        .chosen
+                        .iter()
+                        .zip(&readings)
+                        .map(|(&k, &o)| (cands[k].source, o)),
+                )
+                .unwrap();
+            if tr.reached_goal {
+                break;
+            }
+        }
+    }
+    let sources: Vec<Vec<Source>> = (0..world.scenario().horizon)
+        .map(|t| world.uav_sources_at(t))
+        .collect();
+    let cands: Vec<Vec<Candidate>> = sources
+        .iter()
+        .map(|s| {
+            s.iter()
+                .map(|source| Candidate { source, cost: 1.0 })
+                .collect()
+        })
+        .collect();
+    let (mut lazy_evals, mut greedy_evals) = (0, 0);
+    for (b, t) in &steps {
+        let g = greedy_select(b, &cands[*t], 2.0, 1.0).unwrap();
+        let l = lazy_greedy_select(b, &cands[*t], 2.0, 1.0).unwrap();
+        assert_eq!(g.chosen, l.chosen);
+        (greedy_evals, lazy_evals) = (greedy_evals + g.evaluations, lazy_evals + l.evaluations);
+    }
+    let n = steps.len();
+    eprintln!(
+        "{n} selections of 20 greedy-2 episodes: {:.2} evaluations per selection for lazy, {:.2} for greedy",
+        lazy_evals as f64 / n as f64,
+        greedy_evals as f64 / n as f64
+    );
+    let mut group = c.benchmark_group("paper_12_uavs_budget_2_episodes");
+    group
+        .sample_size(20)
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(2))
+        .throughput(criterion::Throughput::Elements(n as u64));
+    let mut selector = Selector::new();
+    group.bench_function("lazy", |bench| {
+        bench.iter(|| {
+            for (b, t) in &steps {
+                black_box(selector.lazy(black_box(b), &cands[*t], 2.0, 1.0).unwrap());
+            }
+        })
+    });
+    group.bench_function("greedy", |bench| {
+        bench.iter(|| {
+            for (b, t) in &steps {
+                black_box(selector.greedy(black_box(b), &cands[*t], 2.0, 1.0).unwrap());
+            }
+        })
+    });
+    group.finish();
+}
+
 fn scaling(c: &mut Criterion) {
     let world = GridWorld::new(&Scenario::paper()).unwrap();
     let b = mid_episode_belief(&world);
@@ -154,5 +256,5 @@ fn logarithms(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, paper_uavs, scaling, logarithms);
+criterion_group!(benches, paper_uavs, paper_episodes, scaling, logarithms);
 criterion_main!(benches);

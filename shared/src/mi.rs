@@ -20,6 +20,9 @@
 //! [`JointReadings`] is the incremental form used by the selection policies
 //! ([`crate::select`]): it keeps the joint classes of a chosen set `A` so that
 //! `f(A ∪ {j})` costs one pass over those classes for each candidate `j`.
+//! [`mutual_information_bound`] bounds `f({j})` from above without a
+//! logarithm, so that the lazy greedy evaluates only the candidates that can
+//! win.
 //!
 //! All entropies are in nats. [`crate::textbook::mi`] is the literal
 //! enumeration of equation (7) that the tests compare against.

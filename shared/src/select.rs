@@ -777,6 +777,13 @@ fn with_selector<T>(f: impl FnOnce(&mut Selector) -> T) -> T {
 ///   marginal gains given the same set, so `f` is evaluated once per group
 ///   of equal sources per round (grouped by [`Source::fingerprint`], confirmed
 ///   by equality).
+/// - **Bounds before values.** Every candidate starts from an upper bound on
+///   `f({j})` that needs no logarithm ([`crate::mi::mutual_information_bound`]
+///   and a cheaper first form of it, with the big atom as the reference):
+///   only candidates whose bound can beat the best value found are evaluated
+///   (2 evaluations instead of 13 for 12 UAVs on a concentrated belief), and
+///   line 12's best singleton is evaluated only where its bound exceeds
+///   `f(ι̃)`. A bound is a valid stale gain in every later round (Lemma 1).
 /// - **Stale bounds (Minoux).** By submodularity (Lemma 1) a gain computed in
 ///   an earlier round bounds the current one from above. Each round the
 ///   candidate with the best score is re-evaluated until the best score is a

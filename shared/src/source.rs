@@ -20,8 +20,10 @@
 //! Everything that does not depend on the belief is precomputed here, once:
 //! the atom-major likelihood table, the biggest atom and the states outside
 //! it (what [`crate::mi::JointReadings`] walks for every candidate of
-//! Algorithm 1, line 5), per-atom entropies and a content fingerprint (for
-//! grouping identical sources in the lazy greedy).
+//! Algorithm 1, line 5), per-atom entropies, the divergences between atoms
+//! (for the lazy greedy's log-free bounds, [`crate::mi::mutual_information_bound`])
+//! and a content fingerprint (for grouping identical sources in the lazy
+//! greedy).
 
 use std::collections::HashMap;
 
@@ -64,6 +66,7 @@ pub enum SourceError {
 ///
 /// Equality compares the likelihood (fingerprint first, then a compact
 /// canonical key of the lumped form); everything else is derived from it.
+///
 /// `repr(C)`, aligned to a cache line, with what the lazy greedy reads of
 /// every candidate (the fingerprint, the small states and their divergences
 /// for its first bound) in the first line.
