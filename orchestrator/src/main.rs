@@ -29,7 +29,7 @@ fn main() -> ExitCode {
         // an error.
         Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("orchestrator: error: {err:#}");
+            shared::log_line!("orchestrator: error: {err:#}");
             ExitCode::from(2)
         }
     }
@@ -78,7 +78,7 @@ fn scenario(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
         };
         println!("ok: {}", scenario.summary());
         for warning in scenario.warnings() {
-            eprintln!("orchestrator: warning: {warning}");
+            shared::log_line!("orchestrator: warning: {warning}");
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -128,7 +128,7 @@ fn serve_run(
         None => Scenario::paper(),
     };
     for warning in scenario.warnings() {
-        eprintln!("orchestrator: warning: {warning}");
+        shared::log_line!("orchestrator: warning: {warning}");
     }
     let grid = GridWorld::new(&scenario)?;
     let capacity = Capacity::new(args.max_uavs)?;
@@ -145,7 +145,7 @@ fn serve_run(
     // Resources left by crashed processes of this namespace go first.
     let stale = node.try_cleanup_dead_nodes();
     if stale.cleanups > 0 {
-        eprintln!(
+        shared::log_line!(
             "orchestrator: removed the resources of {} dead process(es) of run {namespace}",
             stale.cleanups
         );
@@ -462,7 +462,7 @@ impl<'a> Run<'a> {
     /// always printed).
     fn say(&self, message: std::fmt::Arguments<'_>) {
         if !self.hooks.quiet {
-            eprintln!("{message}");
+            shared::log_line!("{message}");
         }
     }
 
@@ -504,7 +504,7 @@ impl<'a> Run<'a> {
     fn start_processes(&mut self) -> anyhow::Result<()> {
         let uav = Self::exe("uav-swarm")?;
         if self.args.no_robot {
-            eprintln!(
+            shared::log_line!(
                 "orchestrator: waiting for a robot: start one with `robot --namespace {}`",
                 self.args.namespace
             );
@@ -513,7 +513,7 @@ impl<'a> Run<'a> {
         }
         let scenario = self.grid.scenario();
         if self.args.no_uavs {
-            eprintln!(
+            shared::log_line!(
                 "orchestrator: waiting for the scenario's {} UAV(s) to join: start them with `uav-swarm launch --namespace {}`",
                 scenario.uavs.len(),
                 self.args.namespace
@@ -563,7 +563,7 @@ impl<'a> Run<'a> {
             self.spawn(cmd, u64::from(spec.id))?;
         }
         if !self.hooks.quiet {
-            eprintln!(
+            shared::log_line!(
                 "orchestrator: started {} UAV process(es)",
                 scenario.uavs.len()
             );
@@ -593,7 +593,7 @@ impl<'a> Run<'a> {
         }
         let pid = self.spawn(cmd, ROBOT_KEY)?;
         if !self.hooks.quiet {
-            eprintln!("orchestrator: started the robot (pid {pid})");
+            shared::log_line!("orchestrator: started the robot (pid {pid})");
         }
         Ok(())
     }
@@ -699,7 +699,7 @@ impl<'a> Run<'a> {
             }
             let id = key as u32;
             if let Some(uav) = self.uavs.remove(&id) {
-                eprintln!(
+                shared::log_line!(
                     "orchestrator: UAV {id} (pid {}) died; it is dropped from the roster",
                     uav.pid
                 );
@@ -707,7 +707,7 @@ impl<'a> Run<'a> {
                 self.mark_missing(id);
                 let cleaned = self.node.try_cleanup_dead_nodes();
                 if cleaned.failed_cleanups > 0 {
-                    eprintln!(
+                    shared::log_line!(
                         "orchestrator: warning: {} dead node(s) could not be cleaned up",
                         cleaned.failed_cleanups
                     );
@@ -809,7 +809,7 @@ impl<'a> Run<'a> {
                 Ok(AnnounceKind::Join) => (self.join(&announce)?, None),
                 Ok(AnnounceKind::Leave) => self.leave(announce.uav_id)?,
                 Err(e) => {
-                    eprintln!("orchestrator: ignoring an announcement: {e}");
+                    shared::log_line!("orchestrator: ignoring an announcement: {e}");
                     continue;
                 }
             };
@@ -819,7 +819,7 @@ impl<'a> Run<'a> {
                 .write_payload(reply)
                 .send();
             if let Err(e) = sent {
-                eprintln!(
+                shared::log_line!(
                     "orchestrator: could not answer UAV {}: {e:?}",
                     announce.uav_id
                 );
@@ -862,7 +862,7 @@ impl<'a> Run<'a> {
     fn join(&mut self, a: &Announce) -> anyhow::Result<AnnounceReply> {
         let id = a.uav_id;
         let refuse = |run: &Self, status: AnnounceStatus, why: String| {
-            eprintln!("orchestrator: UAV {id} refused: {why}");
+            shared::log_line!("orchestrator: UAV {id} refused: {why}");
             Ok(run.announce_reply(status, a.patrol))
         };
         if self.uavs.contains_key(&id) {
@@ -1015,7 +1015,7 @@ impl<'a> Run<'a> {
         request: &RobotRequest,
         refusal: Refusal,
     ) -> anyhow::Result<()> {
-        eprintln!(
+        shared::log_line!(
             "orchestrator: refused the robot's request (episode {} step {}): {}",
             request.episode,
             request.step,
@@ -1094,7 +1094,7 @@ impl<'a> Run<'a> {
                     bail!("the robot left the run");
                 }
                 Err(e) => {
-                    eprintln!("orchestrator: {e}");
+                    shared::log_line!("orchestrator: {e}");
                     self.refuse_robot(active, &request, Refusal::OutOfOrder)?;
                 }
             }
@@ -1379,7 +1379,7 @@ impl<'a> Run<'a> {
                         entry.pending = Some(pending);
                     }
                     Err(e) => {
-                        eprintln!("orchestrator: could not ask UAV {id}: {e}");
+                        shared::log_line!("orchestrator: could not ask UAV {id}: {e}");
                         entry.missing = true;
                     }
                 }
@@ -1444,14 +1444,14 @@ impl<'a> Run<'a> {
                     }
                     Ok(None) => {}
                     Err(e) => {
-                        eprintln!("orchestrator: UAV {}: {e:?}", asked.uav_id);
+                        shared::log_line!("orchestrator: UAV {}: {e:?}", asked.uav_id);
                         asked.missing = true;
                         asked.pending = None;
                     }
                 }
             }
             if asked.reading.is_none() && !asked.missing && now >= outstanding.deadline {
-                eprintln!(
+                shared::log_line!(
                     "orchestrator: UAV {} did not answer within {:.1} s; its reading is missing",
                     asked.uav_id,
                     self.args.uav_deadline.as_secs_f64()
@@ -1608,7 +1608,7 @@ impl<'a> Run<'a> {
         }
         for child in &mut self.children {
             if matches!(child.try_wait(), Ok(None)) {
-                eprintln!(
+                shared::log_line!(
                     "orchestrator: process {} did not exit; killing it",
                     child.id()
                 );
@@ -1619,7 +1619,7 @@ impl<'a> Run<'a> {
         self.uavs.clear();
         let cleaned = self.node.try_cleanup_dead_nodes();
         if cleaned.cleanups > 0 {
-            eprintln!(
+            shared::log_line!(
                 "orchestrator: removed the resources of {} dead process(es)",
                 cleaned.cleanups
             );
@@ -1647,11 +1647,11 @@ impl<'a> Run<'a> {
         match result {
             Ok(Ended::Done) => Ok(ExitCode::SUCCESS),
             Ok(Ended::Interrupted) => {
-                eprintln!("orchestrator: interrupted; all processes of the run stopped");
+                shared::log_line!("orchestrator: interrupted; all processes of the run stopped");
                 Ok(ExitCode::from(130))
             }
             Err(e) => {
-                eprintln!("orchestrator: error: {e:#}");
+                shared::log_line!("orchestrator: error: {e:#}");
                 Ok(ExitCode::from(1))
             }
         }

@@ -22,7 +22,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
         None => Scenario::paper(),
     };
     for warning in scenario.warnings() {
-        eprintln!("orchestrator: warning: {warning}");
+        shared::log_line!("orchestrator: warning: {warning}");
     }
     let budget = args.experiment.budget.unwrap_or(scenario.budget);
     let grid = GridWorld::new(&scenario)?;

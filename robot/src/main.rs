@@ -79,7 +79,7 @@ fn main() -> ExitCode {
     match run() {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("robot: error: {err:#}");
+            shared::log_line!("robot: error: {err:#}");
             ExitCode::from(2)
         }
     }
@@ -98,7 +98,7 @@ fn run() -> anyhow::Result<ExitCode> {
     };
     let grid = GridWorld::new(&scenario)?;
     let Some(policy) = plan(&grid, cli.policy_file.as_deref(), &shutdown)? else {
-        eprintln!("robot: interrupted while planning");
+        shared::log_line!("robot: interrupted while planning");
         return Ok(ExitCode::from(130));
     };
     let ports = Ports::open(&namespace)?;
@@ -133,11 +133,11 @@ fn run() -> anyhow::Result<ExitCode> {
         Ok(End::Shutdown) => Ok(ExitCode::SUCCESS),
         Ok(End::Interrupted) => {
             link.bye();
-            eprintln!("robot: interrupted");
+            shared::log_line!("robot: interrupted");
             Ok(ExitCode::from(130))
         }
         Ok(End::OrchestratorGone) => {
-            eprintln!("robot: the orchestrator exited; leaving");
+            shared::log_line!("robot: the orchestrator exited; leaving");
             Ok(ExitCode::from(1))
         }
         Err(e) => {
@@ -159,7 +159,7 @@ fn plan(
         && path.exists()
     {
         let policy = Policy::load_from_path(path, grid.pomdp())?;
-        eprintln!("robot: loaded the policy from {}", path.display());
+        shared::log_line!("robot: loaded the policy from {}", path.display());
         return Ok(Some(policy));
     }
     let started = Instant::now();
@@ -176,7 +176,7 @@ fn plan(
         .join()
         .map_err(|_| anyhow::anyhow!("the planner thread panicked"))?
         .context("planning with PBVI")?;
-    eprintln!(
+    shared::log_line!(
         "robot: planned in {:.1} ms ({} iterations, {} alpha vectors)",
         started.elapsed().as_secs_f64() * 1e3,
         solution.iterations,
@@ -184,7 +184,7 @@ fn plan(
     );
     if let Some(path) = policy_file {
         solution.policy.save_to_path(path)?;
-        eprintln!("robot: saved the policy to {}", path.display());
+        shared::log_line!("robot: saved the policy to {}", path.display());
     }
     Ok(Some(solution.policy))
 }
@@ -463,7 +463,7 @@ impl Link<'_> {
                         && let Err(e) =
                             grid::uav_source_on(grid.width(), grid.height(), &sensor, cell.into())
                     {
-                        eprintln!("robot: ignoring UAV {}: {e}", entry.uav_id);
+                        shared::log_line!("robot: ignoring UAV {}: {e}", entry.uav_id);
                         continue;
                     }
                     self.uavs.insert(
@@ -543,7 +543,7 @@ impl Link<'_> {
         let watch = Some(&orchestrator);
         let seed = welcome.seed;
         let budget = welcome.budget;
-        eprintln!("robot: joined (seed {seed}, budget {budget}, policy {selection})");
+        shared::log_line!("robot: joined (seed {seed}, budget {budget}, policy {selection})");
         let mut episode = welcome.episode;
         let mut last_act: Option<Instant> = None;
         loop {
@@ -649,7 +649,7 @@ impl Link<'_> {
             match robot.optimal_mutual_information(&candidates, budget) {
                 Ok(v) => request.optimal_mutual_information = v,
                 Err(e) => {
-                    eprintln!(
+                    shared::log_line!(
                         "robot: --audit-optimal skipped from episode {episode} step {t}: {e}"
                     );
                     self.audit_failed = true;
@@ -657,7 +657,7 @@ impl Link<'_> {
             }
         }
         if selection.chosen.len() > MAX_UAVS_PER_REQUEST {
-            eprintln!(
+            shared::log_line!(
                 "robot: episode {episode} step {t}: the policy chose {} UAVs; a request carries at most {MAX_UAVS_PER_REQUEST}: asking the first {MAX_UAVS_PER_REQUEST}",
                 selection.chosen.len()
             );
@@ -678,7 +678,7 @@ impl Link<'_> {
         self.current.perceive = nanos(readings_at - perceive_sent);
         let refusal = ipc::Refusal::from_code(reply.refusal)?;
         if refusal != ipc::Refusal::None {
-            eprintln!(
+            shared::log_line!(
                 "robot: episode {episode} step {t}: perception request refused: {}",
                 refusal.describe()
             );
@@ -687,7 +687,7 @@ impl Link<'_> {
         let mut readings = Vec::new();
         for (i, &k) in chosen.iter().enumerate() {
             if reply.missing[i] != 0 {
-                eprintln!(
+                shared::log_line!(
                     "robot: episode {episode} step {t}: UAV {} sent no reading",
                     listed[k].0
                 );
@@ -695,13 +695,13 @@ impl Link<'_> {
             }
             let reading = reply.readings[i] as usize;
             if reading >= grid.n_cells() {
-                eprintln!("robot: ignoring reading {reading} off the map");
+                shared::log_line!("robot: ignoring reading {reading} off the map");
                 continue;
             }
             readings.push((candidates[k].source, reading));
         }
         if let Err(e) = robot.fold_readings(readings) {
-            eprintln!("robot: episode {episode} step {t}: readings ignored: {e}");
+            shared::log_line!("robot: episode {episode} step {t}: readings ignored: {e}");
         }
         self.current.update += nanos(readings_at.elapsed());
         Ok(None)

@@ -51,9 +51,7 @@ type Listener = iceoryx2::port::listener::Listener<iox::Service>;
 /// Writes one line to stderr, tagged with the UAV's id, in one write so
 /// that the lines of a swarm sharing a terminal or pipe do not interleave.
 fn log(id: u32, message: std::fmt::Arguments<'_>) {
-    use std::io::Write;
-    let line = format!("uav-swarm[{id}]: {message}\n");
-    let _ = std::io::stderr().lock().write_all(line.as_bytes());
+    shared::log_line!("uav-swarm[{id}]: {message}");
 }
 
 /// What the user asked for, checked, before any IPC.

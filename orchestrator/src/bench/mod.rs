@@ -173,7 +173,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     let mut notes = Vec::new();
     let (iox_p50, socket_p50) = {
         let _pinned = PinGuard::pin(own_cpu)?;
-        eprintln!(
+        shared::log_line!(
             "orchestrator bench: iceoryx2 ping-pong, {count} round trips ({}, {placement})",
             args.wait
         );
@@ -185,7 +185,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
             "iceoryx2 request-response round trip",
             &iox.round_trips,
         );
-        eprintln!(
+        shared::log_line!(
             "orchestrator bench: Unix socket ping-pong, {count} round trips ({}, {placement})",
             args.wait
         );
@@ -225,7 +225,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
             phase_file: scratch.0.join(format!("phases-{name}.txt")),
             max_uavs: sizes.iter().copied().max().unwrap_or(12).max(12) + 1,
         };
-        eprintln!(
+        shared::log_line!(
             "orchestrator bench: {steps} steps of the paper's scenario through the processes ({})",
             args.wait
         );
@@ -292,7 +292,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
                 let file = scratch.0.join(format!("swarm-{name}.toml"));
                 std::fs::write(&file, steps::swarm_scenario(n, budget).to_toml())
                     .with_context(|| format!("writing {}", file.display()))?;
-                eprintln!(
+                shared::log_line!(
                     "orchestrator bench: {steps} steps with {n} UAV processes, budget {budget} ({})",
                     args.wait
                 );
@@ -348,7 +348,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     print!("{}", report.table());
     if let Some(dir) = &args.out {
         report.write_files(dir)?;
-        eprintln!(
+        shared::log_line!(
             "orchestrator bench: wrote {} and {}",
             dir.join("bench.csv").display(),
             dir.join("bench.json").display()

@@ -96,7 +96,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         None => Scenario::paper(),
     };
     for warning in scenario.warnings() {
-        eprintln!("orchestrator: warning: {warning}");
+        shared::log_line!("orchestrator: warning: {warning}");
     }
     let grid = GridWorld::new(&scenario)?;
     let default_budget = match args.budget {
@@ -144,7 +144,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         bar
     };
     if !args.quiet {
-        eprintln!(
+        shared::log_line!(
             "experiment: {} arm(s) x {} run(s), seed {}, scenario {}, through the processes (logs in {})",
             arms.len(),
             args.runs,
@@ -167,7 +167,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         let episodes = run_arm(args, arm, i, &policy_file, &logs, &bar, &shutdown)?;
         let Some(episodes) = episodes else {
             bar.abandon();
-            eprintln!(
+            shared::log_line!(
                 "experiment: interrupted during arm {}; nothing written",
                 arm.label
             );
@@ -227,18 +227,18 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         };
         let written = plots::write_all(&figures, &args.out)?;
         if !args.quiet {
-            eprintln!("experiment: wrote {} figure file(s)", written.len());
+            shared::log_line!("experiment: wrote {} figure file(s)", written.len());
         }
     }
     if !args.quiet {
-        eprintln!(
+        shared::log_line!(
             "experiment: done in {:.1} s; results in {}",
             wall.as_secs_f64(),
             args.out.display()
         );
     }
     if checks.iter().any(|c| !c.passed) {
-        eprintln!("experiment: some checks failed (see the table)");
+        shared::log_line!("experiment: some checks failed (see the table)");
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)

@@ -9,6 +9,9 @@
 //!   process can watch hundreds of peers with a single WaitSet attachment and
 //!   add or drop peers while it waits.
 //! - [`die_with_parent`]: `PR_SET_PDEATHSIG` for spawned children.
+//! - [`stderr_line`] (and the [`log_line!`](crate::log_line) macro): one
+//!   line to stderr in one `write`, so that the processes of a run sharing a
+//!   terminal or pipe never interleave within a line.
 
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -17,6 +20,28 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use iceoryx2::prelude::{FileDescriptor, FileDescriptorBased, SynchronousMultiplexing};
+
+/// Writes `message` and a newline to stderr in one `write_all` of one
+/// buffer. `eprintln!` may issue several `write`s per line (stderr is
+/// unbuffered), and the orchestrator, the robot and the UAVs share one
+/// stderr: their pieces interleaved mid-line. A single `write` of at most
+/// `PIPE_BUF` (4096) bytes to a pipe is atomic. Errors are ignored, as
+/// `eprintln!` would panic on them instead.
+pub fn stderr_line(message: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let mut line = message.to_string();
+    line.push('\n');
+    let _ = io::stderr().lock().write_all(line.as_bytes());
+}
+
+/// `eprintln!` in one write ([`stderr_line`]): what every process of a run
+/// logs with.
+#[macro_export]
+macro_rules! log_line {
+    ($($arg:tt)*) => {
+        $crate::ipc::os::stderr_line(::std::format_args!($($arg)*))
+    };
+}
 
 /// An owned descriptor that a WaitSet can wait on.
 #[derive(Debug)]
@@ -319,6 +344,59 @@ pub fn send_signal(pid: u32, signal: i32) -> io::Result<()> {
 mod tests {
     use super::*;
     use std::process::Command;
+
+    /// Set in the children of the interleaving test.
+    const LOG_CHILD: &str = "SHARED_LOG_LINE_CHILD";
+
+    fn log_line_child_lines(id: &str) {
+        let pad = "x".repeat(300);
+        for i in 0..2000 {
+            crate::log_line!("child {id}: line {i} {pad} end");
+        }
+    }
+
+    // Four processes writing long, formatted lines to one pipe at once: every
+    // line arrives whole (what `eprintln!`'s several writes per line broke
+    // in the end-to-end tests).
+    #[test]
+    fn log_lines_of_processes_sharing_a_pipe_never_interleave() {
+        if let Ok(id) = std::env::var(LOG_CHILD) {
+            log_line_child_lines(&id);
+            return;
+        }
+        let exe = std::env::current_exe().unwrap();
+        let name = "ipc::os::tests::log_lines_of_processes_sharing_a_pipe_never_interleave";
+        let (reader, writer) = io::pipe().unwrap();
+        let children: Vec<_> = (0..4)
+            .map(|id| {
+                Command::new(&exe)
+                    .args(["--exact", name, "--nocapture", "--test-threads", "1"])
+                    .env(LOG_CHILD, id.to_string())
+                    .stdout(std::process::Stdio::null())
+                    .stderr(writer.try_clone().unwrap())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        drop(writer);
+        let mut text = String::new();
+        io::Read::read_to_string(&mut &reader, &mut text).unwrap();
+        for mut child in children {
+            assert!(child.wait().unwrap().success());
+        }
+        let pad = "x".repeat(300);
+        let mut counts = [0usize; 4];
+        for line in text.lines() {
+            let whole = (0..4).find(|&id| {
+                line.strip_prefix(&format!("child {id}: line "))
+                    .and_then(|rest| rest.strip_suffix(&format!(" {pad} end")))
+                    .is_some_and(|i| i.parse::<usize>().is_ok())
+            });
+            let id = whole.unwrap_or_else(|| panic!("an interleaved line: {line:?}"));
+            counts[id] += 1;
+        }
+        assert_eq!(counts, [2000; 4]);
+    }
 
     #[test]
     fn a_pid_watch_sees_a_child_exit() {
