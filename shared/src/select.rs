@@ -496,24 +496,30 @@ impl Selector {
         if candidates.len() <= 32 {
             // Few candidates: compare with every earlier group directly (the
             // same groups and representatives as sorting; only the group
-            // numbers differ, and nothing depends on them).
+            // numbers differ, and nothing depends on them). The fingerprints
+            // of the groups so far are tested all at once, without a branch
+            // (sources are mostly distinct); equality only on a match.
             self.group_of.clear();
             self.reps.clear();
-            // `order[g] = (fingerprint, representative)` of group `g`.
-            self.order.clear();
+            let mut fingerprints = [0u64; 32];
             for (j, c) in candidates.iter().enumerate() {
                 let (src, fp) = (c.source, c.source.fingerprint());
-                let found = self.order.iter().position(|&(f, r)| {
-                    let other = candidates[r].source;
-                    f == fp && (std::ptr::eq(other, src) || other == src)
-                });
-                if found.is_none() {
-                    self.order.push((fp, j));
-                }
-                self.group_of.push(found.unwrap_or_else(|| {
+                let known = &fingerprints[..self.reps.len()];
+                let seen = known.iter().fold(false, |seen, &f| seen | (f == fp));
+                let found = if seen {
+                    (0..known.len()).find(|&g| {
+                        let other = candidates[self.reps[g]].source;
+                        known[g] == fp && (std::ptr::eq(other, src) || other == src)
+                    })
+                } else {
+                    None
+                };
+                let g = found.unwrap_or_else(|| {
+                    fingerprints[self.reps.len()] = fp;
                     self.reps.push(j);
                     self.reps.len() - 1
-                }));
+                });
+                self.group_of.push(g);
             }
             return;
         }
