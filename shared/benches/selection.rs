@@ -95,52 +95,27 @@ fn paper_uavs(c: &mut Criterion) {
 /// beliefs) included. Criterion's figure is for all of them; the
 /// per-selection mean is that divided by the count printed.
 fn paper_episodes(c: &mut Criterion) {
-    use shared::episode::{Robot, World, plan, uav_reading};
+    use shared::episode::{Robot, plan, run_episode};
     use shared::select::SelectionPolicy;
     let world = GridWorld::new(&Scenario::paper()).unwrap();
     let solution = plan(&world).unwrap();
+    let greedy = SelectionPolicy::Greedy { beta: 1.0 };
+    // The episodes as `run_episode` plays them, their beliefs replayed from
+    // the traces (the same updates, in the same order).
     let mut steps: Vec<(Vec<f64>, usize)> = Vec::new();
     for episode in 0..20 {
-        let mut w = World::new(&world, 7, episode);
-        let policy = SelectionPolicy::Greedy { beta: 1.0 };
-        let mut robot = Robot::new(&world, &solution.policy, policy, 7, episode);
-        for t in 0..world.scenario().horizon {
-            let action = robot.act();
-            let tr = w.step(action);
-            robot.observe_own(action, tr.own_reading).unwrap();
-            steps.push((robot.belief().as_slice().to_vec(), t));
-            let sources = world.uav_sources_at(t);
-            let cands: Vec<Candidate> = sources
-                .iter()
-                .map(|source| Candidate { source, cost: 1.0 })
-                .collect();
-            let chosen = robot.choose(t, &cands, 2.0).unwrap();
-            let readings: Vec<usize> = chosen
-                .chosen
-                .iter()
-                .map(|&k| {
-                    uav_reading(
-                        7,
-                        world.uav_id(k),
-                        episode,
-                        t,
-                        cands[k].source,
-                        tr.next_cell,
-                    )
-                })
-                .collect();
-            robot
-                .fold_readings(
-                    chosen
-                        .chosen
-                        .iter()
-                        .zip(&readings)
-                        .map(|(&k, &o)| (cands[k].source, o)),
-                )
-                .unwrap();
-            if tr.reached_goal {
-                break;
-            }
+        let trace = run_episode(&world, &solution.policy, greedy, 2.0, 7, episode).unwrap();
+        let mut robot = Robot::new(&world, &solution.policy, greedy, 7, episode);
+        for step in &trace.steps {
+            robot.observe_own(step.action, step.own_reading).unwrap();
+            steps.push((robot.belief().as_slice().to_vec(), step.t));
+            let readings = step.asked.iter().zip(&step.readings).map(|(&id, &o)| {
+                let k = (0..world.uav_count())
+                    .find(|&k| world.uav_id(k) == id)
+                    .unwrap();
+                (world.uav_source_at(k, step.t), o.unwrap())
+            });
+            robot.fold_readings(readings).unwrap();
         }
     }
     let sources: Vec<Vec<Source>> = (0..world.scenario().horizon)

@@ -286,8 +286,7 @@ pub struct Selector {
     group_of: Vec<usize>,
     /// Lazy: group -> its lowest candidate.
     reps: Vec<usize>,
-    /// Lazy: `(fingerprint, candidate)`, sorted (for few candidates: per
-    /// group, its fingerprint and representative).
+    /// Lazy, more than 32 candidates: `(fingerprint, candidate)`, sorted.
     order: Vec<(u64, usize)>,
     /// Lazy: per group, what is known of it.
     groups: Vec<GroupState>,

@@ -2,7 +2,6 @@
 //! or `uav-swarm launch`, which starts one such process per UAV of a
 //! scenario.
 
-use std::io::Write;
 use std::process::ExitCode;
 
 use clap::Parser;
@@ -24,9 +23,7 @@ fn main() -> ExitCode {
     match run(&cli) {
         Ok(code) => code,
         Err(err) => {
-            // One write, so that a swarm's lines do not interleave.
-            let line = format!("{tag}: error: {err:#}\n");
-            let _ = std::io::stderr().lock().write_all(line.as_bytes());
+            shared::log_line!("{tag}: error: {err:#}");
             ExitCode::from(2)
         }
     }
