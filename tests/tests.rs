@@ -815,3 +815,142 @@ fn an_interrupted_experiment_stops_cleanly() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+// Lost wake-ups (issue 10, section 1). A robot that sends every 5th request
+// without its wake-up event (`--drop-wakeups`, fault injection): the run
+// still completes, each lost wake-up costs one bounded re-check, and every
+// one is counted in the summary, the stats file and the trace. Before the
+// bounded waits the orchestrator slept for ever on the first one.
+#[test]
+fn a_lost_wake_up_is_recovered_and_counted() {
+    let ns = namespace();
+    let (trace, stats) = (temp_path("lost.jsonl"), temp_path("lost-stats.json"));
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--no-robot",
+            "--episodes",
+            "2",
+            "--seed",
+            "4",
+            "--trace",
+            trace.to_str().unwrap(),
+            "--stats",
+            stats.to_str().unwrap(),
+        ],
+        Some(&ns),
+    );
+    run.wait_for_line("waiting for a robot");
+    let mut robot = Proc::start(
+        "robot",
+        &["--namespace", &ns, "--drop-wakeups", "5"],
+        Some(&ns),
+    );
+    let (status, stdout) = run.wait();
+    assert!(status.success(), "{}", run.stderr.join("\n"));
+    let (robot_status, _) = robot.wait();
+    assert!(robot_status.success(), "{}", robot.stderr.join("\n"));
+    // The robot's requests: Hello, an Act and its perception requests per
+    // step, and the Act answered with Shutdown.
+    let lines = read_trace(&trace);
+    let per_step: usize = lines
+        .iter()
+        .map(|l| 1 + l["ledger"]["requests"].as_array().unwrap().len())
+        .sum();
+    let requests = 1 + per_step + 1;
+    let dropped = (requests / 5) as u64;
+    assert!(dropped >= 5, "only {requests} requests");
+    let summary = stdout
+        .lines()
+        .find(|l| l.starts_with("summary:"))
+        .unwrap_or_else(|| panic!("no summary in {stdout}"));
+    assert!(
+        summary.contains(&format!("lost wake-ups recovered {dropped},")),
+        "{dropped} dropped: {summary}"
+    );
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(stats["lost_wakeups_recovered"], dropped);
+    assert_eq!(stats["running"], false);
+    assert_eq!(stats["steps"], lines.len());
+    assert_eq!(stats["episodes"], 2);
+    assert_eq!(stats["steps_over_budget"], 0);
+    // The trace counts them as they come: never down, and all but those of
+    // the last requests by the end.
+    let counts: Vec<u64> = lines
+        .iter()
+        .map(|l| l["lost_wakeups_recovered"].as_u64().unwrap())
+        .collect();
+    assert!(counts.windows(2).all(|w| w[0] <= w[1]), "{counts:?}");
+    assert!(counts[counts.len() - 1] + 2 >= dropped, "{counts:?}");
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
+
+// The watchdog: when the UAVs asked stop answering (SIGSTOP), the
+// orchestrator says after a few seconds what the step waits for (episode,
+// step, the UAVs and their pids), and counts the stall.
+#[test]
+fn a_stalled_step_is_reported_by_the_watchdog() {
+    let ns = namespace();
+    let stats = temp_path("stall-stats.json");
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--episodes",
+            "0",
+            "--uav-deadline",
+            "20s",
+            "--stats",
+            stats.to_str().unwrap(),
+        ],
+        Some(&ns),
+    );
+    run.wait_for_line("episode 0 starts");
+    let uavs: Vec<u32> = child_pids(&run).into_iter().skip(1).collect();
+    assert_eq!(uavs.len(), 12, "{}", run.stderr.join("\n"));
+    for &pid in &uavs {
+        // SAFETY: kill by the pid of a UAV this test's run started.
+        unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
+    }
+    let line = run.wait_for_line("watchdog: no progress");
+    for &pid in &uavs {
+        // SAFETY: as above.
+        unsafe { libc::kill(pid as i32, libc::SIGCONT) };
+    }
+    assert!(line.contains("waiting for the readings of UAV"), "{line}");
+    assert!(line.contains("episode 0 step") || line.contains("step"), "{line}");
+    let asked_pid = line
+        .split("(pid ")
+        .nth(1)
+        .and_then(|r| r.split(',').next())
+        .and_then(|d| d.parse::<u32>().ok())
+        .unwrap_or(0);
+    assert!(uavs.contains(&asked_pid), "{line}");
+    // The run goes on once they answer; the stall is in the stats.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    loop {
+        let read = std::fs::read_to_string(&stats)
+            .ok()
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
+        if let Some(s) = read
+            && s["stalls"].as_u64().unwrap_or(0) >= 1
+            && s["episodes"].as_u64().unwrap_or(0) >= 1
+        {
+            break;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no stall counted, or the run did not go on"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    run.signal(libc::SIGINT);
+    let (status, _) = run.wait();
+    assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
+}

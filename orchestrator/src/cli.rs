@@ -128,6 +128,12 @@ pub struct RunArgs {
     /// (for `orchestrator bench`).
     #[arg(long, value_name = "FILE", hide = true)]
     pub robot_phase_times: Option<PathBuf>,
+    /// Write the run's reliability counters (steps, joins, deaths,
+    /// suspensions, lost wake-ups recovered, stalls, refusals by reason,
+    /// steps over budget, missing readings) to FILE as JSON, about once a
+    /// second and at the end (replaced whole each time).
+    #[arg(long, value_name = "FILE")]
+    pub stats: Option<PathBuf>,
 }
 
 fn parse_wait(s: &str) -> Result<shared::ipc::wait::WaitMode, String> {
@@ -158,6 +164,7 @@ impl Default for RunArgs {
             no_uavs: false,
             wait: shared::ipc::wait::WaitMode::Blocking,
             robot_phase_times: None,
+            stats: None,
         }
     }
 }

@@ -13,9 +13,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use clap::Parser;
-use iceoryx2::prelude::CallbackProgression;
 use shared::episode::{self, Robot};
 use shared::grid::{self, GridWorld};
+use shared::ipc::inbox::{self, WakeStats};
 use shared::ipc::os::{PidWatch, ShutdownSignal};
 use shared::ipc::wait::{WaitMode, spin_until};
 use shared::ipc::{
@@ -64,6 +64,10 @@ struct Cli {
     /// (for `orchestrator bench`).
     #[arg(long, value_name = "FILE", hide = true)]
     phase_times: Option<PathBuf>,
+    /// Fault injection: send every Nth request without its wake-up event (a
+    /// lost wake-up), to show that the run recovers and counts it.
+    #[arg(long, value_name = "N", hide = true, value_parser = clap::value_parser!(u64).range(1..))]
+    drop_wakeups: Option<u64>,
 }
 
 fn parse_wait(s: &str) -> Result<WaitMode, String> {
@@ -122,6 +126,9 @@ fn run() -> anyhow::Result<ExitCode> {
         audit_failed: false,
         wait: cli.wait,
         spun: std::cell::Cell::new(0),
+        wakes: std::cell::Cell::new(WakeStats::default()),
+        drop_wakeups: cli.drop_wakeups,
+        sent: std::cell::Cell::new(0),
         phases: cli.phase_times.as_ref().map(|_| Vec::new()),
         current: StepPhases::default(),
     };
@@ -288,11 +295,21 @@ struct Link<'a> {
     wait: WaitMode,
     /// Replies found by spinning since the inbox was last drained.
     spun: std::cell::Cell<u32>,
+    /// What the robot's waits saw (its lost wake-ups go to the orchestrator
+    /// with every request).
+    wakes: std::cell::Cell<WakeStats>,
+    /// `--drop-wakeups`: every Nth request goes without its wake-up.
+    drop_wakeups: Option<u64>,
+    /// Requests sent so far.
+    sent: std::cell::Cell<u64>,
     /// Every step's phases, if recorded (`--phase-times`).
     phases: Option<Vec<StepPhases>>,
     /// The current step's phases.
     current: StepPhases,
 }
+
+/// After this long without a reply the robot logs what it waits for.
+const WATCHDOG: Duration = Duration::from_secs(3);
 
 /// After this many replies found by spinning, the robot drains its inbox
 /// (a spinning receiver leaves the wake-up pending, which also spares the
@@ -350,9 +367,11 @@ impl Link<'_> {
     /// death or the timeout.
     fn exchange(
         &self,
-        request: RobotRequest,
+        mut request: RobotRequest,
         orchestrator: Option<&PidWatch>,
     ) -> anyhow::Result<Result<OrchestratorReply, End>> {
+        request.lost_wakeups = self.wakes.get().lost_wakeups_recovered;
+        request.pid = std::process::id();
         let pending = self
             .ports
             .client
@@ -361,7 +380,13 @@ impl Link<'_> {
             .write_payload(request)
             .send()
             .map_err(|e| ipc::IpcError::from_iox("sending a request", e))?;
-        ipc::wake(&self.ports.notifier, Wake::RobotRequest)?;
+        self.sent.set(self.sent.get() + 1);
+        let dropped = self
+            .drop_wakeups
+            .is_some_and(|n| self.sent.get().is_multiple_of(n));
+        if !dropped {
+            ipc::wake(&self.ports.notifier, Wake::RobotRequest)?;
+        }
         let receive = || {
             pending
                 .receive()
@@ -372,17 +397,16 @@ impl Link<'_> {
             self.spun.set(self.spun.get() + 1);
             if self.spun.get() >= DRAIN_EVERY {
                 self.spun.set(0);
-                self.ports
-                    .listener
-                    .try_wait(|_| {})
-                    .map_err(|e| ipc::IpcError::from_iox("draining the inbox", e))?;
+                inbox::drain(&self.ports.listener, |_| {})?;
             }
             return Ok(Ok(reply));
         }
-        let deadline = Instant::now() + self.timeout;
-        // The orchestrator's pidfd is checked only after a wake-up without a
+        let sent = Instant::now();
+        let deadline = sent + self.timeout;
+        // The orchestrator's pidfd is checked only after a wait without a
         // reply (its death wakes the WaitSet): one syscall fewer a request.
         let mut woken = false;
+        let mut reported = false;
         loop {
             if let Some(reply) = receive()? {
                 return Ok(Ok(reply));
@@ -396,28 +420,70 @@ impl Link<'_> {
             let now = Instant::now();
             if now >= deadline {
                 bail!(
-                    "no reply from the orchestrator within {:.0} s",
-                    self.timeout.as_secs_f64()
+                    "no reply from the orchestrator within {:.0} s: {}",
+                    self.timeout.as_secs_f64(),
+                    self.describe_wait(&request, sent, orchestrator)
                 );
             }
-            self.waitset
-                .wait_and_process_once_with_timeout(
-                    |_| CallbackProgression::Continue,
-                    deadline - now,
-                )
-                .map_err(|e| ipc::IpcError::from_iox("waiting", e))?;
-            self.ports
-                .listener
-                .try_wait(|_| {})
-                .map_err(|e| ipc::IpcError::from_iox("draining the inbox", e))?;
+            if !reported && now.duration_since(sent) >= WATCHDOG {
+                reported = true;
+                shared::log_line!(
+                    "robot: watchdog: no reply for {:.1} s: {}",
+                    now.duration_since(sent).as_secs_f64(),
+                    self.describe_wait(&request, sent, orchestrator)
+                );
+            }
+            // Bounded (RECHECK): a lost wake-up costs one re-check.
+            let fired = inbox::wait_bounded(self.waitset, Some(deadline - now), |_| {})?;
+            let events = inbox::drain(&self.ports.listener, |_| {})?;
+            if !fired {
+                let mut wakes = self.wakes.get();
+                if wakes.record(false, events, pending.has_response()) {
+                    shared::log_line!(
+                        "robot: recovered a lost wake-up ({} so far)",
+                        wakes.lost_wakeups_recovered
+                    );
+                }
+                self.wakes.set(wakes);
+            }
             woken = true;
         }
+    }
+
+    /// What an unanswered request waits for (the watchdog's and the
+    /// timeout's message).
+    fn describe_wait(
+        &self,
+        request: &RobotRequest,
+        sent: Instant,
+        orchestrator: Option<&PidWatch>,
+    ) -> String {
+        let kind = match RequestKind::from_code(request.kind) {
+            Ok(RequestKind::Hello) => "Hello",
+            Ok(RequestKind::Act) => "Act",
+            Ok(RequestKind::Perceive) => "Perceive",
+            Ok(RequestKind::Bye) => "Bye",
+            Err(_) => "an unknown request",
+        };
+        let orchestrator = match orchestrator {
+            Some(w) if w.has_exited() => format!("the orchestrator (pid {}) has exited", w.pid()),
+            Some(w) => format!("the orchestrator (pid {}) is alive", w.pid()),
+            None => "the orchestrator is not known yet".to_string(),
+        };
+        format!(
+            "waiting for the reply to {kind} for episode {} step {} (sent {:.1} s ago); {orchestrator}; lost wake-ups recovered by the robot: {}",
+            request.episode,
+            request.step,
+            sent.elapsed().as_secs_f64(),
+            self.wakes.get().lost_wakeups_recovered
+        )
     }
 
     /// Best-effort goodbye (Ctrl-C, errors): the orchestrator ends the run.
     fn bye(&self) {
         let mut request = RobotRequest::new(RequestKind::Bye);
         request.entropy = self.last_entropy;
+        request.lost_wakeups = self.wakes.get().lost_wakeups_recovered;
         if let Ok(sample) = self.ports.client.loan_uninit()
             && sample.write_payload(request).send().is_ok()
         {

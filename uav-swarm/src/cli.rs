@@ -98,6 +98,11 @@ pub struct UavArgs {
     /// by SIGKILL, without replying (a UAV lost mid-step).
     #[arg(long, value_name = "N", hide = true)]
     pub die_on_request: Option<u64>,
+    /// Fault injection for tests: send every N-th reading without its
+    /// wake-up event (a lost wake-up), to show the run recovers and counts
+    /// it.
+    #[arg(long, value_name = "N", hide = true, value_parser = clap::value_parser!(u64).range(1..))]
+    pub drop_wakeups: Option<u64>,
     /// How to wait for requests: blocking (the WaitSet), busy-poll or
     /// spin-then-block[=DURATION].
     #[arg(long, default_value = "blocking", value_parser = parse_wait)]

@@ -314,7 +314,6 @@ fn wait_for_children(
         if stop_guard.as_ref().is_some_and(|g| id.has_event_from(g)) {
             stop = true;
         }
-        CallbackProgression::Continue
     })?;
     if let (true, Some(s)) = (stop, shutdown) {
         s.request();

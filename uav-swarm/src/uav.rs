@@ -62,6 +62,7 @@ struct Plan {
     sensor: UavSensor,
     patrol: PatrolWire,
     die_on_request: Option<u64>,
+    drop_wakeups: Option<u64>,
 }
 
 impl Plan {
@@ -85,6 +86,7 @@ impl Plan {
             },
             patrol,
             die_on_request: args.die_on_request,
+            drop_wakeups: args.drop_wakeups,
         })
     }
 
@@ -277,19 +279,21 @@ struct Fired {
 #[derive(Default)]
 struct Wakes {
     shutdown: bool,
+    /// Activations drained.
+    events: u64,
 }
 
+/// Drains the inbox until it is empty (`shared::ipc::inbox::drain`): after
+/// every wait, woken or not, so that a stuck wake-up state is reset.
 fn drain(listener: &Listener) -> anyhow::Result<Wakes> {
     let mut wakes = Wakes::default();
-    listener
-        .try_wait(|activation| {
-            // `Wake::Reply` needs no action: the reply is read from the
-            // pending response after every wake-up.
-            if activation.id == Wake::Shutdown.id() {
-                wakes.shutdown = true;
-            }
-        })
-        .map_err(|e| ipc::IpcError::from_iox("reading the inbox", e))?;
+    wakes.events = ipc::inbox::drain(listener, |id| {
+        // `Wake::Reply` needs no action: the reply is read from the
+        // pending response after every wake-up.
+        if id == Wake::Shutdown.id() {
+            wakes.shutdown = true;
+        }
+    })?;
     Ok(wakes)
 }
 
@@ -370,16 +374,11 @@ fn join(
             if id.has_event_from(&stop_guard) {
                 fired.stop = true;
             }
-            CallbackProgression::Continue
         })?;
         if fired.stop || shutdown.requested() {
             return Ok(Joined::Interrupted);
         }
-        let wakes = if fired.inbox {
-            drain(listener)?
-        } else {
-            Wakes::default()
-        };
+        let wakes = drain(listener)?;
         if let Some(p) = &pending {
             let response = p
                 .receive()
@@ -435,6 +434,11 @@ struct Observer<'a> {
     answered: u64,
     received: u64,
     die_on_request: Option<u64>,
+    /// `--drop-wakeups`: every Nth reply goes without its wake-up.
+    drop_wakeups: Option<u64>,
+    /// What this process's waits saw (its lost wake-ups go to the
+    /// orchestrator with every reading).
+    wakes: ipc::inbox::WakeStats,
 }
 
 impl<'a> Observer<'a> {
@@ -481,6 +485,8 @@ impl<'a> Observer<'a> {
             answered: 0,
             received: 0,
             die_on_request: plan.die_on_request,
+            drop_wakeups: plan.drop_wakeups,
+            wakes: ipc::inbox::WakeStats::default(),
         })
     }
 
@@ -509,6 +515,7 @@ impl<'a> Observer<'a> {
                 step: request.step,
                 uav_id: self.id,
                 reading,
+                lost_wakeups: self.wakes.lost_wakeups_recovered,
             };
             let result = active
                 .loan_uninit()
@@ -527,7 +534,12 @@ impl<'a> Observer<'a> {
         }
         if sent > 0 {
             self.answered += sent;
-            ipc::wake(self.notifier, Wake::Reading)?;
+            let dropped = self
+                .drop_wakeups
+                .is_some_and(|n| self.answered.is_multiple_of(n));
+            if !dropped {
+                ipc::wake(self.notifier, Wake::Reading)?;
+            }
         }
         Ok(())
     }
@@ -617,7 +629,7 @@ fn serve(
         }
         spun = 0;
         let mut fired = Fired::default();
-        wait_once(waitset, None, |id| {
+        let woken = wait_once(waitset, None, |id| {
             if id.has_event_from(&inbox_guard) {
                 fired.inbox = true;
             }
@@ -627,13 +639,20 @@ fn serve(
             if id.has_event_from(&watch_guard) {
                 fired.orchestrator = true;
             }
-            CallbackProgression::Continue
         })?;
-        let wakes = if fired.inbox {
-            drain(listener)?
-        } else {
-            Wakes::default()
-        };
+        let wakes = drain(listener)?;
+        if !woken {
+            let ready = observer.server.has_requests().unwrap_or(false);
+            if observer.wakes.record(false, wakes.events, ready) {
+                log(
+                    observer.id,
+                    format_args!(
+                        "recovered a lost wake-up ({} so far)",
+                        observer.wakes.lost_wakeups_recovered
+                    ),
+                );
+            }
+        }
         if wakes.shutdown {
             observer.answer_pending()?;
             return Ok(End::RunOver);
@@ -735,11 +754,8 @@ fn try_leave(
             if watch_guard.as_ref().is_some_and(|g| id.has_event_from(g)) {
                 fired.orchestrator = true;
             }
-            CallbackProgression::Continue
         })?;
-        if fired.inbox {
-            drain(listener)?;
-        }
+        drain(listener)?;
         if fired.orchestrator {
             bail!("the orchestrator exited before acknowledging");
         }

@@ -1,31 +1,20 @@
-//! Blocking in a WaitSet.
+//! Blocking in a WaitSet, never longer than `shared::ipc::inbox::RECHECK`
+//! (callers re-check their sources after every wait: a wake-up may be lost).
 
 use std::time::Duration;
 
 use iceoryx2::prelude::ipc as iox;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 use shared::ipc;
 
-/// Waits once (with an optional timeout) and calls `on_event` for every
-/// attachment that fired. A wait interrupted by a signal (EINTR) returns
-/// with nothing fired: callers loop and re-check their state.
+/// Waits once (at most `timeout`, and at most `RECHECK`) and calls
+/// `on_event` for every attachment that fired. Returns whether anything
+/// fired; a wait that timed out or was interrupted by a signal (EINTR)
+/// returns `false`: callers loop and re-check their state.
 pub fn wait_once(
     waitset: &WaitSet<iox::Service>,
     timeout: Option<Duration>,
-    on_event: impl FnMut(WaitSetAttachmentId<iox::Service>) -> CallbackProgression,
-) -> anyhow::Result<()> {
-    let result = match timeout {
-        Some(timeout) => waitset.wait_and_process_once_with_timeout(on_event, timeout),
-        None => waitset.wait_and_process_once(on_event),
-    };
-    match result {
-        Ok(
-            WaitSetRunResult::AllEventsHandled
-            | WaitSetRunResult::Interrupt
-            | WaitSetRunResult::StopRequest
-            | WaitSetRunResult::TerminationRequest,
-        ) => Ok(()),
-        Err(e) => Err(ipc::IpcError::from_iox("waiting in the WaitSet", e).into()),
-    }
+    on_event: impl FnMut(WaitSetAttachmentId<iox::Service>),
+) -> anyhow::Result<bool> {
+    Ok(ipc::inbox::wait_bounded(waitset, timeout, on_event)?)
 }

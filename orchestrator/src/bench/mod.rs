@@ -11,6 +11,7 @@ mod pingpong;
 mod placement;
 mod report;
 mod steps;
+mod wakeups;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -61,6 +62,32 @@ pub struct BenchArgs {
     /// budget 2 only.
     #[arg(long)]
     pub quick: bool,
+    /// Run only the lost-wake-up stress test for this long (e.g. 20s): a
+    /// listener in a WaitSet and two notifier processes; prints how many
+    /// waits timed out with notifications pending.
+    #[arg(long, value_name = "DURATION", value_parser = parse_stress_duration)]
+    pub wakeups: Option<std::time::Duration>,
+    /// How the stress test drains its inbox: once (one try_wait, as
+    /// iceoryx2's examples do) or until-empty (what every process of a run
+    /// does).
+    #[arg(long, default_value = "until-empty", value_parser = parse_drain)]
+    pub drain: shared::ipc::inbox::DrainMode,
+}
+
+fn parse_stress_duration(s: &str) -> Result<std::time::Duration, String> {
+    let d = shared::ipc::wait::parse_short_duration(s)?;
+    if d < std::time::Duration::from_millis(100) || d > std::time::Duration::from_secs(3600) {
+        return Err(format!("the stress test runs from 100ms to 3600s, got {s}"));
+    }
+    Ok(d)
+}
+
+fn parse_drain(s: &str) -> Result<shared::ipc::inbox::DrainMode, String> {
+    match s {
+        "once" => Ok(shared::ipc::inbox::DrainMode::Once),
+        "until-empty" => Ok(shared::ipc::inbox::DrainMode::UntilEmpty),
+        _ => Err(format!("unknown drain '{s}': use once or until-empty")),
+    }
 }
 
 /// Swarm sizes (`--uavs`).
@@ -119,6 +146,12 @@ pub struct PeerArgs {
     /// The benchmark process (the peer leaves when it is gone).
     #[arg(long)]
     pub parent: u32,
+    /// The notifier's seed (notifier).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// How long the notifier runs (notifier).
+    #[arg(long, value_parser = parse_stress_duration)]
+    pub duration: Option<std::time::Duration>,
 }
 
 fn parse_wait(s: &str) -> Result<WaitMode, String> {
@@ -146,6 +179,9 @@ const FLOOR_ROUND_TRIPS: f64 = 3.0;
 /// Runs the benchmarks and prints the table.
 pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
+    if let Some(duration) = args.wakeups {
+        return wakeup_stress(duration, args.drain, &shutdown);
+    }
     let count = if args.quick { 200 } else { args.round_trips };
     let steps = if args.quick {
         args.steps.min(40)
@@ -357,6 +393,26 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `orchestrator bench --wakeups`: prints the stress test's counts.
+fn wakeup_stress(
+    duration: std::time::Duration,
+    drain: shared::ipc::inbox::DrainMode,
+    shutdown: &ShutdownSignal,
+) -> anyhow::Result<ExitCode> {
+    let namespace = Namespace::new(&format!("wake-{}", std::process::id()))?;
+    shared::log_line!(
+        "orchestrator bench: lost wake-ups: one listener in a WaitSet (50 ms timeout), {} notifier processes every 1-40 us, {:.1} s, drain {drain:?}",
+        wakeups::NOTIFIERS,
+        duration.as_secs_f64()
+    );
+    let counts = wakeups::stress(&namespace, duration, drain, shutdown)?;
+    println!(
+        "wake-ups {}, notifications drained {}, timeouts with notifications pending (lost wake-ups) {}, idle timeouts {}",
+        counts.wakeups, counts.events, counts.lost, counts.idle_timeouts
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
 /// The peer of a baseline ping-pong.
 pub fn run_peer(args: &PeerArgs) -> anyhow::Result<ExitCode> {
     if let Some(cpu) = args.cpu {
@@ -376,6 +432,16 @@ pub fn run_peer(args: &PeerArgs) -> anyhow::Result<ExitCode> {
                 .as_deref()
                 .context("bench-peer --transport socket needs --socket")?;
             pingpong::socket_server(path, args.wait)?;
+        }
+        Transport::Notifier => {
+            let name = args
+                .namespace
+                .as_deref()
+                .context("bench-peer --transport notifier needs --namespace")?;
+            let duration = args
+                .duration
+                .context("bench-peer --transport notifier needs --duration")?;
+            wakeups::notifier(&Namespace::new(name)?, args.seed, duration, args.parent)?;
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -60,6 +60,9 @@ pub enum Transport {
     Iceoryx2,
     /// A Unix domain stream socket.
     Socket,
+    /// Wake-up events only, as fast as the peer can (the lost-wake-up
+    /// stress test).
+    Notifier,
 }
 
 /// The peer process: started from this binary, killed (by its pid) and

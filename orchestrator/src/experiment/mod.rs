@@ -86,6 +86,8 @@ struct ArmResult {
     episodes: Vec<CollectedEpisode>,
     summary: ArmSummary,
     wall: Duration,
+    /// The arm's run: stalls, lost wake-ups recovered, steps over budget.
+    run: run::RunStats,
 }
 
 /// Runs the study and writes its files.
@@ -165,7 +167,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         bar.set_prefix(arm.label.clone());
         let arm_started = Instant::now();
         let episodes = run_arm(args, arm, i, &policy_file, &logs, &bar, &shutdown)?;
-        let Some(episodes) = episodes else {
+        let Some((episodes, run_stats)) = episodes else {
             bar.abandon();
             shared::log_line!(
                 "experiment: interrupted during arm {}; nothing written",
@@ -187,6 +189,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             episodes,
             summary,
             wall: arm_started.elapsed(),
+            run: run_stats,
         });
     }
     bar.finish_and_clear();
@@ -253,7 +256,7 @@ fn run_arm(
     logs: &Path,
     bar: &ProgressBar,
     shutdown: &ShutdownSignal,
-) -> anyhow::Result<Option<Vec<CollectedEpisode>>> {
+) -> anyhow::Result<Option<(Vec<CollectedEpisode>, run::RunStats)>> {
     let run_args = RunArgs {
         // One namespace per arm and study, so studies can run side by side.
         namespace: format!(
@@ -296,7 +299,7 @@ fn run_arm(
             log.display()
         );
     }
-    Ok(Some(outcome.episodes))
+    Ok(Some((outcome.episodes, outcome.stats)))
 }
 
 /// A label as a file name.
@@ -389,6 +392,20 @@ fn checks(results: &[ArmResult]) -> Vec<Check> {
             passed: s.refusals == 0
                 && shared::select::fits(s.max_spent, s.budget)
                 && s.missing == 0,
+        });
+        // Lost wake-ups are measured, not hidden: each cost one bounded
+        // re-check (shared::ipc::inbox::RECHECK); a stall would be a step
+        // without progress for over a second.
+        out.push(Check {
+            what: format!(
+                "{}: no stalled step and no step over budget in the processes (stalls {}, steps over budget {}; lost wake-ups recovered {}, each after a {} ms re-check)",
+                s.arm,
+                r.run.stalls,
+                r.run.steps_over_budget,
+                r.run.lost_wakeups_recovered,
+                shared::ipc::inbox::RECHECK.as_millis()
+            ),
+            passed: r.run.stalls == 0 && r.run.steps_over_budget == 0,
         });
         if let SelectionPolicy::Random { k } = r.arm.policy {
             out.push(Check {

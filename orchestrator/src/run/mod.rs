@@ -6,7 +6,15 @@
 //! One event loop, blocked in a WaitSet on three things: the inbox (every
 //! request of the robot and the UAVs is followed by a wake-up event), the
 //! Ctrl-C eventfd and an epoll set of the pidfds of the robot and every UAV.
-//! Each wake-up drains the inbox and serves whatever is ready; nothing polls.
+//! Each wake-up drains the inbox and serves whatever is ready. No wait
+//! trusts a single wake-up to arrive: each is bounded by
+//! `shared::ipc::inbox::RECHECK`, after which the loop looks at every source
+//! itself and counts work found then as a lost wake-up recovered
+//! ([`stats`]); the [`watchdog`] says what a step waits for when it makes no
+//! progress.
+
+mod stats;
+mod watchdog;
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -20,6 +28,7 @@ use anyhow::{Context, bail};
 use iceoryx2::prelude::CallbackProgression;
 use shared::episode::{StepRecord, Transition, World};
 use shared::grid::{self, Action, GridWorld};
+use shared::ipc::inbox::{self, WakeStats};
 use shared::ipc::os::{DeathWatch, ShutdownSignal, send_signal};
 use shared::ipc::wait::spin_until;
 use shared::ipc::{
@@ -34,6 +43,10 @@ use std::io::IsTerminal;
 use crate::watch;
 
 use crate::cli::RunArgs;
+
+use stats::ReportedTotals;
+pub use stats::RunStats;
+use watchdog::{Verdict, Watchdog};
 
 /// The death-watch key of the robot (UAV keys are their ids).
 const ROBOT_KEY: u64 = u64::MAX;
@@ -100,6 +113,8 @@ pub struct CollectedEpisode {
 pub struct Outcome {
     /// Every finished episode, if [`Hooks::collect`].
     pub episodes: Vec<CollectedEpisode>,
+    /// The run's reliability counters at its end.
+    pub stats: RunStats,
 }
 
 /// Runs `args` through the processes: the exit code `orchestrator run`
@@ -211,6 +226,7 @@ fn serve_run(
         ),
         None => None,
     };
+    let now = Instant::now();
     let mut run = Run {
         args,
         hooks,
@@ -240,8 +256,18 @@ fn serve_run(
         last_release: None,
         record: None,
         trace,
-        episodes: Vec::new(),
+        totals: Totals::default(),
         current: EpisodeSummary::new(0),
+        started: now,
+        stats: RunStats::default(),
+        wakes: WakeStats::default(),
+        robot_lost: ReportedTotals::default(),
+        uav_lost: ReportedTotals::default(),
+        watchdog: Watchdog::new(now),
+        progressed: false,
+        stats_written: None,
+        last_robot: None,
+        stdout_closed: false,
     };
     let result = run.start_processes().and_then(|()| run.serve());
     let code = run.finish(result)?;
@@ -249,6 +275,7 @@ fn serve_run(
         code,
         Outcome {
             episodes: std::mem::take(&mut run.collected),
+            stats: run.stats_now(false),
         },
     ))
 }
@@ -323,6 +350,8 @@ struct Attached {
     /// Where it is at each step, and its view's side (for the live view).
     patrol: PatrolWire,
     fov: usize,
+    /// When its last reading came (the watchdog's report).
+    last_reply: Option<Instant>,
     client: ipc::Client<ObserveRequest, ObserveReply>,
     notifier: ipc::Notifier,
     _services: (
@@ -393,6 +422,17 @@ impl EpisodeSummary {
     }
 }
 
+/// The finished episodes' totals for the summary line (endless runs keep no
+/// per-episode list).
+#[derive(Default)]
+struct Totals {
+    episodes: u64,
+    sum_return: f64,
+    goals: u64,
+    refusals: u64,
+    missing: u64,
+}
+
 /// A step record waiting for the robot's entropy (sent with its next
 /// request).
 struct OpenRecord {
@@ -445,8 +485,29 @@ struct Run<'a> {
     last_release: Option<Instant>,
     record: Option<OpenRecord>,
     trace: Option<BufWriter<File>>,
-    episodes: Vec<EpisodeSummary>,
+    totals: Totals,
     current: EpisodeSummary,
+    /// When the run started serving (the stats' clock).
+    started: Instant,
+    /// The reliability counters kept here (lost wake-ups and stalls are
+    /// added when read: [`Run::stats_now`]).
+    stats: RunStats,
+    /// The orchestrator's own waits.
+    wakes: WakeStats,
+    /// Lost wake-ups the robot process(es) reported recovering.
+    robot_lost: ReportedTotals,
+    /// Lost wake-ups the UAV processes reported recovering (by id).
+    uav_lost: ReportedTotals,
+    watchdog: Watchdog,
+    /// Something moved on since the loop last looked (the watchdog's
+    /// progress).
+    progressed: bool,
+    /// When the stats file was last written.
+    stats_written: Option<Instant>,
+    /// The robot's last request: when, what, episode and step.
+    last_robot: Option<(Instant, &'static str, u64, u64)>,
+    /// Standard output was closed by its reader (`run | head`): the run ends.
+    stdout_closed: bool,
 }
 
 /// How the event loop ended.
@@ -455,6 +516,8 @@ enum Ended {
     Done,
     /// Ctrl-C / SIGTERM.
     Interrupted,
+    /// The reader of standard output went away (`run | head -1`).
+    OutputClosed,
 }
 
 impl<'a> Run<'a> {
@@ -612,19 +675,12 @@ impl<'a> Run<'a> {
                 spun += 1;
             } else {
                 spun = 0;
-                let wait = match timeout {
-                    Some(t) => self
-                        .waitset
-                        .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, t),
-                    None => self
-                        .waitset
-                        .wait_and_process_once(|_| CallbackProgression::Continue),
-                };
-                wait.map_err(|e| ipc::IpcError::from_iox("waiting for events", e))?;
-                self.ports
-                    .inbox
-                    .try_wait(|_| {})
-                    .map_err(|e| ipc::IpcError::from_iox("draining the inbox", e))?;
+                // Bounded (RECHECK): a lost wake-up costs one re-check.
+                let fired = inbox::wait_bounded(self.waitset, timeout, |_| {})?;
+                let events = inbox::drain(&self.ports.inbox, |_| {})?;
+                if !fired && self.wakes.record(false, events, self.work_ready()) {
+                    self.note_lost_wakeup();
+                }
             }
             if self.shutdown.requested() {
                 self.shutdown.acknowledge();
@@ -637,6 +693,145 @@ impl<'a> Run<'a> {
                 return Ok(ended);
             }
             self.release_paced_reply()?;
+            if self.stdout_closed {
+                return Ok(Ended::OutputClosed);
+            }
+            self.check_progress();
+            self.write_stats_if_due()?;
+        }
+    }
+
+    /// Whether a source holds work the loop would serve now (the re-check
+    /// after a wait that timed out).
+    fn work_ready(&self) -> bool {
+        let ports = self.ports;
+        let outstanding = self.step.as_ref().and_then(|s| s.outstanding.as_ref());
+        let robot_servable = self.paced_reply.is_none() && outstanding.is_none();
+        ports.roster.has_requests().unwrap_or(false)
+            || (robot_servable && ports.control.has_requests().unwrap_or(false))
+            || outstanding.is_some_and(|o| {
+                o.asked
+                    .iter()
+                    .any(|a| a.pending.as_ref().is_some_and(|p| p.has_response()))
+            })
+    }
+
+    /// Says that a lost wake-up was recovered: the first, then every tenfold.
+    fn note_lost_wakeup(&self) {
+        let n = self.wakes.lost_wakeups_recovered;
+        if n == 1 || (n % 10 == 0 && (n as f64).log10().fract() == 0.0) {
+            shared::log_line!(
+                "orchestrator: recovered a lost wake-up ({n} so far): work was waiting after a {} ms wait with no wake-up",
+                inbox::RECHECK.as_millis()
+            );
+        }
+    }
+
+    /// The reliability counters now.
+    fn stats_now(&self, running: bool) -> RunStats {
+        RunStats {
+            running,
+            elapsed_s: self.started.elapsed().as_secs_f64(),
+            lost_wakeups_recovered: self.lost_wakeups(),
+            stalls: self.watchdog.stalls(),
+            ..self.stats
+        }
+    }
+
+    /// Lost wake-ups recovered by every process of the run so far.
+    fn lost_wakeups(&self) -> u64 {
+        self.wakes.lost_wakeups_recovered + self.robot_lost.total() + self.uav_lost.total()
+    }
+
+    /// Writes `--stats` if a second has passed since the last write.
+    fn write_stats_if_due(&mut self) -> anyhow::Result<()> {
+        let Some(path) = &self.args.stats else {
+            return Ok(());
+        };
+        let now = Instant::now();
+        if self
+            .stats_written
+            .is_some_and(|at| now.duration_since(at) < Duration::from_secs(1))
+        {
+            return Ok(());
+        }
+        self.stats_written = Some(now);
+        self.stats_now(true).write_atomic(path)
+    }
+
+    /// Feeds the watchdog: a step under way that makes no progress is a
+    /// stall, and after a few seconds the log says what it waits for.
+    fn check_progress(&mut self) {
+        let now = Instant::now();
+        if std::mem::take(&mut self.progressed) {
+            self.watchdog.progress(now);
+            return;
+        }
+        let active = self.robot_ready && self.paced_reply.is_none();
+        if let Verdict::Report(gap) = self.watchdog.check(now, active) {
+            shared::log_line!(
+                "orchestrator: watchdog: no progress for {:.1} s: {}",
+                gap.as_secs_f64(),
+                self.describe_wait(now)
+            );
+        }
+    }
+
+    /// What the run is waiting for, for the watchdog's report: the step,
+    /// the peer, the outstanding UAVs and when each was last heard from.
+    fn describe_wait(&self, now: Instant) -> String {
+        let ago = |at: Option<Instant>| {
+            at.map_or("never".to_string(), |at| {
+                format!("{:.1} s ago", now.duration_since(at).as_secs_f64())
+            })
+        };
+        let robot = match self.last_robot {
+            Some((at, kind, e, t)) => format!(
+                "the robot's last request: {kind} for episode {e} step {t}, {}",
+                ago(Some(at))
+            ),
+            None => "no request from the robot yet".to_string(),
+        };
+        let position = match &self.step {
+            Some(s) => format!("episode {} step {}", self.episode, s.t),
+            None => format!("episode {} before its first step", self.episode),
+        };
+        let waiting = match self.step.as_ref().and_then(|s| s.outstanding.as_ref()) {
+            Some(o) => {
+                let uavs: Vec<String> = o
+                    .asked
+                    .iter()
+                    .filter(|a| a.reading.is_none() && !a.missing)
+                    .map(|a| {
+                        let heard = self.uavs.get(&a.uav_id).and_then(|u| u.last_reply);
+                        let pid = self.uavs.get(&a.uav_id).map_or(0, |u| u.pid);
+                        format!("UAV {} (pid {pid}, last reading {})", a.uav_id, ago(heard))
+                    })
+                    .collect();
+                format!(
+                    "waiting for the readings of {} (deadline in {:.1} s)",
+                    uavs.join(", "),
+                    o.deadline.saturating_duration_since(now).as_secs_f64()
+                )
+            }
+            None => "waiting for the robot's next request".to_string(),
+        };
+        format!(
+            "{position}, {waiting}; {robot}; requests pending on the control channel: {}; lost wake-ups recovered so far: {}",
+            self.ports.control.has_requests().unwrap_or(false),
+            self.lost_wakeups()
+        )
+    }
+
+    /// Prints a line on standard output; once its reader is gone, the run
+    /// ends cleanly instead (no panic, nothing left behind).
+    fn out_line(&mut self, line: std::fmt::Arguments<'_>) {
+        if self.stdout_closed {
+            return;
+        }
+        let mut out = std::io::stdout().lock();
+        if writeln!(out, "{line}").and_then(|()| out.flush()).is_err() {
+            self.stdout_closed = true;
         }
     }
 
@@ -704,6 +899,8 @@ impl<'a> Run<'a> {
                     uav.pid
                 );
                 drop(uav);
+                self.stats.deaths += 1;
+                self.progressed = true;
                 self.mark_missing(id);
                 let cleaned = self.node.try_cleanup_dead_nodes();
                 if cleaned.failed_cleanups > 0 {
@@ -927,12 +1124,15 @@ impl<'a> Run<'a> {
                 cost: a.cost,
                 patrol,
                 fov: a.sensor.fov as usize,
+                last_reply: None,
                 client,
                 notifier,
                 _services: (observe, inbox),
             },
         );
         self.publish_roster(RosterChange::Joined, id, a.cost, Some((a.sensor, patrol)))?;
+        self.stats.joins += 1;
+        self.progressed = true;
         let from = self.step.as_ref().map_or(0, |s| s.t + 1);
         self.say(format_args!(
             "orchestrator: UAV {id} joined (pid {}, cost {}, {} patrol cell(s)); the robot sees it from episode {} step {from}",
@@ -984,6 +1184,8 @@ impl<'a> Run<'a> {
                 self.deaths.forget(u64::from(id));
                 self.mark_missing(id);
                 self.publish_roster(RosterChange::Left, id, 0.0, None)?;
+                self.stats.leaves += 1;
+                self.progressed = true;
                 self.say(format_args!("orchestrator: UAV {id} left"));
                 Ok((
                     self.announce_reply(AnnounceStatus::Accepted, patrol),
@@ -1010,7 +1212,7 @@ impl<'a> Run<'a> {
     }
 
     fn refuse_robot(
-        &self,
+        &mut self,
         active: Active<RobotRequest, OrchestratorReply>,
         request: &RobotRequest,
         refusal: Refusal,
@@ -1027,6 +1229,7 @@ impl<'a> Run<'a> {
         reply.step = request.step;
         reply.budget = self.budget;
         reply.spent = self.step.as_ref().map_or(0.0, |s| s.spent);
+        self.stats.refusals.count(refusal);
         self.reply_robot(active, reply)
     }
 
@@ -1065,7 +1268,23 @@ impl<'a> Run<'a> {
             .map_err(|e| ipc::IpcError::from_iox("receiving a robot request", e))?
         {
             let request = *active;
-            match RequestKind::from_code(request.kind) {
+            self.robot_lost
+                .update(u64::from(request.pid), request.lost_wakeups);
+            self.progressed = true;
+            let kind = RequestKind::from_code(request.kind);
+            self.last_robot = Some((
+                Instant::now(),
+                match kind {
+                    Ok(RequestKind::Hello) => "Hello",
+                    Ok(RequestKind::Act) => "Act",
+                    Ok(RequestKind::Perceive) => "Perceive",
+                    Ok(RequestKind::Bye) => "Bye",
+                    Err(_) => "an unknown request",
+                },
+                request.episode,
+                request.step,
+            ));
+            match kind {
                 Ok(RequestKind::Hello) => {
                     if request.fingerprint != self.grid.pomdp().fingerprint() {
                         self.refuse_robot(active, &request, Refusal::ModelMismatch)?;
@@ -1126,6 +1345,7 @@ impl<'a> Run<'a> {
                     refusals,
                 });
             }
+            let lost_wakeups = self.lost_wakeups();
             if let Some(out) = self.trace.as_mut() {
                 let line = serde_json::json!({
                     "seed": self.args.experiment.seed,
@@ -1137,6 +1357,7 @@ impl<'a> Run<'a> {
                         "missing": open.missing,
                         "budget": self.budget,
                     },
+                    "lost_wakeups_recovered": lost_wakeups,
                 });
                 writeln!(out, "{line}").context("writing the trace")?;
             }
@@ -1441,6 +1662,12 @@ impl<'a> Run<'a> {
                     Ok(Some(reply)) => {
                         asked.reading = Some(reply.reading);
                         asked.pending = None;
+                        self.uav_lost
+                            .update(u64::from(asked.uav_id), reply.lost_wakeups);
+                        if let Some(uav) = self.uavs.get_mut(&asked.uav_id) {
+                            uav.last_reply = Some(now);
+                        }
+                        self.progressed = true;
                     }
                     Ok(None) => {}
                     Err(e) => {
@@ -1512,6 +1739,19 @@ impl<'a> Run<'a> {
         }
         c.reached_goal = step.transition.reached_goal;
         c.missing += step.missing;
+        self.stats.steps += 1;
+        self.stats.missing_readings += step.missing;
+        // The ledger checked again, independently of the grant path.
+        if !shared::select::fits(step.spent, self.budget) {
+            self.stats.steps_over_budget += 1;
+            shared::log_line!(
+                "orchestrator: error: episode {} step {} spent {} of a budget of {}",
+                self.episode,
+                step.t,
+                step.spent,
+                self.budget
+            );
+        }
     }
 
     fn end_episode(&mut self) {
@@ -1530,7 +1770,7 @@ impl<'a> Run<'a> {
             bar.inc(1);
         }
         if !self.hooks.quiet {
-            println!(
+            self.out_line(format_args!(
                 "episode {}: return {:.3}, {} steps, goal {}, UAVs asked per step {:.2}, budget spent {} ({:.2} per step), refusals {}, missing readings {}",
                 done.episode,
                 done.discounted_return,
@@ -1545,9 +1785,15 @@ impl<'a> Run<'a> {
                 done.spent / done.steps.max(1) as f64,
                 done.refusals,
                 done.missing,
-            );
+            ));
         }
-        self.episodes.push(done);
+        self.stats.episodes += 1;
+        let t = &mut self.totals;
+        t.episodes += 1;
+        t.sum_return += done.discounted_return;
+        t.goals += u64::from(done.reached_goal);
+        t.refusals += done.refusals;
+        t.missing += done.missing;
     }
 
     /// Ends the run whatever happened: the UAVs are told to leave, every
@@ -1602,7 +1848,7 @@ impl<'a> Run<'a> {
                 |_| CallbackProgression::Continue,
                 left.min(Duration::from_millis(50)),
             );
-            let _ = self.ports.inbox.try_wait(|_| {});
+            let _ = inbox::drain(&self.ports.inbox, |_| {});
             // UAVs stopped by the same Ctrl-C say goodbye: answer at once.
             let _ = self.serve_roster();
         }
@@ -1624,19 +1870,22 @@ impl<'a> Run<'a> {
                 cleaned.cleanups
             );
         }
-        let n = self.episodes.len();
-        if n > 0 {
-            let returns: Vec<f64> = self.episodes.iter().map(|e| e.discounted_return).collect();
-            let mean = shared::stats::Summary::of(&returns).mean;
-            let goals = self.episodes.iter().filter(|e| e.reached_goal).count();
-            let refusals: u64 = self.episodes.iter().map(|e| e.refusals).sum();
-            let missing: u64 = self.episodes.iter().map(|e| e.missing).sum();
-            if !self.hooks.quiet {
-                println!(
-                    "summary: run {} seed {}: {n} episode(s), mean return {mean:.3}, goal reached {goals}/{n}, refusals {refusals}, missing readings {missing}",
-                    self.args.namespace, self.args.experiment.seed
-                );
-            }
+        let t = &self.totals;
+        let n = t.episodes;
+        if n > 0 && !self.hooks.quiet {
+            let mean = t.sum_return / n as f64;
+            let (goals, refusals, missing) = (t.goals, t.refusals, t.missing);
+            let lost = self.lost_wakeups();
+            let stalls = self.watchdog.stalls();
+            self.out_line(format_args!(
+                "summary: run {} seed {}: {n} episode(s), mean return {mean:.3}, goal reached {goals}/{n}, refusals {refusals}, missing readings {missing}, lost wake-ups recovered {lost}, stalls {stalls}",
+                self.args.namespace, self.args.experiment.seed
+            ));
+        }
+        if let Some(path) = &self.args.stats
+            && let Err(e) = self.stats_now(false).write_atomic(path)
+        {
+            shared::log_line!("orchestrator: warning: {e:#}");
         }
         // A terminal's Ctrl-C reaches every process of the group at once: the
         // robot's goodbye may have been seen before our own signal.
@@ -1646,6 +1895,12 @@ impl<'a> Run<'a> {
         };
         match result {
             Ok(Ended::Done) => Ok(ExitCode::SUCCESS),
+            Ok(Ended::OutputClosed) => {
+                shared::log_line!(
+                    "orchestrator: standard output was closed; all processes of the run stopped"
+                );
+                Ok(ExitCode::SUCCESS)
+            }
             Ok(Ended::Interrupted) => {
                 shared::log_line!("orchestrator: interrupted; all processes of the run stopped");
                 Ok(ExitCode::from(130))

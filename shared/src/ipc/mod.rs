@@ -23,6 +23,7 @@
 //! itself, so that per-step work grows with the UAVs asked, not with the UAVs
 //! attached.
 
+pub mod inbox;
 pub mod os;
 pub mod wait;
 
@@ -380,7 +381,7 @@ pub fn check_uavs(
 /// The robot's request on [`CONTROL`].
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
-#[type_name("ap.RobotRequest.v2")]
+#[type_name("ap.RobotRequest.v3")]
 pub struct RobotRequest {
     /// [`RequestKind`] code.
     pub kind: u32,
@@ -409,6 +410,9 @@ pub struct RobotRequest {
     /// and `Bye`; NaN before the first step of the run). It completes the
     /// previous step's trace record.
     pub entropy: f64,
+    /// Lost wake-ups the robot has recovered so far in this run (every
+    /// request; see [`inbox`]).
+    pub lost_wakeups: u64,
 }
 
 impl RobotRequest {
@@ -426,6 +430,7 @@ impl RobotRequest {
             mutual_information: 0.0,
             optimal_mutual_information: f64::NAN,
             entropy: f64::NAN,
+            lost_wakeups: 0,
         }
     }
 
@@ -822,7 +827,7 @@ pub struct ObserveRequest {
 /// A UAV's reading.
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
-#[type_name("ap.ObserveReply.v1")]
+#[type_name("ap.ObserveReply.v2")]
 pub struct ObserveReply {
     /// The episode.
     pub episode: u64,
@@ -832,6 +837,9 @@ pub struct ObserveReply {
     pub uav_id: u32,
     /// The reported cell.
     pub reading: u32,
+    /// Lost wake-ups this UAV process has recovered so far (see
+    /// [`inbox`]).
+    pub lost_wakeups: u64,
 }
 
 /// Whether to create a service (the orchestrator, a UAV for its own) or open
