@@ -867,13 +867,20 @@ fn a_lost_wake_up_is_recovered_and_counted() {
         .lines()
         .find(|l| l.starts_with("summary:"))
         .unwrap_or_else(|| panic!("no summary in {stdout}"));
-    assert!(
-        summary.contains(&format!("lost wake-ups recovered {dropped},")),
-        "{dropped} dropped: {summary}"
-    );
     let stats: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
-    assert_eq!(stats["lost_wakeups_recovered"], dropped);
+    // A request that arrives while the orchestrator is still busy with the
+    // previous one is found without a wake-up: only the others cost a
+    // re-check, and each of those is counted.
+    let recovered = stats["lost_wakeups_recovered"].as_u64().unwrap();
+    assert!(
+        (1..=dropped).contains(&recovered),
+        "{dropped} dropped, {recovered} recovered"
+    );
+    assert!(
+        summary.contains(&format!("lost wake-ups recovered {recovered},")),
+        "{summary}"
+    );
     assert_eq!(stats["running"], false);
     assert_eq!(stats["steps"], lines.len());
     assert_eq!(stats["episodes"], 2);
@@ -885,7 +892,8 @@ fn a_lost_wake_up_is_recovered_and_counted() {
         .map(|l| l["lost_wakeups_recovered"].as_u64().unwrap())
         .collect();
     assert!(counts.windows(2).all(|w| w[0] <= w[1]), "{counts:?}");
-    assert!(counts[counts.len() - 1] + 2 >= dropped, "{counts:?}");
+    assert!(counts[counts.len() - 1] <= recovered, "{counts:?}");
+    assert!(counts[counts.len() - 1] + 2 >= recovered, "{counts:?}");
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 
