@@ -38,6 +38,10 @@ pub enum Command {
     /// The other end of a benchmark ping-pong (started by `bench`).
     #[command(hide = true)]
     BenchPeer(crate::bench::PeerArgs),
+    /// A chaos soak: an endless run while UAVs are attached, SIGKILLed and
+    /// SIGSTOPped at seeded random moments; reports the run's reliability
+    /// counters and its resources over time.
+    Soak(crate::soak::Args),
 }
 
 /// What `run` and `simulate` share: the experiment and its output.
@@ -178,7 +182,7 @@ pub struct CleanupArgs {
 }
 
 /// Parses `200ms`, `1.5s`, `2m`.
-fn parse_duration(s: &str) -> Result<Duration, String> {
+pub(crate) fn parse_duration(s: &str) -> Result<Duration, String> {
     let (number, scale) = if let Some(n) = s.strip_suffix("ms") {
         (n, 1e-3)
     } else if let Some(n) = s.strip_suffix('s') {

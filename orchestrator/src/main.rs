@@ -2,7 +2,7 @@
 //! episodes, the budget ledger). `run` (the default) runs episodes through
 //! the real robot and UAV processes; `simulate` runs the same logic in one
 //! process; `scenario` prints and checks scenario files; `cleanup` removes
-//! what a crashed run left.
+//! what a crashed run left; `soak` measures a run's reliability under chaos.
 
 use std::io::Write;
 use std::process::ExitCode;
@@ -18,6 +18,7 @@ mod cleanup;
 mod experiment;
 mod run;
 mod simulate;
+mod soak;
 mod watch;
 
 use cli::{Cli, Command, ScenarioArgs};
@@ -54,6 +55,7 @@ fn run() -> anyhow::Result<ExitCode> {
         Some(Command::Cleanup(args)) => cleanup::run(&args),
         Some(Command::Bench(args)) => bench::run(&args),
         Some(Command::BenchPeer(args)) => bench::run_peer(&args),
+        Some(Command::Soak(args)) => soak::run(&args),
         None => run::run(&cli::RunArgs::default()),
     }
 }

@@ -1,0 +1,1234 @@
+//! `orchestrator soak`: a chaos soak that measures how reliable a run is.
+//!
+//! It starts `orchestrator run --episodes 0` (this executable, endless and
+//! unpaced, with a short `--uav-deadline` and `--stats FILE`) as a child, in
+//! a namespace of its own, and while the run steps it attaches extra UAVs,
+//! SIGKILLs UAVs (its own and the run's), starts killed ids again and
+//! SIGSTOPs / SIGCONTs UAVs, at moments drawn from `--seed` alone
+//! ([`schedule`]), optionally beside `--hogs` busy threads. About once a
+//! second it samples the orchestrator's and the robot's memory and
+//! descriptors and the run's files ([`sampler`]). After the warm-up (the
+//! first tenth of the soak) and at the end it settles the swarm back to the
+//! scenario's UAVs (nothing stopped, no extra) and takes the baseline and
+//! the final sample: the same processes then hold the same resources, so
+//! any growth between the two is a leak. At the end it sends SIGINT to the
+//! run, ends every process it started and reports ([`report`]).
+//!
+//! Exit codes: 0 every check holds, 1 a check failed, 2 bad input, 130
+//! Ctrl-C (everything it started is ended and the run's files removed).
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitCode, ExitStatus, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use clap::Args as ClapArgs;
+use shared::ipc::os::ShutdownSignal;
+use shared::ipc::{self, Namespace};
+use shared::scenario::{Patrol, Scenario};
+use shared::select::SelectionPolicy;
+
+pub mod procs;
+pub mod report;
+pub mod sampler;
+pub mod schedule;
+
+use procs::ProcId;
+use report::{Chaos, Report};
+use sampler::{Phase, Resources, RunStats, Sample};
+use schedule::{Action, Event, Schedule};
+
+/// Steps of a soak given neither `--steps` nor `--duration`.
+pub const DEFAULT_STEPS: u64 = 1_000_000;
+
+/// How long the run may take to make its first step (planning included).
+const START_LIMIT: Duration = Duration::from_secs(180);
+
+/// How long a settled swarm must run before its sample is taken.
+const SETTLE_TIME: Duration = Duration::from_secs(2);
+
+/// The longest the soak waits for the swarm to settle.
+const SETTLE_LIMIT: Duration = Duration::from_secs(20);
+
+/// How long the run has to exit after SIGINT, and the soak's UAVs after the
+/// run.
+const EXIT_LIMIT: Duration = Duration::from_secs(30);
+const UAV_EXIT_LIMIT: Duration = Duration::from_secs(5);
+
+/// The longest sleep of the soak's loop (it reads the stats file and the
+/// processes' states each time).
+const TICK: Duration = Duration::from_millis(100);
+
+/// Lines of the run's log shown when it fails.
+const LOG_TAIL: u64 = 8 * 1024;
+
+/// `orchestrator soak`.
+#[derive(Clone, Debug, ClapArgs)]
+pub struct Args {
+    /// The run's namespace (it must be unused); default: soak<process id>.
+    #[arg(long)]
+    pub namespace: Option<String>,
+    /// Seed of the chaos schedule (and of the run).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Stop once the run has taken this many steps (with `--duration`:
+    /// whichever comes first); default 1000000 without `--duration`.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub steps: Option<u64>,
+    /// Stop once the run has stepped this long (e.g. 90s, 10m), start-up
+    /// not counted.
+    #[arg(long, value_parser = crate::cli::parse_duration)]
+    pub duration: Option<Duration>,
+    /// The run's `--uav-deadline`: how long a UAV may take to answer.
+    #[arg(long, default_value = "300ms", value_parser = crate::cli::parse_duration)]
+    pub uav_deadline: Duration,
+    /// Mean time between two chaos events (attach, kill, re-attach, stop);
+    /// events come 0.5 to 1.5 times this apart.
+    #[arg(long, default_value = "500ms", value_parser = crate::cli::parse_duration)]
+    pub interval: Duration,
+    /// Most extra UAVs (ids from 100 up) alive at once.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(0..=64))]
+    pub max_extra: u32,
+    /// Busy-loop threads beside the run (CPU load), until the soak ends.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=64))]
+    pub hogs: u32,
+    /// Scenario file (TOML); default: the paper's experiment.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// The robot's perception policy (the run's `--policy`).
+    #[arg(long, default_value = "greedy", value_parser = parse_policy)]
+    pub policy: SelectionPolicy,
+    /// The robot's policy file (loaded if present, else computed and saved).
+    #[arg(long, value_name = "FILE")]
+    pub policy_file: Option<PathBuf>,
+    /// Output folder for soak.json, samples.csv, the run's stats.json and
+    /// run.log (created if missing).
+    #[arg(long, default_value = "soak", value_name = "DIR")]
+    pub out: PathBuf,
+    /// A gap this long in the run's progress counts as a stall the soak saw
+    /// (the run's stats file is written about once a second).
+    #[arg(long, default_value = "3s", value_parser = crate::cli::parse_duration)]
+    pub stall_limit: Duration,
+    /// Descriptors the orchestrator's and the robot's fd counts may grow by
+    /// between the baseline and the end.
+    #[arg(long, default_value_t = 0)]
+    pub fd_slack: u64,
+}
+
+fn parse_policy(s: &str) -> Result<SelectionPolicy, String> {
+    s.parse()
+        .map_err(|e: shared::select::ParsePolicyError| e.to_string())
+}
+
+/// The checked arguments.
+struct Config {
+    namespace: Namespace,
+    seed: u64,
+    steps: Option<u64>,
+    duration: Option<Duration>,
+    uav_deadline: Duration,
+    interval: Duration,
+    max_extra: u32,
+    hogs: u32,
+    scenario: Scenario,
+    scenario_path: Option<PathBuf>,
+    policy: SelectionPolicy,
+    policy_file: Option<PathBuf>,
+    out: PathBuf,
+    stall_limit: Duration,
+    fd_slack: u64,
+}
+
+impl Config {
+    fn check(args: &Args) -> anyhow::Result<Config> {
+        let namespace = match &args.namespace {
+            Some(ns) => Namespace::new(ns).context("--namespace")?,
+            None => Namespace::new(&format!("soak{}", std::process::id()))?,
+        };
+        let (shm, iox) = procs::run_files(&namespace.prefix());
+        if !shm.is_empty() || !iox.is_empty() {
+            bail!(
+                "--namespace {namespace} is in use ({} file(s) in /dev/shm and /tmp/iceoryx2): give an unused one, or remove a dead run's files with `orchestrator cleanup --namespace {namespace}`",
+                shm.len() + iox.len()
+            );
+        }
+        if args.duration.is_some_and(|d| d.is_zero()) {
+            bail!("--duration must be more than 0 (e.g. 90s)");
+        }
+        if args.uav_deadline.is_zero() {
+            bail!("--uav-deadline must be more than 0 (e.g. 300ms)");
+        }
+        if args.interval < Duration::from_millis(10) {
+            bail!("--interval must be at least 10ms (e.g. 500ms)");
+        }
+        if args.stall_limit < Duration::from_secs(1) {
+            bail!(
+                "--stall-limit must be at least 1s (the run's stats file is written about once a second)"
+            );
+        }
+        let scenario = match &args.scenario {
+            Some(path) => Scenario::load(path)?,
+            None => Scenario::paper(),
+        };
+        let steps = match (args.steps, args.duration) {
+            (None, None) => Some(DEFAULT_STEPS),
+            (steps, _) => steps,
+        };
+        Ok(Config {
+            namespace,
+            seed: args.seed,
+            steps,
+            duration: args.duration,
+            uav_deadline: args.uav_deadline,
+            interval: args.interval,
+            max_extra: args.max_extra,
+            hogs: args.hogs,
+            scenario,
+            scenario_path: args.scenario.clone(),
+            policy: args.policy,
+            policy_file: args.policy_file.clone(),
+            out: args.out.clone(),
+            stall_limit: args.stall_limit,
+            fd_slack: args.fd_slack,
+        })
+    }
+}
+
+/// Runs the soak.
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    let config = Config::check(args)?;
+    std::fs::create_dir_all(&config.out)
+        .with_context(|| format!("creating the output folder {}", config.out.display()))?;
+    let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
+    let mut soak = Soak::start(&config)?;
+    shared::log_line!(
+        "orchestrator: soak: started the run (pid {}) in namespace {}; its log: {}",
+        soak.run_pid,
+        config.namespace,
+        soak.log_path.display()
+    );
+    let driven = soak.drive(&shutdown);
+    let report = soak.finish();
+    driven?;
+    let report = report?;
+    report
+        .write(&config.out, &soak.samples)
+        .context("writing the report")?;
+    print!("{}", report.table());
+    if !report.run_ended_cleanly || report.stats.steps == 0 {
+        shared::log_line!(
+            "orchestrator: soak: the end of the run's log ({}):\n{}",
+            soak.log_path.display(),
+            log_tail(&soak.log_path)
+        );
+    }
+    shared::log_line!(
+        "orchestrator: soak: wrote {} and {}",
+        config.out.join("soak.json").display(),
+        config.out.join("samples.csv").display()
+    );
+    Ok(if report.interrupted {
+        ExitCode::from(130)
+    } else if report.ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+/// The last few kB of the run's log.
+fn log_tail(path: &Path) -> String {
+    let Ok(mut file) = File::open(path) else {
+        return String::new();
+    };
+    let len = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let _ = file.seek(SeekFrom::Start(len.saturating_sub(LOG_TAIL)));
+    let mut bytes = Vec::new();
+    let _ = file.read_to_end(&mut bytes);
+    String::from_utf8_lossy(&bytes).trim_end().to_string()
+}
+
+/// How to start a UAV.
+#[derive(Clone, Debug)]
+struct UavSpec {
+    cost: f64,
+    patrol: Patrol,
+    sensor: shared::scenario::UavSensor,
+}
+
+/// A UAV process alive in the run.
+struct Uav {
+    proc: ProcId,
+    /// Started by the soak (else by the run).
+    child: Option<Child>,
+    stopped: bool,
+}
+
+/// Busy threads.
+struct Hogs {
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+}
+
+impl Hogs {
+    fn start(n: u32) -> Hogs {
+        let stop = Arc::new(AtomicBool::new(false));
+        let threads = (0..n)
+            .map(|i| {
+                let stop = stop.clone();
+                std::thread::spawn(move || {
+                    let mut x = u64::from(i) | 1;
+                    while !stop.load(Ordering::Relaxed) {
+                        for _ in 0..10_000 {
+                            x = std::hint::black_box(x.wrapping_mul(6364136223846793005) ^ 1);
+                        }
+                    }
+                })
+            })
+            .collect();
+        Hogs { stop, threads }
+    }
+
+    fn end(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+struct Soak<'a> {
+    cfg: &'a Config,
+    started: Instant,
+    run: Child,
+    run_pid: u32,
+    run_status: Option<ExitStatus>,
+    /// The run exited before the soak asked it to.
+    run_ended_early: bool,
+    sigint_sent: bool,
+    robot: Option<ProcId>,
+    uav_exe: PathBuf,
+    log: File,
+    log_path: PathBuf,
+    stats_path: PathBuf,
+    specs: BTreeMap<u32, UavSpec>,
+    scenario_ids: BTreeSet<u32>,
+    rings: Vec<(String, usize)>,
+    live: BTreeMap<u32, Uav>,
+    /// Run children ever seen (never adopted again once gone).
+    seen_run_children: BTreeSet<u32>,
+    killed: BTreeSet<u32>,
+    next_extra: u32,
+    continues: Vec<(Instant, u32, ProcId)>,
+    schedule: Schedule,
+    next_event: Event,
+    chaos_before: Duration,
+    chaos_since: Option<Instant>,
+    stats: RunStats,
+    stats_value: serde_json::Value,
+    stats_reads: u64,
+    first_step_at: Option<Instant>,
+    last_progress: Option<(Instant, u64)>,
+    in_stall: bool,
+    observed_stalls: u64,
+    longest_gap: Duration,
+    stopped_at: Option<Instant>,
+    samples: Vec<Sample>,
+    next_sample: Instant,
+    phase: Phase,
+    chaos: Chaos,
+    baseline_steps: Option<u64>,
+    final_steps: Option<u64>,
+    interrupted: bool,
+    hogs: Hogs,
+    finished: bool,
+}
+
+impl<'a> Soak<'a> {
+    fn start(cfg: &'a Config) -> anyhow::Result<Soak<'a>> {
+        let exe = std::env::current_exe().context("locating the orchestrator executable")?;
+        let uav_exe = exe.with_file_name("uav-swarm");
+        if !uav_exe.is_file() {
+            bail!(
+                "cannot find the uav-swarm executable at {}: build all binaries with `cargo build --release --workspace`",
+                uav_exe.display()
+            );
+        }
+        let stats_path = cfg.out.join("stats.json");
+        let _ = std::fs::remove_file(&stats_path);
+        let log_path = cfg.out.join("run.log");
+        File::create(&log_path).with_context(|| format!("creating {}", log_path.display()))?;
+        // Appended to by the run, its children, the soak's UAVs and the soak.
+        let log = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&log_path)
+            .with_context(|| format!("opening {}", log_path.display()))?;
+        let mut cmd = Command::new(&exe);
+        cmd.arg("run")
+            .arg("--namespace")
+            .arg(cfg.namespace.as_str())
+            .arg("--episodes")
+            .arg("0")
+            .arg("--seed")
+            .arg(cfg.seed.to_string())
+            .arg("--policy")
+            .arg(cfg.policy.to_string())
+            .arg("--uav-deadline")
+            .arg(format!("{}ms", cfg.uav_deadline.as_secs_f64() * 1e3))
+            .arg("--stats")
+            .arg(&stats_path);
+        if let Some(path) = &cfg.scenario_path {
+            cmd.arg("--scenario").arg(path);
+        }
+        if let Some(path) = &cfg.policy_file {
+            cmd.arg("--policy-file").arg(path);
+        }
+        // The episode lines are many and say nothing the stats do not.
+        cmd.stdout(Stdio::null());
+        let run = spawn(cmd, &log)?;
+        let run_pid = run.id();
+        let scenario = &cfg.scenario;
+        let mut specs = BTreeMap::new();
+        for uav in &scenario.uavs {
+            specs.insert(
+                uav.id,
+                UavSpec {
+                    cost: uav.cost,
+                    patrol: uav.patrol.clone(),
+                    sensor: uav.sensor(scenario).clone(),
+                },
+            );
+        }
+        let scenario_ids: BTreeSet<u32> = specs.keys().copied().collect();
+        let next_extra = scenario_ids
+            .last()
+            .map_or(100, |max| max.saturating_add(1).max(100));
+        let mut schedule = Schedule::new(cfg.seed, cfg.interval);
+        let next_event = schedule.next().context("the schedule is endless")?;
+        let now = Instant::now();
+        Ok(Soak {
+            cfg,
+            started: now,
+            run,
+            run_pid,
+            run_status: None,
+            run_ended_early: false,
+            sigint_sent: false,
+            robot: None,
+            uav_exe,
+            log,
+            log_path,
+            stats_path,
+            specs,
+            scenario_ids,
+            rings: scenario
+                .rings
+                .iter()
+                .map(|r| (r.name.clone(), r.cells.len()))
+                .collect(),
+            live: BTreeMap::new(),
+            seen_run_children: BTreeSet::new(),
+            killed: BTreeSet::new(),
+            next_extra,
+            continues: Vec::new(),
+            schedule,
+            next_event,
+            chaos_before: Duration::ZERO,
+            chaos_since: None,
+            stats: RunStats::default(),
+            stats_value: serde_json::Value::Null,
+            stats_reads: 0,
+            first_step_at: None,
+            last_progress: None,
+            in_stall: false,
+            observed_stalls: 0,
+            longest_gap: Duration::ZERO,
+            stopped_at: None,
+            samples: Vec::new(),
+            next_sample: now,
+            phase: Phase::StartUp,
+            chaos: Chaos::default(),
+            baseline_steps: None,
+            final_steps: None,
+            interrupted: false,
+            hogs: Hogs::start(cfg.hogs),
+            finished: false,
+        })
+    }
+
+    /// Whether the soak must stop now (Ctrl-C, or the run is gone).
+    fn must_stop(&mut self, shutdown: &ShutdownSignal) -> bool {
+        if shutdown.requested() {
+            self.interrupted = true;
+        }
+        self.interrupted || self.run_status.is_some()
+    }
+
+    /// The run has stepped long enough, or far enough.
+    fn done(&self, fraction: f64) -> bool {
+        let by_steps = self
+            .cfg
+            .steps
+            .is_some_and(|n| self.stats.steps as f64 >= n as f64 * fraction);
+        let by_time = self
+            .cfg
+            .duration
+            .zip(self.first_step_at)
+            .is_some_and(|(d, at)| at.elapsed() >= d.mul_f64(fraction));
+        by_steps || by_time
+    }
+
+    fn drive(&mut self, shutdown: &ShutdownSignal) -> anyhow::Result<()> {
+        // Start-up: until the run's first step.
+        let start_limit = Instant::now() + START_LIMIT;
+        while self.first_step_at.is_none() {
+            self.tick()?;
+            if self.must_stop(shutdown) {
+                return Ok(());
+            }
+            if Instant::now() > start_limit {
+                shared::log_line!(
+                    "orchestrator: soak: the run took no step within {} s",
+                    START_LIMIT.as_secs()
+                );
+                return Ok(());
+            }
+            self.sleep();
+        }
+        shared::log_line!(
+            "orchestrator: soak: the run is stepping; chaos begins (seed {})",
+            self.cfg.seed
+        );
+        self.phase = Phase::WarmUp;
+        self.chaos_loop(shutdown, 0.1)?;
+        if self.must_stop(shutdown) {
+            return Ok(());
+        }
+        self.settle(shutdown, Phase::Baseline)?;
+        self.phase = Phase::Chaos;
+        self.chaos_loop(shutdown, 1.0)?;
+        self.stopped_at = Some(Instant::now());
+        if self.must_stop(shutdown) {
+            return Ok(());
+        }
+        self.settle(shutdown, Phase::Final)?;
+        Ok(())
+    }
+
+    /// Chaos until the run has done `fraction` of the soak.
+    fn chaos_loop(&mut self, shutdown: &ShutdownSignal, fraction: f64) -> anyhow::Result<()> {
+        self.chaos_since = Some(Instant::now());
+        loop {
+            self.tick()?;
+            if self.must_stop(shutdown) || self.done(fraction) {
+                break;
+            }
+            while self.next_event.at <= self.chaos_now() {
+                let event = self.next_event;
+                self.next_event = self.schedule.next().context("the schedule is endless")?;
+                self.fire(event.action)?;
+            }
+            self.sleep();
+        }
+        if let Some(since) = self.chaos_since.take() {
+            self.chaos_before += since.elapsed();
+        }
+        Ok(())
+    }
+
+    fn chaos_now(&self) -> Duration {
+        self.chaos_before + self.chaos_since.map_or(Duration::ZERO, |s| s.elapsed())
+    }
+
+    /// Sleeps until the next thing due, at most [`TICK`].
+    fn sleep(&self) {
+        let now = Instant::now();
+        let mut until = now + TICK;
+        until = until.min(self.next_sample);
+        if let Some((at, _, _)) = self.continues.iter().min_by_key(|c| c.0) {
+            until = until.min(*at);
+        }
+        if let Some(since) = self.chaos_since {
+            let due = self.next_event.at.saturating_sub(self.chaos_before);
+            until = until.min(since + due);
+        }
+        std::thread::sleep(
+            until
+                .saturating_duration_since(now)
+                .max(Duration::from_millis(5)),
+        );
+    }
+
+    /// Brings the swarm back to the scenario's UAVs (SIGCONT to every
+    /// stopped one, the extras killed, every killed scenario id started
+    /// again), lets it run, and takes the `phase` sample.
+    fn settle(&mut self, shutdown: &ShutdownSignal, phase: Phase) -> anyhow::Result<()> {
+        self.phase = Phase::Settle;
+        let limit = Instant::now() + SETTLE_LIMIT;
+        loop {
+            self.continue_all();
+            let extras: Vec<u32> = self
+                .live
+                .keys()
+                .copied()
+                .filter(|id| !self.scenario_ids.contains(id))
+                .collect();
+            for id in extras {
+                self.kill(id);
+                self.chaos.settle_kills += 1;
+            }
+            let missing: Vec<u32> = self
+                .scenario_ids
+                .iter()
+                .copied()
+                .filter(|id| !self.live.contains_key(id))
+                .collect();
+            for id in missing {
+                self.start_uav(id)?;
+                self.killed.remove(&id);
+                self.chaos.settle_restarts += 1;
+            }
+            let steps = self.stats.steps;
+            let since = Instant::now();
+            while since.elapsed() < SETTLE_TIME || self.stats.steps == steps {
+                self.tick()?;
+                if self.must_stop(shutdown) || Instant::now() > limit {
+                    break;
+                }
+                self.sleep();
+            }
+            if self.must_stop(shutdown) {
+                return Ok(());
+            }
+            let whole = self
+                .scenario_ids
+                .iter()
+                .all(|id| self.live.contains_key(id));
+            if whole || Instant::now() > limit {
+                if !whole {
+                    shared::log_line!(
+                        "orchestrator: soak: the swarm did not settle within {} s: the {} sample has {} of {} scenario UAVs",
+                        SETTLE_LIMIT.as_secs(),
+                        phase.name(),
+                        self.scenario_ids
+                            .iter()
+                            .filter(|id| self.live.contains_key(id))
+                            .count(),
+                        self.scenario_ids.len()
+                    );
+                }
+                break;
+            }
+        }
+        let sample = self.sample(phase);
+        match phase {
+            Phase::Baseline => self.baseline_steps = Some(sample.steps),
+            Phase::Final => self.final_steps = Some(sample.steps),
+            _ => {}
+        }
+        self.samples.push(sample);
+        Ok(())
+    }
+
+    /// Reaps, discovers, reads the stats, watches progress, sends the due
+    /// SIGCONTs and takes the due sample.
+    fn tick(&mut self) -> anyhow::Result<()> {
+        let now = Instant::now();
+        // The run.
+        if self.run_status.is_none()
+            && let Some(status) = self.run.try_wait().context("waiting for the run")?
+        {
+            self.run_status = Some(status);
+            if !self.sigint_sent {
+                self.run_ended_early = true;
+                shared::log_line!("orchestrator: soak: the run ended by itself ({status})");
+            }
+        }
+        // The UAVs that ended.
+        let mut gone = Vec::new();
+        for (id, uav) in &mut self.live {
+            match &mut uav.child {
+                Some(child) => {
+                    if let Ok(Some(status)) = child.try_wait() {
+                        gone.push(*id);
+                        self.chaos.attach_failures += 1;
+                        self.chaos
+                            .attach_failure_codes
+                            .push(status.code().unwrap_or(-1));
+                    }
+                }
+                None => {
+                    if !uav.proc.alive() {
+                        gone.push(*id);
+                        self.chaos.unexpected_exits += 1;
+                    }
+                }
+            }
+        }
+        for id in gone {
+            self.live.remove(&id);
+            self.continues.retain(|c| c.1 != id);
+        }
+        // The run's own processes.
+        if self.run_status.is_none() {
+            for pid in procs::children(self.run_pid) {
+                if self.seen_run_children.contains(&pid) {
+                    continue;
+                }
+                let Some(stat) = procs::stat(pid) else {
+                    continue;
+                };
+                if matches!(stat.state, 'Z' | 'X') {
+                    continue;
+                }
+                let proc = ProcId {
+                    pid,
+                    start: stat.start,
+                };
+                match stat.comm.as_str() {
+                    "robot" => {
+                        self.seen_run_children.insert(pid);
+                        self.robot = Some(proc);
+                    }
+                    "uav-swarm" => {
+                        // Its command line may still be the orchestrator's
+                        // for a moment after the fork: try again later.
+                        let Some(id) = procs::id_arg(pid) else {
+                            continue;
+                        };
+                        self.seen_run_children.insert(pid);
+                        self.live.entry(id).or_insert(Uav {
+                            proc,
+                            child: None,
+                            stopped: false,
+                        });
+                    }
+                    _ => {}
+                }
+            }
+        }
+        // The run's counters.
+        if let Some((stats, value)) = sampler::read_stats(&self.stats_path)
+            && value != self.stats_value
+        {
+            self.stats_reads += 1;
+            let progressed = stats.steps > self.stats.steps;
+            self.stats = stats;
+            self.stats_value = value;
+            if progressed {
+                if self.first_step_at.is_none() {
+                    self.first_step_at = Some(now);
+                }
+                self.last_progress = Some((now, self.stats.steps));
+                self.in_stall = false;
+            }
+        }
+        if let Some((at, _)) = self.last_progress
+            && self.stopped_at.is_none()
+            && self.run_status.is_none()
+        {
+            let gap = now - at;
+            self.longest_gap = self.longest_gap.max(gap);
+            if gap > self.cfg.stall_limit && !self.in_stall {
+                self.in_stall = true;
+                self.observed_stalls += 1;
+                shared::log_line!(
+                    "orchestrator: soak: no progress for {:.1} s at step {}",
+                    gap.as_secs_f64(),
+                    self.stats.steps
+                );
+            }
+        }
+        // Due SIGCONTs.
+        let due: Vec<(Instant, u32, ProcId)> = self
+            .continues
+            .iter()
+            .copied()
+            .filter(|c| c.0 <= now)
+            .collect();
+        self.continues.retain(|c| c.0 > now);
+        for (_, id, proc) in due {
+            self.resume(id, proc);
+        }
+        // The sample.
+        if now >= self.next_sample {
+            let sample = self.sample(self.phase);
+            self.samples.push(sample);
+            self.next_sample = now + Duration::from_secs(1);
+        }
+        Ok(())
+    }
+
+    fn sample(&self, phase: Phase) -> Sample {
+        let r = Resources::measure(
+            self.run_pid,
+            self.robot.filter(ProcId::alive).map(|p| p.pid),
+            &self.cfg.namespace.prefix(),
+        );
+        Sample {
+            t_s: self.started.elapsed().as_secs_f64(),
+            phase,
+            steps: self.stats.steps,
+            episodes: self.stats.episodes,
+            orchestrator_rss_kb: r.orchestrator_rss_kb,
+            orchestrator_fds: r.orchestrator_fds,
+            robot_rss_kb: r.robot_rss_kb,
+            robot_fds: r.robot_fds,
+            shm_files: r.shm_files,
+            iceoryx2_files: r.iceoryx2_files,
+            uavs: self.live.len() as u64,
+            stopped: self.live.values().filter(|u| u.stopped).count() as u64,
+        }
+    }
+
+    fn resume(&mut self, id: u32, proc: ProcId) {
+        if let Some(uav) = self.live.get_mut(&id)
+            && uav.proc == proc
+            && uav.stopped
+        {
+            uav.stopped = false;
+            if proc.signal(libc::SIGCONT) {
+                self.chaos.continues += 1;
+            }
+        }
+    }
+
+    fn continue_all(&mut self) {
+        for (_, id, proc) in std::mem::take(&mut self.continues) {
+            self.resume(id, proc);
+        }
+        for uav in self.live.values_mut() {
+            if uav.stopped && uav.proc.signal(libc::SIGCONT) {
+                self.chaos.continues += 1;
+            }
+            uav.stopped = false;
+        }
+    }
+
+    /// Writes one line of what the soak does to the run's log.
+    fn note(&self, what: std::fmt::Arguments<'_>) {
+        use std::io::Write as _;
+        let line = format!(
+            "soak: {:.3} s: {what}\n",
+            self.started.elapsed().as_secs_f64()
+        );
+        let _ = (&self.log).write_all(line.as_bytes());
+    }
+
+    fn fire(&mut self, action: Action) -> anyhow::Result<()> {
+        self.chaos.events += 1;
+        let (live, killed) = (self.live.len(), self.killed.len());
+        self.note(format_args!(
+            "{} ({live} UAV(s) alive, {killed} killed)",
+            action.kind()
+        ));
+        let extras = self
+            .live
+            .keys()
+            .filter(|id| !self.scenario_ids.contains(id))
+            .count();
+        let room = extras < self.cfg.max_extra as usize;
+        match action {
+            Action::Attach { ring, phase } => {
+                if !room || self.rings.is_empty() {
+                    self.chaos.skipped += 1;
+                    return Ok(());
+                }
+                let (name, len) = self.rings[(ring % self.rings.len() as u64) as usize].clone();
+                let id = self.next_extra;
+                self.next_extra = self.next_extra.saturating_add(1);
+                self.specs.insert(
+                    id,
+                    UavSpec {
+                        cost: 1.0,
+                        patrol: Patrol::Ring {
+                            ring: name,
+                            phase: (phase % len.max(1) as u64) as usize,
+                        },
+                        sensor: self.cfg.scenario.uav_sensor.clone(),
+                    },
+                );
+                self.start_uav(id)?;
+                self.chaos.attaches += 1;
+            }
+            Action::Kill { pick } => {
+                let Some(id) = nth(self.live.keys().copied(), pick) else {
+                    self.chaos.skipped += 1;
+                    return Ok(());
+                };
+                if self.live.get(&id).is_some_and(|u| u.child.is_none()) {
+                    self.chaos.kills_of_run_children += 1;
+                }
+                self.kill(id);
+                self.chaos.kills += 1;
+            }
+            Action::Reattach { pick } => {
+                let candidates: Vec<u32> = self
+                    .killed
+                    .iter()
+                    .copied()
+                    .filter(|id| {
+                        !self.live.contains_key(id) && (room || self.scenario_ids.contains(id))
+                    })
+                    .collect();
+                let Some(id) = nth(candidates.into_iter(), pick) else {
+                    self.chaos.skipped += 1;
+                    return Ok(());
+                };
+                self.killed.remove(&id);
+                self.start_uav(id)?;
+                self.chaos.reattaches += 1;
+            }
+            Action::Stop { pick, hold } => {
+                let running = self
+                    .live
+                    .iter()
+                    .filter(|(_, u)| !u.stopped)
+                    .map(|(id, _)| *id);
+                let Some(id) = nth(running, pick) else {
+                    self.chaos.skipped += 1;
+                    return Ok(());
+                };
+                let Some(uav) = self.live.get_mut(&id) else {
+                    return Ok(());
+                };
+                if !uav.proc.signal(libc::SIGSTOP) {
+                    return Ok(());
+                }
+                uav.stopped = true;
+                let proc = uav.proc;
+                self.chaos.stops += 1;
+                self.continues.push((Instant::now() + hold, id, proc));
+                self.note(format_args!(
+                    "SIGSTOP UAV {id} (pid {}) for {} ms",
+                    proc.pid,
+                    hold.as_millis()
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// SIGKILLs UAV `id` (by its own pid) and forgets it.
+    fn kill(&mut self, id: u32) {
+        let Some(mut uav) = self.live.remove(&id) else {
+            return;
+        };
+        self.continues.retain(|c| c.1 != id);
+        self.note(format_args!(
+            "SIGKILL UAV {id} (pid {}, {})",
+            uav.proc.pid,
+            if uav.child.is_some() {
+                "the soak's"
+            } else {
+                "the run's"
+            }
+        ));
+        match &mut uav.child {
+            Some(child) => {
+                if matches!(child.try_wait(), Ok(None)) {
+                    let _ = child.kill();
+                }
+                let _ = child.wait();
+            }
+            None => {
+                uav.proc.signal(libc::SIGKILL);
+            }
+        }
+        self.killed.insert(id);
+    }
+
+    /// Starts UAV `id` (its spec) as the soak's own process.
+    fn start_uav(&mut self, id: u32) -> anyhow::Result<()> {
+        let spec = self
+            .specs
+            .get(&id)
+            .with_context(|| format!("UAV {id} has no spec"))?;
+        let mut cmd = Command::new(&self.uav_exe);
+        cmd.arg("--namespace")
+            .arg(self.cfg.namespace.as_str())
+            .arg("--id")
+            .arg(id.to_string())
+            .arg("--cost")
+            .arg(spec.cost.to_string())
+            .arg("--fov")
+            .arg(spec.sensor.fov.to_string())
+            .arg("--hit")
+            .arg(spec.sensor.hit.to_string())
+            .arg("--in-view-other")
+            .arg(spec.sensor.in_view_other.to_string());
+        match &spec.patrol {
+            Patrol::Ring { ring, phase } => {
+                cmd.arg("--ring")
+                    .arg(ring)
+                    .arg("--phase")
+                    .arg(phase.to_string());
+            }
+            Patrol::Fixed { cell } => {
+                cmd.arg("--cell").arg(cell.to_string());
+            }
+        }
+        cmd.stdout(Stdio::null());
+        let child = spawn(cmd, &self.log)?;
+        let proc = ProcId::of(child.id()).unwrap_or(ProcId {
+            pid: child.id(),
+            start: 0,
+        });
+        self.note(format_args!("started UAV {id} (pid {})", proc.pid));
+        self.live.insert(
+            id,
+            Uav {
+                proc,
+                child: Some(child),
+                stopped: false,
+            },
+        );
+        Ok(())
+    }
+
+    /// Ends every process of the soak and the run, removes what they left
+    /// and builds the report.
+    fn finish(&mut self) -> anyhow::Result<Report> {
+        self.finished = true;
+        self.stopped_at.get_or_insert_with(Instant::now);
+        self.hogs.end();
+        self.continue_all();
+        let mut run_killed = false;
+        if self.run_status.is_none() {
+            self.sigint_sent = true;
+            let _ = shared::ipc::os::send_signal(self.run_pid, libc::SIGINT);
+            match wait_for(&mut self.run, EXIT_LIMIT) {
+                Some(status) => self.run_status = Some(status),
+                None => {
+                    shared::log_line!(
+                        "orchestrator: soak: the run did not exit within {} s of SIGINT: killing it",
+                        EXIT_LIMIT.as_secs()
+                    );
+                    let _ = self.run.kill();
+                    self.run_status = self.run.wait().ok();
+                    run_killed = true;
+                }
+            }
+        }
+        // The soak's UAVs were told to shut down by the run; the run's own
+        // are its to end (they die with it in any case).
+        let until = Instant::now() + UAV_EXIT_LIMIT;
+        let mut lingering = Vec::new();
+        for (id, uav) in std::mem::take(&mut self.live) {
+            match uav.child {
+                Some(mut child) => {
+                    let left = until.saturating_duration_since(Instant::now());
+                    if wait_for(&mut child, left).is_none() {
+                        let _ = shared::ipc::os::send_signal(child.id(), libc::SIGTERM);
+                        if wait_for(&mut child, Duration::from_secs(2)).is_none() {
+                            let _ = child.kill();
+                            let _ = child.wait();
+                        }
+                        lingering.push(id);
+                    }
+                }
+                None => {
+                    while uav.proc.alive() && Instant::now() < until {
+                        std::thread::sleep(Duration::from_millis(20));
+                    }
+                    if uav.proc.signal(libc::SIGKILL) {
+                        lingering.push(id);
+                    }
+                }
+            }
+        }
+        if let Some(robot) = self.robot {
+            while robot.alive() && Instant::now() < until {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            robot.signal(libc::SIGKILL);
+        }
+        if !lingering.is_empty() {
+            shared::log_line!(
+                "orchestrator: soak: UAV(s) {lingering:?} did not exit with the run: killed"
+            );
+        }
+        // The last stats write.
+        if let Some((stats, value)) = sampler::read_stats(&self.stats_path) {
+            if value != self.stats_value {
+                self.stats_reads += 1;
+            }
+            self.stats = stats;
+            self.stats_value = value;
+        }
+        let leftovers = remove_leftovers(&self.cfg.namespace);
+        let run_exit = match self.run_status {
+            Some(s) => match (s.code(), std::os::unix::process::ExitStatusExt::signal(&s)) {
+                (Some(code), _) => format!("exit code {code}"),
+                (None, Some(sig)) => format!("killed by signal {sig}"),
+                _ => s.to_string(),
+            },
+            None => "unknown".to_string(),
+        };
+        let clean_code = self
+            .run_status
+            .and_then(|s| s.code())
+            .is_some_and(|c| c == 0 || c == 130);
+        let mut report = Report {
+            namespace: self.cfg.namespace.to_string(),
+            seed: self.cfg.seed,
+            interrupted: self.interrupted,
+            elapsed_s: self.started.elapsed().as_secs_f64(),
+            stepping_s: match (self.first_step_at, self.stopped_at) {
+                (Some(a), Some(b)) => b.saturating_duration_since(a).as_secs_f64(),
+                _ => 0.0,
+            },
+            steps_limit: self.cfg.steps,
+            duration_limit_s: self.cfg.duration.map(|d| d.as_secs_f64()),
+            uav_deadline_ms: u64::try_from(self.cfg.uav_deadline.as_millis()).unwrap_or(u64::MAX),
+            interval_ms: u64::try_from(self.cfg.interval.as_millis()).unwrap_or(u64::MAX),
+            hogs: self.cfg.hogs as usize,
+            run_exit,
+            run_ended_cleanly: clean_code
+                && !run_killed
+                && (!self.run_ended_early || self.interrupted),
+            stats: self.stats.clone(),
+            missing_stats_fields: sampler::missing_fields(&self.stats_value),
+            stats_reads: self.stats_reads,
+            chaos: self.chaos.clone(),
+            observed_stalls: self.observed_stalls,
+            stall_limit_s: self.cfg.stall_limit.as_secs_f64(),
+            longest_gap_s: self.longest_gap.as_secs_f64(),
+            resources: report::metrics(&self.samples),
+            fd_slack: self.cfg.fd_slack,
+            leftover_files: leftovers,
+            ..Report::default()
+        };
+        if self.stats_value.is_null() {
+            report.missing_stats_fields = vec!["the whole stats file".to_string()];
+        }
+        report.evaluate(self.baseline_steps, self.final_steps);
+        Ok(report)
+    }
+}
+
+impl Drop for Soak<'_> {
+    /// On an error half-way: end everything anyway.
+    fn drop(&mut self) {
+        if !self.finished {
+            let _ = self.finish();
+        }
+    }
+}
+
+/// The `pick`-th item (modulo their number), if any.
+fn nth(items: impl Iterator<Item = u32>, pick: u64) -> Option<u32> {
+    let items: Vec<u32> = items.collect();
+    if items.is_empty() {
+        return None;
+    }
+    Some(items[(pick % items.len() as u64) as usize])
+}
+
+/// Starts `cmd` with stdin closed and stderr to `log`; it gets SIGTERM if
+/// the soak dies.
+fn spawn(mut cmd: Command, log: &File) -> anyhow::Result<Child> {
+    let parent = std::process::id();
+    // SAFETY: `die_with_parent` only calls async-signal-safe functions.
+    unsafe {
+        cmd.pre_exec(move || ipc::os::die_with_parent(parent));
+    }
+    cmd.stdin(Stdio::null())
+        .stderr(log.try_clone().context("sharing the log file")?);
+    cmd.spawn().context("starting a process of the soak")
+}
+
+/// Waits at most `limit` for `child` to exit.
+fn wait_for(child: &mut Child, limit: Duration) -> Option<ExitStatus> {
+    let until = Instant::now() + limit;
+    loop {
+        match child.try_wait() {
+            Ok(Some(status)) => return Some(status),
+            Ok(None) if Instant::now() < until => std::thread::sleep(Duration::from_millis(20)),
+            _ => return None,
+        }
+    }
+}
+
+/// The run's files still in /dev/shm and /tmp/iceoryx2 once every process
+/// has ended; removes them (the dead nodes' resources through iceoryx2, then
+/// whatever remains: the namespace is the soak's alone).
+fn remove_leftovers(namespace: &Namespace) -> Vec<String> {
+    let prefix = namespace.prefix();
+    let (shm, iox) = procs::run_files(&prefix);
+    let left: Vec<String> = shm
+        .iter()
+        .chain(&iox)
+        .map(|p| p.display().to_string())
+        .collect();
+    if left.is_empty() {
+        return left;
+    }
+    if let Ok(config) = ipc::config(namespace, ipc::Role::Orchestrator) {
+        use iceoryx2::prelude::{CallbackProgression, Node, NodeState};
+        let _ = Node::<ipc::Transport>::list(&config, |state| {
+            if let NodeState::Dead(view) = state {
+                let _ = view.try_remove_stale_resources();
+            }
+            CallbackProgression::Continue
+        });
+    }
+    ipc::remove_run_leftovers(namespace);
+    let (shm, iox) = procs::run_files(&prefix);
+    for path in shm.iter().chain(&iox) {
+        let _ = std::fs::remove_file(path);
+    }
+    left
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn picks_wrap_around_the_candidates() {
+        assert_eq!(nth([3, 5, 9].into_iter(), 4), Some(5));
+        assert_eq!(nth(std::iter::empty(), 4), None);
+    }
+
+    #[test]
+    fn bad_arguments_are_named() {
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Cli {
+            #[command(flatten)]
+            args: Args,
+        }
+        let parse = |extra: &[&str]| {
+            let mut argv = vec!["soak", "--namespace", "soak-unit-test"];
+            argv.extend_from_slice(extra);
+            Cli::try_parse_from(argv).map(|c| Config::check(&c.args).map(|_| ()))
+        };
+        assert!(parse(&[]).unwrap().is_ok());
+        assert!(parse(&["--steps", "0"]).is_err());
+        assert!(parse(&["--duration", "10"]).is_err());
+        assert!(parse(&["--hogs", "65"]).is_err());
+        assert!(parse(&["--policy", "bogus"]).is_err());
+        for (flag, value, needle) in [
+            ("--duration", "0s", "--duration"),
+            ("--uav-deadline", "0ms", "--uav-deadline"),
+            ("--interval", "1ms", "--interval"),
+            ("--stall-limit", "500ms", "--stall-limit"),
+        ] {
+            let err = parse(&[flag, value]).unwrap().unwrap_err().to_string();
+            assert!(err.contains(needle), "{err}");
+        }
+        let err = Cli::try_parse_from(["soak", "--namespace", "no/slash"])
+            .map(|c| Config::check(&c.args).map(|_| ()))
+            .unwrap()
+            .unwrap_err();
+        assert!(format!("{err:#}").contains("namespace"), "{err:#}");
+    }
+}

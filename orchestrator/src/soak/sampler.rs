@@ -1,0 +1,290 @@
+//! What the soak reads while the run goes on: the run's own counters (the
+//! file of `orchestrator run --stats FILE`) and, about once a second, the
+//! resources of the orchestrator and the robot and the run's files.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::procs;
+
+/// The counters `orchestrator run --stats FILE` writes (atomically, about
+/// once a second and once at the end). Every field is optional on reading:
+/// a missing one reads as 0 and is listed by [`missing_fields`].
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(default)]
+pub struct RunStats {
+    /// Whether the run is still going (false in the last write).
+    pub running: bool,
+    /// Seconds since the run started.
+    pub elapsed_s: f64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Steps taken.
+    pub steps: u64,
+    /// UAVs that joined (scenario and attached).
+    pub joins: u64,
+    /// UAVs that left.
+    pub leaves: u64,
+    /// UAVs found dead.
+    pub deaths: u64,
+    /// UAVs suspended after a missed deadline.
+    pub suspensions: u64,
+    /// Suspended UAVs that answered again.
+    pub resumptions: u64,
+    /// Wake-ups found late by a bounded wait.
+    pub lost_wakeups_recovered: u64,
+    /// Stretches of more than a second without progress.
+    pub stalls: u64,
+    /// Requests from clients that are not the run's robot.
+    pub rogue_requests: u64,
+    /// Steps whose granted requests cost more than the budget (must be 0).
+    pub steps_over_budget: u64,
+    /// UAV readings that never came.
+    pub missing_readings: u64,
+    /// Refused requests, by reason.
+    pub refusals: BTreeMap<String, u64>,
+}
+
+/// The top-level fields of the contract.
+pub const FIELDS: [&str; 15] = [
+    "running",
+    "elapsed_s",
+    "episodes",
+    "steps",
+    "joins",
+    "leaves",
+    "deaths",
+    "suspensions",
+    "resumptions",
+    "lost_wakeups_recovered",
+    "stalls",
+    "rogue_requests",
+    "steps_over_budget",
+    "missing_readings",
+    "refusals",
+];
+
+/// The refusal reasons of the contract.
+pub const REFUSALS: [&str; 9] = [
+    "over_budget",
+    "unknown_uav",
+    "duplicate_uav",
+    "wrong_step",
+    "too_many_requests",
+    "too_many_uavs",
+    "out_of_order",
+    "model_mismatch",
+    "bad_action",
+];
+
+/// Parses a stats file's text.
+pub fn parse_stats(text: &str) -> Result<(RunStats, serde_json::Value), serde_json::Error> {
+    let value: serde_json::Value = serde_json::from_str(text)?;
+    let stats = serde_json::from_value(value.clone())?;
+    Ok((stats, value))
+}
+
+/// The contract's fields (and `refusals.REASON`s) that `value` lacks.
+pub fn missing_fields(value: &serde_json::Value) -> Vec<String> {
+    let mut missing: Vec<String> = FIELDS
+        .iter()
+        .filter(|f| value.get(**f).is_none())
+        .map(|f| f.to_string())
+        .collect();
+    if let Some(refusals) = value.get("refusals") {
+        missing.extend(
+            REFUSALS
+                .iter()
+                .filter(|r| refusals.get(**r).is_none())
+                .map(|r| format!("refusals.{r}")),
+        );
+    }
+    missing
+}
+
+/// Reads the stats file, if it is there and whole.
+pub fn read_stats(path: &Path) -> Option<(RunStats, serde_json::Value)> {
+    parse_stats(&std::fs::read_to_string(path).ok()?).ok()
+}
+
+/// Where in the soak a sample was taken.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Phase {
+    /// Before the run's first step.
+    StartUp,
+    /// The first tenth of the soak, with chaos.
+    WarmUp,
+    /// The swarm brought back to the scenario's UAVs, nothing stopped.
+    Settle,
+    /// The sample the growth is measured from (after the warm-up's settle).
+    Baseline,
+    /// Chaos.
+    Chaos,
+    /// The sample the growth is measured to (after the last settle).
+    Final,
+}
+
+impl Phase {
+    /// The name in samples.csv.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::StartUp => "start-up",
+            Phase::WarmUp => "warm-up",
+            Phase::Settle => "settle",
+            Phase::Baseline => "baseline",
+            Phase::Chaos => "chaos",
+            Phase::Final => "final",
+        }
+    }
+}
+
+/// One sample.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Sample {
+    /// Seconds since the soak started.
+    pub t_s: f64,
+    /// Where in the soak.
+    pub phase: Phase,
+    /// The run's steps then (its last stats write).
+    pub steps: u64,
+    /// Its episodes.
+    pub episodes: u64,
+    /// The orchestrator's resident memory (kB).
+    pub orchestrator_rss_kb: Option<u64>,
+    /// Its open descriptors.
+    pub orchestrator_fds: Option<u64>,
+    /// The robot's resident memory (kB).
+    pub robot_rss_kb: Option<u64>,
+    /// Its open descriptors.
+    pub robot_fds: Option<u64>,
+    /// The run's files in /dev/shm.
+    pub shm_files: u64,
+    /// The run's files under /tmp/iceoryx2.
+    pub iceoryx2_files: u64,
+    /// UAV processes alive (stopped ones included).
+    pub uavs: u64,
+    /// UAV processes stopped.
+    pub stopped: u64,
+}
+
+/// The resources of a run now: the orchestrator `run_pid`, the robot
+/// `robot_pid` and the files with `prefix`.
+pub struct Resources {
+    /// See [`Sample`].
+    pub orchestrator_rss_kb: Option<u64>,
+    /// See [`Sample`].
+    pub orchestrator_fds: Option<u64>,
+    /// See [`Sample`].
+    pub robot_rss_kb: Option<u64>,
+    /// See [`Sample`].
+    pub robot_fds: Option<u64>,
+    /// See [`Sample`].
+    pub shm_files: u64,
+    /// See [`Sample`].
+    pub iceoryx2_files: u64,
+}
+
+impl Resources {
+    /// Measures them.
+    pub fn measure(run_pid: u32, robot_pid: Option<u32>, prefix: &str) -> Resources {
+        let (shm, iox) = procs::run_files(prefix);
+        Resources {
+            orchestrator_rss_kb: procs::rss_kb(run_pid),
+            orchestrator_fds: procs::fd_count(run_pid),
+            robot_rss_kb: robot_pid.and_then(procs::rss_kb),
+            robot_fds: robot_pid.and_then(procs::fd_count),
+            shm_files: shm.len() as u64,
+            iceoryx2_files: iox.len() as u64,
+        }
+    }
+}
+
+/// The header of samples.csv.
+pub const CSV_HEADER: &str = "t_s,phase,steps,episodes,orchestrator_rss_kb,orchestrator_fds,robot_rss_kb,robot_fds,shm_files,iceoryx2_files,uavs,stopped";
+
+impl Sample {
+    /// Its samples.csv line (an unknown value is empty).
+    pub fn csv(&self) -> String {
+        let opt = |v: Option<u64>| v.map(|v| v.to_string()).unwrap_or_default();
+        format!(
+            "{:.3},{},{},{},{},{},{},{},{},{},{},{}",
+            self.t_s,
+            self.phase.name(),
+            self.steps,
+            self.episodes,
+            opt(self.orchestrator_rss_kb),
+            opt(self.orchestrator_fds),
+            opt(self.robot_rss_kb),
+            opt(self.robot_fds),
+            self.shm_files,
+            self.iceoryx2_files,
+            self.uavs,
+            self.stopped
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stats_parse_with_missing_fields_and_name_them() {
+        let (stats, value) =
+            parse_stats(r#"{"running": true, "steps": 12, "refusals": {"over_budget": 2}}"#)
+                .unwrap();
+        assert!(stats.running);
+        assert_eq!(stats.steps, 12);
+        assert_eq!(stats.deaths, 0);
+        assert_eq!(stats.refusals.get("over_budget"), Some(&2));
+        let missing = missing_fields(&value);
+        assert!(missing.contains(&"deaths".to_string()));
+        assert!(missing.contains(&"refusals.unknown_uav".to_string()));
+        assert!(!missing.contains(&"steps".to_string()));
+        assert!(!missing.contains(&"refusals.over_budget".to_string()));
+        assert!(
+            parse_stats("{\"steps\": 1").is_err(),
+            "a torn file is no file"
+        );
+        assert!(parse_stats(r#"{"steps": -1}"#).is_err());
+    }
+
+    #[test]
+    fn a_whole_stats_file_misses_nothing() {
+        let mut value = serde_json::json!({});
+        for f in FIELDS {
+            value[f] = serde_json::json!(0);
+        }
+        value["running"] = serde_json::json!(false);
+        value["elapsed_s"] = serde_json::json!(1.5);
+        value["refusals"] = serde_json::json!({});
+        for r in REFUSALS {
+            value["refusals"][r] = serde_json::json!(0);
+        }
+        let (_, value) = parse_stats(&value.to_string()).unwrap();
+        assert_eq!(missing_fields(&value), Vec::<String>::new());
+    }
+
+    #[test]
+    fn csv_lines_match_the_header() {
+        let s = Sample {
+            t_s: 1.25,
+            phase: Phase::Chaos,
+            steps: 10,
+            episodes: 1,
+            orchestrator_rss_kb: Some(2000),
+            orchestrator_fds: Some(40),
+            robot_rss_kb: None,
+            robot_fds: None,
+            shm_files: 100,
+            iceoryx2_files: 200,
+            uavs: 12,
+            stopped: 1,
+        };
+        assert_eq!(s.csv(), "1.250,chaos,10,1,2000,40,,,100,200,12,1");
+        assert_eq!(s.csv().split(',').count(), CSV_HEADER.split(',').count());
+    }
+}
