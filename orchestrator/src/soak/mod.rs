@@ -17,10 +17,8 @@
 //! Exit codes: 0 every check holds, 1 a check failed, 2 bad input, 130
 //! Ctrl-C (everything it started is ended and the run's files removed).
 
-use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, ExitStatus, Stdio};
 use std::sync::Arc;
@@ -32,18 +30,19 @@ use anyhow::{Context, bail};
 use clap::Args as ClapArgs;
 use shared::ipc::os::ShutdownSignal;
 use shared::ipc::{self, Namespace};
-use shared::scenario::{Patrol, Scenario};
+use shared::scenario::Scenario;
 use shared::select::SelectionPolicy;
 
 pub mod procs;
 pub mod report;
 pub mod sampler;
 pub mod schedule;
+pub mod swarm;
 
-use procs::ProcId;
-use report::{Chaos, Report};
+use report::Report;
 use sampler::{Phase, Resources, RunStats, Sample};
-use schedule::{Action, Event, Schedule};
+use schedule::{Event, Schedule};
+use swarm::Swarm;
 
 /// Steps of a soak given neither `--steps` nor `--duration`.
 pub const DEFAULT_STEPS: u64 = 1_000_000;
@@ -66,7 +65,10 @@ const UAV_EXIT_LIMIT: Duration = Duration::from_secs(5);
 /// processes' states each time).
 const TICK: Duration = Duration::from_millis(100);
 
-/// Lines of the run's log shown when it fails.
+/// How often the soak samples the resources.
+const SAMPLE_EVERY: Duration = Duration::from_secs(1);
+
+/// Bytes of the run's log shown when it fails.
 const LOG_TAIL: u64 = 8 * 1024;
 
 /// `orchestrator soak`.
@@ -217,7 +219,6 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let driven = soak.drive(&shutdown);
     let report = soak.finish();
     driven?;
-    let report = report?;
     report
         .write(&config.out, &soak.samples)
         .context("writing the report")?;
@@ -255,22 +256,6 @@ fn log_tail(path: &Path) -> String {
     String::from_utf8_lossy(&bytes).trim_end().to_string()
 }
 
-/// How to start a UAV.
-#[derive(Clone, Debug)]
-struct UavSpec {
-    cost: f64,
-    patrol: Patrol,
-    sensor: shared::scenario::UavSensor,
-}
-
-/// A UAV process alive in the run.
-struct Uav {
-    proc: ProcId,
-    /// Started by the soak (else by the run).
-    child: Option<Child>,
-    stopped: bool,
-}
-
 /// Busy threads.
 struct Hogs {
     stop: Arc<AtomicBool>,
@@ -304,6 +289,7 @@ impl Hogs {
     }
 }
 
+/// A soak under way.
 struct Soak<'a> {
     cfg: &'a Config,
     started: Instant,
@@ -313,29 +299,19 @@ struct Soak<'a> {
     /// The run exited before the soak asked it to.
     run_ended_early: bool,
     sigint_sent: bool,
-    robot: Option<ProcId>,
-    uav_exe: PathBuf,
-    log: File,
     log_path: PathBuf,
     stats_path: PathBuf,
-    specs: BTreeMap<u32, UavSpec>,
-    scenario_ids: BTreeSet<u32>,
-    rings: Vec<(String, usize)>,
-    live: BTreeMap<u32, Uav>,
-    /// Run children ever seen (never adopted again once gone).
-    seen_run_children: BTreeSet<u32>,
-    killed: BTreeSet<u32>,
-    next_extra: u32,
-    continues: Vec<(Instant, u32, ProcId)>,
+    swarm: Swarm,
     schedule: Schedule,
     next_event: Event,
+    /// Chaos time before the current chaos stretch, and its start.
     chaos_before: Duration,
     chaos_since: Option<Instant>,
     stats: RunStats,
     stats_value: serde_json::Value,
     stats_reads: u64,
     first_step_at: Option<Instant>,
-    last_progress: Option<(Instant, u64)>,
+    last_progress: Option<Instant>,
     in_stall: bool,
     observed_stalls: u64,
     longest_gap: Duration,
@@ -343,7 +319,6 @@ struct Soak<'a> {
     samples: Vec<Sample>,
     next_sample: Instant,
     phase: Phase,
-    chaos: Chaos,
     baseline_steps: Option<u64>,
     final_steps: Option<u64>,
     interrupted: bool,
@@ -392,27 +367,19 @@ impl<'a> Soak<'a> {
         }
         // The episode lines are many and say nothing the stats do not.
         cmd.stdout(Stdio::null());
-        let run = spawn(cmd, &log)?;
+        let run = swarm::spawn(cmd, &log)?;
         let run_pid = run.id();
-        let scenario = &cfg.scenario;
-        let mut specs = BTreeMap::new();
-        for uav in &scenario.uavs {
-            specs.insert(
-                uav.id,
-                UavSpec {
-                    cost: uav.cost,
-                    patrol: uav.patrol.clone(),
-                    sensor: uav.sensor(scenario).clone(),
-                },
-            );
-        }
-        let scenario_ids: BTreeSet<u32> = specs.keys().copied().collect();
-        let next_extra = scenario_ids
-            .last()
-            .map_or(100, |max| max.saturating_add(1).max(100));
+        let now = Instant::now();
+        let swarm = Swarm::new(
+            uav_exe,
+            cfg.namespace.as_str(),
+            &cfg.scenario,
+            cfg.max_extra,
+            log,
+            now,
+        );
         let mut schedule = Schedule::new(cfg.seed, cfg.interval);
         let next_event = schedule.next().context("the schedule is endless")?;
-        let now = Instant::now();
         Ok(Soak {
             cfg,
             started: now,
@@ -421,23 +388,9 @@ impl<'a> Soak<'a> {
             run_status: None,
             run_ended_early: false,
             sigint_sent: false,
-            robot: None,
-            uav_exe,
-            log,
             log_path,
             stats_path,
-            specs,
-            scenario_ids,
-            rings: scenario
-                .rings
-                .iter()
-                .map(|r| (r.name.clone(), r.cells.len()))
-                .collect(),
-            live: BTreeMap::new(),
-            seen_run_children: BTreeSet::new(),
-            killed: BTreeSet::new(),
-            next_extra,
-            continues: Vec::new(),
+            swarm,
             schedule,
             next_event,
             chaos_before: Duration::ZERO,
@@ -454,7 +407,6 @@ impl<'a> Soak<'a> {
             samples: Vec::new(),
             next_sample: now,
             phase: Phase::StartUp,
-            chaos: Chaos::default(),
             baseline_steps: None,
             final_steps: None,
             interrupted: false,
@@ -489,7 +441,7 @@ impl<'a> Soak<'a> {
         // Start-up: until the run's first step.
         let start_limit = Instant::now() + START_LIMIT;
         while self.first_step_at.is_none() {
-            self.tick()?;
+            self.tick();
             if self.must_stop(shutdown) {
                 return Ok(());
             }
@@ -526,14 +478,14 @@ impl<'a> Soak<'a> {
     fn chaos_loop(&mut self, shutdown: &ShutdownSignal, fraction: f64) -> anyhow::Result<()> {
         self.chaos_since = Some(Instant::now());
         loop {
-            self.tick()?;
+            self.tick();
             if self.must_stop(shutdown) || self.done(fraction) {
                 break;
             }
             while self.next_event.at <= self.chaos_now() {
                 let event = self.next_event;
                 self.next_event = self.schedule.next().context("the schedule is endless")?;
-                self.fire(event.action)?;
+                self.swarm.fire(event.action)?;
             }
             self.sleep();
         }
@@ -550,10 +502,9 @@ impl<'a> Soak<'a> {
     /// Sleeps until the next thing due, at most [`TICK`].
     fn sleep(&self) {
         let now = Instant::now();
-        let mut until = now + TICK;
-        until = until.min(self.next_sample);
-        if let Some((at, _, _)) = self.continues.iter().min_by_key(|c| c.0) {
-            until = until.min(*at);
+        let mut until = (now + TICK).min(self.next_sample);
+        if let Some(at) = self.swarm.next_continue() {
+            until = until.min(at);
         }
         if let Some(since) = self.chaos_since {
             let due = self.next_event.at.saturating_sub(self.chaos_before);
@@ -566,39 +517,17 @@ impl<'a> Soak<'a> {
         );
     }
 
-    /// Brings the swarm back to the scenario's UAVs (SIGCONT to every
-    /// stopped one, the extras killed, every killed scenario id started
-    /// again), lets it run, and takes the `phase` sample.
+    /// Brings the swarm back to the scenario's UAVs, lets the run step with
+    /// it for [`SETTLE_TIME`] and takes the `phase` sample.
     fn settle(&mut self, shutdown: &ShutdownSignal, phase: Phase) -> anyhow::Result<()> {
         self.phase = Phase::Settle;
         let limit = Instant::now() + SETTLE_LIMIT;
         loop {
-            self.continue_all();
-            let extras: Vec<u32> = self
-                .live
-                .keys()
-                .copied()
-                .filter(|id| !self.scenario_ids.contains(id))
-                .collect();
-            for id in extras {
-                self.kill(id);
-                self.chaos.settle_kills += 1;
-            }
-            let missing: Vec<u32> = self
-                .scenario_ids
-                .iter()
-                .copied()
-                .filter(|id| !self.live.contains_key(id))
-                .collect();
-            for id in missing {
-                self.start_uav(id)?;
-                self.killed.remove(&id);
-                self.chaos.settle_restarts += 1;
-            }
+            self.swarm.restore()?;
             let steps = self.stats.steps;
             let since = Instant::now();
             while since.elapsed() < SETTLE_TIME || self.stats.steps == steps {
-                self.tick()?;
+                self.tick();
                 if self.must_stop(shutdown) || Instant::now() > limit {
                     break;
                 }
@@ -607,23 +536,18 @@ impl<'a> Soak<'a> {
             if self.must_stop(shutdown) {
                 return Ok(());
             }
-            let whole = self
-                .scenario_ids
-                .iter()
-                .all(|id| self.live.contains_key(id));
-            if whole || Instant::now() > limit {
-                if !whole {
-                    shared::log_line!(
-                        "orchestrator: soak: the swarm did not settle within {} s: the {} sample has {} of {} scenario UAVs",
-                        SETTLE_LIMIT.as_secs(),
-                        phase.name(),
-                        self.scenario_ids
-                            .iter()
-                            .filter(|id| self.live.contains_key(id))
-                            .count(),
-                        self.scenario_ids.len()
-                    );
-                }
+            // A UAV started again may have been refused (its id not yet
+            // free): try again.
+            let (alive, all) = self.swarm.scenario_counts();
+            if alive == all {
+                break;
+            }
+            if Instant::now() > limit {
+                shared::log_line!(
+                    "orchestrator: soak: the swarm did not settle within {} s: the {} sample has {alive} of {all} scenario UAVs",
+                    SETTLE_LIMIT.as_secs(),
+                    phase.name(),
+                );
                 break;
             }
         }
@@ -637,13 +561,12 @@ impl<'a> Soak<'a> {
         Ok(())
     }
 
-    /// Reaps, discovers, reads the stats, watches progress, sends the due
-    /// SIGCONTs and takes the due sample.
-    fn tick(&mut self) -> anyhow::Result<()> {
+    /// Notices the run's end, updates the swarm, reads the stats, watches
+    /// the progress and takes the sample due.
+    fn tick(&mut self) {
         let now = Instant::now();
-        // The run.
         if self.run_status.is_none()
-            && let Some(status) = self.run.try_wait().context("waiting for the run")?
+            && let Ok(Some(status)) = self.run.try_wait()
         {
             self.run_status = Some(status);
             if !self.sigint_sent {
@@ -651,86 +574,10 @@ impl<'a> Soak<'a> {
                 shared::log_line!("orchestrator: soak: the run ended by itself ({status})");
             }
         }
-        // The UAVs that ended.
-        let mut gone = Vec::new();
-        for (id, uav) in &mut self.live {
-            match &mut uav.child {
-                Some(child) => {
-                    if let Ok(Some(status)) = child.try_wait() {
-                        gone.push(*id);
-                        self.chaos.attach_failures += 1;
-                        self.chaos
-                            .attach_failure_codes
-                            .push(status.code().unwrap_or(-1));
-                    }
-                }
-                None => {
-                    if !uav.proc.alive() {
-                        gone.push(*id);
-                        self.chaos.unexpected_exits += 1;
-                    }
-                }
-            }
-        }
-        for id in gone {
-            self.live.remove(&id);
-            self.continues.retain(|c| c.1 != id);
-        }
-        // The run's own processes.
-        if self.run_status.is_none() {
-            for pid in procs::children(self.run_pid) {
-                if self.seen_run_children.contains(&pid) {
-                    continue;
-                }
-                let Some(stat) = procs::stat(pid) else {
-                    continue;
-                };
-                if matches!(stat.state, 'Z' | 'X') {
-                    continue;
-                }
-                let proc = ProcId {
-                    pid,
-                    start: stat.start,
-                };
-                match stat.comm.as_str() {
-                    "robot" => {
-                        self.seen_run_children.insert(pid);
-                        self.robot = Some(proc);
-                    }
-                    "uav-swarm" => {
-                        // Its command line may still be the orchestrator's
-                        // for a moment after the fork: try again later.
-                        let Some(id) = procs::id_arg(pid) else {
-                            continue;
-                        };
-                        self.seen_run_children.insert(pid);
-                        self.live.entry(id).or_insert(Uav {
-                            proc,
-                            child: None,
-                            stopped: false,
-                        });
-                    }
-                    _ => {}
-                }
-            }
-        }
-        // The run's counters.
-        if let Some((stats, value)) = sampler::read_stats(&self.stats_path)
-            && value != self.stats_value
-        {
-            self.stats_reads += 1;
-            let progressed = stats.steps > self.stats.steps;
-            self.stats = stats;
-            self.stats_value = value;
-            if progressed {
-                if self.first_step_at.is_none() {
-                    self.first_step_at = Some(now);
-                }
-                self.last_progress = Some((now, self.stats.steps));
-                self.in_stall = false;
-            }
-        }
-        if let Some((at, _)) = self.last_progress
+        let run_pid = self.run_status.is_none().then_some(self.run_pid);
+        self.swarm.update(run_pid, now);
+        self.read_stats(now);
+        if let Some(at) = self.last_progress
             && self.stopped_at.is_none()
             && self.run_status.is_none()
         {
@@ -746,32 +593,39 @@ impl<'a> Soak<'a> {
                 );
             }
         }
-        // Due SIGCONTs.
-        let due: Vec<(Instant, u32, ProcId)> = self
-            .continues
-            .iter()
-            .copied()
-            .filter(|c| c.0 <= now)
-            .collect();
-        self.continues.retain(|c| c.0 > now);
-        for (_, id, proc) in due {
-            self.resume(id, proc);
-        }
-        // The sample.
         if now >= self.next_sample {
             let sample = self.sample(self.phase);
             self.samples.push(sample);
-            self.next_sample = now + Duration::from_secs(1);
+            self.next_sample = now + SAMPLE_EVERY;
         }
-        Ok(())
+    }
+
+    /// Reads the stats file if the run has written it again.
+    fn read_stats(&mut self, now: Instant) {
+        let Some((stats, value)) = sampler::read_stats(&self.stats_path) else {
+            return;
+        };
+        if value == self.stats_value {
+            return;
+        }
+        self.stats_reads += 1;
+        let progressed = stats.steps > self.stats.steps;
+        self.stats = stats;
+        self.stats_value = value;
+        if progressed {
+            self.first_step_at.get_or_insert(now);
+            self.last_progress = Some(now);
+            self.in_stall = false;
+        }
     }
 
     fn sample(&self, phase: Phase) -> Sample {
         let r = Resources::measure(
             self.run_pid,
-            self.robot.filter(ProcId::alive).map(|p| p.pid),
+            self.swarm.robot_pid(),
             &self.cfg.namespace.prefix(),
         );
+        let (uavs, stopped) = self.swarm.counts();
         Sample {
             t_s: self.started.elapsed().as_secs_f64(),
             phase,
@@ -783,228 +637,23 @@ impl<'a> Soak<'a> {
             robot_fds: r.robot_fds,
             shm_files: r.shm_files,
             iceoryx2_files: r.iceoryx2_files,
-            uavs: self.live.len() as u64,
-            stopped: self.live.values().filter(|u| u.stopped).count() as u64,
+            uavs,
+            stopped,
         }
-    }
-
-    fn resume(&mut self, id: u32, proc: ProcId) {
-        if let Some(uav) = self.live.get_mut(&id)
-            && uav.proc == proc
-            && uav.stopped
-        {
-            uav.stopped = false;
-            if proc.signal(libc::SIGCONT) {
-                self.chaos.continues += 1;
-            }
-        }
-    }
-
-    fn continue_all(&mut self) {
-        for (_, id, proc) in std::mem::take(&mut self.continues) {
-            self.resume(id, proc);
-        }
-        for uav in self.live.values_mut() {
-            if uav.stopped && uav.proc.signal(libc::SIGCONT) {
-                self.chaos.continues += 1;
-            }
-            uav.stopped = false;
-        }
-    }
-
-    /// Writes one line of what the soak does to the run's log.
-    fn note(&self, what: std::fmt::Arguments<'_>) {
-        use std::io::Write as _;
-        let line = format!(
-            "soak: {:.3} s: {what}\n",
-            self.started.elapsed().as_secs_f64()
-        );
-        let _ = (&self.log).write_all(line.as_bytes());
-    }
-
-    fn fire(&mut self, action: Action) -> anyhow::Result<()> {
-        self.chaos.events += 1;
-        let (live, killed) = (self.live.len(), self.killed.len());
-        self.note(format_args!(
-            "{} ({live} UAV(s) alive, {killed} killed)",
-            action.kind()
-        ));
-        let extras = self
-            .live
-            .keys()
-            .filter(|id| !self.scenario_ids.contains(id))
-            .count();
-        let room = extras < self.cfg.max_extra as usize;
-        match action {
-            Action::Attach { ring, phase } => {
-                if !room || self.rings.is_empty() {
-                    self.chaos.skipped += 1;
-                    return Ok(());
-                }
-                let (name, len) = self.rings[(ring % self.rings.len() as u64) as usize].clone();
-                let id = self.next_extra;
-                self.next_extra = self.next_extra.saturating_add(1);
-                self.specs.insert(
-                    id,
-                    UavSpec {
-                        cost: 1.0,
-                        patrol: Patrol::Ring {
-                            ring: name,
-                            phase: (phase % len.max(1) as u64) as usize,
-                        },
-                        sensor: self.cfg.scenario.uav_sensor.clone(),
-                    },
-                );
-                self.start_uav(id)?;
-                self.chaos.attaches += 1;
-            }
-            Action::Kill { pick } => {
-                let Some(id) = nth(self.live.keys().copied(), pick) else {
-                    self.chaos.skipped += 1;
-                    return Ok(());
-                };
-                if self.live.get(&id).is_some_and(|u| u.child.is_none()) {
-                    self.chaos.kills_of_run_children += 1;
-                }
-                self.kill(id);
-                self.chaos.kills += 1;
-            }
-            Action::Reattach { pick } => {
-                let candidates: Vec<u32> = self
-                    .killed
-                    .iter()
-                    .copied()
-                    .filter(|id| {
-                        !self.live.contains_key(id) && (room || self.scenario_ids.contains(id))
-                    })
-                    .collect();
-                let Some(id) = nth(candidates.into_iter(), pick) else {
-                    self.chaos.skipped += 1;
-                    return Ok(());
-                };
-                self.killed.remove(&id);
-                self.start_uav(id)?;
-                self.chaos.reattaches += 1;
-            }
-            Action::Stop { pick, hold } => {
-                let running = self
-                    .live
-                    .iter()
-                    .filter(|(_, u)| !u.stopped)
-                    .map(|(id, _)| *id);
-                let Some(id) = nth(running, pick) else {
-                    self.chaos.skipped += 1;
-                    return Ok(());
-                };
-                let Some(uav) = self.live.get_mut(&id) else {
-                    return Ok(());
-                };
-                if !uav.proc.signal(libc::SIGSTOP) {
-                    return Ok(());
-                }
-                uav.stopped = true;
-                let proc = uav.proc;
-                self.chaos.stops += 1;
-                self.continues.push((Instant::now() + hold, id, proc));
-                self.note(format_args!(
-                    "SIGSTOP UAV {id} (pid {}) for {} ms",
-                    proc.pid,
-                    hold.as_millis()
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    /// SIGKILLs UAV `id` (by its own pid) and forgets it.
-    fn kill(&mut self, id: u32) {
-        let Some(mut uav) = self.live.remove(&id) else {
-            return;
-        };
-        self.continues.retain(|c| c.1 != id);
-        self.note(format_args!(
-            "SIGKILL UAV {id} (pid {}, {})",
-            uav.proc.pid,
-            if uav.child.is_some() {
-                "the soak's"
-            } else {
-                "the run's"
-            }
-        ));
-        match &mut uav.child {
-            Some(child) => {
-                if matches!(child.try_wait(), Ok(None)) {
-                    let _ = child.kill();
-                }
-                let _ = child.wait();
-            }
-            None => {
-                uav.proc.signal(libc::SIGKILL);
-            }
-        }
-        self.killed.insert(id);
-    }
-
-    /// Starts UAV `id` (its spec) as the soak's own process.
-    fn start_uav(&mut self, id: u32) -> anyhow::Result<()> {
-        let spec = self
-            .specs
-            .get(&id)
-            .with_context(|| format!("UAV {id} has no spec"))?;
-        let mut cmd = Command::new(&self.uav_exe);
-        cmd.arg("--namespace")
-            .arg(self.cfg.namespace.as_str())
-            .arg("--id")
-            .arg(id.to_string())
-            .arg("--cost")
-            .arg(spec.cost.to_string())
-            .arg("--fov")
-            .arg(spec.sensor.fov.to_string())
-            .arg("--hit")
-            .arg(spec.sensor.hit.to_string())
-            .arg("--in-view-other")
-            .arg(spec.sensor.in_view_other.to_string());
-        match &spec.patrol {
-            Patrol::Ring { ring, phase } => {
-                cmd.arg("--ring")
-                    .arg(ring)
-                    .arg("--phase")
-                    .arg(phase.to_string());
-            }
-            Patrol::Fixed { cell } => {
-                cmd.arg("--cell").arg(cell.to_string());
-            }
-        }
-        cmd.stdout(Stdio::null());
-        let child = spawn(cmd, &self.log)?;
-        let proc = ProcId::of(child.id()).unwrap_or(ProcId {
-            pid: child.id(),
-            start: 0,
-        });
-        self.note(format_args!("started UAV {id} (pid {})", proc.pid));
-        self.live.insert(
-            id,
-            Uav {
-                proc,
-                child: Some(child),
-                stopped: false,
-            },
-        );
-        Ok(())
     }
 
     /// Ends every process of the soak and the run, removes what they left
     /// and builds the report.
-    fn finish(&mut self) -> anyhow::Result<Report> {
+    fn finish(&mut self) -> Report {
         self.finished = true;
         self.stopped_at.get_or_insert_with(Instant::now);
         self.hogs.end();
-        self.continue_all();
+        self.swarm.continue_all();
         let mut run_killed = false;
         if self.run_status.is_none() {
             self.sigint_sent = true;
             let _ = shared::ipc::os::send_signal(self.run_pid, libc::SIGINT);
-            match wait_for(&mut self.run, EXIT_LIMIT) {
+            match swarm::wait_for(&mut self.run, EXIT_LIMIT) {
                 Some(status) => self.run_status = Some(status),
                 None => {
                     shared::log_line!(
@@ -1017,52 +666,15 @@ impl<'a> Soak<'a> {
                 }
             }
         }
-        // The soak's UAVs were told to shut down by the run; the run's own
-        // are its to end (they die with it in any case).
-        let until = Instant::now() + UAV_EXIT_LIMIT;
-        let mut lingering = Vec::new();
-        for (id, uav) in std::mem::take(&mut self.live) {
-            match uav.child {
-                Some(mut child) => {
-                    let left = until.saturating_duration_since(Instant::now());
-                    if wait_for(&mut child, left).is_none() {
-                        let _ = shared::ipc::os::send_signal(child.id(), libc::SIGTERM);
-                        if wait_for(&mut child, Duration::from_secs(2)).is_none() {
-                            let _ = child.kill();
-                            let _ = child.wait();
-                        }
-                        lingering.push(id);
-                    }
-                }
-                None => {
-                    while uav.proc.alive() && Instant::now() < until {
-                        std::thread::sleep(Duration::from_millis(20));
-                    }
-                    if uav.proc.signal(libc::SIGKILL) {
-                        lingering.push(id);
-                    }
-                }
-            }
-        }
-        if let Some(robot) = self.robot {
-            while robot.alive() && Instant::now() < until {
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            robot.signal(libc::SIGKILL);
-        }
+        // The run told every UAV to shut down; those still there are ended.
+        let lingering = self.swarm.end(UAV_EXIT_LIMIT);
         if !lingering.is_empty() {
             shared::log_line!(
-                "orchestrator: soak: UAV(s) {lingering:?} did not exit with the run: killed"
+                "orchestrator: soak: UAV(s) {lingering:?} did not exit with the run: ended"
             );
         }
         // The last stats write.
-        if let Some((stats, value)) = sampler::read_stats(&self.stats_path) {
-            if value != self.stats_value {
-                self.stats_reads += 1;
-            }
-            self.stats = stats;
-            self.stats_value = value;
-        }
+        self.read_stats(Instant::now());
         let leftovers = remove_leftovers(&self.cfg.namespace);
         let run_exit = match self.run_status {
             Some(s) => match (s.code(), std::os::unix::process::ExitStatusExt::signal(&s)) {
@@ -1076,6 +688,7 @@ impl<'a> Soak<'a> {
             .run_status
             .and_then(|s| s.code())
             .is_some_and(|c| c == 0 || c == 130);
+        let millis = |d: Duration| u64::try_from(d.as_millis()).unwrap_or(u64::MAX);
         let mut report = Report {
             namespace: self.cfg.namespace.to_string(),
             seed: self.cfg.seed,
@@ -1087,17 +700,21 @@ impl<'a> Soak<'a> {
             },
             steps_limit: self.cfg.steps,
             duration_limit_s: self.cfg.duration.map(|d| d.as_secs_f64()),
-            uav_deadline_ms: u64::try_from(self.cfg.uav_deadline.as_millis()).unwrap_or(u64::MAX),
-            interval_ms: u64::try_from(self.cfg.interval.as_millis()).unwrap_or(u64::MAX),
+            uav_deadline_ms: millis(self.cfg.uav_deadline),
+            interval_ms: millis(self.cfg.interval),
             hogs: self.cfg.hogs as usize,
             run_exit,
             run_ended_cleanly: clean_code
                 && !run_killed
                 && (!self.run_ended_early || self.interrupted),
             stats: self.stats.clone(),
-            missing_stats_fields: sampler::missing_fields(&self.stats_value),
+            missing_stats_fields: if self.stats_value.is_null() {
+                vec!["the whole stats file".to_string()]
+            } else {
+                sampler::missing_fields(&self.stats_value)
+            },
             stats_reads: self.stats_reads,
-            chaos: self.chaos.clone(),
+            chaos: self.swarm.chaos.clone(),
             observed_stalls: self.observed_stalls,
             stall_limit_s: self.cfg.stall_limit.as_secs_f64(),
             longest_gap_s: self.longest_gap.as_secs_f64(),
@@ -1106,11 +723,8 @@ impl<'a> Soak<'a> {
             leftover_files: leftovers,
             ..Report::default()
         };
-        if self.stats_value.is_null() {
-            report.missing_stats_fields = vec!["the whole stats file".to_string()];
-        }
         report.evaluate(self.baseline_steps, self.final_steps);
-        Ok(report)
+        report
     }
 }
 
@@ -1119,40 +733,6 @@ impl Drop for Soak<'_> {
     fn drop(&mut self) {
         if !self.finished {
             let _ = self.finish();
-        }
-    }
-}
-
-/// The `pick`-th item (modulo their number), if any.
-fn nth(items: impl Iterator<Item = u32>, pick: u64) -> Option<u32> {
-    let items: Vec<u32> = items.collect();
-    if items.is_empty() {
-        return None;
-    }
-    Some(items[(pick % items.len() as u64) as usize])
-}
-
-/// Starts `cmd` with stdin closed and stderr to `log`; it gets SIGTERM if
-/// the soak dies.
-fn spawn(mut cmd: Command, log: &File) -> anyhow::Result<Child> {
-    let parent = std::process::id();
-    // SAFETY: `die_with_parent` only calls async-signal-safe functions.
-    unsafe {
-        cmd.pre_exec(move || ipc::os::die_with_parent(parent));
-    }
-    cmd.stdin(Stdio::null())
-        .stderr(log.try_clone().context("sharing the log file")?);
-    cmd.spawn().context("starting a process of the soak")
-}
-
-/// Waits at most `limit` for `child` to exit.
-fn wait_for(child: &mut Child, limit: Duration) -> Option<ExitStatus> {
-    let until = Instant::now() + limit;
-    loop {
-        match child.try_wait() {
-            Ok(Some(status)) => return Some(status),
-            Ok(None) if Instant::now() < until => std::thread::sleep(Duration::from_millis(20)),
-            _ => return None,
         }
     }
 }
@@ -1191,12 +771,6 @@ fn remove_leftovers(namespace: &Namespace) -> Vec<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn picks_wrap_around_the_candidates() {
-        assert_eq!(nth([3, 5, 9].into_iter(), 4), Some(5));
-        assert_eq!(nth(std::iter::empty(), 4), None);
-    }
 
     #[test]
     fn bad_arguments_are_named() {
