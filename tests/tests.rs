@@ -932,7 +932,10 @@ fn a_stalled_step_is_reported_by_the_watchdog() {
         unsafe { libc::kill(pid as i32, libc::SIGCONT) };
     }
     assert!(line.contains("waiting for the readings of UAV"), "{line}");
-    assert!(line.contains("episode 0 step") || line.contains("step"), "{line}");
+    assert!(
+        line.contains("episode 0 step") || line.contains("step"),
+        "{line}"
+    );
     let asked_pid = line
         .split("(pid ")
         .nth(1)
@@ -961,4 +964,340 @@ fn a_stalled_step_is_reported_by_the_watchdog() {
     run.signal(libc::SIGINT);
     let (status, _) = run.wait();
     assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
+}
+
+/// The pids a soak's `run.log` names: the run's (from the soak's own stderr
+/// line), the robot's and every UAV's that joined.
+fn soak_pids(soak: &Proc, log: &std::path::Path) -> Vec<u32> {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    soak.stderr
+        .iter()
+        .map(String::as_str)
+        .chain(text.lines())
+        .filter_map(|l| l.split("(pid ").nth(1))
+        .filter_map(|rest| rest.split(|c: char| !c.is_ascii_digit()).next())
+        .filter_map(|digits| digits.parse().ok())
+        .collect()
+}
+
+// A short chaos soak: the run goes on through attaches, SIGKILLs (of the
+// run's own UAVs too), re-attaches and SIGSTOPs; the report has its
+// structure, every check holds (no stall, no step over budget, flat fds and
+// files), the run's counters agree with what the soak did, and every process
+// ends with nothing left behind.
+#[test]
+fn a_short_soak_survives_kills_and_stops_and_every_check_holds() {
+    let ns = namespace();
+    let out = temp_path("soak");
+    let mut soak = Proc::start(
+        "orchestrator",
+        &[
+            "soak",
+            "--namespace",
+            &ns,
+            "--duration",
+            "8s",
+            "--seed",
+            "5",
+            "--interval",
+            "400ms",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        Some(&ns),
+    );
+    let (status, stdout) = soak.wait();
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("soak.json")).expect("soak.json"))
+            .unwrap();
+    assert_eq!(
+        status.code(),
+        Some(0),
+        "checks: {:#}\n{stdout}\n{}",
+        report["checks"],
+        soak.stderr.join("\n")
+    );
+    assert!(stdout.contains("every check holds"), "{stdout}");
+    assert_eq!(report["ok"], true);
+    assert_eq!(report["interrupted"], false);
+    let checks = report["checks"].as_array().unwrap();
+    assert!(checks.len() >= 8, "{checks:?}");
+    assert!(checks.iter().all(|c| c["ok"] == true), "{checks:?}");
+    // The run wrote the whole stats contract.
+    assert_eq!(
+        report["missing_stats_fields"],
+        serde_json::json!([]),
+        "{report:#}"
+    );
+    let stats = &report["stats"];
+    let n = |v: &serde_json::Value| v.as_u64().unwrap();
+    assert!(n(&stats["steps"]) > 0 && n(&stats["episodes"]) > 0);
+    assert_eq!(n(&stats["steps_over_budget"]), 0);
+    assert_eq!(n(&stats["stalls"]), 0);
+    assert_eq!(stats["running"], false, "the run's last write");
+    // The soak did every kind of fault, and the run saw it.
+    let chaos = &report["chaos"];
+    assert!(n(&chaos["kills"]) >= 1, "{chaos}");
+    assert!(n(&chaos["stops"]) >= 1, "{chaos}");
+    assert_eq!(n(&chaos["stops"]), n(&chaos["continues"]), "{chaos}");
+    assert!(
+        n(&chaos["attaches"]) + n(&chaos["reattaches"]) >= 1,
+        "{chaos}"
+    );
+    assert!(
+        n(&stats["deaths"]) >= n(&chaos["kills_of_run_children"]),
+        "every SIGKILL of a joined UAV is a death: {stats} {chaos}"
+    );
+    assert!(
+        n(&stats["joins"]) >= 12 + n(&chaos["settle_restarts"]),
+        "{stats} {chaos}"
+    );
+    // Resources: a baseline and a final sample, and the growth between.
+    let resources = report["resources"].as_array().unwrap();
+    for name in [
+        "orchestrator_fds",
+        "robot_fds",
+        "shm_files",
+        "iceoryx2_files",
+    ] {
+        let m = resources.iter().find(|m| m["name"] == name).unwrap();
+        assert!(n(&m["baseline"]) > 0, "{m}");
+        assert_eq!(m["growth"].as_i64(), Some(0), "{m}");
+    }
+    let csv = std::fs::read_to_string(out.join("samples.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some(
+            "t_s,phase,steps,episodes,orchestrator_rss_kb,orchestrator_fds,robot_rss_kb,robot_fds,shm_files,iceoryx2_files,uavs,stopped"
+        )
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!(rows.len() >= 8, "{csv}");
+    assert!(rows.iter().all(|r| r.len() == 12), "{csv}");
+    for phase in ["warm-up", "baseline", "chaos", "final"] {
+        assert!(
+            rows.iter().any(|r| r[1] == phase),
+            "no {phase} sample: {csv}"
+        );
+    }
+    // Everything it started has ended; nothing is left.
+    let pids = soak_pids(&soak, &out.join("run.log"));
+    assert!(pids.len() >= 14, "run, robot, 12 UAVs: {pids:?}");
+    assert!(pids.iter().all(|&p| !util::alive(p)), "{pids:?}");
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
+
+// Ctrl-C of the soak alone: it ends the run and every UAV, leaves nothing in
+// /dev/shm or /tmp/iceoryx2, still writes its report, and exits 130.
+#[test]
+fn an_interrupted_soak_ends_everything_and_exits_130() {
+    let ns = namespace();
+    let out = temp_path("soak-int");
+    let mut soak = Proc::start(
+        "orchestrator",
+        &[
+            "soak",
+            "--namespace",
+            &ns,
+            "--duration",
+            "10m",
+            "--interval",
+            "200ms",
+            "--hogs",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        Some(&ns),
+    );
+    soak.wait_for_line("chaos begins");
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    soak.signal(libc::SIGINT);
+    let (status, stdout) = soak.wait();
+    assert_eq!(
+        status.code(),
+        Some(130),
+        "{stdout}\n{}",
+        soak.stderr.join("\n")
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("soak.json")).expect("soak.json"))
+            .unwrap();
+    assert_eq!(report["interrupted"], true);
+    assert!(report["stats"]["steps"].as_u64().unwrap() > 0, "{report:#}");
+    let pids = soak_pids(&soak, &out.join("run.log"));
+    assert!(pids.len() >= 14, "run, robot, 12 UAVs: {pids:?}");
+    assert!(pids.iter().all(|&p| !util::alive(p)), "{pids:?}");
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
+
+// Bad soak input: exit 2 with a message that names the flag, before any
+// process is started.
+#[test]
+fn a_soak_with_bad_input_exits_with_code_2() {
+    for (args, needle) in [
+        (vec!["soak", "--steps", "0"], "--steps"),
+        (vec!["soak", "--duration", "0s"], "--duration"),
+        (vec!["soak", "--duration", "5"], "not a duration"),
+        (vec!["soak", "--interval", "1ms"], "--interval"),
+        (vec!["soak", "--uav-deadline", "0s"], "--uav-deadline"),
+        (vec!["soak", "--namespace", "no/slash"], "namespace"),
+        (
+            vec!["soak", "--policy", "bogus"],
+            "unknown selection policy",
+        ),
+    ] {
+        let mut p = Proc::start("orchestrator", &args, None);
+        let (status, _) = p.wait();
+        let text = p.stderr.join("\n");
+        assert_eq!(status.code(), Some(2), "{args:?}: {text}");
+        assert!(text.contains(needle), "{args:?}: {text}");
+        assert!(!text.contains("panicked"), "{args:?}: {text}");
+    }
+}
+
+/// The pid the orchestrator logged for UAV `id` when it joined.
+fn uav_pid(run: &Proc, id: u32) -> u32 {
+    let prefix = format!("orchestrator: UAV {id} joined (pid ");
+    run.stderr
+        .iter()
+        .find_map(|l| l.strip_prefix(&prefix))
+        .and_then(|rest| rest.split(',').next())
+        .and_then(|d| d.parse().ok())
+        .unwrap_or_else(|| panic!("UAV {id} did not join:\n{}", run.stderr.join("\n")))
+}
+
+/// The run's `--stats` file, once `ready` says it is what the test waits
+/// for (at most 20 s).
+fn stats_when(
+    path: &std::path::Path,
+    ready: impl Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    loop {
+        let read = std::fs::read_to_string(path)
+            .ok()
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
+        if let Some(s) = &read
+            && ready(s)
+        {
+            return s.clone();
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the stats never got there: {read:?}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
+// A hung UAV (SIGSTOP) costs one deadline, not one per step: it is
+// suspended from the roster until it answers, so the run goes on at full
+// speed; once it answers (SIGCONT) it is back.
+#[test]
+fn a_hung_uav_costs_one_deadline_then_is_suspended_until_it_answers() {
+    let ns = namespace();
+    let stats = temp_path("hung-stats.json");
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--episodes",
+            "0",
+            "--uav-deadline",
+            "300ms",
+            "--stats",
+            stats.to_str().unwrap(),
+        ],
+        Some(&ns),
+    );
+    run.wait_for_line("episode 0 starts");
+    let uavs: Vec<u32> = (0..12).map(|id| uav_pid(&run, id)).collect();
+    for &pid in &uavs {
+        // SAFETY: kill by the pid of a UAV this test's run started.
+        unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
+    }
+    let before = stats_when(&stats, |s| s["suspensions"].as_u64() >= Some(2));
+    let steps = before["steps"].as_u64().unwrap();
+    // At 300 ms a step, 400 more steps would take two minutes.
+    let after = stats_when(&stats, |s| s["steps"].as_u64() >= Some(steps + 400));
+    let suspended = after["suspensions"].as_u64().unwrap();
+    assert!(
+        (2..=12).contains(&suspended),
+        "{suspended} suspensions: {after}"
+    );
+    assert_eq!(
+        after["missing_readings"], suspended,
+        "one missed deadline each"
+    );
+    assert_eq!(after["resumptions"], 0);
+    for &pid in &uavs {
+        // SAFETY: as above.
+        unsafe { libc::kill(pid as i32, libc::SIGCONT) };
+    }
+    let back = stats_when(&stats, |s| s["resumptions"] == s["suspensions"]);
+    assert_eq!(back["steps_over_budget"], 0);
+    run.signal(libc::SIGINT);
+    let (status, _) = run.wait();
+    assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
+    assert!(
+        run.stderr
+            .iter()
+            .any(|l| l.contains("suspended from the roster")),
+        "{}",
+        run.stderr.join("\n")
+    );
+}
+
+// A UAV that dies between the robot's choice and its request: the request is
+// served for the live UAV and the dead one's reading is missing (charged as
+// chosen), instead of the whole request being refused.
+#[test]
+fn a_uav_that_died_after_the_choice_is_missing_and_the_rest_is_served() {
+    use shared::ipc::{Refusal, ReplyKind, RequestKind};
+    use util::fake_robot::FakeRobot;
+
+    let ns = namespace();
+    let mut run = Proc::start(
+        "orchestrator",
+        &["run", "--namespace", &ns, "--no-robot"],
+        Some(&ns),
+    );
+    run.wait_for_line("waiting for a robot");
+    let robot = FakeRobot::connect(&ns);
+    let grid = shared::grid::GridWorld::new(&shared::scenario::Scenario::paper()).unwrap();
+    let mut hello = FakeRobot::request(RequestKind::Hello, 0, 0);
+    hello.fingerprint = grid.pomdp().fingerprint();
+    assert_eq!(robot.exchange(hello).kind, ReplyKind::Welcome.code());
+    run.wait_for_line("all scenario UAVs joined");
+    let moved = robot.exchange(FakeRobot::request(RequestKind::Act, 0, 0));
+    assert_eq!(moved.kind, ReplyKind::Moved.code());
+    // UAV 3 dies after the robot saw the roster of this step.
+    // SAFETY: kill by the pid of a UAV this test's run started.
+    unsafe { libc::kill(uav_pid(&run, 3) as i32, libc::SIGKILL) };
+    run.wait_for_line("UAV 3 (pid");
+    let reply = robot.exchange(FakeRobot::perceive(0, 0, &[3, 5]));
+    assert_eq!(
+        reply.kind,
+        ReplyKind::Readings.code(),
+        "refused: {:?}",
+        Refusal::from_code(reply.refusal)
+    );
+    assert_eq!(reply.uav_ids[..2], [3, 5]);
+    assert_eq!(reply.missing[..2], [1, 0], "UAV 3 missing, UAV 5 answered");
+    assert_eq!(reply.spent, 2.0, "charged as chosen");
+    // From the next step on, UAV 3 is unknown.
+    let next = robot.exchange(FakeRobot::request(RequestKind::Act, 0, 1));
+    assert_eq!(next.kind, ReplyKind::Moved.code());
+    let refused = robot.exchange(FakeRobot::perceive(0, 1, &[3]));
+    assert_eq!(Refusal::from_code(refused.refusal), Ok(Refusal::UnknownUav));
+    robot.exchange_bye();
+    let (status, _) = run.wait();
+    assert_eq!(status.code(), Some(1), "{}", run.stderr.join("\n"));
+    drop(robot);
+    shared::ipc::remove_run_leftovers(&shared::ipc::Namespace::new(&ns).unwrap());
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }

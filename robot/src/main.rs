@@ -434,11 +434,11 @@ impl Link<'_> {
                 );
             }
             // Bounded (RECHECK): a lost wake-up costs one re-check.
-            let fired = inbox::wait_bounded(self.waitset, Some(deadline - now), |_| {})?;
+            let waited = inbox::wait_bounded(self.waitset, Some(deadline - now), |_| {})?;
             let events = inbox::drain(&self.ports.listener, |_| {})?;
-            if !fired {
+            if !waited.woken() {
                 let mut wakes = self.wakes.get();
-                if wakes.record(false, events, pending.has_response()) {
+                if wakes.record(waited, events, pending.has_response()) {
                     shared::log_line!(
                         "robot: recovered a lost wake-up ({} so far)",
                         wakes.lost_wakeups_recovered
@@ -523,7 +523,7 @@ impl Link<'_> {
             }
             self.roster_epoch = entry.epoch;
             match RosterChange::from_code(entry.change)? {
-                RosterChange::Joined => {
+                RosterChange::Joined | RosterChange::Resumed => {
                     let sensor = entry.sensor.to_sensor();
                     if let Some(&cell) = entry.patrol.cells().first()
                         && let Err(e) =
@@ -541,7 +541,7 @@ impl Link<'_> {
                         },
                     );
                 }
-                RosterChange::Left | RosterChange::Died => {
+                RosterChange::Left | RosterChange::Died | RosterChange::Suspended => {
                     self.uavs.remove(&entry.uav_id);
                 }
             }

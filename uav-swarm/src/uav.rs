@@ -629,7 +629,7 @@ fn serve(
         }
         spun = 0;
         let mut fired = Fired::default();
-        let woken = wait_once(waitset, None, |id| {
+        let waited = wait_once(waitset, None, |id| {
             if id.has_event_from(&inbox_guard) {
                 fired.inbox = true;
             }
@@ -641,9 +641,9 @@ fn serve(
             }
         })?;
         let wakes = drain(listener)?;
-        if !woken {
+        if !waited.woken() {
             let ready = observer.server.has_requests().unwrap_or(false);
-            if observer.wakes.record(false, wakes.events, ready) {
+            if observer.wakes.record(waited, wakes.events, ready) {
                 log(
                     observer.id,
                     format_args!(

@@ -8,13 +8,12 @@ use iceoryx2::prelude::*;
 use shared::ipc;
 
 /// Waits once (at most `timeout`, and at most `RECHECK`) and calls
-/// `on_event` for every attachment that fired. Returns whether anything
-/// fired; a wait that timed out or was interrupted by a signal (EINTR)
-/// returns `false`: callers loop and re-check their state.
+/// `on_event` for every attachment that fired. Callers loop and re-check
+/// their state whatever it returns.
 pub fn wait_once(
     waitset: &WaitSet<iox::Service>,
     timeout: Option<Duration>,
     on_event: impl FnMut(WaitSetAttachmentId<iox::Service>),
-) -> anyhow::Result<bool> {
+) -> anyhow::Result<ipc::inbox::Waited> {
     Ok(ipc::inbox::wait_bounded(waitset, timeout, on_event)?)
 }

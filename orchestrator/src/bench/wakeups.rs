@@ -84,7 +84,7 @@ pub fn stress(
             if shutdown.requested() {
                 bail!("interrupted");
             }
-            let fired = inbox::wait_bounded(&waitset, Some(TIMEOUT), |_| {})?;
+            let fired = inbox::wait_bounded(&waitset, Some(TIMEOUT), |_| {})?.woken();
             let events = inbox::drain_with(&listener, mode, |_| {})?;
             counts.events += events;
             match (fired, events > 0) {

@@ -268,6 +268,7 @@ fn serve_run(
         stats_written: None,
         last_robot: None,
         stdout_closed: false,
+        suspended: std::collections::BTreeSet::new(),
     };
     let result = run.start_processes().and_then(|()| run.serve());
     let code = run.finish(result)?;
@@ -352,6 +353,12 @@ struct Attached {
     fov: usize,
     /// When its last reading came (the watchdog's report).
     last_reply: Option<Instant>,
+    /// As announced (for a resumed roster entry).
+    sensor: SensorWire,
+    /// Out of the roster after a missed deadline, until it answers.
+    suspended: bool,
+    /// The request whose deadline it missed: its reply ends the suspension.
+    late: Option<Pending<ObserveRequest, ObserveReply>>,
     client: ipc::Client<ObserveRequest, ObserveReply>,
     notifier: ipc::Notifier,
     _services: (
@@ -393,6 +400,11 @@ struct Step {
     spent: f64,
     missing: u64,
     outstanding: Option<Outstanding>,
+    /// UAVs that left the roster since this step's `Moved` (died, left,
+    /// suspended), with their cost: the robot chose on the roster it was
+    /// given, so a request naming them is served for the others and they
+    /// count as missing (charged: a granted request costs what was chosen).
+    departed: Vec<(u32, f64)>,
 }
 
 /// An episode's totals.
@@ -508,6 +520,8 @@ struct Run<'a> {
     last_robot: Option<(Instant, &'static str, u64, u64)>,
     /// Standard output was closed by its reader (`run | head`): the run ends.
     stdout_closed: bool,
+    /// The suspended UAVs (their late replies are looked for each loop).
+    suspended: std::collections::BTreeSet<u32>,
 }
 
 /// How the event loop ended.
@@ -676,9 +690,9 @@ impl<'a> Run<'a> {
             } else {
                 spun = 0;
                 // Bounded (RECHECK): a lost wake-up costs one re-check.
-                let fired = inbox::wait_bounded(self.waitset, timeout, |_| {})?;
+                let waited = inbox::wait_bounded(self.waitset, timeout, |_| {})?;
                 let events = inbox::drain(&self.ports.inbox, |_| {})?;
-                if !fired && self.wakes.record(false, events, self.work_ready()) {
+                if !waited.woken() && self.wakes.record(waited, events, self.work_ready()) {
                     self.note_lost_wakeup();
                 }
             }
@@ -898,6 +912,7 @@ impl<'a> Run<'a> {
                     "orchestrator: UAV {id} (pid {}) died; it is dropped from the roster",
                     uav.pid
                 );
+                self.depart(id, uav.cost, uav.suspended);
                 drop(uav);
                 self.stats.deaths += 1;
                 self.progressed = true;
@@ -1125,6 +1140,9 @@ impl<'a> Run<'a> {
                 patrol,
                 fov: a.sensor.fov as usize,
                 last_reply: None,
+                sensor: a.sensor,
+                suspended: false,
+                late: None,
                 client,
                 notifier,
                 _services: (observe, inbox),
@@ -1182,6 +1200,7 @@ impl<'a> Run<'a> {
         match self.uavs.remove(&id) {
             Some(uav) => {
                 self.deaths.forget(u64::from(id));
+                self.depart(id, uav.cost, uav.suspended);
                 self.mark_missing(id);
                 self.publish_roster(RosterChange::Left, id, 0.0, None)?;
                 self.stats.leaves += 1;
@@ -1502,6 +1521,7 @@ impl<'a> Run<'a> {
             spent: 0.0,
             missing: 0,
             outstanding: None,
+            departed: Vec::new(),
         });
         self.record = Some(OpenRecord {
             episode: self.episode,
@@ -1552,7 +1572,7 @@ impl<'a> Run<'a> {
     ) -> anyhow::Result<()> {
         let refusal = self.check_perception(request);
         let ids: Vec<u32> = request.uavs().to_vec();
-        let cost = ipc::request_cost(&ids, |id| self.cost_of(id));
+        let cost = ipc::request_cost(&ids, |id| self.cost_this_step(id));
         let Some(step) = self.step.as_mut() else {
             return self.refuse_robot(active, request, Refusal::OutOfOrder);
         };
@@ -1579,7 +1599,7 @@ impl<'a> Run<'a> {
                 reading: None,
                 missing: false,
             };
-            if let Some(uav) = self.uavs.get(&id) {
+            if let Some(uav) = self.uavs.get(&id).filter(|u| !u.suspended) {
                 let sent = uav
                     .client
                     .loan_uninit()
@@ -1624,9 +1644,94 @@ impl<'a> Run<'a> {
         self.collect_readings()
     }
 
-    /// An attached UAV's cost.
+    /// An attached UAV's cost (a suspended one is not in the roster).
     fn cost_of(&self, id: u32) -> Option<f64> {
-        self.uavs.get(&id).map(|u| u.cost)
+        self.uavs.get(&id).filter(|u| !u.suspended).map(|u| u.cost)
+    }
+
+    /// The cost of a UAV the robot may name this step: attached, or in the
+    /// roster it was given and departed since.
+    fn cost_this_step(&self, id: u32) -> Option<f64> {
+        self.cost_of(id).or_else(|| {
+            self.step
+                .as_ref()
+                .and_then(|s| s.departed.iter().find(|&&(d, _)| d == id))
+                .map(|&(_, cost)| cost)
+        })
+    }
+
+    /// A UAV leaves the roster (death, leave, suspension): a request of this
+    /// step that names it is still served for the others.
+    fn depart(&mut self, id: u32, cost: f64, was_suspended: bool) {
+        self.suspended.remove(&id);
+        if was_suspended {
+            return;
+        }
+        if let Some(step) = self.step.as_mut() {
+            step.departed.push((id, cost));
+        }
+    }
+
+    /// A UAV missed its deadline: out of the roster until it answers (the
+    /// robot sees it like a leave from the next step), so a hung UAV costs
+    /// one deadline, not one per step.
+    fn suspend(
+        &mut self,
+        id: u32,
+        late: Option<Pending<ObserveRequest, ObserveReply>>,
+    ) -> anyhow::Result<()> {
+        let Some(uav) = self.uavs.get_mut(&id) else {
+            return Ok(());
+        };
+        if uav.suspended {
+            return Ok(());
+        }
+        uav.suspended = true;
+        uav.late = late;
+        let (cost, pid) = (uav.cost, uav.pid);
+        self.depart(id, cost, false);
+        self.suspended.insert(id);
+        self.stats.suspensions += 1;
+        shared::log_line!(
+            "orchestrator: UAV {id} (pid {pid}) missed its deadline; suspended from the roster until it answers"
+        );
+        self.publish_roster(RosterChange::Suspended, id, 0.0, None)
+    }
+
+    /// Suspended UAVs whose late reply came are back in the roster.
+    fn resume_answered(&mut self) -> anyhow::Result<()> {
+        if self.suspended.is_empty() {
+            return Ok(());
+        }
+        let answered: Vec<u32> = self
+            .suspended
+            .iter()
+            .copied()
+            .filter(|id| {
+                self.uavs.get(id).is_some_and(|u| {
+                    u.late
+                        .as_ref()
+                        .is_some_and(|p| matches!(p.receive(), Ok(Some(_))))
+                })
+            })
+            .collect();
+        for id in answered {
+            self.suspended.remove(&id);
+            let Some(uav) = self.uavs.get_mut(&id) else {
+                continue;
+            };
+            uav.suspended = false;
+            uav.late = None;
+            uav.last_reply = Some(Instant::now());
+            let (cost, sensor, patrol) = (uav.cost, uav.sensor, uav.patrol);
+            self.stats.resumptions += 1;
+            self.progressed = true;
+            self.say(format_args!(
+                "orchestrator: UAV {id} answered again; back in the roster from the next step"
+            ));
+            self.publish_roster(RosterChange::Resumed, id, cost, Some((sensor, patrol)))?;
+        }
+        Ok(())
     }
 
     /// The orchestrator's budget check: the only authority.
@@ -1640,18 +1745,32 @@ impl<'a> Run<'a> {
         if step.requests.len() >= self.args.max_requests_per_step as usize {
             return Refusal::TooManyRequests;
         }
-        ipc::check_uavs(request, |id| self.cost_of(id), step.spent, self.budget)
+        ipc::check_uavs(
+            request,
+            |id| self.cost_this_step(id),
+            step.spent,
+            self.budget,
+        )
     }
 
     /// Gathers the readings of the outstanding request; replies once every
     /// UAV answered, died or missed the deadline.
     fn collect_readings(&mut self) -> anyhow::Result<()> {
+        self.resume_answered()?;
+        let late = self.gather_readings();
+        for (id, pending) in late {
+            self.suspend(id, pending)?;
+        }
+        self.reply_readings_if_complete()
+    }
+
+    /// Reads the UAVs' replies; returns the UAVs that missed the deadline
+    /// (with their pending request, whose reply would end a suspension).
+    fn gather_readings(&mut self) -> Vec<(u32, Option<Pending<ObserveRequest, ObserveReply>>)> {
         let now = Instant::now();
-        let Some(step) = self.step.as_mut() else {
-            return Ok(());
-        };
-        let Some(outstanding) = step.outstanding.as_mut() else {
-            return Ok(());
+        let mut late = Vec::new();
+        let Some(outstanding) = self.step.as_mut().and_then(|s| s.outstanding.as_mut()) else {
+            return late;
         };
         for asked in &mut outstanding.asked {
             if asked.reading.is_some() || asked.missing {
@@ -1684,9 +1803,21 @@ impl<'a> Run<'a> {
                     self.args.uav_deadline.as_secs_f64()
                 );
                 asked.missing = true;
-                asked.pending = None;
+                late.push((asked.uav_id, asked.pending.take()));
             }
         }
+        late
+    }
+
+    /// Replies `Readings` once every UAV asked answered, died or missed the
+    /// deadline.
+    fn reply_readings_if_complete(&mut self) -> anyhow::Result<()> {
+        let Some(step) = self.step.as_mut() else {
+            return Ok(());
+        };
+        let Some(outstanding) = step.outstanding.as_mut() else {
+            return Ok(());
+        };
         if outstanding
             .asked
             .iter()

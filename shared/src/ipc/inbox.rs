@@ -72,15 +72,34 @@ pub fn drain_with(
     Ok(total)
 }
 
+/// How a bounded wait ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Waited {
+    /// An attachment fired.
+    Woken,
+    /// The timeout (or [`RECHECK`]) passed with nothing fired.
+    TimedOut,
+    /// A signal interrupted the wait (EINTR; also after SIGSTOP and
+    /// SIGCONT): no wake-up was due, none was lost.
+    Interrupted,
+}
+
+impl Waited {
+    /// Whether an attachment fired.
+    pub fn woken(self) -> bool {
+        self == Waited::Woken
+    }
+}
+
 /// Blocks in `waitset` until an attachment fires, `timeout` passes or
 /// [`RECHECK`] passes, whichever is first, calling `on_fired` for every
-/// attachment that fired. Returns whether anything fired (`false`: the wait
-/// timed out or a signal interrupted it; the caller re-checks its sources).
+/// attachment that fired. Whatever it returns, the caller drains and
+/// re-checks its sources.
 pub fn wait_bounded(
     waitset: &RunWaitSet,
     timeout: Option<Duration>,
     mut on_fired: impl FnMut(WaitSetAttachmentId<super::Transport>),
-) -> Result<bool, IpcError> {
+) -> Result<Waited, IpcError> {
     let timeout = timeout.map_or(RECHECK, |t| t.min(RECHECK));
     let mut fired = false;
     let result = waitset.wait_and_process_once_with_timeout(
@@ -92,12 +111,13 @@ pub fn wait_bounded(
         timeout,
     );
     match result {
-        Ok(
-            WaitSetRunResult::AllEventsHandled
-            | WaitSetRunResult::Interrupt
-            | WaitSetRunResult::StopRequest
-            | WaitSetRunResult::TerminationRequest,
-        ) => Ok(fired),
+        _ if fired => Ok(Waited::Woken),
+        Ok(WaitSetRunResult::AllEventsHandled | WaitSetRunResult::StopRequest) => {
+            Ok(Waited::TimedOut)
+        }
+        Ok(WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest) => {
+            Ok(Waited::Interrupted)
+        }
         Err(e) => Err(IpcError::from_iox("waiting in the WaitSet", e)),
     }
 }
@@ -113,12 +133,12 @@ pub struct WakeStats {
 }
 
 impl WakeStats {
-    /// Records the end of one wait: whether anything `fired`, whether the
-    /// drain after it found `events`, and whether work was `ready`. A wait
-    /// that timed out with events pending or work ready lost its wake-up.
-    /// Returns whether this one was lost.
-    pub fn record(&mut self, fired: bool, events: u64, ready: bool) -> bool {
-        if fired {
+    /// Records the end of one wait: how it ended, whether the drain after it
+    /// found `events`, and whether work was `ready`. A wait that timed out
+    /// with events pending or work ready lost its wake-up. Returns whether
+    /// this one was lost.
+    pub fn record(&mut self, waited: Waited, events: u64, ready: bool) -> bool {
+        if waited != Waited::TimedOut {
             return false;
         }
         self.timeouts += 1;
@@ -137,10 +157,14 @@ mod tests {
     #[test]
     fn a_timed_out_wait_with_work_is_a_lost_wake_up() {
         let mut stats = WakeStats::default();
-        assert!(!stats.record(true, 3, true), "a wake-up that came");
-        assert!(!stats.record(false, 0, false), "an idle timeout");
-        assert!(stats.record(false, 1, false), "events pending");
-        assert!(stats.record(false, 0, true), "a request waiting");
+        assert!(!stats.record(Waited::Woken, 3, true), "a wake-up that came");
+        assert!(
+            !stats.record(Waited::Interrupted, 1, true),
+            "a signal (SIGSTOP/SIGCONT)"
+        );
+        assert!(!stats.record(Waited::TimedOut, 0, false), "an idle timeout");
+        assert!(stats.record(Waited::TimedOut, 1, false), "events pending");
+        assert!(stats.record(Waited::TimedOut, 0, true), "a request waiting");
         assert_eq!(
             stats,
             WakeStats {

@@ -739,6 +739,12 @@ wire_enum! {
         Left = 2,
         /// A UAV died (its process is gone).
         Died = 3,
+        /// A UAV missed its deadline: it is out of the roster until it
+        /// answers again (the entry has no sensor).
+        Suspended = 4,
+        /// A suspended UAV answered: back in the roster (the entry carries
+        /// its cost, sensor and patrol, as for a join).
+        Resumed = 5,
     }
 }
 
