@@ -269,6 +269,8 @@ fn serve_run(
         last_robot: None,
         stdout_closed: false,
         suspended: std::collections::BTreeSet::new(),
+        robot_pid: None,
+        robot_client: None,
     };
     let result = run.start_processes().and_then(|()| run.serve());
     let code = run.finish(result)?;
@@ -522,6 +524,12 @@ struct Run<'a> {
     stdout_closed: bool,
     /// The suspended UAVs (their late replies are looked for each loop).
     suspended: std::collections::BTreeSet<u32>,
+    /// The robot process this orchestrator started (its `Hello` must come
+    /// from that process).
+    robot_pid: Option<u32>,
+    /// The control-channel client of the run's robot, fixed by its accepted
+    /// `Hello`: requests from any other client are refused and counted.
+    robot_client: Option<iceoryx2::identifiers::UniqueClientId>,
 }
 
 /// How the event loop ended.
@@ -669,6 +677,7 @@ impl<'a> Run<'a> {
             cmd.arg("--phase-times").arg(path);
         }
         let pid = self.spawn(cmd, ROBOT_KEY)?;
+        self.robot_pid = Some(pid);
         if !self.hooks.quiet {
             shared::log_line!("orchestrator: started the robot (pid {pid})");
         }
@@ -728,6 +737,15 @@ impl<'a> Run<'a> {
                     .iter()
                     .any(|a| a.pending.as_ref().is_some_and(|p| p.has_response()))
             })
+    }
+
+    /// Counts (and logs, the first ten) a request from a process that is not
+    /// who it claims to be: refused, never charged, the run goes on.
+    fn rogue(&mut self, what: std::fmt::Arguments<'_>) {
+        self.stats.rogue_requests += 1;
+        if self.stats.rogue_requests <= 10 {
+            shared::log_line!("orchestrator: refused {what}");
+        }
     }
 
     /// Says that a lost wake-up was recovered: the first, then every tenfold.
@@ -1017,8 +1035,30 @@ impl<'a> Run<'a> {
             .map_err(|e| ipc::IpcError::from_iox("receiving an announcement", e))?
         {
             let announce = *active;
+            let from = ipc::sender_pid(&active);
             let (reply, departed) = match AnnounceKind::from_code(announce.kind) {
+                Ok(AnnounceKind::Join) if from != Some(announce.pid) => {
+                    self.rogue(format_args!(
+                        "a join of UAV {} claiming pid {} from process {from:?}",
+                        announce.uav_id, announce.pid
+                    ));
+                    let patrol = PatrolWire::fixed(0)?;
+                    (self.announce_reply(AnnounceStatus::NotYours, patrol), None)
+                }
                 Ok(AnnounceKind::Join) => (self.join(&announce)?, None),
+                Ok(AnnounceKind::Leave)
+                    if self
+                        .uavs
+                        .get(&announce.uav_id)
+                        .is_some_and(|u| Some(u.pid) != from) =>
+                {
+                    self.rogue(format_args!(
+                        "a leave of UAV {} from process {from:?}, which does not own it",
+                        announce.uav_id
+                    ));
+                    let patrol = PatrolWire::fixed(0)?;
+                    (self.announce_reply(AnnounceStatus::NotYours, patrol), None)
+                }
                 Ok(AnnounceKind::Leave) => self.leave(announce.uav_id)?,
                 Err(e) => {
                     shared::log_line!("orchestrator: ignoring an announcement: {e}");
@@ -1287,10 +1327,33 @@ impl<'a> Run<'a> {
             .map_err(|e| ipc::IpcError::from_iox("receiving a robot request", e))?
         {
             let request = *active;
+            let kind = RequestKind::from_code(request.kind);
+            // Only the run's robot acts in it: the client of the accepted
+            // Hello; before it, a Hello from the robot process we started
+            // (any process's first Hello with --no-robot).
+            let from = ipc::sender_pid(&active);
+            let genuine = match self.robot_client {
+                Some(client) => active.origin() == client,
+                None => {
+                    matches!(kind, Ok(RequestKind::Hello))
+                        && self.robot_pid.is_none_or(|pid| from == Some(pid))
+                }
+            };
+            if !genuine {
+                self.rogue(format_args!(
+                    "a control request (kind {}) from process {from:?}, which is not the run's robot",
+                    request.kind
+                ));
+                let mut reply = OrchestratorReply::new(ReplyKind::Refused);
+                reply.refusal = Refusal::NotTheRobot.code();
+                reply.episode = request.episode;
+                reply.step = request.step;
+                let _ = active.loan_uninit().map(|r| r.write_payload(reply).send());
+                continue;
+            }
             self.robot_lost
                 .update(u64::from(request.pid), request.lost_wakeups);
             self.progressed = true;
-            let kind = RequestKind::from_code(request.kind);
             self.last_robot = Some((
                 Instant::now(),
                 match kind {
@@ -1311,12 +1374,20 @@ impl<'a> Run<'a> {
                             "the robot's model differs from the orchestrator's: start both with the same --scenario"
                         );
                     }
-                    if !self.deaths.is_watched(ROBOT_KEY) && request.pid != 0 {
-                        // A robot started by hand (`--no-robot`).
+                    if self.welcome.is_some() || self.robot_ready {
+                        self.refuse_robot(active, &request, Refusal::OutOfOrder)?;
+                        continue;
+                    }
+                    if !self.deaths.is_watched(ROBOT_KEY)
+                        && let Some(pid) = from
+                    {
+                        // A robot started by hand (`--no-robot`): its own
+                        // process, as iceoryx2 knows it, not a claimed pid.
                         self.deaths
-                            .watch(ROBOT_KEY, request.pid)
+                            .watch(ROBOT_KEY, pid)
                             .context("watching the robot process")?;
                     }
+                    self.robot_client = Some(active.origin());
                     self.connect_robot_to_roster()?;
                     self.welcome = Some(active);
                     self.send_welcome_if_ready()?;

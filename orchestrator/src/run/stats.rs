@@ -21,6 +21,7 @@ pub struct Refusals {
     pub out_of_order: u64,
     pub model_mismatch: u64,
     pub bad_action: u64,
+    pub not_the_robot: u64,
 }
 
 impl Refusals {
@@ -37,6 +38,7 @@ impl Refusals {
             Refusal::OutOfOrder => &mut self.out_of_order,
             Refusal::ModelMismatch => &mut self.model_mismatch,
             Refusal::BadAction => &mut self.bad_action,
+            Refusal::NotTheRobot => &mut self.not_the_robot,
         };
         *slot += 1;
     }

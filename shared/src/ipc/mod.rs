@@ -317,6 +317,9 @@ wire_enum! {
         ModelMismatch = 8,
         /// An action index outside the model.
         BadAction = 9,
+        /// The request did not come from the run's robot (another client of
+        /// the control channel, or a second robot): refused, never charged.
+        NotTheRobot = 10,
     }
 }
 
@@ -334,8 +337,20 @@ impl Refusal {
             Refusal::OutOfOrder => "request out of order",
             Refusal::ModelMismatch => "the robot's model differs from the orchestrator's",
             Refusal::BadAction => "the action is not one of the model's",
+            Refusal::NotTheRobot => "the request did not come from the run's robot",
         }
     }
+}
+
+/// The process id of the node that sent a request (iceoryx2 node ids carry
+/// their creator's pid): what the orchestrator checks a claimed identity
+/// against. `None` if iceoryx2 cannot tell.
+pub fn sender_pid<Req: core::fmt::Debug + ZeroCopySend, Resp: core::fmt::Debug + ZeroCopySend>(
+    active: &Active<Req, Resp>,
+) -> Option<u32> {
+    use iceoryx2::service::header::payload_header::PayloadHeader;
+    let pid = active.header().node_id().pid::<Transport>().ok()?;
+    u32::try_from(pid.value()).ok()
 }
 
 /// The cost of asking `ids`, summed in increasing UAV id (the one order of
@@ -708,6 +723,10 @@ wire_enum! {
         BadSensor = 5,
         /// The orchestrator could not open the UAV's services.
         Unreachable = 6,
+        /// The announcement did not come from the process it names (a join
+        /// whose `pid` is not the sender's, a leave for a UAV another
+        /// process owns).
+        NotYours = 7,
     }
 }
 
