@@ -1477,3 +1477,33 @@ fn a_second_robot_cannot_end_a_live_run() {
     let (status, _) = run.wait();
     assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
 }
+
+/// The socket inodes process `pid` holds.
+fn socket_inodes(pid: u32) -> std::collections::BTreeSet<String> {
+    std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .map(|dir| {
+            dir.flatten()
+                .filter_map(|e| std::fs::read_link(e.path()).ok())
+                .map(|l| l.to_string_lossy().into_owned())
+                .filter(|l| l.starts_with("socket:"))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+// Children get only the descriptors they need: no robot or UAV process holds
+// one of the orchestrator's sockets (its inbox's among them).
+#[test]
+fn children_inherit_none_of_the_orchestrators_sockets() {
+    let ns = namespace();
+    let (mut run, pids) = endless_run(&ns);
+    let own = socket_inodes(run.pid());
+    assert!(!own.is_empty(), "the orchestrator holds no socket?");
+    for pid in pids {
+        let shared: Vec<_> = socket_inodes(pid).intersection(&own).cloned().collect();
+        assert!(shared.is_empty(), "process {pid} inherited {shared:?}");
+    }
+    run.signal(libc::SIGINT);
+    let (status, _) = run.wait();
+    assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
+}

@@ -299,19 +299,34 @@ impl DeathWatch {
 }
 
 /// Makes the calling process receive SIGTERM when its parent thread dies
-/// (`PR_SET_PDEATHSIG`), and exit at once if the parent is already gone.
-/// Call it in a child between fork and exec (`CommandExt::pre_exec`), with
+/// (`PR_SET_PDEATHSIG`), and exit at once if the parent is already gone;
+/// and keeps the parent's descriptors out of the child: every descriptor
+/// above stderr is marked close-on-exec (iceoryx2 opens some without it, so
+/// every robot and UAV used to hold the orchestrator's inbox socket). Call
+/// it in a child between fork and exec (`CommandExt::pre_exec`), with
 /// `parent` the pid of the spawning process.
 ///
 /// # Safety
 /// Must only be called where `pre_exec` closures may run: it calls only
-/// async-signal-safe functions (`prctl`, `getppid`, `_exit`).
+/// async-signal-safe functions (`prctl`, `close_range`, `getppid`, `_exit`).
 pub unsafe fn die_with_parent(parent: u32) -> io::Result<()> {
     // SAFETY: prctl with PR_SET_PDEATHSIG and a signal number.
     let rc = unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) };
     if rc != 0 {
         return Err(io::Error::last_os_error());
     }
+    // Close-on-exec rather than closed: the standard library's own pipe
+    // that reports a failed exec must stay open until the exec. A kernel
+    // without close_range (before 5.11) leaves the descriptors inherited.
+    // SAFETY: close_range takes two descriptor numbers and flags.
+    unsafe {
+        libc::syscall(
+            libc::SYS_close_range,
+            3u32,
+            u32::MAX,
+            libc::CLOSE_RANGE_CLOEXEC,
+        )
+    };
     // SAFETY: getppid and _exit are async-signal-safe.
     if unsafe { libc::getppid() } as u32 != parent {
         unsafe { libc::_exit(1) };
