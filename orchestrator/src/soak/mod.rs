@@ -458,13 +458,16 @@ impl<'a> Soak<'a> {
             "orchestrator: soak: the run is stepping; chaos begins (seed {})",
             self.cfg.seed
         );
+        // A sample at the start of every phase.
         self.phase = Phase::WarmUp;
+        self.next_sample = Instant::now();
         self.chaos_loop(shutdown, 0.1)?;
         if self.must_stop(shutdown) {
             return Ok(());
         }
         self.settle(shutdown, Phase::Baseline)?;
         self.phase = Phase::Chaos;
+        self.next_sample = Instant::now();
         self.chaos_loop(shutdown, 1.0)?;
         self.stopped_at = Some(Instant::now());
         if self.must_stop(shutdown) {
@@ -521,6 +524,7 @@ impl<'a> Soak<'a> {
     /// it for [`SETTLE_TIME`] and takes the `phase` sample.
     fn settle(&mut self, shutdown: &ShutdownSignal, phase: Phase) -> anyhow::Result<()> {
         self.phase = Phase::Settle;
+        self.next_sample = Instant::now();
         let limit = Instant::now() + SETTLE_LIMIT;
         loop {
             self.swarm.restore()?;
