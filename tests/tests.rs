@@ -1039,7 +1039,8 @@ fn a_short_soak_survives_kills_and_stops_and_every_check_holds() {
     let chaos = &report["chaos"];
     assert!(n(&chaos["kills"]) >= 1, "{chaos}");
     assert!(n(&chaos["stops"]) >= 1, "{chaos}");
-    assert_eq!(n(&chaos["stops"]), n(&chaos["continues"]), "{chaos}");
+    // A stopped UAV that is then killed gets no SIGCONT.
+    assert!(n(&chaos["continues"]) <= n(&chaos["stops"]), "{chaos}");
     assert!(
         n(&chaos["attaches"]) + n(&chaos["reattaches"]) >= 1,
         "{chaos}"
