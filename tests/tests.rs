@@ -1508,3 +1508,77 @@ fn children_inherit_none_of_the_orchestrators_sockets() {
     let (status, _) = run.wait();
     assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
 }
+
+// A robot started where no run is says so (exit 2) and leaves nothing in
+// /dev/shm (it used to leave the namespace's node counter file).
+#[test]
+fn a_robot_without_an_orchestrator_leaves_nothing_behind() {
+    let ns = namespace();
+    let mut robot = Proc::start("robot", &["--namespace", &ns], None);
+    let (status, _) = robot.wait();
+    assert_eq!(status.code(), Some(2), "{}", robot.stderr.join("\n"));
+    assert!(
+        robot
+            .stderr
+            .iter()
+            .any(|l| l.contains("no orchestrator is running")),
+        "{}",
+        robot.stderr.join("\n")
+    );
+    let left = shm_files(&ns);
+    // Whatever the outcome, leave nothing for the next test.
+    shared::ipc::remove_run_leftovers(&shared::ipc::Namespace::new(&ns).unwrap());
+    assert!(left.is_empty(), "left {left:?}");
+}
+
+// `orchestrator run | head -1`: the reader goes away after one line; the run
+// ends cleanly (exit 0, no panic), every process stops and nothing is left.
+#[test]
+fn a_closed_stdout_ends_the_run_cleanly() {
+    use std::io::BufRead;
+    use std::os::unix::process::CommandExt;
+    let ns = namespace();
+    let mut child = std::process::Command::new(util::bin_dir().join("orchestrator"))
+        .args(["run", "--namespace", &ns, "--episodes", "50"])
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    // Ends the process group and cleans up if an assertion fails first.
+    struct Group(u32, String);
+    impl Drop for Group {
+        fn drop(&mut self) {
+            // SAFETY: kill of the child's own process group.
+            unsafe { libc::kill(-(self.0 as i32), libc::SIGKILL) };
+            shared::ipc::remove_run_leftovers(&shared::ipc::Namespace::new(&self.1).unwrap());
+        }
+    }
+    let _group = Group(child.id(), ns.clone());
+    let stderr = child.stderr.take().unwrap();
+    let errors = std::thread::spawn(move || {
+        std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+            .collect::<Vec<_>>()
+    });
+    let mut stdout = std::io::BufReader::new(child.stdout.take().unwrap());
+    let mut first = String::new();
+    stdout.read_line(&mut first).unwrap();
+    assert!(first.starts_with("run "), "{first}");
+    drop(stdout);
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(std::time::Instant::now() < deadline, "the run went on");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let errors = errors.join().unwrap().join("\n");
+    assert_eq!(status.code(), Some(0), "{errors}");
+    assert!(!errors.contains("panicked"), "{errors}");
+    assert!(errors.contains("standard output was closed"), "{errors}");
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}

@@ -227,6 +227,20 @@ struct Ports {
 impl Ports {
     fn open(namespace: &Namespace) -> anyhow::Result<Ports> {
         let config = ipc::config(namespace, ipc::Role::Peer)?;
+        // Look before creating a node: a node leaves the namespace's node
+        // counter file in /dev/shm, which a robot without a run must not.
+        let control_name = ipc::service_name(ipc::CONTROL)?;
+        let exists = <ipc::Transport as iceoryx2::prelude::Service>::does_exist(
+            &control_name,
+            &config,
+            iceoryx2::prelude::MessagingPattern::RequestResponse,
+        )
+        .map_err(|e| ipc::IpcError::from_iox("looking for the control service", e))?;
+        if !exists {
+            bail!(
+                "no orchestrator is running in namespace {namespace}: start one with `orchestrator run --namespace {namespace}`"
+            );
+        }
         let node = ipc::node(&config, "robot")?;
         let capacity = Capacity::new(1)?;
         let control = ipc::control_service(&node, capacity, Open::Existing).map_err(|e| {

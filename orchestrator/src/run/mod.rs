@@ -175,7 +175,9 @@ fn serve_run(
         }
     })?;
     if !hooks.quiet {
-        println!(
+        // A closed stdout is noticed at the first episode line (`out_line`).
+        let _ = writeln!(
+            std::io::stdout(),
             "run {namespace}: seed {}, policy {}, budget {budget}, {} UAV(s) in the scenario, {}",
             args.experiment.seed,
             args.experiment.policy,
