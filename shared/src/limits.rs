@@ -20,3 +20,96 @@ pub const MAX_UAVS_PER_REQUEST: usize = 16;
 pub const MAX_FOV: usize = 15;
 /// Longest episode horizon, in steps.
 pub const MAX_HORIZON: usize = 100_000;
+
+/// Largest joint-readings table of one selection, in entries (`f64`s):
+/// `|S| × Π_{j ∈ A ∪ {k}} |classes(j)|` for every set `A ∪ {k}` a selection
+/// evaluates (`|S|` the cells, `|classes(j)|` a UAV's reading classes, at
+/// most `fov² + 1`). 2^26 entries are 512 MiB of `f64`: on the paper's map
+/// (64 cells, UAVs of 10 classes) sets of up to 6 UAVs. Greedy and lazy
+/// greedy stop growing a set before it would pass the cap; optimal selection
+/// refuses such a set ([`crate::select::SelectError::TooManyReadings`]).
+/// [`crate::scenario::Scenario::validate`] (and
+/// [`crate::scenario::Scenario::check_selection`] for a policy and a budget
+/// given on a command line) rejects a budget that affords such a set, so
+/// that a valid run never reaches the cap.
+pub const MAX_JOINT_ENTRIES: usize = 1 << 26;
+/// Largest per-step budget.
+pub const MAX_BUDGET: f64 = 1e6;
+/// Smallest cost of a UAV (far above the budget's absolute tolerance of
+/// `1e-9`, so that a cost always counts).
+pub const MIN_COST: f64 = 1e-6;
+/// Largest cost of a UAV.
+pub const MAX_COST: f64 = 1e6;
+/// Largest cost exponent `β` of the generalized greedy (with costs in
+/// `[MIN_COST, MAX_COST]`, `c^β` stays within `[1e-60, 1e60]`).
+pub const MAX_BETA: f64 = 10.0;
+/// Most PBVI backup iterations.
+pub const MAX_PBVI_ITERATIONS: usize = 10_000;
+/// Smallest PBVI stopping threshold `ε` (the relative L1 change of the
+/// values; below about `1e-15` it is rounding noise and never reached).
+pub const MIN_PBVI_EPSILON: f64 = 1e-12;
+/// Most planning work: `max_iterations × points² × cells`, a measure of
+/// what PBVI may do (each iteration backs up every belief point against up
+/// to one alpha vector per point, each over the cells). The paper's
+/// planning (64 one-hot points, 100 iterations) is 2.6e7 (well under a
+/// second); 500 uniform points on the paper's map for 100 iterations,
+/// 1.6e9, take about 260 s on a 2-core VM when they never converge. The cap
+/// bounds a plan to well under an hour.
+pub const MAX_PLANNING_WORK: f64 = 1e10;
+/// Largest scenario file, in bytes (checked before it is parsed).
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+/// Longest ring name, in bytes (what a UAV's announcement carries).
+pub const MAX_RING_NAME: usize = 32;
+/// Most characters of a user's value that an error message repeats
+/// ([`echo`]).
+pub const MAX_ECHO: usize = 64;
+
+/// `value` for an error message: as it is if it has at most [`MAX_ECHO`]
+/// characters, else its first [`MAX_ECHO`] characters, an ellipsis and its
+/// length in bytes, so that a huge input never makes a huge message.
+pub fn echo(value: &str) -> String {
+    match value.char_indices().nth(MAX_ECHO) {
+        None => value.to_owned(),
+        Some((end, _)) => format!("{}... ({} bytes)", &value[..end], value.len()),
+    }
+}
+
+/// A number for an error message: as Rust prints it (`2.5`, `1000000`,
+/// `NaN`, `inf`) when that is short, else in scientific notation (`1e-300`,
+/// `1e308`), never hundreds of digits.
+pub fn echo_number(x: f64) -> String {
+    let plain = x.to_string();
+    if plain.len() <= 20 {
+        plain
+    } else {
+        format!("{x:e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn echo_number_is_short() {
+        assert_eq!(echo_number(2.5), "2.5");
+        assert_eq!(echo_number(1e6), "1000000");
+        assert_eq!(echo_number(1e-300), "1e-300");
+        assert_eq!(echo_number(1e308), "1e308");
+        assert_eq!(echo_number(f64::NAN), "NaN");
+        assert_eq!(echo_number(f64::NEG_INFINITY), "-inf");
+    }
+
+    #[test]
+    fn echo_truncates_long_values_only() {
+        assert_eq!(echo("outer"), "outer");
+        let exact = "x".repeat(MAX_ECHO);
+        assert_eq!(echo(&exact), exact);
+        let long = "é".repeat(50_000_000 / 2);
+        let shown = echo(&long);
+        assert_eq!(
+            shown,
+            format!("{}... (50000000 bytes)", "é".repeat(MAX_ECHO))
+        );
+    }
+}

@@ -1405,6 +1405,11 @@ impl JointReadings {
         self.len == 0
     }
 
+    /// `|S|`, the number of states of the belief.
+    pub(crate) fn n_states(&self) -> usize {
+        self.n_states
+    }
+
     /// The number of joint reading classes of `A` with nonzero probability.
     pub fn n_classes(&self) -> usize {
         self.mult.len()

@@ -18,7 +18,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::limits;
+use crate::limits::{self, echo, echo_number};
+use crate::select::{self, SelectionPolicy};
 
 /// Most belief points that [`PlanningBeliefs::Uniform`] may ask PBVI for.
 pub const MAX_PLANNING_BELIEFS: usize = 100_000;
@@ -41,6 +42,17 @@ pub enum ScenarioError {
     /// wrong type, missing key). The message carries toml's line and column.
     #[error("{0}")]
     Parse(String),
+    /// The file (or text) is larger than [`limits::MAX_SCENARIO_BYTES`].
+    #[error(
+        "{what} has {size} bytes, more than the limit of {} bytes (limits::MAX_SCENARIO_BYTES)",
+        limits::MAX_SCENARIO_BYTES
+    )]
+    TooLarge {
+        /// What was too large.
+        what: String,
+        /// Its size in bytes (at least).
+        size: u64,
+    },
     /// A value is outside what the schema allows.
     #[error("{field}: {message}")]
     Invalid {
@@ -484,20 +496,54 @@ impl Scenario {
         }
     }
 
-    /// Parses and validates a scenario from TOML text.
+    /// Parses and validates a scenario from TOML text of at most
+    /// [`limits::MAX_SCENARIO_BYTES`].
     pub fn from_toml_str(text: &str) -> Result<Scenario, ScenarioError> {
+        if text.len() as u64 > limits::MAX_SCENARIO_BYTES {
+            return Err(ScenarioError::TooLarge {
+                what: "the scenario text".to_owned(),
+                size: text.len() as u64,
+            });
+        }
         let scenario: Scenario =
-            toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+            toml::from_str(text).map_err(|e| ScenarioError::Parse(short_lines(&e.to_string())))?;
         scenario.validate()?;
         Ok(scenario)
     }
 
-    /// Reads, parses and validates a scenario file.
+    /// Reads, parses and validates a scenario file of at most
+    /// [`limits::MAX_SCENARIO_BYTES`] (checked before it is read in full).
     pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
+        use std::io::Read;
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        let io = |source| ScenarioError::Io {
             path: path.display().to_string(),
             source,
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let too_large = |size| ScenarioError::TooLarge {
+            what: format!("scenario file {}", path.display()),
+            size,
+        };
+        if let Ok(meta) = file.metadata()
+            && meta.len() > limits::MAX_SCENARIO_BYTES
+        {
+            return Err(too_large(meta.len()));
+        }
+        // Also bounded for files whose size the metadata does not tell
+        // (pipes, /proc).
+        let mut bytes = Vec::new();
+        file.take(limits::MAX_SCENARIO_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        if bytes.len() as u64 > limits::MAX_SCENARIO_BYTES {
+            return Err(too_large(bytes.len() as u64));
+        }
+        let text = String::from_utf8(bytes).map_err(|e| {
+            io(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                e.utf8_error(),
+            ))
         })?;
         Scenario::from_toml_str(&text)
     }
@@ -529,8 +575,8 @@ impl Scenario {
     /// Checks every value against the schema. The error names the first bad
     /// field (as a path into the file) and says what is allowed.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        check_non_negative("budget", self.budget)?;
-        check_non_negative("beta", self.beta)?;
+        check_budget("budget", self.budget)?;
+        check_range("beta", self.beta, 0.0, limits::MAX_BETA)?;
         if self.horizon == 0 || self.horizon > limits::MAX_HORIZON {
             return Err(ScenarioError::invalid(
                 "horizon",
@@ -574,7 +620,83 @@ impl Scenario {
         validate_uav_sensor("uav_sensor", &self.uav_sensor, &grid)?;
         self.validate_planning()?;
         self.validate_rings(&grid)?;
-        self.validate_uavs(&grid)
+        self.validate_uavs(&grid)?;
+        // The worst case of every policy that grows its set with the budget.
+        self.check_selection(&SelectionPolicy::Greedy { beta: self.beta }, self.budget)
+            .map_err(|message| ScenarioError::invalid("budget", message))
+    }
+
+    /// Checks that `policy` with `budget` (the scenario's, or one given on a
+    /// command line) stays within the selection cap
+    /// [`limits::MAX_JOINT_ENTRIES`] on this scenario's UAVs: the largest set
+    /// the budget affords (the cheapest UAVs first; at most `k` for
+    /// random-k, none for `none`), with the UAVs of the most reading classes
+    /// (at most `fov² + 1`), must need a joint table of at most the cap.
+    /// `optimal` also needs at most
+    /// [`crate::select::MAX_OPTIMAL_CANDIDATES`] UAVs. The error says why,
+    /// with the budget, the cap and the largest budget that fits; `budget`
+    /// itself must be in `0..=limits::MAX_BUDGET`.
+    pub fn check_selection(&self, policy: &SelectionPolicy, budget: f64) -> Result<(), String> {
+        check_budget("budget", budget).map_err(|e| match e {
+            ScenarioError::Invalid { message, .. } => message,
+            other => other.to_string(),
+        })?;
+        if matches!(policy, SelectionPolicy::Optimal)
+            && self.uavs.len() > select::MAX_OPTIMAL_CANDIDATES
+        {
+            return Err(format!(
+                "policy optimal enumerates every subset of the UAVs: the scenario has {} UAVs, at most {} allowed (select::MAX_OPTIMAL_CANDIDATES)",
+                self.uavs.len(),
+                select::MAX_OPTIMAL_CANDIDATES
+            ));
+        }
+        let mut costs: Vec<f64> = self.uavs.iter().map(|u| u.cost).collect();
+        costs.sort_by(f64::total_cmp);
+        // `cumulative[k]`: the cost of the `k` cheapest UAVs.
+        let mut cumulative = vec![0.0];
+        for &c in &costs {
+            cumulative.push(cumulative[cumulative.len() - 1] + c);
+        }
+        let affordable = cumulative[1..]
+            .iter()
+            .take_while(|&&total| select::fits(total, budget))
+            .count();
+        let most = match *policy {
+            SelectionPolicy::None => 0,
+            SelectionPolicy::Random { k } => k.min(affordable),
+            _ => affordable,
+        };
+        let n = self.map.n_cells().max(1);
+        let mut classes: Vec<usize> = self
+            .uavs
+            .iter()
+            .map(|u| class_bound(u.sensor(self).fov, n))
+            .collect();
+        classes.sort_unstable_by(|a, b| b.cmp(a));
+        // `entries[k]`: the largest table of `k` UAVs, `|S| × Π classes`.
+        let table = |k: usize| {
+            classes[..k]
+                .iter()
+                .fold(n as f64, |product, &c| product * c as f64)
+        };
+        let cap = limits::MAX_JOINT_ENTRIES as f64;
+        if table(most) <= cap {
+            return Ok(());
+        }
+        let fit = (0..most).take_while(|&k| table(k + 1) <= cap).count();
+        let who = match *policy {
+            SelectionPolicy::Random { k } if k < affordable => format!("{policy} asks"),
+            _ => format!("budget {} affords", echo_number(budget)),
+        };
+        Err(format!(
+            "{} is too large for the selection cap: {who} up to {most} UAVs at once, whose joint readings need a table of up to {} entries ({n} cells x {} reading classes), more than the cap of {} (limits::MAX_JOINT_ENTRIES); at most {fit} UAVs fit the cap, so the budget must be below {} (what the {} cheapest UAVs cost)",
+            echo_number(budget),
+            short_number(table(most)),
+            short_number(table(most) / n as f64),
+            limits::MAX_JOINT_ENTRIES,
+            echo_number(cumulative[fit + 1]),
+            fit + 1,
+        ))
     }
 
     fn validate_map(&self) -> Result<GridShape, ScenarioError> {
@@ -630,19 +752,54 @@ impl Scenario {
 
     fn validate_planning(&self) -> Result<(), ScenarioError> {
         let planning = &self.planning;
-        check_non_negative("planning.epsilon", planning.epsilon)?;
-        if planning.max_iterations == 0 {
+        // PBVI needs `ε > 0` (it compares a relative change with it); below
+        // about 1e-15 the change is rounding noise and never reached.
+        if !(planning.epsilon.is_finite() && planning.epsilon >= limits::MIN_PBVI_EPSILON) {
             return Err(ScenarioError::invalid(
-                "planning.max_iterations",
-                "0 must be >= 1",
+                "planning.epsilon",
+                format!(
+                    "{} must be >= {:e} (and finite)",
+                    echo_number(planning.epsilon),
+                    limits::MIN_PBVI_EPSILON
+                ),
             ));
         }
-        if let PlanningBeliefs::Uniform { count, .. } = planning.beliefs
-            && (count == 0 || count > MAX_PLANNING_BELIEFS)
-        {
+        if planning.max_iterations == 0 || planning.max_iterations > limits::MAX_PBVI_ITERATIONS {
             return Err(ScenarioError::invalid(
-                "planning.beliefs.uniform.count",
-                format!("{count} must be in 1..={MAX_PLANNING_BELIEFS}"),
+                "planning.max_iterations",
+                format!(
+                    "{} must be in 1..={}",
+                    planning.max_iterations,
+                    limits::MAX_PBVI_ITERATIONS
+                ),
+            ));
+        }
+        let points = match planning.beliefs {
+            PlanningBeliefs::OneHot => self.map.n_cells(),
+            PlanningBeliefs::Uniform { count, .. } => {
+                if count == 0 || count > MAX_PLANNING_BELIEFS {
+                    return Err(ScenarioError::invalid(
+                        "planning.beliefs.uniform.count",
+                        format!("{count} must be in 1..={MAX_PLANNING_BELIEFS}"),
+                    ));
+                }
+                count
+            }
+        };
+        let work = planning.max_iterations as f64
+            * points as f64
+            * points as f64
+            * self.map.n_cells() as f64;
+        if work > limits::MAX_PLANNING_WORK {
+            return Err(ScenarioError::invalid(
+                "planning",
+                format!(
+                    "max_iterations {} x {points} belief points^2 x {} cells = {} is more planning work than the cap of {} (limits::MAX_PLANNING_WORK): use fewer iterations or belief points",
+                    planning.max_iterations,
+                    self.map.n_cells(),
+                    short_number(work),
+                    short_number(limits::MAX_PLANNING_WORK)
+                ),
             ));
         }
         Ok(())
@@ -661,13 +818,24 @@ impl Scenario {
         }
         let mut names = HashMap::new();
         for (i, ring) in self.rings.iter().enumerate() {
-            let field = format!("rings[{i}] ({:?})", ring.name);
             if ring.name.is_empty() {
                 return Err(ScenarioError::invalid(
                     format!("rings[{i}].name"),
                     "a ring needs a non-empty name",
                 ));
             }
+            if ring.name.len() > limits::MAX_RING_NAME {
+                return Err(ScenarioError::invalid(
+                    format!("rings[{i}].name"),
+                    format!(
+                        "a ring name has at most {} bytes (limits::MAX_RING_NAME), {:?} has {}",
+                        limits::MAX_RING_NAME,
+                        echo(&ring.name),
+                        ring.name.len()
+                    ),
+                ));
+            }
+            let field = format!("rings[{i}] ({:?})", ring.name);
             if let Some(first) = names.insert(ring.name.as_str(), i) {
                 return Err(ScenarioError::invalid(
                     format!("rings[{i}].name"),
@@ -734,15 +902,11 @@ impl Scenario {
                     format!("id {} is used twice (also uavs[{first}])", uav.id),
                 ));
             }
-            if !(uav.cost.is_finite() && uav.cost > 0.0) {
-                return Err(ScenarioError::invalid(
-                    format!("uavs[{i}].cost"),
-                    format!("{} must be > 0 (and finite)", uav.cost),
-                ));
-            }
+            check_cost(&format!("uavs[{i}].cost"), uav.cost)?;
             match &uav.patrol {
                 Patrol::Ring { ring, .. } => {
                     if !self.rings.iter().any(|r| &r.name == ring) {
+                        // (Valid rings have short names.)
                         let known: Vec<String> =
                             self.rings.iter().map(|r| format!("{:?}", r.name)).collect();
                         let known = if known.is_empty() {
@@ -752,7 +916,7 @@ impl Scenario {
                         };
                         return Err(ScenarioError::invalid(
                             format!("uavs[{i}].ring"),
-                            format!("no ring is named {ring:?}; {known}"),
+                            format!("no ring is named {:?}; {known}", echo(ring)),
                         ));
                     }
                 }
@@ -873,14 +1037,68 @@ impl GridShape {
     }
 }
 
-fn check_non_negative(field: &str, value: f64) -> Result<(), ScenarioError> {
-    if value.is_finite() && value >= 0.0 {
+/// `value` in `[lo, hi]` (so not NaN).
+fn check_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+    if (lo..=hi).contains(&value) {
         Ok(())
     } else {
         Err(ScenarioError::invalid(
             field,
-            format!("{value} must be >= 0 (and finite)"),
+            format!("{} must be in [{lo}, {hi}]", echo_number(value)),
         ))
+    }
+}
+
+/// A budget: in `[0, limits::MAX_BUDGET]`.
+pub fn check_budget(field: &str, budget: f64) -> Result<(), ScenarioError> {
+    check_range(field, budget, 0.0, limits::MAX_BUDGET)
+}
+
+/// A UAV's cost: in `[limits::MIN_COST, limits::MAX_COST]`.
+pub fn check_cost(field: &str, cost: f64) -> Result<(), ScenarioError> {
+    if (limits::MIN_COST..=limits::MAX_COST).contains(&cost) {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(
+            field,
+            format!(
+                "{} must be in [{:e}, {:e}]",
+                echo_number(cost),
+                limits::MIN_COST,
+                limits::MAX_COST
+            ),
+        ))
+    }
+}
+
+/// At most `fov² + 1` reading classes (one per in-view cell, one for all the
+/// cells out of view), and at most one per cell.
+fn class_bound(fov: usize, n_cells: usize) -> usize {
+    fov.saturating_mul(fov)
+        .saturating_add(1)
+        .min(n_cells)
+        .max(1)
+}
+
+/// `message` with every line cut to at most 160 characters (toml's errors
+/// quote the offending line, which may be megabytes long).
+fn short_lines(message: &str) -> String {
+    let lines: Vec<String> = message
+        .lines()
+        .map(|line| match line.char_indices().nth(160) {
+            None => line.to_owned(),
+            Some((end, _)) => format!("{}... ({} bytes)", &line[..end], line.len()),
+        })
+        .collect();
+    lines.join("\n")
+}
+
+/// `x` as an integer below 1e9, else in scientific notation (`6.4e8`).
+fn short_number(x: f64) -> String {
+    if x < 1e9 {
+        format!("{x:.0}")
+    } else {
+        format!("{x:.3e}")
     }
 }
 
@@ -1105,12 +1323,9 @@ mod tests {
     fn scalar_ranges() {
         assert_eq!(
             invalid(|s| s.budget = -1.0),
-            "budget: -1 must be >= 0 (and finite)"
+            "budget: -1 must be in [0, 1000000]"
         );
-        assert_eq!(
-            invalid(|s| s.beta = -0.5),
-            "beta: -0.5 must be >= 0 (and finite)"
-        );
+        assert_eq!(invalid(|s| s.beta = -0.5), "beta: -0.5 must be in [0, 10]");
         assert_eq!(invalid(|s| s.gamma = 1.0), "gamma: 1 must be in [0, 1)");
         assert_eq!(invalid(|s| s.gamma = -0.1), "gamma: -0.1 must be in [0, 1)");
         assert_eq!(
@@ -1131,15 +1346,183 @@ mod tests {
         );
         assert_eq!(
             invalid(|s| s.planning.max_iterations = 0),
-            "planning.max_iterations: 0 must be >= 1"
+            "planning.max_iterations: 0 must be in 1..=10000"
         );
         assert_eq!(
             invalid(|s| s.planning.epsilon = -1e-3),
-            "planning.epsilon: -0.001 must be >= 0 (and finite)"
+            "planning.epsilon: -0.001 must be >= 1e-12 (and finite)"
         );
         assert_eq!(
             invalid(|s| s.planning.beliefs = PlanningBeliefs::Uniform { count: 0, seed: 1 }),
             "planning.beliefs.uniform.count: 0 must be in 1..=100000"
+        );
+    }
+
+    #[test]
+    fn absurd_numbers_are_rejected_with_the_allowed_range() {
+        for (cost, shown) in [
+            (1e-300, "1e-300"),
+            (1e308, "1e308"),
+            (f64::INFINITY, "inf"),
+            (f64::NAN, "NaN"),
+        ] {
+            let e = invalid(|s| s.uavs[3].cost = cost);
+            assert!(
+                e.starts_with(&format!("uavs[3].cost: {shown}"))
+                    && e.ends_with("must be in [1e-6, 1e6]"),
+                "{e}"
+            );
+        }
+        for budget in [1e308, f64::INFINITY, f64::NAN] {
+            let e = invalid(|s| s.budget = budget);
+            assert!(
+                e.starts_with("budget: ") && e.ends_with("must be in [0, 1000000]"),
+                "{e}"
+            );
+        }
+        assert_eq!(
+            invalid(|s| s.beta = 1e308),
+            "beta: 1e308 must be in [0, 10]"
+        );
+        assert!(invalid(|s| s.beta = 11.0).ends_with("11 must be in [0, 10]"));
+        // ε = 0 never stops PBVI early and PBVI itself refuses it: rejected
+        // here too, as `run` would.
+        assert_eq!(
+            invalid(|s| s.planning.epsilon = 0.0),
+            "planning.epsilon: 0 must be >= 1e-12 (and finite)"
+        );
+        assert_eq!(
+            invalid(|s| s.planning.epsilon = 1e-300),
+            "planning.epsilon: 1e-300 must be >= 1e-12 (and finite)"
+        );
+        assert_eq!(
+            invalid(|s| s.planning.max_iterations = 4_000_000_000),
+            "planning.max_iterations: 4000000000 must be in 1..=10000"
+        );
+        // Within every range, but too much work together.
+        let e = invalid(|s| {
+            s.planning.beliefs = PlanningBeliefs::Uniform {
+                count: 100_000,
+                seed: 1,
+            }
+        });
+        assert!(
+            e.starts_with("planning: max_iterations 100 x 100000 belief points^2 x 64 cells = 6.400e13 is more planning work than the cap of 1.000e10"),
+            "{e}"
+        );
+        // The paper's planning and its text's 500 points are well within.
+        let mut s = Scenario::paper();
+        s.planning.beliefs = PlanningBeliefs::Uniform {
+            count: 500,
+            seed: 7,
+        };
+        s.validate().unwrap();
+    }
+
+    #[test]
+    fn long_inputs_are_not_echoed_in_full() {
+        let long = "r".repeat(5 << 20);
+        let e = invalid(|s| s.rings[0].name = long.clone());
+        assert!(e.len() < 300, "{} bytes", e.len());
+        assert!(
+            e.starts_with(
+                "rings[0].name: a ring name has at most 32 bytes (limits::MAX_RING_NAME)"
+            ) && e.ends_with(&format!("... ({} bytes)\" has {}", long.len(), long.len())),
+            "{e}"
+        );
+        let e = invalid(|s| {
+            s.uavs[3].patrol = Patrol::Ring {
+                ring: long.clone(),
+                phase: 0,
+            }
+        });
+        assert!(e.len() < 300, "{} bytes", e.len());
+        assert!(
+            e.starts_with("uavs[3].ring: no ring is named \"rrrr"),
+            "{e}"
+        );
+        // A syntax error quotes its line: cut.
+        let text = format!("budget = 2 {}", "x".repeat(100_000));
+        let e = Scenario::from_toml_str(&text).unwrap_err().to_string();
+        assert!(e.len() < 1000 && e.contains("... (100015 bytes)"), "{e}");
+    }
+
+    #[test]
+    fn a_scenario_file_is_read_only_up_to_its_cap() {
+        let dir = std::env::temp_dir();
+        let path = dir.join(format!("scenario-cap-{}.toml", std::process::id()));
+        // A list of 30 MB (valid TOML, and 2 GB once parsed): refused before
+        // it is read.
+        let mut text = Scenario::paper().to_toml();
+        text.push_str(&format!("\n# {}\n", "0, ".repeat(10 << 20)));
+        std::fs::write(&path, &text).unwrap();
+        let e = Scenario::load(&path).unwrap_err();
+        let _ = std::fs::remove_file(&path);
+        assert!(matches!(e, ScenarioError::TooLarge { size, .. } if size == text.len() as u64));
+        assert!(
+            e.to_string().ends_with(&format!(
+                "has {} bytes, more than the limit of 1048576 bytes (limits::MAX_SCENARIO_BYTES)",
+                text.len()
+            )),
+            "{e}"
+        );
+        let e = Scenario::from_toml_str(&text).unwrap_err();
+        assert!(matches!(e, ScenarioError::TooLarge { .. }), "{e}");
+        // The largest scenario the other caps allow fits easily.
+        let mut s = Scenario::paper();
+        s.uavs = (0..limits::MAX_UAVS as u32)
+            .map(|id| Uav {
+                sensor: Some(UavSensor::default()),
+                ..fixed_uav(id, 63)
+            })
+            .collect();
+        s.budget = 0.5;
+        assert!((s.to_toml().len() as u64) < limits::MAX_SCENARIO_BYTES / 4);
+    }
+
+    #[test]
+    fn a_budget_that_passes_the_selection_cap_is_rejected() {
+        // The paper's UAVs have 10 reading classes on 64 cells: 6 of them
+        // need 64 x 10^6 = 6.4e7 entries (within 2^26), 7 need 6.4e8.
+        let mut s = Scenario::paper();
+        s.budget = 6.0;
+        s.validate().unwrap();
+        let e = invalid(|s| s.budget = 7.0);
+        assert_eq!(
+            e,
+            "budget: 7 is too large for the selection cap: budget 7 affords up to 7 UAVs at once, \
+             whose joint readings need a table of up to 640000000 entries (64 cells x 10000000 reading classes), \
+             more than the cap of 67108864 (limits::MAX_JOINT_ENTRIES); at most 6 UAVs fit the cap, \
+             so the budget must be below 7 (what the 7 cheapest UAVs cost)"
+        );
+        for budget in [100.0, 1e6] {
+            assert!(invalid(|s| s.budget = budget).contains("affords up to 12 UAVs"));
+        }
+        // A tiny cost is a huge set too.
+        let e = invalid(|s| s.uavs.iter_mut().for_each(|u| u.cost = 1e-6));
+        assert!(
+            e.starts_with("budget: 2 is too large for the selection cap"),
+            "{e}"
+        );
+        // The policy and a budget given on a command line.
+        let s = Scenario::paper();
+        assert!(s.check_selection(&SelectionPolicy::None, 100.0).is_ok());
+        assert!(
+            s.check_selection(&SelectionPolicy::Random { k: 6 }, 100.0)
+                .is_ok()
+        );
+        let e = s
+            .check_selection(&SelectionPolicy::Random { k: 7 }, 100.0)
+            .unwrap_err();
+        assert!(e.contains("random-7 asks up to 7 UAVs"), "{e}");
+        let e = s
+            .check_selection(&SelectionPolicy::LazyGreedy { beta: 1.0 }, 7.0)
+            .unwrap_err();
+        assert!(e.starts_with("7 is too large for the selection cap"), "{e}");
+        assert_eq!(
+            s.check_selection(&SelectionPolicy::Optimal, 1e7)
+                .unwrap_err(),
+            "1e7 must be in [0, 1000000]".replace("1e7", "10000000")
         );
     }
 
@@ -1259,11 +1642,11 @@ mod tests {
     fn uav_errors() {
         assert_eq!(
             invalid(|s| s.uavs[3].cost = -1.0),
-            "uavs[3].cost: -1 must be > 0 (and finite)"
+            "uavs[3].cost: -1 must be in [1e-6, 1e6]"
         );
         assert_eq!(
             invalid(|s| s.uavs[3].cost = 0.0),
-            "uavs[3].cost: 0 must be > 0 (and finite)"
+            "uavs[3].cost: 0 must be in [1e-6, 1e6]"
         );
         assert_eq!(
             invalid(|s| s.uavs[5].id = 4),
@@ -1326,7 +1709,7 @@ mod tests {
         let e = toml_error("[rewards]\ngoal = 10.0", "[rewards]\ngoal = inf");
         assert_eq!(e, "rewards.goal: inf must be a finite number");
         let e = toml_error("budget = 2.0", "budget = -1");
-        assert_eq!(e, "budget: -1 must be >= 0 (and finite)");
+        assert_eq!(e, "budget: -1 must be in [0, 1000000]");
     }
 
     #[test]

@@ -34,6 +34,7 @@ use std::str::FromStr;
 use rand::RngExt;
 
 use crate::belief::validate_distribution;
+use crate::limits;
 use crate::mi::{JointReadings, Scratch, entropy, mutual_information, quick_bound, single_bound};
 use crate::source::Source;
 
@@ -132,11 +133,13 @@ pub enum SelectError {
         max: usize,
     },
     /// A joint reading distribution too large to enumerate.
-    #[error("the joint readings of {sources} sources have more than {max} classes")]
+    #[error(
+        "the joint readings of {sources} sources need a table of more than {max} entries (limits::MAX_JOINT_ENTRIES)"
+    )]
     TooManyReadings {
-        /// The size of the set being evaluated.
+        /// The size of the set whose table would pass the cap.
         sources: usize,
-        /// The cap.
+        /// The cap, [`limits::MAX_JOINT_ENTRIES`].
         max: usize,
     },
     /// Random-k could not sample exactly within its work cap.
@@ -303,6 +306,14 @@ pub struct Selector {
     /// whose terms `scratch` holds, in batch order: a pick among them joins
     /// `A` from those terms instead of being evaluated again.
     held: Vec<usize>,
+    /// `|S|` (at least 1).
+    n_states: usize,
+    /// `Π_{j ∈ A} |classes(j)|` of the chosen set (saturating): with
+    /// `n_states`, what a candidate's joint table would need (the cap,
+    /// [`limits::MAX_JOINT_ENTRIES`]).
+    classes: usize,
+    /// The most classes of any candidate.
+    max_classes: usize,
 }
 
 impl Default for Selector {
@@ -334,6 +345,9 @@ impl Selector {
             batch_noise: Vec::new(),
             batch_value: Vec::new(),
             held: Vec::new(),
+            n_states: 1,
+            classes: 1,
+            max_classes: 0,
         }
     }
 
@@ -361,7 +375,34 @@ impl Selector {
         self.sorted.clear();
         self.singles.clear();
         self.held.clear();
+        self.n_states = b.len().max(1);
+        self.classes = 1;
+        self.max_classes = candidates
+            .iter()
+            .map(|c| c.source.n_classes())
+            .max()
+            .unwrap_or(0);
         self.joint.reset_with_mass(b, b_mass);
+    }
+
+    /// Keeps the remaining candidates `j` whose joint table with the chosen
+    /// set `A` stays within the cap: `|S| × Π_{i ∈ A} |classes(i)| ×
+    /// |classes(j)| ≤ limits::MAX_JOINT_ENTRIES`. Below the cap it removes
+    /// nothing (one comparison); past it the set stops growing.
+    fn retain_within_cap(&mut self, candidates: &[Candidate<'_>]) {
+        let room = limits::MAX_JOINT_ENTRIES / self.n_states / self.classes.max(1);
+        if self.max_classes <= room {
+            return;
+        }
+        self.remaining
+            .retain(|&j| candidates[j].source.n_classes() <= room);
+    }
+
+    /// `j` joins the chosen set: its classes count towards the cap.
+    fn count_classes(&mut self, candidates: &[Candidate<'_>], j: usize) {
+        self.classes = self
+            .classes
+            .saturating_mul(candidates[j].source.n_classes().max(1));
     }
 
     /// `x / c_j^β` (exactly `x` when every scale is 1).
@@ -440,6 +481,7 @@ impl Selector {
         let mut evaluations = 0;
         loop {
             self.retain_fitting(candidates, budget);
+            self.retain_within_cap(candidates);
             if self.remaining.is_empty() {
                 break;
             }
@@ -451,20 +493,36 @@ impl Selector {
                 self.push_pick(candidates[last].source, last, value, self.noise[last]);
             }
             // Line 5: the best ratio over the remaining feasible candidates.
-            // Every remaining candidate, in one batch (bit for bit one
-            // evaluation each).
+            // Every remaining candidate, in batches of at most
+            // `MAX_JOINT_ENTRIES / |S|` terms (one batch below that: bit for
+            // bit one evaluation each, whatever the batches).
             self.batch_noise.clear();
             self.batch_noise
                 .extend(self.remaining.iter().map(|&j| self.noise[j]));
             self.batch_value.clear();
             self.batch_value.resize(self.remaining.len(), 0.0);
-            let remaining = &self.remaining;
-            self.joint.values_with_batch_by(
-                |r| candidates[remaining[r]].source,
-                &mut self.batch_noise,
-                &mut self.batch_value,
-                &mut self.scratch,
-            );
+            let limit = (limits::MAX_JOINT_ENTRIES / self.n_states).max(1);
+            let na = self.joint.n_classes();
+            let (mut start, mut last) = (0, 0);
+            while start < self.remaining.len() {
+                let (mut end, mut terms) = (start, 0usize);
+                while end < self.remaining.len() {
+                    let t = na.saturating_mul(candidates[self.remaining[end]].source.n_classes());
+                    if end > start && terms.saturating_add(t) > limit {
+                        break;
+                    }
+                    terms = terms.saturating_add(t);
+                    end += 1;
+                }
+                let remaining = &self.remaining[start..end];
+                self.joint.values_with_batch_by(
+                    |r| candidates[remaining[r]].source,
+                    &mut self.batch_noise[start..end],
+                    &mut self.batch_value[start..end],
+                    &mut self.scratch,
+                );
+                (last, start) = (start, end);
+            }
             let mut best: Option<(usize, f64, f64)> = None;
             for (r, &j) in self.remaining.iter().enumerate() {
                 self.noise[j] = self.batch_noise[r];
@@ -479,10 +537,13 @@ impl Selector {
                 }
             }
             let Some((r, _, v)) = best else { break };
-            self.held.clone_from(&self.remaining);
+            // `scratch` holds the terms of the last batch.
+            self.held.clear();
+            self.held.extend_from_slice(&self.remaining[last..]);
             let j = self.remaining.remove(r);
             chosen.push(j);
             insert_sorted(&mut self.sorted, j);
+            self.count_classes(candidates, j);
             value = v;
         }
         Ok(best_of(chosen, value, &self.singles, b, evaluations))
@@ -575,6 +636,7 @@ impl Selector {
         let mut round = 0;
         loop {
             self.retain_fitting(candidates, budget);
+            self.retain_within_cap(candidates);
             if self.remaining.is_empty() {
                 break;
             }
@@ -653,6 +715,7 @@ impl Selector {
             value = self.groups[self.group_of[j]].value;
             chosen.push(j);
             insert_sorted(&mut self.sorted, j);
+            self.count_classes(candidates, j);
             round += 1;
         }
         // Line 12 needs f({j}) exactly only where it could beat ι̃: a group
@@ -743,6 +806,16 @@ impl GroupState {
 /// Every remaining candidate is evaluated every round; [`lazy_greedy_select`]
 /// returns the same selection with fewer evaluations. [`Selector::greedy`]
 /// is the same with reusable buffers.
+///
+/// **Cap.** The set stops growing before its joint-readings table would pass
+/// [`limits::MAX_JOINT_ENTRIES`]: a candidate `j` is considered only while
+/// `|S| × Π_{i ∈ ι̃} |classes(i)| × |classes(j)|` is at most the cap (as if
+/// it did not fit the budget), and the candidates of a round are evaluated
+/// in batches of at most `MAX_JOINT_ENTRIES / |S|` terms. So one selection
+/// holds at most two tables of the cap and one batch, whatever the budget
+/// and the costs (e.g. UAVs that join a run with tiny costs). Below the cap
+/// nothing changes; a scenario that passes
+/// [`crate::scenario::Scenario::validate`] never reaches it.
 pub fn greedy_select(
     b: &[f64],
     candidates: &[Candidate<'_>],
@@ -798,7 +871,9 @@ fn with_selector<T>(f: impl FnOnce(&mut Selector) -> T) -> T {
 ///   ties included.
 ///
 /// The first round evaluates every group (its values give `j_1*`, line 12).
-/// [`Selector::lazy`] is the same with reusable buffers.
+/// [`Selector::lazy`] is the same with reusable buffers. The set stops
+/// growing at the cap [`limits::MAX_JOINT_ENTRIES`] by the same rule as
+/// [`greedy_select`]'s (so the two still agree).
 pub fn lazy_greedy_select(
     b: &[f64],
     candidates: &[Candidate<'_>],
@@ -989,16 +1064,15 @@ fn report(b: &[f64], candidates: &[Candidate<'_>], chosen: Vec<usize>) -> Select
     }
 }
 
-/// Most joint reading classes [`optimal_select`] keeps for one set.
-const MAX_OPTIMAL_CLASSES: usize = 1 << 22;
-
 /// The optimum of equation (8) by brute force: every feasible subset is
 /// evaluated (incrementally, along a depth-first search in lexicographic
 /// order). Ties on the computed value go to the smallest set, then to the
 /// lexicographically smallest index list; the chosen indices are
 /// increasing. A reference for small instances: refuses more than
-/// [`MAX_OPTIMAL_CANDIDATES`] candidates, and sets whose joint readings have
-/// more than 2^22 classes.
+/// [`MAX_OPTIMAL_CANDIDATES`] candidates, and
+/// ([`SelectError::TooManyReadings`]) a search that would extend a set whose
+/// joint table, `|S| × Π |classes|`, would pass
+/// [`limits::MAX_JOINT_ENTRIES`].
 pub fn optimal_select(
     b: &[f64],
     candidates: &[Candidate<'_>],
@@ -1036,6 +1110,16 @@ fn validate_optimal(
     Ok(())
 }
 
+/// Whether the joint table of `f_a`'s set with `src`, `|S| × classes(A) ×
+/// |classes(src)|`, is within [`limits::MAX_JOINT_ENTRIES`].
+fn within_cap(f_a: &JointReadings, src: &Source) -> bool {
+    f_a.n_states()
+        .max(1)
+        .saturating_mul(f_a.n_classes())
+        .saturating_mul(src.n_classes())
+        <= limits::MAX_JOINT_ENTRIES
+}
+
 fn optimal_dfs(
     candidates: &[Candidate<'_>],
     budget: f64,
@@ -1062,10 +1146,10 @@ fn optimal_dfs(
         }
         if (j + 1..candidates.len()).any(|i| fits_with(candidates, set, i, budget)) {
             let src = candidates[j].source;
-            if f_a.n_classes().saturating_mul(src.n_classes()) > MAX_OPTIMAL_CLASSES {
+            if !within_cap(f_a, src) {
                 return Err(SelectError::TooManyReadings {
                     sources: set.len(),
-                    max: MAX_OPTIMAL_CLASSES,
+                    max: limits::MAX_JOINT_ENTRIES,
                 });
             }
             let mut child = f_a.clone();
@@ -1177,10 +1261,10 @@ impl Bound<'_, '_> {
                 continue;
             }
             let src = self.candidates[j].source;
-            if f_s.n_classes().saturating_mul(src.n_classes()) > MAX_OPTIMAL_CLASSES {
+            if !within_cap(f_s, src) {
                 return Err(SelectError::TooManyReadings {
                     sources: depth + 1,
-                    max: MAX_OPTIMAL_CLASSES,
+                    max: limits::MAX_JOINT_ENTRIES,
                 });
             }
             let mut child = f_s.clone();
