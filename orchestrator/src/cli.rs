@@ -138,6 +138,20 @@ pub struct RunArgs {
     /// second and at the end (replaced whole each time).
     #[arg(long, value_name = "FILE")]
     pub stats: Option<PathBuf>,
+    /// How the orchestrator drains its inbox after a wake-up: until-empty
+    /// (the default) or once (iceoryx2's examples; loses wake-ups, which the
+    /// bounded waits then recover and count: for measuring).
+    #[arg(long, hide = true, default_value = "until-empty", value_parser = parse_drain)]
+    pub inbox_drain: shared::ipc::inbox::DrainMode,
+}
+
+/// Parses `--inbox-drain` / `bench --drain`: once or until-empty.
+pub(crate) fn parse_drain(s: &str) -> Result<shared::ipc::inbox::DrainMode, String> {
+    match s {
+        "once" => Ok(shared::ipc::inbox::DrainMode::Once),
+        "until-empty" => Ok(shared::ipc::inbox::DrainMode::UntilEmpty),
+        _ => Err(format!("unknown drain '{s}': use once or until-empty")),
+    }
 }
 
 fn parse_wait(s: &str) -> Result<shared::ipc::wait::WaitMode, String> {
@@ -169,6 +183,7 @@ impl Default for RunArgs {
             wait: shared::ipc::wait::WaitMode::Blocking,
             robot_phase_times: None,
             stats: None,
+            inbox_drain: shared::ipc::inbox::DrainMode::UntilEmpty,
         }
     }
 }

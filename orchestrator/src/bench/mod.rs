@@ -83,11 +83,7 @@ fn parse_stress_duration(s: &str) -> Result<std::time::Duration, String> {
 }
 
 fn parse_drain(s: &str) -> Result<shared::ipc::inbox::DrainMode, String> {
-    match s {
-        "once" => Ok(shared::ipc::inbox::DrainMode::Once),
-        "until-empty" => Ok(shared::ipc::inbox::DrainMode::UntilEmpty),
-        _ => Err(format!("unknown drain '{s}': use once or until-empty")),
-    }
+    crate::cli::parse_drain(s)
 }
 
 /// Swarm sizes (`--uavs`).

@@ -78,6 +78,11 @@ pub struct Args {
     /// optimal subset's (the audit costs an exact branch-and-bound search per step).
     #[arg(long)]
     pub no_audit: bool,
+    /// How the orchestrator drains its inbox after a wake-up: until-empty
+    /// (the default) or once (iceoryx2's examples; for measuring how often
+    /// that loses a wake-up, shown in the checks).
+    #[arg(long, hide = true, default_value = "until-empty", value_parser = crate::cli::parse_drain)]
+    pub inbox_drain: shared::ipc::inbox::DrainMode,
 }
 
 /// One arm's results.
@@ -274,6 +279,7 @@ fn run_arm(
         },
         episodes: args.runs,
         policy_file: Some(policy_file.to_path_buf()),
+        inbox_drain: args.inbox_drain,
         ..RunArgs::default()
     };
     let log = logs.join(format!("{}.log", file_safe(&arm.label)));

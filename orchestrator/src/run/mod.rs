@@ -702,7 +702,7 @@ impl<'a> Run<'a> {
                 spun = 0;
                 // Bounded (RECHECK): a lost wake-up costs one re-check.
                 let waited = inbox::wait_bounded(self.waitset, timeout, |_| {})?;
-                let events = inbox::drain(&self.ports.inbox, |_| {})?;
+                let events = inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, |_| {})?;
                 if !waited.woken() && self.wakes.record(waited, events, self.work_ready()) {
                     self.note_lost_wakeup();
                 }
