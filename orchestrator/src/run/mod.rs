@@ -753,7 +753,8 @@ impl<'a> Run<'a> {
     /// Says that a lost wake-up was recovered: the first, then every tenfold.
     fn note_lost_wakeup(&self) {
         let n = self.wakes.lost_wakeups_recovered;
-        if n == 1 || (n % 10 == 0 && (n as f64).log10().fract() == 0.0) {
+        // 1, 10, 100, ...
+        if 10u64.pow(n.checked_ilog10().unwrap_or(0)) == n {
             shared::log_line!(
                 "orchestrator: recovered a lost wake-up ({n} so far): work was waiting after a {} ms wait with no wake-up",
                 inbox::RECHECK.as_millis()
