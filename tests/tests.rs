@@ -488,12 +488,14 @@ fn two_runs_at_once_with_one_seed_give_one_trace() {
 fn ctrl_c_while_the_robot_plans_stops_everything() {
     let ns = namespace();
     let mut scenario = shared::scenario::Scenario::paper();
+    // Minutes of planning, within the planning-work cap
+    // (limits::MAX_PLANNING_WORK: 100 x 1200^2 x 64 cells = 9.2e9).
     scenario.planning.beliefs = shared::scenario::PlanningBeliefs::Uniform {
-        count: 20_000,
+        count: 1200,
         seed: 1,
     };
     scenario.planning.epsilon = 1e-12;
-    scenario.planning.max_iterations = 1000;
+    scenario.planning.max_iterations = 100;
     let path = temp_path(&format!("slow-plan-{ns}.toml"));
     std::fs::write(&path, scenario.to_toml()).unwrap();
     let mut run = Proc::start(
@@ -1580,5 +1582,167 @@ fn a_closed_stdout_ends_the_run_cleanly() {
     assert_eq!(status.code(), Some(0), "{errors}");
     assert!(!errors.contains("panicked"), "{errors}");
     assert!(errors.contains("standard output was closed"), "{errors}");
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
+
+// Absurd numbers and oversized input: exit 2 with `orchestrator: error:`
+// naming the value and what is allowed, before any process starts, and
+// nothing left in /dev/shm or /tmp/iceoryx2.
+#[test]
+fn absurd_input_is_refused_before_anything_starts() {
+    let ns = namespace();
+    let paper = shared::scenario::Scenario::paper().to_toml();
+    let write = |name: &str, text: &str| {
+        let path = temp_path(&format!("{ns}-{name}.toml"));
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let budget7 = write(
+        "budget7",
+        &paper.replacen("budget = 2.0", "budget = 7.0", 1),
+    );
+    let huge = write(
+        "budget1e308",
+        &paper.replacen("budget = 2.0", "budget = 1e308", 1),
+    );
+    let tiny = write("cost", &paper.replacen("cost = 1.0", "cost = 1e-300", 1));
+    let eps0 = write(
+        "eps0",
+        &paper.replacen("epsilon = 0.001", "epsilon = 0.0", 1),
+    );
+    let forever = write(
+        "forever",
+        &paper
+            .replacen("epsilon = 0.001", "epsilon = 1e-300", 1)
+            .replacen("max_iterations = 100", "max_iterations = 4000000000", 1),
+    );
+    // A 30 MB list: refused by its size, before it is parsed.
+    let big = write(
+        "big",
+        &paper.replacen(
+            "obstacles = [",
+            &format!("obstacles = [{}", "0, ".repeat(10 << 20)),
+            1,
+        ),
+    );
+    let p = |path: &util::TempPath| path.to_str().unwrap().to_owned();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec!["run".into(), "--budget".into(), "7".into()],
+            "--budget 7 is too large for the selection cap: budget 7 affords up to 7 UAVs",
+        ),
+        (
+            vec!["simulate".into(), "--budget".into(), "100".into()],
+            "more than the cap of 67108864 (limits::MAX_JOINT_ENTRIES)",
+        ),
+        (
+            vec!["run".into(), "--budget".into(), "1e308".into()],
+            "1e308 is not a budget: it must be in [0, 1000000]",
+        ),
+        (
+            vec![
+                "run".into(),
+                "--policy".into(),
+                "random-7".into(),
+                "--budget".into(),
+                "10".into(),
+            ],
+            "--budget 10 is too large for the selection cap: random-7 asks up to 7 UAVs",
+        ),
+        (
+            vec!["scenario".into(), "--check".into(), p(&budget7)],
+            "budget: 7 is too large for the selection cap",
+        ),
+        (
+            vec![
+                "run".into(),
+                "--scenario".into(),
+                p(&budget7),
+                "--budget".into(),
+                "2".into(),
+            ],
+            "budget: 7 is too large for the selection cap",
+        ),
+        (
+            vec!["scenario".into(), "--check".into(), p(&huge)],
+            "budget: 1e308 must be in [0, 1000000]",
+        ),
+        (
+            vec!["scenario".into(), "--check".into(), p(&tiny)],
+            "uavs[0].cost: 1e-300 must be in [1e-6, 1e6]",
+        ),
+        (
+            vec!["scenario".into(), "--check".into(), p(&eps0)],
+            "planning.epsilon: 0 must be >= 1e-12",
+        ),
+        (
+            vec!["run".into(), "--scenario".into(), p(&eps0)],
+            "planning.epsilon: 0 must be >= 1e-12",
+        ),
+        (
+            vec!["scenario".into(), "--check".into(), p(&forever)],
+            "planning.epsilon: 1e-300 must be >= 1e-12",
+        ),
+        (
+            vec!["scenario".into(), "--check".into(), p(&big)],
+            "more than the limit of 1048576 bytes (limits::MAX_SCENARIO_BYTES)",
+        ),
+        (
+            vec!["run".into(), "--uav-deadline".into(), "0s".into()],
+            "a UAV deadline of 0 would count every reading missing",
+        ),
+        (
+            vec!["run".into(), "--max-requests-per-step".into(), "0".into()],
+            "0 would refuse every perception request",
+        ),
+        (
+            vec!["experiment".into(), "--beta-sweep".into(), "0,1,1.0".into()],
+            "beta 1 is listed twice",
+        ),
+        (
+            vec!["experiment".into(), "--arms".into(), "greedy-7".into()],
+            "arm 'greedy-7': budget 7 is too large for the selection cap",
+        ),
+    ];
+    for (mut args, needle) in cases {
+        if matches!(args[0].as_str(), "run" | "experiment") {
+            args.extend(["--namespace".into(), ns.clone()]);
+        }
+        if args[0] == "experiment" {
+            args.extend(["--out".into(), p(&temp_path(&format!("{ns}-out")))]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let mut proc = Proc::start("orchestrator", &args, Some(&ns));
+        let (status, _) = proc.wait();
+        let text = proc.stderr.join("\n");
+        assert_eq!(status.code(), Some(2), "{args:?}: {text}");
+        assert!(
+            text.starts_with("orchestrator: error: "),
+            "{args:?}: {text}"
+        );
+        assert!(text.contains(needle), "{args:?}: {text}");
+        assert!(text.len() < 2000, "{args:?}: {} bytes of error", text.len());
+        assert!(shm_files(&ns).is_empty(), "{args:?}: {:?}", shm_files(&ns));
+    }
+    // A UAV with an absurd cost, and a long ring name (not echoed in full).
+    let long = "r".repeat(100_000);
+    for (args, needle) in [
+        (
+            vec!["--id", "1", "--cell", "3", "--cost", "1e-300"],
+            "1e-300 is not a cost: it must be in [1e-6, 1e6]",
+        ),
+        (
+            vec!["--id", "1", "--ring", long.as_str()],
+            "... (100000 bytes)' must have 1 to 32 bytes",
+        ),
+    ] {
+        let mut proc = Proc::start("uav-swarm", &args, Some(&ns));
+        let (status, _) = proc.wait();
+        let text = proc.stderr.join("\n");
+        assert_eq!(status.code(), Some(2), "{text}");
+        assert!(text.starts_with("uav-swarm: error: "), "{text}");
+        assert!(text.contains(needle), "{text}");
+        assert!(text.len() < 1000, "{} bytes of error", text.len());
+    }
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }

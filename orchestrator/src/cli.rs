@@ -104,12 +104,12 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 256)]
     pub max_uavs: usize,
     /// Perception requests the robot may send per step (the ones past it are
-    /// refused).
-    #[arg(long, default_value_t = 2)]
+    /// refused); at least 1.
+    #[arg(long, default_value_t = 2, value_parser = parse_max_requests)]
     pub max_requests_per_step: u32,
     /// How long a UAV may take to answer before its reading counts as
     /// missing (bounds a hung UAV; a dead one is noticed at once).
-    #[arg(long, default_value = "10s", value_parser = parse_duration)]
+    #[arg(long, default_value = "10s", value_parser = parse_deadline)]
     pub uav_deadline: Duration,
     /// The robot's policy file (loaded if present, else computed and saved).
     #[arg(long, value_name = "FILE")]
@@ -206,7 +206,8 @@ pub(crate) fn parse_duration(s: &str) -> Result<Duration, String> {
         (n, 60.0)
     } else {
         return Err(format!(
-            "'{s}' is not a duration: write e.g. 200ms, 1.5s or 2m"
+            "'{}' is not a duration: write e.g. 200ms, 1.5s or 2m",
+            shared::limits::echo(s)
         ));
     };
     match number.parse::<f64>() {
@@ -214,7 +215,8 @@ pub(crate) fn parse_duration(s: &str) -> Result<Duration, String> {
             Ok(Duration::from_secs_f64(x * scale))
         }
         _ => Err(format!(
-            "'{s}' is not a duration: write e.g. 200ms, 1.5s or 2m"
+            "'{}' is not a duration: write e.g. 200ms, 1.5s or 2m",
+            shared::limits::echo(s)
         )),
     }
 }
@@ -245,12 +247,63 @@ fn parse_policy(s: &str) -> Result<SelectionPolicy, String> {
 }
 
 fn parse_budget(s: &str) -> Result<f64, String> {
+    use shared::limits::{MAX_BUDGET, echo, echo_number};
     match s.parse::<f64>() {
-        Ok(b) if b.is_finite() && b >= 0.0 => Ok(b),
+        Ok(b) if (0.0..=MAX_BUDGET).contains(&b) => Ok(b),
         Ok(b) => Err(format!(
-            "{b} is not a budget: it must be a finite number >= 0"
+            "{} is not a budget: it must be in [0, {MAX_BUDGET}] (limits::MAX_BUDGET)",
+            echo_number(b)
         )),
-        Err(_) => Err(format!("'{s}' is not a number")),
+        Err(_) => Err(format!("'{}' is not a number", echo(s))),
+    }
+}
+
+/// `--uav-deadline`: a duration above zero (a zero deadline would count
+/// every reading missing).
+fn parse_deadline(s: &str) -> Result<Duration, String> {
+    match parse_duration(s)? {
+        d if d.is_zero() => Err(
+            "a UAV deadline of 0 would count every reading missing: give a positive duration, e.g. 10s"
+                .to_owned(),
+        ),
+        d => Ok(d),
+    }
+}
+
+/// `--max-requests-per-step`: at least 1 (with 0 every request is refused).
+fn parse_max_requests(s: &str) -> Result<u32, String> {
+    match s.parse::<u32>() {
+        Ok(0) => Err(
+            "0 would refuse every perception request: give at least 1 (the default is 2)"
+                .to_owned(),
+        ),
+        Ok(n) => Ok(n),
+        Err(_) => Err(format!(
+            "'{}' is not a whole number in 1..={}",
+            shared::limits::echo(s),
+            u32::MAX
+        )),
+    }
+}
+
+impl ExperimentArgs {
+    /// The scenario (`--scenario` or the paper's), checked with the policy
+    /// and the budget (`--budget` or the scenario's) against the selection
+    /// cap, before any process starts.
+    pub fn checked_scenario(&self) -> anyhow::Result<shared::scenario::Scenario> {
+        use shared::scenario::Scenario;
+        let scenario = match &self.scenario {
+            Some(path) => Scenario::load(path)?,
+            None => Scenario::paper(),
+        };
+        let budget = self.budget.unwrap_or(scenario.budget);
+        scenario
+            .check_selection(&self.policy, budget)
+            .map_err(|e| match self.budget {
+                Some(_) => anyhow::anyhow!("--budget {e}"),
+                None => anyhow::anyhow!("--policy {}: {e}", self.policy),
+            })?;
+        Ok(scenario)
     }
 }
 

@@ -24,7 +24,11 @@ mod watch;
 use cli::{Cli, Command, ScenarioArgs};
 
 fn main() -> ExitCode {
-    match run() {
+    let cli = match parse_cli() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
+    match run(cli) {
         Ok(code) => code,
         // A closed pipe (`orchestrator | head`) is the reader's choice, not
         // an error.
@@ -44,13 +48,44 @@ fn is_broken_pipe(err: &anyhow::Error) -> bool {
     })
 }
 
-fn run() -> anyhow::Result<ExitCode> {
-    // Bad flags exit with clap's usage message and code 2.
-    let cli = Cli::parse();
+/// The command line; bad flags print `orchestrator: error: ...` (clap's
+/// message, with a long value cut) and exit with code 2, `--help` and
+/// `--version` print and exit with 0.
+fn parse_cli() -> Result<Cli, ExitCode> {
+    Cli::try_parse().map_err(|err| {
+        if !err.use_stderr() {
+            let _ = err.print();
+            return ExitCode::SUCCESS;
+        }
+        shared::log_line!("orchestrator: error: {}", clap_message(&err));
+        ExitCode::from(2)
+    })
+}
+
+/// clap's message without its `error: ` and with the offending value cut to
+/// [`shared::limits::echo`].
+fn clap_message(err: &clap::Error) -> String {
+    use clap::error::{ContextKind, ContextValue};
+    let mut text = err.render().to_string();
+    if let Some(ContextValue::String(value)) = err.get(ContextKind::InvalidValue)
+        && value.len() > shared::limits::MAX_ECHO
+    {
+        text = text.replace(value.as_str(), &shared::limits::echo(value));
+    }
+    let text = text.trim_end();
+    text.strip_prefix("error: ").unwrap_or(text).to_owned()
+}
+
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Some(Command::Scenario(args)) => scenario(&args),
         Some(Command::Simulate(args)) => simulate::run(&args),
-        Some(Command::Run(args)) => run::run(&args),
+        Some(Command::Run(args)) => {
+            // The selection cap with `--policy` and `--budget`, before any
+            // process starts.
+            args.experiment.checked_scenario()?;
+            run::run(&args)
+        }
         Some(Command::Experiment(args)) => experiment::run(&args),
         Some(Command::Cleanup(args)) => cleanup::run(&args),
         Some(Command::Bench(args)) => bench::run(&args),

@@ -9,7 +9,6 @@ use std::time::Instant;
 use anyhow::Context;
 use shared::episode::{self, EpisodeTrace};
 use shared::grid::GridWorld;
-use shared::scenario::Scenario;
 use shared::stats::Summary;
 
 use crate::cli::SimulateArgs;
@@ -17,10 +16,7 @@ use crate::cli::SimulateArgs;
 /// Plans, runs the episodes and prints one summary line per episode and a
 /// total.
 pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
-    let scenario = match &args.experiment.scenario {
-        Some(path) => Scenario::load(path)?,
-        None => Scenario::paper(),
-    };
+    let scenario = args.experiment.checked_scenario()?;
     for warning in scenario.warnings() {
         shared::log_line!("orchestrator: warning: {warning}");
     }

@@ -1376,7 +1376,8 @@ impl SelectionPolicy {
 /// A policy string that [`SelectionPolicy::from_str`] does not accept.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error(
-    "unknown selection policy '{0}'; expected one of: none, random-K (K >= 1), greedy, greedy-beta=B, lazy, lazy-beta=B, optimal (B >= 0)"
+    "unknown selection policy '{}'; expected one of: none, random-K (K >= 1), greedy, greedy-beta=B, lazy, lazy-beta=B, optimal (B in [0, 10])",
+    crate::limits::echo(.0)
 )]
 pub struct ParsePolicyError(pub String);
 
@@ -1394,7 +1395,7 @@ impl FromStr for SelectionPolicy {
                         .ok_or_else(err)?
                         .parse()
                         .map_err(|_| err())?;
-                    if b.is_finite() && b >= 0.0 {
+                    if (0.0..=crate::limits::MAX_BETA).contains(&b) {
                         Ok(b)
                     } else {
                         Err(err())

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::{ArgGroup, Args, Parser, Subcommand};
 use shared::ipc::{DEFAULT_NAMESPACE, Namespace};
-use shared::limits::{MAX_FOV, MAX_RING_LEN};
+use shared::limits::{MAX_COST, MAX_FOV, MAX_RING_LEN, MAX_RING_NAME, MIN_COST, echo, echo_number};
 
 /// Tolerance on `hit + in_view_other <= 1`, the same as the scenario
 /// checks use.
@@ -166,8 +166,11 @@ fn parse_namespace(s: &str) -> Result<Namespace, String> {
 }
 
 fn parse_ring_name(s: &str) -> Result<String, String> {
-    if s.is_empty() || s.len() > 32 {
-        Err(format!("ring name '{s}' must have 1 to 32 bytes"))
+    if s.is_empty() || s.len() > MAX_RING_NAME {
+        Err(format!(
+            "ring name '{}' must have 1 to {MAX_RING_NAME} bytes",
+            echo(s)
+        ))
     } else {
         Ok(s.to_string())
     }
@@ -180,16 +183,17 @@ fn parse_ring_cells(s: &str) -> Result<RingCells, String> {
             let part = part.trim();
             part.parse::<u16>().map(usize::from).map_err(|_| {
                 if part.is_empty() {
-                    format!("'{s}' has an empty entry: give cell numbers separated by commas, e.g. 9,10,11")
+                    format!("'{}' has an empty entry: give cell numbers separated by commas, e.g. 9,10,11", echo(s))
                 } else {
-                    format!("'{part}' in '{s}' is not a cell number (0 to {})", u16::MAX)
+                    format!("'{}' in '{}' is not a cell number (0 to {})", echo(part), echo(s), u16::MAX)
                 }
             })
         })
         .collect::<Result<Vec<usize>, String>>()?;
     if cells.len() > MAX_RING_LEN {
         return Err(format!(
-            "a ring has at most {MAX_RING_LEN} cells, '{s}' has {}",
+            "a ring has at most {MAX_RING_LEN} cells, '{}' has {}",
+            echo(s),
             cells.len()
         ));
     }
@@ -198,17 +202,23 @@ fn parse_ring_cells(s: &str) -> Result<RingCells, String> {
 
 fn parse_cost(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
-        Ok(c) if c.is_finite() && c > 0.0 => Ok(c),
-        Ok(c) => Err(format!("{c} is not a cost: it must be a finite number > 0")),
-        Err(_) => Err(format!("'{s}' is not a number")),
+        Ok(c) if (MIN_COST..=MAX_COST).contains(&c) => Ok(c),
+        Ok(c) => Err(format!(
+            "{} is not a cost: it must be in [{MIN_COST:e}, {MAX_COST:e}] (limits::MIN_COST, MAX_COST)",
+            echo_number(c)
+        )),
+        Err(_) => Err(format!("'{}' is not a number", echo(s))),
     }
 }
 
 fn parse_probability(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(p) if (0.0..=1.0).contains(&p) => Ok(p),
-        Ok(p) => Err(format!("{p} is not a probability: it must be in [0, 1]")),
-        Err(_) => Err(format!("'{s}' is not a number")),
+        Ok(p) => Err(format!(
+            "{} is not a probability: it must be in [0, 1]",
+            echo_number(p)
+        )),
+        Err(_) => Err(format!("'{}' is not a number", echo(s))),
     }
 }
 
@@ -218,7 +228,7 @@ fn parse_fov(s: &str) -> Result<usize, String> {
         Ok(f) => Err(format!(
             "{f} must be odd and in 1..={MAX_FOV} (the UAV sits at the centre of its view)"
         )),
-        Err(_) => Err(format!("'{s}' is not a whole number")),
+        Err(_) => Err(format!("'{}' is not a whole number", echo(s))),
     }
 }
 
@@ -242,6 +252,15 @@ mod tests {
         assert!(parse_cost("0").is_err());
         assert!(parse_cost("inf").is_err());
         assert!(parse_cost("NaN").is_err());
+        for absurd in ["1e-300", "1e308", "-1"] {
+            let e = parse_cost(absurd).unwrap_err();
+            assert!(
+                e.ends_with("must be in [1e-6, 1e6] (limits::MIN_COST, MAX_COST)"),
+                "{e}"
+            );
+        }
+        let e = parse_ring_name(&"r".repeat(100_000)).unwrap_err();
+        assert!(e.len() < 200 && e.contains("(100000 bytes)"), "{e}");
         assert_eq!(parse_cost("2.5"), Ok(2.5));
         assert!(parse_probability("1.5").is_err());
         assert!(parse_probability("NaN").is_err());

@@ -41,11 +41,16 @@ impl Arm {
     pub fn parse(text: &str, default_budget: f64) -> Result<Arm, String> {
         let text = text.trim();
         let label = text.to_string();
+        let shown = shared::limits::echo(text);
         if let Some((policy, budget)) = text.split_once('@') {
             let policy: SelectionPolicy =
-                policy.parse().map_err(|e| format!("arm '{text}': {e}"))?;
+                policy.parse().map_err(|e| format!("arm '{shown}': {e}"))?;
             let budget = parse_budget(budget).ok_or_else(|| {
-                format!("arm '{text}': '{budget}' is not a budget (a finite number >= 0)")
+                format!(
+                    "arm '{shown}': '{}' is not a budget (a number in [0, {}])",
+                    shared::limits::echo(budget),
+                    shared::limits::MAX_BUDGET
+                )
             })?;
             return Ok(Arm {
                 label,
@@ -75,7 +80,7 @@ impl Arm {
                 budget: default_budget,
             }),
             Err(_) => Err(format!(
-                "unknown arm '{text}': write none, random-K, greedy-K, lazy-K, optimal-K (K: the budget), or POLICY@BUDGET with POLICY one of none, random-K, greedy, greedy-beta=B, lazy, lazy-beta=B, optimal"
+                "unknown arm '{shown}': write none, random-K, greedy-K, lazy-K, optimal-K (K: the budget), or POLICY@BUDGET with POLICY one of none, random-K, greedy, greedy-beta=B, lazy, lazy-beta=B, optimal"
             )),
         }
     }
@@ -121,18 +126,29 @@ fn parse_budget(text: &str) -> Option<f64> {
     text.trim()
         .parse::<f64>()
         .ok()
-        .filter(|b| b.is_finite() && *b >= 0.0)
+        .filter(|b| (0.0..=shared::limits::MAX_BUDGET).contains(b))
 }
 
-/// Parses `--beta-sweep 0,0.5,1,2`.
+/// Parses `--beta-sweep 0,0.5,1,2`: distinct values in
+/// `[0, limits::MAX_BETA]`.
 pub fn parse_betas(text: &str) -> Result<Vec<f64>, String> {
-    let mut out = Vec::new();
+    use shared::limits::{MAX_BETA, echo};
+    let mut out: Vec<f64> = Vec::new();
     for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
         match part.parse::<f64>() {
-            Ok(b) if b.is_finite() && b >= 0.0 => out.push(b),
+            Ok(b) if (0.0..=MAX_BETA).contains(&b) => {
+                if out.contains(&b) {
+                    return Err(format!(
+                        "--beta-sweep: beta {b} is listed twice ('{}'): give each value once",
+                        echo(part)
+                    ));
+                }
+                out.push(b);
+            }
             _ => {
                 return Err(format!(
-                    "'{part}' is not a cost exponent beta (a finite number >= 0)"
+                    "'{}' is not a cost exponent beta (a number in [0, {MAX_BETA}])",
+                    echo(part)
                 ));
             }
         }

@@ -107,8 +107,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     }
     let grid = GridWorld::new(&scenario)?;
     let default_budget = match args.budget {
-        Some(b) if b.is_finite() && b >= 0.0 => b,
-        Some(b) => bail!("--budget {b}: a budget is a finite number >= 0"),
+        Some(b) if (0.0..=shared::limits::MAX_BUDGET).contains(&b) => b,
+        Some(b) => bail!(
+            "--budget {}: a budget is a number in [0, {}] (limits::MAX_BUDGET)",
+            shared::limits::echo_number(b),
+            shared::limits::MAX_BUDGET
+        ),
         None => scenario.budget,
     };
     let mut arms = Arm::parse_list(&args.arms, default_budget).map_err(anyhow::Error::msg)?;
@@ -122,6 +126,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     }
     if arms.is_empty() {
         bail!("no arms to run: give --arms (e.g. {PAPER_ARMS})");
+    }
+    // Every arm within the selection cap, before any process starts.
+    for arm in &arms {
+        scenario
+            .check_selection(&arm.policy, arm.budget)
+            .map_err(|e| anyhow::anyhow!("arm '{}': budget {e}", arm.label))?;
     }
     fs::create_dir_all(&args.out)
         .with_context(|| format!("creating the output folder {}", args.out.display()))?;
