@@ -1746,3 +1746,81 @@ fn absurd_input_is_refused_before_anything_starts() {
     }
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
+
+// UAVs SIGKILLed while they start leave node files that iceoryx2 reports as
+// neither alive nor dead (a `node_monitor*` without node details, a
+// `service_tag`); `cleanup` removes everything of the dead run, says what it
+// removed and exits 0.
+#[test]
+fn cleanup_removes_what_uavs_killed_during_start_up_left() {
+    let ns = namespace();
+    let mut run = Proc::start(
+        "orchestrator",
+        &["run", "--namespace", &ns, "--step-interval", "1s"],
+        Some(&ns),
+    );
+    // Kill every UAV process as soon as it appears, until 1 s after the
+    // first (at most 60 s).
+    let started = std::time::Instant::now();
+    let mut first: Option<std::time::Instant> = None;
+    let mut killed = std::collections::BTreeSet::new();
+    while started.elapsed() < std::time::Duration::from_secs(60)
+        && first.is_none_or(|t| t.elapsed() < std::time::Duration::from_secs(1))
+        && util::alive(run.pid())
+    {
+        let tasks = std::fs::read_dir(format!("/proc/{}/task", run.pid()));
+        for task in tasks.into_iter().flatten().flatten() {
+            let children =
+                std::fs::read_to_string(task.path().join("children")).unwrap_or_default();
+            for pid in children
+                .split_whitespace()
+                .filter_map(|p| p.parse::<u32>().ok())
+            {
+                let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+                if String::from_utf8_lossy(&cmdline).contains("uav-swarm") && killed.insert(pid) {
+                    // SAFETY: a plain kill(2) of our run's own child.
+                    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+                    first.get_or_insert_with(std::time::Instant::now);
+                }
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    assert!(!killed.is_empty(), "no UAV process was seen");
+    run.signal_group(libc::SIGKILL);
+    run.wait();
+    // What such a kill can leave, made certain: the monitor files of a node
+    // that never wrote its details, and a service tag in its folder.
+    let nodes = std::path::Path::new("/tmp/iceoryx2/nodes");
+    let id = "123456789012345678901234567890";
+    std::fs::create_dir_all(nodes.join(id)).unwrap();
+    for suffix in [
+        "node_monitor",
+        "node_monitor_context",
+        "node_monitor_owner_lock",
+    ] {
+        std::fs::write(nodes.join(format!("iox2_ap-{ns}_{id}.{suffix}")), b"").unwrap();
+    }
+    let tag = nodes
+        .join(id)
+        .join(format!("iox2_ap-{ns}_0123abcd.service_tag"));
+    std::fs::write(&tag, b"").unwrap();
+    let left = shm_files(&ns);
+    assert!(left.len() >= 4, "{left:?}");
+    let mut cleanup = Proc::start("orchestrator", &["cleanup", "--namespace", &ns], None);
+    let (status, stdout) = cleanup.wait();
+    assert_eq!(
+        status.code(),
+        Some(0),
+        "{stdout}{}",
+        cleanup.stderr.join("\n")
+    );
+    for path in &left {
+        assert!(
+            stdout.contains(&format!("removed {path}")),
+            "{path}: {stdout}"
+        );
+    }
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+    assert!(!nodes.join(id).exists(), "the emptied node folder stays");
+}

@@ -1,6 +1,18 @@
 //! `orchestrator cleanup`: removes what crashed processes of a run left in
 //! shared memory and in iceoryx2's service directory.
+//!
+//! First the dead nodes' resources, through iceoryx2 (its own cleanup of a
+//! dead node). Then, if no node of the run is alive and no process holds any
+//! of the run's files (open, mapped or bound as a socket), every file left
+//! with the run's prefix (`iox2_ap-<namespace>_`, [`Namespace::prefix`]) in
+//! `/dev/shm` and under `/tmp/iceoryx2`: among them the files of processes
+//! killed while they were creating their node (a `node_monitor*` without node
+//! details, or a `service_tag` whose node never finished), which iceoryx2
+//! reports as neither alive nor dead and cannot remove. It prints every file
+//! it removed.
 
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
@@ -9,39 +21,181 @@ use shared::ipc::{self, Namespace};
 
 use crate::cli::CleanupArgs;
 
+/// iceoryx2's service directory (its default root path) and the shared
+/// memory folder.
+const ROOTS: [&str; 2] = ["/tmp/iceoryx2", "/dev/shm"];
+
 /// Removes the resources of the dead processes of a run; leaves a live run
 /// alone.
 pub fn run(args: &CleanupArgs) -> anyhow::Result<ExitCode> {
     let namespace = Namespace::new(&args.namespace)?;
     let config = ipc::config(&namespace, ipc::Role::Orchestrator)?;
-    let (mut alive, mut removed, mut failed) = (0usize, 0usize, 0usize);
+    let (mut alive, mut removed, mut unclear) = (0usize, 0usize, 0usize);
     Node::<ipc::Transport>::list(&config, |state| {
         match state {
             NodeState::Alive(_) => alive += 1,
             NodeState::Dead(view) => match view.try_remove_stale_resources() {
                 Ok(()) => removed += 1,
-                Err(_) => failed += 1,
+                Err(_) => unclear += 1,
             },
-            NodeState::Inaccessible(_) | NodeState::Undefined(_) => failed += 1,
+            // Killed while creating its node (or not ours to read): removed
+            // below with the rest of the run's files if nothing holds them.
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => unclear += 1,
         }
         CallbackProgression::Continue
     })
     .map_err(|e| ipc::IpcError::from_iox("listing the run's processes", e))
     .context("cleanup")?;
     println!(
-        "run {namespace}: removed the resources of {removed} dead process(es); {alive} live process(es) left alone{}",
+        "run {namespace}: removed the resources of {removed} dead process(es); {alive} live process(es) left alone"
+    );
+    if alive > 0 {
+        if unclear > 0 {
+            println!(
+                "run {namespace}: {unclear} incomplete node(s) left alone while the run is alive; run cleanup again once it has ended"
+            );
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let prefix = namespace.prefix();
+    let files = run_files(&prefix);
+    let holders = holders(&prefix);
+    if !holders.is_empty() {
+        println!(
+            "run {namespace}: {} file(s) left alone: held by live process(es) {}",
+            files.len(),
+            holders
+                .iter()
+                .map(u32::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut failed = 0usize;
+    for path in &files {
+        match std::fs::remove_file(path) {
+            Ok(()) => println!("removed {}", path.display()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => {
+                failed += 1;
+                println!("could not remove {}: {e}", path.display());
+            }
+        }
+    }
+    // The node folders the sweep emptied (only those: another run's node
+    // may have just created its folder).
+    let nodes = Path::new(ROOTS[0]).join("nodes");
+    let emptied: BTreeSet<&Path> = files
+        .iter()
+        .filter_map(|f| f.parent())
+        .filter(|dir| dir.parent() == Some(nodes.as_path()))
+        .collect();
+    for dir in emptied {
+        if std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_none()) {
+            let _ = std::fs::remove_dir(dir);
+        }
+    }
+    println!(
+        "run {namespace}: removed {} leftover file(s){}",
+        files.len() - failed,
         if failed > 0 {
-            format!("; {failed} could not be cleaned (permissions?)")
+            format!("; {failed} could not be removed")
         } else {
             String::new()
         }
     );
-    if alive == 0 {
-        ipc::remove_run_leftovers(&namespace);
-    }
     Ok(if failed > 0 {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// Every file whose name starts with `prefix` in `/dev/shm` and anywhere
+/// under `/tmp/iceoryx2` (not following symbolic links), sorted.
+fn run_files(prefix: &str) -> Vec<PathBuf> {
+    let mut found = BTreeSet::new();
+    let mut dirs: Vec<PathBuf> = ROOTS.iter().map(PathBuf::from).collect();
+    while let Some(dir) = dirs.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let Ok(kind) = entry.file_type() else {
+                continue;
+            };
+            if kind.is_dir() {
+                // /dev/shm holds no folders of ours.
+                if !dir.starts_with("/dev/shm") {
+                    dirs.push(entry.path());
+                }
+            } else if entry.file_name().to_string_lossy().starts_with(prefix) {
+                found.insert(entry.path());
+            }
+        }
+    }
+    found.into_iter().collect()
+}
+
+/// The processes that hold a file of the run: open (`/proc/<pid>/fd`),
+/// mapped (`/proc/<pid>/maps`) or bound as a Unix socket (`/proc/net/unix`).
+/// Processes whose `/proc` entries cannot be read are not seen (another
+/// user's: their files are not ours to remove either).
+fn holders(prefix: &str) -> BTreeSet<u32> {
+    let is_ours = |path: &str| {
+        Path::new(path)
+            .file_name()
+            .is_some_and(|name| name.to_string_lossy().starts_with(prefix))
+            && ROOTS.iter().any(|root| path.starts_with(root))
+    };
+    // Socket inodes bound to a path of the run.
+    let sockets: BTreeSet<String> = std::fs::read_to_string("/proc/net/unix")
+        .unwrap_or_default()
+        .lines()
+        .skip(1)
+        .filter_map(|line| {
+            let fields: Vec<&str> = line.split_whitespace().collect();
+            match fields.as_slice() {
+                [.., inode, path] if is_ours(path) => Some(format!("socket:[{inode}]")),
+                _ => None,
+            }
+        })
+        .collect();
+    let me = std::process::id();
+    let mut out = BTreeSet::new();
+    let Ok(procs) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for entry in procs.flatten() {
+        let Some(pid) = entry
+            .file_name()
+            .to_str()
+            .and_then(|s| s.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid == me {
+            continue;
+        }
+        let held_open = std::fs::read_dir(entry.path().join("fd")).is_ok_and(|fds| {
+            fds.flatten().any(|fd| {
+                std::fs::read_link(fd.path()).is_ok_and(|target| {
+                    let target = target.to_string_lossy();
+                    is_ours(&target) || sockets.contains(target.as_ref())
+                })
+            })
+        });
+        let mapped = || {
+            std::fs::read_to_string(entry.path().join("maps")).is_ok_and(|maps| {
+                maps.lines()
+                    .filter_map(|line| line.split_whitespace().nth(5))
+                    .any(is_ours)
+            })
+        };
+        if held_open || mapped() {
+            out.insert(pid);
+        }
+    }
+    out
 }
