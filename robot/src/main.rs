@@ -615,6 +615,11 @@ impl Link<'_> {
                 ipc::Refusal::from_code(welcome.refusal)?.describe()
             ),
         }
+        // The orchestrator's budget with this policy must stay within the
+        // selection cap (checked before the first step, never mid-run).
+        if let Err(why) = grid.scenario().check_selection(&selection, welcome.budget) {
+            bail!("the run's budget cannot be used with policy {selection}: {why}");
+        }
         let orchestrator = PidWatch::new(welcome.pid).context("watching the orchestrator")?;
         let _orchestrator_guard = self
             .waitset

@@ -790,8 +790,15 @@ impl<'a> Run<'a> {
         {
             return Ok(());
         }
+        // A failed write (a full disk, say) is said once; the run goes on.
+        let first = self.stats_written.is_none();
         self.stats_written = Some(now);
-        self.stats_now(true).write_atomic(path)
+        if let Err(e) = self.stats_now(true).write_atomic(path)
+            && first
+        {
+            shared::log_line!("orchestrator: warning: {e:#}");
+        }
+        Ok(())
     }
 
     /// Feeds the watchdog: a step under way that makes no progress is a
@@ -1134,12 +1141,8 @@ impl<'a> Run<'a> {
                 format!("the swarm is full ({} UAVs)", self.args.max_uavs),
             );
         }
-        if !(a.cost.is_finite() && a.cost > 0.0) {
-            return refuse(
-                self,
-                AnnounceStatus::BadSensor,
-                format!("cost {} must be > 0", a.cost),
-            );
+        if let Err(e) = shared::scenario::check_cost("cost", a.cost) {
+            return refuse(self, AnnounceStatus::BadSensor, e.to_string());
         }
         let patrol = match self.resolve_patrol(&a.patrol) {
             Ok(p) => p,

@@ -29,7 +29,7 @@ pub mod wait;
 
 use iceoryx2::prelude::*;
 
-use crate::limits::{MAX_CELLS, MAX_RING_LEN, MAX_UAVS, MAX_UAVS_PER_REQUEST};
+use crate::limits::{MAX_CELLS, MAX_RING_LEN, MAX_RING_NAME, MAX_UAVS, MAX_UAVS_PER_REQUEST};
 use crate::scenario::UavSensor;
 
 /// The robot's requests to the orchestrator.
@@ -128,7 +128,8 @@ impl Namespace {
             Ok(Namespace(name.to_string()))
         } else {
             Err(IpcError::new(format!(
-                "namespace {name:?} is not valid: use 1 to {MAX_NAMESPACE_LEN} ASCII letters, digits or '-'"
+                "namespace {:?} is not valid: use 1 to {MAX_NAMESPACE_LEN} ASCII letters, digits or '-'",
+                crate::limits::echo(name)
             )))
         }
     }
@@ -570,7 +571,7 @@ pub struct PatrolWire {
     /// Length of `ring_name` in bytes.
     pub ring_name_len: u32,
     /// The scenario ring's name (UTF-8), for [`PatrolKind::NamedRing`].
-    pub ring_name: [u8; 32],
+    pub ring_name: [u8; MAX_RING_NAME],
     /// The cells.
     pub cells: [u16; MAX_RING_LEN],
 }
@@ -603,7 +604,7 @@ impl PatrolWire {
             n_cells: 0,
             phase: u32::try_from(phase).unwrap_or(u32::MAX),
             ring_name_len: 0,
-            ring_name: [0; 32],
+            ring_name: [0; MAX_RING_NAME],
             cells: [0; MAX_RING_LEN],
         }
     }
@@ -635,9 +636,10 @@ impl PatrolWire {
     /// On the scenario's ring `name`, resolved by the orchestrator.
     pub fn named(name: &str, phase: usize) -> Result<PatrolWire, IpcError> {
         let bytes = name.as_bytes();
-        if bytes.is_empty() || bytes.len() > 32 {
+        if bytes.is_empty() || bytes.len() > MAX_RING_NAME {
             return Err(IpcError::new(format!(
-                "ring name {name:?} must have 1 to 32 bytes"
+                "ring name {:?} must have 1 to {MAX_RING_NAME} bytes",
+                crate::limits::echo(name)
             )));
         }
         let mut w = PatrolWire::empty(PatrolKind::NamedRing, phase);
