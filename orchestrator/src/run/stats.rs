@@ -1,16 +1,19 @@
 //! The run's reliability counters (`orchestrator run --stats FILE`, the
 //! summary line, the soak): what happened to the run, not to the robot's
-//! episodes.
+//! episodes. [`RunStats`] is the stats file's contract: the run writes it,
+//! the soak reads it back.
 
 use std::io::Write;
 use std::path::Path;
 
 use anyhow::Context;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use shared::ipc::Refusal;
 
-/// Refused perception and control requests of the robot, by reason.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+/// Refused perception and control requests of the robot, by reason. On
+/// reading, a missing reason reads as 0.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Refusals {
     pub over_budget: u64,
     pub unknown_uav: u64,
@@ -42,10 +45,30 @@ impl Refusals {
         };
         *slot += 1;
     }
+
+    /// Every reason with its count, in the order of the stats file.
+    pub fn by_reason(&self) -> [(&'static str, u64); 10] {
+        [
+            ("over_budget", self.over_budget),
+            ("unknown_uav", self.unknown_uav),
+            ("duplicate_uav", self.duplicate_uav),
+            ("wrong_step", self.wrong_step),
+            ("too_many_requests", self.too_many_requests),
+            ("too_many_uavs", self.too_many_uavs),
+            ("out_of_order", self.out_of_order),
+            ("model_mismatch", self.model_mismatch),
+            ("bad_action", self.bad_action),
+            ("not_the_robot", self.not_the_robot),
+        ]
+    }
 }
 
-/// The counters, as written to the stats file.
-#[derive(Clone, Copy, Debug, Default, Serialize)]
+/// The counters, as written to the stats file (atomically, about once a
+/// second and once at the end). Every field is optional on reading: a
+/// missing one reads as 0 (the soak names them, see
+/// `soak::sampler::missing_fields`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct RunStats {
     /// Whether the run is still going (false in the last write).
     pub running: bool,
@@ -136,6 +159,65 @@ mod tests {
         assert_eq!(r.over_budget, 2);
         assert_eq!(r.bad_action, 1);
         assert_eq!(r.over_budget + r.bad_action + r.unknown_uav, 3);
+    }
+
+    #[test]
+    fn the_reasons_are_the_fields_of_the_stats_file() {
+        // A different count per reason, so a name paired with another
+        // field's count shows.
+        let mut r = Refusals::default();
+        for (n, refusal) in [
+            Refusal::OverBudget,
+            Refusal::UnknownUav,
+            Refusal::DuplicateUav,
+            Refusal::WrongStep,
+            Refusal::TooManyRequests,
+            Refusal::TooManyUavs,
+            Refusal::OutOfOrder,
+            Refusal::ModelMismatch,
+            Refusal::BadAction,
+            Refusal::NotTheRobot,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            for _ in 0..=n {
+                r.count(refusal);
+            }
+        }
+        let written = serde_json::to_value(r).unwrap();
+        let listed: serde_json::Map<String, serde_json::Value> = r
+            .by_reason()
+            .into_iter()
+            .map(|(reason, n)| (reason.to_string(), n.into()))
+            .collect();
+        assert_eq!(written, serde_json::Value::Object(listed));
+    }
+
+    #[test]
+    fn the_stats_file_reads_back_and_a_partial_one_reads_as_zero() {
+        let mut stats = RunStats {
+            running: true,
+            elapsed_s: 2.5,
+            steps: 9,
+            deaths: 1,
+            ..RunStats::default()
+        };
+        stats.refusals.count(Refusal::WrongStep);
+        let text = serde_json::to_string(&stats).unwrap();
+        assert_eq!(serde_json::from_str::<RunStats>(&text).unwrap(), stats);
+        let partial: RunStats =
+            serde_json::from_str(r#"{"steps": 4, "refusals": {"bad_action": 1}}"#).unwrap();
+        assert_eq!(partial.steps, 4);
+        assert_eq!(partial.refusals.bad_action, 1);
+        assert_eq!(
+            RunStats {
+                steps: 0,
+                refusals: Refusals::default(),
+                ..partial
+            },
+            RunStats::default()
+        );
     }
 
     #[test]

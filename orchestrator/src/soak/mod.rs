@@ -39,8 +39,9 @@ pub mod sampler;
 pub mod schedule;
 pub mod swarm;
 
+use crate::run::RunStats;
 use report::Report;
-use sampler::{Phase, Resources, RunStats, Sample};
+use sampler::{Phase, Resources, Sample};
 use schedule::{Event, Schedule};
 use swarm::Swarm;
 
@@ -711,7 +712,7 @@ impl<'a> Soak<'a> {
             run_ended_cleanly: clean_code
                 && !run_killed
                 && (!self.run_ended_early || self.interrupted),
-            stats: self.stats.clone(),
+            stats: self.stats,
             missing_stats_fields: if self.stats_value.is_null() {
                 vec!["the whole stats file".to_string()]
             } else {

@@ -8,7 +8,8 @@ use std::path::Path;
 use anyhow::Context;
 use serde::Serialize;
 
-use super::sampler::{CSV_HEADER, Phase, RunStats, Sample};
+use super::sampler::{CSV_HEADER, Phase, Sample};
+use crate::run::RunStats;
 
 /// One resource over the soak.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -343,11 +344,13 @@ impl Report {
         row("run: steps over budget", s.steps_over_budget.to_string());
         row("run: missing readings", s.missing_readings.to_string());
         row("run: rogue requests", s.rogue_requests.to_string());
-        let refusals: Vec<String> = s
-            .refusals
+        // By name, as the stats file's keys sort.
+        let mut by_reason = s.refusals.by_reason();
+        by_reason.sort_unstable();
+        let refusals: Vec<String> = by_reason
             .iter()
-            .filter(|(_, n)| **n > 0)
-            .map(|(k, n)| format!("{k} {n}"))
+            .filter(|(_, n)| *n > 0)
+            .map(|(reason, n)| format!("{reason} {n}"))
             .collect();
         row(
             "run: refusals",
@@ -486,6 +489,20 @@ mod tests {
         };
         r.evaluate(Some(100), Some(900));
         r
+    }
+
+    #[test]
+    fn the_table_names_the_refusals_that_happened_by_name() {
+        let good = [
+            sample(Phase::Baseline, 60, 100),
+            sample(Phase::Final, 60, 100),
+        ];
+        let mut r = report(&good);
+        r.stats.refusals.over_budget = 2;
+        r.stats.refusals.bad_action = 1;
+        let table = r.table();
+        assert!(table.contains("bad_action 1, over_budget 2"), "{table}");
+        assert!(!table.contains("unknown_uav"), "{table}");
     }
 
     #[test]

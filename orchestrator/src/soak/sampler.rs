@@ -2,82 +2,12 @@
 //! file of `orchestrator run --stats FILE`) and, about once a second, the
 //! resources of the orchestrator and the robot and the run's files.
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use super::procs;
-
-/// The counters `orchestrator run --stats FILE` writes (atomically, about
-/// once a second and once at the end). Every field is optional on reading:
-/// a missing one reads as 0 and is listed by [`missing_fields`].
-#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
-#[serde(default)]
-pub struct RunStats {
-    /// Whether the run is still going (false in the last write).
-    pub running: bool,
-    /// Seconds since the run started.
-    pub elapsed_s: f64,
-    /// Episodes finished.
-    pub episodes: u64,
-    /// Steps taken.
-    pub steps: u64,
-    /// UAVs that joined (scenario and attached).
-    pub joins: u64,
-    /// UAVs that left.
-    pub leaves: u64,
-    /// UAVs found dead.
-    pub deaths: u64,
-    /// UAVs suspended after a missed deadline.
-    pub suspensions: u64,
-    /// Suspended UAVs that answered again.
-    pub resumptions: u64,
-    /// Wake-ups found late by a bounded wait.
-    pub lost_wakeups_recovered: u64,
-    /// Stretches of more than a second without progress.
-    pub stalls: u64,
-    /// Requests from clients that are not the run's robot.
-    pub rogue_requests: u64,
-    /// Steps whose granted requests cost more than the budget (must be 0).
-    pub steps_over_budget: u64,
-    /// UAV readings that never came.
-    pub missing_readings: u64,
-    /// Refused requests, by reason.
-    pub refusals: BTreeMap<String, u64>,
-}
-
-/// The top-level fields of the contract.
-pub const FIELDS: [&str; 15] = [
-    "running",
-    "elapsed_s",
-    "episodes",
-    "steps",
-    "joins",
-    "leaves",
-    "deaths",
-    "suspensions",
-    "resumptions",
-    "lost_wakeups_recovered",
-    "stalls",
-    "rogue_requests",
-    "steps_over_budget",
-    "missing_readings",
-    "refusals",
-];
-
-/// The refusal reasons of the contract.
-pub const REFUSALS: [&str; 9] = [
-    "over_budget",
-    "unknown_uav",
-    "duplicate_uav",
-    "wrong_step",
-    "too_many_requests",
-    "too_many_uavs",
-    "out_of_order",
-    "model_mismatch",
-    "bad_action",
-];
+use crate::run::RunStats;
 
 /// Parses a stats file's text.
 pub fn parse_stats(text: &str) -> Result<(RunStats, serde_json::Value), serde_json::Error> {
@@ -86,22 +16,35 @@ pub fn parse_stats(text: &str) -> Result<(RunStats, serde_json::Value), serde_js
     Ok((stats, value))
 }
 
-/// The contract's fields (and `refusals.REASON`s) that `value` lacks.
+/// The contract's fields (and `refusals.REASON`s) that `value` lacks: the
+/// keys [`RunStats`] writes, read from the type itself, so the list cannot
+/// drift from the writer.
 pub fn missing_fields(value: &serde_json::Value) -> Vec<String> {
-    let mut missing: Vec<String> = FIELDS
-        .iter()
-        .filter(|f| value.get(**f).is_none())
-        .map(|f| f.to_string())
-        .collect();
-    if let Some(refusals) = value.get("refusals") {
-        missing.extend(
-            REFUSALS
-                .iter()
-                .filter(|r| refusals.get(**r).is_none())
-                .map(|r| format!("refusals.{r}")),
-        );
+    let mut missing = Vec::new();
+    // A struct of numbers always encodes; were it not, nothing is missing.
+    if let Ok(contract) = serde_json::to_value(RunStats::default()) {
+        missing_keys(&contract, value, "", &mut missing);
     }
     missing
+}
+
+/// The keys of the object `contract` (and of the objects in it, as
+/// `outer.inner`) that `value` lacks; below a missing object, nothing more.
+fn missing_keys(
+    contract: &serde_json::Value,
+    value: &serde_json::Value,
+    prefix: &str,
+    missing: &mut Vec<String>,
+) {
+    let Some(fields) = contract.as_object() else {
+        return;
+    };
+    for (field, inner) in fields {
+        match value.get(field) {
+            None => missing.push(format!("{prefix}{field}")),
+            Some(got) => missing_keys(inner, got, &format!("{prefix}{field}."), missing),
+        }
+    }
 }
 
 /// Reads the stats file, if it is there and whole.
@@ -239,7 +182,8 @@ mod tests {
         assert!(stats.running);
         assert_eq!(stats.steps, 12);
         assert_eq!(stats.deaths, 0);
-        assert_eq!(stats.refusals.get("over_budget"), Some(&2));
+        assert_eq!(stats.refusals.over_budget, 2);
+        assert_eq!(stats.refusals.unknown_uav, 0);
         let missing = missing_fields(&value);
         assert!(missing.contains(&"deaths".to_string()));
         assert!(missing.contains(&"refusals.unknown_uav".to_string()));
@@ -254,18 +198,49 @@ mod tests {
 
     #[test]
     fn a_whole_stats_file_misses_nothing() {
-        let mut value = serde_json::json!({});
-        for f in FIELDS {
-            value[f] = serde_json::json!(0);
-        }
-        value["running"] = serde_json::json!(false);
-        value["elapsed_s"] = serde_json::json!(1.5);
-        value["refusals"] = serde_json::json!({});
-        for r in REFUSALS {
-            value["refusals"][r] = serde_json::json!(0);
-        }
-        let (_, value) = parse_stats(&value.to_string()).unwrap();
+        // What the run writes, field for field.
+        let written = serde_json::to_string(&RunStats {
+            running: true,
+            elapsed_s: 1.5,
+            steps: 3,
+            ..RunStats::default()
+        })
+        .unwrap();
+        let (stats, value) = parse_stats(&written).unwrap();
+        assert_eq!((stats.running, stats.steps), (true, 3));
         assert_eq!(missing_fields(&value), Vec::<String>::new());
+    }
+
+    #[test]
+    fn the_contract_is_every_field_of_the_run_stats() {
+        let missing = missing_fields(&serde_json::json!({}));
+        for field in [
+            "running",
+            "elapsed_s",
+            "episodes",
+            "steps",
+            "joins",
+            "leaves",
+            "deaths",
+            "suspensions",
+            "resumptions",
+            "lost_wakeups_recovered",
+            "stalls",
+            "rogue_requests",
+            "steps_over_budget",
+            "missing_readings",
+            "refusals",
+        ] {
+            assert!(missing.contains(&field.to_string()), "{field}: {missing:?}");
+        }
+        assert_eq!(missing.len(), 15, "{missing:?}");
+        // Without `refusals` its reasons are not listed one by one; with an
+        // empty one, every reason is.
+        let missing = missing_fields(&serde_json::json!({ "refusals": {} }));
+        for (reason, _) in RunStats::default().refusals.by_reason() {
+            assert!(missing.contains(&format!("refusals.{reason}")), "{reason}");
+        }
+        assert_eq!(missing.len(), 14 + 10, "{missing:?}");
     }
 
     #[test]
