@@ -108,13 +108,38 @@ fn bad_command_line_input_exits_with_code_2() {
         assert!(text.contains(needle), "{args:?}: {text}");
         assert!(!text.contains("panicked"), "{args:?}: {text}");
     }
-    for (bin, args) in [
-        ("robot", vec!["--policy", "bogus"]),
-        ("uav-swarm", vec!["--id", "x", "--cell", "3"]),
+    // Every binary says bad flags under its own name, a long value cut.
+    let long = "x".repeat(100_000);
+    for (bin, args, needle) in [
+        (
+            "robot",
+            vec!["--policy", "bogus"],
+            "unknown selection policy",
+        ),
+        ("robot", vec!["--bogus"], "unexpected argument '--bogus'"),
+        (
+            "robot",
+            vec!["--policy", long.as_str()],
+            "... (100000 bytes)",
+        ),
+        ("uav-swarm", vec!["--id", "x", "--cell", "3"], "'--id <ID>'"),
     ] {
         let mut p = Proc::start(bin, &args, None);
         let (status, _) = p.wait();
-        assert_eq!(status.code(), Some(2), "{bin} {args:?}");
+        let text = p.stderr.join("\n");
+        assert_eq!(status.code(), Some(2), "{bin} {args:?}: {text}");
+        assert!(text.starts_with(&format!("{bin}: error: ")), "{text}");
+        assert!(text.contains(needle), "{bin} {args:?}: {text}");
+        assert!(text.len() < 1000, "{} bytes of error", text.len());
+    }
+    // --help and --version are no errors.
+    for bin in ["orchestrator", "robot", "uav-swarm"] {
+        for flag in ["--help", "--version"] {
+            let mut p = Proc::start(bin, &[flag], None);
+            let (status, stdout) = p.wait();
+            assert_eq!(status.code(), Some(0), "{bin} {flag}");
+            assert!(!stdout.is_empty(), "{bin} {flag}");
+        }
     }
 }
 

@@ -49,31 +49,22 @@ fn is_broken_pipe(err: &anyhow::Error) -> bool {
 }
 
 /// The command line; bad flags print `orchestrator: error: ...` (clap's
-/// message, with a long value cut) and exit with code 2, `--help` and
-/// `--version` print and exit with 0.
+/// message, with a long value cut) and exit with code 2 (see
+/// [`shared::limits::bad_command_line`]), `--help` and `--version` print and
+/// exit with 0.
 fn parse_cli() -> Result<Cli, ExitCode> {
+    use clap::error::{ContextKind, ContextValue};
     Cli::try_parse().map_err(|err| {
         if !err.use_stderr() {
             let _ = err.print();
             return ExitCode::SUCCESS;
         }
-        shared::log_line!("orchestrator: error: {}", clap_message(&err));
-        ExitCode::from(2)
+        let value = match err.get(ContextKind::InvalidValue) {
+            Some(ContextValue::String(value)) => Some(value.as_str()),
+            _ => None,
+        };
+        shared::limits::bad_command_line("orchestrator", &err.render().to_string(), value)
     })
-}
-
-/// clap's message without its `error: ` and with the offending value cut to
-/// [`shared::limits::echo`].
-fn clap_message(err: &clap::Error) -> String {
-    use clap::error::{ContextKind, ContextValue};
-    let mut text = err.render().to_string();
-    if let Some(ContextValue::String(value)) = err.get(ContextKind::InvalidValue)
-        && value.len() > shared::limits::MAX_ECHO
-    {
-        text = text.replace(value.as_str(), &shared::limits::echo(value));
-    }
-    let text = text.trim_end();
-    text.strip_prefix("error: ").unwrap_or(text).to_owned()
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {

@@ -80,7 +80,11 @@ fn parse_policy(s: &str) -> Result<SelectionPolicy, String> {
 }
 
 fn main() -> ExitCode {
-    match run() {
+    let cli = match parse_cli() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
+    match run(cli) {
         Ok(code) => code,
         Err(err) => {
             shared::log_line!("robot: error: {err:#}");
@@ -89,8 +93,26 @@ fn main() -> ExitCode {
     }
 }
 
-fn run() -> anyhow::Result<ExitCode> {
-    let cli = Cli::parse();
+/// The command line; bad flags print `robot: error: ...` (clap's message,
+/// with a long value cut) and exit with code 2 (see
+/// [`shared::limits::bad_command_line`]), `--help` and `--version` print and
+/// exit with 0.
+fn parse_cli() -> Result<Cli, ExitCode> {
+    use clap::error::{ContextKind, ContextValue};
+    Cli::try_parse().map_err(|err| {
+        if !err.use_stderr() {
+            let _ = err.print();
+            return ExitCode::SUCCESS;
+        }
+        let value = match err.get(ContextKind::InvalidValue) {
+            Some(ContextValue::String(value)) => Some(value.as_str()),
+            _ => None,
+        };
+        shared::limits::bad_command_line("robot", &err.render().to_string(), value)
+    })
+}
+
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
     let namespace = Namespace::new(&cli.namespace)?;
     if !(cli.reply_timeout.is_finite() && cli.reply_timeout > 0.0) {

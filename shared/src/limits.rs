@@ -74,6 +74,34 @@ pub fn echo(value: &str) -> String {
     }
 }
 
+/// A bad command line's message, for `<binary>: error: <message>`: the
+/// parser's rendered error (`rendered`, clap's) without its leading
+/// `error: ` and trailing white space, with the offending value
+/// (`invalid_value`, when the parser names one) cut to [`echo`] if it is
+/// longer than [`MAX_ECHO`] bytes.
+pub fn flag_error(rendered: &str, invalid_value: Option<&str>) -> String {
+    let mut text = rendered.to_owned();
+    if let Some(value) = invalid_value
+        && value.len() > MAX_ECHO
+    {
+        text = text.replace(value, &echo(value));
+    }
+    let text = text.trim_end();
+    text.strip_prefix("error: ").unwrap_or(text).to_owned()
+}
+
+/// What a binary does with a bad command line: prints `<binary>: error:
+/// <message>` ([`flag_error`]) on stderr and returns exit code 2. (`--help`
+/// and `--version` are no errors: the caller prints them and exits with 0.)
+pub fn bad_command_line(
+    binary: &str,
+    rendered: &str,
+    invalid_value: Option<&str>,
+) -> std::process::ExitCode {
+    crate::log_line!("{binary}: error: {}", flag_error(rendered, invalid_value));
+    std::process::ExitCode::from(2)
+}
+
 /// A number for an error message: as Rust prints it (`2.5`, `1000000`,
 /// `NaN`, `inf`) when that is short, else in scientific notation (`1e-300`,
 /// `1e308`), never hundreds of digits.
@@ -98,6 +126,37 @@ mod tests {
         assert_eq!(echo_number(1e308), "1e308");
         assert_eq!(echo_number(f64::NAN), "NaN");
         assert_eq!(echo_number(f64::NEG_INFINITY), "-inf");
+    }
+
+    #[test]
+    fn flag_errors_lose_their_prefix_and_cut_a_long_value() {
+        let rendered =
+            "error: invalid value 'x' for '--id <N>'\n\nFor more information, try '--help'.\n";
+        assert_eq!(
+            flag_error(rendered, Some("x")),
+            "invalid value 'x' for '--id <N>'\n\nFor more information, try '--help'."
+        );
+        assert_eq!(
+            flag_error("unexpected argument\n", None),
+            "unexpected argument"
+        );
+        let long = "r".repeat(100_000);
+        let rendered = format!(
+            "error: invalid value '{long}' for '--ring <NAME>': '{long}' must have 1 to 32 bytes\n"
+        );
+        let shown = flag_error(&rendered, Some(&long));
+        let cut = format!("{}... (100000 bytes)", "r".repeat(MAX_ECHO));
+        assert_eq!(
+            shown,
+            format!("invalid value '{cut}' for '--ring <NAME>': '{cut}' must have 1 to 32 bytes")
+        );
+        // A value of at most MAX_ECHO bytes stays whole.
+        let short = "r".repeat(MAX_ECHO);
+        let rendered = format!("error: invalid value '{short}'");
+        assert_eq!(
+            flag_error(&rendered, Some(&short)),
+            format!("invalid value '{short}'")
+        );
     }
 
     #[test]

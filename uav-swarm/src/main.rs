@@ -14,18 +14,9 @@ mod waiting;
 use cli::{Cli, Command};
 
 fn main() -> ExitCode {
-    // Bad flags: `uav-swarm: error: ...` (clap's message, a long value cut)
-    // and code 2; `--help` and `--version` print and exit with 0.
-    let cli = match Cli::try_parse() {
+    let cli = match parse_cli() {
         Ok(cli) => cli,
-        Err(err) if !err.use_stderr() => {
-            let _ = err.print();
-            return ExitCode::SUCCESS;
-        }
-        Err(err) => {
-            shared::log_line!("uav-swarm: error: {}", clap_message(&err));
-            return ExitCode::from(2);
-        }
+        Err(code) => return code,
     };
     let tag = match (&cli.command, cli.uav.id) {
         (None, Some(id)) => format!("uav-swarm[{id}]"),
@@ -40,18 +31,23 @@ fn main() -> ExitCode {
     }
 }
 
-/// clap's message without its `error: ` and with the offending value cut to
-/// [`shared::limits::echo`].
-fn clap_message(err: &clap::Error) -> String {
+/// The command line; bad flags print `uav-swarm: error: ...` (clap's message,
+/// with a long value cut) and exit with code 2 (see
+/// [`shared::limits::bad_command_line`]), `--help` and `--version` print and
+/// exit with 0.
+fn parse_cli() -> Result<Cli, ExitCode> {
     use clap::error::{ContextKind, ContextValue};
-    let mut text = err.render().to_string();
-    if let Some(ContextValue::String(value)) = err.get(ContextKind::InvalidValue)
-        && value.len() > shared::limits::MAX_ECHO
-    {
-        text = text.replace(value.as_str(), &shared::limits::echo(value));
-    }
-    let text = text.trim_end();
-    text.strip_prefix("error: ").unwrap_or(text).to_owned()
+    Cli::try_parse().map_err(|err| {
+        if !err.use_stderr() {
+            let _ = err.print();
+            return ExitCode::SUCCESS;
+        }
+        let value = match err.get(ContextKind::InvalidValue) {
+            Some(ContextValue::String(value)) => Some(value.as_str()),
+            _ => None,
+        };
+        shared::limits::bad_command_line("uav-swarm", &err.render().to_string(), value)
+    })
 }
 
 fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
