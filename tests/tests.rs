@@ -971,23 +971,9 @@ fn a_stalled_step_is_reported_by_the_watchdog() {
         .unwrap_or(0);
     assert!(uavs.contains(&asked_pid), "{line}");
     // The run goes on once they answer; the stall is in the stats.
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
-    loop {
-        let read = std::fs::read_to_string(&stats)
-            .ok()
-            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
-        if let Some(s) = read
-            && s["stalls"].as_u64().unwrap_or(0) >= 1
-            && s["episodes"].as_u64().unwrap_or(0) >= 1
-        {
-            break;
-        }
-        assert!(
-            std::time::Instant::now() < deadline,
-            "no stall counted, or the run did not go on"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    }
+    stats_when(&stats, |s| {
+        s["stalls"].as_u64().unwrap_or(0) >= 1 && s["episodes"].as_u64().unwrap_or(0) >= 1
+    });
     run.signal(libc::SIGINT);
     let (status, _) = run.wait();
     assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
@@ -1333,20 +1319,14 @@ fn a_uav_that_died_after_the_choice_is_missing_and_the_rest_is_served() {
 /// Sends one announcement on run `ns`'s roster from this test process (a
 /// process that is no UAV of the run) and returns the orchestrator's status.
 fn forged_announcement(ns: &str, announce: shared::ipc::Announce) -> shared::ipc::AnnounceStatus {
-    use shared::ipc::{self, Capacity, Namespace, Open, Wake};
-    let config = ipc::config(&Namespace::new(ns).unwrap(), ipc::Role::Peer).unwrap();
-    let node = ipc::node(&config, "forger").unwrap();
-    let cap = Capacity::new(1).unwrap();
-    let client = ipc::roster_service(&node, cap, Open::Existing)
+    use shared::ipc::{self, Capacity, Open, Wake};
+    let node = util::peer_node(ns, "forger");
+    let client = ipc::roster_service(&node, Capacity::new(1).unwrap(), Open::Existing)
         .unwrap()
         .client_builder()
         .create()
         .unwrap();
-    let notifier = ipc::orchestrator_inbox_service(&node, cap, Open::Existing)
-        .unwrap()
-        .notifier_builder()
-        .create()
-        .unwrap();
+    let notifier = util::orchestrator_notifier(&node);
     let pending = client
         .loan_uninit()
         .unwrap()

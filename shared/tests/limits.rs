@@ -20,17 +20,22 @@ fn perfect(n: usize) -> Source {
     Source::from_rows(&rows).unwrap()
 }
 
+/// Twelve UAVs with sensor `src`, each of cost 1.
+fn twelve_at_cost_one(src: &Source) -> Vec<Candidate<'_>> {
+    (0..12)
+        .map(|_| Candidate {
+            source: src,
+            cost: 1.0,
+        })
+        .collect()
+}
+
 #[test]
 fn greedy_and_lazy_stop_growing_at_the_joint_table_cap() {
     let n = 64;
     let src = perfect(n);
     assert_eq!(src.n_classes(), n);
-    let candidates: Vec<Candidate<'_>> = (0..12)
-        .map(|_| Candidate {
-            source: &src,
-            cost: 1.0,
-        })
-        .collect();
+    let candidates = twelve_at_cost_one(&src);
     let b = vec![1.0 / n as f64; n];
     // The largest set within the cap: |S| × n^k ≤ MAX_JOINT_ENTRIES.
     let mut most = 0;
@@ -59,12 +64,7 @@ fn greedy_and_lazy_stop_growing_at_the_joint_table_cap() {
 fn below_the_cap_the_budget_decides() {
     let n = 64;
     let src = perfect(n);
-    let candidates: Vec<Candidate<'_>> = (0..12)
-        .map(|_| Candidate {
-            source: &src,
-            cost: 1.0,
-        })
-        .collect();
+    let candidates = twelve_at_cost_one(&src);
     let b = vec![1.0 / n as f64; n];
     for budget in 0..=2 {
         let greedy = greedy_select(&b, &candidates, budget as f64, 1.0).unwrap();

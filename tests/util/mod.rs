@@ -283,15 +283,32 @@ pub fn read_trace(path: &Path) -> Vec<serde_json::Value> {
         .collect()
 }
 
+/// A node of this test process in run `namespace`, as a peer (the role of
+/// the run's robot and UAVs).
+pub fn peer_node(namespace: &str, name: &str) -> shared::ipc::RunNode {
+    use shared::ipc::{self, Namespace};
+    let config = ipc::config(&Namespace::new(namespace).unwrap(), ipc::Role::Peer).unwrap();
+    ipc::node(&config, name).unwrap()
+}
+
+/// A notifier of the orchestrator's inbox of `node`'s run (the run must have
+/// created it): how a peer wakes the orchestrator after a request.
+pub fn orchestrator_notifier(node: &shared::ipc::RunNode) -> shared::ipc::Notifier {
+    use shared::ipc::{self, Capacity, Open};
+    ipc::orchestrator_inbox_service(node, Capacity::new(1).unwrap(), Open::Existing)
+        .unwrap()
+        .notifier_builder()
+        .create()
+        .unwrap()
+}
+
 /// A robot played by the test itself, to send requests a real robot never
 /// would.
 pub mod fake_robot {
     use std::time::{Duration, Instant};
 
     use iceoryx2::prelude::CallbackProgression;
-    use shared::ipc::{
-        self, Capacity, Namespace, Open, OrchestratorReply, RequestKind, RobotRequest, Wake,
-    };
+    use shared::ipc::{self, Capacity, Open, OrchestratorReply, RequestKind, RobotRequest, Wake};
 
     /// The fake robot's ports.
     pub struct FakeRobot {
@@ -307,9 +324,7 @@ pub mod fake_robot {
         /// Connects to run `namespace`, retrying until the orchestrator has
         /// created its services.
         pub fn connect(namespace: &str) -> FakeRobot {
-            let ns = Namespace::new(namespace).unwrap();
-            let config = ipc::config(&ns, ipc::Role::Peer).unwrap();
-            let node = ipc::node(&config, "fake-robot").unwrap();
+            let node = super::peer_node(namespace, "fake-robot");
             let cap = Capacity::new(1).unwrap();
             let deadline = Instant::now() + super::PATIENCE;
             let control = loop {
@@ -328,11 +343,7 @@ pub mod fake_robot {
                 .listener_builder()
                 .create()
                 .unwrap();
-            let notifier = ipc::orchestrator_inbox_service(&node, cap, Open::Existing)
-                .unwrap()
-                .notifier_builder()
-                .create()
-                .unwrap();
+            let notifier = super::orchestrator_notifier(&node);
             let roster = ipc::roster_updates_service(&node, cap, Open::Existing)
                 .unwrap()
                 .subscriber_builder()
