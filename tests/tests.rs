@@ -1829,3 +1829,22 @@ fn cleanup_removes_what_uavs_killed_during_start_up_left() {
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
     assert!(!nodes.join(id).exists(), "the emptied node folder stays");
 }
+
+// What a process killed while creating a service leaves (a `.service` file
+// iceoryx2 cannot attribute to a dead node) is removed when the run ends:
+// a soak that kills UAVs at random found one such file after 10^6 steps.
+#[test]
+fn a_run_removes_what_half_created_services_left_when_it_ends() {
+    let ns = namespace();
+    let (mut run, _) = endless_run(&ns);
+    let stray = std::path::PathBuf::from(format!(
+        "/tmp/iceoryx2/services/iox2_ap-{ns}_0000000000000000000000000000000000000000.service"
+    ));
+    std::fs::write(&stray, b"half-created").unwrap();
+    run.signal(libc::SIGINT);
+    let (status, _) = run.wait();
+    let left = shm_files(&ns);
+    let _ = std::fs::remove_file(&stray);
+    assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
+    assert!(left.is_empty(), "left {left:?}");
+}

@@ -72,30 +72,7 @@ pub fn run(args: &CleanupArgs) -> anyhow::Result<ExitCode> {
         );
         return Ok(ExitCode::SUCCESS);
     }
-    let mut failed = 0usize;
-    for path in &files {
-        match std::fs::remove_file(path) {
-            Ok(()) => println!("removed {}", path.display()),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(e) => {
-                failed += 1;
-                println!("could not remove {}: {e}", path.display());
-            }
-        }
-    }
-    // The node folders the sweep emptied (only those: another run's node
-    // may have just created its folder).
-    let nodes = Path::new(ROOTS[0]).join("nodes");
-    let emptied: BTreeSet<&Path> = files
-        .iter()
-        .filter_map(|f| f.parent())
-        .filter(|dir| dir.parent() == Some(nodes.as_path()))
-        .collect();
-    for dir in emptied {
-        if std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_none()) {
-            let _ = std::fs::remove_dir(dir);
-        }
-    }
+    let failed = remove_files(&files, |line| println!("{line}"));
     println!(
         "run {namespace}: removed {} leftover file(s){}",
         files.len() - failed,
@@ -110,6 +87,63 @@ pub fn run(args: &CleanupArgs) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// Removes `files` and then the node folders that this emptied (only
+/// those: another run's node may have just created its folder); `say` gets
+/// a line per file. Returns how many could not be removed.
+fn remove_files(files: &[PathBuf], mut say: impl FnMut(String)) -> usize {
+    let mut failed = 0usize;
+    for path in files {
+        match std::fs::remove_file(path) {
+            Ok(()) => say(format!("removed {}", path.display())),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => {
+                failed += 1;
+                say(format!("could not remove {}: {e}", path.display()));
+            }
+        }
+    }
+    let nodes = Path::new(ROOTS[0]).join("nodes");
+    let emptied: BTreeSet<&Path> = files
+        .iter()
+        .filter_map(|f| f.parent())
+        .filter(|dir| dir.parent() == Some(nodes.as_path()))
+        .collect();
+    for dir in emptied {
+        if std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_none()) {
+            let _ = std::fs::remove_dir(dir);
+        }
+    }
+    failed
+}
+
+/// The end of a run, once every process of it is gone: if iceoryx2 lists no
+/// live node of the run, every file left with its prefix goes (those of
+/// processes killed while they created a node or a service, which
+/// iceoryx2's dead-node cleanup cannot attribute). Returns the files
+/// removed.
+pub fn sweep_after_run(namespace: &Namespace) -> usize {
+    let Ok(config) = ipc::config(namespace, ipc::Role::Orchestrator) else {
+        return 0;
+    };
+    let mut alive = 0usize;
+    let listed = Node::<ipc::Transport>::list(&config, |state| {
+        if matches!(state, NodeState::Alive(_)) {
+            alive += 1;
+        }
+        CallbackProgression::Continue
+    });
+    if listed.is_err() || alive > 0 {
+        return 0;
+    }
+    // The node counter goes last, with `ipc::remove_run_leftovers`.
+    let files: Vec<PathBuf> = run_files(&namespace.prefix())
+        .into_iter()
+        .filter(|f| !f.to_string_lossy().ends_with("global_mgmt"))
+        .collect();
+    let failed = remove_files(&files, |_| {});
+    files.len() - failed
 }
 
 /// Every file whose name starts with `prefix` in `/dev/shm` and anywhere

@@ -127,7 +127,15 @@ pub fn execute(
 ) -> anyhow::Result<(ExitCode, Outcome)> {
     let namespace = Namespace::new(&args.namespace)?;
     let code = serve_run(args, hooks, shutdown, &namespace);
-    // Every process of the run is gone and every port dropped by now.
+    // Every process of the run is gone and every port dropped by now: what
+    // processes killed mid-creation left goes too (iceoryx2 cannot tell
+    // whose it is), then iceoryx2's node counter.
+    let swept = crate::cleanup::sweep_after_run(&namespace);
+    if swept > 0 && !hooks.quiet {
+        shared::log_line!(
+            "orchestrator: removed {swept} file(s) that killed processes of run {namespace} left"
+        );
+    }
     ipc::remove_run_leftovers(&namespace);
     code
 }
