@@ -687,7 +687,7 @@ fn policies_parse_and_print() {
         .to_string();
     assert_eq!(
         err,
-        "unknown selection policy 'greedy2'; expected one of: none, random-K (K >= 1), greedy, greedy-beta=B, lazy, lazy-beta=B, optimal (B >= 0)"
+        "unknown selection policy 'greedy2'; expected one of: none, random-K (K >= 1), greedy, greedy-beta=B, lazy, lazy-beta=B, optimal (B in [0, 10])"
     );
     for bad in [
         "random-0",
