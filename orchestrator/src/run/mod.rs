@@ -542,6 +542,37 @@ struct Run<'a> {
     robot_client: Option<iceoryx2::identifiers::UniqueClientId>,
 }
 
+/// How long each part of one pass of the event loop took (the watchdog's
+/// view of time spent inside the orchestrator rather than waiting).
+struct PassTimes {
+    started: Instant,
+    last: Instant,
+    parts: [Duration; 4],
+}
+
+impl PassTimes {
+    fn start() -> PassTimes {
+        let now = Instant::now();
+        PassTimes {
+            started: now,
+            last: now,
+            parts: [Duration::ZERO; 4],
+        }
+    }
+
+    /// Part `i` ended now.
+    fn mark(&mut self, i: usize) {
+        let now = Instant::now();
+        self.parts[i] = now.duration_since(self.last);
+        self.last = now;
+    }
+
+    /// The pass's time so far, if over `limit`.
+    fn longer_than(&self, limit: Duration) -> Option<Duration> {
+        Some(self.started.elapsed()).filter(|&t| t > limit)
+    }
+}
+
 /// How the event loop ended.
 enum Ended {
     /// All episodes done.
@@ -719,15 +750,35 @@ impl<'a> Run<'a> {
                 self.shutdown.acknowledge();
                 return Ok(Ended::Interrupted);
             }
+            // Each part of a pass is timed: a pass that blocks (a slow
+            // iceoryx2 call, a starved process) stalls the run as surely as
+            // a peer that does not answer, and must show in the counts.
+            let mut pass = PassTimes::start();
             self.handle_deaths()?;
+            pass.mark(0);
             self.serve_roster()?;
+            pass.mark(1);
             self.collect_readings()?;
-            if let Some(ended) = self.serve_robot()? {
+            pass.mark(2);
+            let served = self.serve_robot()?;
+            pass.mark(3);
+            if let Some(ended) = served {
                 return Ok(ended);
             }
             self.release_paced_reply()?;
             if self.stdout_closed {
                 return Ok(Ended::OutputClosed);
+            }
+            if let Some(total) = pass.longer_than(watchdog::STALL) {
+                self.watchdog.count_stall();
+                shared::log_line!(
+                    "orchestrator: watchdog: one pass of the event loop took {:.2} s (deaths {:.2} s, roster {:.2} s, readings {:.2} s, robot {:.2} s)",
+                    total.as_secs_f64(),
+                    pass.parts[0].as_secs_f64(),
+                    pass.parts[1].as_secs_f64(),
+                    pass.parts[2].as_secs_f64(),
+                    pass.parts[3].as_secs_f64()
+                );
             }
             self.check_progress();
             self.write_stats_if_due()?;

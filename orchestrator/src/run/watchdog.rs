@@ -78,6 +78,15 @@ impl Watchdog {
         }
     }
 
+    /// Counts a stall seen elsewhere (a pass of the loop that itself took
+    /// longer than [`STALL`]); the gap it belongs to is not counted again.
+    pub fn count_stall(&mut self) {
+        if !self.counted {
+            self.stalls += 1;
+        }
+        self.counted = true;
+    }
+
     /// Stalls so far.
     pub fn stalls(&self) -> u64 {
         self.stalls
@@ -115,6 +124,19 @@ mod tests {
         assert_eq!(w.stalls(), 1);
         w.progress(t0 + Duration::from_secs(14));
         w.check(t0 + Duration::from_secs(16), true);
+        assert_eq!(w.stalls(), 2);
+    }
+
+    #[test]
+    fn a_slow_pass_is_a_stall_counted_once_per_gap() {
+        let t0 = Instant::now();
+        let mut w = Watchdog::new(t0);
+        w.count_stall();
+        // The same gap grows past STALL: still one stall.
+        w.check(t0 + Duration::from_millis(1500), true);
+        assert_eq!(w.stalls(), 1);
+        w.progress(t0 + Duration::from_secs(2));
+        w.count_stall();
         assert_eq!(w.stalls(), 2);
     }
 
