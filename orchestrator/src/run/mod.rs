@@ -13,6 +13,7 @@
 //! ([`stats`]); the [`watchdog`] says what a step waits for when it makes no
 //! progress.
 
+mod janitor;
 mod stats;
 mod watchdog;
 
@@ -236,8 +237,10 @@ fn serve_run(
         ),
         None => None,
     };
+    let janitor = janitor::Janitor::start(config.clone()).context("starting the janitor thread")?;
     let now = Instant::now();
     let mut run = Run {
+        janitor,
         args,
         hooks,
         watch: watch.as_ref().map(|(subscriber, _)| subscriber),
@@ -469,6 +472,8 @@ struct OpenRecord {
 }
 
 struct Run<'a> {
+    /// Removes dead processes' resources off the event loop.
+    janitor: janitor::Janitor,
     args: &'a RunArgs,
     hooks: &'a Hooks,
     /// The robot's belief stream, when watching (`--watch`).
@@ -1004,13 +1009,8 @@ impl<'a> Run<'a> {
                 self.stats.deaths += 1;
                 self.progressed = true;
                 self.mark_missing(id);
-                let cleaned = self.node.try_cleanup_dead_nodes();
-                if cleaned.failed_cleanups > 0 {
-                    shared::log_line!(
-                        "orchestrator: warning: {} dead node(s) could not be cleaned up",
-                        cleaned.failed_cleanups
-                    );
-                }
+                // Off the event loop: iceoryx2's cleanup can take seconds.
+                self.janitor.sweep();
                 self.publish_roster(RosterChange::Died, id, 0.0, None)?;
             } else if self.expected_uavs > 0 && key <= u64::from(u32::MAX) {
                 bail!("UAV process {id} exited before it joined (see its messages above)");
@@ -2130,6 +2130,12 @@ impl<'a> Run<'a> {
             let _ = child.wait();
         }
         self.uavs.clear();
+        if self.janitor.failures() > 0 {
+            shared::log_line!(
+                "orchestrator: warning: {} dead node(s) could not be cleaned up during the run",
+                self.janitor.failures()
+            );
+        }
         let cleaned = self.node.try_cleanup_dead_nodes();
         if cleaned.cleanups > 0 {
             shared::log_line!(
