@@ -13,7 +13,9 @@
 //! ([`stats`]); the [`watchdog`] says what a step waits for when it makes no
 //! progress.
 
+mod faults;
 mod janitor;
+mod report;
 mod stats;
 mod watchdog;
 
@@ -47,7 +49,7 @@ use crate::cli::RunArgs;
 
 use stats::ReportedTotals;
 pub use stats::RunStats;
-use watchdog::{Verdict, Watchdog};
+use watchdog::Watchdog;
 
 /// The death-watch key of the robot (UAV keys are their ids).
 const ROBOT_KEY: u64 = u64::MAX;
@@ -787,157 +789,6 @@ impl<'a> Run<'a> {
             }
             self.check_progress();
             self.write_stats_if_due()?;
-        }
-    }
-
-    /// Whether a source holds work the loop would serve now (the re-check
-    /// after a wait that timed out).
-    fn work_ready(&self) -> bool {
-        let ports = self.ports;
-        let outstanding = self.step.as_ref().and_then(|s| s.outstanding.as_ref());
-        let robot_servable = self.paced_reply.is_none() && outstanding.is_none();
-        ports.roster.has_requests().unwrap_or(false)
-            || (robot_servable && ports.control.has_requests().unwrap_or(false))
-            || outstanding.is_some_and(|o| {
-                o.asked
-                    .iter()
-                    .any(|a| a.pending.as_ref().is_some_and(|p| p.has_response()))
-            })
-    }
-
-    /// Counts (and logs, the first ten) a request from a process that is not
-    /// who it claims to be: refused, never charged, the run goes on.
-    fn rogue(&mut self, what: std::fmt::Arguments<'_>) {
-        self.stats.rogue_requests += 1;
-        if self.stats.rogue_requests <= 10 {
-            shared::log_line!("orchestrator: refused {what}");
-        }
-    }
-
-    /// Says that a lost wake-up was recovered: the first, then every tenfold.
-    fn note_lost_wakeup(&self) {
-        let n = self.wakes.lost_wakeups_recovered;
-        // 1, 10, 100, ...
-        if 10u64.pow(n.checked_ilog10().unwrap_or(0)) == n {
-            shared::log_line!(
-                "orchestrator: recovered a lost wake-up ({n} so far): work was waiting after a {} ms wait with no wake-up",
-                inbox::RECHECK.as_millis()
-            );
-        }
-    }
-
-    /// The reliability counters now.
-    fn stats_now(&self, running: bool) -> RunStats {
-        RunStats {
-            running,
-            elapsed_s: self.started.elapsed().as_secs_f64(),
-            lost_wakeups_recovered: self.lost_wakeups(),
-            stalls: self.watchdog.stalls(),
-            ..self.stats
-        }
-    }
-
-    /// Lost wake-ups recovered by every process of the run so far.
-    fn lost_wakeups(&self) -> u64 {
-        self.wakes.lost_wakeups_recovered + self.robot_lost.total() + self.uav_lost.total()
-    }
-
-    /// Writes `--stats` if a second has passed since the last write.
-    fn write_stats_if_due(&mut self) -> anyhow::Result<()> {
-        let Some(path) = &self.args.stats else {
-            return Ok(());
-        };
-        let now = Instant::now();
-        if self
-            .stats_written
-            .is_some_and(|at| now.duration_since(at) < Duration::from_secs(1))
-        {
-            return Ok(());
-        }
-        // A failed write (a full disk, say) is said once; the run goes on.
-        let first = self.stats_written.is_none();
-        self.stats_written = Some(now);
-        if let Err(e) = self.stats_now(true).write_atomic(path)
-            && first
-        {
-            shared::log_line!("orchestrator: warning: {e:#}");
-        }
-        Ok(())
-    }
-
-    /// Feeds the watchdog: a step under way that makes no progress is a
-    /// stall, and after a few seconds the log says what it waits for.
-    fn check_progress(&mut self) {
-        let now = Instant::now();
-        if std::mem::take(&mut self.progressed) {
-            self.watchdog.progress(now);
-            return;
-        }
-        let active = self.robot_ready && self.paced_reply.is_none();
-        if let Verdict::Report(gap) = self.watchdog.check(now, active) {
-            shared::log_line!(
-                "orchestrator: watchdog: no progress for {:.1} s: {}",
-                gap.as_secs_f64(),
-                self.describe_wait(now)
-            );
-        }
-    }
-
-    /// What the run is waiting for, for the watchdog's report: the step,
-    /// the peer, the outstanding UAVs and when each was last heard from.
-    fn describe_wait(&self, now: Instant) -> String {
-        let ago = |at: Option<Instant>| {
-            at.map_or("never".to_string(), |at| {
-                format!("{:.1} s ago", now.duration_since(at).as_secs_f64())
-            })
-        };
-        let robot = match self.last_robot {
-            Some((at, kind, e, t)) => format!(
-                "the robot's last request: {kind} for episode {e} step {t}, {}",
-                ago(Some(at))
-            ),
-            None => "no request from the robot yet".to_string(),
-        };
-        let position = match &self.step {
-            Some(s) => format!("episode {} step {}", self.episode, s.t),
-            None => format!("episode {} before its first step", self.episode),
-        };
-        let waiting = match self.step.as_ref().and_then(|s| s.outstanding.as_ref()) {
-            Some(o) => {
-                let uavs: Vec<String> = o
-                    .asked
-                    .iter()
-                    .filter(|a| a.reading.is_none() && !a.missing)
-                    .map(|a| {
-                        let heard = self.uavs.get(&a.uav_id).and_then(|u| u.last_reply);
-                        let pid = self.uavs.get(&a.uav_id).map_or(0, |u| u.pid);
-                        format!("UAV {} (pid {pid}, last reading {})", a.uav_id, ago(heard))
-                    })
-                    .collect();
-                format!(
-                    "waiting for the readings of {} (deadline in {:.1} s)",
-                    uavs.join(", "),
-                    o.deadline.saturating_duration_since(now).as_secs_f64()
-                )
-            }
-            None => "waiting for the robot's next request".to_string(),
-        };
-        format!(
-            "{position}, {waiting}; {robot}; requests pending on the control channel: {}; lost wake-ups recovered so far: {}",
-            self.ports.control.has_requests().unwrap_or(false),
-            self.lost_wakeups()
-        )
-    }
-
-    /// Prints a line on standard output; once its reader is gone, the run
-    /// ends cleanly instead (no panic, nothing left behind).
-    fn out_line(&mut self, line: std::fmt::Arguments<'_>) {
-        if self.stdout_closed {
-            return;
-        }
-        let mut out = std::io::stdout().lock();
-        if writeln!(out, "{line}").and_then(|()| out.flush()).is_err() {
-            self.stdout_closed = true;
         }
     }
 
@@ -1778,96 +1629,6 @@ impl<'a> Run<'a> {
             });
         }
         self.collect_readings()
-    }
-
-    /// An attached UAV's cost (a suspended one is not in the roster).
-    fn cost_of(&self, id: u32) -> Option<f64> {
-        self.uavs.get(&id).filter(|u| !u.suspended).map(|u| u.cost)
-    }
-
-    /// The cost of a UAV the robot may name this step: attached, or in the
-    /// roster it was given and departed since.
-    fn cost_this_step(&self, id: u32) -> Option<f64> {
-        self.cost_of(id).or_else(|| {
-            self.step
-                .as_ref()
-                .and_then(|s| s.departed.iter().find(|&&(d, _)| d == id))
-                .map(|&(_, cost)| cost)
-        })
-    }
-
-    /// A UAV leaves the roster (death, leave, suspension): a request of this
-    /// step that names it is still served for the others.
-    fn depart(&mut self, id: u32, cost: f64, was_suspended: bool) {
-        self.suspended.remove(&id);
-        if was_suspended {
-            return;
-        }
-        if let Some(step) = self.step.as_mut() {
-            step.departed.push((id, cost));
-        }
-    }
-
-    /// A UAV missed its deadline: out of the roster until it answers (the
-    /// robot sees it like a leave from the next step), so a hung UAV costs
-    /// one deadline, not one per step.
-    fn suspend(
-        &mut self,
-        id: u32,
-        late: Option<Pending<ObserveRequest, ObserveReply>>,
-    ) -> anyhow::Result<()> {
-        let Some(uav) = self.uavs.get_mut(&id) else {
-            return Ok(());
-        };
-        if uav.suspended {
-            return Ok(());
-        }
-        uav.suspended = true;
-        uav.late = late;
-        let (cost, pid) = (uav.cost, uav.pid);
-        self.depart(id, cost, false);
-        self.suspended.insert(id);
-        self.stats.suspensions += 1;
-        shared::log_line!(
-            "orchestrator: UAV {id} (pid {pid}) missed its deadline; suspended from the roster until it answers"
-        );
-        self.publish_roster(RosterChange::Suspended, id, 0.0, None)
-    }
-
-    /// Suspended UAVs whose late reply came are back in the roster.
-    fn resume_answered(&mut self) -> anyhow::Result<()> {
-        if self.suspended.is_empty() {
-            return Ok(());
-        }
-        let answered: Vec<u32> = self
-            .suspended
-            .iter()
-            .copied()
-            .filter(|id| {
-                self.uavs.get(id).is_some_and(|u| {
-                    u.late
-                        .as_ref()
-                        .is_some_and(|p| matches!(p.receive(), Ok(Some(_))))
-                })
-            })
-            .collect();
-        for id in answered {
-            self.suspended.remove(&id);
-            let Some(uav) = self.uavs.get_mut(&id) else {
-                continue;
-            };
-            uav.suspended = false;
-            uav.late = None;
-            uav.last_reply = Some(Instant::now());
-            let (cost, sensor, patrol) = (uav.cost, uav.sensor, uav.patrol);
-            self.stats.resumptions += 1;
-            self.progressed = true;
-            self.say(format_args!(
-                "orchestrator: UAV {id} answered again; back in the roster from the next step"
-            ));
-            self.publish_roster(RosterChange::Resumed, id, cost, Some((sensor, patrol)))?;
-        }
-        Ok(())
     }
 
     /// The orchestrator's budget check: the only authority.

@@ -1,0 +1,101 @@
+//! The roster's faults: UAVs that departed after the robot's choice, UAVs
+//! suspended after a missed deadline and resumed when they answer. Methods
+//! of [`Run`], split off its event loop.
+
+use std::time::Instant;
+
+use shared::ipc::{ObserveReply, ObserveRequest, Pending, RosterChange};
+
+use super::Run;
+
+impl Run<'_> {
+    /// An attached UAV's cost (a suspended one is not in the roster).
+    pub(super) fn cost_of(&self, id: u32) -> Option<f64> {
+        self.uavs.get(&id).filter(|u| !u.suspended).map(|u| u.cost)
+    }
+
+    /// The cost of a UAV the robot may name this step: attached, or in the
+    /// roster it was given and departed since.
+    pub(super) fn cost_this_step(&self, id: u32) -> Option<f64> {
+        self.cost_of(id).or_else(|| {
+            self.step
+                .as_ref()
+                .and_then(|s| s.departed.iter().find(|&&(d, _)| d == id))
+                .map(|&(_, cost)| cost)
+        })
+    }
+
+    /// A UAV leaves the roster (death, leave, suspension): a request of this
+    /// step that names it is still served for the others.
+    pub(super) fn depart(&mut self, id: u32, cost: f64, was_suspended: bool) {
+        self.suspended.remove(&id);
+        if was_suspended {
+            return;
+        }
+        if let Some(step) = self.step.as_mut() {
+            step.departed.push((id, cost));
+        }
+    }
+
+    /// A UAV missed its deadline: out of the roster until it answers (the
+    /// robot sees it like a leave from the next step), so a hung UAV costs
+    /// one deadline, not one per step.
+    pub(super) fn suspend(
+        &mut self,
+        id: u32,
+        late: Option<Pending<ObserveRequest, ObserveReply>>,
+    ) -> anyhow::Result<()> {
+        let Some(uav) = self.uavs.get_mut(&id) else {
+            return Ok(());
+        };
+        if uav.suspended {
+            return Ok(());
+        }
+        uav.suspended = true;
+        uav.late = late;
+        let (cost, pid) = (uav.cost, uav.pid);
+        self.depart(id, cost, false);
+        self.suspended.insert(id);
+        self.stats.suspensions += 1;
+        shared::log_line!(
+            "orchestrator: UAV {id} (pid {pid}) missed its deadline; suspended from the roster until it answers"
+        );
+        self.publish_roster(RosterChange::Suspended, id, 0.0, None)
+    }
+
+    /// Suspended UAVs whose late reply came are back in the roster.
+    pub(super) fn resume_answered(&mut self) -> anyhow::Result<()> {
+        if self.suspended.is_empty() {
+            return Ok(());
+        }
+        let answered: Vec<u32> = self
+            .suspended
+            .iter()
+            .copied()
+            .filter(|id| {
+                self.uavs.get(id).is_some_and(|u| {
+                    u.late
+                        .as_ref()
+                        .is_some_and(|p| matches!(p.receive(), Ok(Some(_))))
+                })
+            })
+            .collect();
+        for id in answered {
+            self.suspended.remove(&id);
+            let Some(uav) = self.uavs.get_mut(&id) else {
+                continue;
+            };
+            uav.suspended = false;
+            uav.late = None;
+            uav.last_reply = Some(Instant::now());
+            let (cost, sensor, patrol) = (uav.cost, uav.sensor, uav.patrol);
+            self.stats.resumptions += 1;
+            self.progressed = true;
+            self.say(format_args!(
+                "orchestrator: UAV {id} answered again; back in the roster from the next step"
+            ));
+            self.publish_roster(RosterChange::Resumed, id, cost, Some((sensor, patrol)))?;
+        }
+        Ok(())
+    }
+}
