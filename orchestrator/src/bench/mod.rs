@@ -63,7 +63,7 @@ pub struct BenchArgs {
     #[arg(long)]
     pub quick: bool,
     /// Run only the lost-wake-up stress test for this long (e.g. 20s): a
-    /// listener in a WaitSet and two notifier processes; prints how many
+    /// listener in a WaitSet and four notifier processes; prints how many
     /// waits timed out with notifications pending.
     #[arg(long, value_name = "DURATION", value_parser = parse_stress_duration)]
     pub wakeups: Option<std::time::Duration>,

@@ -2,7 +2,7 @@
 //! 0.10's IPC event, reproduced (see `shared::ipc::inbox`).
 //!
 //! One listener (this process) blocks in a WaitSet on the orchestrator's
-//! inbox with a 50 ms timeout and drains after every wake; two notifier
+//! inbox with a 50 ms timeout and drains after every wake; four notifier
 //! processes (`bench-peer --transport notifier`) notify it every 1-40 µs. A
 //! wait that times out while notifications were pending is a lost wake-up:
 //! the listener slept although events kept coming. `--drain once` is the
