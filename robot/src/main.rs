@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use clap::Parser;
 use shared::episode::{self, Robot};
+use shared::exit;
 use shared::grid::{self, GridWorld};
 use shared::ipc::inbox::{self, WakeStats};
 use shared::ipc::os::{PidWatch, ShutdownSignal};
@@ -88,7 +89,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(err) => {
             shared::log_line!("robot: error: {err:#}");
-            ExitCode::from(2)
+            exit::code(&err)
         }
     }
 }
@@ -125,7 +126,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     let grid = GridWorld::new(&scenario)?;
     let Some(policy) = plan(&grid, cli.policy_file.as_deref(), &shutdown)? else {
         shared::log_line!("robot: interrupted while planning");
-        return Ok(ExitCode::from(130));
+        return Ok(ExitCode::from(exit::INTERRUPTED));
     };
     let ports = Ports::open(&namespace)?;
     let waitset = ipc::waitset()?;
@@ -163,11 +164,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Ok(End::Interrupted) => {
             link.bye();
             shared::log_line!("robot: interrupted");
-            Ok(ExitCode::from(130))
+            Ok(ExitCode::from(exit::INTERRUPTED))
         }
         Ok(End::OrchestratorGone) => {
             shared::log_line!("robot: the orchestrator exited; leaving");
-            Ok(ExitCode::from(1))
+            Ok(ExitCode::from(exit::FAILED))
         }
         Err(e) => {
             link.bye();
@@ -615,23 +616,50 @@ impl Link<'_> {
         Ok(out)
     }
 
-    /// Follows the run: episodes until the orchestrator says it is over.
+    /// Follows the run: joins it, then plays episodes until the orchestrator
+    /// says it is over. Errors before the join are the user's (exit code 2);
+    /// after it, the run's (exit code 1, [`shared::exit::failed`]).
     fn follow(
         &mut self,
         grid: &GridWorld,
         policy: &Policy,
         selection: SelectionPolicy,
     ) -> anyhow::Result<End> {
+        let welcome = match self.join(grid, selection)? {
+            Ok(welcome) => welcome,
+            Err(end) => return Ok(end),
+        };
+        let orchestrator = PidWatch::new(welcome.pid).context("watching the orchestrator")?;
+        let _orchestrator_guard = self
+            .waitset
+            .attach_notification(orchestrator.attachment())
+            .map_err(|e| ipc::IpcError::from_iox("attaching the orchestrator watch", e))?;
+        shared::log_line!(
+            "robot: joined (seed {}, budget {}, policy {selection})",
+            welcome.seed,
+            welcome.budget
+        );
+        self.steps(grid, policy, selection, &welcome, &orchestrator)
+            .map_err(exit::failed)
+    }
+
+    /// Says Hello and checks the Welcome: the orchestrator accepts this
+    /// robot, and its budget fits the selection cap with `selection`.
+    fn join(
+        &mut self,
+        grid: &GridWorld,
+        selection: SelectionPolicy,
+    ) -> anyhow::Result<Result<OrchestratorReply, End>> {
         let mut hello = RobotRequest::new(RequestKind::Hello);
         hello.pid = std::process::id();
         hello.fingerprint = grid.pomdp().fingerprint();
         let welcome = match self.exchange(hello, None)? {
             Ok(reply) => reply,
-            Err(end) => return Ok(end),
+            Err(end) => return Ok(Err(end)),
         };
         match ReplyKind::from_code(welcome.kind)? {
             ReplyKind::Welcome => {}
-            ReplyKind::Shutdown => return Ok(End::Shutdown),
+            ReplyKind::Shutdown => return Ok(Err(End::Shutdown)),
             _ => bail!(
                 "the orchestrator refused the robot: {}",
                 ipc::Refusal::from_code(welcome.refusal)?.describe()
@@ -642,15 +670,22 @@ impl Link<'_> {
         if let Err(why) = grid.scenario().check_selection(&selection, welcome.budget) {
             bail!("the run's budget cannot be used with policy {selection}: {why}");
         }
-        let orchestrator = PidWatch::new(welcome.pid).context("watching the orchestrator")?;
-        let _orchestrator_guard = self
-            .waitset
-            .attach_notification(orchestrator.attachment())
-            .map_err(|e| ipc::IpcError::from_iox("attaching the orchestrator watch", e))?;
-        let watch = Some(&orchestrator);
+        Ok(Ok(welcome))
+    }
+
+    /// The run's steps, from the Welcome's episode until the orchestrator
+    /// says the run is over.
+    fn steps(
+        &mut self,
+        grid: &GridWorld,
+        policy: &Policy,
+        selection: SelectionPolicy,
+        welcome: &OrchestratorReply,
+        orchestrator: &PidWatch,
+    ) -> anyhow::Result<End> {
+        let watch = Some(orchestrator);
         let seed = welcome.seed;
         let budget = welcome.budget;
-        shared::log_line!("robot: joined (seed {seed}, budget {budget}, policy {selection})");
         let mut episode = welcome.episode;
         let mut last_act: Option<Instant> = None;
         loop {

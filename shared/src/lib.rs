@@ -38,6 +38,7 @@ assert!(both >= one && one > 0.0);
 
 pub mod belief;
 pub mod episode;
+pub mod exit;
 pub mod fastmath;
 pub mod grid;
 pub mod ipc;

@@ -11,6 +11,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use iceoryx2::prelude::ipc as iox;
 use iceoryx2::prelude::*;
+use shared::exit;
 use shared::ipc::os::{DeathWatch, ShutdownSignal, die_with_parent, send_signal};
 use shared::ipc::{self, Namespace};
 use shared::scenario::{Patrol, Scenario, ScenarioError, Uav};
@@ -175,10 +176,16 @@ impl Swarm {
         Ok(())
     }
 
-    fn all_succeeded(&self) -> bool {
+    /// Every UAV exited with 0, or with 130 (interrupted) when the launcher
+    /// itself was interrupted and stopped them.
+    fn all_succeeded(&self, interrupted: bool) -> bool {
+        let fine = |code: Option<i32>| {
+            code == Some(i32::from(exit::SUCCESS))
+                || (interrupted && code == Some(i32::from(exit::INTERRUPTED)))
+        };
         self.children
             .iter()
-            .all(|c| c.status.is_some_and(|s| s.success()))
+            .all(|c| c.status.is_some_and(|s| fine(s.code())))
     }
 }
 
@@ -197,9 +204,9 @@ fn load(path: &Option<PathBuf>) -> anyhow::Result<Scenario> {
     }
 }
 
-/// Runs the launcher. Exit code 0 if every UAV exited with 0 (including
-/// after Ctrl-C), 1 if any failed or had to be killed, 2 on the launcher's
-/// own errors.
+/// Runs the launcher. Exit code 0 if every UAV exited with 0, 130 after
+/// Ctrl-C if every UAV then stopped cleanly, 1 if any failed or had to be
+/// killed, 2 on the launcher's own errors (see [`shared::exit`]).
 pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
     let scenario = load(&args.scenario)?;
     let specs = scenario
@@ -222,22 +229,24 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         stop(&mut swarm, &waitset)?;
         return Err(err);
     }
+    let mut interrupted = false;
     loop {
         swarm.reap_exited()?;
         if swarm.alive() == 0 {
             break;
         }
         if shutdown.requested() {
+            interrupted = true;
             stop(&mut swarm, &waitset)?;
             break;
         }
         wait_for_children(&waitset, &swarm.deaths, Some(&shutdown), None)?;
     }
-    Ok(if swarm.all_succeeded() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
+    Ok(ExitCode::from(match swarm.all_succeeded(interrupted) {
+        false => exit::FAILED,
+        true if interrupted => exit::INTERRUPTED,
+        true => exit::SUCCESS,
+    }))
 }
 
 /// Starts one process per spec (until Ctrl-C), each watched by the swarm's

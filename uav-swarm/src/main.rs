@@ -26,7 +26,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(err) => {
             shared::log_line!("{tag}: error: {err:#}");
-            ExitCode::from(2)
+            shared::exit::code(&err)
         }
     }
 }

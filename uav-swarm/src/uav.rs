@@ -15,6 +15,7 @@ use iceoryx2::prelude::ipc as iox;
 use iceoryx2::prelude::*;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
 use shared::episode::uav_reading;
+use shared::exit;
 use shared::grid::uav_source_on;
 use shared::ipc::os::{PidWatch, ShutdownSignal};
 use shared::ipc::wait::{WaitMode, spin_until};
@@ -192,7 +193,7 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
         Joined::Accepted(reply) => *reply,
         Joined::Interrupted => {
             log(plan.id, format_args!("interrupted before joining"));
-            return Ok(ExitCode::SUCCESS);
+            return Ok(ExitCode::from(exit::INTERRUPTED));
         }
         Joined::RunOver => {
             log(plan.id, format_args!("the run ended before joining"));
@@ -219,9 +220,10 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
     };
     let Ok(watch) = PidWatch::new(orchestrator_pid) else {
         log(plan.id, format_args!("orchestrator exited; leaving"));
-        return Ok(ExitCode::from(1));
+        return Ok(ExitCode::from(exit::FAILED));
     };
 
+    // From here on an error is the run's, not the user's (exit code 1).
     let end = serve(
         &waitset,
         &listener,
@@ -229,11 +231,12 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
         &watch,
         &mut observer,
         args.wait,
-    )?;
+    )
+    .map_err(exit::failed)?;
     match end {
         End::OrchestratorDied => {
             log(plan.id, format_args!("orchestrator exited; leaving"));
-            Ok(ExitCode::from(1))
+            Ok(ExitCode::from(exit::FAILED))
         }
         End::RunOver => {
             log(
@@ -262,7 +265,7 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
                     plan.namespace, observer.answered
                 ),
             );
-            Ok(ExitCode::SUCCESS)
+            Ok(ExitCode::from(exit::INTERRUPTED))
         }
     }
 }

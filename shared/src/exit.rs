@@ -1,0 +1,93 @@
+//! The exit codes of every binary in the workspace (`orchestrator`, `robot`,
+//! `uav-swarm`), in one table:
+//!
+//! | code | meaning |
+//! |------|---------|
+//! | 0    | success (also `--help`, `--version`, and a closed standard output) |
+//! | 1    | the run started and then failed: a peer died or stopped answering, an IPC error mid-run, a failed check |
+//! | 2    | bad input or nothing to work with: a bad flag, file or scenario, no run to join, a refused join |
+//! | 130  | interrupted (Ctrl-C, SIGTERM) |
+//!
+//! An error is bad input (2) unless it was marked with [`failed`] where the
+//! run had already started: a binary marks the errors of its running phase,
+//! everything before it is the user's input or environment.
+
+use std::process::ExitCode;
+
+/// Success.
+pub const SUCCESS: u8 = 0;
+/// The run started and then failed.
+pub const FAILED: u8 = 1;
+/// Bad input, or nothing to work with (no run to join).
+pub const BAD_INPUT: u8 = 2;
+/// Interrupted by Ctrl-C or SIGTERM (128 + SIGINT, the shells' convention).
+pub const INTERRUPTED: u8 = 130;
+
+/// The marker [`failed`] puts on an error: it shows as the error it wraps
+/// (same message, same causes), and [`code`] maps it to [`FAILED`].
+#[derive(Debug)]
+struct RunFailed(Box<dyn std::error::Error + Send + Sync>);
+
+impl std::fmt::Display for RunFailed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for RunFailed {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
+}
+
+/// Marks `err` as a failure of a run that had started (exit code 1). Its
+/// message and causes are unchanged.
+pub fn failed(err: anyhow::Error) -> anyhow::Error {
+    if err.chain().any(|cause| cause.is::<RunFailed>()) {
+        return err;
+    }
+    anyhow::Error::new(RunFailed(err.into()))
+}
+
+/// The exit code of a binary that ends with `err`: [`FAILED`] if it was
+/// marked with [`failed`] (at any depth), else [`BAD_INPUT`].
+pub fn code(err: &anyhow::Error) -> ExitCode {
+    ExitCode::from(code_number(err))
+}
+
+/// [`code`] as a number (for tests and logs).
+pub fn code_number(err: &anyhow::Error) -> u8 {
+    if err.chain().any(|cause| cause.is::<RunFailed>()) {
+        FAILED
+    } else {
+        BAD_INPUT
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use anyhow::Context;
+
+    #[test]
+    fn unmarked_errors_are_bad_input() {
+        let err = anyhow::anyhow!("--runs must be at least 1");
+        assert_eq!(code_number(&err), BAD_INPUT);
+    }
+
+    #[test]
+    fn marked_errors_fail_with_the_same_words_at_any_depth() {
+        let inner = std::io::Error::other("connection reset");
+        let err = anyhow::Error::new(inner).context("sending a reading");
+        let before = format!("{err:#}");
+        let marked = failed(err);
+        assert_eq!(format!("{marked:#}"), before);
+        assert_eq!(code_number(&marked), FAILED);
+        let wrapped = Err::<(), _>(marked).context("step 3").unwrap_err();
+        assert_eq!(format!("{wrapped:#}"), format!("step 3: {before}"));
+        assert_eq!(code_number(&wrapped), FAILED);
+        // Marking twice adds nothing.
+        let twice = failed(wrapped);
+        assert_eq!(twice.chain().filter(|c| c.is::<RunFailed>()).count(), 1);
+    }
+}
