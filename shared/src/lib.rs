@@ -3,8 +3,14 @@ The mathematics of budget-constrained online active perception, after
 Ghasemi and Topcu, "Online Active Perception for Partially Observable Markov
 Decision Processes with Limited Budget" (CDC 2019).
 
-This crate is pure, deterministic computation: it knows nothing of processes,
-clocks or IO. The `robot`, `uav-swarm` and `orchestrator` binaries call it.
+The `robot`, `uav-swarm` and `orchestrator` binaries call it. Two layers:
+
+- the mathematics (every module but [`ipc`] and [`exit`]): deterministic
+  computation that knows nothing of iceoryx2, the OS or the clock (its only
+  IO reads and writes the files it is given: a scenario, a policy). The tidy
+  test `tests/tidy.rs` checks this.
+- [`ipc`], the inter-process layer of the binaries (iceoryx2 services and
+  payloads, OS handles, waiting), and [`exit`], their exit codes.
 
 - [`pomdp::Pomdp`]: a finite POMDP `(S, A, T, Ω, O, R, γ)`, validated on
   construction.

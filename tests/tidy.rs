@@ -1,0 +1,187 @@
+//! Tidy checks: rules of ARCHITECTURE.md that a program can check, over the
+//! workspace's own source files (tests and benches included).
+//!
+//! - The maths knows nothing of iceoryx2, the OS or the clock: outside
+//!   `shared/src/ipc/`, the `shared` crate (its sources, tests and maths
+//!   benches) names no `iceoryx2`, `libc` or `ctrlc`, and its sources and
+//!   tests no `Instant`, `SystemTime` or `std::time` (benches time
+//!   themselves).
+//! - One place declares the services: no iceoryx2 service is built, and no
+//!   service name is spelled, outside `shared/src/ipc/`.
+//! - Every source file of a crate starts with a doc comment saying what it is
+//!   for.
+
+use std::path::{Path, PathBuf};
+
+/// The workspace's root.
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Every `.rs` file of the workspace (not `target/`), relative to the root,
+/// with `/` separators.
+fn sources() -> Vec<(String, String)> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            let name = entry.file_name();
+            if name == "target" || name.to_string_lossy().starts_with('.') {
+                continue;
+            }
+            if path.is_dir() {
+                walk(&path, out);
+            } else if path.extension().is_some_and(|e| e == "rs") {
+                out.push(path);
+            }
+        }
+    }
+    let mut paths = Vec::new();
+    walk(root(), &mut paths);
+    paths.sort();
+    let files: Vec<_> = paths
+        .into_iter()
+        .map(|path| {
+            let relative = path
+                .strip_prefix(root())
+                .map(|p| p.to_string_lossy().replace('\\', "/"))
+                .unwrap_or_default();
+            let text = std::fs::read_to_string(&path)
+                .unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+            (relative, text)
+        })
+        .collect();
+    assert!(
+        files.len() > 50,
+        "found only {} source files under {}",
+        files.len(),
+        root().display()
+    );
+    files
+}
+
+/// `text` without its `//` comments (doc comments included), line by line,
+/// so that words in prose do not count as uses.
+fn code_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.lines().enumerate().map(|(i, line)| {
+        let code = match line.find("//") {
+            Some(at) => &line[..at],
+            None => line,
+        };
+        (i + 1, code)
+    })
+}
+
+/// Whether `code` contains `word` not as part of a longer identifier.
+fn has_word(code: &str, word: &str) -> bool {
+    let ident = |c: char| c.is_alphanumeric() || c == '_';
+    code.match_indices(word).any(|(at, _)| {
+        let before = code[..at].chars().next_back();
+        let after = code[at + word.len()..].chars().next();
+        !before.is_some_and(ident) && !after.is_some_and(ident)
+    })
+}
+
+/// The places where a file in `files` uses one of `words` in its code.
+fn uses(files: &[&(String, String)], words: &[&str]) -> Vec<String> {
+    let mut found = Vec::new();
+    for (path, text) in files {
+        for (line, code) in code_lines(text) {
+            for word in words {
+                if has_word(code, word) {
+                    found.push(format!("{path}:{line}: `{word}`: {}", code.trim()));
+                }
+            }
+        }
+    }
+    found
+}
+
+fn in_ipc_layer(path: &str) -> bool {
+    path.starts_with("shared/src/ipc/")
+}
+
+#[test]
+fn the_maths_knows_nothing_of_iceoryx2_the_os_or_the_clock() {
+    let files = sources();
+    let maths: Vec<_> = files
+        .iter()
+        .filter(|(path, _)| {
+            let in_shared = path.starts_with("shared/src/")
+                || path.starts_with("shared/tests/")
+                || path == "shared/benches/selection.rs"
+                || path == "shared/benches/pbvi.rs";
+            in_shared && !in_ipc_layer(path)
+        })
+        .collect();
+    assert!(maths.len() > 15, "{} maths files?", maths.len());
+    let mut found = uses(&maths, &["iceoryx2", "libc", "ctrlc"]);
+    // A benchmark times itself; the maths and its tests never read a clock.
+    let timed: Vec<_> = maths
+        .iter()
+        .copied()
+        .filter(|(path, _)| !path.starts_with("shared/benches/"))
+        .collect();
+    found.extend(uses(&timed, &["Instant", "SystemTime", "std::time"]));
+    assert!(
+        found.is_empty(),
+        "the maths must not use the IPC or OS layer (move this into shared::ipc, or \
+         take the value as an argument):\n{}",
+        found.join("\n")
+    );
+}
+
+#[test]
+fn services_are_declared_in_one_place() {
+    let files = sources();
+    let outside: Vec<_> = files
+        .iter()
+        .filter(|(path, _)| !in_ipc_layer(path) && path != "tests/tidy.rs")
+        .collect();
+    let mut found = uses(&outside, &["service_builder", "ServiceName"]);
+    for (path, text) in &outside {
+        for (line, code) in code_lines(text) {
+            if code.contains("\"ap/") {
+                found.push(format!("{path}:{line}: a service name: {}", code.trim()));
+            }
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "services and their names belong in shared/src/ipc (add a function there):\n{}",
+        found.join("\n")
+    );
+}
+
+#[test]
+fn every_source_file_says_what_it_is_for() {
+    let files = sources();
+    let missing: Vec<_> = files
+        .iter()
+        .filter(|(_, text)| {
+            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
+            !(first.starts_with("//!") || first.starts_with("/*!"))
+        })
+        .map(|(path, _)| path.as_str())
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "start these files with a `//!` comment saying what they are for:\n{}",
+        missing.join("\n")
+    );
+}
+
+#[test]
+fn the_checks_see_what_they_look_for() {
+    // The checks above must be able to fail: each finds a planted use.
+    let planted = (
+        "shared/src/fake.rs".to_string(),
+        "//! x\nuse std::time::Instant; // not a comment use of libc\n".to_string(),
+    );
+    let found = uses(&[&planted], &["Instant", "libc", "std::time"]);
+    assert_eq!(found.len(), 2, "{found:?}");
+    assert!(!has_word("InstantNoodles", "Instant"));
+    assert!(has_word("x: Instant,", "Instant"));
+}
