@@ -1,0 +1,226 @@
+//! The services of a run, built in one place (names and sizes), the port
+//! types they give, and the wake-up event the processes send each other.
+
+use iceoryx2::prelude::*;
+
+use super::error::service_error;
+use super::*;
+
+/// The iceoryx2 service flavour of every port: inter-process, shared
+/// memory.
+pub type Transport = ipc::Service;
+/// A client port.
+pub type Client<Req, Resp> = iceoryx2::port::client::Client<Transport, Req, (), Resp, ()>;
+/// A server port.
+pub type Server<Req, Resp> = iceoryx2::port::server::Server<Transport, Req, (), Resp, ()>;
+/// A pending response (the client's side of one request).
+pub type Pending<Req, Resp> =
+    iceoryx2::pending_response::PendingResponse<Transport, Req, (), Resp, ()>;
+/// An active request (the server's side of one request).
+pub type Active<Req, Resp> = iceoryx2::active_request::ActiveRequest<Transport, Req, (), Resp, ()>;
+/// A listener port.
+pub type Listener = iceoryx2::port::listener::Listener<Transport>;
+/// A notifier port.
+pub type Notifier = iceoryx2::port::notifier::Notifier<Transport>;
+/// A publisher port.
+pub type Publisher<T> = iceoryx2::port::publisher::Publisher<Transport, T, ()>;
+/// A subscriber port.
+pub type Subscriber<T> = iceoryx2::port::subscriber::Subscriber<Transport, T, ()>;
+/// A node of the run.
+pub type RunNode = Node<Transport>;
+/// A WaitSet of the run.
+pub type RunWaitSet = WaitSet<Transport>;
+
+/// A request-response service of the run.
+pub type RrService<Req, Resp> =
+    iceoryx2::service::port_factory::request_response::PortFactory<ipc::Service, Req, (), Resp, ()>;
+/// An event service of the run.
+pub type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+/// A publish-subscribe service of the run.
+pub type PubSubService<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+
+/// The process id of the node that sent a request (iceoryx2 node ids carry
+/// their creator's pid): what the orchestrator checks a claimed identity
+/// against. `None` if iceoryx2 cannot tell.
+pub fn sender_pid<Req: core::fmt::Debug + ZeroCopySend, Resp: core::fmt::Debug + ZeroCopySend>(
+    active: &Active<Req, Resp>,
+) -> Option<u32> {
+    use iceoryx2::service::header::payload_header::PayloadHeader;
+    let pid = active.header().node_id().pid::<Transport>().ok()?;
+    u32::try_from(pid.value()).ok()
+}
+
+/// The robot's control channel ([`CONTROL`]).
+pub fn control_service(
+    node: &Node<ipc::Service>,
+    capacity: Capacity,
+    open: Open,
+) -> Result<RrService<RobotRequest, OrchestratorReply>, IpcError> {
+    let builder = node
+        .service_builder(&service_name(CONTROL)?)
+        .request_response::<RobotRequest, OrchestratorReply>();
+    match open {
+        Open::Create => builder
+            .max_servers(1)
+            .max_clients(2)
+            .max_nodes(capacity.nodes())
+            .max_active_requests_per_client(2)
+            .create()
+            .map_err(|e| service_error(CONTROL, e)),
+        Open::Existing => builder.open().map_err(|e| service_error(CONTROL, e)),
+    }
+}
+
+/// The announcement channel ([`ROSTER`]).
+pub fn roster_service(
+    node: &Node<ipc::Service>,
+    capacity: Capacity,
+    open: Open,
+) -> Result<RrService<Announce, AnnounceReply>, IpcError> {
+    let builder = node
+        .service_builder(&service_name(ROSTER)?)
+        .request_response::<Announce, AnnounceReply>();
+    match open {
+        Open::Create => builder
+            .max_servers(1)
+            .max_clients(capacity.max_uavs + 8)
+            .max_nodes(capacity.nodes())
+            .max_active_requests_per_client(2)
+            .create()
+            .map_err(|e| service_error(ROSTER, e)),
+        Open::Existing => builder.open().map_err(|e| service_error(ROSTER, e)),
+    }
+}
+
+/// The roster stream to the robot ([`ROSTER_UPDATES`]).
+pub fn roster_updates_service(
+    node: &Node<ipc::Service>,
+    capacity: Capacity,
+    open: Open,
+) -> Result<PubSubService<RosterEntry>, IpcError> {
+    let builder = node
+        .service_builder(&service_name(ROSTER_UPDATES)?)
+        .publish_subscribe::<RosterEntry>();
+    match open {
+        Open::Create => builder
+            .max_publishers(1)
+            .max_subscribers(2)
+            .max_nodes(capacity.nodes())
+            .subscriber_max_buffer_size(capacity.roster_buffer())
+            .history_size(0)
+            .enable_safe_overflow(false)
+            .create()
+            .map_err(|e| service_error(ROSTER_UPDATES, e)),
+        Open::Existing => builder.open().map_err(|e| service_error(ROSTER_UPDATES, e)),
+    }
+}
+
+/// The belief stream for the live view ([`ROBOT_BELIEF`]): only the latest
+/// snapshot matters, so the buffer is one sample that overflows safely.
+pub fn robot_belief_service(
+    node: &Node<ipc::Service>,
+    capacity: Capacity,
+    open: Open,
+) -> Result<PubSubService<BeliefSnapshot>, IpcError> {
+    let builder = node
+        .service_builder(&service_name(ROBOT_BELIEF)?)
+        .publish_subscribe::<BeliefSnapshot>();
+    match open {
+        Open::Create => builder
+            .max_publishers(1)
+            .max_subscribers(2)
+            .max_nodes(capacity.nodes())
+            .subscriber_max_buffer_size(1)
+            .history_size(0)
+            .enable_safe_overflow(true)
+            .create()
+            .map_err(|e| service_error(ROBOT_BELIEF, e)),
+        Open::Existing => builder.open().map_err(|e| service_error(ROBOT_BELIEF, e)),
+    }
+}
+
+/// An inbox (wake-up event service) shared by many notifiers.
+fn inbox_service(
+    node: &Node<ipc::Service>,
+    name: &str,
+    notifiers: usize,
+    nodes: usize,
+    open: Open,
+) -> Result<EventService, IpcError> {
+    let builder = node.service_builder(&service_name(name)?).event();
+    match open {
+        Open::Create => builder
+            .max_listeners(2)
+            .max_notifiers(notifiers)
+            .max_nodes(nodes)
+            .event_id_max_value(Wake::MAX_ID)
+            .create()
+            .map_err(|e| service_error(name, e)),
+        Open::Existing => builder.open().map_err(|e| service_error(name, e)),
+    }
+}
+
+/// The orchestrator's inbox ([`ORCHESTRATOR_INBOX`]): every process of the
+/// run notifies it.
+pub fn orchestrator_inbox_service(
+    node: &Node<ipc::Service>,
+    capacity: Capacity,
+    open: Open,
+) -> Result<EventService, IpcError> {
+    inbox_service(
+        node,
+        ORCHESTRATOR_INBOX,
+        capacity.nodes(),
+        capacity.nodes(),
+        open,
+    )
+}
+
+/// The robot's inbox ([`ROBOT_INBOX`]).
+pub fn robot_inbox_service(
+    node: &Node<ipc::Service>,
+    capacity: Capacity,
+    open: Open,
+) -> Result<EventService, IpcError> {
+    inbox_service(node, ROBOT_INBOX, 4, capacity.nodes(), open)
+}
+
+/// UAV `id`'s observe service ([`uav_observe`]); the UAV creates it.
+pub fn uav_observe_service(
+    node: &Node<ipc::Service>,
+    id: u32,
+    open: Open,
+) -> Result<RrService<ObserveRequest, ObserveReply>, IpcError> {
+    let name = uav_observe(id);
+    let builder = node
+        .service_builder(&service_name(&name)?)
+        .request_response::<ObserveRequest, ObserveReply>();
+    match open {
+        Open::Create => builder
+            .max_servers(1)
+            .max_clients(2)
+            .max_nodes(4)
+            .max_active_requests_per_client(2)
+            .create()
+            .map_err(|e| service_error(&name, e)),
+        Open::Existing => builder.open().map_err(|e| service_error(&name, e)),
+    }
+}
+
+/// UAV `id`'s inbox ([`uav_inbox`]); the UAV creates it.
+pub fn uav_inbox_service(
+    node: &Node<ipc::Service>,
+    id: u32,
+    open: Open,
+) -> Result<EventService, IpcError> {
+    inbox_service(node, &uav_inbox(id), 4, 4, open)
+}
+
+/// Sends `event` to every listener of `notifier`'s service; returns how many
+/// it reached.
+pub fn wake(notifier: &Notifier, event: Wake) -> Result<usize, IpcError> {
+    notifier
+        .notify_with_custom_event_id(event.id())
+        .map_err(|e| IpcError::from_iox("sending a wake-up event", e))
+}
