@@ -166,7 +166,7 @@ pub fn check_uavs(
     Refusal::None
 }
 
-/// The robot's request on [`CONTROL`].
+/// The robot's request on [`CONTROL`](super::CONTROL).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
 #[type_name("ap.RobotRequest.v3")]
@@ -199,7 +199,7 @@ pub struct RobotRequest {
     /// previous step's trace record.
     pub entropy: f64,
     /// Lost wake-ups the robot has recovered so far in this run (every
-    /// request; see [`inbox`]).
+    /// request; see [`inbox`](super::inbox)).
     pub lost_wakeups: u64,
 }
 
@@ -228,7 +228,7 @@ impl RobotRequest {
     }
 }
 
-/// The orchestrator's reply on [`CONTROL`].
+/// The orchestrator's reply on [`CONTROL`](super::CONTROL).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
 #[type_name("ap.OrchestratorReply.v1")]
@@ -248,7 +248,7 @@ pub struct OrchestratorReply {
     /// episode starts.
     pub last_step: u32,
     /// How many roster entries the orchestrator has published so far; the
-    /// robot reads [`ROSTER_UPDATES`] up to here before it selects.
+    /// robot reads [`ROSTER_UPDATES`](super::ROSTER_UPDATES) up to here before it selects.
     pub roster_epoch: u64,
     /// How many entries of `uav_ids` / `readings` / `missing` are used
     /// (`Readings`).
@@ -460,7 +460,7 @@ wire_enum! {
     }
 }
 
-/// A UAV's announcement on [`ROSTER`].
+/// A UAV's announcement on [`ROSTER`](super::ROSTER).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
 #[type_name("ap.Announce.v1")]
@@ -504,7 +504,7 @@ wire_enum! {
     }
 }
 
-/// The orchestrator's reply on [`ROSTER`].
+/// The orchestrator's reply on [`ROSTER`](super::ROSTER).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
 #[type_name("ap.AnnounceReply.v1")]
@@ -541,7 +541,7 @@ wire_enum! {
     }
 }
 
-/// One change of the roster, published on [`ROSTER_UPDATES`].
+/// One change of the roster, published on [`ROSTER_UPDATES`](super::ROSTER_UPDATES).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
 #[type_name("ap.RosterEntry.v1")]
@@ -565,8 +565,9 @@ pub struct RosterEntry {
 }
 
 /// The robot's belief `b_t` (after all of step `t - 1`'s updates), published
-/// on [`ROBOT_BELIEF`] as soon as step `t - 1` is complete (so before the
-/// next `Act`, also when step `t - 1` ended the episode).
+/// on [`ROBOT_BELIEF`](super::ROBOT_BELIEF) as soon as step `t - 1` is
+/// complete (so before the next `Act`, also when step `t - 1` ended the
+/// episode).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
 #[type_name("ap.BeliefSnapshot.v1")]
@@ -637,7 +638,7 @@ pub struct ObserveReply {
     /// The reported cell.
     pub reading: u32,
     /// Lost wake-ups this UAV process has recovered so far (see
-    /// [`inbox`]).
+    /// [`inbox`](super::inbox)).
     pub lost_wakeups: u64,
 }
 
