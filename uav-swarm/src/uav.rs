@@ -507,8 +507,7 @@ impl<'a> Observer<'a> {
             self.received += 1;
             if self.die_on_request == Some(self.received) {
                 // Fault injection (`--die-on-request`): a UAV lost mid-step.
-                // SAFETY: kill by this process's own id.
-                unsafe { libc::kill(libc::getpid(), libc::SIGKILL) };
+                let _ = shared::ipc::os::send_signal(std::process::id(), libc::SIGKILL);
             }
             let Some(reading) = self.reading(&request) else {
                 continue;

@@ -16,10 +16,20 @@
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::io;
+use std::mem::MaybeUninit;
+use std::os::fd::{BorrowedFd, IntoRawFd, OwnedFd};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use iceoryx2::prelude::{FileDescriptor, FileDescriptorBased, SynchronousMultiplexing};
+use rustix::event::{PollFd, PollFlags, Timespec, epoll};
+use rustix::process::{Pid, Signal};
+
+/// A zero timeout: poll, do not wait.
+const NOW: Timespec = Timespec {
+    tv_sec: 0,
+    tv_nsec: 0,
+};
 
 /// Writes `message` and a newline to stderr in one `write_all` of one
 /// buffer. `eprintln!` may issue several `write`s per line (stderr is
@@ -58,17 +68,19 @@ impl FileDescriptorBased for Attachment {
 impl SynchronousMultiplexing for Attachment {}
 
 impl Attachment {
-    /// Takes ownership of `raw` (closed on drop).
-    fn own(raw: i32, what: &str) -> io::Result<Attachment> {
+    /// Takes ownership of `fd` (closed on drop, by iceoryx2's descriptor).
+    fn own(fd: OwnedFd, what: &str) -> io::Result<Attachment> {
+        let raw = fd.into_raw_fd();
         FileDescriptor::new(raw)
             .map(|fd| Attachment { fd })
             .ok_or_else(|| io::Error::other(format!("{what}: invalid file descriptor {raw}")))
     }
 
-    fn raw(&self) -> i32 {
-        // SAFETY: the descriptor stays owned by `self`; the value is only used
-        // for read/epoll calls while `self` lives.
-        unsafe { self.fd.native_handle() }
+    /// The descriptor, borrowed for as long as `self` lives.
+    fn fd(&self) -> BorrowedFd<'_> {
+        // SAFETY: `self.fd` owns the descriptor and closes it only when
+        // dropped, which the borrow's lifetime rules out.
+        unsafe { BorrowedFd::borrow_raw(self.fd.native_handle()) }
     }
 }
 
@@ -82,21 +94,17 @@ pub struct ShutdownSignal {
 impl ShutdownSignal {
     /// Installs the process's SIGINT/SIGTERM handler (once per process).
     pub fn install() -> io::Result<ShutdownSignal> {
-        // SAFETY: eventfd has no memory-safety preconditions.
-        let raw = unsafe { libc::eventfd(0, libc::EFD_CLOEXEC | libc::EFD_NONBLOCK) };
-        if raw < 0 {
-            return Err(io::Error::last_os_error());
-        }
-        let attachment = Attachment::own(raw, "eventfd")?;
+        use rustix::event::EventfdFlags;
+        let eventfd = rustix::event::eventfd(0, EventfdFlags::CLOEXEC | EventfdFlags::NONBLOCK)?;
+        // The handler owns a duplicate of the eventfd, so it can never write
+        // to a closed (or reused) descriptor.
+        let writer = rustix::io::fcntl_dupfd_cloexec(&eventfd, 0)?;
+        let attachment = Attachment::own(eventfd, "eventfd")?;
         let requested = Arc::new(AtomicBool::new(false));
         let flag = requested.clone();
         ctrlc::set_handler(move || {
             flag.store(true, Ordering::SeqCst);
-            let one: u64 = 1;
-            // SAFETY: writes 8 bytes from a live u64 to the eventfd, which
-            // lives as long as the process (the handler never outlives it in
-            // practice: the process exits first).
-            unsafe { libc::write(raw, (&one as *const u64).cast(), 8) };
+            let _ = rustix::io::write(&writer, &1u64.to_ne_bytes());
         })
         .map_err(|e| io::Error::other(format!("installing the Ctrl-C handler: {e}")))?;
         Ok(ShutdownSignal {
@@ -114,10 +122,9 @@ impl ShutdownSignal {
     /// that goes on waiting after a shutdown request (to let children exit,
     /// say) is not woken again and again by it.
     pub fn acknowledge(&self) {
-        let mut counter: u64 = 0;
-        // SAFETY: reads at most 8 bytes into a live u64 from our eventfd,
-        // which is non-blocking.
-        unsafe { libc::read(self.attachment.raw(), (&mut counter as *mut u64).cast(), 8) };
+        let mut counter = [0u8; 8];
+        // Non-blocking: nothing to read is not an error worth reporting.
+        let _ = rustix::io::read(self.attachment.fd(), &mut counter);
     }
 
     /// Requests a shutdown from inside the process.
@@ -131,18 +138,22 @@ impl ShutdownSignal {
     }
 }
 
+/// `pid` as the kernel's process id (never 0, which `kill` would read as
+/// "my process group").
+fn checked_pid(pid: u32) -> io::Result<Pid> {
+    i32::try_from(pid)
+        .ok()
+        .and_then(Pid::from_raw)
+        .ok_or_else(|| io::Error::other(format!("process id {pid} is out of range")))
+}
+
 /// Opens a pidfd of `pid`.
-fn pidfd_open(pid: u32) -> io::Result<i32> {
-    let pid = libc::pid_t::try_from(pid)
-        .map_err(|_| io::Error::other(format!("process id {pid} is out of range")))?;
-    // SAFETY: the pidfd_open syscall takes a pid and flags and returns a new
-    // descriptor or -1.
-    let raw = unsafe { libc::syscall(libc::SYS_pidfd_open, pid, 0) };
-    if raw < 0 {
-        Err(io::Error::last_os_error())
-    } else {
-        i32::try_from(raw).map_err(|_| io::Error::other("pidfd out of range"))
-    }
+fn pidfd_open(pid: u32) -> io::Result<OwnedFd> {
+    let pid = checked_pid(pid)?;
+    Ok(rustix::process::pidfd_open(
+        pid,
+        rustix::process::PidfdFlags::empty(),
+    )?)
 }
 
 /// A pidfd: readable once process `pid` has exited.
@@ -155,9 +166,8 @@ pub struct PidWatch {
 impl PidWatch {
     /// Watches `pid`. Fails if the process does not exist (already gone).
     pub fn new(pid: u32) -> io::Result<PidWatch> {
-        let raw = pidfd_open(pid)?;
         Ok(PidWatch {
-            attachment: Attachment::own(raw, "pidfd")?,
+            attachment: Attachment::own(pidfd_open(pid)?, "pidfd")?,
             pid,
         })
     }
@@ -169,7 +179,7 @@ impl PidWatch {
 
     /// Whether the process has exited (does not block).
     pub fn has_exited(&self) -> bool {
-        poll_readable(self.attachment.raw())
+        poll_readable(self.attachment.fd())
     }
 
     /// What to attach to the WaitSet.
@@ -178,15 +188,10 @@ impl PidWatch {
     }
 }
 
-fn poll_readable(fd: i32) -> bool {
-    let mut pfd = libc::pollfd {
-        fd,
-        events: libc::POLLIN,
-        revents: 0,
-    };
-    // SAFETY: one valid pollfd, timeout 0.
-    let n = unsafe { libc::poll(&mut pfd, 1, 0) };
-    n > 0 && (pfd.revents & libc::POLLIN) != 0
+fn poll_readable(fd: BorrowedFd<'_>) -> bool {
+    let mut fds = [PollFd::new(&fd, PollFlags::IN)];
+    matches!(rustix::event::poll(&mut fds, Some(&NOW)), Ok(n) if n > 0)
+        && fds[0].revents().contains(PollFlags::IN)
 }
 
 /// Many pidfds behind one epoll descriptor: attach [`DeathWatch::attachment`]
@@ -201,13 +206,9 @@ pub struct DeathWatch {
 impl DeathWatch {
     /// An empty watch.
     pub fn new() -> io::Result<DeathWatch> {
-        // SAFETY: epoll_create1 has no memory-safety preconditions.
-        let raw = unsafe { libc::epoll_create1(libc::EPOLL_CLOEXEC) };
-        if raw < 0 {
-            return Err(io::Error::last_os_error());
-        }
+        let epoll = epoll::create(epoll::CreateFlags::CLOEXEC)?;
         Ok(DeathWatch {
-            epoll: Attachment::own(raw, "epoll")?,
+            epoll: Attachment::own(epoll, "epoll")?,
             watched: RefCell::new(HashMap::new()),
         })
     }
@@ -217,22 +218,12 @@ impl DeathWatch {
     pub fn watch(&self, key: u64, pid: u32) -> io::Result<()> {
         self.forget(key);
         let w = PidWatch::new(pid)?;
-        let mut ev = libc::epoll_event {
-            events: libc::EPOLLIN as u32,
-            u64: key,
-        };
-        // SAFETY: both descriptors are valid; `ev` is a valid epoll_event.
-        let rc = unsafe {
-            libc::epoll_ctl(
-                self.epoll.raw(),
-                libc::EPOLL_CTL_ADD,
-                w.attachment.raw(),
-                &mut ev,
-            )
-        };
-        if rc < 0 {
-            return Err(io::Error::last_os_error());
-        }
+        epoll::add(
+            self.epoll.fd(),
+            w.attachment.fd(),
+            epoll::EventData::new_u64(key),
+            epoll::EventFlags::IN,
+        )?;
         self.watched.borrow_mut().insert(key, w);
         Ok(())
     }
@@ -241,15 +232,9 @@ impl DeathWatch {
     pub fn forget(&self, key: u64) {
         let removed = self.watched.borrow_mut().remove(&key);
         if let Some(w) = removed {
-            // SAFETY: removing a registered descriptor; errors are harmless.
-            unsafe {
-                libc::epoll_ctl(
-                    self.epoll.raw(),
-                    libc::EPOLL_CTL_DEL,
-                    w.attachment.raw(),
-                    std::ptr::null_mut(),
-                )
-            };
+            // Removing a registered descriptor; an error is harmless (closing
+            // the pidfd removes it too).
+            let _ = epoll::delete(self.epoll.fd(), w.attachment.fd());
         }
     }
 
@@ -274,16 +259,12 @@ impl DeathWatch {
 
     /// Drains the epoll readiness (call after a wake-up).
     pub fn drain(&self) -> Vec<u64> {
-        let mut events = [libc::epoll_event { events: 0, u64: 0 }; 64];
+        const BATCH: usize = 64;
+        let mut events = [MaybeUninit::<epoll::Event>::uninit(); BATCH];
         let mut keys = Vec::new();
-        loop {
-            // SAFETY: `events` is a valid buffer of 64 entries; timeout 0.
-            let n = unsafe { libc::epoll_wait(self.epoll.raw(), events.as_mut_ptr(), 64, 0) };
-            if n <= 0 {
-                break;
-            }
-            keys.extend(events[..n as usize].iter().map(|e| e.u64));
-            if (n as usize) < events.len() {
+        while let Ok((ready, _)) = epoll::wait(self.epoll.fd(), &mut events, Some(&NOW)) {
+            keys.extend(ready.iter().map(|e| e.data.u64()));
+            if ready.len() < BATCH {
                 break;
             }
         }
@@ -307,14 +288,12 @@ impl DeathWatch {
 /// `parent` the pid of the spawning process.
 ///
 /// # Safety
-/// Must only be called where `pre_exec` closures may run: it calls only
-/// async-signal-safe functions (`prctl`, `close_range`, `getppid`, `_exit`).
+/// Must only be called where `pre_exec` closures may run: it makes only
+/// raw system calls (`prctl`, `close_range`, `getppid`, `_exit`), no
+/// allocation and no lock. `close_range` and `_exit` are the two calls rustix
+/// does not offer (or offers only behind its experimental runtime): libc.
 pub unsafe fn die_with_parent(parent: u32) -> io::Result<()> {
-    // SAFETY: prctl with PR_SET_PDEATHSIG and a signal number.
-    let rc = unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) };
-    if rc != 0 {
-        return Err(io::Error::last_os_error());
-    }
+    rustix::process::set_parent_process_death_signal(Some(Signal::TERM))?;
     // Close-on-exec rather than closed: the standard library's own pipe
     // that reports a failed exec must stay open until the exec. A kernel
     // without close_range (before 5.11) leaves the descriptors inherited.
@@ -327,8 +306,9 @@ pub unsafe fn die_with_parent(parent: u32) -> io::Result<()> {
             libc::CLOSE_RANGE_CLOEXEC,
         )
     };
-    // SAFETY: getppid and _exit are async-signal-safe.
-    if unsafe { libc::getppid() } as u32 != parent {
+    let parent_now = rustix::process::getppid().map(|p| p.as_raw_nonzero().get());
+    if parent_now != i32::try_from(parent).ok() {
+        // SAFETY: _exit is async-signal-safe and ends the child at once.
         unsafe { libc::_exit(1) };
     }
     Ok(())
@@ -336,23 +316,15 @@ pub unsafe fn die_with_parent(parent: u32) -> io::Result<()> {
 
 /// Whether process `pid` exists (a signal-0 probe).
 pub fn process_exists(pid: u32) -> bool {
-    let Ok(pid) = libc::pid_t::try_from(pid) else {
-        return false;
-    };
-    // SAFETY: kill with signal 0 only checks for existence.
-    unsafe { libc::kill(pid, 0) == 0 }
+    checked_pid(pid).is_ok_and(|pid| rustix::process::test_kill_process(pid).is_ok())
 }
 
 /// Sends `signal` to process `pid` (by its own id).
 pub fn send_signal(pid: u32, signal: i32) -> io::Result<()> {
-    let pid = libc::pid_t::try_from(pid)
-        .map_err(|_| io::Error::other(format!("process id {pid} is out of range")))?;
-    // SAFETY: kill has no memory-safety preconditions.
-    if unsafe { libc::kill(pid, signal) } == 0 {
-        Ok(())
-    } else {
-        Err(io::Error::last_os_error())
-    }
+    let pid = checked_pid(pid)?;
+    let signal = Signal::from_named_raw(signal)
+        .ok_or_else(|| io::Error::other(format!("{signal} is not a signal")))?;
+    Ok(rustix::process::kill_process(pid, signal)?)
 }
 
 #[cfg(test)]
