@@ -56,7 +56,12 @@ fn paper_uavs(c: &mut Criterion) {
     let g = greedy_select(&b, &cands, 2.0, 1.0).unwrap();
     let l = lazy_greedy_select(&b, &cands, 2.0, 1.0).unwrap();
     assert_eq!(g.chosen, l.chosen);
-    let all: Vec<&Source> = sources.iter().collect();
+    // The textbook's likelihoods, written from the scenario's definitions.
+    let scenario = Scenario::paper();
+    let raw: Vec<textbook::mi::Likelihood> = (0..12)
+        .map(|k| textbook::mi::Likelihood::scenario_uav(&scenario, k, 4))
+        .collect();
+    let all: Vec<&textbook::mi::Likelihood> = raw.iter().collect();
     let tb = textbook::mi::greedy_select(&b, &all, &[1.0; 12], 2.0, 1.0);
     eprintln!(
         "12 UAVs, budget 2, H(b) = {:.3}: greedy {:?} ({} evaluations), lazy {} evaluations, textbook {:?} (23 evaluations)",

@@ -21,6 +21,7 @@ use shared::select::{
 };
 use shared::source::Source;
 use shared::textbook;
+use shared::textbook::mi::Likelihood;
 
 fn config(cases: u32) -> Config {
     Config {
@@ -37,8 +38,9 @@ fn rng(id: u64) -> ChaCha8Rng {
 }
 
 /// A random source over `n_states` states with duplicated readings (equal
-/// rows), duplicated columns (shared atoms) and zero likelihoods.
-fn random_source(r: &mut ChaCha8Rng, n_states: usize) -> Source {
+/// rows), duplicated columns (shared atoms) and zero likelihoods: the lumped
+/// `Source` and the raw matrix it was built from (the textbook's input).
+fn random_source(r: &mut ChaCha8Rng, n_states: usize) -> (Source, Likelihood) {
     let n_groups = r.random_range(1..=3usize);
     let group_of: Vec<usize> = (0..r.random_range(n_groups..=5))
         .map(|o| {
@@ -79,7 +81,11 @@ fn random_source(r: &mut ChaCha8Rng, n_states: usize) -> Source {
                 .collect(),
         );
     }
-    Source::from_fn(group_of.len(), n_states, |o, s| columns[s][o]).unwrap()
+    let p = |o: usize, s: usize| columns[s][o];
+    (
+        Source::from_fn(group_of.len(), n_states, p).unwrap(),
+        Likelihood::from_fn(group_of.len(), n_states, p),
+    )
 }
 
 /// A random belief with some zero entries.
@@ -103,10 +109,16 @@ fn random_belief(r: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
 
 /// A random instance: belief, `n` sources (some exact copies of others).
 fn instance(seed: u64, n: usize) -> (Vec<f64>, Vec<Source>) {
+    let (b, sources, _) = instance_raw(seed, n);
+    (b, sources)
+}
+
+/// [`instance`] with the raw likelihood matrices of its sources.
+fn instance_raw(seed: u64, n: usize) -> (Vec<f64>, Vec<Source>, Vec<Likelihood>) {
     let mut r = rng(seed);
     let n_states = r.random_range(1..=7);
     let b = random_belief(&mut r, n_states);
-    let mut sources: Vec<Source> = Vec::new();
+    let mut sources: Vec<(Source, Likelihood)> = Vec::new();
     for i in 0..n {
         if i > 0 && r.random_range(0..4) == 0 {
             let copy = sources[r.random_range(0..i)].clone();
@@ -115,7 +127,23 @@ fn instance(seed: u64, n: usize) -> (Vec<f64>, Vec<Source>) {
             sources.push(random_source(&mut r, n_states));
         }
     }
-    (b, sources)
+    let (sources, raw) = sources.into_iter().unzip();
+    (b, sources, raw)
+}
+
+/// The textbook likelihoods of the paper's 12 UAVs at step `t`, from the
+/// scenario's definitions (not from `GridWorld`'s sources).
+fn paper_likelihoods(t: usize) -> Vec<Likelihood> {
+    let scenario = Scenario::paper();
+    (0..scenario.uavs.len())
+        .map(|k| Likelihood::scenario_uav(&scenario, k, t))
+        .collect()
+}
+
+/// The textbook's `f(set)`.
+fn f_tb(b: &[f64], raw: &[Likelihood], set: &[usize]) -> f64 {
+    let chosen: Vec<&Likelihood> = set.iter().map(|&i| &raw[i]).collect();
+    textbook::mi::mutual_information(b, &chosen)
 }
 
 fn candidates<'a>(sources: &'a [Source], costs: &[f64]) -> Vec<Candidate<'a>> {
@@ -136,24 +164,25 @@ fn f(b: &[f64], sources: &[Source], set: &[usize]) -> f64 {
 #[test]
 fn lumped_mi_matches_the_textbook_enumeration() {
     for seed in 0..400 {
-        let (b, sources) = instance(seed, 4);
+        let (b, sources, raw) = instance_raw(seed, 4);
         let k = (seed % 5) as usize;
         let set: Vec<&Source> = sources.iter().take(k).collect();
+        let raw: Vec<&Likelihood> = raw.iter().take(k).collect();
         let fast = mi::mutual_information(&b, &set);
-        let slow = textbook::mi::mutual_information(&b, &set);
+        let slow = textbook::mi::mutual_information(&b, &raw);
         assert!(
             (fast - slow).abs() <= 1e-12,
             "seed {seed}, k {k}: {fast} vs {slow}"
         );
         assert!(fast >= 0.0);
         let h = mi::conditional_entropy(&b, &set);
-        let h_slow = textbook::mi::conditional_entropy(&b, &set);
+        let h_slow = textbook::mi::conditional_entropy(&b, &raw);
         assert!((h - h_slow).abs() <= 1e-12, "seed {seed}: {h} vs {h_slow}");
         // The incremental evaluator, set by set.
         let mut joint = JointReadings::new(&b);
         for (i, src) in set.iter().enumerate() {
             let with = joint.value_with(src);
-            let slow = textbook::mi::mutual_information(&b, &set[..=i]);
+            let slow = textbook::mi::mutual_information(&b, &raw[..=i]);
             assert!(
                 (with - slow).abs() <= 1e-12,
                 "seed {seed}: {with} vs {slow}"
@@ -168,11 +197,12 @@ fn lumped_mi_matches_the_textbook_enumeration() {
 fn mi_of_the_paper_uavs_matches_the_textbook() {
     let world = GridWorld::new(&Scenario::paper()).unwrap();
     let sources = world.uav_sources_at(0);
+    let raw = paper_likelihoods(0);
     let b = mid_episode_belief(&world);
     for set in [vec![0], vec![0, 4], vec![1, 6], vec![3, 8]] {
         let chosen: Vec<&Source> = set.iter().map(|&i| &sources[i]).collect();
         let fast = mi::mutual_information(&b, &chosen);
-        let slow = textbook::mi::mutual_information(&b, &chosen);
+        let slow = f_tb(&b, &raw, &set);
         assert!((fast - slow).abs() <= 1e-12, "{set:?}: {fast} vs {slow}");
     }
 }
@@ -185,12 +215,12 @@ fn incremental_evaluator_with_batched_logs_matches_the_textbook_on_the_paper_uav
     let b = mid_episode_belief(&world);
     for t in [0, 3, 7] {
         let sources = world.uav_sources_at(t);
+        let raw = paper_likelihoods(t);
         for set in [vec![2], vec![5, 9], vec![0, 6, 11]] {
             let mut joint = JointReadings::new(&b);
             for (i, &k) in set.iter().enumerate() {
                 let with = joint.value_with(&sources[k]);
-                let chosen: Vec<&Source> = set[..=i].iter().map(|&x| &sources[x]).collect();
-                let slow = textbook::mi::mutual_information(&b, &chosen);
+                let slow = f_tb(&b, &raw, &set[..=i]);
                 assert!(
                     (with - slow).abs() <= 1e-12,
                     "t {t}, {set:?}: {with} vs {slow}"
@@ -210,8 +240,9 @@ fn batched_evaluations_equal_single_ones_bit_for_bit_after_pushes() {
     let world = GridWorld::new(&Scenario::paper()).unwrap();
     let b = mid_episode_belief(&world);
     let uavs = world.uav_sources_at(5);
-    let (rb, random) = instance(77, 7);
-    for (b, sources) in [(&b, &uavs), (&rb, &random)] {
+    let uavs_raw = paper_likelihoods(5);
+    let (rb, random, random_raw) = instance_raw(77, 7);
+    for (b, sources, raw) in [(&b, &uavs, &uavs_raw), (&rb, &random, &random_raw)] {
         let mut joint = JointReadings::new(b);
         let refs: Vec<&Source> = sources.iter().collect();
         for k in 0..4 {
@@ -230,8 +261,8 @@ fn batched_evaluations_equal_single_ones_bit_for_bit_after_pushes() {
             // Up to three sources the textbook enumeration itself is
             // accurate to 1e-12 (with four, its own cancellation is ~1e-11).
             if k < 3 {
-                let chosen: Vec<&Source> = (0..=k).map(|i| refs[i]).collect();
-                let slow = textbook::mi::mutual_information(b, &chosen);
+                let chosen: Vec<usize> = (0..=k).collect();
+                let slow = f_tb(b, raw, &chosen);
                 assert!((single[k] - slow).abs() <= 1e-12, "{} vs {slow}", single[k]);
             }
             joint.push(refs[k]);
@@ -526,13 +557,17 @@ fn paper_uavs_at_t0_greedy_two_picks_a_lowest_index_pair() {
     assert!(l.evaluations < g.evaluations);
     let opt = optimal_select(&b, &cands, 2.0).unwrap();
     assert!(opt.mutual_information >= g.mutual_information - 1e-12);
-    // The textbook greedy agrees on the value.
-    let all: Vec<&Source> = sources.iter().collect();
+    // The textbook greedy, from the scenario's definitions, picks the same
+    // subset (both break ties by the lowest index).
+    let raw = paper_likelihoods(0);
+    let all: Vec<&Likelihood> = raw.iter().collect();
     let tb = textbook::mi::greedy_select(&b, &all, &[1.0; 12], 2.0, 1.0);
+    assert_eq!(tb, g.chosen);
+    let slow = f_tb(&b, &raw, &tb);
     assert!(
-        (f(&b, &sources, &tb) - g.mutual_information).abs() <= 1e-12,
-        "{tb:?} vs {:?}",
-        g.chosen
+        (slow - g.mutual_information).abs() <= 1e-12,
+        "{slow} vs {}",
+        g.mutual_information
     );
 }
 
