@@ -37,13 +37,14 @@ fn tiger_beliefs() -> BeliefSet {
 }
 
 /// Checks the optimised solve against the textbook one: same iteration count,
-/// values at every point within 1e-9, and the same action at every point.
+/// values at every point within 1e-9, and the same action at every point. The
+/// textbook's vectors are evaluated by the textbook's own `value` and
+/// `action` (never through the optimised `Policy`).
 fn assert_matches_textbook(model: &Pomdp, beliefs: &BeliefSet, config: &PbviConfig) -> Solution {
     let fast = pbvi::solve(model, beliefs, config).unwrap();
     let slow = textbook::pbvi::solve(model, beliefs, config).unwrap();
     assert_eq!(fast.iterations, slow.iterations);
     assert_eq!(fast.converged, slow.converged);
-    let reference = pbvi::policy_from_alpha_vectors(model, slow.alpha_vectors.clone()).unwrap();
     for (i, b) in beliefs.points().iter().enumerate() {
         assert!(
             (fast.values[i] - slow.values[i]).abs() <= 1e-9,
@@ -51,13 +52,10 @@ fn assert_matches_textbook(model: &Pomdp, beliefs: &BeliefSet, config: &PbviConf
             fast.values[i],
             slow.values[i]
         );
-        assert!((fast.policy.value(b) - reference.value(b)).abs() <= 1e-9);
-        assert_eq!(slow.alpha_vectors[i].action, reference.action(b));
-        assert_eq!(
-            fast.policy.action(b),
-            reference.action(b),
-            "action at point {i}"
-        );
+        assert!((fast.policy.value(b) - slow.value(b)).abs() <= 1e-9);
+        assert!((slow.value(b) - slow.values[i]).abs() <= 1e-9);
+        assert_eq!(slow.alpha_vectors[i].action, slow.action(b));
+        assert_eq!(fast.policy.action(b), slow.action(b), "action at point {i}");
     }
     fast
 }
@@ -83,17 +81,173 @@ fn tiger_converges_to_the_known_value_with_a_sampled_belief_set() {
     );
 }
 
+/// Exact value iteration on Tiger (no belief points): `V_0 = −2000` (the
+/// PBVI start), then `steps` exact backups, each set of alpha vectors pruned
+/// to its upper envelope over the one-dimensional belief `p = b(tiger-left)`.
+/// Returns `V_steps(uniform)`. Written from Tiger's definition (Kaelbling et
+/// al. 1998) and the backup `α'(s) = R(s, a) + γ Σ_ω Σ_{s'} T O α_ω(s')`,
+/// maximised over every choice of `α_ω` per observation (the cross-sum).
+fn tiger_exact_value_iteration(steps: usize) -> f64 {
+    const GAMMA: f64 = 0.95;
+    // Lines (v_left, v_right): value p v_left + (1 - p) v_right.
+    let mut gamma_t: Vec<(f64, f64)> = vec![(-2000.0, -2000.0)];
+    // Listen: the state is kept; the tiger is heard on its side with 0.85.
+    let project = |alpha: (f64, f64), heard_left: bool| {
+        let (pl, pr) = if heard_left {
+            (0.85, 0.15)
+        } else {
+            (0.15, 0.85)
+        };
+        (GAMMA * pl * alpha.0, GAMMA * pr * alpha.1)
+    };
+    for _ in 0..steps {
+        // The cross-sum over both readings, reduced to the pairs that can be
+        // best: on each interval between the breakpoints of the two
+        // readings' envelopes, the best line of each.
+        let left = upper_envelope(gamma_t.iter().map(|&x| project(x, true)).collect());
+        let right = upper_envelope(gamma_t.iter().map(|&x| project(x, false)).collect());
+        let mut ps: Vec<f64> = vec![0.0, 1.0];
+        ps.extend(breakpoints(&left).chain(breakpoints(&right)));
+        ps.retain(|p| (0.0..=1.0).contains(p));
+        ps.sort_by(f64::total_cmp);
+        let best_at = |lines: &[(f64, f64)], p: f64| {
+            *lines
+                .iter()
+                .max_by(|u, v| (p * u.0 + (1.0 - p) * u.1).total_cmp(&(p * v.0 + (1.0 - p) * v.1)))
+                .unwrap()
+        };
+        let mut next = Vec::new();
+        for w in ps.windows(2) {
+            for p in [w[0], 0.5 * (w[0] + w[1]), w[1]] {
+                let (a, b) = (best_at(&left, p), best_at(&right, p));
+                next.push((-1.0 + a.0 + b.0, -1.0 + a.1 + b.1));
+            }
+        }
+        // Opening: the tiger is re-placed uniformly and the reading is
+        // uniform, so both readings see the same best mean of Γ.
+        let future = GAMMA * best_mean(&gamma_t);
+        next.push((-100.0 + future, 10.0 + future)); // open left
+        next.push((10.0 + future, -100.0 + future)); // open right
+        gamma_t = upper_envelope(next);
+    }
+    best_mean(&gamma_t)
+}
+
+/// `max_α α · (1/2, 1/2)`.
+fn best_mean(lines: &[(f64, f64)]) -> f64 {
+    lines
+        .iter()
+        .map(|&(l, r)| 0.5 * (l + r))
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Where consecutive lines of an envelope (in slope order) cross.
+fn breakpoints(hull: &[(f64, f64)]) -> impl Iterator<Item = f64> + '_ {
+    hull.windows(2)
+        .map(|w| (w[0].1 - w[1].1) / ((w[1].0 - w[1].1) - (w[0].0 - w[0].1)))
+}
+
+/// The lines of `lines` (value `p l + (1 − p) r` at `p = b(tiger-left)`)
+/// that are the maximum on some interval of `p ∈ [0, 1]`: the upper envelope
+/// (sorted by slope, each line kept while it overtakes its predecessor before
+/// the next one does), cut to `[0, 1]`.
+fn upper_envelope(mut lines: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+    // As y = c + m p: c = r, m = l − r.
+    let slope = |x: &(f64, f64)| x.0 - x.1;
+    lines.sort_by(|a, b| slope(a).total_cmp(&slope(b)).then(a.1.total_cmp(&b.1)));
+    // Where `v` overtakes `u` (slope(u) < slope(v)).
+    let cross = |u: &(f64, f64), v: &(f64, f64)| (u.1 - v.1) / (slope(v) - slope(u));
+    let mut hull: Vec<(f64, f64)> = Vec::new();
+    for line in lines {
+        while let Some(top) = hull.last() {
+            let useless = slope(top) == slope(&line)
+                || (hull.len() >= 2
+                    && cross(&hull[hull.len() - 2], &line) <= cross(&hull[hull.len() - 2], top));
+            if !useless {
+                break;
+            }
+            hull.pop();
+        }
+        hull.push(line);
+    }
+    let n = hull.len();
+    (0..n)
+        .filter(|&k| {
+            let from = if k == 0 {
+                f64::NEG_INFINITY
+            } else {
+                cross(&hull[k - 1], &hull[k])
+            };
+            let to = if k + 1 == n {
+                f64::INFINITY
+            } else {
+                cross(&hull[k], &hull[k + 1])
+            };
+            from < 1.0 && to > 0.0
+        })
+        .map(|k| hull[k])
+        .collect()
+}
+
+#[test]
+fn exact_value_iteration_on_tiger_reaches_the_known_value() {
+    // The exact solver above, checked against the published value first.
+    let v = tiger_exact_value_iteration(1000);
+    assert!((v - 19.37).abs() < 1e-2, "V*(uniform) = {v}");
+}
+
 #[test]
 fn tiger_with_the_authors_stopping_rule_stops_far_short() {
     // Same belief set, epsilon 1e-3 and 100 backups: the values are still
     // rising from Γ_0 = -2000 (γ^100 · 2000 ≈ 12) when the cap stops the run,
-    // and the relative change is still about 0.07.
+    // and the relative change is still about 0.07. 100 backups of PBVI from
+    // Γ_0 reach at most what 100 exact backups from the same start reach
+    // (V_100(uniform) by exact value iteration above, about 7.41), and on
+    // this dense belief set they reach it.
     let model = tiger();
     let solution = pbvi::solve(&model, &tiger_beliefs(), &PbviConfig::authors()).unwrap();
     let v = solution.policy.value(&uniform(2));
     assert_eq!((solution.iterations, solution.converged), (100, false));
     assert!(solution.relative_change > 1e-3);
+    let exact = tiger_exact_value_iteration(100);
+    assert!(v <= exact + 1e-9, "PBVI {v} above exact {exact}");
+    assert!((v - exact).abs() < 1e-6, "PBVI {v} vs exact {exact}");
     assert!((v - 7.41).abs() < 1e-2, "V(uniform) = {v}");
+}
+
+/// PBVI on Tiger's two corner beliefs, derived by hand from the backup
+/// (Section II-A, Steps 1 to 5), as a recurrence on two numbers. By symmetry
+/// `Γ = {(x, y), (y, x)}` (the corners' vectors), both with mean `m`.
+/// At the corner `e_left` the backups score: listen `−1 + γ max(x, y)` (the
+/// state is kept, and for either reading the vector with the larger left
+/// entry wins), open-left `−100 + γ m`, open-right `10 + γ m` (after opening
+/// the state and the reading are uniform). The winner (lowest action on
+/// ties) is the new `(x, y)`; stop at relative change `< epsilon` of the
+/// corner values or after `max_iterations`. Returns `V(uniform) = m`.
+fn tiger_corner_recurrence(epsilon: f64, max_iterations: usize) -> f64 {
+    const GAMMA: f64 = 0.95;
+    let (mut x, mut y) = (-2000.0f64, -2000.0f64);
+    for _ in 0..max_iterations {
+        let m = 0.5 * (x + y);
+        let (k0, k1) = if x >= y { (x, y) } else { (y, x) };
+        let candidates = [
+            (-1.0 + GAMMA * k0, -1.0 + GAMMA * k1),
+            (-100.0 + GAMMA * m, 10.0 + GAMMA * m),
+            (10.0 + GAMMA * m, -100.0 + GAMMA * m),
+        ];
+        let best = candidates
+            .iter()
+            .map(|c| c.0)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let threshold = best - 1e-10 * best.abs().max(1.0);
+        let chosen = candidates.iter().find(|c| c.0 >= threshold).unwrap();
+        let change = (chosen.0 - x).abs() / x.abs();
+        (x, y) = *chosen;
+        if change < epsilon {
+            break;
+        }
+    }
+    0.5 * (x + y)
 }
 
 #[test]
@@ -106,7 +260,10 @@ fn tiger_with_one_hot_beliefs_alone_cannot_reach_the_known_value() {
     };
     let solution = pbvi::solve(&model, &BeliefSet::one_hot(2), &config).unwrap();
     let v = solution.policy.value(&uniform(2));
-    // The corners alone never see the value of listening: about -58.1.
+    // The corners alone never see the value of listening at the uniform
+    // belief: the two-number recurrence derived above gives about -58.1.
+    let derived = tiger_corner_recurrence(1e-9, 1000);
+    assert!((v - derived).abs() < 1e-9, "PBVI {v} vs derived {derived}");
     assert!((v + 58.11).abs() < 1e-2, "V(uniform) = {v}");
 }
 

@@ -6,14 +6,32 @@
 //! liberty taken is to skip the zero entries of `T(s, a, ·)` and of `b` in
 //! the sums, which adds exact zeros and so changes no bit of the result.
 //!
-//! Same initialisation, stopping rule and lowest-index tie rule as
-//! [`crate::pbvi::solve`], which the tests check against this.
+//! Its initialisation, stopping rule, tie rule and evaluation are its own,
+//! written from the definitions below (nothing of [`crate::pbvi`] but its
+//! data types is used); [`crate::pbvi::solve`] is documented to follow the
+//! same definitions, and the tests check it against this.
+//!
+//! - `Γ_0 = { (R_min / (1 − γ)) 1 }`, `R_min = min_{s,a} R(s, a)`: a lower
+//!   bound on every value (Pineau et al. 2003, Section 3; `scenario.md`,
+//!   "PBVI as the authors ran it").
+//! - Stop after the first backup whose values `V_t(b) = α^b · b` at the
+//!   points change by `‖V_t − V_{t−1}‖₁ / ‖V_{t−1}‖₁ < ε` (the plain L1 change
+//!   when `‖V_{t−1}‖₁ = 0`), or after `max_iterations` backups.
+//! - Ties: scores within [`TIE`]` · max(1, |max|)` of the maximum are
+//!   maximisers, and the lowest index among them wins (numpy's `argmax`, made
+//!   robust to rounding: the paper's problem has many ties that are exact in
+//!   real arithmetic but not in floating point).
+//!
+//! ## Reference
+//!
+//! J. Pineau, G. Gordon, S. Thrun, "Point-based value iteration: an anytime
+//! algorithm for POMDPs", *IJCAI* 2003, 1025–1032.
 
-use crate::pbvi::{
-    AlphaVector, BeliefSet, PbviConfig, PbviError, TIE_TOLERANCE, initial_alpha_value,
-    relative_l1_change,
-};
+use crate::pbvi::{AlphaVector, BeliefSet, PbviConfig, PbviError};
 use crate::pomdp::Pomdp;
+
+/// Relative tolerance of the tie rule (see the module documentation).
+pub const TIE: f64 = 1e-10;
 
 /// What [`solve`] computed.
 #[derive(Clone, Debug, PartialEq)]
@@ -30,14 +48,59 @@ pub struct TextbookSolution {
     pub values: Vec<f64>,
 }
 
-/// Lowest index among the maximisers, scores within
-/// [`TIE_TOLERANCE`](crate::pbvi::TIE_TOLERANCE) of the maximum counting as
-/// maximisers (numpy's `argmax`, made robust to rounding).
+impl TextbookSolution {
+    /// `V(b) = max_{α ∈ Γ} α · b` (equation 3), summed over every state.
+    pub fn value(&self, b: &[f64]) -> f64 {
+        self.alpha_vectors
+            .iter()
+            .map(|alpha| dot_dense(&alpha.values, b))
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// The action of the maximising alpha vector (lowest index on ties).
+    pub fn action(&self, b: &[f64]) -> usize {
+        let k = argmax(
+            self.alpha_vectors
+                .iter()
+                .map(|alpha| dot_dense(&alpha.values, b)),
+        );
+        self.alpha_vectors.get(k).map_or(0, |alpha| alpha.action)
+    }
+}
+
+fn dot_dense(alpha: &[f64], b: &[f64]) -> f64 {
+    alpha.iter().zip(b).map(|(x, p)| x * p).sum()
+}
+
+/// Lowest index among the maximisers, scores within [`TIE`] of the maximum
+/// counting as maximisers.
 fn argmax(xs: impl IntoIterator<Item = f64>) -> usize {
     let xs: Vec<f64> = xs.into_iter().collect();
     let max = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let threshold = max - TIE_TOLERANCE * max.abs().max(1.0);
+    let threshold = max - TIE * max.abs().max(1.0);
     xs.iter().position(|&x| x >= threshold).unwrap_or(0)
+}
+
+/// `R_min / (1 − γ)`, with `R_min` the least reward over every `(s, a)`.
+fn initial_value(model: &Pomdp) -> f64 {
+    let mut r_min = f64::INFINITY;
+    for s in 0..model.n_states() {
+        for a in 0..model.n_actions() {
+            r_min = r_min.min(model.reward(s, a));
+        }
+    }
+    r_min / (1.0 - model.gamma())
+}
+
+/// `‖new − old‖₁ / ‖old‖₁`, or `‖new − old‖₁` when `‖old‖₁ = 0`.
+fn relative_change_l1(old: &[f64], new: &[f64]) -> f64 {
+    let mut change = 0.0;
+    let mut norm = 0.0;
+    for (o, n) in old.iter().zip(new) {
+        change += (n - o).abs();
+        norm += o.abs();
+    }
+    if norm == 0.0 { change } else { change / norm }
 }
 
 /// `α · b` over the non-zero entries of `b`, given as `(s, b(s))` in state
@@ -72,7 +135,7 @@ pub fn solve(
                 .collect()
         })
         .collect();
-    let v0 = initial_alpha_value(model);
+    let v0 = initial_value(model);
     let mut gamma_prev: Vec<Vec<f64>> = vec![vec![v0; n_s]];
     let mut alpha_vectors = Vec::new();
     let supports: Vec<Vec<(usize, f64)>> = beliefs.points().iter().map(|b| support(b)).collect();
@@ -142,7 +205,7 @@ pub fn solve(
             .iter()
             .map(|alpha| alpha.values.clone())
             .collect();
-        relative_change = relative_l1_change(&values_old, &values);
+        relative_change = relative_change_l1(&values_old, &values);
         values_old.clone_from(&values);
         if relative_change < config.epsilon {
             converged = true;
