@@ -884,3 +884,197 @@ fn the_lazy_greedy_evaluates_only_the_candidates_whose_bound_can_win() {
     // One singleton (the UAV over the likely cell) and one pair.
     assert_eq!(l.evaluations, 2, "{l:?}");
 }
+
+// --- Greedy against the textbook greedy, on the chosen subsets ---
+
+/// Ratios this close are ties whichever side's rounding decides them: the
+/// textbook's [`textbook::mi::GREEDY_TIE`] plus room for the optimised
+/// evaluator's own rounding.
+const REPLAY_TIE: f64 = 1e-9;
+
+/// Runs the optimised greedy and the textbook greedy (from the raw matrices)
+/// and compares the chosen subsets. Both break ties by the lowest index, so
+/// they must pick the same subset in the same order (`Ok(true)`), except
+/// where two ratios tie in real arithmetic and rounding decides differently.
+/// Then (`Ok(false)`) the optimised subset must still be a greedy subset by
+/// the textbook's values: every pick a maximiser of the ratio within
+/// `REPLAY_TIE` given the picks before it, and nothing else fitting at the
+/// end (or, for Algorithm 1's line 13, a best singleton within the tie).
+/// Either way the optimised value must be the textbook's `f` of its subset.
+fn greedy_vs_textbook(
+    b: &[f64],
+    sources: &[Source],
+    raw: &[Likelihood],
+    costs: &[f64],
+    budget: f64,
+    beta: f64,
+) -> Result<bool, String> {
+    let cands = candidates(sources, costs);
+    let g = greedy_select(b, &cands, budget, beta).unwrap();
+    let refs: Vec<&Likelihood> = raw.iter().collect();
+    let t = textbook::mi::greedy_select(b, &refs, costs, budget, beta);
+    let slow = f_tb(b, raw, &g.chosen);
+    if (g.mutual_information - slow).abs() > 1e-11 {
+        return Err(format!(
+            "f({:?}) = {} vs textbook {slow}",
+            g.chosen, g.mutual_information
+        ));
+    }
+    if g.chosen == t {
+        return Ok(true);
+    }
+    let tied = |ratios: &[(usize, f64, f64)], j: usize| {
+        let max = ratios.iter().map(|r| r.1).fold(f64::NEG_INFINITY, f64::max);
+        ratios
+            .iter()
+            .any(|r| r.0 == j && r.1 >= max - REPLAY_TIE * max.abs().max(1.0))
+    };
+    let path_ok = (0..g.chosen.len()).all(|i| {
+        let ratios = textbook::mi::greedy_ratios(b, &refs, costs, budget, beta, &g.chosen[..i]);
+        tied(&ratios, g.chosen[i])
+    }) && textbook::mi::greedy_ratios(b, &refs, costs, budget, beta, &g.chosen)
+        .is_empty();
+    let singleton_ok = g.chosen.len() == 1
+        && tied(
+            &textbook::mi::greedy_ratios(b, &refs, costs, budget, 0.0, &[]),
+            g.chosen[0],
+        );
+    if path_ok || singleton_ok {
+        Ok(false)
+    } else {
+        Err(format!(
+            "greedy {:?} (f = {}) vs textbook {t:?} (f = {})",
+            g.chosen,
+            g.mutual_information,
+            f_tb(b, raw, &t)
+        ))
+    }
+}
+
+/// Random costs (unit ones half the time), budget and `β` for `n` candidates.
+fn random_terms(seed: u64, n: usize, max_budget: f64) -> (Vec<f64>, f64, f64) {
+    let mut r = rng(seed ^ 0x7e47);
+    let unit = r.random_range(0..2) == 0;
+    let costs: Vec<f64> = (0..n)
+        .map(|_| if unit { 1.0 } else { r.random_range(0.5..2.0) })
+        .collect();
+    let budget = r.random_range(0.0..max_budget);
+    let beta = [0.0, 0.5, 1.0, 2.0][r.random_range(0..4)];
+    (costs, budget, beta)
+}
+
+#[test]
+fn greedy_picks_the_textbook_greedys_subset_with_random_costs() {
+    let (mut exact, mut cases) = (0, 0);
+    for seed in 0..300 {
+        let n = (seed % 7) as usize;
+        let (b, sources, raw) = instance_raw(seed, n);
+        let (costs, budget, beta) = random_terms(seed, n, 3.5);
+        match greedy_vs_textbook(&b, &sources, &raw, &costs, budget, beta) {
+            Ok(same) => exact += usize::from(same),
+            Err(e) => panic!("seed {seed}, budget {budget}, beta {beta}, costs {costs:?}: {e}"),
+        }
+        cases += 1;
+    }
+    // Differences decided by rounding alone are rare.
+    assert!(exact * 100 >= cases * 97, "{exact} of {cases} identical");
+}
+
+proptest! {
+    #![proptest_config(config(96))]
+
+    #[test]
+    fn greedy_subsets_match_the_textbook_on_random_instances(seed in 0u64..1 << 40, n in 0usize..7) {
+        let (b, sources, raw) = instance_raw(seed, n);
+        let (costs, budget, beta) = random_terms(seed, n, 3.5);
+        let result = greedy_vs_textbook(&b, &sources, &raw, &costs, budget, beta);
+        prop_assert!(result.is_ok(), "{:?}", result);
+    }
+}
+
+#[test]
+fn greedy_picks_the_textbook_greedys_subset_on_the_paper_uavs() {
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let mid = mid_episode_belief(&world);
+    let uniform = vec![1.0 / 64.0; 64];
+    for t in [0, 3, 9, 20] {
+        let sources = world.uav_sources_at(t);
+        let raw = paper_likelihoods(t);
+        for b in [&mid, &uniform] {
+            for budget in [1.0, 2.0] {
+                let same = greedy_vs_textbook(b, &sources, &raw, &[1.0; 12], budget, 1.0);
+                assert_eq!(same, Ok(true), "t {t}, budget {budget}");
+            }
+        }
+    }
+}
+
+#[test]
+fn grid_uav_sources_are_the_textbook_likelihoods_entry_by_entry() {
+    // The lumped sources of `GridWorld` against the scenario's definitions,
+    // every reading and state, every UAV, every step of the longest ring.
+    let scenario = Scenario::paper();
+    let world = GridWorld::new(&scenario).unwrap();
+    for t in 0..28 {
+        for k in 0..world.uav_count() {
+            let src = world.uav_source_at(k, t);
+            let raw = Likelihood::scenario_uav(&scenario, k, t);
+            assert_eq!((src.n_readings(), src.n_states()), (64, 64));
+            for o in 0..64 {
+                assert_eq!(src.likelihood(o), raw.row(o), "t {t}, UAV {k}, reading {o}");
+            }
+        }
+    }
+}
+
+// --- The lazy greedy with more than 32 candidates (grouped by sorting) ---
+
+#[test]
+fn lazy_greedy_with_many_candidates_is_greedy_and_the_textbook_greedy() {
+    for seed in 0..24 {
+        let n = 33 + (seed as usize * 7) % 40;
+        let (b, sources, raw) = instance_raw(seed, n);
+        let (costs, budget, beta) = random_terms(seed, n, 2.5);
+        let cands = candidates(&sources, &costs);
+        let g = greedy_select(&b, &cands, budget, beta).unwrap();
+        let l = lazy_greedy_select(&b, &cands, budget, beta).unwrap();
+        assert_eq!(
+            (&g.chosen, g.mutual_information.to_bits()),
+            (&l.chosen, l.mutual_information.to_bits()),
+            "seed {seed}, n {n}"
+        );
+        let same = greedy_vs_textbook(&b, &sources, &raw, &costs, budget, beta);
+        assert!(same.is_ok(), "seed {seed}, n {n}: {same:?}");
+    }
+    // The paper's UAVs at steps 0 to 3 together (48 candidates, many equal).
+    let world = GridWorld::new(&Scenario::paper()).unwrap();
+    let b = mid_episode_belief(&world);
+    let sources: Vec<Source> = (0..4).flat_map(|t| world.uav_sources_at(t)).collect();
+    let raw: Vec<Likelihood> = (0..4).flat_map(paper_likelihoods).collect();
+    let cands = candidates(&sources, &[1.0; 48]);
+    for budget in [1.0, 2.0, 3.0] {
+        let g = greedy_select(&b, &cands, budget, 1.0).unwrap();
+        let l = lazy_greedy_select(&b, &cands, budget, 1.0).unwrap();
+        assert_eq!(
+            (&g.chosen, g.mutual_information.to_bits()),
+            (&l.chosen, l.mutual_information.to_bits()),
+            "budget {budget}"
+        );
+        assert!(l.evaluations < g.evaluations);
+        if budget <= 2.0 {
+            let same = greedy_vs_textbook(&b, &sources, &raw, &[1.0; 48], budget, 1.0);
+            assert_eq!(same, Ok(true), "budget {budget}");
+        }
+    }
+    // Every step's UAVs of the longest ring at once: 336 candidates.
+    let sources: Vec<Source> = (0..28).flat_map(|t| world.uav_sources_at(t)).collect();
+    let cands = candidates(&sources, &[1.0; 336]);
+    for budget in [1.0, 2.0, 3.0] {
+        let g = greedy_select(&b, &cands, budget, 1.0).unwrap();
+        let l = lazy_greedy_select(&b, &cands, budget, 1.0).unwrap();
+        assert_eq!(
+            (&g.chosen, g.mutual_information.to_bits()),
+            (&l.chosen, l.mutual_information.to_bits())
+        );
+    }
+}
