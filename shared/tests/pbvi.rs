@@ -1,5 +1,14 @@
 //! PBVI (`shared::pbvi`) against known values, the paper's run and the
-//! textbook reference (`shared::textbook::pbvi`).
+//! textbook reference (`shared::textbook::pbvi`, evaluated by its own code).
+//!
+//! Where each Tiger value comes from: 19.37, the published optimum (SARSOP
+//! 19.371-19.372; Kaelbling et al. 1998's problem), also reached by the exact
+//! value iteration below; 7.41, exact value iteration with 100 backups from
+//! the same start (`tiger_exact_value_iteration`); -58.11, the two-number
+//! recurrence derived from the backup at the corners
+//! (`tiger_corner_recurrence`). On the paper's problem, 198.22 at the goal
+//! is a closed form; the other values of the authors' run are checked
+//! against the textbook solve (`paper_problem_matches_the_textbook`).
 
 #![allow(clippy::unwrap_used)]
 

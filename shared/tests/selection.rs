@@ -1,7 +1,10 @@
 //! Mutual information and the selection policies against their references:
-//! the textbook enumeration of equation (7), Lemma 1 (f(∅) = 0, monotone,
-//! submodular), Theorem 1's bound against brute force, lazy = greedy, the
-//! budget, random-k's uniformity, ties and the paper's 12 UAVs.
+//! the textbook enumeration of equation (7) on raw likelihood matrices (the
+//! random ones a source is built from, the paper's UAVs written from the
+//! scenario), the greedy subsets against the textbook greedy's (random costs
+//! and `β` too), Lemma 1 (f(∅) = 0, monotone, submodular), Theorem 1's bound
+//! against brute force, lazy = greedy (also with more than 32 candidates),
+//! the budget, random-k's uniformity, ties and the paper's 12 UAVs.
 //!
 //! Property tests use a fixed seed and no failure files, so every run is the
 //! same whatever the environment.
