@@ -289,6 +289,17 @@ fn tiger_matches_the_textbook() {
     ] {
         assert_matches_textbook(&model, &tiger_beliefs(), &config);
     }
+    // Stopped by the rule, not the cap: both sides must stop on the same
+    // backup, so their stopping rules are compared too.
+    for epsilon in [1e-2, 1e-3, 1e-4] {
+        let config = PbviConfig {
+            epsilon,
+            max_iterations: 1000,
+            prune: true,
+        };
+        let fast = assert_matches_textbook(&model, &tiger_beliefs(), &config);
+        assert!(fast.converged && fast.iterations < 1000, "{epsilon}");
+    }
 }
 
 // The paper's problem, as the authors ran it.
@@ -463,6 +474,10 @@ proptest! {
         let mut rng = stream_rng(seed, Stream::BeliefSampling, 0, 0, 0);
         let beliefs = BeliefSet::uniform(n_s, n_points, &mut rng).with_corners();
         let config = PbviConfig { epsilon: 1e-6, max_iterations: 60, prune };
+        assert_matches_textbook(&model, &beliefs, &config);
+        // And stopped by the rule in most cases (γ = 0.9), on the same
+        // backup on both sides.
+        let config = PbviConfig { epsilon: 1e-4, max_iterations: 400, prune };
         assert_matches_textbook(&model, &beliefs, &config);
     }
 }
