@@ -1,6 +1,5 @@
 //! The roster's faults: UAVs that departed after the robot's choice, UAVs
-//! suspended after a missed deadline and resumed when they answer. Methods
-//! of [`Run`], split off its event loop.
+//! suspended after a missed deadline and resumed when they answer.
 
 use std::time::Instant;
 
@@ -56,7 +55,7 @@ impl Run<'_> {
         let (cost, pid) = (uav.cost, uav.pid);
         self.depart(id, cost, false);
         self.suspended.insert(id);
-        self.stats.suspensions += 1;
+        self.health.stats.suspensions += 1;
         shared::log_line!(
             "orchestrator: UAV {id} (pid {pid}) missed its deadline; suspended from the roster until it answers"
         );
@@ -89,8 +88,8 @@ impl Run<'_> {
             uav.late = None;
             uav.last_reply = Some(Instant::now());
             let (cost, sensor, patrol) = (uav.cost, uav.sensor, uav.patrol);
-            self.stats.resumptions += 1;
-            self.progressed = true;
+            self.health.stats.resumptions += 1;
+            self.health.progressed = true;
             self.say(format_args!(
                 "orchestrator: UAV {id} answered again; back in the roster from the next step"
             ));

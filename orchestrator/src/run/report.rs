@@ -1,49 +1,28 @@
 //! What the run says about itself: the re-check after a timed-out wait, the
 //! lost wake-ups, the `--stats` file, the watchdog's report, stdout lines
-//! and rogue requests. Methods of [`Run`], split off its event loop.
+//! and rogue requests; and [`Health`], its counters.
 
 use std::io::Write;
 use std::time::{Duration, Instant};
 
-use shared::ipc::inbox;
+use shared::ipc::inbox::{self, WakeStats};
 
-use super::watchdog::Verdict;
-use super::{Run, RunStats};
+use super::stats::ReportedTotals;
+use super::watchdog::{Verdict, Watchdog};
+use super::{Health, Run, RunStats};
 
-impl Run<'_> {
-    /// Whether a source holds work the loop would serve now (the re-check
-    /// after a wait that timed out).
-    pub(super) fn work_ready(&self) -> bool {
-        let ports = self.ports;
-        let outstanding = self.step.as_ref().and_then(|s| s.outstanding.as_ref());
-        let robot_servable = self.paced_reply.is_none() && outstanding.is_none();
-        ports.roster.has_requests().unwrap_or(false)
-            || (robot_servable && ports.control.has_requests().unwrap_or(false))
-            || outstanding.is_some_and(|o| {
-                o.asked
-                    .iter()
-                    .any(|a| a.pending.as_ref().is_some_and(|p| p.has_response()))
-            })
-    }
-
-    /// Counts (and logs, the first ten) a request from a process that is not
-    /// who it claims to be: refused, never charged, the run goes on.
-    pub(super) fn rogue(&mut self, what: std::fmt::Arguments<'_>) {
-        self.stats.rogue_requests += 1;
-        if self.stats.rogue_requests <= 10 {
-            shared::log_line!("orchestrator: refused {what}");
-        }
-    }
-
-    /// Says that a lost wake-up was recovered: the first, then every tenfold.
-    pub(super) fn note_lost_wakeup(&self) {
-        let n = self.wakes.lost_wakeups_recovered;
-        // 1, 10, 100, ...
-        if 10u64.pow(n.checked_ilog10().unwrap_or(0)) == n {
-            shared::log_line!(
-                "orchestrator: recovered a lost wake-up ({n} so far): work was waiting after a {} ms wait with no wake-up",
-                inbox::RECHECK.as_millis()
-            );
+impl Health {
+    /// Nothing counted yet; the clock starts at `now`.
+    pub(super) fn new(now: Instant) -> Health {
+        Health {
+            started: now,
+            stats: RunStats::default(),
+            wakes: WakeStats::default(),
+            robot_lost: ReportedTotals::default(),
+            uav_lost: ReportedTotals::default(),
+            watchdog: Watchdog::new(now),
+            progressed: false,
+            stats_written: None,
         }
     }
 
@@ -62,6 +41,40 @@ impl Run<'_> {
     pub(super) fn lost_wakeups(&self) -> u64 {
         self.wakes.lost_wakeups_recovered + self.robot_lost.total() + self.uav_lost.total()
     }
+}
+
+impl Run<'_> {
+    /// Whether a source holds work the loop would serve now (the re-check
+    /// after a wait that timed out).
+    pub(super) fn work_ready(&self) -> bool {
+        let ports = self.ports;
+        let outstanding = self.step.as_ref().and_then(|s| s.outstanding.as_ref());
+        let robot_servable = !self.pacing.is_holding() && outstanding.is_none();
+        ports.roster.has_requests().unwrap_or(false)
+            || (robot_servable && ports.control.has_requests().unwrap_or(false))
+            || outstanding.is_some_and(|o| o.asked.iter().any(|a| a.has_response()))
+    }
+
+    /// Counts (and logs, the first ten) a request from a process that is not
+    /// who it claims to be: refused, never charged, the run goes on.
+    pub(super) fn rogue(&mut self, what: std::fmt::Arguments<'_>) {
+        self.health.stats.rogue_requests += 1;
+        if self.health.stats.rogue_requests <= 10 {
+            shared::log_line!("orchestrator: refused {what}");
+        }
+    }
+
+    /// Says that a lost wake-up was recovered: the first, then every tenfold.
+    pub(super) fn note_lost_wakeup(&self) {
+        let n = self.health.wakes.lost_wakeups_recovered;
+        // 1, 10, 100, ...
+        if 10u64.pow(n.checked_ilog10().unwrap_or(0)) == n {
+            shared::log_line!(
+                "orchestrator: recovered a lost wake-up ({n} so far): work was waiting after a {} ms wait with no wake-up",
+                inbox::RECHECK.as_millis()
+            );
+        }
+    }
 
     /// Writes `--stats` if a second has passed since the last write.
     pub(super) fn write_stats_if_due(&mut self) -> anyhow::Result<()> {
@@ -70,15 +83,16 @@ impl Run<'_> {
         };
         let now = Instant::now();
         if self
+            .health
             .stats_written
             .is_some_and(|at| now.duration_since(at) < Duration::from_secs(1))
         {
             return Ok(());
         }
         // A failed write (a full disk, say) is said once; the run goes on.
-        let first = self.stats_written.is_none();
-        self.stats_written = Some(now);
-        if let Err(e) = self.stats_now(true).write_atomic(path)
+        let first = self.health.stats_written.is_none();
+        self.health.stats_written = Some(now);
+        if let Err(e) = self.health.stats_now(true).write_atomic(path)
             && first
         {
             shared::log_line!("orchestrator: warning: {e:#}");
@@ -90,12 +104,12 @@ impl Run<'_> {
     /// stall, and after a few seconds the log says what it waits for.
     pub(super) fn check_progress(&mut self) {
         let now = Instant::now();
-        if std::mem::take(&mut self.progressed) {
-            self.watchdog.progress(now);
+        if std::mem::take(&mut self.health.progressed) {
+            self.health.watchdog.progress(now);
             return;
         }
-        let active = self.robot_ready && self.paced_reply.is_none();
-        if let Verdict::Report(gap) = self.watchdog.check(now, active) {
+        let active = self.robot.ready && !self.pacing.is_holding();
+        if let Verdict::Report(gap) = self.health.watchdog.check(now, active) {
             shared::log_line!(
                 "orchestrator: watchdog: no progress for {:.1} s: {}",
                 gap.as_secs_f64(),
@@ -112,7 +126,7 @@ impl Run<'_> {
                 format!("{:.1} s ago", now.duration_since(at).as_secs_f64())
             })
         };
-        let robot = match self.last_robot {
+        let robot = match self.robot.last_request {
             Some((at, kind, e, t)) => format!(
                 "the robot's last request: {kind} for episode {e} step {t}, {}",
                 ago(Some(at))
@@ -128,7 +142,7 @@ impl Run<'_> {
                 let uavs: Vec<String> = o
                     .asked
                     .iter()
-                    .filter(|a| a.reading.is_none() && !a.missing)
+                    .filter(|a| a.waiting())
                     .map(|a| {
                         let heard = self.uavs.get(&a.uav_id).and_then(|u| u.last_reply);
                         let pid = self.uavs.get(&a.uav_id).map_or(0, |u| u.pid);
@@ -146,7 +160,7 @@ impl Run<'_> {
         format!(
             "{position}, {waiting}; {robot}; requests pending on the control channel: {}; lost wake-ups recovered so far: {}",
             self.ports.control.has_requests().unwrap_or(false),
-            self.lost_wakeups()
+            self.health.lost_wakeups()
         )
     }
 

@@ -1,0 +1,338 @@
+//! The run's child processes: the robot and the scenario's UAVs, found next
+//! to the orchestrator's own executable, started so that they die with it,
+//! watched through their pidfds ([`DeathWatch`]), and at the end stopped and
+//! reaped.
+
+use std::fs::File;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+use anyhow::{Context, bail};
+use shared::ipc::os::{DeathWatch, send_signal};
+use shared::ipc::wait::WaitMode;
+use shared::scenario::{Patrol, Scenario, Uav};
+
+use super::Hooks;
+use crate::cli::RunArgs;
+
+/// The death-watch key of the robot (UAV keys are their ids).
+pub(super) const ROBOT_KEY: u64 = u64::MAX;
+
+/// The processes this orchestrator started.
+pub(super) struct Children {
+    procs: Vec<Child>,
+    /// Where the children write, if not to the terminal.
+    output: Option<File>,
+    /// The robot process (its `Hello` must come from that process).
+    robot_pid: Option<u32>,
+}
+
+impl Children {
+    /// No children yet; they will write to `output` (or the terminal).
+    pub(super) fn new(output: Option<File>) -> Children {
+        Children {
+            procs: Vec::new(),
+            output,
+            robot_pid: None,
+        }
+    }
+
+    /// The robot process this orchestrator started, if it did.
+    pub(super) fn robot_pid(&self) -> Option<u32> {
+        self.robot_pid
+    }
+
+    /// Starts the robot and the scenario's UAVs, each as its own process.
+    pub(super) fn start(
+        &mut self,
+        args: &RunArgs,
+        hooks: &Hooks,
+        scenario: &Scenario,
+        deaths: &DeathWatch,
+    ) -> anyhow::Result<()> {
+        let uav = exe("uav-swarm")?;
+        if args.no_robot {
+            shared::log_line!(
+                "orchestrator: waiting for a robot: start one with `robot --namespace {}`",
+                args.namespace
+            );
+        } else {
+            self.start_robot(args, hooks, deaths)?;
+        }
+        if args.no_uavs {
+            shared::log_line!(
+                "orchestrator: waiting for the scenario's {} UAV(s) to join: start them with `uav-swarm launch --namespace {}`",
+                scenario.uavs.len(),
+                args.namespace
+            );
+            return Ok(());
+        }
+        for spec in &scenario.uavs {
+            let cmd = uav_command(&uav, spec, scenario, &args.namespace, args.wait)?;
+            self.spawn(cmd, u64::from(spec.id), deaths)?;
+        }
+        if !hooks.quiet {
+            shared::log_line!(
+                "orchestrator: started {} UAV process(es)",
+                scenario.uavs.len()
+            );
+        }
+        Ok(())
+    }
+
+    fn start_robot(
+        &mut self,
+        args: &RunArgs,
+        hooks: &Hooks,
+        deaths: &DeathWatch,
+    ) -> anyhow::Result<()> {
+        let robot = exe("robot")?;
+        let cmd = robot_command(&robot, args, hooks);
+        let pid = self.spawn(cmd, ROBOT_KEY, deaths)?;
+        self.robot_pid = Some(pid);
+        if !hooks.quiet {
+            shared::log_line!("orchestrator: started the robot (pid {pid})");
+        }
+        Ok(())
+    }
+
+    fn spawn(&mut self, mut cmd: Command, key: u64, deaths: &DeathWatch) -> anyhow::Result<u32> {
+        let parent = std::process::id();
+        // SAFETY: `die_with_parent` only calls async-signal-safe functions.
+        unsafe {
+            cmd.pre_exec(move || shared::ipc::os::die_with_parent(parent));
+        }
+        cmd.stdin(Stdio::null());
+        if let Some(log) = &self.output {
+            let out = log.try_clone().context("sharing the log file")?;
+            cmd.stdout(out);
+            cmd.stderr(log.try_clone().context("sharing the log file")?);
+        }
+        let child = cmd.spawn().context("starting a child process")?;
+        let pid = child.id();
+        self.procs.push(child);
+        deaths
+            .watch(key, pid)
+            .with_context(|| format!("watching child process {pid}"))?;
+        Ok(pid)
+    }
+
+    /// Tells every child to stop (SIGTERM): the robot may be blocked in a
+    /// request.
+    pub(super) fn terminate(&self) {
+        for child in &self.procs {
+            let _ = send_signal(child.id(), libc::SIGTERM);
+        }
+    }
+
+    /// Whether a child has not exited yet.
+    pub(super) fn any_running(&mut self) -> bool {
+        let mut running = false;
+        for child in &mut self.procs {
+            running |= matches!(child.try_wait(), Ok(None));
+        }
+        running
+    }
+
+    /// Kills the children still running and reaps every child.
+    pub(super) fn reap(&mut self) {
+        for child in &mut self.procs {
+            if matches!(child.try_wait(), Ok(None)) {
+                shared::log_line!(
+                    "orchestrator: process {} did not exit; killing it",
+                    child.id()
+                );
+                let _ = child.kill();
+            }
+            let _ = child.wait();
+        }
+    }
+}
+
+/// The path of the binary `name` next to this executable.
+fn exe(name: &str) -> anyhow::Result<PathBuf> {
+    let me = std::env::current_exe().context("locating the orchestrator executable")?;
+    let dir = me.parent().unwrap_or(Path::new("."));
+    let path = dir.join(name);
+    if !path.is_file() {
+        bail!(
+            "cannot find the {name} executable at {}: build all binaries with `cargo build --release --workspace` (the orchestrator starts {name} from its own folder)",
+            path.display()
+        );
+    }
+    Ok(path)
+}
+
+/// The robot's command line for this run.
+fn robot_command(robot: &Path, args: &RunArgs, hooks: &Hooks) -> Command {
+    let mut cmd = Command::new(robot);
+    cmd.arg("--namespace")
+        .arg(&args.namespace)
+        .arg("--policy")
+        .arg(args.experiment.policy.to_string());
+    if let Some(path) = &args.experiment.scenario {
+        cmd.arg("--scenario").arg(path);
+    }
+    if let Some(path) = &args.policy_file {
+        cmd.arg("--policy-file").arg(path);
+    }
+    if hooks.audit_optimal {
+        cmd.arg("--audit-optimal");
+    }
+    cmd.arg("--wait").arg(args.wait.to_string());
+    if let Some(path) = &args.robot_phase_times {
+        cmd.arg("--phase-times").arg(path);
+    }
+    cmd
+}
+
+/// The command line of the scenario's UAV `spec`.
+fn uav_command(
+    uav: &Path,
+    spec: &Uav,
+    scenario: &Scenario,
+    namespace: &str,
+    wait: WaitMode,
+) -> anyhow::Result<Command> {
+    let sensor = spec.sensor(scenario);
+    let mut cmd = Command::new(uav);
+    cmd.arg("--namespace")
+        .arg(namespace)
+        .arg("--wait")
+        .arg(wait.to_string())
+        .arg("--id")
+        .arg(spec.id.to_string())
+        .arg("--cost")
+        .arg(spec.cost.to_string())
+        .arg("--fov")
+        .arg(sensor.fov.to_string())
+        .arg("--hit")
+        .arg(sensor.hit.to_string())
+        .arg("--in-view-other")
+        .arg(sensor.in_view_other.to_string());
+    match &spec.patrol {
+        Patrol::Ring { ring, phase } => {
+            let cells = scenario
+                .rings
+                .iter()
+                .find(|r| &r.name == ring)
+                .map(|r| {
+                    r.cells
+                        .iter()
+                        .map(usize::to_string)
+                        .collect::<Vec<_>>()
+                        .join(",")
+                })
+                .with_context(|| format!("UAV {}: unknown ring {ring}", spec.id))?;
+            cmd.arg("--ring-cells")
+                .arg(cells)
+                .arg("--phase")
+                .arg(phase.to_string());
+        }
+        Patrol::Fixed { cell } => {
+            cmd.arg("--cell").arg(cell.to_string());
+        }
+    }
+    Ok(cmd)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args_of(cmd: &Command) -> Vec<String> {
+        cmd.get_args()
+            .map(|a| a.to_string_lossy().into_owned())
+            .collect()
+    }
+
+    #[test]
+    fn a_ring_uav_gets_its_rings_cells_and_its_sensor() {
+        let scenario = Scenario::paper();
+        let spec = &scenario.uavs[0];
+        let Patrol::Ring { ring, phase } = &spec.patrol else {
+            panic!("the paper's UAVs patrol rings");
+        };
+        let cells = &scenario
+            .rings
+            .iter()
+            .find(|r| &r.name == ring)
+            .expect("its ring")
+            .cells;
+        let cmd = uav_command(
+            Path::new("uav-swarm"),
+            spec,
+            &scenario,
+            "ns",
+            WaitMode::Blocking,
+        )
+        .expect("a command");
+        let args = args_of(&cmd);
+        let sensor = spec.sensor(&scenario);
+        let value = |flag: &str| {
+            let i = args.iter().position(|a| a == flag).expect(flag);
+            args[i + 1].clone()
+        };
+        assert_eq!(value("--namespace"), "ns");
+        assert_eq!(value("--wait"), WaitMode::Blocking.to_string());
+        assert_eq!(value("--id"), spec.id.to_string());
+        assert_eq!(value("--cost"), spec.cost.to_string());
+        assert_eq!(value("--fov"), sensor.fov.to_string());
+        assert_eq!(value("--hit"), sensor.hit.to_string());
+        let expected: Vec<String> = cells.iter().map(usize::to_string).collect();
+        assert_eq!(value("--ring-cells"), expected.join(","));
+        assert_eq!(value("--phase"), phase.to_string());
+        assert!(!args.iter().any(|a| a == "--cell"));
+    }
+
+    #[test]
+    fn an_unknown_ring_is_an_error_naming_the_uav() {
+        let mut scenario = Scenario::paper();
+        let mut spec = scenario.uavs[0].clone();
+        spec.patrol = Patrol::Ring {
+            ring: "nowhere".into(),
+            phase: 0,
+        };
+        scenario.uavs.clear();
+        let err = uav_command(
+            Path::new("uav-swarm"),
+            &spec,
+            &scenario,
+            "ns",
+            WaitMode::Blocking,
+        )
+        .expect_err("an unknown ring");
+        assert_eq!(
+            err.to_string(),
+            format!("UAV {}: unknown ring nowhere", spec.id)
+        );
+    }
+
+    #[test]
+    fn the_robot_is_started_with_the_runs_flags() {
+        let args = RunArgs {
+            policy_file: Some("p.bin".into()),
+            ..RunArgs::default()
+        };
+        let hooks = Hooks {
+            audit_optimal: true,
+            ..Hooks::default()
+        };
+        let cmd = robot_command(Path::new("robot"), &args, &hooks);
+        assert_eq!(
+            args_of(&cmd),
+            [
+                "--namespace",
+                &args.namespace,
+                "--policy",
+                &args.experiment.policy.to_string(),
+                "--policy-file",
+                "p.bin",
+                "--audit-optimal",
+                "--wait",
+                &args.wait.to_string(),
+            ]
+        );
+    }
+}

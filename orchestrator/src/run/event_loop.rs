@@ -1,0 +1,159 @@
+//! The event loop that ties the run's parts together: one wait (spinning
+//! first with `--wait` other than blocking, then blocked in the WaitSet,
+//! never longer than `RECHECK` or the next timer), then one pass over every
+//! source in a fixed order: deaths, the roster, the UAVs' readings, the
+//! robot, the paced reply; each pass timed for the watchdog.
+
+use std::time::{Duration, Instant};
+
+use shared::ipc::inbox;
+use shared::ipc::wait::spin_until;
+
+use super::{Run, watchdog};
+
+/// Wake-ups found by spinning before the inbox is drained (`--wait`).
+const DRAIN_EVERY: u32 = 64;
+
+/// How the event loop ended.
+pub(super) enum Ended {
+    /// All episodes done.
+    Done,
+    /// Ctrl-C / SIGTERM.
+    Interrupted,
+    /// The reader of standard output went away (`run | head -1`).
+    OutputClosed,
+}
+
+/// How long each part of one pass of the event loop took (the watchdog's
+/// view of time spent inside the orchestrator rather than waiting).
+struct PassTimes {
+    started: Instant,
+    last: Instant,
+    parts: [Duration; 4],
+}
+
+impl PassTimes {
+    fn start() -> PassTimes {
+        let now = Instant::now();
+        PassTimes {
+            started: now,
+            last: now,
+            parts: [Duration::ZERO; 4],
+        }
+    }
+
+    /// Part `i` ended now.
+    fn mark(&mut self, i: usize) {
+        let now = Instant::now();
+        self.parts[i] = now.duration_since(self.last);
+        self.last = now;
+    }
+
+    /// The pass's time so far, if over `limit`.
+    fn longer_than(&self, limit: Duration) -> Option<Duration> {
+        Some(self.started.elapsed()).filter(|&t| t > limit)
+    }
+}
+
+impl Run<'_> {
+    /// The event loop.
+    pub(super) fn serve(&mut self) -> anyhow::Result<Ended> {
+        // Wake-ups found by spinning since the inbox was last drained (they
+        // stay pending meanwhile, which spares their senders the syscall;
+        // every DRAIN_EVERY, the blocking path drains them).
+        let mut spun = 0u32;
+        loop {
+            let timeout = self
+                .next_timer()
+                .map(|t| t.saturating_duration_since(Instant::now()));
+            if spun < DRAIN_EVERY && self.spin_for_work(timeout)? {
+                spun += 1;
+            } else {
+                spun = 0;
+                // Bounded (RECHECK): a lost wake-up costs one re-check.
+                let waited = inbox::wait_bounded(self.waitset, timeout, |_| {})?;
+                let events = inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, |_| {})?;
+                if !waited.woken() && self.health.wakes.record(waited, events, self.work_ready()) {
+                    self.note_lost_wakeup();
+                }
+            }
+            if self.shutdown.requested() {
+                self.shutdown.acknowledge();
+                return Ok(Ended::Interrupted);
+            }
+            if let Some(ended) = self.pass()? {
+                return Ok(ended);
+            }
+            self.check_progress();
+            self.write_stats_if_due()?;
+        }
+    }
+
+    /// One pass over every source. Each part of a pass is timed: a pass
+    /// that blocks (a slow iceoryx2 call, a starved process) stalls the run
+    /// as surely as a peer that does not answer, and must show in the
+    /// counts.
+    fn pass(&mut self) -> anyhow::Result<Option<Ended>> {
+        let mut pass = PassTimes::start();
+        self.handle_deaths()?;
+        pass.mark(0);
+        self.serve_roster()?;
+        pass.mark(1);
+        self.collect_readings()?;
+        pass.mark(2);
+        let served = self.serve_robot()?;
+        pass.mark(3);
+        if let Some(ended) = served {
+            return Ok(Some(ended));
+        }
+        self.release_paced_reply()?;
+        if self.stdout_closed {
+            return Ok(Some(Ended::OutputClosed));
+        }
+        if let Some(total) = pass.longer_than(watchdog::STALL) {
+            self.health.watchdog.count_stall();
+            shared::log_line!(
+                "orchestrator: watchdog: one pass of the event loop took {:.2} s (deaths {:.2} s, roster {:.2} s, readings {:.2} s, robot {:.2} s)",
+                total.as_secs_f64(),
+                pass.parts[0].as_secs_f64(),
+                pass.parts[1].as_secs_f64(),
+                pass.parts[2].as_secs_f64(),
+                pass.parts[3].as_secs_f64()
+            );
+        }
+        Ok(None)
+    }
+
+    /// `--wait` other than blocking: looks for a robot request, an
+    /// announcement or an outstanding UAV reading without syscalls, for the
+    /// mode's spin (at most until `timeout`). Whether something came.
+    fn spin_for_work(&self, timeout: Option<Duration>) -> anyhow::Result<bool> {
+        let mut spin = self.args.wait.spin();
+        if let Some(t) = timeout {
+            spin = spin.min(t);
+        }
+        let ports = self.ports;
+        let outstanding = self.step.as_ref().and_then(|s| s.outstanding.as_ref());
+        let found = spin_until(spin, || -> anyhow::Result<Option<()>> {
+            let ready = ports.control.has_requests().unwrap_or(true)
+                || ports.roster.has_requests().unwrap_or(true)
+                || outstanding.is_some_and(|o| o.asked.iter().any(|a| a.has_response()));
+            Ok(ready.then_some(()))
+        })?;
+        Ok(found.is_some())
+    }
+
+    /// The earliest of: the paced reply's release, the readings' deadline.
+    fn next_timer(&self) -> Option<Instant> {
+        let paced = self.pacing.release_at();
+        let deadline = self
+            .step
+            .as_ref()
+            .and_then(|s| s.outstanding.as_ref())
+            .map(|o| o.deadline);
+        match (paced, deadline) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+}

@@ -1,0 +1,238 @@
+//! The roster's bookkeeping, without IPC: the log of every roster entry of
+//! the run with its running epoch (a robot that connects late is sent it
+//! all), and the checks a UAV's join must pass before the orchestrator
+//! opens its services (id, room, cost, patrol, sensor).
+
+use shared::grid::{self, GridWorld};
+use shared::ipc::{
+    Announce, AnnounceStatus, IpcError, PatrolKind, PatrolWire, RosterChange, RosterEntry,
+    SensorWire,
+};
+
+/// Every roster entry of the run, in order, and whether the robot listens.
+#[derive(Default)]
+pub(super) struct RosterLog {
+    epoch: u64,
+    log: Vec<RosterEntry>,
+    /// The robot is connected to the roster updates: new entries are sent.
+    subscribed: bool,
+}
+
+impl RosterLog {
+    /// The epoch of the newest entry (0: none yet).
+    pub(super) fn epoch(&self) -> u64 {
+        self.epoch
+    }
+
+    /// Every entry so far.
+    pub(super) fn entries(&self) -> &[RosterEntry] {
+        &self.log
+    }
+
+    /// Whether new entries go to the robot.
+    pub(super) fn subscribed(&self) -> bool {
+        self.subscribed
+    }
+
+    /// The robot listens (or, at the end, no longer does).
+    pub(super) fn set_subscribed(&mut self, subscribed: bool) {
+        self.subscribed = subscribed;
+    }
+
+    /// Appends the next entry: `change` of UAV `uav_id`, in effect from
+    /// `step` of `episode`; a departure carries no cost, sensor or patrol.
+    pub(super) fn record(
+        &mut self,
+        change: RosterChange,
+        uav_id: u32,
+        (episode, step): (u64, u64),
+        cost: f64,
+        details: Option<(SensorWire, PatrolWire)>,
+    ) -> Result<RosterEntry, IpcError> {
+        let (sensor, patrol) = details.unwrap_or((
+            SensorWire {
+                fov: 0,
+                reserved: 0,
+                hit: 0.0,
+                in_view_other: 0.0,
+            },
+            PatrolWire::fixed(0)?,
+        ));
+        let entry = RosterEntry {
+            epoch: self.epoch + 1,
+            change: change.code(),
+            uav_id,
+            episode,
+            step,
+            cost,
+            sensor,
+            patrol,
+        };
+        self.epoch += 1;
+        self.log.push(entry);
+        Ok(entry)
+    }
+}
+
+/// The checks of a join that need no IPC: a new id, room in the swarm
+/// (`attached` UAVs of at most `max_uavs`), a valid cost, a patrol on the
+/// map (a named ring resolved) and a sensor that fits the grid there. The
+/// resolved patrol, or why the join is refused.
+pub(super) fn admit(
+    a: &Announce,
+    known: bool,
+    attached: usize,
+    max_uavs: usize,
+    grid: &GridWorld,
+) -> Result<PatrolWire, (AnnounceStatus, String)> {
+    let id = a.uav_id;
+    if known {
+        return Err((
+            AnnounceStatus::DuplicateId,
+            format!("id {id} is attached already"),
+        ));
+    }
+    if attached >= max_uavs {
+        return Err((
+            AnnounceStatus::SwarmFull,
+            format!("the swarm is full ({max_uavs} UAVs)"),
+        ));
+    }
+    if let Err(e) = shared::scenario::check_cost("cost", a.cost) {
+        return Err((AnnounceStatus::BadSensor, e.to_string()));
+    }
+    let patrol = resolve_patrol(grid, &a.patrol).map_err(|why| (AnnounceStatus::BadPatrol, why))?;
+    let sensor = a.sensor.to_sensor();
+    let first = patrol.position(0).unwrap_or(0);
+    if let Err(e) = grid::uav_source_on(grid.width(), grid.height(), &sensor, first) {
+        return Err((AnnounceStatus::BadSensor, e.to_string()));
+    }
+    Ok(patrol)
+}
+
+/// A UAV's patrol on `grid`: a named ring looked up in the scenario, every
+/// cell on the map.
+pub(super) fn resolve_patrol(grid: &GridWorld, p: &PatrolWire) -> Result<PatrolWire, String> {
+    let n = grid.n_cells();
+    let resolved = match p.kind().map_err(|e| e.to_string())? {
+        PatrolKind::NamedRing => {
+            let name = p.ring_name();
+            let ring = grid
+                .scenario()
+                .rings
+                .iter()
+                .find(|r| r.name == name)
+                .ok_or_else(|| format!("the scenario has no ring named {name:?}"))?;
+            PatrolWire::ring(&ring.cells, p.phase as usize).map_err(|e| e.to_string())?
+        }
+        PatrolKind::Ring | PatrolKind::Fixed => *p,
+    };
+    if resolved.cells().is_empty() {
+        return Err("the patrol has no cells".into());
+    }
+    if let Some(c) = resolved.cells().iter().find(|&&c| usize::from(c) >= n) {
+        return Err(format!("cell {c} is off the map (cells 0..={})", n - 1));
+    }
+    Ok(resolved)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared::ipc::AnnounceKind;
+    use shared::scenario::Scenario;
+
+    fn grid() -> GridWorld {
+        GridWorld::new(&Scenario::paper()).expect("the paper's grid")
+    }
+
+    fn join(id: u32, patrol: PatrolWire) -> Announce {
+        let scenario = Scenario::paper();
+        Announce {
+            kind: AnnounceKind::Join.code(),
+            uav_id: id,
+            pid: 1,
+            reserved: 0,
+            cost: 1.0,
+            sensor: SensorWire::from_sensor(&scenario.uav_sensor),
+            patrol,
+        }
+    }
+
+    #[test]
+    fn entries_are_numbered_from_one_and_kept_in_order() {
+        let mut log = RosterLog::default();
+        assert_eq!(log.epoch(), 0);
+        let patrol = PatrolWire::fixed(5).expect("a patrol");
+        let sensor = SensorWire::from_sensor(&Scenario::paper().uav_sensor);
+        let joined = log
+            .record(RosterChange::Joined, 3, (0, 1), 2.0, Some((sensor, patrol)))
+            .expect("an entry");
+        let died = log
+            .record(RosterChange::Died, 3, (1, 4), 0.0, None)
+            .expect("an entry");
+        assert_eq!((joined.epoch, died.epoch, log.epoch()), (1, 2, 2));
+        assert_eq!(joined.change, RosterChange::Joined.code());
+        assert_eq!((joined.cost, joined.patrol.cells()), (2.0, &[5u16][..]));
+        assert_eq!((died.episode, died.step, died.sensor.fov), (1, 4, 0));
+        let epochs: Vec<u64> = log.entries().iter().map(|e| e.epoch).collect();
+        assert_eq!(epochs, [1, 2]);
+        assert!(!log.subscribed());
+    }
+
+    #[test]
+    fn a_named_ring_resolves_to_the_scenarios_cells() {
+        let grid = grid();
+        let ring = &grid.scenario().rings[0];
+        let named = PatrolWire::named(&ring.name, 1).expect("a name");
+        let resolved = resolve_patrol(&grid, &named).expect("resolved");
+        let cells: Vec<usize> = resolved.cells().iter().map(|&c| usize::from(c)).collect();
+        assert_eq!(cells, ring.cells);
+        let unknown = PatrolWire::named("nowhere", 0).expect("a name");
+        assert_eq!(
+            resolve_patrol(&grid, &unknown).err(),
+            Some("the scenario has no ring named \"nowhere\"".to_string())
+        );
+    }
+
+    #[test]
+    fn a_cell_off_the_map_is_refused() {
+        let grid = grid();
+        let n = grid.n_cells();
+        let off = PatrolWire::fixed(n).expect("a patrol");
+        assert_eq!(
+            resolve_patrol(&grid, &off).err(),
+            Some(format!("cell {n} is off the map (cells 0..={})", n - 1))
+        );
+    }
+
+    #[test]
+    fn joins_are_refused_in_order_duplicate_full_cost_patrol() {
+        let grid = grid();
+        let ok = join(7, PatrolWire::fixed(0).expect("a patrol"));
+        assert!(admit(&ok, false, 0, 2, &grid).is_ok());
+        let status = |r: Result<PatrolWire, (AnnounceStatus, String)>| r.err().map(|(s, _)| s);
+        assert_eq!(
+            status(admit(&ok, true, 9, 2, &grid)),
+            Some(AnnounceStatus::DuplicateId)
+        );
+        assert_eq!(
+            admit(&ok, false, 2, 2, &grid).err(),
+            Some((
+                AnnounceStatus::SwarmFull,
+                "the swarm is full (2 UAVs)".to_string()
+            ))
+        );
+        let mut free = ok;
+        free.cost = 0.0;
+        assert_eq!(
+            status(admit(&free, false, 0, 2, &grid)),
+            Some(AnnounceStatus::BadSensor)
+        );
+        let lost = join(7, PatrolWire::fixed(grid.n_cells()).expect("a patrol"));
+        assert_eq!(
+            status(admit(&lost, false, 0, 2, &grid)),
+            Some(AnnounceStatus::BadPatrol)
+        );
+    }
+}

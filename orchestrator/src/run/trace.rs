@@ -1,0 +1,182 @@
+//! The trace (`--trace FILE`): one JSON line per step, written when the
+//! robot's next request brings the belief entropy that completes the step's
+//! record, with the step's budget ledger. Pure formatting, plus the buffered
+//! file it goes to.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use anyhow::Context;
+use shared::episode::{StepRecord, Transition};
+use shared::grid::Action;
+
+use super::CollectedStep;
+use super::ledger::LedgerRequest;
+
+/// A step record waiting for the robot's entropy (sent with its next
+/// request).
+pub(super) struct OpenRecord {
+    pub(super) episode: u64,
+    pub(super) record: StepRecord,
+    /// From the robot's audit (NaN: none).
+    pub(super) optimal_mutual_information: f64,
+    pub(super) ledger: Vec<LedgerRequest>,
+    pub(super) missing: Vec<u32>,
+}
+
+impl OpenRecord {
+    /// Step `t` of `episode`, just moved: no readings, nothing spent, the
+    /// entropy still to come.
+    pub(super) fn new(episode: u64, t: u64, action: Action, transition: &Transition) -> Self {
+        OpenRecord {
+            episode,
+            record: StepRecord {
+                t: t as usize,
+                cell: transition.cell,
+                action,
+                next_cell: transition.next_cell,
+                reward: transition.reward,
+                own_reading: transition.own_reading,
+                asked: Vec::new(),
+                readings: Vec::new(),
+                spent: 0.0,
+                mutual_information: 0.0,
+                entropy: f64::NAN,
+            },
+            optimal_mutual_information: f64::NAN,
+            ledger: Vec::new(),
+            missing: Vec::new(),
+        }
+    }
+
+    /// The UAVs asked, in order, with their readings (`None`: missing), and
+    /// what the step spent.
+    pub(super) fn set_readings(
+        &mut self,
+        readings: impl Iterator<Item = (u32, Option<u32>)>,
+        spent: f64,
+    ) {
+        for (uav_id, reading) in readings {
+            self.record.asked.push(uav_id);
+            self.record.readings.push(reading.map(|r| r as usize));
+            if reading.is_none() {
+                self.missing.push(uav_id);
+            }
+        }
+        self.record.spent = spent;
+    }
+
+    /// The optimum's mutual information, if the robot audited it.
+    fn optimal(&self) -> Option<f64> {
+        Some(self.optimal_mutual_information).filter(|v| !v.is_nan())
+    }
+
+    /// The step as the experiment collects it.
+    pub(super) fn collected(&self) -> CollectedStep {
+        let refusals = self.ledger.iter().filter(|r| !r.granted).count() as u32;
+        CollectedStep {
+            record: self.record.clone(),
+            optimal_mutual_information: self.optimal(),
+            requests: self.ledger.len() as u32,
+            refusals,
+        }
+    }
+
+    /// The step's trace line.
+    pub(super) fn trace_line(
+        &self,
+        seed: u64,
+        budget: f64,
+        lost_wakeups: u64,
+    ) -> serde_json::Value {
+        serde_json::json!({
+            "seed": seed,
+            "episode": self.episode,
+            "step": self.record,
+            "optimal_mutual_information": self.optimal(),
+            "ledger": {
+                "requests": self.ledger,
+                "missing": self.missing,
+                "budget": budget,
+            },
+            "lost_wakeups_recovered": lost_wakeups,
+        })
+    }
+}
+
+/// The trace file, buffered.
+pub(super) struct TraceFile(BufWriter<File>);
+
+impl TraceFile {
+    pub(super) fn create(path: &Path) -> anyhow::Result<TraceFile> {
+        Ok(TraceFile(BufWriter::new(File::create(path).with_context(
+            || format!("creating trace file {}", path.display()),
+        )?)))
+    }
+
+    pub(super) fn write(&mut self, line: &serde_json::Value) -> anyhow::Result<()> {
+        writeln!(self.0, "{line}").context("writing the trace")
+    }
+
+    pub(super) fn flush(&mut self) -> std::io::Result<()> {
+        self.0.flush()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared::ipc::Refusal;
+
+    use crate::run::ledger::StepLedger;
+
+    fn moved() -> OpenRecord {
+        let transition = Transition {
+            cell: 9,
+            next_cell: 10,
+            reward: -1.0,
+            own_reading: 10,
+            reached_goal: false,
+        };
+        OpenRecord::new(2, 5, Action::from_index(0).expect("an action"), &transition)
+    }
+
+    #[test]
+    fn a_trace_line_holds_the_step_its_ledger_and_the_missing_readings() {
+        let mut open = moved();
+        let mut ledger = StepLedger::default();
+        ledger.record(vec![3, 4], Refusal::None, 2.0);
+        ledger.record(vec![5], Refusal::OverBudget, 1.0);
+        open.ledger = ledger.requests.clone();
+        open.set_readings([(3, Some(12)), (4, None)].into_iter(), ledger.spent);
+        open.record.entropy = 0.5;
+        let line = open.trace_line(7, 2.0, 3);
+        assert_eq!(line["seed"], 7);
+        assert_eq!(line["episode"], 2);
+        assert_eq!(line["step"]["t"], 5);
+        assert_eq!(line["step"]["asked"], serde_json::json!([3, 4]));
+        assert_eq!(line["step"]["readings"], serde_json::json!([12, null]));
+        assert_eq!(line["step"]["spent"], 2.0);
+        assert_eq!(line["optimal_mutual_information"], serde_json::Value::Null);
+        assert_eq!(line["ledger"]["missing"], serde_json::json!([4]));
+        assert_eq!(line["ledger"]["budget"], 2.0);
+        assert_eq!(line["ledger"]["requests"][1]["granted"], false);
+        assert_eq!(line["ledger"]["requests"][1]["cost"], 0.0);
+        assert_eq!(line["lost_wakeups_recovered"], 3);
+        let collected = open.collected();
+        assert_eq!((collected.requests, collected.refusals), (2, 1));
+        assert_eq!(collected.optimal_mutual_information, None);
+    }
+
+    #[test]
+    fn an_audited_optimum_is_kept() {
+        let mut open = moved();
+        open.optimal_mutual_information = 0.25;
+        assert_eq!(
+            open.trace_line(1, 1.0, 0)["optimal_mutual_information"],
+            0.25
+        );
+        assert_eq!(open.collected().optimal_mutual_information, Some(0.25));
+    }
+}
