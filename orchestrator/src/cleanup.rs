@@ -16,10 +16,17 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
+use clap::Args;
 use iceoryx2::prelude::{CallbackProgression, Node, NodeState};
 use shared::ipc::{self, Namespace};
 
-use crate::cli::CleanupArgs;
+/// `orchestrator cleanup`.
+#[derive(Clone, Debug, Args)]
+pub struct CleanupArgs {
+    /// The run whose leftovers to remove.
+    #[arg(long, default_value = shared::ipc::DEFAULT_NAMESPACE)]
+    pub namespace: String,
+}
 
 /// iceoryx2's service directory (its default root path) and the shared
 /// memory folder.

@@ -1,34 +1,37 @@
 //! The orchestrator: it owns the experiment (scenario, true robot state,
 //! episodes, the budget ledger). `run` (the default) runs episodes through
 //! the real robot and UAV processes; `simulate` runs the same logic in one
-//! process; `scenario` prints and checks scenario files; `cleanup` removes
-//! what a crashed run left; `soak` measures a run's reliability under chaos.
+//! process; `experiment` runs the paper's study; `scenario` prints and
+//! checks scenario files; `cleanup` removes what a crashed run left; `bench`
+//! measures latencies; `soak` measures a run's reliability under chaos.
+//!
+//! This file only parses the command line and dispatches: each subcommand
+//! is its own module, with its flags ([`cli`] lists them).
 
-use std::io::Write;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use clap::Parser;
-use shared::scenario::{Scenario, ScenarioError};
 
 mod cli;
+mod flags;
 
 mod bench;
 mod cleanup;
 mod experiment;
 mod run;
+mod scenario;
 mod simulate;
 mod soak;
 mod watch;
 
-use cli::{Cli, Command, ScenarioArgs};
+use cli::{Cli, Command};
 
 fn main() -> ExitCode {
     let cli = match parse_cli() {
         Ok(cli) => cli,
         Err(code) => return code,
     };
-    match run(cli) {
+    match dispatch(cli) {
         Ok(code) => code,
         // A closed pipe (`orchestrator | head`) is the reader's choice, not
         // an error.
@@ -67,47 +70,17 @@ fn parse_cli() -> Result<Cli, ExitCode> {
     })
 }
 
-fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+/// Each subcommand to its module; none given is `run` with its defaults.
+fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
-        Some(Command::Scenario(args)) => scenario(&args),
+        Some(Command::Scenario(args)) => scenario::run(&args),
         Some(Command::Simulate(args)) => simulate::run(&args),
-        Some(Command::Run(args)) => {
-            // The selection cap with `--policy` and `--budget`, before any
-            // process starts.
-            args.experiment.checked_scenario()?;
-            run::run(&args)
-        }
+        Some(Command::Run(args)) => run::run_checked(&args),
         Some(Command::Experiment(args)) => experiment::run(&args),
         Some(Command::Cleanup(args)) => cleanup::run(&args),
         Some(Command::Bench(args)) => bench::run(&args),
         Some(Command::BenchPeer(args)) => bench::run_peer(&args),
         Some(Command::Soak(args)) => soak::run(&args),
-        None => run::run(&cli::RunArgs::default()),
+        None => run::run(&run::RunArgs::default()),
     }
-}
-
-/// `orchestrator scenario`.
-fn scenario(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
-    if args.print_default {
-        let mut stdout = std::io::stdout().lock();
-        stdout
-            .write_all(Scenario::paper().to_toml().as_bytes())
-            .context("writing the default scenario to stdout")?;
-    }
-    if let Some(path) = &args.check {
-        let scenario = match Scenario::load(path) {
-            Ok(scenario) => scenario,
-            // The error already names the file.
-            Err(err @ ScenarioError::Io { .. }) => return Err(err.into()),
-            Err(err) => {
-                return Err(anyhow::Error::new(err)
-                    .context(format!("{} is not a valid scenario", path.display())));
-            }
-        };
-        println!("ok: {}", scenario.summary());
-        for warning in scenario.warnings() {
-            shared::log_line!("orchestrator: warning: {warning}");
-        }
-    }
-    Ok(ExitCode::SUCCESS)
 }

@@ -7,11 +7,32 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::Context;
+use clap::Args;
 use shared::episode::{self, EpisodeTrace};
 use shared::grid::GridWorld;
 use shared::stats::Summary;
 
-use crate::cli::SimulateArgs;
+use crate::flags::ExperimentArgs;
+
+/// `orchestrator simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// The experiment.
+    #[command(flatten)]
+    pub experiment: ExperimentArgs,
+    /// Number of episodes.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    pub episodes: u64,
+}
+
+impl Default for SimulateArgs {
+    fn default() -> Self {
+        SimulateArgs {
+            experiment: ExperimentArgs::default(),
+            episodes: 1,
+        }
+    }
+}
 
 /// Plans, runs the episodes and prints one summary line per episode and a
 /// total.

@@ -27,6 +27,8 @@ use report::{Machine, Ratio, Report, Row, ScaleRow};
 use shared::ipc::wait::WaitMode;
 use steps::StepStats;
 
+use crate::flags::parse_drain;
+
 /// `orchestrator bench`.
 #[derive(Clone, Debug, Args)]
 pub struct BenchArgs {
@@ -80,10 +82,6 @@ fn parse_stress_duration(s: &str) -> Result<std::time::Duration, String> {
         return Err(format!("the stress test runs from 100ms to 3600s, got {s}"));
     }
     Ok(d)
-}
-
-fn parse_drain(s: &str) -> Result<shared::ipc::inbox::DrainMode, String> {
-    crate::cli::parse_drain(s)
 }
 
 /// Swarm sizes (`--uavs`).

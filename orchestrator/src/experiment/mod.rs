@@ -25,8 +25,8 @@ use shared::ipc::os::ShutdownSignal;
 use shared::scenario::{Patrol, Scenario};
 use shared::select::SelectionPolicy;
 
-use crate::cli::{ExperimentArgs, RunArgs};
-use crate::run::{self, CollectedEpisode, Hooks};
+use crate::flags::{ExperimentArgs, parse_drain};
+use crate::run::{self, CollectedEpisode, Hooks, RunArgs};
 
 pub mod arms;
 pub mod plots;
@@ -81,7 +81,7 @@ pub struct Args {
     /// How the orchestrator drains its inbox after a wake-up: until-empty
     /// (the default) or once (iceoryx2's examples; for measuring how often
     /// that loses a wake-up, shown in the checks).
-    #[arg(long, hide = true, default_value = "until-empty", value_parser = crate::cli::parse_drain)]
+    #[arg(long, hide = true, default_value = "until-empty", value_parser = parse_drain)]
     pub inbox_drain: shared::ipc::inbox::DrainMode,
 }
 

@@ -13,8 +13,7 @@ use shared::ipc::os::{DeathWatch, send_signal};
 use shared::ipc::wait::WaitMode;
 use shared::scenario::{Patrol, Scenario, Uav};
 
-use super::Hooks;
-use crate::cli::RunArgs;
+use super::{Hooks, RunArgs};
 
 /// The death-watch key of the robot (UAV keys are their ids).
 pub(super) const ROBOT_KEY: u64 = u64::MAX;

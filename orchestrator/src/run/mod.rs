@@ -24,6 +24,7 @@
 //! the run says about itself), [`finish`] (the end of the run), [`janitor`]
 //! (dead nodes' resources, off the loop).
 
+mod args;
 mod children;
 mod control;
 mod episode;
@@ -62,8 +63,7 @@ use shared::ipc::{
 };
 use shared::scenario::Scenario;
 
-use crate::cli::RunArgs;
-
+pub use args::RunArgs;
 use children::Children;
 use control::RobotLink;
 use ledger::{EpisodeSummary, StepLedger, Totals};
@@ -76,6 +76,14 @@ pub use stats::RunStats;
 use swarm::Attached;
 use trace::{OpenRecord, TraceFile};
 use watchdog::Watchdog;
+
+/// `orchestrator run`: the scenario first checked with the policy and the
+/// budget against the selection cap, before any process starts; then
+/// [`run`].
+pub fn run_checked(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    args.experiment.checked_scenario()?;
+    run(args)
+}
 
 /// Runs the experiment through the processes and prints its summary.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {

@@ -87,14 +87,14 @@ pub struct Args {
     pub steps: Option<u64>,
     /// Stop once the run has stepped this long (e.g. 90s, 10m), start-up
     /// not counted.
-    #[arg(long, value_parser = crate::cli::parse_duration)]
+    #[arg(long, value_parser = crate::flags::parse_duration)]
     pub duration: Option<Duration>,
     /// The run's `--uav-deadline`: how long a UAV may take to answer.
-    #[arg(long, default_value = "300ms", value_parser = crate::cli::parse_duration)]
+    #[arg(long, default_value = "300ms", value_parser = crate::flags::parse_duration)]
     pub uav_deadline: Duration,
     /// Mean time between two chaos events (attach, kill, re-attach, stop);
     /// events come 0.5 to 1.5 times this apart.
-    #[arg(long, default_value = "500ms", value_parser = crate::cli::parse_duration)]
+    #[arg(long, default_value = "500ms", value_parser = crate::flags::parse_duration)]
     pub interval: Duration,
     /// Most extra UAVs (ids from 100 up) alive at once.
     #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(0..=64))]
@@ -117,7 +117,7 @@ pub struct Args {
     pub out: PathBuf,
     /// A gap this long in the run's progress counts as a stall the soak saw
     /// (the run's stats file is written about once a second).
-    #[arg(long, default_value = "3s", value_parser = crate::cli::parse_duration)]
+    #[arg(long, default_value = "3s", value_parser = crate::flags::parse_duration)]
     pub stall_limit: Duration,
     /// Descriptors the orchestrator's and the robot's fd counts may grow by
     /// between the baseline and the end.
