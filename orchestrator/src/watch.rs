@@ -253,6 +253,7 @@ pub fn render(frame: &Frame, color: bool) -> String {
 
 /// The grid's lines (column numbers on top, row numbers on the left), each
 /// `4 + CELL_W * width` characters wide.
+// Long: the grid drawn row by row, each cell's glyph and colour in place.
 fn grid_lines(frame: &Frame, cells: &[CellInfo], color: bool) -> Vec<String> {
     let (w, h) = (frame.width, frame.height);
     let mut lines = Vec::with_capacity(2 * h + 1);

@@ -170,210 +170,92 @@ impl Drop for Scratch {
 /// a perception request).
 const FLOOR_ROUND_TRIPS: f64 = 3.0;
 
+/// What one `orchestrator bench` measures, from its flags (`--quick` cuts
+/// every count).
+struct Plan {
+    /// Round trips of each baseline, and the warm-up before them.
+    count: u64,
+    warmup: u64,
+    /// Steps of each run through the processes (0: none).
+    steps: u64,
+    sizes: Vec<usize>,
+    budgets: Vec<f64>,
+    placement: Placement,
+    own_cpu: Option<usize>,
+    peer_cpu: Option<usize>,
+}
+
+impl Plan {
+    fn of(args: &BenchArgs) -> anyhow::Result<Plan> {
+        let count = if args.quick { 200 } else { args.round_trips };
+        let steps = if args.quick {
+            args.steps.min(40)
+        } else {
+            args.steps
+        };
+        let (sizes, budgets) = if args.quick {
+            (
+                args.uavs.0.iter().copied().take(1).collect(),
+                args.budgets.0.iter().copied().take(1).collect(),
+            )
+        } else {
+            (args.uavs.0.clone(), args.budgets.0.clone())
+        };
+        let placement = args.pin.unwrap_or_default();
+        let (own_cpu, peer_cpu) = placement.cpus()?;
+        Ok(Plan {
+            count,
+            warmup: (count / 10).max(10),
+            steps,
+            sizes,
+            budgets,
+            placement,
+            own_cpu,
+            peer_cpu,
+        })
+    }
+}
+
+/// What the benchmark found so far: the table's rows, ratios, scaling rows
+/// and notes.
+#[derive(Default)]
+struct Findings {
+    rows: Vec<Row>,
+    ratios: Vec<Ratio>,
+    scaling: Vec<ScaleRow>,
+    notes: Vec<String>,
+}
+
 /// Runs the benchmarks and prints the table.
 pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
     if let Some(duration) = args.wakeups {
         return wakeup_stress(duration, args.drain, &shutdown);
     }
-    let count = if args.quick { 200 } else { args.round_trips };
-    let steps = if args.quick {
-        args.steps.min(40)
-    } else {
-        args.steps
-    };
-    let (sizes, budgets) = if args.quick {
-        (
-            args.uavs.0.iter().copied().take(1).collect(),
-            args.budgets.0.iter().copied().take(1).collect(),
-        )
-    } else {
-        (args.uavs.0.clone(), args.budgets.0.clone())
-    };
-    let warmup = (count / 10).max(10);
-    let placement = args.pin.unwrap_or_default();
-    let (own_cpu, peer_cpu) = placement.cpus()?;
+    let plan = Plan::of(args)?;
     let pid = std::process::id();
     let scratch = Scratch(std::env::temp_dir().join(format!("ap-bench-{pid}")));
     std::fs::create_dir_all(&scratch.0)
         .with_context(|| format!("creating the scratch folder {}", scratch.0.display()))?;
     let namespace = Namespace::new(&format!("bench-{pid}"))?;
-    let mut rows = Vec::new();
-    let mut ratios = Vec::new();
-    let mut notes = Vec::new();
-    let (iox_p50, socket_p50) = {
-        let _pinned = PinGuard::pin(own_cpu)?;
-        shared::log_line!(
-            "orchestrator bench: iceoryx2 ping-pong, {count} round trips ({}, {placement})",
-            args.wait
-        );
-        let iox =
-            pingpong::iceoryx2_client(&namespace, args.wait, warmup, count, peer_cpu, &shutdown)
-                .context("the iceoryx2 ping-pong")?;
-        let iox = Row::from_histogram(
-            "iceoryx2-rtt",
-            "iceoryx2 request-response round trip",
-            &iox.round_trips,
-        );
-        shared::log_line!(
-            "orchestrator bench: Unix socket ping-pong, {count} round trips ({}, {placement})",
-            args.wait
-        );
-        let uds =
-            pingpong::socket_client(&scratch.0, args.wait, warmup, count, peer_cpu, &shutdown)
-                .context("the Unix socket ping-pong")?;
-        let uds = Row::from_histogram("socket-rtt", "Unix socket round trip", &uds.round_trips);
-        let p50s = (iox.p50_us, uds.p50_us);
-        rows.push(iox);
-        rows.push(uds);
-        p50s
-    };
-    let policy_file = scratch.0.join("policy.bin");
-    let mut scaling = Vec::new();
-    if steps > 0 {
-        // Same-core: the whole process tree inherits the CPU; cross-core has
-        // no meaning for a tree of many processes: the runs stay unpinned.
-        let run_cpu = if placement == Placement::SameCore {
-            own_cpu
-        } else {
-            None
-        };
-        if placement == Placement::CrossCore {
-            notes.push(
-                "--pin cross-core pins the baselines only; the runs through the processes are unpinned"
-                    .to_string(),
-            );
-        }
-        let spec = |name: &str, scenario: Option<PathBuf>, budget| steps::RunSpec {
-            namespace: format!("bench-{pid}-{name}"),
-            extra_uav: scenario.is_some(),
-            scenario,
-            budget,
-            steps,
-            wait: args.wait,
-            policy_file: policy_file.clone(),
-            phase_file: scratch.0.join(format!("phases-{name}.txt")),
-            max_uavs: sizes.iter().copied().max().unwrap_or(12).max(12) + 1,
-        };
-        shared::log_line!(
-            "orchestrator bench: {steps} steps of the paper's scenario through the processes ({})",
-            args.wait
-        );
-        let paper = {
-            let _pinned = PinGuard::pin(run_cpu)?;
-            steps::measure_run(&spec("paper", None, None), &shutdown)
-                .context("the run of the paper's scenario")?
-        };
-        let stats = StepStats::of(&paper.phases)?;
-        let what = |phase: &str| format!("paper step: {phase}");
-        rows.push(Row::from_histogram(
-            "step-act",
-            &what("action round trip"),
-            &stats.act,
-        ));
-        rows.push(Row::from_histogram(
-            "step-select",
-            &what("selection (robot)"),
-            &stats.select,
-        ));
-        rows.push(Row::from_histogram(
-            "step-perceive",
-            &what("perception round trip"),
-            &stats.perceive,
-        ));
-        rows.push(Row::from_histogram(
-            "step-update",
-            &what("belief updates (robot)"),
-            &stats.update,
-        ));
-        rows.push(Row::from_histogram(
-            "step",
-            &what("whole step"),
-            &stats.step,
-        ));
-        let ipc_row = Row::from_histogram(
-            "step-ipc",
-            &what("step IPC (step - robot compute)"),
-            &stats.ipc,
-        );
-        ratios.push(Ratio {
-            name: "step-ipc-vs-3-iceoryx2-rtt".into(),
-            what: "step IPC p50 / 3 iceoryx2 round trips p50".into(),
-            value: ipc_row.p50_us / (FLOOR_ROUND_TRIPS * iox_p50),
-            target: Some(1.5),
-        });
-        ratios.push(Ratio {
-            name: "step-ipc-vs-3-socket-rtt".into(),
-            what: "step IPC p50 / 3 Unix socket round trips p50".into(),
-            value: ipc_row.p50_us / (FLOOR_ROUND_TRIPS * socket_p50),
-            target: Some(1.0),
-        });
-        rows.push(ipc_row);
-        notes.push(format!(
-            "paper run: {} steps, {:.2} UAVs asked per step, {:.0} steps/s",
-            stats.steps, stats.mean_asked, stats.steps_per_s
-        ));
-        for &n in &sizes {
-            for &budget in &budgets {
-                if shutdown.requested() {
-                    bail!("interrupted");
-                }
-                let name = format!("n{n}-b{budget}");
-                let file = scratch.0.join(format!("swarm-{name}.toml"));
-                std::fs::write(&file, steps::swarm_scenario(n, budget).to_toml())
-                    .with_context(|| format!("writing {}", file.display()))?;
-                shared::log_line!(
-                    "orchestrator bench: {steps} steps with {n} UAV processes, budget {budget} ({})",
-                    args.wait
-                );
-                let result = {
-                    let _pinned = PinGuard::pin(run_cpu)?;
-                    steps::measure_run(&spec(&name, Some(file.clone()), Some(budget)), &shutdown)
-                        .with_context(|| format!("the run with {n} UAVs and budget {budget}"))?
-                };
-                let stats = StepStats::of(&result.phases)?;
-                scaling.push(ScaleRow::of(n, budget, &stats, &result));
-            }
-        }
+    let mut found = Findings::default();
+    let floor = baselines(args, &plan, &namespace, &scratch, &shutdown, &mut found)?;
+    if plan.steps > 0 {
+        runs(args, &plan, &scratch, floor, &shutdown, &mut found)?;
     }
-    let at = |n: usize, budget: f64| {
-        scaling
-            .iter()
-            .find(|r: &&ScaleRow| r.uavs == n && r.budget == budget)
-    };
-    let largest = sizes.iter().copied().max();
-    if let (Some(small), Some(large)) = (at(12, 2.0), largest.and_then(|n| at(n, 2.0)))
-        && large.uavs > small.uavs
-    {
-        ratios.push(Ratio {
-            name: format!("step-ipc-{}-vs-12-uavs", large.uavs),
-            what: format!("step IPC p50, {} UAVs / 12 UAVs (budget 2)", large.uavs),
-            value: large.ipc_p50_us / small.ipc_p50_us,
-            target: Some(2.0),
-        });
-    }
-    if let Some(row) = largest.and_then(|n| scaling.iter().find(|r| r.uavs == n))
-        && let Some(secs) = row.swarm_attach_s
-    {
-        ratios.push(Ratio {
-            name: format!("swarm-attach-{}-s", row.uavs),
-            what: format!("attach of {} UAV processes (s)", row.uavs),
-            value: secs,
-            target: (row.uavs >= 256).then_some(5.0),
-        });
-    }
+    scaling_ratios(&plan, &mut found);
     let report = Report {
         machine: Machine::here(),
         wait: args.wait.to_string(),
-        placement: placement.to_string(),
-        round_trips: count,
-        warmup,
+        placement: plan.placement.to_string(),
+        round_trips: plan.count,
+        warmup: plan.warmup,
         request_bytes: REQUEST_BYTES,
         reply_bytes: REPLY_BYTES,
-        rows,
-        ratios,
-        scaling,
-        notes,
+        rows: found.rows,
+        ratios: found.ratios,
+        scaling: found.scaling,
+        notes: found.notes,
     };
     print!("{}", report.table());
     if let Some(dir) = &args.out {
@@ -385,6 +267,207 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The baselines, pinned as `--pin` says: the iceoryx2 and Unix socket
+/// ping-pongs' rows; their p50s (us), the floor a step is compared with.
+fn baselines(
+    args: &BenchArgs,
+    plan: &Plan,
+    namespace: &Namespace,
+    scratch: &Scratch,
+    shutdown: &ShutdownSignal,
+    found: &mut Findings,
+) -> anyhow::Result<(f64, f64)> {
+    let (count, warmup, placement) = (plan.count, plan.warmup, plan.placement);
+    let _pinned = PinGuard::pin(plan.own_cpu)?;
+    shared::log_line!(
+        "orchestrator bench: iceoryx2 ping-pong, {count} round trips ({}, {placement})",
+        args.wait
+    );
+    let iox =
+        pingpong::iceoryx2_client(namespace, args.wait, warmup, count, plan.peer_cpu, shutdown)
+            .context("the iceoryx2 ping-pong")?;
+    let iox = Row::from_histogram(
+        "iceoryx2-rtt",
+        "iceoryx2 request-response round trip",
+        &iox.round_trips,
+    );
+    shared::log_line!(
+        "orchestrator bench: Unix socket ping-pong, {count} round trips ({}, {placement})",
+        args.wait
+    );
+    let uds = pingpong::socket_client(
+        &scratch.0,
+        args.wait,
+        warmup,
+        count,
+        plan.peer_cpu,
+        shutdown,
+    )
+    .context("the Unix socket ping-pong")?;
+    let uds = Row::from_histogram("socket-rtt", "Unix socket round trip", &uds.round_trips);
+    let p50s = (iox.p50_us, uds.p50_us);
+    found.rows.push(iox);
+    found.rows.push(uds);
+    Ok(p50s)
+}
+
+/// The runs through the processes: the paper's scenario (its step's phases
+/// against the baselines' `floor`), then every swarm size and budget.
+fn runs(
+    args: &BenchArgs,
+    plan: &Plan,
+    scratch: &Scratch,
+    floor: (f64, f64),
+    shutdown: &ShutdownSignal,
+    found: &mut Findings,
+) -> anyhow::Result<()> {
+    let (pid, steps) = (std::process::id(), plan.steps);
+    let policy_file = scratch.0.join("policy.bin");
+    // Same-core: the whole process tree inherits the CPU; cross-core has
+    // no meaning for a tree of many processes: the runs stay unpinned.
+    let run_cpu = if plan.placement == Placement::SameCore {
+        plan.own_cpu
+    } else {
+        None
+    };
+    if plan.placement == Placement::CrossCore {
+        found.notes.push(
+            "--pin cross-core pins the baselines only; the runs through the processes are unpinned"
+                .to_string(),
+        );
+    }
+    let spec = |name: &str, scenario: Option<PathBuf>, budget| steps::RunSpec {
+        namespace: format!("bench-{pid}-{name}"),
+        extra_uav: scenario.is_some(),
+        scenario,
+        budget,
+        steps,
+        wait: args.wait,
+        policy_file: policy_file.clone(),
+        phase_file: scratch.0.join(format!("phases-{name}.txt")),
+        max_uavs: plan.sizes.iter().copied().max().unwrap_or(12).max(12) + 1,
+    };
+    shared::log_line!(
+        "orchestrator bench: {steps} steps of the paper's scenario through the processes ({})",
+        args.wait
+    );
+    let paper = {
+        let _pinned = PinGuard::pin(run_cpu)?;
+        steps::measure_run(&spec("paper", None, None), shutdown)
+            .context("the run of the paper's scenario")?
+    };
+    paper_rows(&StepStats::of(&paper.phases)?, floor, found);
+    for &n in &plan.sizes {
+        for &budget in &plan.budgets {
+            if shutdown.requested() {
+                bail!("interrupted");
+            }
+            let name = format!("n{n}-b{budget}");
+            let file = scratch.0.join(format!("swarm-{name}.toml"));
+            std::fs::write(&file, steps::swarm_scenario(n, budget).to_toml())
+                .with_context(|| format!("writing {}", file.display()))?;
+            shared::log_line!(
+                "orchestrator bench: {steps} steps with {n} UAV processes, budget {budget} ({})",
+                args.wait
+            );
+            let result = {
+                let _pinned = PinGuard::pin(run_cpu)?;
+                steps::measure_run(&spec(&name, Some(file.clone()), Some(budget)), shutdown)
+                    .with_context(|| format!("the run with {n} UAVs and budget {budget}"))?
+            };
+            let stats = StepStats::of(&result.phases)?;
+            found.scaling.push(ScaleRow::of(n, budget, &stats, &result));
+        }
+    }
+    Ok(())
+}
+
+/// The paper run's rows (each phase of a step), its IPC against three
+/// round trips of each baseline (`iox_p50`, `socket_p50`), and its note.
+fn paper_rows(stats: &StepStats, (iox_p50, socket_p50): (f64, f64), found: &mut Findings) {
+    let what = |phase: &str| format!("paper step: {phase}");
+    let rows = &mut found.rows;
+    rows.push(Row::from_histogram(
+        "step-act",
+        &what("action round trip"),
+        &stats.act,
+    ));
+    rows.push(Row::from_histogram(
+        "step-select",
+        &what("selection (robot)"),
+        &stats.select,
+    ));
+    rows.push(Row::from_histogram(
+        "step-perceive",
+        &what("perception round trip"),
+        &stats.perceive,
+    ));
+    rows.push(Row::from_histogram(
+        "step-update",
+        &what("belief updates (robot)"),
+        &stats.update,
+    ));
+    rows.push(Row::from_histogram(
+        "step",
+        &what("whole step"),
+        &stats.step,
+    ));
+    let ipc_row = Row::from_histogram(
+        "step-ipc",
+        &what("step IPC (step - robot compute)"),
+        &stats.ipc,
+    );
+    found.ratios.push(Ratio {
+        name: "step-ipc-vs-3-iceoryx2-rtt".into(),
+        what: "step IPC p50 / 3 iceoryx2 round trips p50".into(),
+        value: ipc_row.p50_us / (FLOOR_ROUND_TRIPS * iox_p50),
+        target: Some(1.5),
+    });
+    found.ratios.push(Ratio {
+        name: "step-ipc-vs-3-socket-rtt".into(),
+        what: "step IPC p50 / 3 Unix socket round trips p50".into(),
+        value: ipc_row.p50_us / (FLOOR_ROUND_TRIPS * socket_p50),
+        target: Some(1.0),
+    });
+    found.rows.push(ipc_row);
+    found.notes.push(format!(
+        "paper run: {} steps, {:.2} UAVs asked per step, {:.0} steps/s",
+        stats.steps, stats.mean_asked, stats.steps_per_s
+    ));
+}
+
+/// How the step and the attach scale with the swarm: the largest swarm
+/// against 12 UAVs (budget 2), and its attach time.
+fn scaling_ratios(plan: &Plan, found: &mut Findings) {
+    let scaling = &found.scaling;
+    let at = |n: usize, budget: f64| {
+        scaling
+            .iter()
+            .find(|r: &&ScaleRow| r.uavs == n && r.budget == budget)
+    };
+    let largest = plan.sizes.iter().copied().max();
+    if let (Some(small), Some(large)) = (at(12, 2.0), largest.and_then(|n| at(n, 2.0)))
+        && large.uavs > small.uavs
+    {
+        found.ratios.push(Ratio {
+            name: format!("step-ipc-{}-vs-12-uavs", large.uavs),
+            what: format!("step IPC p50, {} UAVs / 12 UAVs (budget 2)", large.uavs),
+            value: large.ipc_p50_us / small.ipc_p50_us,
+            target: Some(2.0),
+        });
+    }
+    if let Some(row) = largest.and_then(|n| scaling.iter().find(|r| r.uavs == n))
+        && let Some(secs) = row.swarm_attach_s
+    {
+        found.ratios.push(Ratio {
+            name: format!("swarm-attach-{}-s", row.uavs),
+            what: format!("attach of {} UAV processes (s)", row.uavs),
+            value: secs,
+            target: (row.uavs >= 256).then_some(5.0),
+        });
+    }
 }
 
 /// `orchestrator bench --wakeups`: prints the stress test's counts.

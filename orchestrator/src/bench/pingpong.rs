@@ -222,6 +222,7 @@ impl Receiver<'_> {
 
 /// The measuring side of the iceoryx2 ping-pong (the robot's role), in
 /// namespace `namespace`, which it creates and removes.
+// Long: the services, ports, peer and the measured loop in one scope, set up explicitly in order (the ports must outlive the loop).
 pub fn iceoryx2_client(
     namespace: &Namespace,
     mode: WaitMode,

@@ -197,6 +197,7 @@ pub const CSV_HEADER: &str =
 
 impl Report {
     /// The table printed on stdout.
+    // Long: one table, section by section in print order; splitting it would scatter its layout.
     pub fn table(&self) -> String {
         let mut s = String::new();
         let m = &self.machine;

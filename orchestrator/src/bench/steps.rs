@@ -5,7 +5,7 @@
 
 use std::io::{BufRead, BufReader, Read};
 use std::os::unix::process::CommandExt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::time::{Duration, Instant};
@@ -282,12 +282,10 @@ fn remove_dead(namespace: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs `spec` through the processes and collects the robot's phases.
-pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<RunResult> {
-    let exe = std::env::current_exe().context("locating the orchestrator executable")?;
-    let uav_exe = exe.with_file_name("uav-swarm");
+/// `orchestrator run` for `spec`, the robot writing its phase times.
+fn run_command(exe: &Path, spec: &RunSpec) -> Command {
     let episodes = spec.steps.div_ceil(STEPS_PER_EPISODE).max(1);
-    let mut cmd = Command::new(&exe);
+    let mut cmd = Command::new(exe);
     cmd.arg("run")
         .arg("--namespace")
         .arg(&spec.namespace)
@@ -307,6 +305,44 @@ pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<
     if let Some(b) = spec.budget {
         cmd.arg("--budget").arg(b.to_string());
     }
+    cmd
+}
+
+/// The UAV attached by hand once the swarm is in (its attach is timed).
+fn extra_uav_command(uav_exe: &Path, spec: &RunSpec) -> Command {
+    let mut cmd = Command::new(uav_exe);
+    cmd.arg("--namespace")
+        .arg(&spec.namespace)
+        .arg("--wait")
+        .arg(spec.wait.to_string())
+        .arg("--id")
+        .arg(EXTRA_UAV.to_string())
+        .arg("--ring")
+        .arg("outer")
+        .arg("--phase")
+        .arg("3")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null());
+    cmd
+}
+
+/// Woken with the run's shutdown (or still trying to join a run that
+/// ended first): ask the extra UAV to leave, then kill it (its guard).
+fn stop_extra_uav(mut uav: Guard) {
+    if matches!(uav.0.try_wait(), Ok(None)) {
+        let _ = shared::ipc::os::send_signal(uav.0.id(), libc::SIGTERM);
+    }
+    let until = Instant::now() + Duration::from_secs(3);
+    while matches!(uav.0.try_wait(), Ok(None)) && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Runs `spec` through the processes and collects the robot's phases.
+pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<RunResult> {
+    let exe = std::env::current_exe().context("locating the orchestrator executable")?;
+    let uav_exe = exe.with_file_name("uav-swarm");
+    let mut cmd = run_command(&exe, spec);
     cmd.stdout(Stdio::piped()).stderr(Stdio::piped());
     let _ = std::fs::remove_file(&spec.phase_file);
     let started = Instant::now();
@@ -342,19 +378,7 @@ pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<
         // As soon as the swarm is in (the robot is still loading its policy),
         // so that even a short run is still going when the UAV joins.
         if line == "orchestrator: all scenario UAVs joined" && spec.extra_uav && extra.is_none() {
-            let mut cmd = Command::new(&uav_exe);
-            cmd.arg("--namespace")
-                .arg(&spec.namespace)
-                .arg("--wait")
-                .arg(spec.wait.to_string())
-                .arg("--id")
-                .arg(EXTRA_UAV.to_string())
-                .arg("--ring")
-                .arg("outer")
-                .arg("--phase")
-                .arg("3")
-                .stdout(Stdio::null())
-                .stderr(Stdio::null());
+            let cmd = extra_uav_command(&uav_exe, spec);
             let at = Instant::now();
             extra = Some((at, spawn(cmd)?));
         }
@@ -369,16 +393,8 @@ pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<
         }
     }
     let status = run.0.wait().context("waiting for the run")?;
-    if let Some((_, mut uav)) = extra.take() {
-        // Woken with the run's shutdown (or still trying to join a run that
-        // ended first): ask it to leave, then kill it.
-        if matches!(uav.0.try_wait(), Ok(None)) {
-            let _ = shared::ipc::os::send_signal(uav.0.id(), libc::SIGTERM);
-        }
-        let until = Instant::now() + Duration::from_secs(3);
-        while matches!(uav.0.try_wait(), Ok(None)) && Instant::now() < until {
-            std::thread::sleep(Duration::from_millis(10));
-        }
+    if let Some((_, uav)) = extra.take() {
+        stop_extra_uav(uav);
     }
     drop(out);
     // Whatever a killed process left in the run's namespace goes too.

@@ -106,6 +106,57 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         shared::log_line!("orchestrator: warning: {warning}");
     }
     let grid = GridWorld::new(&scenario)?;
+    let arms = arms_of(args, &scenario)?;
+    let (logs, policy_file) = prepare_out(args)?;
+    let bar = progress_bar(args, arms.len() as u64 * args.runs)?;
+    if !args.quiet {
+        shared::log_line!(
+            "experiment: {} arm(s) x {} run(s), seed {}, scenario {}, through the processes (logs in {})",
+            arms.len(),
+            args.runs,
+            args.seed,
+            args.scenario
+                .as_ref()
+                .map_or("the paper's (embedded)".to_string(), |p| p
+                    .display()
+                    .to_string()),
+            logs.display()
+        );
+    }
+    let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
+    let Some(results) = run_arms(args, &arms, &grid, &policy_file, &logs, &bar, &shutdown)? else {
+        return Ok(ExitCode::from(130));
+    };
+    bar.finish_and_clear();
+    let wall = started.elapsed();
+
+    let paired = comparisons(&results);
+    let checks = checks(&results);
+    let table = render_table(&results, &paired, &checks, args, wall);
+    if !args.quiet {
+        print!("{table}");
+    }
+    write_files(args, &scenario, &results, &paired, &checks, &table, wall)?;
+    if !args.no_figures {
+        draw_figures(args, &grid, &scenario, &results)?;
+    }
+    if !args.quiet {
+        shared::log_line!(
+            "experiment: done in {:.1} s; results in {}",
+            wall.as_secs_f64(),
+            args.out.display()
+        );
+    }
+    if checks.iter().any(|c| !c.passed) {
+        shared::log_line!("experiment: some checks failed (see the table)");
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The arms to run (`--arms`, then `--beta-sweep`'s new ones), each checked
+/// against the selection cap before any process starts.
+fn arms_of(args: &Args, scenario: &Scenario) -> anyhow::Result<Vec<Arm>> {
     let default_budget = match args.budget {
         Some(b) if (0.0..=shared::limits::MAX_BUDGET).contains(&b) => b,
         Some(b) => bail!(
@@ -127,68 +178,72 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     if arms.is_empty() {
         bail!("no arms to run: give --arms (e.g. {PAPER_ARMS})");
     }
-    // Every arm within the selection cap, before any process starts.
     for arm in &arms {
         scenario
             .check_selection(&arm.policy, arm.budget)
             .map_err(|e| anyhow::anyhow!("arm '{}': budget {e}", arm.label))?;
     }
+    Ok(arms)
+}
+
+/// The output and log folders, created; the policy file's path, an old
+/// policy removed (the first robot plans and saves, so that planning is
+/// part of this study).
+fn prepare_out(args: &Args) -> anyhow::Result<(PathBuf, PathBuf)> {
     fs::create_dir_all(&args.out)
         .with_context(|| format!("creating the output folder {}", args.out.display()))?;
     let logs = args.out.join("logs");
     fs::create_dir_all(&logs)
         .with_context(|| format!("creating the log folder {}", logs.display()))?;
-    // The first robot plans and saves; a policy left by an earlier study is
-    // removed so that planning is part of this one.
     let policy_file = args.out.join("policy.postcard");
     if policy_file.exists() {
         fs::remove_file(&policy_file)
             .with_context(|| format!("removing the old policy {}", policy_file.display()))?;
     }
+    Ok((logs, policy_file))
+}
 
-    let total = arms.len() as u64 * args.runs;
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let bar = ProgressBar::new(total);
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{prefix:>24} [{bar:32}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
-            )
-            .context("the progress bar's template")?
-            .progress_chars("=> "),
-        );
-        bar
-    };
-    if !args.quiet {
-        shared::log_line!(
-            "experiment: {} arm(s) x {} run(s), seed {}, scenario {}, through the processes (logs in {})",
-            arms.len(),
-            args.runs,
-            args.seed,
-            args.scenario
-                .as_ref()
-                .map_or("the paper's (embedded)".to_string(), |p| p
-                    .display()
-                    .to_string()),
-            logs.display()
-        );
+/// The progress bar over every run of every arm (hidden with `--quiet`).
+fn progress_bar(args: &Args, total: u64) -> anyhow::Result<ProgressBar> {
+    if args.quiet {
+        return Ok(ProgressBar::hidden());
     }
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix:>24} [{bar:32}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
+        )
+        .context("the progress bar's template")?
+        .progress_chars("=> "),
+    );
+    Ok(bar)
+}
+
+/// Every arm through the processes, summarised; `None` if interrupted
+/// (said, the bar abandoned).
+fn run_arms(
+    args: &Args,
+    arms: &[Arm],
+    grid: &GridWorld,
+    policy_file: &Path,
+    logs: &Path,
+    bar: &ProgressBar,
+    shutdown: &ShutdownSignal,
+) -> anyhow::Result<Option<Vec<ArmResult>>> {
     // H(b_0): the robot's initial belief is the model's.
     let initial_entropy = Belief::initial(grid.pomdp()).entropy();
-    let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
     let mut results = Vec::with_capacity(arms.len());
     for (i, arm) in arms.iter().enumerate() {
         bar.set_prefix(arm.label.clone());
         let arm_started = Instant::now();
-        let episodes = run_arm(args, arm, i, &policy_file, &logs, &bar, &shutdown)?;
+        let episodes = run_arm(args, arm, i, policy_file, logs, bar, shutdown)?;
         let Some((episodes, run_stats)) = episodes else {
             bar.abandon();
             shared::log_line!(
                 "experiment: interrupted during arm {}; nothing written",
                 arm.label
             );
-            return Ok(ExitCode::from(130));
+            return Ok(None);
         };
         let summary = summary::summarise(
             &arm.label,
@@ -196,7 +251,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             arm.budget,
             &episodes,
             grid.n_cells(),
-            &scenario.map.obstacles,
+            &grid.scenario().map.obstacles,
             initial_entropy,
         );
         results.push(ArmResult {
@@ -207,59 +262,46 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             run: run_stats,
         });
     }
-    bar.finish_and_clear();
-    let wall = started.elapsed();
+    Ok(Some(results))
+}
 
-    let paired = comparisons(&results);
-    let checks = checks(&results);
-    let table = render_table(&results, &paired, &checks, args, wall);
+/// Fig. 2, Fig. 3 and the entropy figure, in the output folder.
+fn draw_figures(
+    args: &Args,
+    grid: &GridWorld,
+    scenario: &Scenario,
+    results: &[ArmResult],
+) -> anyhow::Result<()> {
+    let map = map_figure(grid, scenario);
+    let policies: Vec<plots::PolicyFigure> = results
+        .iter()
+        .map(|r| plots::PolicyFigure {
+            name: r.arm.label.clone(),
+            visits: r.summary.visits.clone(),
+            mean_return: r.summary.mean_return,
+            se_return: r.summary.se_return,
+            entropy: r.summary.entropy_curve.clone(),
+        })
+        .collect();
+    let figures = plots::Figures {
+        caption: format!(
+            "{}, seed {}, {} runs per arm, through the processes",
+            args.scenario
+                .as_ref()
+                .map_or("the paper's scenario".to_string(), |p| p
+                    .display()
+                    .to_string()),
+            args.seed,
+            args.runs
+        ),
+        map: &map,
+        policies: &policies,
+    };
+    let written = plots::write_all(&figures, &args.out)?;
     if !args.quiet {
-        print!("{table}");
+        shared::log_line!("experiment: wrote {} figure file(s)", written.len());
     }
-    write_files(args, &scenario, &results, &paired, &checks, &table, wall)?;
-    if !args.no_figures {
-        let map = map_figure(&grid, &scenario);
-        let policies: Vec<plots::PolicyFigure> = results
-            .iter()
-            .map(|r| plots::PolicyFigure {
-                name: r.arm.label.clone(),
-                visits: r.summary.visits.clone(),
-                mean_return: r.summary.mean_return,
-                se_return: r.summary.se_return,
-                entropy: r.summary.entropy_curve.clone(),
-            })
-            .collect();
-        let figures = plots::Figures {
-            caption: format!(
-                "{}, seed {}, {} runs per arm, through the processes",
-                args.scenario
-                    .as_ref()
-                    .map_or("the paper's scenario".to_string(), |p| p
-                        .display()
-                        .to_string()),
-                args.seed,
-                args.runs
-            ),
-            map: &map,
-            policies: &policies,
-        };
-        let written = plots::write_all(&figures, &args.out)?;
-        if !args.quiet {
-            shared::log_line!("experiment: wrote {} figure file(s)", written.len());
-        }
-    }
-    if !args.quiet {
-        shared::log_line!(
-            "experiment: done in {:.1} s; results in {}",
-            wall.as_secs_f64(),
-            args.out.display()
-        );
-    }
-    if checks.iter().any(|c| !c.passed) {
-        shared::log_line!("experiment: some checks failed (see the table)");
-        return Ok(ExitCode::from(1));
-    }
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }
 
 /// One arm through the processes.
@@ -479,6 +521,7 @@ fn opt(v: Option<f64>, decimals: usize) -> String {
 }
 
 /// The terminal table (also saved as `table.txt`).
+// Long: the study's table and checks, section by section in print order (its bytes are the committed table.txt).
 fn render_table(
     results: &[ArmResult],
     paired: &[Paired],

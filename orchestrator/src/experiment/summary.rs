@@ -115,6 +115,7 @@ pub fn run_rows(arm: &str, episodes: &[CollectedEpisode]) -> Vec<RunRow> {
 
 /// Summarises one arm's runs on a grid of `n_cells` cells whose initial
 /// belief has entropy `initial_entropy`.
+// Long: every column of the arm's row computed in one place, in the row's order.
 pub fn summarise(
     arm: &str,
     policy: &str,

@@ -328,6 +328,7 @@ struct Soak<'a> {
 }
 
 impl<'a> Soak<'a> {
+    // Long: the soak's set-up in order (executables, run, baseline, swarm); each step depends on the last.
     fn start(cfg: &'a Config) -> anyhow::Result<Soak<'a>> {
         let exe = std::env::current_exe().context("locating the orchestrator executable")?;
         let uav_exe = exe.with_file_name("uav-swarm");
@@ -649,6 +650,7 @@ impl<'a> Soak<'a> {
 
     /// Ends every process of the soak and the run, removes what they left
     /// and builds the report.
+    // Long: the soak's tear-down in order (signals, waits, sweeps, the final sample), as the report needs it.
     fn finish(&mut self) -> Report {
         self.finished = true;
         self.stopped_at.get_or_insert_with(Instant::now);

@@ -269,6 +269,7 @@ impl Report {
     }
 
     /// The table printed on stdout.
+    // Long: one table, section by section in print order; splitting it would scatter its layout.
     pub fn table(&self) -> String {
         let s = &self.stats;
         let mut t = String::new();

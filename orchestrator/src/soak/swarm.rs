@@ -250,6 +250,7 @@ impl Swarm {
     }
 
     /// Does `action` to the UAVs alive now.
+    // Long: one match over the chaos actions, each arm a few lines of the same bookkeeping.
     pub fn fire(&mut self, action: Action) -> anyhow::Result<()> {
         self.chaos.events += 1;
         let (live, killed) = (self.live.len(), self.killed.len());
