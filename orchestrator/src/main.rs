@@ -22,7 +22,6 @@ mod run;
 mod scenario;
 mod simulate;
 mod soak;
-mod watch;
 
 use cli::{Cli, Command};
 

@@ -28,9 +28,9 @@ use shared::select::SelectionPolicy;
 use crate::flags::{ExperimentArgs, parse_drain};
 use crate::run::{self, CollectedEpisode, Hooks, RunArgs};
 
-pub mod arms;
-pub mod plots;
-pub mod summary;
+mod arms;
+mod plots;
+mod summary;
 
 use arms::{Arm, PAPER_ARMS};
 use summary::{ArmSummary, ENTROPY_STEPS, Paired, RunRow};

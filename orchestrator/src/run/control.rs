@@ -66,7 +66,7 @@ impl Run<'_> {
         {
             let request = *active;
             let kind = RequestKind::from_code(request.kind);
-            if !self.genuine(&active, &kind) {
+            if !self.genuine(&active, &request, &kind) {
                 continue;
             }
             self.health
@@ -109,9 +109,9 @@ impl Run<'_> {
     fn genuine(
         &mut self,
         active: &Active<RobotRequest, OrchestratorReply>,
+        request: &RobotRequest,
         kind: &Result<RequestKind, ipc::UnknownCode>,
     ) -> bool {
-        let request = **active;
         let from = ipc::sender_pid(active);
         let genuine = match self.robot.client {
             Some(client) => active.origin() == client,

@@ -20,7 +20,7 @@
 //! `Act`), [`perception`] (a `Perceive` served: the budget check, the UAVs
 //! asked, their readings), [`ledger`] (the budget ledger and the episodes'
 //! totals, pure), [`trace`] (the trace line, pure), [`pacing`] (the held
-//! `Moved` reply, pure), [`view`] (the live view's feed), [`report`] (what
+//! `Moved` reply, pure), [`view`] (the live view's feed, drawn by [`watch`], pure), [`report`] (what
 //! the run says about itself), [`finish`] (the end of the run), [`janitor`]
 //! (dead nodes' resources, off the loop).
 
@@ -42,6 +42,7 @@ mod stats;
 mod swarm;
 mod trace;
 mod view;
+mod watch;
 mod watchdog;
 
 use std::collections::{BTreeMap, BTreeSet};

@@ -1,6 +1,6 @@
 //! The live view's feed (`run --watch`): after each step, the robot's newest
 //! belief snapshot, the true cell, the UAVs at their step-`t` positions and
-//! the ones asked, drawn by [`crate::watch`].
+//! the ones asked, drawn by [`super::watch`].
 
 use std::io::{IsTerminal, Write};
 
@@ -9,7 +9,7 @@ use shared::grid;
 
 use super::Run;
 use super::trace::OpenRecord;
-use crate::watch;
+use super::watch;
 
 impl Run<'_> {
     /// Draws the live view of a finished step: the robot's true cell after
