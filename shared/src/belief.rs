@@ -197,8 +197,17 @@ fn normalise(v: &mut [f64]) -> Result<(), BeliefError> {
         return Err(BeliefError::ImpossibleReading);
     }
     let inv = 1.0 / sum;
-    for x in v.iter_mut() {
-        *x *= inv;
+    if inv.is_finite() {
+        for x in v.iter_mut() {
+            *x *= inv;
+        }
+    } else {
+        // A subnormal evidence (below about 5.6e-309): its reciprocal
+        // overflows, so divide instead (the same result wherever the
+        // multiplication is defined).
+        for x in v.iter_mut() {
+            *x /= sum;
+        }
     }
     Ok(())
 }

@@ -135,18 +135,17 @@ proptest! {
     }
 }
 
-// A known bug, kept as a failing test until it is fixed in
-// `shared/src/belief.rs` (not this test's file): `normalise` multiplies by
-// `1 / sum`, which overflows to infinity when the evidence `sum` is below
-// about 5.6e-309 (subnormal), so the result is `[inf, NaN]` reported as
-// `Ok`. The property test above draws no such evidence. Run with
-// `cargo test -p shared --test belief -- --ignored`.
+// A subnormal evidence (the sum below about 5.6e-309): `1 / sum` overflows.
+// `normalise` used to multiply by it and return `[inf, NaN]` as `Ok`; the
+// property test above draws no such evidence.
 #[test]
-#[ignore = "known bug: belief::normalise overflows on a subnormal evidence"]
 fn a_subnormal_evidence_still_gives_a_distribution() {
     let mut b = Belief::from_probabilities(vec![0.5, 0.5]).unwrap();
-    match b.fold_likelihood(&[1e-310, 0.0]) {
-        Ok(()) => assert_distribution(b.as_slice(), "after a subnormal evidence"),
-        Err(_) => assert_eq!(b.as_slice(), &[0.5, 0.5]),
-    }
+    b.fold_likelihood(&[1e-310, 0.0]).unwrap();
+    assert_distribution(b.as_slice(), "after a subnormal evidence");
+    assert_eq!(b.as_slice(), &[1.0, 0.0]);
+    let mut c = Belief::from_probabilities(vec![0.25, 0.75]).unwrap();
+    c.fold_likelihood(&[3e-310, 1e-310]).unwrap();
+    assert_distribution(c.as_slice(), "after a subnormal evidence");
+    assert!((c.as_slice()[0] - 0.5).abs() < 1e-9, "{:?}", c.as_slice());
 }
