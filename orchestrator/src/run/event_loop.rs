@@ -66,7 +66,10 @@ impl Run<'_> {
             let timeout = self
                 .next_timer()
                 .map(|t| t.saturating_duration_since(Instant::now()));
-            if spun < DRAIN_EVERY && self.spin_for_work(timeout)? {
+            if self.roster_backlog {
+                // Announcements left by the last pass: no wait (their
+                // wake-ups may have been drained already).
+            } else if spun < DRAIN_EVERY && self.spin_for_work(timeout)? {
                 spun += 1;
             } else {
                 spun = 0;
@@ -97,7 +100,7 @@ impl Run<'_> {
         let mut pass = PassTimes::start();
         self.handle_deaths()?;
         pass.mark(0);
-        self.serve_roster()?;
+        self.roster_backlog = self.serve_roster()?;
         pass.mark(1);
         self.collect_readings()?;
         pass.mark(2);

@@ -235,6 +235,7 @@ fn serve_run(
         episodes: Episodes::default(),
         health: Health::new(Instant::now()),
         stdout_closed: false,
+        roster_backlog: false,
     };
     let result = run
         .children
@@ -438,6 +439,9 @@ struct Run<'a> {
     health: Health,
     /// Standard output was closed by its reader (`run | head`): the run ends.
     stdout_closed: bool,
+    /// Announcements left queued by the last pass (at most
+    /// `ANNOUNCES_PER_PASS` are served in one): the next pass comes at once.
+    roster_backlog: bool,
 }
 
 impl Run<'_> {

@@ -39,6 +39,14 @@ pub(super) struct Attached {
     ),
 }
 
+/// Announcements served in one pass of the event loop. A join opens two
+/// iceoryx2 services (milliseconds each); a swarm of hundreds joining at once
+/// served in one pass would hold the robot's next step for seconds (and
+/// count as a stall). Between passes the robot's requests and the readings
+/// are served; the rest of the queue waits for the next pass, which comes
+/// without waiting.
+const ANNOUNCES_PER_PASS: usize = 4;
+
 impl Run<'_> {
     pub(super) fn handle_deaths(&mut self) -> anyhow::Result<()> {
         let mut dead = self.deaths.drain();
@@ -126,14 +134,18 @@ impl Run<'_> {
         Ok(())
     }
 
-    /// Serves every announcement in the roster server's queue.
-    pub(super) fn serve_roster(&mut self) -> anyhow::Result<()> {
-        while let Some(active) = self
-            .ports
-            .roster
-            .receive()
-            .map_err(|e| ipc::IpcError::from_iox("receiving an announcement", e))?
-        {
+    /// Serves the announcements in the roster server's queue, at most
+    /// [`ANNOUNCES_PER_PASS`]; whether more are waiting.
+    pub(super) fn serve_roster(&mut self) -> anyhow::Result<bool> {
+        for _ in 0..ANNOUNCES_PER_PASS {
+            let Some(active) = self
+                .ports
+                .roster
+                .receive()
+                .map_err(|e| ipc::IpcError::from_iox("receiving an announcement", e))?
+            else {
+                return Ok(false);
+            };
             let announce = *active;
             let from = ipc::sender_pid(&active);
             let (reply, departed) = match AnnounceKind::from_code(announce.kind) {
@@ -179,7 +191,7 @@ impl Run<'_> {
             self.wake_announcer(announce.uav_id, departed.as_ref());
             drop(departed);
         }
-        Ok(())
+        Ok(self.ports.roster.has_requests().unwrap_or(true))
     }
 
     /// Wakes the UAV through its own inbox: the notifier we hold (or held,
