@@ -1076,7 +1076,10 @@ fn a_short_soak_survives_kills_and_stops_and_every_check_holds() {
     ] {
         let m = resources.iter().find(|m| m["name"] == name).unwrap();
         assert!(n(&m["baseline"]) > 0, "{m}");
-        assert_eq!(m["growth"].as_i64(), Some(0), "{m}");
+        // No growth. Fewer at the end is fine: a UAV killed or stopped just
+        // before the baseline sample may still have held its descriptors
+        // then (seen: -3).
+        assert!(m["growth"].as_i64().is_some_and(|g| g <= 0), "{m}");
     }
     let csv = std::fs::read_to_string(out.join("samples.csv")).unwrap();
     let mut lines = csv.lines();

@@ -37,7 +37,7 @@ fn main() -> ExitCode {
         Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             shared::log_line!("orchestrator: error: {err:#}");
-            ExitCode::from(2)
+            shared::exit::code(&err)
         }
     }
 }

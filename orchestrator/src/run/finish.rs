@@ -139,11 +139,11 @@ fn exit_code(result: anyhow::Result<Ended>) -> ExitCode {
         }
         Ok(Ended::Interrupted) => {
             shared::log_line!("orchestrator: interrupted; all processes of the run stopped");
-            ExitCode::from(130)
+            ExitCode::from(shared::exit::INTERRUPTED)
         }
         Err(e) => {
             shared::log_line!("orchestrator: error: {e:#}");
-            ExitCode::from(1)
+            ExitCode::from(shared::exit::FAILED)
         }
     }
 }

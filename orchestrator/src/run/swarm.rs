@@ -39,13 +39,15 @@ pub(super) struct Attached {
     ),
 }
 
-/// Announcements served in one pass of the event loop. A join opens two
-/// iceoryx2 services (milliseconds each); a swarm of hundreds joining at once
-/// served in one pass would hold the robot's next step for seconds (and
-/// count as a stall). Between passes the robot's requests and the readings
-/// are served; the rest of the queue waits for the next pass, which comes
+/// Announcements served in one pass of the event loop. A join opens the
+/// UAV's two iceoryx2 services and their ports (milliseconds in a release
+/// build, up to a quarter of a second in a debug build on a loaded machine);
+/// a swarm joining at once served in one pass held the robot's next step
+/// for seconds and counted as a stall (4 joins in one pass still took 1.03 s
+/// there). Between two joins the robot's requests and the readings are
+/// served; the rest of the queue waits for the next pass, which comes
 /// without waiting.
-const ANNOUNCES_PER_PASS: usize = 4;
+const ANNOUNCES_PER_PASS: usize = 1;
 
 impl Run<'_> {
     pub(super) fn handle_deaths(&mut self) -> anyhow::Result<()> {
