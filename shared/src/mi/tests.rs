@@ -1,0 +1,68 @@
+
+use super::*;
+
+#[test]
+fn a_binary_symmetric_channel_by_hand() {
+    // Uniform binary state, reading flips with 0.1: I = ln 2 − H(0.1).
+    let src = Source::from_rows(&[vec![0.9, 0.1], vec![0.1, 0.9]]).unwrap();
+    let h01 = -(0.1f64 * 0.1f64.ln() + 0.9 * 0.9f64.ln());
+    let expect = 2f64.ln() - h01;
+    let b = [0.5, 0.5];
+    assert!((mutual_information(&b, &[&src]) - expect).abs() < 1e-15);
+    assert!((JointReadings::new(&b).value_with(&src) - expect).abs() < 1e-15);
+    assert!((conditional_entropy(&b, &[&src]) - h01).abs() < 1e-15);
+    // A certain belief learns nothing; the empty set gives nothing.
+    assert!(mutual_information(&[1.0, 0.0], &[&src, &src]) < 1e-15);
+    assert_eq!(mutual_information(&b, &[]), 0.0);
+}
+
+#[test]
+fn both_bounds_of_the_lazy_greedy_hold() {
+    // Random sources (some zero likelihoods: infinite divergences) and
+    // beliefs (some zero entries), the quick and the refined bound.
+    use rand::{RngExt, SeedableRng};
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for trial in 0..3000 {
+        let (n, m) = (r.random_range(1..8usize), r.random_range(1..5usize));
+        let cols: Vec<Vec<f64>> = (0..n)
+            .map(|_| {
+                let mut c: Vec<f64> = (0..m)
+                    .map(|_| r.random_range(0..4) as f64 * r.random_range(0.0..1.0))
+                    .collect();
+                if c.iter().all(|&x| x == 0.0) {
+                    c[0] = 1.0;
+                }
+                let t: f64 = c.iter().sum();
+                c.iter().map(|x| x / t).collect()
+            })
+            .collect();
+        let src = Source::from_fn(m, n, |o, s| cols[s][o]).unwrap();
+        let mut b: Vec<f64> = (0..n)
+            .map(|_| r.random_range(0..3) as f64 * r.random_range(0.0..1.0))
+            .collect();
+        if b.iter().all(|&x| x == 0.0) {
+            b[0] = 1.0;
+        }
+        let t: f64 = b.iter().sum();
+        b.iter_mut().for_each(|x| *x /= t);
+        let f = mutual_information(&b, &[&src]);
+        let quick = quick_bound(&b, &src);
+        let refined = single_bound(&b, belief_mass(&b), &src, &mut Vec::new());
+        assert!(quick >= f && refined >= f, "{trial}: {quick} {refined} {f}");
+    }
+}
+
+#[test]
+fn pushing_keeps_only_possible_joint_readings() {
+    // A perfect sensor: after one push, two classes remain (of 2); after
+    // a second copy, still two (the mixed readings are impossible).
+    let src = Source::from_rows(&[vec![1.0, 0.0], vec![0.0, 1.0]]).unwrap();
+    let mut joint = JointReadings::new(&[0.5, 0.5]);
+    joint.push(&src);
+    joint.push(&src);
+    assert_eq!(joint.n_classes(), 2);
+    assert_eq!(joint.len(), 2);
+    assert!((joint.value() - 2f64.ln()).abs() < 1e-15);
+    let other = Source::from_rows(&[vec![1.0, 0.0, 0.5], vec![0.0, 1.0, 0.5]]).unwrap();
+    assert!(joint.value_with(&other).is_nan());
+}
