@@ -1,0 +1,261 @@
+//! The optimum of equation (8) by brute force ([`optimal_select`], a
+//! reference for small instances), and its value alone by branch and bound
+//! over the submodular gains ([`optimal_value`], Lemma 1: the experiment's
+//! audit of Theorem 1's bound).
+
+use super::common::fits_with;
+use super::{
+    BUDGET_TOLERANCE, Candidate, MAX_OPTIMAL_CANDIDATES, SelectError, Selection, fits, validate,
+};
+use crate::limits;
+use crate::mi::JointReadings;
+use crate::source::Source;
+
+/// The optimum of equation (8) by brute force: every feasible subset is
+/// evaluated (incrementally, along a depth-first search in lexicographic
+/// order). Ties on the computed value go to the smallest set, then to the
+/// lexicographically smallest index list; the chosen indices are
+/// increasing. A reference for small instances: refuses more than
+/// [`MAX_OPTIMAL_CANDIDATES`] candidates, and
+/// ([`SelectError::TooManyReadings`]) a search that would extend a set whose
+/// joint table, `|S| × Π |classes|`, would pass
+/// [`limits::MAX_JOINT_ENTRIES`].
+pub fn optimal_select(
+    b: &[f64],
+    candidates: &[Candidate<'_>],
+    budget: f64,
+) -> Result<Selection, SelectError> {
+    validate_optimal(b, candidates, budget)?;
+    let mut best = Selection::empty();
+    let mut evaluations = 0;
+    let mut set = Vec::new();
+    optimal_dfs(
+        candidates,
+        budget,
+        &JointReadings::new(b),
+        &mut set,
+        &mut best,
+        &mut evaluations,
+    )?;
+    best.evaluations = evaluations;
+    Ok(best)
+}
+
+/// [`validate`], and the size cap of the exact searches.
+fn validate_optimal(
+    b: &[f64],
+    candidates: &[Candidate<'_>],
+    budget: f64,
+) -> Result<(), SelectError> {
+    validate(b, candidates, budget)?;
+    if candidates.len() > MAX_OPTIMAL_CANDIDATES {
+        return Err(SelectError::TooManyForOptimal {
+            n: candidates.len(),
+            max: MAX_OPTIMAL_CANDIDATES,
+        });
+    }
+    Ok(())
+}
+
+/// Whether the joint table of `f_a`'s set with `src`, `|S| × classes(A) ×
+/// |classes(src)|`, is within [`limits::MAX_JOINT_ENTRIES`].
+fn within_cap(f_a: &JointReadings, src: &Source) -> bool {
+    f_a.n_states()
+        .max(1)
+        .saturating_mul(f_a.n_classes())
+        .saturating_mul(src.n_classes())
+        <= limits::MAX_JOINT_ENTRIES
+}
+
+fn optimal_dfs(
+    candidates: &[Candidate<'_>],
+    budget: f64,
+    f_a: &JointReadings,
+    set: &mut Vec<usize>,
+    best: &mut Selection,
+    evaluations: &mut usize,
+) -> Result<(), SelectError> {
+    let start = set.last().map_or(0, |&i| i + 1);
+    for j in start..candidates.len() {
+        if !fits_with(candidates, set, j, budget) {
+            continue;
+        }
+        let v = f_a.value_with(candidates[j].source);
+        *evaluations += 1;
+        set.push(j);
+        // Pre-order visits sets in lexicographic order: replace only on a
+        // strictly better value, or an equal value with fewer elements.
+        if v > best.mutual_information
+            || (v == best.mutual_information && set.len() < best.chosen.len())
+        {
+            best.chosen.clone_from(set);
+            best.mutual_information = v;
+        }
+        if (j + 1..candidates.len()).any(|i| fits_with(candidates, set, i, budget)) {
+            let src = candidates[j].source;
+            if !within_cap(f_a, src) {
+                return Err(SelectError::TooManyReadings {
+                    sources: set.len(),
+                    max: limits::MAX_JOINT_ENTRIES,
+                });
+            }
+            let mut child = f_a.clone();
+            child.push_known(src, v);
+            optimal_dfs(candidates, budget, &child, set, best, evaluations)?;
+        }
+        set.pop();
+    }
+    Ok(())
+}
+
+/// The optimum's value of equation (8), `max f(A)` over the feasible sets,
+/// by branch and bound: the same value as [`optimal_select`] (up to the
+/// rounding of the order in which a set's sources are folded in) with far
+/// fewer evaluations, for auditing a policy against the optimum at runtime.
+///
+/// Candidates are searched in decreasing singleton value. A branch that adds
+/// sources `R` to a set `S` is cut when `f(S) + max Σ_{j ∈ R} Δ_j(S)` (the
+/// fractional knapsack of the gains over the remaining budget) is no more
+/// than the best value found: by submodularity (the Lemma) `f(S ∪ R) ≤ f(S) +
+/// Σ_{j ∈ R} Δ_j(S)`, so no set in it is better. Same limits and errors as
+/// [`optimal_select`].
+pub fn optimal_value(
+    b: &[f64],
+    candidates: &[Candidate<'_>],
+    budget: f64,
+) -> Result<f64, SelectError> {
+    validate_optimal(b, candidates, budget)?;
+    let root = JointReadings::new(b);
+    let mut values = vec![f64::NEG_INFINITY; candidates.len()];
+    for (j, c) in candidates.iter().enumerate() {
+        if fits(c.cost, budget) {
+            values[j] = root.value_with(c.source);
+        }
+    }
+    let mut order: Vec<usize> = (0..candidates.len())
+        .filter(|&j| values[j] > f64::NEG_INFINITY)
+        .collect();
+    order.sort_by(|&x, &y| values[y].total_cmp(&values[x]).then(x.cmp(&y)));
+    let gains: Vec<f64> = order.iter().map(|&j| values[j]).collect();
+    let mut best = 0.0;
+    let mut search = Bound {
+        candidates,
+        budget,
+        order: &order,
+        best: &mut best,
+    };
+    search.branch(&root, 0.0, 0.0, 0, &gains, 0)?;
+    Ok(best)
+}
+
+/// The state of [`optimal_value`]'s search.
+struct Bound<'a, 'c> {
+    candidates: &'a [Candidate<'c>],
+    budget: f64,
+    /// Candidate indices in decreasing singleton value.
+    order: &'a [usize],
+    best: &'a mut f64,
+}
+
+impl Bound<'_, '_> {
+    /// Explores the sets `S ∪ {order[p]} ∪ ...` for `p ≥ start`, where `S`
+    /// (`f_s`, value `v_s`, cost `spent`, `depth` sources) has gains
+    /// `gains[p - start] = Δ_{order[p]}(S)` (−∞ where it does not fit).
+    fn branch(
+        &mut self,
+        f_s: &JointReadings,
+        v_s: f64,
+        spent: f64,
+        start: usize,
+        gains: &[f64],
+        depth: usize,
+    ) -> Result<(), SelectError> {
+        for p in start..self.order.len() {
+            let gain = gains[p - start];
+            if gain == f64::NEG_INFINITY {
+                continue;
+            }
+            // Every set left at this level holds order[p..] only.
+            if v_s + self.knapsack(&gains[p - start..], p, spent) <= *self.best {
+                return Ok(());
+            }
+            let j = self.order[p];
+            let v_j = v_s + gain;
+            if v_j > *self.best {
+                *self.best = v_j;
+            }
+            let spent_j = spent + self.candidates[j].cost;
+            let rest = p + 1;
+            let child_fits: Vec<bool> = (rest..self.order.len())
+                .map(|q| fits(spent_j + self.candidates[self.order[q]].cost, self.budget))
+                .collect();
+            if !child_fits.iter().any(|&f| f) {
+                continue;
+            }
+            // The children's gains are at most the parent's (submodularity):
+            // bound with those before evaluating any.
+            let inherited: Vec<f64> = (rest..self.order.len())
+                .zip(&child_fits)
+                .map(|(q, &f)| {
+                    if f {
+                        gains[q - start]
+                    } else {
+                        f64::NEG_INFINITY
+                    }
+                })
+                .collect();
+            if v_j + self.knapsack(&inherited, rest, spent_j) <= *self.best {
+                continue;
+            }
+            let src = self.candidates[j].source;
+            if !within_cap(f_s, src) {
+                return Err(SelectError::TooManyReadings {
+                    sources: depth + 1,
+                    max: limits::MAX_JOINT_ENTRIES,
+                });
+            }
+            let mut child = f_s.clone();
+            child.push_known(src, v_j);
+            let child_gains: Vec<f64> = (rest..self.order.len())
+                .zip(&child_fits)
+                .map(|(q, &f)| {
+                    if f {
+                        child.value_with(self.candidates[self.order[q]].source) - v_j
+                    } else {
+                        f64::NEG_INFINITY
+                    }
+                })
+                .collect();
+            self.branch(&child, v_j, spent_j, rest, &child_gains, depth + 1)?;
+        }
+        Ok(())
+    }
+
+    /// The fractional knapsack of `gains` (those of `order[first..]`, −∞ for
+    /// the ones that do not fit alone) within the budget left after
+    /// `spent`: an upper bound on what any feasible subset of them adds.
+    fn knapsack(&self, gains: &[f64], first: usize, spent: f64) -> f64 {
+        let mut items: Vec<(f64, f64)> = gains
+            .iter()
+            .enumerate()
+            .filter(|&(_, &g)| g > 0.0)
+            .map(|(i, &g)| (g, self.candidates[self.order[first + i]].cost))
+            .collect();
+        items.sort_by(|x, y| (y.0 / y.1).total_cmp(&(x.0 / x.1)));
+        let mut room = self.budget + BUDGET_TOLERANCE - spent;
+        let mut total = 0.0;
+        for (g, c) in items {
+            if room <= 0.0 {
+                break;
+            }
+            if c <= room {
+                total += g;
+                room -= c;
+            } else {
+                total += g * room / c;
+                room = 0.0;
+            }
+        }
+        total
+    }
+}
