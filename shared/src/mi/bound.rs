@@ -9,7 +9,7 @@ use crate::source::Source;
 /// An upper bound on `f({src}) = I(s; ω)`, without a logarithm: never below
 /// what [`mutual_information`]`(b, &[src])` returns (a margin of `1e-12`
 /// absolute and relative covers the rounding of both), `+∞` if `src` keeps no
-/// divergence table ([`Source::divergence_to`]) or its size differs from
+/// divergence table (`Source::divergence_to`) or its size differs from
 /// `b`'s.
 ///
 /// For any reading distribution `r`, `Σ_s b(s) D(P(· | s) ‖ r) = I(s; ω) +
@@ -33,7 +33,7 @@ pub fn mutual_information_bound(b: &[f64], src: &Source) -> f64 {
 /// The first, cheapest bound of the lazy greedy: [`mutual_information_bound`]
 /// with the big atom as the reference, whatever the masses, `Σ_s b(s) D(P(·
 /// | s) ‖ P(· | big))` over the states outside the big atom (its own terms
-/// are 0), one dot product with [`Source::small_divergence_to_big`]. Tight
+/// are 0), one dot product with `Source::small_divergence_to_big`. Tight
 /// when most of the belief lies where the source sees nothing particular (a
 /// UAV whose view holds little belief). Same margin; `+∞` without a table.
 pub(crate) fn quick_bound(b: &[f64], src: &Source) -> f64 {

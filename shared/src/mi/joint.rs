@@ -79,7 +79,7 @@ impl Rows<'_> {
 /// p = Σ_a P(c | a) M(a),     M(a) = Σ_{s ∈ a} q_{o_A}(s),
 /// ```
 ///
-/// over `j`'s state atoms `a`; the biggest atom ([`Source::big_atom`]) gets
+/// over `j`'s state atoms `a`; the biggest atom (the source's `big_atom`) gets
 /// its mass by subtraction from `P(o_A)`, so only the few states outside it
 /// are read. Sums whose order a symmetry could permute are compensated (the
 /// big atom's `Σ M`, `p` where its exceptions have no canonical order, and

@@ -9,7 +9,7 @@ use super::scratch::Scratch;
 use crate::source::Source;
 
 /// Whether `a` and `b` are both in the fixed-width form (singleton small
-/// atoms, [`Source::dense_classes`]) with the same numbers of states, small
+/// atoms, `Source::dense_classes`) with the same numbers of states, small
 /// states, atoms and classes, so that [`Scratch::first_terms_pair`] can
 /// evaluate them side by side.
 #[inline]

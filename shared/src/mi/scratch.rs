@@ -92,7 +92,7 @@ impl Scratch {
     /// `p_c = Σ_a P(c | a) M(a) = λ_c P(o_A) + Σ_{a off λ_c} (P(c | a) − λ_c) M(a)`
     /// for every class of `src` into `out` from the atom masses `mx` of one
     /// joint class (only the few atoms off each class's background are
-    /// read; [`Source::class_background`]). A plain sum in the canonical
+    /// read; see `ClassSum`). A plain sum in the canonical
     /// exception order where that order is unambiguous, compensated
     /// otherwise (either way mirror-image sources tie); clamped at 0.
     #[inline]

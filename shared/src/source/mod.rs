@@ -10,9 +10,8 @@
 //!   multiplicity. A 3 × 3 UAV on the 8 × 8 map has 10 classes: its 9 in-view
 //!   cells and one class for the 55 out-of-view cells.
 //! - **State atoms.** States whose likelihood columns `P(· | s)` are identical
-//!   are indistinguishable to this source; [`Source::state_atom`] names the
-//!   atom of each state (a UAV has 10 atoms: its 9 in-view cells and
-//!   "elsewhere").
+//!   are indistinguishable to this source: they form one atom (a UAV has 10
+//!   atoms: its 9 in-view cells and "elsewhere").
 //!
 //! Lumping is exact: equal rows and columns are detected by exact equality of
 //! `f64`s, so nothing is approximated.
@@ -131,7 +130,7 @@ pub struct Source {
     /// on the big atom (adding `0 · M ≥ 0` leaves a sum `≥ 0` unchanged).
     dense_classes: Option<Vec<DenseClass>>,
     /// Reference-major `D(P(· | a) ‖ P(· | r))` at `r * n_atoms + a`, empty
-    /// above [`DIVERGENCE_MAX_ATOMS`] atoms (see [`Source::divergence_to`]).
+    /// above [`DIVERGENCE_MAX_ATOMS`] atoms (see `Source::divergence_to`).
     divergence: Vec<f64>,
     /// The lumped form, encoded injectively and compactly (equality).
     key: Vec<u8>,
