@@ -4,7 +4,6 @@
 //! budgets. A leaf: it knows no subcommand.
 
 use std::path::PathBuf;
-use std::time::Duration;
 
 use clap::Args;
 use shared::select::SelectionPolicy;
@@ -17,7 +16,7 @@ pub struct ExperimentArgs {
     pub scenario: Option<PathBuf>,
     /// The robot's perception policy: none, random-K, greedy, greedy-beta=B,
     /// lazy, lazy-beta=B, optimal.
-    #[arg(long, default_value = "greedy", value_parser = parse_policy)]
+    #[arg(long, default_value = "greedy")]
     pub policy: SelectionPolicy,
     /// Per-step budget; default: the scenario's.
     #[arg(long, value_parser = parse_budget, allow_negative_numbers = true)]
@@ -64,49 +63,9 @@ impl ExperimentArgs {
     }
 }
 
-/// Parses `--inbox-drain` / `bench --drain`: once or until-empty.
-pub fn parse_drain(s: &str) -> Result<shared::ipc::inbox::DrainMode, String> {
-    match s {
-        "once" => Ok(shared::ipc::inbox::DrainMode::Once),
-        "until-empty" => Ok(shared::ipc::inbox::DrainMode::UntilEmpty),
-        _ => Err(format!("unknown drain '{s}': use once or until-empty")),
-    }
-}
-
-/// Parses `--wait`: blocking, busy-poll, spin-then-block[=DURATION].
-pub fn parse_wait(s: &str) -> Result<shared::ipc::wait::WaitMode, String> {
-    s.parse()
-}
-
-/// Parses `200ms`, `1.5s`, `2m`.
-pub fn parse_duration(s: &str) -> Result<Duration, String> {
-    let (number, scale) = if let Some(n) = s.strip_suffix("ms") {
-        (n, 1e-3)
-    } else if let Some(n) = s.strip_suffix('s') {
-        (n, 1.0)
-    } else if let Some(n) = s.strip_suffix('m') {
-        (n, 60.0)
-    } else {
-        return Err(format!(
-            "'{}' is not a duration: write e.g. 200ms, 1.5s or 2m",
-            shared::limits::echo(s)
-        ));
-    };
-    match number.parse::<f64>() {
-        Ok(x) if x.is_finite() && x >= 0.0 && x * scale < 1e9 => {
-            Ok(Duration::from_secs_f64(x * scale))
-        }
-        _ => Err(format!(
-            "'{}' is not a duration: write e.g. 200ms, 1.5s or 2m",
-            shared::limits::echo(s)
-        )),
-    }
-}
-
-fn parse_policy(s: &str) -> Result<SelectionPolicy, String> {
-    s.parse()
-        .map_err(|e: shared::select::ParsePolicyError| e.to_string())
-}
+/// Every duration flag's parser: the one grammar of
+/// [`shared::ipc::wait::parse_duration`].
+pub use shared::ipc::wait::parse_duration;
 
 fn parse_budget(s: &str) -> Result<f64, String> {
     use shared::limits::{MAX_BUDGET, echo, echo_number};

@@ -10,8 +10,6 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
-
 mod cli;
 mod flags;
 
@@ -26,7 +24,7 @@ mod soak;
 use cli::{Cli, Command};
 
 fn main() -> ExitCode {
-    let cli = match parse_cli() {
+    let cli = match shared::exit::parse_command_line::<Cli>("orchestrator") {
         Ok(cli) => cli,
         Err(code) => return code,
     };
@@ -47,25 +45,6 @@ fn is_broken_pipe(err: &anyhow::Error) -> bool {
         cause
             .downcast_ref::<std::io::Error>()
             .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
-    })
-}
-
-/// The command line; bad flags print `orchestrator: error: ...` (clap's
-/// message, with a long value cut) and exit with code 2 (see
-/// [`shared::limits::bad_command_line`]), `--help` and `--version` print and
-/// exit with 0.
-fn parse_cli() -> Result<Cli, ExitCode> {
-    use clap::error::{ContextKind, ContextValue};
-    Cli::try_parse().map_err(|err| {
-        if !err.use_stderr() {
-            let _ = err.print();
-            return ExitCode::SUCCESS;
-        }
-        let value = match err.get(ContextKind::InvalidValue) {
-            Some(ContextValue::String(value)) => Some(value.as_str()),
-            _ => None,
-        };
-        shared::limits::bad_command_line("orchestrator", &err.render().to_string(), value)
     })
 }
 

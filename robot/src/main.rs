@@ -12,7 +12,6 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use clap::Parser;
 use shared::episode::{self, Robot};
 use shared::exit;
 use shared::grid::{self, GridWorld};
@@ -30,7 +29,7 @@ use shared::select::{Candidate, SelectionPolicy};
 use shared::source::Source;
 
 /// The robot of a run: plans, then follows the orchestrator's steps.
-#[derive(Debug, Parser)]
+#[derive(Debug, clap::Parser)]
 #[command(name = "robot", version, about)]
 struct Cli {
     /// The run to join (its iceoryx2 namespace).
@@ -42,7 +41,7 @@ struct Cli {
     scenario: Option<PathBuf>,
     /// Perception policy: none, random-K, greedy, greedy-beta=B, lazy,
     /// lazy-beta=B, optimal.
-    #[arg(long, default_value = "greedy", value_parser = parse_policy)]
+    #[arg(long, default_value = "greedy")]
     policy: SelectionPolicy,
     /// Load the PBVI policy from FILE if it exists (and was computed for this
     /// scenario), else compute it and save it there.
@@ -58,7 +57,7 @@ struct Cli {
     reply_timeout: f64,
     /// How to wait for a reply: blocking (the WaitSet), busy-poll or
     /// spin-then-block[=DURATION].
-    #[arg(long, default_value = "blocking", value_parser = parse_wait)]
+    #[arg(long, default_value = "blocking")]
     wait: WaitMode,
     /// Record every step's phases (action round trip, selection, perception
     /// round trip, belief updates) and write them to FILE when the run ends
@@ -71,17 +70,8 @@ struct Cli {
     drop_wakeups: Option<u64>,
 }
 
-fn parse_wait(s: &str) -> Result<WaitMode, String> {
-    s.parse()
-}
-
-fn parse_policy(s: &str) -> Result<SelectionPolicy, String> {
-    s.parse()
-        .map_err(|e: shared::select::ParsePolicyError| e.to_string())
-}
-
 fn main() -> ExitCode {
-    let cli = match parse_cli() {
+    let cli = match shared::exit::parse_command_line::<Cli>("robot") {
         Ok(cli) => cli,
         Err(code) => return code,
     };
@@ -92,25 +82,6 @@ fn main() -> ExitCode {
             exit::code(&err)
         }
     }
-}
-
-/// The command line; bad flags print `robot: error: ...` (clap's message,
-/// with a long value cut) and exit with code 2 (see
-/// [`shared::limits::bad_command_line`]), `--help` and `--version` print and
-/// exit with 0.
-fn parse_cli() -> Result<Cli, ExitCode> {
-    use clap::error::{ContextKind, ContextValue};
-    Cli::try_parse().map_err(|err| {
-        if !err.use_stderr() {
-            let _ = err.print();
-            return ExitCode::SUCCESS;
-        }
-        let value = match err.get(ContextKind::InvalidValue) {
-            Some(ContextValue::String(value)) => Some(value.as_str()),
-            _ => None,
-        };
-        shared::limits::bad_command_line("robot", &err.render().to_string(), value)
-    })
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {

@@ -55,6 +55,26 @@ pub fn code(err: &anyhow::Error) -> ExitCode {
     ExitCode::from(code_number(err))
 }
 
+/// Parses the command line of `binary` with clap: a bad flag prints
+/// `<binary>: error: ...` (clap's message, a long value cut, see
+/// [`crate::limits::bad_command_line`]) and gives [`BAD_INPUT`]; `--help`
+/// and `--version` print and give [`SUCCESS`].
+#[cfg(feature = "cli")]
+pub fn parse_command_line<C: clap::Parser>(binary: &str) -> Result<C, ExitCode> {
+    use clap::error::{ContextKind, ContextValue};
+    C::try_parse().map_err(|err| {
+        if !err.use_stderr() {
+            let _ = err.print();
+            return ExitCode::SUCCESS;
+        }
+        let value = match err.get(ContextKind::InvalidValue) {
+            Some(ContextValue::String(value)) => Some(value.as_str()),
+            _ => None,
+        };
+        crate::limits::bad_command_line(binary, &err.render().to_string(), value)
+    })
+}
+
 /// [`code`] as a number (for tests and logs).
 pub fn code_number(err: &anyhow::Error) -> u8 {
     if err.chain().any(|cause| cause.is::<RunFailed>()) {

@@ -49,7 +49,7 @@ pub struct LaunchArgs {
     pub scenario: Option<PathBuf>,
     /// How every UAV waits for requests: blocking (the WaitSet), busy-poll
     /// or spin-then-block[=DURATION] (the orchestrator's `--wait`).
-    #[arg(long, default_value = "blocking", value_parser = parse_wait)]
+    #[arg(long, default_value = "blocking")]
     pub wait: shared::ipc::wait::WaitMode,
 }
 
@@ -105,12 +105,8 @@ pub struct UavArgs {
     pub drop_wakeups: Option<u64>,
     /// How to wait for requests: blocking (the WaitSet), busy-poll or
     /// spin-then-block[=DURATION].
-    #[arg(long, default_value = "blocking", value_parser = parse_wait)]
+    #[arg(long, default_value = "blocking")]
     pub wait: shared::ipc::wait::WaitMode,
-}
-
-fn parse_wait(s: &str) -> Result<shared::ipc::wait::WaitMode, String> {
-    s.parse()
 }
 
 /// The cells of `--ring-cells`.

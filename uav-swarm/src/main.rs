@@ -4,8 +4,6 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
-
 mod cli;
 mod launch;
 mod uav;
@@ -14,7 +12,7 @@ mod waiting;
 use cli::{Cli, Command};
 
 fn main() -> ExitCode {
-    let cli = match parse_cli() {
+    let cli = match shared::exit::parse_command_line::<Cli>("uav-swarm") {
         Ok(cli) => cli,
         Err(code) => return code,
     };
@@ -29,25 +27,6 @@ fn main() -> ExitCode {
             shared::exit::code(&err)
         }
     }
-}
-
-/// The command line; bad flags print `uav-swarm: error: ...` (clap's message,
-/// with a long value cut) and exit with code 2 (see
-/// [`shared::limits::bad_command_line`]), `--help` and `--version` print and
-/// exit with 0.
-fn parse_cli() -> Result<Cli, ExitCode> {
-    use clap::error::{ContextKind, ContextValue};
-    Cli::try_parse().map_err(|err| {
-        if !err.use_stderr() {
-            let _ = err.print();
-            return ExitCode::SUCCESS;
-        }
-        let value = match err.get(ContextKind::InvalidValue) {
-            Some(ContextValue::String(value)) => Some(value.as_str()),
-            _ => None,
-        };
-        shared::limits::bad_command_line("uav-swarm", &err.render().to_string(), value)
-    })
 }
 
 fn run(cli: &Cli) -> anyhow::Result<ExitCode> {

@@ -27,8 +27,6 @@ use report::{Machine, Ratio, Report, Row, ScaleRow};
 use shared::ipc::wait::WaitMode;
 use steps::StepStats;
 
-use crate::flags::parse_drain;
-
 /// `orchestrator bench`.
 #[derive(Clone, Debug, Args)]
 pub struct BenchArgs {
@@ -50,12 +48,12 @@ pub struct BenchArgs {
     /// busy-poll (check in a loop; block after 1 s without data) or
     /// spin-then-block[=DURATION] (check in a loop for DURATION, default
     /// 100us, then block).
-    #[arg(long, default_value = "blocking", value_parser = parse_wait)]
+    #[arg(long, default_value = "blocking")]
     pub wait: WaitMode,
     /// Pin the processes: same-core (all on one CPU) or cross-core (the two
     /// ends of a ping-pong on two CPUs; the runs stay unpinned). Default:
     /// unpinned.
-    #[arg(long, value_parser = parse_placement)]
+    #[arg(long)]
     pub pin: Option<Placement>,
     /// Write bench.csv and bench.json into DIR.
     #[arg(long, value_name = "DIR")]
@@ -72,12 +70,12 @@ pub struct BenchArgs {
     /// How the stress test drains its inbox: once (one try_wait, as
     /// iceoryx2's examples do) or until-empty (what every process of a run
     /// does).
-    #[arg(long, default_value = "until-empty", value_parser = parse_drain)]
+    #[arg(long, default_value = "until-empty")]
     pub drain: shared::ipc::inbox::DrainMode,
 }
 
 fn parse_stress_duration(s: &str) -> Result<std::time::Duration, String> {
-    let d = shared::ipc::wait::parse_short_duration(s)?;
+    let d = shared::ipc::wait::parse_duration(s)?;
     if d < std::time::Duration::from_millis(100) || d > std::time::Duration::from_secs(3600) {
         return Err(format!("the stress test runs from 100ms to 3600s, got {s}"));
     }
@@ -132,7 +130,7 @@ pub struct PeerArgs {
     #[arg(long)]
     pub socket: Option<PathBuf>,
     /// The waiting discipline.
-    #[arg(long, value_parser = parse_wait)]
+    #[arg(long)]
     pub wait: WaitMode,
     /// Pin this process to this CPU.
     #[arg(long)]
@@ -146,14 +144,6 @@ pub struct PeerArgs {
     /// How long the notifier runs (notifier).
     #[arg(long, value_parser = parse_stress_duration)]
     pub duration: Option<std::time::Duration>,
-}
-
-fn parse_wait(s: &str) -> Result<WaitMode, String> {
-    s.parse()
-}
-
-fn parse_placement(s: &str) -> Result<Placement, String> {
-    s.parse()
 }
 
 /// Removes the benchmark's scratch folder (policy, scenarios, phase files)

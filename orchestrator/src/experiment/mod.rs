@@ -25,7 +25,7 @@ use shared::ipc::os::ShutdownSignal;
 use shared::scenario::{Patrol, Scenario};
 use shared::select::SelectionPolicy;
 
-use crate::flags::{ExperimentArgs, parse_drain};
+use crate::flags::ExperimentArgs;
 use crate::run::{self, CollectedEpisode, Hooks, RunArgs};
 
 mod arms;
@@ -81,7 +81,7 @@ pub struct Args {
     /// How the orchestrator drains its inbox after a wake-up: until-empty
     /// (the default) or once (iceoryx2's examples; for measuring how often
     /// that loses a wake-up, shown in the checks).
-    #[arg(long, hide = true, default_value = "until-empty", value_parser = parse_drain)]
+    #[arg(long, hide = true, default_value = "until-empty")]
     pub inbox_drain: shared::ipc::inbox::DrainMode,
 }
 

@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use clap::Args;
 
-use crate::flags::{ExperimentArgs, parse_drain, parse_duration, parse_wait};
+use crate::flags::{ExperimentArgs, parse_duration};
 
 /// `orchestrator run`.
 #[derive(Clone, Debug, Args)]
@@ -56,7 +56,7 @@ pub struct RunArgs {
     /// WaitSet), busy-poll (check in a loop; block after 1 s without data)
     /// or spin-then-block[=DURATION] (check for DURATION, default 100us, then
     /// block).
-    #[arg(long, default_value = "blocking", value_parser = parse_wait)]
+    #[arg(long, default_value = "blocking")]
     pub wait: shared::ipc::wait::WaitMode,
     /// Have the robot write every step's phase durations to FILE at the end
     /// (for `orchestrator bench`).
@@ -71,7 +71,7 @@ pub struct RunArgs {
     /// How the orchestrator drains its inbox after a wake-up: until-empty
     /// (the default) or once (iceoryx2's examples; loses wake-ups, which the
     /// bounded waits then recover and count: for measuring).
-    #[arg(long, hide = true, default_value = "until-empty", value_parser = parse_drain)]
+    #[arg(long, hide = true, default_value = "until-empty")]
     pub inbox_drain: shared::ipc::inbox::DrainMode,
 }
 

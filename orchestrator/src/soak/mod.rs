@@ -106,7 +106,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
     /// The robot's perception policy (the run's `--policy`).
-    #[arg(long, default_value = "greedy", value_parser = parse_policy)]
+    #[arg(long, default_value = "greedy")]
     pub policy: SelectionPolicy,
     /// The robot's policy file (loaded if present, else computed and saved).
     #[arg(long, value_name = "FILE")]
@@ -123,11 +123,6 @@ pub struct Args {
     /// between the baseline and the end.
     #[arg(long, default_value_t = 0)]
     pub fd_slack: u64,
-}
-
-fn parse_policy(s: &str) -> Result<SelectionPolicy, String> {
-    s.parse()
-        .map_err(|e: shared::select::ParsePolicyError| e.to_string())
 }
 
 /// The checked arguments.

@@ -47,6 +47,22 @@ pub enum DrainMode {
     UntilEmpty,
 }
 
+impl std::str::FromStr for DrainMode {
+    type Err = String;
+
+    /// `once` or `until-empty` (`--inbox-drain`, `bench --drain`).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "once" => Ok(DrainMode::Once),
+            "until-empty" => Ok(DrainMode::UntilEmpty),
+            _ => Err(format!(
+                "unknown drain '{}': use once or until-empty",
+                crate::limits::echo(s)
+            )),
+        }
+    }
+}
+
 /// Drains `listener` ([`DrainMode::UntilEmpty`]), calling `on_event` for
 /// every event id. Returns the activations found.
 pub fn drain(listener: &Listener, on_event: impl FnMut(EventId)) -> Result<u64, IpcError> {

@@ -64,7 +64,7 @@ impl FromStr for WaitMode {
             "spin-then-block" => Ok(WaitMode::SpinThenBlock(DEFAULT_SPIN)),
             _ => match s.strip_prefix("spin-then-block=") {
                 Some(d) => {
-                    let d = parse_short_duration(d)?;
+                    let d = parse_duration(d)?;
                     if d.is_zero() || d > MAX_SPIN {
                         Err(format!(
                             "the spin of spin-then-block must be more than 0 and at most {} ms, got {s}",
@@ -82,24 +82,38 @@ impl FromStr for WaitMode {
     }
 }
 
-/// Parses `500ns`, `50us`, `2ms`, `1s` (a number and a unit).
-pub fn parse_short_duration(s: &str) -> Result<Duration, String> {
-    let units = [("ns", 1e-9), ("us", 1e-6), ("ms", 1e-3), ("s", 1.0)];
-    for (suffix, scale) in units {
-        if let Some(number) = s.strip_suffix(suffix) {
-            return match number.parse::<f64>() {
-                Ok(x) if x.is_finite() && x >= 0.0 && x * scale < 1e6 => {
-                    Ok(Duration::from_secs_f64(x * scale))
-                }
-                _ => Err(format!(
-                    "'{s}' is not a duration: write e.g. 500ns, 50us, 2ms or 1s"
-                )),
-            };
+/// The longest duration any flag accepts (about 31 years).
+pub const MAX_DURATION: Duration = Duration::from_secs(1_000_000_000);
+
+/// The one grammar of every duration on every command line: a number
+/// (decimals allowed) and a unit, `ns`, `us`, `ms`, `s`, `m` or `h`: `50us`,
+/// `200ms`, `1.5s`, `2m`; zero included, at most [`MAX_DURATION`]. Callers
+/// add their own bounds.
+pub fn parse_duration(s: &str) -> Result<Duration, String> {
+    let units = [
+        ("ns", 1e-9),
+        ("us", 1e-6),
+        ("ms", 1e-3),
+        ("s", 1.0),
+        ("m", 60.0),
+        ("h", 3600.0),
+    ];
+    let bad = || {
+        format!(
+            "'{}' is not a duration: write a number and a unit (ns, us, ms, s, m, h), e.g. 50us, 200ms, 1.5s or 2m",
+            crate::limits::echo(s)
+        )
+    };
+    let (number, scale) = units
+        .iter()
+        .find_map(|&(unit, scale)| s.strip_suffix(unit).map(|n| (n, scale)))
+        .ok_or_else(bad)?;
+    match number.parse::<f64>() {
+        Ok(x) if x.is_finite() && x >= 0.0 && x * scale <= MAX_DURATION.as_secs_f64() => {
+            Ok(Duration::from_secs_f64(x * scale))
         }
+        _ => Err(bad()),
     }
-    Err(format!(
-        "'{s}' is not a duration: write a number and a unit, e.g. 500ns, 50us, 2ms or 1s"
-    ))
 }
 
 /// Calls `check` in a loop, without sleeping, until it returns something or
