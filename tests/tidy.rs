@@ -62,14 +62,47 @@ fn sources() -> Vec<(String, String)> {
     files
 }
 
-/// `text` without its `//` comments (doc comments included), line by line,
-/// so that words in prose do not count as uses.
-fn code_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
-    text.lines().enumerate().map(|(i, line)| {
-        let code = match line.find("//") {
-            Some(at) => &line[..at],
-            None => line,
-        };
+/// `text` without its comments (`//` and `/* */`, doc comments included),
+/// line by line, so that words in prose do not count as uses.
+fn code_lines(text: &str) -> impl Iterator<Item = (usize, String)> + '_ {
+    let mut in_block = false;
+    text.lines().enumerate().map(move |(i, line)| {
+        let mut code = String::new();
+        let mut rest = line;
+        loop {
+            if in_block {
+                match rest.find("*/") {
+                    Some(end) => {
+                        in_block = false;
+                        rest = &rest[end + 2..];
+                    }
+                    None => break,
+                }
+            } else {
+                let line_comment = rest.find("//");
+                let block = rest.find("/*");
+                match (line_comment, block) {
+                    (Some(l), Some(b)) if b < l => {
+                        code.push_str(&rest[..b]);
+                        in_block = true;
+                        rest = &rest[b + 2..];
+                    }
+                    (None, Some(b)) => {
+                        code.push_str(&rest[..b]);
+                        in_block = true;
+                        rest = &rest[b + 2..];
+                    }
+                    (Some(l), _) => {
+                        code.push_str(&rest[..l]);
+                        break;
+                    }
+                    (None, None) => {
+                        code.push_str(rest);
+                        break;
+                    }
+                }
+            }
+        }
         (i + 1, code)
     })
 }
@@ -90,7 +123,7 @@ fn uses(files: &[&(String, String)], words: &[&str]) -> Vec<String> {
     for (path, text) in files {
         for (line, code) in code_lines(text) {
             for word in words {
-                if has_word(code, word) {
+                if has_word(&code, word) {
                     found.push(format!("{path}:{line}: `{word}`: {}", code.trim()));
                 }
             }
@@ -178,10 +211,10 @@ fn the_checks_see_what_they_look_for() {
     // The checks above must be able to fail: each finds a planted use.
     let planted = (
         "shared/src/fake.rs".to_string(),
-        "//! x\nuse std::time::Instant; // not a comment use of libc\n".to_string(),
+        "/*! libc */\n//! x\nuse std::time::Instant; // not a comment use of libc\n/* libc\n libc */ libc::kill\n".to_string(),
     );
     let found = uses(&[&planted], &["Instant", "libc", "std::time"]);
-    assert_eq!(found.len(), 2, "{found:?}");
+    assert_eq!(found.len(), 3, "{found:?}");
     assert!(!has_word("InstantNoodles", "Instant"));
     assert!(has_word("x: Instant,", "Instant"));
 }

@@ -1,3 +1,5 @@
+//! The fast logarithm: its table, special arguments and accuracy against libm, batch against scalar.
+
 use super::table::*;
 use super::*;
 use rand::{RngExt, SeedableRng};

@@ -1,3 +1,5 @@
+//! Mutual information: a channel by hand, the lazy bounds, joint-reading bookkeeping.
+
 use super::*;
 
 #[test]

@@ -1,3 +1,5 @@
+//! Point-based value iteration: configuration errors, stopping rule, ties, pruning, belief sets.
+
 use super::backup::{AlphaSet, max_of};
 use super::*;
 

@@ -1,3 +1,5 @@
+//! Scenario files: parsing, validation and warnings.
+
 use super::*;
 
 #[test]

@@ -1,3 +1,5 @@
+//! Algorithm 1: the feasibility rule and budgets below every cost.
+
 use super::*;
 
 #[test]

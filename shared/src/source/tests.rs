@@ -1,3 +1,5 @@
+//! Information sources: lumping, equality, validation of likelihoods, sampling.
+
 use super::*;
 
 #[test]
