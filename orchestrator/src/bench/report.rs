@@ -191,9 +191,33 @@ pub struct Report {
     pub notes: Vec<String>,
 }
 
-/// The CSV header: one line per row.
-pub const CSV_HEADER: &str =
-    "name,count,p50_us,p90_us,p99_us,p999_us,max_us,mean_us,wait,placement";
+/// One line of `bench.csv`: a [`Row`]'s percentiles (three decimals, as
+/// `{:.3}` writes them) and the run's waiting discipline and placement. The
+/// header is the field names.
+#[derive(Serialize)]
+struct CsvRow<'a> {
+    name: &'a str,
+    count: u64,
+    #[serde(serialize_with = "fixed3")]
+    p50_us: f64,
+    #[serde(serialize_with = "fixed3")]
+    p90_us: f64,
+    #[serde(serialize_with = "fixed3")]
+    p99_us: f64,
+    #[serde(serialize_with = "fixed3")]
+    p999_us: f64,
+    #[serde(serialize_with = "fixed3")]
+    max_us: f64,
+    #[serde(serialize_with = "fixed3")]
+    mean_us: f64,
+    wait: &'a str,
+    placement: &'a str,
+}
+
+/// `v` with three decimals.
+fn fixed3<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_str(&format_args!("{v:.3}"))
+}
 
 impl Report {
     /// The table printed on stdout.
@@ -287,30 +311,29 @@ impl Report {
         s
     }
 
-    /// The rows as CSV (with [`CSV_HEADER`]).
-    pub fn csv(&self) -> String {
-        let mut s = String::from(CSV_HEADER);
-        s.push('\n');
+    /// The rows as CSV, one line per [`Row`] (the scaling runs' too), the
+    /// header first.
+    pub fn csv(&self) -> anyhow::Result<String> {
+        let mut w = csv::Writer::from_writer(Vec::new());
         for r in self
             .rows
             .iter()
             .chain(self.scaling.iter().flat_map(ScaleRow::rows))
         {
-            s.push_str(&format!(
-                "{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{},{}\n",
-                r.name,
-                r.count,
-                r.p50_us,
-                r.p90_us,
-                r.p99_us,
-                r.p999_us,
-                r.max_us,
-                r.mean_us,
-                self.wait,
-                self.placement
-            ));
+            w.serialize(CsvRow {
+                name: &r.name,
+                count: r.count,
+                p50_us: r.p50_us,
+                p90_us: r.p90_us,
+                p99_us: r.p99_us,
+                p999_us: r.p999_us,
+                max_us: r.max_us,
+                mean_us: r.mean_us,
+                wait: &self.wait,
+                placement: &self.placement,
+            })?;
         }
-        s
+        Ok(String::from_utf8(w.into_inner()?)?)
     }
 
     /// Writes `bench.csv` and `bench.json` into `dir` (created if needed).
@@ -318,7 +341,7 @@ impl Report {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating the output folder {}", dir.display()))?;
         let csv = dir.join("bench.csv");
-        std::fs::write(&csv, self.csv()).with_context(|| format!("writing {}", csv.display()))?;
+        std::fs::write(&csv, self.csv()?).with_context(|| format!("writing {}", csv.display()))?;
         let json = dir.join("bench.json");
         let mut file =
             std::fs::File::create(&json).with_context(|| format!("writing {}", json.display()))?;
@@ -373,11 +396,18 @@ mod tests {
         let table = report.table();
         assert!(table.contains("x round trip"));
         assert!(table.contains("MISSED"));
-        let csv = report.csv();
+        let csv = report.csv().unwrap();
         let lines: Vec<&str> = csv.lines().collect();
-        assert_eq!(lines[0], CSV_HEADER);
+        assert_eq!(
+            lines[0],
+            "name,count,p50_us,p90_us,p99_us,p999_us,max_us,mean_us,wait,placement"
+        );
         assert_eq!(lines.len(), 2);
-        assert_eq!(lines[1].split(',').count(), CSV_HEADER.split(',').count());
+        assert_eq!(lines[1].split(',').count(), lines[0].split(',').count());
+        assert!(lines[1].starts_with("x-rtt,1000,"), "{}", lines[1]);
+        let p50 = lines[1].split(',').nth(2).unwrap();
+        assert_eq!(p50, format!("{:.3}", report.rows[0].p50_us));
+        assert!(lines[1].ends_with(",blocking,unpinned"), "{}", lines[1]);
         let dir = std::env::temp_dir().join(format!("ap-bench-report-{}", std::process::id()));
         report.write_files(&dir).unwrap();
         let json: serde_json::Value =

@@ -29,6 +29,7 @@ use crate::flags::ExperimentArgs;
 use crate::run::{self, CollectedEpisode, Hooks, RunArgs};
 
 mod arms;
+mod csv_out;
 mod plots;
 mod summary;
 
@@ -635,94 +636,6 @@ fn render_table(
     t
 }
 
-/// The summary as CSV: one row per arm.
-fn summary_csv(results: &[ArmResult]) -> String {
-    let mut out = String::from(
-        "arm,policy,budget,runs,mean_return,se_return,sd_return,goal_rate,mean_steps,obstacle_share",
-    );
-    for t in ENTROPY_STEPS {
-        let _ = write!(out, ",entropy_t{t}");
-    }
-    out.push_str(",uavs_per_step,spent_per_step,max_spent,max_uavs,requests_per_step,refusals,missing,mi_per_step,mi_ratio_min,mi_ratio_mean,mi_ratio_steps\n");
-    let o = |v: Option<f64>| v.map_or(String::new(), |x| x.to_string());
-    for r in results {
-        let s = &r.summary;
-        let _ = write!(
-            out,
-            "{},{},{},{},{},{},{},{},{},{}",
-            csv_field(&s.arm),
-            csv_field(&s.policy),
-            s.budget,
-            s.runs,
-            s.mean_return,
-            s.se_return,
-            s.sd_return,
-            s.goal_rate,
-            s.mean_steps,
-            s.obstacle_share
-        );
-        for h in &s.entropy_at {
-            let _ = write!(out, ",{}", o(*h));
-        }
-        let _ = writeln!(
-            out,
-            ",{},{},{},{},{},{},{},{},{},{},{}",
-            s.uavs_per_step,
-            s.spent_per_step,
-            s.max_spent,
-            s.max_uavs,
-            s.requests_per_step,
-            s.refusals,
-            s.missing,
-            s.mi_per_step,
-            o(s.mi_ratio_min),
-            o(s.mi_ratio_mean),
-            s.mi_ratio_steps
-        );
-    }
-    out
-}
-
-/// Every run as CSV.
-fn runs_csv(rows: &[RunRow]) -> String {
-    let mut out = String::from(
-        "arm,episode,discounted_return,reached_goal,steps,uavs_asked,spent,refusals,missing",
-    );
-    for t in ENTROPY_STEPS {
-        let _ = write!(out, ",entropy_t{t}");
-    }
-    out.push('\n');
-    for r in rows {
-        let _ = write!(
-            out,
-            "{},{},{},{},{},{},{},{},{}",
-            csv_field(&r.arm),
-            r.episode,
-            r.discounted_return,
-            r.reached_goal,
-            r.steps,
-            r.uavs_asked,
-            r.spent,
-            r.refusals,
-            r.missing
-        );
-        for h in &r.entropy {
-            let _ = write!(out, ",{}", h.map_or(String::new(), |x| x.to_string()));
-        }
-        out.push('\n');
-    }
-    out
-}
-
-/// Quotes a CSV field when it needs it.
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
-
 fn write_files(
     args: &Args,
     scenario: &Scenario,
@@ -755,8 +668,8 @@ fn write_files(
         f.write_all(text.as_bytes())
             .with_context(|| format!("writing {}", path.display()))
     };
-    write("results.csv", &summary_csv(results))?;
-    write("runs.csv", &runs_csv(&rows))?;
+    write("results.csv", &csv_out::summary_csv(results)?)?;
+    write("runs.csv", &csv_out::runs_csv(&rows)?)?;
     write(
         "results.json",
         &serde_json::to_string_pretty(&json).context("encoding results.json")?,
