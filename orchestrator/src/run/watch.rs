@@ -13,12 +13,14 @@
 //! ```
 //!
 //! `[` `]` frame the cells seen by the UAVs asked this step. With colour
-//! (ANSI 256), the belief shades both lines grey (blue inside an asked UAV's
-//! view), the robot's line is red, asked UAVs' ids yellow, others cyan. The
-//! status panel, right of the grid, is plain text.
+//! (ANSI 256, styles rendered by `anstyle`), the belief shades both lines
+//! grey (blue inside an asked UAV's view), the robot's line is red, asked
+//! UAVs' ids yellow, others cyan. The status panel, right of the grid, is
+//! plain text.
 
 use std::fmt::Write as _;
 
+use anstyle::{Ansi256Color, Reset, Style};
 use shared::grid::Action;
 
 /// One UAV as the view shows it.
@@ -66,9 +68,14 @@ pub struct Frame {
     pub entropy: f64,
 }
 
+/// The view's only escapes that are not styles (`anstyle` has colours and
+/// effects, no cursor movement or erasing), from ECMA-48: ED 2 (erase the
+/// whole screen), then CUP (the cursor to the top left).
+const CLEAR_AND_HOME: &str = "\x1b[2J\x1b[H";
+
 /// Clears the terminal and moves the cursor to the top left.
 pub fn clear_and_home() -> &'static str {
-    "\x1b[2J\x1b[H"
+    CLEAR_AND_HOME
 }
 
 /// Cell width in characters (two brackets around four).
@@ -86,14 +93,6 @@ struct CellInfo {
     reported: bool,
 }
 
-/// A terminal style: 256-colour foreground and background, bold.
-#[derive(Clone, Copy, Default, PartialEq)]
-struct Style {
-    fg: Option<u8>,
-    bg: Option<u8>,
-    bold: bool,
-}
-
 const ROBOT_BG: u8 = 160;
 const TEXT_FG: u8 = 255;
 const OBSTACLE_FG: u8 = 208;
@@ -101,7 +100,14 @@ const GOAL_FG: u8 = 46;
 const VIEW_FG: u8 = 226;
 const UAV_FG: u8 = 51;
 const REPORT_FG: u8 = 201;
-const RESET: &str = "\x1b[0m";
+
+/// A cell's style: 256-colour foreground and background, bold or not.
+fn cell_style(fg: u8, bg: u8, bold: bool) -> Style {
+    let style = Style::new()
+        .fg_color(Some(Ansi256Color(fg).into()))
+        .bg_color(Some(Ansi256Color(bg).into()));
+    if bold { style.bold() } else { style }
+}
 
 /// One line of text with styles, writing an escape only when the style
 /// changes (none at all when `color` is false).
@@ -125,22 +131,20 @@ impl Line {
         // Blanks show only their background: keep the current style if it
         // has the same one.
         let blank = text.bytes().all(|b| b == b' ');
-        if blank && self.current.is_some_and(|c| c.bg == style.bg) {
+        if blank
+            && self
+                .current
+                .is_some_and(|c| c.get_bg_color() == style.get_bg_color())
+        {
             self.text.push_str(text);
             return;
         }
         if self.color && self.current != Some(style) {
-            self.text.push_str("\x1b[0");
-            if style.bold {
-                self.text.push_str(";1");
+            // The old style's reset, then the new one.
+            if let Some(current) = self.current {
+                let _ = write!(self.text, "{}", current.render_reset());
             }
-            if let Some(fg) = style.fg {
-                let _ = write!(self.text, ";38;5;{fg}");
-            }
-            if let Some(bg) = style.bg {
-                let _ = write!(self.text, ";48;5;{bg}");
-            }
-            self.text.push('m');
+            let _ = write!(self.text, "{}", style.render());
             self.current = Some(style);
         }
         self.text.push_str(text);
@@ -149,7 +153,7 @@ impl Line {
     /// Appends unstyled text.
     fn plain(&mut self, text: &str) {
         if self.color && self.current.is_some() {
-            self.text.push_str(RESET);
+            let _ = write!(self.text, "{}", Reset.render());
             self.current = None;
         }
         self.text.push_str(text);
@@ -275,11 +279,6 @@ fn grid_lines(frame: &Frame, cells: &[CellInfo], color: bool) -> Vec<String> {
             let goal = cell == frame.goal;
             let p = frame.belief.get(cell).copied().unwrap_or(0.0);
             let shade = belief_shade(p, info.in_asked_view);
-            let style = |fg: u8, bg: u8, bold: bool| Style {
-                fg: Some(fg),
-                bg: Some(bg),
-                bold,
-            };
             let (terrain, terrain_fg) = if info.obstacle {
                 ('#', OBSTACLE_FG)
             } else if goal {
@@ -296,19 +295,19 @@ fn grid_lines(frame: &Frame, cells: &[CellInfo], color: bool) -> Vec<String> {
             // Line 1: robot and terrain, then the UAV id; the robot's cell
             // on red.
             let top_bg = if robot { ROBOT_BG } else { shade };
-            top.paint(style(VIEW_FG, top_bg, true), open);
+            top.paint(cell_style(VIEW_FG, top_bg, true), open);
             if robot {
-                top.paint(style(TEXT_FG, top_bg, true), "R");
+                top.paint(cell_style(TEXT_FG, top_bg, true), "R");
             } else {
                 let mut glyph = [0u8; 4];
                 top.paint(
-                    style(terrain_fg, top_bg, true),
+                    cell_style(terrain_fg, top_bg, true),
                     terrain.encode_utf8(&mut glyph),
                 );
             }
             let mut glyph = [0u8; 4];
             top.paint(
-                style(terrain_fg, top_bg, true),
+                cell_style(terrain_fg, top_bg, true),
                 terrain.encode_utf8(&mut glyph),
             );
             match info.uav {
@@ -319,21 +318,21 @@ fn grid_lines(frame: &Frame, cells: &[CellInfo], color: bool) -> Vec<String> {
                         format!("{id:>2}")
                     };
                     let fg = if asked { VIEW_FG } else { UAV_FG };
-                    top.paint(style(fg, top_bg, true), &id);
+                    top.paint(cell_style(fg, top_bg, true), &id);
                 }
                 None => {
                     let pair: String = [terrain, terrain].iter().collect();
-                    top.paint(style(terrain_fg, top_bg, true), &pair);
+                    top.paint(cell_style(terrain_fg, top_bg, true), &pair);
                 }
             }
-            top.paint(style(VIEW_FG, top_bg, true), close);
+            top.paint(cell_style(VIEW_FG, top_bg, true), close);
 
             // Line 2: the reported-cell mark and the belief.
-            bottom.paint(style(VIEW_FG, shade, true), open);
+            bottom.paint(cell_style(VIEW_FG, shade, true), open);
             let mark = if info.reported { "!" } else { " " };
-            bottom.paint(style(REPORT_FG, shade, true), mark);
-            bottom.paint(style(TEXT_FG, shade, false), &percent(p));
-            bottom.paint(style(VIEW_FG, shade, true), close);
+            bottom.paint(cell_style(REPORT_FG, shade, true), mark);
+            bottom.paint(cell_style(TEXT_FG, shade, false), &percent(p));
+            bottom.paint(cell_style(VIEW_FG, shade, true), close);
         }
         lines.push(top.finish());
         lines.push(bottom.finish());
@@ -518,8 +517,9 @@ mod tests {
         assert!(text.contains(&format!("48;5;{ROBOT_BG}mR")), "{text:?}");
         assert!(text.contains(&format!("48;5;{}", belief_shade(0.6, false))));
         assert!(text.contains(&format!("48;5;{}", belief_shade(0.0, true))));
+        let reset = Reset.render().to_string();
         for line in text.lines().skip(1).take(6) {
-            assert!(line.contains(RESET), "{line:?}");
+            assert!(line.contains(&reset), "{line:?}");
         }
         // The plain text is the coloured text without its escapes.
         let mut stripped = String::new();
