@@ -3,7 +3,7 @@
 //! launcher waits for them, without polling, and on Ctrl-C stops them.
 
 use std::io::Write;
-use std::os::unix::process::CommandExt;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, ExitStatus};
 use std::time::{Duration, Instant};
@@ -12,7 +12,7 @@ use anyhow::{Context, bail};
 use iceoryx2::prelude::ipc as iox;
 use iceoryx2::prelude::*;
 use shared::exit;
-use shared::ipc::os::{DeathWatch, ShutdownSignal, die_with_parent, send_signal};
+use shared::ipc::os::{DeathWatch, DyingWithParent, ShutdownSignal, send_signal};
 use shared::ipc::{self, Namespace};
 use shared::scenario::{Patrol, Scenario, ScenarioError, Uav};
 
@@ -259,20 +259,13 @@ fn spawn_all(
 ) -> anyhow::Result<()> {
     // Spawned from the main thread, which lives as long as the process: the
     // children's death signal fires when the spawning thread ends.
-    let parent = std::process::id();
     for spec in specs {
         if shutdown.requested() {
             break;
         }
-        let mut command = Command::new(exe);
-        command.args(&spec.args);
-        // SAFETY: the closure runs in the child between fork and exec and
-        // only calls `die_with_parent`, which uses async-signal-safe
-        // functions only (prctl, getppid, _exit) and allocates nothing.
-        unsafe {
-            command.pre_exec(move || die_with_parent(parent));
-        }
-        let child = command
+        let child = Command::new(exe)
+            .args(&spec.args)
+            .dying_with_parent()
             .spawn()
             .with_context(|| format!("starting UAV {} ({})", spec.id, exe.display()))?;
         let pid = child.id();

@@ -11,10 +11,10 @@
 //! orchestrator. Unix socket: the same byte counts, one request and one
 //! reply per round trip on a stream socket.
 
+use shared::ipc::os::DyingWithParent;
 use std::io::{BufRead, BufReader, ErrorKind, Read, Write};
 use std::os::fd::AsRawFd;
 use std::os::unix::net::{UnixListener, UnixStream};
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -83,12 +83,9 @@ impl Peer {
             cmd.arg("--cpu").arg(cpu.to_string());
         }
         cmd.arg("--parent").arg(std::process::id().to_string());
-        let parent = std::process::id();
-        // SAFETY: `die_with_parent` only calls async-signal-safe functions.
-        unsafe {
-            cmd.pre_exec(move || ipc::os::die_with_parent(parent));
-        }
-        cmd.stdin(Stdio::null()).stdout(Stdio::piped());
+        cmd.dying_with_parent()
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped());
         let mut child = cmd
             .spawn()
             .with_context(|| format!("starting the benchmark peer {}", exe.display()))?;

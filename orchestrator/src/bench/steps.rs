@@ -3,8 +3,8 @@
 //! (`--robot-phase-times`), and the run's log read line by line to time the
 //! swarm's attach and one extra UAV's.
 
+use shared::ipc::os::DyingWithParent;
 use std::io::{BufRead, BufReader, Read};
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
@@ -226,12 +226,7 @@ impl Drop for Guard {
 }
 
 fn spawn(mut cmd: Command) -> anyhow::Result<Guard> {
-    let parent = std::process::id();
-    // SAFETY: `die_with_parent` only calls async-signal-safe functions.
-    unsafe {
-        cmd.pre_exec(move || shared::ipc::os::die_with_parent(parent));
-    }
-    cmd.stdin(Stdio::null());
+    cmd.dying_with_parent().stdin(Stdio::null());
     Ok(Guard(cmd.spawn().context("starting a benchmark process")?))
 }
 

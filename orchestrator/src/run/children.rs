@@ -3,8 +3,8 @@
 //! watched through their pidfds ([`DeathWatch`]), and at the end stopped and
 //! reaped.
 
+use shared::ipc::os::DyingWithParent;
 use std::fs::File;
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
@@ -97,12 +97,7 @@ impl Children {
     }
 
     fn spawn(&mut self, mut cmd: Command, key: u64, deaths: &DeathWatch) -> anyhow::Result<u32> {
-        let parent = std::process::id();
-        // SAFETY: `die_with_parent` only calls async-signal-safe functions.
-        unsafe {
-            cmd.pre_exec(move || shared::ipc::os::die_with_parent(parent));
-        }
-        cmd.stdin(Stdio::null());
+        cmd.dying_with_parent().stdin(Stdio::null());
         if let Some(log) = &self.output {
             let out = log.try_clone().context("sharing the log file")?;
             cmd.stdout(out);

@@ -4,9 +4,9 @@
 //! order; every signal goes to one process by its own pid, checked against
 //! its start time.
 
+use shared::ipc::os::DyingWithParent;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
-use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -498,12 +498,8 @@ fn nth(items: impl Iterator<Item = u32>, pick: u64) -> Option<u32> {
 /// Starts `cmd` with stdin closed and stderr to `log`; it gets SIGTERM if
 /// the soak dies.
 pub fn spawn(mut cmd: Command, log: &File) -> anyhow::Result<Child> {
-    let parent = std::process::id();
-    // SAFETY: `die_with_parent` only calls async-signal-safe functions.
-    unsafe {
-        cmd.pre_exec(move || shared::ipc::os::die_with_parent(parent));
-    }
-    cmd.stdin(Stdio::null())
+    cmd.dying_with_parent()
+        .stdin(Stdio::null())
         .stderr(log.try_clone().context("sharing the log file")?);
     cmd.spawn().context("starting a process of the soak")
 }

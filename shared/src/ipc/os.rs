@@ -8,7 +8,8 @@
 //! - [`DeathWatch`]: an epoll set of many pidfds behind one descriptor, so a
 //!   process can watch hundreds of peers with a single WaitSet attachment and
 //!   add or drop peers while it waits.
-//! - [`die_with_parent`]: `PR_SET_PDEATHSIG` for spawned children.
+//! - [`DyingWithParent`]: a [`Command`](std::process::Command) whose child
+//!   gets `PR_SET_PDEATHSIG` and none of the parent's descriptors.
 //! - [`stderr_line`] (and the [`log_line!`](crate::log_line) macro): one
 //!   line to stderr in one `write`, so that the processes of a run sharing a
 //!   terminal or pipe never interleave within a line.
@@ -279,12 +280,31 @@ impl DeathWatch {
     }
 }
 
-/// Makes the calling process receive SIGTERM when its parent thread dies
-/// (`PR_SET_PDEATHSIG`), and exit at once if the parent is already gone;
-/// and keeps the parent's descriptors out of the child: every descriptor
-/// above stderr is marked close-on-exec (iceoryx2 opens some without it, so
-/// every robot and UAV used to hold the orchestrator's inbox socket). Call
-/// it in a child between fork and exec (`CommandExt::pre_exec`), with
+/// A child that dies with its parent: every process of a run starts its
+/// children through this, so none outlives the process that started it.
+pub trait DyingWithParent {
+    /// Makes the child started by this command receive SIGTERM when the
+    /// spawning thread dies (`PR_SET_PDEATHSIG`), and exit at once if this
+    /// process is already gone by the time it runs; and keeps this process's
+    /// descriptors out of it: every descriptor above stderr is marked
+    /// close-on-exec (iceoryx2 opens some without it, so every robot and UAV
+    /// used to hold the orchestrator's inbox socket). Spawn from a thread
+    /// that lives as long as the child should.
+    fn dying_with_parent(&mut self) -> &mut Self;
+}
+
+impl DyingWithParent for std::process::Command {
+    fn dying_with_parent(&mut self) -> &mut Self {
+        use std::os::unix::process::CommandExt;
+        let parent = std::process::id();
+        // SAFETY: the closure runs in the child between fork and exec and
+        // only calls `die_with_parent`, which makes raw system calls only
+        // and allocates nothing.
+        unsafe { self.pre_exec(move || die_with_parent(parent)) }
+    }
+}
+
+/// The child's half of [`DyingWithParent`], run between fork and exec with
 /// `parent` the pid of the spawning process.
 ///
 /// # Safety
@@ -292,7 +312,7 @@ impl DeathWatch {
 /// raw system calls (`prctl`, `close_range`, `getppid`, `_exit`), no
 /// allocation and no lock. `close_range` and `_exit` are the two calls rustix
 /// does not offer (or offers only behind its experimental runtime): libc.
-pub unsafe fn die_with_parent(parent: u32) -> io::Result<()> {
+unsafe fn die_with_parent(parent: u32) -> io::Result<()> {
     rustix::process::set_parent_process_death_signal(Some(Signal::TERM))?;
     // Close-on-exec rather than closed: the standard library's own pipe
     // that reports a failed exec must stay open until the exec. A kernel
