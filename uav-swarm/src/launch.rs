@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, ExitStatus};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use iceoryx2::prelude::ipc as iox;
 use iceoryx2::prelude::*;
 use shared::exit;
@@ -43,53 +43,17 @@ fn spec(
     uav: &Uav,
     wait: shared::ipc::wait::WaitMode,
 ) -> anyhow::Result<Spec> {
-    let sensor = uav.sensor(scenario);
     let mut args = vec![
         "--namespace".to_string(),
         namespace.to_string(),
         "--wait".to_string(),
         wait.to_string(),
-        "--id".to_string(),
-        uav.id.to_string(),
     ];
+    args.extend(uav.command_line(scenario)?);
     let describe = match &uav.patrol {
-        Patrol::Ring { ring, phase } => {
-            let Some(r) = scenario.rings.iter().find(|r| &r.name == ring) else {
-                bail!(
-                    "UAV {} patrols ring {ring:?}, which the scenario does not define",
-                    uav.id
-                );
-            };
-            let cells = r
-                .cells
-                .iter()
-                .map(usize::to_string)
-                .collect::<Vec<_>>()
-                .join(",");
-            args.extend([
-                "--ring-cells".to_string(),
-                cells,
-                "--phase".to_string(),
-                phase.to_string(),
-            ]);
-            format!("ring {ring:?} phase {phase}")
-        }
-        Patrol::Fixed { cell } => {
-            args.extend(["--cell".to_string(), cell.to_string()]);
-            format!("fixed over cell {cell}")
-        }
+        Patrol::Ring { ring, phase } => format!("ring {ring:?} phase {phase}"),
+        Patrol::Fixed { cell } => format!("fixed over cell {cell}"),
     };
-    // `{}` prints the shortest text that parses back to the same f64.
-    args.extend([
-        "--cost".to_string(),
-        uav.cost.to_string(),
-        "--fov".to_string(),
-        sensor.fov.to_string(),
-        "--hit".to_string(),
-        sensor.hit.to_string(),
-        "--in-view-other".to_string(),
-        sensor.in_view_other.to_string(),
-    ]);
     Ok(Spec {
         id: uav.id,
         describe: format!("{describe}, cost {}", uav.cost),

@@ -11,7 +11,7 @@ use std::process::{Child, Command, Stdio};
 use anyhow::{Context, bail};
 use shared::ipc::os::{DeathWatch, send_signal};
 use shared::ipc::wait::WaitMode;
-use shared::scenario::{Patrol, Scenario, Uav};
+use shared::scenario::{Scenario, Uav};
 
 use super::{Hooks, RunArgs};
 
@@ -181,7 +181,8 @@ fn robot_command(robot: &Path, args: &RunArgs, hooks: &Hooks) -> Command {
     cmd
 }
 
-/// The command line of the scenario's UAV `spec`.
+/// The command line of the scenario's UAV `spec`: the run's flags, then
+/// the UAV's own ([`Uav::command_line`]).
 fn uav_command(
     uav: &Path,
     spec: &Uav,
@@ -189,45 +190,12 @@ fn uav_command(
     namespace: &str,
     wait: WaitMode,
 ) -> anyhow::Result<Command> {
-    let sensor = spec.sensor(scenario);
     let mut cmd = Command::new(uav);
     cmd.arg("--namespace")
         .arg(namespace)
         .arg("--wait")
         .arg(wait.to_string())
-        .arg("--id")
-        .arg(spec.id.to_string())
-        .arg("--cost")
-        .arg(spec.cost.to_string())
-        .arg("--fov")
-        .arg(sensor.fov.to_string())
-        .arg("--hit")
-        .arg(sensor.hit.to_string())
-        .arg("--in-view-other")
-        .arg(sensor.in_view_other.to_string());
-    match &spec.patrol {
-        Patrol::Ring { ring, phase } => {
-            let cells = scenario
-                .rings
-                .iter()
-                .find(|r| &r.name == ring)
-                .map(|r| {
-                    r.cells
-                        .iter()
-                        .map(usize::to_string)
-                        .collect::<Vec<_>>()
-                        .join(",")
-                })
-                .with_context(|| format!("UAV {}: unknown ring {ring}", spec.id))?;
-            cmd.arg("--ring-cells")
-                .arg(cells)
-                .arg("--phase")
-                .arg(phase.to_string());
-        }
-        Patrol::Fixed { cell } => {
-            cmd.arg("--cell").arg(cell.to_string());
-        }
-    }
+        .args(spec.command_line(scenario)?);
     Ok(cmd)
 }
 
@@ -242,18 +210,9 @@ mod tests {
     }
 
     #[test]
-    fn a_ring_uav_gets_its_rings_cells_and_its_sensor() {
+    fn a_uav_is_started_with_the_runs_flags_then_its_own() {
         let scenario = Scenario::paper();
         let spec = &scenario.uavs[0];
-        let Patrol::Ring { ring, phase } = &spec.patrol else {
-            panic!("the paper's UAVs patrol rings");
-        };
-        let cells = &scenario
-            .rings
-            .iter()
-            .find(|r| &r.name == ring)
-            .expect("its ring")
-            .cells;
         let cmd = uav_command(
             Path::new("uav-swarm"),
             spec,
@@ -262,33 +221,21 @@ mod tests {
             WaitMode::Blocking,
         )
         .expect("a command");
-        let args = args_of(&cmd);
-        let sensor = spec.sensor(&scenario);
-        let value = |flag: &str| {
-            let i = args.iter().position(|a| a == flag).expect(flag);
-            args[i + 1].clone()
-        };
-        assert_eq!(value("--namespace"), "ns");
-        assert_eq!(value("--wait"), WaitMode::Blocking.to_string());
-        assert_eq!(value("--id"), spec.id.to_string());
-        assert_eq!(value("--cost"), spec.cost.to_string());
-        assert_eq!(value("--fov"), sensor.fov.to_string());
-        assert_eq!(value("--hit"), sensor.hit.to_string());
-        let expected: Vec<String> = cells.iter().map(usize::to_string).collect();
-        assert_eq!(value("--ring-cells"), expected.join(","));
-        assert_eq!(value("--phase"), phase.to_string());
-        assert!(!args.iter().any(|a| a == "--cell"));
+        let mut expected = vec![
+            "--namespace".to_owned(),
+            "ns".to_owned(),
+            "--wait".to_owned(),
+            WaitMode::Blocking.to_string(),
+        ];
+        expected.extend(spec.command_line(&scenario).expect("its ring"));
+        assert_eq!(args_of(&cmd), expected);
     }
 
     #[test]
     fn an_unknown_ring_is_an_error_naming_the_uav() {
         let mut scenario = Scenario::paper();
-        let mut spec = scenario.uavs[0].clone();
-        spec.patrol = Patrol::Ring {
-            ring: "nowhere".into(),
-            phase: 0,
-        };
-        scenario.uavs.clear();
+        let spec = scenario.uavs[0].clone();
+        scenario.rings.clear();
         let err = uav_command(
             Path::new("uav-swarm"),
             &spec,
@@ -297,9 +244,9 @@ mod tests {
             WaitMode::Blocking,
         )
         .expect_err("an unknown ring");
-        assert_eq!(
-            err.to_string(),
-            format!("UAV {}: unknown ring nowhere", spec.id)
+        assert!(
+            err.to_string().starts_with(&format!("UAV {}: ", spec.id)),
+            "{err}"
         );
     }
 

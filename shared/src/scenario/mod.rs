@@ -370,6 +370,7 @@ impl From<Uav> for UavToml {
     }
 }
 
+mod command_line;
 mod defaults;
 mod parse;
 mod validate;

@@ -660,3 +660,70 @@ fn warnings_for_legal_but_useless_settings() {
         ]
     );
 }
+
+#[test]
+fn a_uavs_command_line_spells_out_its_patrol_cost_and_sensor() {
+    let mut scenario = Scenario::paper();
+    scenario.uavs[0].cost = 0.1;
+    assert_eq!(
+        scenario.uavs[0]
+            .command_line(&scenario)
+            .expect("a known ring"),
+        [
+            "--id",
+            "0",
+            "--cost",
+            "0.1",
+            "--fov",
+            "3",
+            "--hit",
+            "0.75",
+            "--in-view-other",
+            "0.2",
+            "--ring-cells",
+            "0,1,2,3,4,5,6,7,15,23,31,39,47,55,63,62,61,60,59,58,57,56,48,40,32,24,16,8",
+            "--phase",
+            "0",
+        ]
+    );
+    let uav = Uav {
+        id: 9,
+        cost: 2.5,
+        patrol: Patrol::Fixed { cell: 12 },
+        sensor: Some(UavSensor {
+            fov: 5,
+            hit: 0.5,
+            in_view_other: 0.25,
+        }),
+    };
+    assert_eq!(
+        uav.command_line(&scenario).expect("a fixed UAV"),
+        [
+            "--id",
+            "9",
+            "--cost",
+            "2.5",
+            "--fov",
+            "5",
+            "--hit",
+            "0.5",
+            "--in-view-other",
+            "0.25",
+            "--cell",
+            "12",
+        ]
+    );
+}
+
+#[test]
+fn a_uav_on_an_unknown_ring_has_no_command_line() {
+    let mut scenario = Scenario::paper();
+    scenario.rings.clear();
+    assert_eq!(
+        scenario.uavs[0]
+            .command_line(&scenario)
+            .expect_err("no rings")
+            .to_string(),
+        "UAV 0: no ring is named \"outer\""
+    );
+}
