@@ -1,8 +1,7 @@
 //! `orchestrator simulate`: episodes in one process, with the same `shared`
 //! code the robot, UAV and orchestrator processes run.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -11,8 +10,10 @@ use clap::Args;
 use shared::episode::{self, EpisodeTrace};
 use shared::grid::GridWorld;
 use shared::stats::Summary;
+use shared::trace::TraceLine;
 
 use crate::flags::ExperimentArgs;
+use crate::run::TraceFile;
 
 /// `orchestrator simulate`.
 #[derive(Debug, Args)]
@@ -65,11 +66,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
         args.experiment.seed, args.experiment.policy, args.episodes
     )?;
     let mut trace_out = match &args.experiment.trace {
-        Some(path) => {
-            Some(BufWriter::new(File::create(path).with_context(|| {
-                format!("creating trace file {}", path.display())
-            })?))
-        }
+        Some(path) => Some(TraceFile::create(path)?),
         None => None,
     };
     let mut returns = Vec::new();
@@ -84,7 +81,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
         )?;
         print_summary(&mut out, &trace)?;
         if let Some(out) = trace_out.as_mut() {
-            write_trace(out, &trace).context("writing the trace")?;
+            write_trace(out, &trace)?;
         }
         returns.push(trace.discounted_return);
     }
@@ -125,15 +122,15 @@ fn print_summary(out: &mut impl Write, trace: &EpisodeTrace) -> std::io::Result<
     )
 }
 
-/// One JSON object per step.
-fn write_trace(out: &mut impl Write, trace: &EpisodeTrace) -> anyhow::Result<()> {
+/// One line per step, without a run's ledger.
+fn write_trace(out: &mut TraceFile, trace: &EpisodeTrace) -> anyhow::Result<()> {
     for step in &trace.steps {
-        let line = serde_json::json!({
-            "seed": trace.seed,
-            "episode": trace.episode,
-            "step": step,
-        });
-        writeln!(out, "{line}")?;
+        out.write(&TraceLine {
+            episode: trace.episode,
+            run: None,
+            seed: trace.seed,
+            step,
+        })?;
     }
     Ok(())
 }

@@ -59,3 +59,4 @@ pub mod select;
 pub mod source;
 pub mod stats;
 pub mod textbook;
+pub mod trace;

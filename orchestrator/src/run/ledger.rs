@@ -6,15 +6,7 @@
 use std::fmt;
 
 use shared::ipc::{self, Refusal, RobotRequest};
-
-/// One perception request in the ledger.
-#[derive(Clone, Debug, serde::Serialize)]
-pub(super) struct LedgerRequest {
-    pub(super) uavs: Vec<u32>,
-    pub(super) granted: bool,
-    pub(super) refusal: &'static str,
-    pub(super) cost: f64,
-}
+use shared::trace::LedgerRequest;
 
 /// One step's ledger.
 #[derive(Default)]

@@ -75,7 +75,8 @@ use roster::RosterLog;
 use stats::ReportedTotals;
 pub use stats::RunStats;
 use swarm::Attached;
-use trace::{OpenRecord, TraceFile};
+use trace::OpenRecord;
+pub use trace::TraceFile;
 use watchdog::Watchdog;
 
 /// `orchestrator run`: the scenario first checked with the policy and the

@@ -10,9 +10,9 @@ use std::path::Path;
 use anyhow::Context;
 use shared::episode::{StepRecord, Transition};
 use shared::grid::Action;
+use shared::trace::{LedgerRequest, RunFields, TraceLedger, TraceLine};
 
 use super::CollectedStep;
-use super::ledger::LedgerRequest;
 
 /// A step record waiting for the robot's entropy (sent with its next
 /// request).
@@ -84,42 +84,44 @@ impl OpenRecord {
     }
 
     /// The step's trace line.
-    pub(super) fn trace_line(
-        &self,
-        seed: u64,
-        budget: f64,
-        lost_wakeups: u64,
-    ) -> serde_json::Value {
-        serde_json::json!({
-            "seed": seed,
-            "episode": self.episode,
-            "step": self.record,
-            "optimal_mutual_information": self.optimal(),
-            "ledger": {
-                "requests": self.ledger,
-                "missing": self.missing,
-                "budget": budget,
-            },
-            "lost_wakeups_recovered": lost_wakeups,
-        })
+    pub(super) fn trace_line(&self, seed: u64, budget: f64, lost_wakeups: u64) -> TraceLine<'_> {
+        TraceLine {
+            episode: self.episode,
+            run: Some(RunFields {
+                ledger: TraceLedger {
+                    budget,
+                    missing: &self.missing,
+                    requests: &self.ledger,
+                },
+                lost_wakeups_recovered: lost_wakeups,
+                optimal_mutual_information: self.optimal(),
+            }),
+            seed,
+            step: &self.record,
+        }
     }
 }
 
-/// The trace file, buffered.
-pub(super) struct TraceFile(BufWriter<File>);
+/// The trace file, buffered: `orchestrator run`'s and `simulate`'s.
+pub struct TraceFile(BufWriter<File>);
 
 impl TraceFile {
-    pub(super) fn create(path: &Path) -> anyhow::Result<TraceFile> {
+    /// Creates (or truncates) the file at `path`.
+    pub fn create(path: &Path) -> anyhow::Result<TraceFile> {
         Ok(TraceFile(BufWriter::new(File::create(path).with_context(
             || format!("creating trace file {}", path.display()),
         )?)))
     }
 
-    pub(super) fn write(&mut self, line: &serde_json::Value) -> anyhow::Result<()> {
-        writeln!(self.0, "{line}").context("writing the trace")
+    /// Writes `line` as one line of JSON, every object's keys in
+    /// alphabetical order (see [`TraceLine`]).
+    pub fn write(&mut self, line: &TraceLine<'_>) -> anyhow::Result<()> {
+        let json = serde_json::to_value(line).context("writing the trace")?;
+        writeln!(self.0, "{json}").context("writing the trace")
     }
 
-    pub(super) fn flush(&mut self) -> std::io::Result<()> {
+    /// Writes out what is buffered.
+    pub fn flush(&mut self) -> std::io::Result<()> {
         self.0.flush()
     }
 }
@@ -151,7 +153,7 @@ mod tests {
         open.ledger = ledger.requests.clone();
         open.set_readings([(3, Some(12)), (4, None)].into_iter(), ledger.spent);
         open.record.entropy = 0.5;
-        let line = open.trace_line(7, 2.0, 3);
+        let line = serde_json::to_value(open.trace_line(7, 2.0, 3)).expect("JSON");
         assert_eq!(line["seed"], 7);
         assert_eq!(line["episode"], 2);
         assert_eq!(line["step"]["t"], 5);
@@ -170,11 +172,37 @@ mod tests {
     }
 
     #[test]
+    fn a_trace_line_is_one_json_object_with_its_keys_in_alphabetical_order() {
+        let mut open = moved();
+        open.set_readings([(3, Some(12))].into_iter(), 1.0);
+        open.record.entropy = 0.5;
+        let step = r#""step":{"action":"up","asked":[3],"cell":9,"entropy":0.5,"mutual_information":0.0,"next_cell":10,"own_reading":10,"readings":[12],"reward":-1.0,"spent":1.0,"t":5}"#;
+        let line = serde_json::to_value(open.trace_line(7, 2.0, 3)).expect("JSON");
+        assert_eq!(
+            line.to_string(),
+            format!(
+                r#"{{"episode":2,"ledger":{{"budget":2.0,"missing":[],"requests":[]}},"lost_wakeups_recovered":3,"optimal_mutual_information":null,"seed":7,{step}}}"#
+            )
+        );
+        // `simulate`'s line: the same, without the run's keys.
+        let line = TraceLine {
+            episode: 2,
+            run: None,
+            seed: 7,
+            step: &open.record,
+        };
+        assert_eq!(
+            serde_json::to_value(line).expect("JSON").to_string(),
+            format!(r#"{{"episode":2,"seed":7,{step}}}"#)
+        );
+    }
+
+    #[test]
     fn an_audited_optimum_is_kept() {
         let mut open = moved();
         open.optimal_mutual_information = 0.25;
         assert_eq!(
-            open.trace_line(1, 1.0, 0)["optimal_mutual_information"],
+            serde_json::to_value(open.trace_line(1, 1.0, 0)).expect("JSON")["optimal_mutual_information"],
             0.25
         );
         assert_eq!(open.collected().optimal_mutual_information, Some(0.25));
