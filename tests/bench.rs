@@ -1,7 +1,8 @@
 //! Smoke test of `orchestrator bench` through the real processes: a quick
 //! run (baselines, the paper's scenario, one small scaling run) prints every
 //! row and ratio and writes well-formed files, and leaves nothing in shared
-//! memory. No timing is checked: benchmarks are not tests.
+//! memory. No timing is checked: benchmarks are not tests. And a run that
+//! spins before blocking gives the blocking run's trace.
 #![allow(clippy::unwrap_used)]
 
 #[allow(dead_code)]
@@ -44,8 +45,23 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
             "no {row} in\n{stdout}"
         );
     }
+    assert!(stdout.contains("placement unpinned, wait "), "{stdout}");
+    for what in [
+        "iceoryx2 request-response round trip",
+        "Unix socket round trip",
+    ] {
+        let line = stdout.lines().find(|l| l.starts_with(what)).unwrap();
+        let numbers: Vec<f64> = line[what.len()..]
+            .split_whitespace()
+            .map(|x| x.parse().expect("a number"))
+            .collect();
+        assert_eq!(numbers.len(), 6, "{line}");
+        assert!(numbers[0] > 0.0, "{line}");
+        assert!(numbers[1..].windows(2).all(|w| w[0] <= w[1]), "{line}");
+    }
     let csv = std::fs::read_to_string(dir.join("bench.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
+    assert!(lines[0].starts_with("name,count,p50_us"), "{csv}");
     let columns = lines[0].split(',').count();
     assert!(lines.len() >= 1 + 2 + 6 + 3, "{csv}");
     assert!(
@@ -60,6 +76,9 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
         Some(true)
     );
     assert_eq!(json["ratios"].as_array().map(|r| r.len() >= 2), Some(true));
+    assert_eq!(json["rows"][0]["name"], "iceoryx2-rtt");
+    assert_eq!(json["rows"][1]["count"], json["rows"][0]["count"]);
+    assert_eq!(json["placement"], "unpinned");
     let prefix = format!("bench-{pid}");
     assert!(
         util::shm_files(&prefix).is_empty(),
@@ -100,9 +119,24 @@ fn spinning_before_blocking_gives_the_blocking_run_bit_for_bit() {
             "{:?}",
             util::shm_files(&ns)
         );
-        traces.push(std::fs::read_to_string(&trace).unwrap());
+        traces.push(timeless(&util::read_trace(&trace)));
         std::fs::remove_file(&trace).unwrap();
     }
     assert!(!traces[0].is_empty());
     assert_eq!(traces[0], traces[1]);
+}
+
+/// A trace without its one timing-dependent key, `lost_wakeups_recovered`
+/// (how often the orchestrator's inbox found data its wake-up missed).
+fn timeless(lines: &[serde_json::Value]) -> Vec<serde_json::Value> {
+    lines
+        .iter()
+        .map(|line| {
+            let mut line = line.clone();
+            if let Some(map) = line.as_object_mut() {
+                assert!(map.remove("lost_wakeups_recovered").is_some(), "{map:?}");
+            }
+            line
+        })
+        .collect()
 }
