@@ -378,32 +378,17 @@ fn runs(
 /// round trips of each baseline (`iox_p50`, `socket_p50`), and its note.
 fn paper_rows(stats: &StepStats, (iox_p50, socket_p50): (f64, f64), found: &mut Findings) {
     let what = |phase: &str| format!("paper step: {phase}");
-    let rows = &mut found.rows;
-    rows.push(Row::from_histogram(
-        "step-act",
-        &what("action round trip"),
-        &stats.act,
-    ));
-    rows.push(Row::from_histogram(
-        "step-select",
-        &what("selection (robot)"),
-        &stats.select,
-    ));
-    rows.push(Row::from_histogram(
-        "step-perceive",
-        &what("perception round trip"),
-        &stats.perceive,
-    ));
-    rows.push(Row::from_histogram(
-        "step-update",
-        &what("belief updates (robot)"),
-        &stats.update,
-    ));
-    rows.push(Row::from_histogram(
-        "step",
-        &what("whole step"),
-        &stats.step,
-    ));
+    for (name, phase, histogram) in [
+        ("step-act", "action round trip", &stats.act),
+        ("step-select", "selection (robot)", &stats.select),
+        ("step-perceive", "perception round trip", &stats.perceive),
+        ("step-update", "belief updates (robot)", &stats.update),
+        ("step", "whole step", &stats.step),
+    ] {
+        found
+            .rows
+            .push(Row::from_histogram(name, &what(phase), histogram));
+    }
     let ipc_row = Row::from_histogram(
         "step-ipc",
         &what("step IPC (step - robot compute)"),
