@@ -13,7 +13,7 @@ use shared::stats::Summary;
 use shared::trace::TraceLine;
 
 use crate::flags::ExperimentArgs;
-use crate::run::TraceFile;
+use crate::run::{EpisodeSummary, TraceFile};
 
 /// `orchestrator simulate`.
 #[derive(Debug, Args)]
@@ -100,25 +100,14 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn print_summary(out: &mut impl Write, trace: &EpisodeTrace) -> std::io::Result<()> {
-    let steps = trace.steps.len();
-    let asked: usize = trace.steps.iter().map(|s| s.asked.len()).sum();
-    let spent: f64 = trace.steps.iter().map(|s| s.spent).sum();
+    let final_entropy = trace
+        .steps
+        .last()
+        .map_or(trace.initial_entropy, |s| s.entropy);
     writeln!(
         out,
-        "episode {}: return {:.3}, {steps} steps, goal {}, UAVs asked per step {:.2}, budget spent {spent} ({:.2} per step), refusals 0, final belief entropy {:.3} nats",
-        trace.episode,
-        trace.discounted_return,
-        if trace.reached_goal {
-            "reached"
-        } else {
-            "not reached"
-        },
-        asked as f64 / steps.max(1) as f64,
-        spent / steps.max(1) as f64,
-        trace
-            .steps
-            .last()
-            .map_or(trace.initial_entropy, |s| s.entropy),
+        "{}, final belief entropy {final_entropy:.3} nats",
+        EpisodeSummary::of_trace(trace).head()
     )
 }
 

@@ -5,6 +5,7 @@
 
 use std::fmt;
 
+use shared::episode::EpisodeTrace;
 use shared::ipc::{self, Refusal, RobotRequest};
 use shared::trace::LedgerRequest;
 
@@ -59,8 +60,9 @@ impl StepLedger {
     }
 }
 
-/// An episode's totals; displayed as its line on standard output.
-pub(super) struct EpisodeSummary {
+/// An episode's totals; displayed as its line on standard output (`run`'s
+/// and `simulate`'s).
+pub struct EpisodeSummary {
     pub(super) episode: u64,
     pub(super) discounted_return: f64,
     pub(super) steps: u64,
@@ -108,25 +110,54 @@ impl Default for EpisodeSummary {
     }
 }
 
+impl EpisodeSummary {
+    /// The totals of an episode run in one process (`simulate`): nothing
+    /// refused, nothing missing.
+    pub fn of_trace(trace: &EpisodeTrace) -> Self {
+        let mut summary = EpisodeSummary::new(trace.episode);
+        summary.discounted_return = trace.discounted_return;
+        summary.reached_goal = trace.reached_goal;
+        for step in &trace.steps {
+            summary.steps += 1;
+            summary.asked += step.asked.len() as u64;
+            summary.spent += step.spent;
+        }
+        summary
+    }
+
+    /// The episode's line up to its refusals; `run` ends it with the
+    /// missing readings ([`fmt::Display`]), `simulate` with the final
+    /// belief entropy.
+    pub fn head(&self) -> impl fmt::Display + '_ {
+        struct Head<'a>(&'a EpisodeSummary);
+        impl fmt::Display for Head<'_> {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                let s = self.0;
+                write!(
+                    f,
+                    "episode {}: return {:.3}, {} steps, goal {}, UAVs asked per step {:.2}, budget spent {} ({:.2} per step), refusals {}",
+                    s.episode,
+                    s.discounted_return,
+                    s.steps,
+                    if s.reached_goal {
+                        "reached"
+                    } else {
+                        "not reached"
+                    },
+                    s.asked as f64 / s.steps.max(1) as f64,
+                    s.spent,
+                    s.spent / s.steps.max(1) as f64,
+                    s.refusals,
+                )
+            }
+        }
+        Head(self)
+    }
+}
+
 impl fmt::Display for EpisodeSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "episode {}: return {:.3}, {} steps, goal {}, UAVs asked per step {:.2}, budget spent {} ({:.2} per step), refusals {}, missing readings {}",
-            self.episode,
-            self.discounted_return,
-            self.steps,
-            if self.reached_goal {
-                "reached"
-            } else {
-                "not reached"
-            },
-            self.asked as f64 / self.steps.max(1) as f64,
-            self.spent,
-            self.spent / self.steps.max(1) as f64,
-            self.refusals,
-            self.missing,
-        )
+        write!(f, "{}, missing readings {}", self.head(), self.missing)
     }
 }
 
