@@ -112,10 +112,16 @@ impl Children {
         Ok(pid)
     }
 
-    /// Tells every child to stop (SIGTERM): the robot may be blocked in a
-    /// request.
-    pub(super) fn terminate(&self) {
-        for child in &self.procs {
+    /// Tells the robot to stop (SIGTERM): it may be blocked in a request.
+    /// The UAVs are told through their inboxes ([`Wake::Shutdown`]): a
+    /// signal too would race that wake-up and make some say a goodbye
+    /// (counted as a leave) after the run is over; one that does not exit
+    /// is killed by [`Children::reap`].
+    ///
+    /// [`Wake::Shutdown`]: shared::ipc::Wake::Shutdown
+    pub(super) fn terminate_robot(&self) {
+        let Some(robot) = self.robot_pid else { return };
+        if let Some(child) = self.procs.iter().find(|c| c.id() == robot) {
             let _ = send_signal(child.id(), libc::SIGTERM);
         }
     }

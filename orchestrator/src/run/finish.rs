@@ -36,7 +36,7 @@ impl Run<'_> {
         }
         if !matches!(result, Ok(Ended::Done)) {
             // The robot may be blocked in a request: tell it to stop.
-            self.children.terminate();
+            self.children.terminate_robot();
         }
         // Nobody reads the roster any more.
         self.roster.set_subscribed(false);
