@@ -6,7 +6,8 @@
 //! every length from 0 to 17 at every offset puts each argument once in a
 //! vector lane and once through the scalar path. (The kernels of `mi`,
 //! `terms_by_four` and `dense_terms`, have scalar twins that no public entry
-//! reaches on x86_64; they are checked only against the textbook, to 1e-12.)
+//! reaches on x86_64: `mi`'s unit tests switch to them and compare every
+//! value bit for bit.)
 
 #![allow(clippy::unwrap_used)]
 

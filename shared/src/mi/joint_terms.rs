@@ -188,7 +188,7 @@ impl Scratch {
         let n_atoms = src.n_atoms();
         self.mx.resize(n_atoms * na, 0.0);
         #[cfg(target_arch = "x86_64")]
-        if na.is_multiple_of(2) {
+        if na.is_multiple_of(2) && !super::kernels::scalar_only() {
             let len = src.n_classes() * na;
             let (p0, w0) = (probs.len(), weights.len());
             probs.reserve(len);

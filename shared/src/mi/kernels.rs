@@ -1,9 +1,28 @@
 //! The hot loops of an evaluation: compensated sums (so that mirror-image
 //! candidates tie bit for bit), the sums of the terms `m p ln p` of
-//! equation 7 (explicit SSE2 on x86_64, a scalar twin elsewhere), and the
+//! equation 7 (explicit SSE2 on x86_64, a scalar twin elsewhere and in the
+//! tests, [`scalar_only`]), and the
 //! products and liveness of a push.
 
 use super::Width;
+
+/// Whether the SSE2 kernels stand aside for their scalar twins. On x86_64
+/// nothing else reaches the scalar code, so the unit tests set this (per
+/// thread) to compare the two bit for bit; outside the tests it is `false`
+/// at compile time.
+#[inline(always)]
+pub(super) fn scalar_only() -> bool {
+    #[cfg(test)]
+    return SCALAR_ONLY.with(std::cell::Cell::get);
+    #[cfg(not(test))]
+    false
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Set by the tests: see [`scalar_only`].
+    pub(super) static SCALAR_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
 
 /// A compensated sum (Knuth's two-sum): about twice the working precision,
 /// so that the same terms summed in another order round to the same value
@@ -61,12 +80,14 @@ pub(super) fn term_partials(w: &[f64], p: &[f64], l: &[f64]) -> [f64; 8] {
     let mut lo = [0.0; 4];
     let (w4, p4, l4) = (w.chunks_exact(4), p.chunks_exact(4), l.chunks_exact(4));
     let (wr, pr, lr) = (w4.remainder(), p4.remainder(), l4.remainder());
-    #[cfg(target_arch = "x86_64")]
-    sse2::terms_by_four(w4, p4, l4, &mut hi, &mut lo);
-    #[cfg(not(target_arch = "x86_64"))]
-    for ((w, p), l) in w4.zip(p4).zip(l4) {
-        for k in 0..4 {
-            two_sum(&mut hi[k], &mut lo[k], -(w[k] * p[k] * l[k]));
+    if cfg!(target_arch = "x86_64") && !scalar_only() {
+        #[cfg(target_arch = "x86_64")]
+        sse2::terms_by_four(w4, p4, l4, &mut hi, &mut lo);
+    } else {
+        for ((w, p), l) in w4.zip(p4).zip(l4) {
+            for k in 0..4 {
+                two_sum(&mut hi[k], &mut lo[k], -(w[k] * p[k] * l[k]));
+            }
         }
     }
     for (k, ((&w, &p), &l)) in wr.iter().zip(pr).zip(lr).enumerate() {
