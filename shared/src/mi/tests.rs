@@ -111,7 +111,7 @@ fn the_sse2_kernels_are_their_scalar_twins_bit_for_bit() {
     let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(23);
     let grid = crate::grid::GridWorld::new(&crate::scenario::Scenario::paper()).unwrap();
     let n = grid.pomdp().n_states();
-    let mut random_belief = |n: usize, r: &mut rand_chacha::ChaCha8Rng| {
+    let random_belief = |n: usize, r: &mut rand_chacha::ChaCha8Rng| {
         let mut b: Vec<f64> = (0..n)
             .map(|_| r.random_range(0..3) as f64 * r.random_range(0.0..1.0))
             .collect();
