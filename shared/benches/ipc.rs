@@ -16,6 +16,7 @@ use shared::ipc::{
 use shared::scenario::UavSensor;
 use shared::select::fits;
 
+// Long on purpose: one flat list of independent bench cases, one per payload.
 fn payloads(c: &mut Criterion) {
     let mut g = c.benchmark_group("payload");
     g.bench_function("act request", |b| {

@@ -336,39 +336,14 @@ pub fn run_episode(
         robot
             .observe_own(action, tr.own_reading)
             .map_err(|source| EpisodeError::Belief { t, source })?;
-        let candidates: Vec<Candidate<'_>> = by_id
-            .iter()
-            .map(|&k| Candidate {
-                source: grid.uav_source_at(k, t),
-                cost: grid.uav_cost(k),
-            })
-            .collect();
-        let chosen = robot
-            .choose(t, &candidates, budget)
-            .map_err(|source| EpisodeError::Select { t, source })?;
-        let readings: Vec<usize> = chosen
-            .chosen
-            .iter()
-            .map(|&k| {
-                uav_reading(
-                    seed,
-                    grid.uav_id(by_id[k]),
-                    episode,
-                    t,
-                    candidates[k].source,
-                    tr.next_cell,
-                )
-            })
-            .collect();
-        robot
-            .fold_readings(
-                chosen
-                    .chosen
-                    .iter()
-                    .zip(&readings)
-                    .map(|(&k, &o)| (candidates[k].source, o)),
-            )
-            .map_err(|source| EpisodeError::Belief { t, source })?;
+        let perceived = perceive(
+            grid,
+            &mut robot,
+            &by_id,
+            (seed, episode, t),
+            tr.next_cell,
+            budget,
+        )?;
         steps.push(StepRecord {
             t,
             cell: tr.cell,
@@ -376,14 +351,10 @@ pub fn run_episode(
             next_cell: tr.next_cell,
             reward: tr.reward,
             own_reading: tr.own_reading,
-            asked: chosen
-                .chosen
-                .iter()
-                .map(|&k| grid.uav_id(by_id[k]))
-                .collect(),
-            readings: readings.into_iter().map(Some).collect(),
-            spent: total_cost(&candidates, &chosen.chosen),
-            mutual_information: chosen.mutual_information,
+            asked: perceived.asked,
+            readings: perceived.readings.into_iter().map(Some).collect(),
+            spent: perceived.spent,
+            mutual_information: perceived.mutual_information,
             entropy: robot.belief().entropy(),
         });
         if tr.reached_goal {
@@ -398,6 +369,72 @@ pub fn run_episode(
         reached_goal,
         discounted_return: world.episode_return(),
         initial_entropy,
+    })
+}
+
+/// What one step's perception gave (steps 4 to 6 of the step, in one
+/// process).
+struct Perceived {
+    asked: Vec<u32>,
+    readings: Vec<usize>,
+    spent: f64,
+    mutual_information: f64,
+}
+
+/// Steps 4 to 6 in one process: the robot's selection among the UAVs at
+/// their step-`t` positions (candidates in increasing UAV id, as the robot
+/// process lists them), each chosen UAV's reading of `next_cell` from its
+/// own stream, and equation (4).
+fn perceive(
+    grid: &GridWorld,
+    robot: &mut Robot<'_>,
+    by_id: &[usize],
+    (seed, episode, t): (u64, u64, usize),
+    next_cell: usize,
+    budget: f64,
+) -> Result<Perceived, EpisodeError> {
+    let candidates: Vec<Candidate<'_>> = by_id
+        .iter()
+        .map(|&k| Candidate {
+            source: grid.uav_source_at(k, t),
+            cost: grid.uav_cost(k),
+        })
+        .collect();
+    let chosen = robot
+        .choose(t, &candidates, budget)
+        .map_err(|source| EpisodeError::Select { t, source })?;
+    let readings: Vec<usize> = chosen
+        .chosen
+        .iter()
+        .map(|&k| {
+            uav_reading(
+                seed,
+                grid.uav_id(by_id[k]),
+                episode,
+                t,
+                candidates[k].source,
+                next_cell,
+            )
+        })
+        .collect();
+    robot
+        .fold_readings(
+            chosen
+                .chosen
+                .iter()
+                .zip(&readings)
+                .map(|(&k, &o)| (candidates[k].source, o)),
+        )
+        .map_err(|source| EpisodeError::Belief { t, source })?;
+    Ok(Perceived {
+        asked: chosen
+            .chosen
+            .iter()
+            .map(|&k| grid.uav_id(by_id[k]))
+            .collect(),
+        readings,
+        spent: total_cost(&candidates, &chosen.chosen),
+        mutual_information: chosen.mutual_information,
     })
 }
 

@@ -125,8 +125,7 @@ pub fn solve(
 ) -> Result<TextbookSolution, PbviError> {
     config.validate()?;
     beliefs.validate_for(model)?;
-    let (n_s, n_a, n_o) = (model.n_states(), model.n_actions(), model.n_observations());
-    let gamma = model.gamma();
+    let (n_s, n_a) = (model.n_states(), model.n_actions());
     // O(s', a, ω) as dense tables, indexed [a][s'][ω].
     let observation: Vec<Vec<Vec<f64>>> = (0..n_a)
         .map(|a| {
@@ -148,57 +147,12 @@ pub fn solve(
         let alpha_star: Vec<Vec<f64>> = (0..n_a)
             .map(|a| (0..n_s).map(|s| model.reward(s, a)).collect())
             .collect();
-        // Step 2: α^{a,ω}(s) = γ Σ_{s'} O(s', a, ω) T(s, a, s') α(s') for
-        // every α ∈ Γ_{t-1}; indexed [a][ω][k][s].
-        let gamma_ao: Vec<Vec<Vec<Vec<f64>>>> = (0..n_a)
-            .map(|a| {
-                (0..n_o)
-                    .map(|o| {
-                        gamma_prev
-                            .iter()
-                            .map(|alpha| {
-                                (0..n_s)
-                                    .map(|s| {
-                                        let (cols, probs) = model.transition_row(s, a);
-                                        let sum: f64 = cols
-                                            .iter()
-                                            .zip(probs)
-                                            .map(|(&s_next, &t)| {
-                                                let s_next = s_next as usize;
-                                                observation[a][s_next][o] * t * alpha[s_next]
-                                            })
-                                            .sum();
-                                        gamma * sum
-                                    })
-                                    .collect()
-                            })
-                            .collect()
-                    })
-                    .collect()
-            })
-            .collect();
+        let gamma_ao = projections(model, &observation, &gamma_prev);
         alpha_vectors.clear();
         for (i, b) in supports.iter().enumerate() {
-            // Step 3: α^{b,a} = α^{a,*} + Σ_ω argmax_{α ∈ Γ^{a,ω}} α · b.
-            let alpha_ba: Vec<Vec<f64>> = (0..n_a)
-                .map(|a| {
-                    let mut v = alpha_star[a].clone();
-                    for set in &gamma_ao[a] {
-                        let k = argmax(set.iter().map(|alpha| dot(alpha, b)));
-                        for (x, y) in v.iter_mut().zip(&set[k]) {
-                            *x += y;
-                        }
-                    }
-                    v
-                })
-                .collect();
-            // Step 4: α^b = argmax_{a} α^{b,a} · b.
-            let a = argmax(alpha_ba.iter().map(|alpha| dot(alpha, b)));
-            values[i] = dot(&alpha_ba[a], b);
-            alpha_vectors.push(AlphaVector {
-                action: a,
-                values: alpha_ba[a].clone(),
-            });
+            let alpha = backup_at(b, &alpha_star, &gamma_ao);
+            values[i] = dot(&alpha.values, b);
+            alpha_vectors.push(alpha);
         }
         // Step 5: Γ_t = ∪_b α^b.
         gamma_prev = alpha_vectors
@@ -219,4 +173,70 @@ pub fn solve(
         relative_change,
         values,
     })
+}
+
+/// Step 2: `α^{a,ω}(s) = γ Σ_{s'} O(s', a, ω) T(s, a, s') α(s')` for every
+/// `α ∈ Γ_{t-1}`; indexed `[a][ω][k][s]`.
+fn projections(
+    model: &Pomdp,
+    observation: &[Vec<Vec<f64>>],
+    gamma_prev: &[Vec<f64>],
+) -> Vec<Vec<Vec<Vec<f64>>>> {
+    let (n_s, n_a, n_o) = (model.n_states(), model.n_actions(), model.n_observations());
+    let gamma = model.gamma();
+    (0..n_a)
+        .map(|a| {
+            (0..n_o)
+                .map(|o| {
+                    gamma_prev
+                        .iter()
+                        .map(|alpha| {
+                            (0..n_s)
+                                .map(|s| {
+                                    let (cols, probs) = model.transition_row(s, a);
+                                    let sum: f64 = cols
+                                        .iter()
+                                        .zip(probs)
+                                        .map(|(&s_next, &t)| {
+                                            let s_next = s_next as usize;
+                                            observation[a][s_next][o] * t * alpha[s_next]
+                                        })
+                                        .sum();
+                                    gamma * sum
+                                })
+                                .collect()
+                        })
+                        .collect()
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Steps 3 and 4 at belief `b`: `α^{b,a} = α^{a,*} + Σ_ω argmax_{α ∈
+/// Γ^{a,ω}} α · b`, then `α^b = argmax_a α^{b,a} · b`.
+fn backup_at(
+    b: &[(usize, f64)],
+    alpha_star: &[Vec<f64>],
+    gamma_ao: &[Vec<Vec<Vec<f64>>>],
+) -> AlphaVector {
+    let alpha_ba: Vec<Vec<f64>> = alpha_star
+        .iter()
+        .zip(gamma_ao)
+        .map(|(star, sets)| {
+            let mut v = star.clone();
+            for set in sets {
+                let k = argmax(set.iter().map(|alpha| dot(alpha, b)));
+                for (x, y) in v.iter_mut().zip(&set[k]) {
+                    *x += y;
+                }
+            }
+            v
+        })
+        .collect();
+    let a = argmax(alpha_ba.iter().map(|alpha| dot(alpha, b)));
+    AlphaVector {
+        action: a,
+        values: alpha_ba[a].clone(),
+    }
 }
