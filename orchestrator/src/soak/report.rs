@@ -8,7 +8,7 @@ use std::path::Path;
 use anyhow::Context;
 use serde::Serialize;
 
-use super::sampler::{CSV_HEADER, Phase, Sample};
+use super::sampler::{Phase, Sample, samples_csv};
 use crate::run::RunStats;
 
 /// One resource over the soak.
@@ -423,12 +423,7 @@ impl Report {
         let path = dir.join("soak.json");
         std::fs::write(&path, json + "\n")
             .with_context(|| format!("writing {}", path.display()))?;
-        let mut csv = String::from(CSV_HEADER);
-        csv.push('\n');
-        for s in samples {
-            csv.push_str(&s.csv());
-            csv.push('\n');
-        }
+        let csv = samples_csv(samples).context("encoding samples.csv")?;
         let path = dir.join("samples.csv");
         std::fs::write(&path, csv).with_context(|| format!("writing {}", path.display()))
     }

@@ -145,29 +145,67 @@ impl Resources {
     }
 }
 
-/// The header of samples.csv.
-pub const CSV_HEADER: &str = "t_s,phase,steps,episodes,orchestrator_rss_kb,orchestrator_fds,robot_rss_kb,robot_fds,shm_files,iceoryx2_files,uavs,stopped";
+/// One row of samples.csv: a [`Sample`] with its time to the millisecond,
+/// its phase by name and an unknown value empty (written by the `csv`
+/// crate, the header from the field names).
+#[derive(Serialize)]
+struct CsvRow {
+    t_s: String,
+    phase: &'static str,
+    steps: u64,
+    episodes: u64,
+    orchestrator_rss_kb: Option<u64>,
+    orchestrator_fds: Option<u64>,
+    robot_rss_kb: Option<u64>,
+    robot_fds: Option<u64>,
+    shm_files: u64,
+    iceoryx2_files: u64,
+    uavs: u64,
+    stopped: u64,
+}
 
 impl Sample {
-    /// Its samples.csv line (an unknown value is empty).
-    pub fn csv(&self) -> String {
-        let opt = |v: Option<u64>| v.map(|v| v.to_string()).unwrap_or_default();
-        format!(
-            "{:.3},{},{},{},{},{},{},{},{},{},{},{}",
-            self.t_s,
-            self.phase.name(),
-            self.steps,
-            self.episodes,
-            opt(self.orchestrator_rss_kb),
-            opt(self.orchestrator_fds),
-            opt(self.robot_rss_kb),
-            opt(self.robot_fds),
-            self.shm_files,
-            self.iceoryx2_files,
-            self.uavs,
-            self.stopped
-        )
+    fn csv_row(&self) -> CsvRow {
+        CsvRow {
+            t_s: format!("{:.3}", self.t_s),
+            phase: self.phase.name(),
+            steps: self.steps,
+            episodes: self.episodes,
+            orchestrator_rss_kb: self.orchestrator_rss_kb,
+            orchestrator_fds: self.orchestrator_fds,
+            robot_rss_kb: self.robot_rss_kb,
+            robot_fds: self.robot_fds,
+            shm_files: self.shm_files,
+            iceoryx2_files: self.iceoryx2_files,
+            uavs: self.uavs,
+            stopped: self.stopped,
+        }
     }
+}
+
+/// samples.csv: the header and one line per sample.
+pub fn samples_csv(samples: &[Sample]) -> anyhow::Result<Vec<u8>> {
+    let mut out = csv::Writer::from_writer(Vec::new());
+    for s in samples {
+        out.serialize(s.csv_row())?;
+    }
+    if samples.is_empty() {
+        out.write_record([
+            "t_s",
+            "phase",
+            "steps",
+            "episodes",
+            "orchestrator_rss_kb",
+            "orchestrator_fds",
+            "robot_rss_kb",
+            "robot_fds",
+            "shm_files",
+            "iceoryx2_files",
+            "uavs",
+            "stopped",
+        ])?;
+    }
+    Ok(out.into_inner()?)
 }
 
 #[cfg(test)]
@@ -259,7 +297,11 @@ mod tests {
             uavs: 12,
             stopped: 1,
         };
-        assert_eq!(s.csv(), "1.250,chaos,10,1,2000,40,,,100,200,12,1");
-        assert_eq!(s.csv().split(',').count(), CSV_HEADER.split(',').count());
+        let header = "t_s,phase,steps,episodes,orchestrator_rss_kb,orchestrator_fds,robot_rss_kb,robot_fds,shm_files,iceoryx2_files,uavs,stopped\n";
+        let csv = String::from_utf8(samples_csv(&[s.clone(), s]).unwrap()).unwrap();
+        let line = "1.250,chaos,10,1,2000,40,,,100,200,12,1\n";
+        assert_eq!(csv, format!("{header}{line}{line}"));
+        let empty = String::from_utf8(samples_csv(&[]).unwrap()).unwrap();
+        assert_eq!(empty, header);
     }
 }
