@@ -17,7 +17,7 @@ use shared::exit;
 use shared::grid::{self, GridWorld};
 use shared::ipc::inbox::{self, WakeStats};
 use shared::ipc::os::{PidWatch, ShutdownSignal};
-use shared::ipc::wait::{WaitMode, spin_until};
+use shared::ipc::wait::{Spinner, WaitMode};
 use shared::ipc::{
     self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply, ReplyKind,
     RequestKind, RobotRequest, RosterChange, RosterEntry, Wake,
@@ -118,8 +118,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         last_entropy: f64::NAN,
         audit_optimal: cli.audit_optimal,
         audit_failed: false,
-        wait: cli.wait,
-        spun: std::cell::Cell::new(0),
+        spinner: std::cell::Cell::new(Spinner::new(cli.wait)),
         wakes: std::cell::Cell::new(WakeStats::default()),
         drop_wakeups: cli.drop_wakeups,
         sent: std::cell::Cell::new(0),
@@ -299,10 +298,9 @@ struct Link<'a> {
     audit_optimal: bool,
     /// Set once the audit could not run (said once, then skipped).
     audit_failed: bool,
-    /// How to wait for replies.
-    wait: WaitMode,
-    /// Replies found by spinning since the inbox was last drained.
-    spun: std::cell::Cell<u32>,
+    /// How to wait for replies (`--wait`), and the replies found by spinning
+    /// since the inbox was last drained.
+    spinner: std::cell::Cell<Spinner>,
     /// What the robot's waits saw (its lost wake-ups go to the orchestrator
     /// with every request).
     wakes: std::cell::Cell<WakeStats>,
@@ -318,11 +316,6 @@ struct Link<'a> {
 
 /// After this long without a reply the robot logs what it waits for.
 const WATCHDOG: Duration = Duration::from_secs(3);
-
-/// After this many replies found by spinning, the robot drains its inbox
-/// (a spinning receiver leaves the wake-up pending, which also spares the
-/// orchestrator the wake-up syscall).
-const DRAIN_EVERY: u32 = 64;
 
 /// One step's phases, in nanoseconds (`--phase-times`).
 #[derive(Clone, Copy, Debug, Default)]
@@ -401,10 +394,13 @@ impl Link<'_> {
                 .map(|reply| reply.map(|r| *r))
                 .map_err(|e| ipc::IpcError::from_iox("receiving a reply", e))
         };
-        if let Some(reply) = spin_until(self.wait.spin(), receive)? {
-            self.spun.set(self.spun.get() + 1);
-            if self.spun.get() >= DRAIN_EVERY {
-                self.spun.set(0);
+        let mut spinner = self.spinner.get();
+        if let Some(reply) = spinner.spin(None, receive)? {
+            // A spinning receiver leaves the wake-up pending (which spares
+            // the orchestrator the syscall); drained every DRAIN_EVERY.
+            let drain_due = spinner.drain_due();
+            self.spinner.set(spinner);
+            if drain_due {
                 inbox::drain(&self.ports.listener, |_| {})?;
             }
             return Ok(Ok(reply));

@@ -18,7 +18,7 @@ use shared::episode::uav_reading;
 use shared::exit;
 use shared::grid::uav_source_on;
 use shared::ipc::os::{PidWatch, ShutdownSignal};
-use shared::ipc::wait::{WaitMode, spin_until};
+use shared::ipc::wait::{Spinner, WaitMode};
 use shared::ipc::{
     self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Capacity, IpcErrorKind, Namespace,
     ObserveReply, ObserveRequest, Open, PatrolKind, PatrolWire, Role, SensorWire, Wake,
@@ -29,10 +29,6 @@ use shared::source::Source;
 
 use crate::cli::{PatrolArg, UavArgs};
 use crate::waiting::wait_once;
-
-/// Requests answered after spinning before the inbox is drained (see
-/// [`serve`]).
-const DRAIN_EVERY: u32 = 64;
 
 /// How long the orchestrator has to answer a join.
 const JOIN_TIMEOUT: Duration = Duration::from_secs(10);
@@ -608,28 +604,25 @@ fn serve(
     observer.answer_pending()?;
     // Requests found by spinning since the inbox was last drained: the
     // wake-ups stay pending meanwhile (and spare the orchestrator their
-    // syscalls); every DRAIN_EVERY, the blocking path below drains them and
-    // sees a shutdown.
-    let mut spun = 0u32;
+    // syscalls); every DRAIN_EVERY, the spinner does not spin and the
+    // blocking path below drains them and sees a shutdown.
+    let mut spinner = Spinner::new(wait);
     loop {
-        if spun < DRAIN_EVERY {
-            let server = observer.server;
-            let found = spin_until(wait.spin(), || {
-                server
-                    .has_requests()
-                    .map(|ready| ready.then_some(()))
-                    .map_err(|e| ipc::IpcError::from_iox("looking for observe requests", e))
-            })?;
-            if found.is_some() {
-                spun += 1;
-                observer.answer_pending()?;
-                if shutdown.requested() {
-                    return Ok(End::Signal);
-                }
-                continue;
+        let server = observer.server;
+        let found = spinner.spin(None, || {
+            server
+                .has_requests()
+                .map(|ready| ready.then_some(()))
+                .map_err(|e| ipc::IpcError::from_iox("looking for observe requests", e))
+        })?;
+        if found.is_some() {
+            observer.answer_pending()?;
+            if shutdown.requested() {
+                return Ok(End::Signal);
             }
+            continue;
         }
-        spun = 0;
+        spinner.drained();
         let mut fired = Fired::default();
         let waited = wait_once(waitset, None, |id| {
             if id.has_event_from(&inbox_guard) {

@@ -27,15 +27,10 @@ use shared::ipc::{
     self, Capacity, Namespace, Open, OrchestratorReply, ReplyKind, RequestKind, RobotRequest, Wake,
 };
 
-use shared::ipc::wait::{WaitMode, spin_until};
+use shared::ipc::wait::{Spinner, WaitMode, spin_until};
 
 /// How long either side waits for the other before giving up.
 pub const PATIENCE: Duration = Duration::from_secs(10);
-
-/// After this many receives found by spinning, the receiver drains its
-/// inbox once (a spinning receiver leaves the wake-up events pending, which
-/// also spares the sender the wake-up syscall).
-const DRAIN_EVERY: u32 = 64;
 
 /// The request's size on the wire (as in a step).
 pub const REQUEST_BYTES: usize = std::mem::size_of::<RobotRequest>();
@@ -158,13 +153,13 @@ pub struct Measured {
 /// Receives with `mode`: spin on `check` (no syscalls) for the mode's spin,
 /// then block in `waitset` until `check` succeeds. `listener` is the inbox
 /// attached to the waitset; it is drained after every wake-up, and after
-/// every [`DRAIN_EVERY`] receives found by spinning.
+/// every [`DRAIN_EVERY`](shared::ipc::wait::DRAIN_EVERY) receives found by
+/// spinning.
 struct Receiver<'a> {
-    mode: WaitMode,
+    spinner: Spinner,
     waitset: &'a ipc::RunWaitSet,
     listener: &'a ipc::Listener,
     peer: &'a PidWatch,
-    spun: u32,
 }
 
 impl Receiver<'_> {
@@ -172,10 +167,8 @@ impl Receiver<'_> {
         &mut self,
         mut check: impl FnMut() -> anyhow::Result<Option<T>>,
     ) -> anyhow::Result<Option<T>> {
-        if let Some(found) = spin_until(self.mode.spin(), &mut check)? {
-            self.spun += 1;
-            if self.spun >= DRAIN_EVERY {
-                self.spun = 0;
+        if let Some(found) = self.spinner.spin(None, &mut check)? {
+            if self.spinner.drain_due() {
                 self.drain()?;
             }
             return Ok(Some(found));
@@ -268,11 +261,10 @@ pub fn iceoryx2_client(
             .attach_notification(watch.attachment())
             .map_err(|e| ipc::IpcError::from_iox("attaching the peer watch", e))?;
         let mut rx = Receiver {
-            mode,
+            spinner: Spinner::new(mode),
             waitset: &waitset,
             listener: &listener,
             peer: &watch,
-            spun: 0,
         };
         let mut hist = histogram()?;
         for i in 0..warmup + count {
@@ -361,11 +353,10 @@ pub fn iceoryx2_server(namespace: &Namespace, mode: WaitMode, parent: u32) -> an
         .map_err(|e| ipc::IpcError::from_iox("attaching the parent watch", e))?;
     say_ready()?;
     let mut rx = Receiver {
-        mode,
+        spinner: Spinner::new(mode),
         waitset: &waitset,
         listener: &listener,
         peer: &watch,
-        spun: 0,
     };
     loop {
         let active = rx.receive(|| {

@@ -7,12 +7,9 @@
 use std::time::{Duration, Instant};
 
 use shared::ipc::inbox;
-use shared::ipc::wait::spin_until;
+use shared::ipc::wait::Spinner;
 
 use super::{Run, watchdog};
-
-/// Wake-ups found by spinning before the inbox is drained (`--wait`).
-const DRAIN_EVERY: u32 = 64;
 
 /// How the event loop ended.
 pub(super) enum Ended {
@@ -60,8 +57,9 @@ impl Run<'_> {
     pub(super) fn serve(&mut self) -> anyhow::Result<Ended> {
         // Wake-ups found by spinning since the inbox was last drained (they
         // stay pending meanwhile, which spares their senders the syscall;
-        // every DRAIN_EVERY, the blocking path drains them).
-        let mut spun = 0u32;
+        // every DRAIN_EVERY, the spinner does not spin and the blocking path
+        // drains them).
+        let mut spinner = Spinner::new(self.args.wait);
         loop {
             let timeout = self
                 .next_timer()
@@ -69,10 +67,10 @@ impl Run<'_> {
             if self.roster_backlog {
                 // Announcements left by the last pass: no wait (their
                 // wake-ups may have been drained already).
-            } else if spun < DRAIN_EVERY && self.spin_for_work(timeout)? {
-                spun += 1;
+            } else if self.spin_for_work(&mut spinner, timeout)? {
+                // Found by spinning: no wait, no drain.
             } else {
-                spun = 0;
+                spinner.drained();
                 // Bounded (RECHECK): a lost wake-up costs one re-check.
                 let waited = inbox::wait_bounded(self.waitset, timeout, |_| {})?;
                 let events = inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, |_| {})?;
@@ -129,15 +127,16 @@ impl Run<'_> {
 
     /// `--wait` other than blocking: looks for a robot request, an
     /// announcement or an outstanding UAV reading without syscalls, for the
-    /// mode's spin (at most until `timeout`). Whether something came.
-    fn spin_for_work(&self, timeout: Option<Duration>) -> anyhow::Result<bool> {
-        let mut spin = self.args.wait.spin();
-        if let Some(t) = timeout {
-            spin = spin.min(t);
-        }
+    /// mode's spin (at most until `timeout`; not at all when `spinner` says
+    /// the inbox is due a drain). Whether something came.
+    fn spin_for_work(
+        &self,
+        spinner: &mut Spinner,
+        timeout: Option<Duration>,
+    ) -> anyhow::Result<bool> {
         let ports = self.ports;
         let outstanding = self.step.as_ref().and_then(|s| s.outstanding.as_ref());
-        let found = spin_until(spin, || -> anyhow::Result<Option<()>> {
+        let found = spinner.spin(timeout, || -> anyhow::Result<Option<()>> {
             let ready = ports.control.has_requests().unwrap_or(true)
                 || ports.roster.has_requests().unwrap_or(true)
                 || outstanding.is_some_and(|o| o.asked.iter().any(|a| a.has_response()));

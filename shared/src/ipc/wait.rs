@@ -140,9 +140,133 @@ pub fn spin_until<T, E>(
     }
 }
 
+/// Receptions found by spinning before the inbox must be drained: the
+/// wake-up events of spun receptions stay pending in the inbox (which spares
+/// their senders the syscall), and are drained at least this often so that
+/// its socket cannot fill.
+pub const DRAIN_EVERY: u32 = 64;
+
+/// The `--wait` policy of one receiver, without the receiving: spin (no
+/// syscalls) for the mode's spin, and count the receptions found so; every
+/// [`DRAIN_EVERY`] of them the inbox is drained. Two shapes use it:
+///
+/// - a receiver that waits once per reception (the robot, the bench's
+///   ping-pong) asks [`Spinner::drain_due`] after each spun reception and
+///   drains at once when told;
+/// - a serving loop (the orchestrator, a UAV) calls [`Spinner::spin`] before
+///   each wait: once [`DRAIN_EVERY`] receptions are undrained it does not
+///   spin, the loop blocks and drains as after any wait, and says so with
+///   [`Spinner::drained`].
+#[derive(Clone, Copy, Debug)]
+pub struct Spinner {
+    spin: Duration,
+    spun: u32,
+}
+
+impl Spinner {
+    /// A spinner for `mode` (for [`WaitMode::Blocking`] it never spins).
+    pub fn new(mode: WaitMode) -> Spinner {
+        Spinner {
+            spin: mode.spin(),
+            spun: 0,
+        }
+    }
+
+    /// Spins on `check` ([`spin_until`]) for the mode's spin, at most
+    /// `limit`; `None` at once if the mode does not spin or [`DRAIN_EVERY`]
+    /// spun receptions are undrained. A reception found is counted.
+    pub fn spin<T, E>(
+        &mut self,
+        limit: Option<Duration>,
+        check: impl FnMut() -> Result<Option<T>, E>,
+    ) -> Result<Option<T>, E> {
+        if self.spun >= DRAIN_EVERY {
+            return Ok(None);
+        }
+        let spin = limit.map_or(self.spin, |l| self.spin.min(l));
+        let found = spin_until(spin, check)?;
+        if found.is_some() {
+            self.spun += 1;
+        }
+        Ok(found)
+    }
+
+    /// After a reception found by spinning: whether the inbox is due a drain
+    /// now (every [`DRAIN_EVERY`]th time; the count restarts).
+    pub fn drain_due(&mut self) -> bool {
+        let due = self.spun >= DRAIN_EVERY;
+        if due {
+            self.spun = 0;
+        }
+        due
+    }
+
+    /// The caller is about to block and drain: the count restarts.
+    pub fn drained(&mut self) {
+        self.spun = 0;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Counts calls of a check that finds data every time.
+    fn always(calls: &mut u32) -> impl FnMut() -> Result<Option<()>, ()> + '_ {
+        || {
+            *calls += 1;
+            Ok(Some(()))
+        }
+    }
+
+    #[test]
+    fn a_receiver_drains_every_drain_every_spun_receptions() {
+        let mut spinner = Spinner::new(WaitMode::SpinThenBlock(Duration::from_secs(5)));
+        let mut calls = 0;
+        let mut drains = Vec::new();
+        for i in 1..=3 * DRAIN_EVERY {
+            assert_eq!(spinner.spin(None, always(&mut calls)), Ok(Some(())));
+            if spinner.drain_due() {
+                drains.push(i);
+            }
+        }
+        assert_eq!(calls, 3 * DRAIN_EVERY, "it spun every time");
+        assert_eq!(drains, [DRAIN_EVERY, 2 * DRAIN_EVERY, 3 * DRAIN_EVERY]);
+    }
+
+    #[test]
+    fn a_serving_loop_blocks_after_drain_every_spun_receptions() {
+        let mut spinner = Spinner::new(WaitMode::BusyPoll);
+        let mut calls = 0;
+        let mut blocked = Vec::new();
+        for i in 1..=2 * (DRAIN_EVERY + 1) {
+            if spinner.spin(None, always(&mut calls)) != Ok(Some(())) {
+                spinner.drained();
+                blocked.push(i);
+            }
+        }
+        assert_eq!(blocked, [DRAIN_EVERY + 1, 2 * (DRAIN_EVERY + 1)]);
+        assert_eq!(calls, 2 * DRAIN_EVERY, "no spin before blocking");
+    }
+
+    #[test]
+    fn a_spinner_counts_only_what_it_found() {
+        let mut calls = 0;
+        let mut blocking = Spinner::new(WaitMode::Blocking);
+        assert_eq!(blocking.spin(None, always(&mut calls)), Ok(None));
+        let mut limited = Spinner::new(WaitMode::BusyPoll);
+        assert_eq!(
+            limited.spin(Some(Duration::ZERO), always(&mut calls)),
+            Ok(None)
+        );
+        assert_eq!(calls, 0, "a zero spin does not look");
+        let mut spinner = Spinner::new(WaitMode::SpinThenBlock(Duration::from_micros(10)));
+        for _ in 0..2 * DRAIN_EVERY {
+            assert_eq!(spinner.spin(None, || Ok::<Option<()>, ()>(None)), Ok(None));
+            assert_eq!(spinner.spin(None, || Err::<Option<()>, _>(7)), Err(7));
+        }
+        assert!(!spinner.drain_due(), "nothing found, nothing to drain");
+    }
 
     #[test]
     fn wait_modes_parse_and_print() {
