@@ -5,70 +5,41 @@
 //! It knows the UAVs only from what they announce at runtime (the roster the
 //! orchestrator publishes), and it talks only to the orchestrator, over
 //! iceoryx2 (see `shared::ipc`).
+//!
+//! Here: `main`, the run (`run`, `plan`) and the step loop (`Link::follow`,
+//! `steps`, `perceive`); the command line in `cli`, the ports in `ports`,
+//! the request/reply exchange in `link`, the roster in `roster`, the
+//! `--phase-times` record in `phases`.
+
+mod cli;
+mod link;
+mod phases;
+mod ports;
+mod roster;
 
 use std::collections::{BTreeMap, HashMap};
-use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use shared::episode::{self, Robot};
 use shared::exit;
-use shared::grid::{self, GridWorld};
-use shared::ipc::inbox::{self, WakeStats};
+use shared::grid::GridWorld;
+use shared::ipc::inbox::WakeStats;
 use shared::ipc::os::{PidWatch, ShutdownSignal};
-use shared::ipc::wait::{Spinner, WaitMode};
+use shared::ipc::wait::Spinner;
 use shared::ipc::{
-    self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply, ReplyKind,
-    RequestKind, RobotRequest, RosterChange, RosterEntry, Wake,
+    self, BeliefSnapshot, Namespace, OrchestratorReply, ReplyKind, RequestKind, RobotRequest,
 };
 use shared::limits::MAX_UAVS_PER_REQUEST;
 use shared::pbvi::Policy;
-use shared::scenario::{Scenario, UavSensor};
+use shared::scenario::Scenario;
 use shared::select::{Candidate, SelectionPolicy};
-use shared::source::Source;
 
-/// The robot of a run: plans, then follows the orchestrator's steps.
-#[derive(Debug, clap::Parser)]
-#[command(name = "robot", version, about)]
-struct Cli {
-    /// The run to join (its iceoryx2 namespace).
-    #[arg(long, default_value = ipc::DEFAULT_NAMESPACE)]
-    namespace: String,
-    /// Scenario file (TOML); default: the paper's experiment. Must be the
-    /// orchestrator's.
-    #[arg(long, value_name = "FILE")]
-    scenario: Option<PathBuf>,
-    /// Perception policy: none, random-K, greedy, greedy-beta=B, lazy,
-    /// lazy-beta=B, optimal.
-    #[arg(long, default_value = "greedy")]
-    policy: SelectionPolicy,
-    /// Load the PBVI policy from FILE if it exists (and was computed for this
-    /// scenario), else compute it and save it there.
-    #[arg(long, value_name = "FILE")]
-    policy_file: Option<PathBuf>,
-    /// Also compute the optimal subset's mutual information at every step
-    /// (exact, by branch and bound) and report it with each perception request, so that a
-    /// run measures the greedy / optimal ratio. Costs time; for experiments.
-    #[arg(long)]
-    audit_optimal: bool,
-    /// Seconds to wait for the orchestrator's replies before giving up.
-    #[arg(long, default_value_t = 60.0)]
-    reply_timeout: f64,
-    /// How to wait for a reply: blocking (the WaitSet), busy-poll or
-    /// spin-then-block[=DURATION].
-    #[arg(long, default_value = "blocking")]
-    wait: WaitMode,
-    /// Record every step's phases (action round trip, selection, perception
-    /// round trip, belief updates) and write them to FILE when the run ends
-    /// (for `orchestrator bench`).
-    #[arg(long, value_name = "FILE", hide = true)]
-    phase_times: Option<PathBuf>,
-    /// Fault injection: send every Nth request without its wake-up event (a
-    /// lost wake-up), to show that the run recovers and counts it.
-    #[arg(long, value_name = "N", hide = true, value_parser = clap::value_parser!(u64).range(1..))]
-    drop_wakeups: Option<u64>,
-}
+use cli::Cli;
+use link::Link;
+use phases::{StepPhases, nanos, write_phases};
+use ports::Ports;
 
 fn main() -> ExitCode {
     let cli = match shared::exit::parse_command_line::<Cli>("robot") {
@@ -199,390 +170,7 @@ enum End {
     OrchestratorGone,
 }
 
-/// A UAV as announced.
-struct KnownUav {
-    cost: f64,
-    sensor: UavSensor,
-    patrol: ipc::PatrolWire,
-}
-
-/// The robot's iceoryx2 ports.
-struct Ports {
-    _node: ipc::RunNode,
-    client: ipc::Client<RobotRequest, OrchestratorReply>,
-    listener: ipc::Listener,
-    notifier: ipc::Notifier,
-    roster: ipc::Subscriber<RosterEntry>,
-    /// The live view's belief stream, if the orchestrator watches.
-    belief: Option<ipc::Publisher<BeliefSnapshot>>,
-}
-
-impl Ports {
-    fn open(namespace: &Namespace) -> anyhow::Result<Ports> {
-        let config = ipc::config(namespace, ipc::Role::Peer)?;
-        // Look before creating a node: a node leaves the namespace's node
-        // counter file in /dev/shm, which a robot without a run must not.
-        let control_name = ipc::service_name(ipc::CONTROL)?;
-        let exists = <ipc::Transport as iceoryx2::prelude::Service>::does_exist(
-            &control_name,
-            &config,
-            iceoryx2::prelude::MessagingPattern::RequestResponse,
-        )
-        .map_err(|e| ipc::IpcError::from_iox("looking for the control service", e))?;
-        if !exists {
-            bail!(
-                "no orchestrator is running in namespace {namespace}: start one with `orchestrator run --namespace {namespace}`"
-            );
-        }
-        let node = ipc::node(&config, "robot")?;
-        let capacity = Capacity::new(1)?;
-        let control = ipc::control_service(&node, capacity, Open::Existing).map_err(|e| {
-            if e.kind == IpcErrorKind::NotFound {
-                anyhow::anyhow!(
-                    "no orchestrator is running in namespace {namespace}: start one with `orchestrator run --namespace {namespace}`"
-                )
-            } else {
-                e.into()
-            }
-        })?;
-        let client = control
-            .client_builder()
-            .create()
-            .map_err(|e| ipc::IpcError::from_iox("creating the control client", e))?;
-        let inbox = ipc::robot_inbox_service(&node, capacity, Open::Existing)?;
-        let listener = inbox
-            .listener_builder()
-            .create()
-            .map_err(|e| ipc::IpcError::from_iox("creating the robot's listener", e))?;
-        let orchestrator_inbox = ipc::orchestrator_inbox_service(&node, capacity, Open::Existing)?;
-        let notifier = orchestrator_inbox
-            .notifier_builder()
-            .create()
-            .map_err(|e| ipc::IpcError::from_iox("creating the orchestrator notifier", e))?;
-        let roster = ipc::roster_updates_service(&node, capacity, Open::Existing)?
-            .subscriber_builder()
-            .create()
-            .map_err(|e| ipc::IpcError::from_iox("subscribing to the roster", e))?;
-        // The orchestrator creates the belief stream only when it watches.
-        let belief = match ipc::robot_belief_service(&node, capacity, Open::Existing) {
-            Ok(service) => Some(
-                service
-                    .publisher_builder()
-                    .create()
-                    .map_err(|e| ipc::IpcError::from_iox("creating the belief publisher", e))?,
-            ),
-            Err(e) if e.kind == IpcErrorKind::NotFound => None,
-            Err(e) => return Err(e.into()),
-        };
-        Ok(Ports {
-            _node: node,
-            client,
-            listener,
-            notifier,
-            roster,
-            belief,
-        })
-    }
-}
-
-/// The robot's side of the run: its ports and what it knows.
-struct Link<'a> {
-    ports: &'a Ports,
-    waitset: &'a ipc::RunWaitSet,
-    shutdown: &'a ShutdownSignal,
-    timeout: Duration,
-    roster_epoch: u64,
-    uavs: BTreeMap<u32, KnownUav>,
-    sources: HashMap<SourceKey, Source>,
-    last_entropy: f64,
-    audit_optimal: bool,
-    /// Set once the audit could not run (said once, then skipped).
-    audit_failed: bool,
-    /// How to wait for replies (`--wait`), and the replies found by spinning
-    /// since the inbox was last drained.
-    spinner: std::cell::Cell<Spinner>,
-    /// What the robot's waits saw (its lost wake-ups go to the orchestrator
-    /// with every request).
-    wakes: std::cell::Cell<WakeStats>,
-    /// `--drop-wakeups`: every Nth request goes without its wake-up.
-    drop_wakeups: Option<u64>,
-    /// Requests sent so far.
-    sent: std::cell::Cell<u64>,
-    /// Every step's phases, if recorded (`--phase-times`).
-    phases: Option<Vec<StepPhases>>,
-    /// The current step's phases.
-    current: StepPhases,
-}
-
-/// After this long without a reply the robot logs what it waits for.
-const WATCHDOG: Duration = Duration::from_secs(3);
-
-/// One step's phases, in nanoseconds (`--phase-times`).
-#[derive(Clone, Copy, Debug, Default)]
-struct StepPhases {
-    /// `Act` sent to `Moved` received.
-    act: u64,
-    /// Choosing the UAVs (candidates, the policy, the request).
-    select: u64,
-    /// `Perceive` sent to `Readings` received (0 if nobody was asked).
-    perceive: u64,
-    /// Equation (1), the roster, equation (4) and the entropy.
-    update: u64,
-    /// `Act` sent to the end of the step's updates.
-    step: u64,
-    /// From this step's `Act` to the next one's (0 for the last step).
-    period: u64,
-    /// UAVs asked.
-    asked: u32,
-}
-
-fn nanos(d: Duration) -> u64 {
-    u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
-}
-
-/// Writes the recorded phases, one step a line.
-fn write_phases(path: &std::path::Path, phases: &[StepPhases]) -> anyhow::Result<()> {
-    use std::io::Write;
-    let file = std::fs::File::create(path)
-        .with_context(|| format!("creating the phase-times file {}", path.display()))?;
-    let mut out = std::io::BufWriter::new(file);
-    let mut write = || -> std::io::Result<()> {
-        writeln!(
-            out,
-            "# act_ns select_ns perceive_ns update_ns step_ns period_ns asked"
-        )?;
-        for p in phases {
-            writeln!(
-                out,
-                "{} {} {} {} {} {} {}",
-                p.act, p.select, p.perceive, p.update, p.step, p.period, p.asked
-            )?;
-        }
-        out.flush()
-    };
-    write().with_context(|| format!("writing the phase-times file {}", path.display()))
-}
-
 impl Link<'_> {
-    /// Sends `request` and blocks until its reply, Ctrl-C, the orchestrator's
-    /// death or the timeout.
-    fn exchange(
-        &self,
-        mut request: RobotRequest,
-        orchestrator: Option<&PidWatch>,
-    ) -> anyhow::Result<Result<OrchestratorReply, End>> {
-        request.lost_wakeups = self.wakes.get().lost_wakeups_recovered;
-        request.pid = std::process::id();
-        let pending = self
-            .ports
-            .client
-            .loan_uninit()
-            .map_err(|e| ipc::IpcError::from_iox("loaning a request", e))?
-            .write_payload(request)
-            .send()
-            .map_err(|e| ipc::IpcError::from_iox("sending a request", e))?;
-        self.sent.set(self.sent.get() + 1);
-        let dropped = self
-            .drop_wakeups
-            .is_some_and(|n| self.sent.get().is_multiple_of(n));
-        if !dropped {
-            ipc::wake(&self.ports.notifier, Wake::RobotRequest)?;
-        }
-        let receive = || {
-            pending
-                .receive()
-                .map(|reply| reply.map(|r| *r))
-                .map_err(|e| ipc::IpcError::from_iox("receiving a reply", e))
-        };
-        let mut spinner = self.spinner.get();
-        if let Some(reply) = spinner.spin(None, receive)? {
-            // A spinning receiver leaves the wake-up pending (which spares
-            // the orchestrator the syscall); drained every DRAIN_EVERY.
-            let drain_due = spinner.drain_due();
-            self.spinner.set(spinner);
-            if drain_due {
-                inbox::drain(&self.ports.listener, |_| {})?;
-            }
-            return Ok(Ok(reply));
-        }
-        let sent = Instant::now();
-        let deadline = sent + self.timeout;
-        // The orchestrator's pidfd is checked only after a wait without a
-        // reply (its death wakes the WaitSet): one syscall fewer a request.
-        let mut woken = false;
-        let mut reported = false;
-        loop {
-            if let Some(reply) = receive()? {
-                return Ok(Ok(reply));
-            }
-            if self.shutdown.requested() {
-                return Ok(Err(End::Interrupted));
-            }
-            if woken && orchestrator.is_some_and(PidWatch::has_exited) {
-                return Ok(Err(End::OrchestratorGone));
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                bail!(
-                    "no reply from the orchestrator within {:.0} s: {}",
-                    self.timeout.as_secs_f64(),
-                    self.describe_wait(&request, sent, orchestrator)
-                );
-            }
-            if !reported && now.duration_since(sent) >= WATCHDOG {
-                reported = true;
-                shared::log_line!(
-                    "robot: watchdog: no reply for {:.1} s: {}",
-                    now.duration_since(sent).as_secs_f64(),
-                    self.describe_wait(&request, sent, orchestrator)
-                );
-            }
-            // Bounded (RECHECK): a lost wake-up costs one re-check.
-            let waited = inbox::wait_bounded(self.waitset, Some(deadline - now), |_| {})?;
-            let events = inbox::drain(&self.ports.listener, |_| {})?;
-            if !waited.woken() {
-                let mut wakes = self.wakes.get();
-                if wakes.record(waited, events, pending.has_response()) {
-                    shared::log_line!(
-                        "robot: recovered a lost wake-up ({} so far)",
-                        wakes.lost_wakeups_recovered
-                    );
-                }
-                self.wakes.set(wakes);
-            }
-            woken = true;
-        }
-    }
-
-    /// What an unanswered request waits for (the watchdog's and the
-    /// timeout's message).
-    fn describe_wait(
-        &self,
-        request: &RobotRequest,
-        sent: Instant,
-        orchestrator: Option<&PidWatch>,
-    ) -> String {
-        let kind = match RequestKind::from_code(request.kind) {
-            Ok(RequestKind::Hello) => "Hello",
-            Ok(RequestKind::Act) => "Act",
-            Ok(RequestKind::Perceive) => "Perceive",
-            Ok(RequestKind::Bye) => "Bye",
-            Err(_) => "an unknown request",
-        };
-        let orchestrator = match orchestrator {
-            Some(w) if w.has_exited() => format!("the orchestrator (pid {}) has exited", w.pid()),
-            Some(w) => format!("the orchestrator (pid {}) is alive", w.pid()),
-            None => "the orchestrator is not known yet".to_string(),
-        };
-        format!(
-            "waiting for the reply to {kind} for episode {} step {} (sent {:.1} s ago); {orchestrator}; lost wake-ups recovered by the robot: {}",
-            request.episode,
-            request.step,
-            sent.elapsed().as_secs_f64(),
-            self.wakes.get().lost_wakeups_recovered
-        )
-    }
-
-    /// Best-effort goodbye (Ctrl-C, errors): the orchestrator ends the run.
-    fn bye(&self) {
-        let mut request = RobotRequest::new(RequestKind::Bye);
-        request.entropy = self.last_entropy;
-        request.lost_wakeups = self.wakes.get().lost_wakeups_recovered;
-        if let Ok(sample) = self.ports.client.loan_uninit()
-            && sample.write_payload(request).send().is_ok()
-        {
-            let _ = ipc::wake(&self.ports.notifier, Wake::RobotRequest);
-        }
-    }
-
-    /// Reads roster entries up to `epoch` (the robot's view of the swarm at
-    /// this step).
-    fn sync_roster(&mut self, epoch: u64, grid: &GridWorld) -> anyhow::Result<()> {
-        let started = Instant::now();
-        while self.roster_epoch < epoch {
-            let Some(sample) = self
-                .ports
-                .roster
-                .receive()
-                .map_err(|e| ipc::IpcError::from_iox("reading the roster", e))?
-            else {
-                // Published before the reply, so it is there; allow a moment
-                // for visibility, then fail loudly rather than guess.
-                if started.elapsed() > Duration::from_secs(5) {
-                    bail!(
-                        "roster entries {}..={epoch} did not arrive",
-                        self.roster_epoch + 1
-                    );
-                }
-                std::thread::sleep(Duration::from_micros(50));
-                continue;
-            };
-            let entry = *sample;
-            if entry.epoch != self.roster_epoch + 1 {
-                bail!(
-                    "roster entry {} arrived, expected {}: entries were lost",
-                    entry.epoch,
-                    self.roster_epoch + 1
-                );
-            }
-            self.roster_epoch = entry.epoch;
-            match RosterChange::from_code(entry.change)? {
-                RosterChange::Joined | RosterChange::Resumed => {
-                    let sensor = entry.sensor.to_sensor();
-                    if let Some(&cell) = entry.patrol.cells().first()
-                        && let Err(e) =
-                            grid::uav_source_on(grid.width(), grid.height(), &sensor, cell.into())
-                    {
-                        shared::log_line!("robot: ignoring UAV {}: {e}", entry.uav_id);
-                        continue;
-                    }
-                    self.uavs.insert(
-                        entry.uav_id,
-                        KnownUav {
-                            cost: entry.cost,
-                            sensor,
-                            patrol: entry.patrol,
-                        },
-                    );
-                }
-                RosterChange::Left | RosterChange::Died | RosterChange::Suspended => {
-                    self.uavs.remove(&entry.uav_id);
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// The announced UAVs at step `t`, in increasing id: ids and sources.
-    fn candidates_at(
-        &mut self,
-        t: u64,
-        grid: &GridWorld,
-    ) -> anyhow::Result<Vec<(u32, f64, SourceKey)>> {
-        let mut out = Vec::with_capacity(self.uavs.len());
-        for (&id, uav) in &self.uavs {
-            let Some(cell) = uav.patrol.position(t) else {
-                continue;
-            };
-            let key = (
-                uav.sensor.hit.to_bits(),
-                uav.sensor.in_view_other.to_bits(),
-                uav.sensor.fov,
-                cell,
-            );
-            if let std::collections::hash_map::Entry::Vacant(slot) = self.sources.entry(key) {
-                slot.insert(grid::uav_source_on(
-                    grid.width(),
-                    grid.height(),
-                    &uav.sensor,
-                    cell,
-                )?);
-            }
-            out.push((id, uav.cost, key));
-        }
-        Ok(out)
-    }
-
     /// Follows the run: joins it, then plays episodes until the orchestrator
     /// says it is over. Errors before the join are the user's (exit code 2);
     /// after it, the run's (exit code 1, [`shared::exit::failed`]).
@@ -816,6 +404,3 @@ impl Link<'_> {
         Ok(None)
     }
 }
-
-/// A UAV source's cache key: sensor bits and cell.
-type SourceKey = (u64, u64, usize, usize);

@@ -1,0 +1,184 @@
+//! The robot's side of the run (`Link`) and its request/reply exchange with
+//! the orchestrator: send, wake, wait (spinning first with `--wait`, then
+//! blocked and bounded), the watchdog's and the timeout's messages, and the
+//! best-effort goodbye.
+
+use std::collections::{BTreeMap, HashMap};
+use std::time::{Duration, Instant};
+
+use anyhow::bail;
+use shared::ipc::inbox::{self, WakeStats};
+use shared::ipc::os::{PidWatch, ShutdownSignal};
+use shared::ipc::wait::Spinner;
+use shared::ipc::{self, OrchestratorReply, RequestKind, RobotRequest, Wake};
+use shared::source::Source;
+
+use crate::End;
+use crate::phases::StepPhases;
+use crate::ports::Ports;
+use crate::roster::{KnownUav, SourceKey};
+
+/// The robot's side of the run: its ports and what it knows.
+pub struct Link<'a> {
+    pub ports: &'a Ports,
+    pub waitset: &'a ipc::RunWaitSet,
+    pub shutdown: &'a ShutdownSignal,
+    pub timeout: Duration,
+    pub roster_epoch: u64,
+    pub uavs: BTreeMap<u32, KnownUav>,
+    pub sources: HashMap<SourceKey, Source>,
+    pub last_entropy: f64,
+    pub audit_optimal: bool,
+    /// Set once the audit could not run (said once, then skipped).
+    pub audit_failed: bool,
+    /// How to wait for replies (`--wait`), and the replies found by spinning
+    /// since the inbox was last drained.
+    pub spinner: std::cell::Cell<Spinner>,
+    /// What the robot's waits saw (its lost wake-ups go to the orchestrator
+    /// with every request).
+    pub wakes: std::cell::Cell<WakeStats>,
+    /// `--drop-wakeups`: every Nth request goes without its wake-up.
+    pub drop_wakeups: Option<u64>,
+    /// Requests sent so far.
+    pub sent: std::cell::Cell<u64>,
+    /// Every step's phases, if recorded (`--phase-times`).
+    pub phases: Option<Vec<StepPhases>>,
+    /// The current step's phases.
+    pub current: StepPhases,
+}
+
+/// After this long without a reply the robot logs what it waits for.
+const WATCHDOG: Duration = Duration::from_secs(3);
+
+impl Link<'_> {
+    /// Sends `request` and blocks until its reply, Ctrl-C, the orchestrator's
+    /// death or the timeout.
+    pub fn exchange(
+        &self,
+        mut request: RobotRequest,
+        orchestrator: Option<&PidWatch>,
+    ) -> anyhow::Result<Result<OrchestratorReply, End>> {
+        request.lost_wakeups = self.wakes.get().lost_wakeups_recovered;
+        request.pid = std::process::id();
+        let pending = self
+            .ports
+            .client
+            .loan_uninit()
+            .map_err(|e| ipc::IpcError::from_iox("loaning a request", e))?
+            .write_payload(request)
+            .send()
+            .map_err(|e| ipc::IpcError::from_iox("sending a request", e))?;
+        self.sent.set(self.sent.get() + 1);
+        let dropped = self
+            .drop_wakeups
+            .is_some_and(|n| self.sent.get().is_multiple_of(n));
+        if !dropped {
+            ipc::wake(&self.ports.notifier, Wake::RobotRequest)?;
+        }
+        let receive = || {
+            pending
+                .receive()
+                .map(|reply| reply.map(|r| *r))
+                .map_err(|e| ipc::IpcError::from_iox("receiving a reply", e))
+        };
+        let mut spinner = self.spinner.get();
+        if let Some(reply) = spinner.spin(None, receive)? {
+            // A spinning receiver leaves the wake-up pending (which spares
+            // the orchestrator the syscall); drained every DRAIN_EVERY.
+            let drain_due = spinner.drain_due();
+            self.spinner.set(spinner);
+            if drain_due {
+                inbox::drain(&self.ports.listener, |_| {})?;
+            }
+            return Ok(Ok(reply));
+        }
+        let sent = Instant::now();
+        let deadline = sent + self.timeout;
+        // The orchestrator's pidfd is checked only after a wait without a
+        // reply (its death wakes the WaitSet): one syscall fewer a request.
+        let mut woken = false;
+        let mut reported = false;
+        loop {
+            if let Some(reply) = receive()? {
+                return Ok(Ok(reply));
+            }
+            if self.shutdown.requested() {
+                return Ok(Err(End::Interrupted));
+            }
+            if woken && orchestrator.is_some_and(PidWatch::has_exited) {
+                return Ok(Err(End::OrchestratorGone));
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                bail!(
+                    "no reply from the orchestrator within {:.0} s: {}",
+                    self.timeout.as_secs_f64(),
+                    self.describe_wait(&request, sent, orchestrator)
+                );
+            }
+            if !reported && now.duration_since(sent) >= WATCHDOG {
+                reported = true;
+                shared::log_line!(
+                    "robot: watchdog: no reply for {:.1} s: {}",
+                    now.duration_since(sent).as_secs_f64(),
+                    self.describe_wait(&request, sent, orchestrator)
+                );
+            }
+            // Bounded (RECHECK): a lost wake-up costs one re-check.
+            let waited = inbox::wait_bounded(self.waitset, Some(deadline - now), |_| {})?;
+            let events = inbox::drain(&self.ports.listener, |_| {})?;
+            if !waited.woken() {
+                let mut wakes = self.wakes.get();
+                if wakes.record(waited, events, pending.has_response()) {
+                    shared::log_line!(
+                        "robot: recovered a lost wake-up ({} so far)",
+                        wakes.lost_wakeups_recovered
+                    );
+                }
+                self.wakes.set(wakes);
+            }
+            woken = true;
+        }
+    }
+
+    /// What an unanswered request waits for (the watchdog's and the
+    /// timeout's message).
+    fn describe_wait(
+        &self,
+        request: &RobotRequest,
+        sent: Instant,
+        orchestrator: Option<&PidWatch>,
+    ) -> String {
+        let kind = match RequestKind::from_code(request.kind) {
+            Ok(RequestKind::Hello) => "Hello",
+            Ok(RequestKind::Act) => "Act",
+            Ok(RequestKind::Perceive) => "Perceive",
+            Ok(RequestKind::Bye) => "Bye",
+            Err(_) => "an unknown request",
+        };
+        let orchestrator = match orchestrator {
+            Some(w) if w.has_exited() => format!("the orchestrator (pid {}) has exited", w.pid()),
+            Some(w) => format!("the orchestrator (pid {}) is alive", w.pid()),
+            None => "the orchestrator is not known yet".to_string(),
+        };
+        format!(
+            "waiting for the reply to {kind} for episode {} step {} (sent {:.1} s ago); {orchestrator}; lost wake-ups recovered by the robot: {}",
+            request.episode,
+            request.step,
+            sent.elapsed().as_secs_f64(),
+            self.wakes.get().lost_wakeups_recovered
+        )
+    }
+
+    /// Best-effort goodbye (Ctrl-C, errors): the orchestrator ends the run.
+    pub fn bye(&self) {
+        let mut request = RobotRequest::new(RequestKind::Bye);
+        request.entropy = self.last_entropy;
+        request.lost_wakeups = self.wakes.get().lost_wakeups_recovered;
+        if let Ok(sample) = self.ports.client.loan_uninit()
+            && sample.write_payload(request).send().is_ok()
+        {
+            let _ = ipc::wake(&self.ports.notifier, Wake::RobotRequest);
+        }
+    }
+}

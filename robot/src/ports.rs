@@ -1,0 +1,87 @@
+//! The robot's iceoryx2 ports (`Ports`): opened once, in the run's
+//! namespace, after checking that an orchestrator is there.
+
+use anyhow::bail;
+use shared::ipc::{
+    self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply, RobotRequest,
+    RosterEntry,
+};
+
+/// The robot's iceoryx2 ports.
+pub struct Ports {
+    _node: ipc::RunNode,
+    pub client: ipc::Client<RobotRequest, OrchestratorReply>,
+    pub listener: ipc::Listener,
+    pub notifier: ipc::Notifier,
+    pub roster: ipc::Subscriber<RosterEntry>,
+    /// The live view's belief stream, if the orchestrator watches.
+    pub belief: Option<ipc::Publisher<BeliefSnapshot>>,
+}
+
+impl Ports {
+    pub fn open(namespace: &Namespace) -> anyhow::Result<Ports> {
+        let config = ipc::config(namespace, ipc::Role::Peer)?;
+        // Look before creating a node: a node leaves the namespace's node
+        // counter file in /dev/shm, which a robot without a run must not.
+        let control_name = ipc::service_name(ipc::CONTROL)?;
+        let exists = <ipc::Transport as iceoryx2::prelude::Service>::does_exist(
+            &control_name,
+            &config,
+            iceoryx2::prelude::MessagingPattern::RequestResponse,
+        )
+        .map_err(|e| ipc::IpcError::from_iox("looking for the control service", e))?;
+        if !exists {
+            bail!(
+                "no orchestrator is running in namespace {namespace}: start one with `orchestrator run --namespace {namespace}`"
+            );
+        }
+        let node = ipc::node(&config, "robot")?;
+        let capacity = Capacity::new(1)?;
+        let control = ipc::control_service(&node, capacity, Open::Existing).map_err(|e| {
+            if e.kind == IpcErrorKind::NotFound {
+                anyhow::anyhow!(
+                    "no orchestrator is running in namespace {namespace}: start one with `orchestrator run --namespace {namespace}`"
+                )
+            } else {
+                e.into()
+            }
+        })?;
+        let client = control
+            .client_builder()
+            .create()
+            .map_err(|e| ipc::IpcError::from_iox("creating the control client", e))?;
+        let inbox = ipc::robot_inbox_service(&node, capacity, Open::Existing)?;
+        let listener = inbox
+            .listener_builder()
+            .create()
+            .map_err(|e| ipc::IpcError::from_iox("creating the robot's listener", e))?;
+        let orchestrator_inbox = ipc::orchestrator_inbox_service(&node, capacity, Open::Existing)?;
+        let notifier = orchestrator_inbox
+            .notifier_builder()
+            .create()
+            .map_err(|e| ipc::IpcError::from_iox("creating the orchestrator notifier", e))?;
+        let roster = ipc::roster_updates_service(&node, capacity, Open::Existing)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| ipc::IpcError::from_iox("subscribing to the roster", e))?;
+        // The orchestrator creates the belief stream only when it watches.
+        let belief = match ipc::robot_belief_service(&node, capacity, Open::Existing) {
+            Ok(service) => Some(
+                service
+                    .publisher_builder()
+                    .create()
+                    .map_err(|e| ipc::IpcError::from_iox("creating the belief publisher", e))?,
+            ),
+            Err(e) if e.kind == IpcErrorKind::NotFound => None,
+            Err(e) => return Err(e.into()),
+        };
+        Ok(Ports {
+            _node: node,
+            client,
+            listener,
+            notifier,
+            roster,
+            belief,
+        })
+    }
+}
