@@ -124,21 +124,28 @@ impl Link<'_> {
                     self.describe_wait(&request, sent, orchestrator)
                 );
             }
-            // Bounded (RECHECK): a lost wake-up costs one re-check.
-            let waited = inbox::wait_bounded(self.waitset, Some(deadline - now), |_| {})?;
-            let events = inbox::drain(&self.ports.listener, |_| {})?;
-            if !waited.woken() {
-                let mut wakes = self.wakes.get();
-                if wakes.record(waited, events, pending.has_response()) {
-                    shared::log_line!(
-                        "robot: recovered a lost wake-up ({} so far)",
-                        wakes.lost_wakeups_recovered
-                    );
-                }
-                self.wakes.set(wakes);
-            }
+            self.wait_once(deadline - now, || pending.has_response())?;
             woken = true;
         }
+    }
+
+    /// One wait for a reply, bounded by `timeout` and [`inbox::RECHECK`] (a
+    /// lost wake-up costs one re-check), then the drain; a wait that timed
+    /// out with the reply `ready` all the same is a lost wake-up, counted.
+    fn wait_once(&self, timeout: Duration, ready: impl FnOnce() -> bool) -> anyhow::Result<()> {
+        let waited = inbox::wait_bounded(self.waitset, Some(timeout), |_| {})?;
+        let events = inbox::drain(&self.ports.listener, |_| {})?;
+        if !waited.woken() {
+            let mut wakes = self.wakes.get();
+            if wakes.record(waited, events, ready()) {
+                shared::log_line!(
+                    "robot: recovered a lost wake-up ({} so far)",
+                    wakes.lost_wakeups_recovered
+                );
+            }
+            self.wakes.set(wakes);
+        }
+        Ok(())
     }
 
     /// What an unanswered request waits for (the watchdog's and the

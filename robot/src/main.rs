@@ -35,11 +35,13 @@ use shared::limits::MAX_UAVS_PER_REQUEST;
 use shared::pbvi::Policy;
 use shared::scenario::Scenario;
 use shared::select::{Candidate, SelectionPolicy};
+use shared::source::Source;
 
 use cli::Cli;
 use link::Link;
 use phases::{StepPhases, nanos, write_phases};
 use ports::Ports;
+use roster::SourceKey;
 
 fn main() -> ExitCode {
     let cli = match shared::exit::parse_command_line::<Cli>("robot") {
@@ -381,26 +383,41 @@ impl Link<'_> {
             );
             return Ok(None);
         }
-        let mut readings = Vec::new();
-        for (i, &k) in chosen.iter().enumerate() {
-            if reply.missing[i] != 0 {
-                shared::log_line!(
-                    "robot: episode {episode} step {t}: UAV {} sent no reading",
-                    listed[k].0
-                );
-                continue;
-            }
-            let reading = reply.readings[i] as usize;
-            if reading >= grid.n_cells() {
-                shared::log_line!("robot: ignoring reading {reading} off the map");
-                continue;
-            }
-            readings.push((candidates[k].source, reading));
-        }
+        let readings = readings_of(&reply, chosen, &listed, &candidates, grid, (episode, t));
         if let Err(e) = robot.fold_readings(readings) {
             shared::log_line!("robot: episode {episode} step {t}: readings ignored: {e}");
         }
         self.current.update += nanos(readings_at.elapsed());
         Ok(None)
     }
+}
+
+/// The readings `reply` carries for the `chosen` candidates (indices into
+/// `listed` and `candidates`), each with its UAV's source; a missing reading
+/// or one off the map is logged and left out.
+fn readings_of<'s>(
+    reply: &OrchestratorReply,
+    chosen: &[usize],
+    listed: &[(u32, f64, SourceKey)],
+    candidates: &[Candidate<'s>],
+    grid: &GridWorld,
+    (episode, t): (u64, u64),
+) -> Vec<(&'s Source, usize)> {
+    let mut readings = Vec::new();
+    for (i, &k) in chosen.iter().enumerate() {
+        if reply.missing[i] != 0 {
+            shared::log_line!(
+                "robot: episode {episode} step {t}: UAV {} sent no reading",
+                listed[k].0
+            );
+            continue;
+        }
+        let reading = reply.readings[i] as usize;
+        if reading >= grid.n_cells() {
+            shared::log_line!("robot: ignoring reading {reading} off the map");
+            continue;
+        }
+        readings.push((candidates[k].source, reading));
+    }
+    readings
 }

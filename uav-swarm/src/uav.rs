@@ -126,6 +126,7 @@ fn describe_patrol(p: &PatrolWire) -> String {
 /// Runs one UAV. Exit codes: 0 after a clean leave or the end of the run, 1
 /// if the orchestrator died, errors (bad input, no orchestrator, rejected
 /// join) are returned and exit 2.
+// Long: the node, services and ports in one scope, created in order and dropped in reverse after the serve loop that borrows them, then the end's report.
 pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
     let plan = Plan::from_args(args)?;
     let shutdown = ShutdownSignal::install().context("installing the Ctrl-C handler")?;
