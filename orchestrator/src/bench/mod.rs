@@ -42,8 +42,8 @@ pub struct BenchArgs {
     #[arg(long, default_value = "12,64,128,256", value_parser = parse_sizes)]
     pub uavs: Sizes,
     /// Budgets of the scaling runs (comma-separated).
-    #[arg(long, default_value = "2,4", value_parser = parse_budgets)]
-    pub budgets: Budgets,
+    #[arg(long, default_value = "2,4", value_parser = parse_bench_budget, value_delimiter = ',', num_args = 1, action = clap::ArgAction::Set)]
+    pub budgets: Vec<f64>,
     /// How every receive path waits: blocking (a WaitSet, a blocking read),
     /// busy-poll (check in a loop; block after 1 s without data) or
     /// spin-then-block[=DURATION] (check in a loop for DURATION, default
@@ -86,10 +86,6 @@ fn parse_stress_duration(s: &str) -> Result<std::time::Duration, String> {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Sizes(pub Vec<usize>);
 
-/// Budgets (`--budgets`).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Budgets(pub Vec<f64>);
-
 fn parse_sizes(s: &str) -> Result<Sizes, String> {
     if s == "none" {
         return Ok(Sizes(Vec::new()));
@@ -106,14 +102,13 @@ fn parse_sizes(s: &str) -> Result<Sizes, String> {
         .map(Sizes)
 }
 
-fn parse_budgets(s: &str) -> Result<Budgets, String> {
-    s.split(',')
-        .map(|x| match x.trim().parse::<f64>() {
-            Ok(b) if b.is_finite() && b >= 0.0 => Ok(b),
-            _ => Err(format!("'{x}' is not a budget: use numbers >= 0, e.g. 2,4")),
-        })
-        .collect::<Result<_, _>>()
-        .map(Budgets)
+/// One budget of `--budgets` (clap splits the list at the commas; one
+/// occurrence of the flag, as with a single value).
+fn parse_bench_budget(x: &str) -> Result<f64, String> {
+    match x.trim().parse::<f64>() {
+        Ok(b) if b.is_finite() && b >= 0.0 => Ok(b),
+        _ => Err(format!("'{x}' is not a budget: use numbers >= 0, e.g. 2,4")),
+    }
 }
 
 /// `orchestrator bench-peer` (hidden): the other end of a baseline
@@ -186,10 +181,10 @@ impl Plan {
         let (sizes, budgets) = if args.quick {
             (
                 args.uavs.0.iter().copied().take(1).collect(),
-                args.budgets.0.iter().copied().take(1).collect(),
+                args.budgets.iter().copied().take(1).collect(),
             )
         } else {
-            (args.uavs.0.clone(), args.budgets.0.clone())
+            (args.uavs.0.clone(), args.budgets.clone())
         };
         let placement = args.pin.unwrap_or_default();
         let (own_cpu, peer_cpu) = placement.cpus()?;
@@ -497,4 +492,42 @@ pub fn run_peer(args: &PeerArgs) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Cli {
+        #[command(flatten)]
+        bench: BenchArgs,
+    }
+
+    fn parse(args: &[&str]) -> Result<BenchArgs, String> {
+        Cli::try_parse_from(std::iter::once("bench").chain(args.iter().copied()))
+            .map(|cli| cli.bench)
+            .map_err(|e| e.render().to_string())
+    }
+
+    #[test]
+    fn budgets_are_one_comma_separated_flag() {
+        assert_eq!(parse(&[]).unwrap().budgets, [2.0, 4.0]);
+        assert_eq!(parse(&["--budgets", "1, 3.5"]).unwrap().budgets, [1.0, 3.5]);
+        let e = parse(&["--budgets", "1,x"]).unwrap_err();
+        assert!(e.contains("'x' for '--budgets"), "{e}");
+        assert!(e.contains("'x' is not a budget"), "{e}");
+        for bad in [
+            &["--budgets", ""][..],
+            &["--budgets", "1,,2"],
+            &["--budgets", "1,"],
+        ] {
+            let e = parse(bad).unwrap_err();
+            assert!(e.contains("'' is not a budget"), "{bad:?}: {e}");
+        }
+        let e = parse(&["--budgets", "1", "--budgets", "2"]).unwrap_err();
+        assert!(e.contains("cannot be used multiple times"), "{e}");
+        assert!(parse(&["--budgets=-1"]).is_err());
+    }
 }
