@@ -73,8 +73,8 @@ pub struct UavArgs {
     #[arg(long, value_name = "NAME", value_parser = parse_ring_name)]
     pub ring: Option<String>,
     /// Patrol these cells, in order (comma-separated cell numbers).
-    #[arg(long, value_name = "CELLS", value_parser = parse_ring_cells)]
-    pub ring_cells: Option<RingCells>,
+    #[arg(long, value_name = "CELLS", value_parser = parse_ring_cell, value_delimiter = ',', num_args = 1, action = clap::ArgAction::Set)]
+    pub ring_cells: Option<Vec<usize>>,
     /// Hover over this cell.
     #[arg(long, value_name = "CELL")]
     pub cell: Option<usize>,
@@ -109,10 +109,6 @@ pub struct UavArgs {
     pub wait: shared::ipc::wait::WaitMode,
 }
 
-/// The cells of `--ring-cells`.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct RingCells(pub Vec<usize>);
-
 /// The patrol a UAV asks for.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum PatrolArg {
@@ -125,7 +121,8 @@ pub enum PatrolArg {
 }
 
 impl UavArgs {
-    /// The patrol (clap guarantees exactly one of the three flags).
+    /// The patrol (clap guarantees exactly one of the three flags; a ring of
+    /// `--ring-cells` has at most [`MAX_RING_LEN`] cells).
     pub fn patrol(&self) -> anyhow::Result<PatrolArg> {
         let phase = self.phase.unwrap_or(0);
         match (&self.ring, &self.ring_cells, self.cell) {
@@ -133,8 +130,12 @@ impl UavArgs {
                 ring: ring.clone(),
                 phase,
             }),
+            (None, Some(cells), None) if cells.len() > MAX_RING_LEN => anyhow::bail!(
+                "--ring-cells: a ring has at most {MAX_RING_LEN} cells, got {}",
+                cells.len()
+            ),
             (None, Some(cells), None) => Ok(PatrolArg::Cells {
-                cells: cells.0.clone(),
+                cells: cells.clone(),
                 phase,
             }),
             (None, None, Some(cell)) => Ok(PatrolArg::Fixed { cell }),
@@ -172,28 +173,17 @@ fn parse_ring_name(s: &str) -> Result<String, String> {
     }
 }
 
-fn parse_ring_cells(s: &str) -> Result<RingCells, String> {
-    let cells = s
-        .split(',')
-        .map(|part| {
-            let part = part.trim();
-            part.parse::<u16>().map(usize::from).map_err(|_| {
-                if part.is_empty() {
-                    format!("'{}' has an empty entry: give cell numbers separated by commas, e.g. 9,10,11", echo(s))
-                } else {
-                    format!("'{}' in '{}' is not a cell number (0 to {})", echo(part), echo(s), u16::MAX)
-                }
-            })
-        })
-        .collect::<Result<Vec<usize>, String>>()?;
-    if cells.len() > MAX_RING_LEN {
-        return Err(format!(
-            "a ring has at most {MAX_RING_LEN} cells, '{}' has {}",
-            echo(s),
-            cells.len()
-        ));
-    }
-    Ok(RingCells(cells))
+/// One cell of `--ring-cells` (clap splits the list at the commas; one
+/// occurrence of the flag, as with a single value).
+fn parse_ring_cell(part: &str) -> Result<usize, String> {
+    let part = part.trim();
+    part.parse::<u16>().map(usize::from).map_err(|_| {
+        if part.is_empty() {
+            "an empty entry: give cell numbers separated by commas, e.g. 9,10,11".to_string()
+        } else {
+            format!("'{}' is not a cell number (0 to {})", echo(part), u16::MAX)
+        }
+    })
 }
 
 fn parse_cost(s: &str) -> Result<f64, String> {
@@ -234,13 +224,39 @@ mod tests {
 
     #[test]
     fn ring_cells_parse_and_name_the_bad_entry() {
-        assert_eq!(parse_ring_cells("9, 10,11"), Ok(RingCells(vec![9, 10, 11])));
-        let err = parse_ring_cells("1,x").unwrap_err();
-        assert!(err.contains("'x'"), "{err}");
-        assert!(parse_ring_cells("1,,2").unwrap_err().contains("empty"));
-        assert!(parse_ring_cells("").is_err());
+        use clap::Parser;
+        let parse = |cells: &str| {
+            Cli::try_parse_from(["uav-swarm", "--id", "3", "--ring-cells", cells])
+                .map_err(|e| e.render().to_string())
+                .and_then(|cli| cli.uav.patrol().map_err(|e| e.to_string()))
+        };
+        assert_eq!(
+            parse("9, 10,11"),
+            Ok(PatrolArg::Cells {
+                cells: vec![9, 10, 11],
+                phase: 0
+            })
+        );
+        let err = parse("1,x").unwrap_err();
+        assert!(err.contains("'x' for '--ring-cells"), "{err}");
+        assert!(err.contains("'x' is not a cell number"), "{err}");
+        for empty in ["1,,2", "", "1,"] {
+            let err = parse(empty).unwrap_err();
+            assert!(err.contains("empty entry"), "{empty:?}: {err}");
+        }
         let long = vec!["1"; MAX_RING_LEN + 1].join(",");
-        assert!(parse_ring_cells(&long).unwrap_err().contains("at most"));
+        assert!(parse(&long).unwrap_err().contains("at most"));
+        assert!(parse(&vec!["1"; MAX_RING_LEN].join(",")).is_ok());
+        let twice = Cli::try_parse_from([
+            "uav-swarm",
+            "--id",
+            "3",
+            "--ring-cells",
+            "1",
+            "--ring-cells",
+            "2",
+        ]);
+        assert!(twice.is_err(), "one occurrence, as with a single value");
     }
 
     #[test]
