@@ -51,6 +51,7 @@ pub mod ipc;
 pub mod limits;
 pub mod mi;
 pub mod pbvi;
+pub mod phases;
 pub mod pomdp;
 pub mod problems;
 pub mod rng;

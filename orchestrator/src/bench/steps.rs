@@ -29,58 +29,11 @@ const QUIET_LIMIT: Duration = Duration::from_secs(600);
 /// The id of the extra UAV attached to a running swarm.
 const EXTRA_UAV: u32 = 100_000;
 
-/// One step's phases as the robot recorded them (nanoseconds).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Phases {
-    /// `Act` sent to `Moved` received.
-    pub act: u64,
-    /// Choosing the UAVs.
-    pub select: u64,
-    /// `Perceive` sent to `Readings` received (0: nobody asked).
-    pub perceive: u64,
-    /// Belief updates (equations 1 and 4, roster, entropy).
-    pub update: u64,
-    /// `Act` sent to the end of the updates.
-    pub step: u64,
-    /// This step's `Act` to the next one's (0: the run's last step).
-    pub period: u64,
-    /// UAVs asked.
-    pub asked: u32,
-}
-
-impl Phases {
-    /// The step minus the robot's own computation.
-    pub fn ipc(&self) -> u64 {
-        self.step.saturating_sub(self.select + self.update)
-    }
-}
+pub use shared::phases::StepPhases;
 
 /// Parses the robot's phase file.
-pub fn parse_phases(text: &str) -> anyhow::Result<Vec<Phases>> {
-    let mut out = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        if line.starts_with('#') || line.trim().is_empty() {
-            continue;
-        }
-        let v: Vec<u64> = line
-            .split_whitespace()
-            .map(str::parse)
-            .collect::<Result<_, _>>()
-            .with_context(|| format!("phase file line {}: {line:?}", n + 1))?;
-        let [act, select, perceive, update, step, period, asked] = v[..] else {
-            bail!("phase file line {}: expected 7 numbers: {line:?}", n + 1);
-        };
-        out.push(Phases {
-            act,
-            select,
-            perceive,
-            update,
-            step,
-            period,
-            asked: u32::try_from(asked).unwrap_or(u32::MAX),
-        });
-    }
-    Ok(out)
+pub fn parse_phases(text: &str) -> anyhow::Result<Vec<StepPhases>> {
+    Ok(shared::phases::parse(text)?)
 }
 
 /// Histograms of the recorded steps.
@@ -107,7 +60,7 @@ pub struct StepStats {
 
 impl StepStats {
     /// The statistics of `phases`.
-    pub fn of(phases: &[Phases]) -> anyhow::Result<StepStats> {
+    pub fn of(phases: &[StepPhases]) -> anyhow::Result<StepStats> {
         let mut s = StepStats {
             steps: phases.len(),
             act: histogram()?,
@@ -206,7 +159,7 @@ pub struct RunSpec {
 /// What a run measured.
 pub struct RunResult {
     /// Every step's phases.
-    pub phases: Vec<Phases>,
+    pub phases: Vec<StepPhases>,
     /// `orchestrator run` started to the last scenario UAV joined.
     pub swarm_attach: Option<Duration>,
     /// The extra UAV's process started to its join served.
