@@ -2,6 +2,39 @@
 
 use super::*;
 
+/// A random `m`-reading likelihood over `n` states, with zeros (every
+/// state's column sums to 1).
+fn random_source(r: &mut rand_chacha::ChaCha8Rng, n: usize, m: usize) -> Source {
+    use rand::RngExt;
+    let cols: Vec<Vec<f64>> = (0..n)
+        .map(|_| {
+            let mut c: Vec<f64> = (0..m)
+                .map(|_| r.random_range(0..4) as f64 * r.random_range(0.0..1.0))
+                .collect();
+            if c.iter().all(|&x| x == 0.0) {
+                c[0] = 1.0;
+            }
+            let t: f64 = c.iter().sum();
+            c.iter().map(|x| x / t).collect()
+        })
+        .collect();
+    Source::from_fn(m, n, |o, s| cols[s][o]).unwrap()
+}
+
+/// A random belief over `n` states, with zeros.
+fn random_belief(r: &mut rand_chacha::ChaCha8Rng, n: usize) -> Vec<f64> {
+    use rand::RngExt;
+    let mut b: Vec<f64> = (0..n)
+        .map(|_| r.random_range(0..3) as f64 * r.random_range(0.0..1.0))
+        .collect();
+    if b.iter().all(|&x| x == 0.0) {
+        b[0] = 1.0;
+    }
+    let t: f64 = b.iter().sum();
+    b.iter_mut().for_each(|x| *x /= t);
+    b
+}
+
 #[test]
 fn a_binary_symmetric_channel_by_hand() {
     // Uniform binary state, reading flips with 0.1: I = ln 2 − H(0.1).
@@ -25,27 +58,8 @@ fn both_bounds_of_the_lazy_greedy_hold() {
     let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     for trial in 0..3000 {
         let (n, m) = (r.random_range(1..8usize), r.random_range(1..5usize));
-        let cols: Vec<Vec<f64>> = (0..n)
-            .map(|_| {
-                let mut c: Vec<f64> = (0..m)
-                    .map(|_| r.random_range(0..4) as f64 * r.random_range(0.0..1.0))
-                    .collect();
-                if c.iter().all(|&x| x == 0.0) {
-                    c[0] = 1.0;
-                }
-                let t: f64 = c.iter().sum();
-                c.iter().map(|x| x / t).collect()
-            })
-            .collect();
-        let src = Source::from_fn(m, n, |o, s| cols[s][o]).unwrap();
-        let mut b: Vec<f64> = (0..n)
-            .map(|_| r.random_range(0..3) as f64 * r.random_range(0.0..1.0))
-            .collect();
-        if b.iter().all(|&x| x == 0.0) {
-            b[0] = 1.0;
-        }
-        let t: f64 = b.iter().sum();
-        b.iter_mut().for_each(|x| *x /= t);
+        let src = random_source(&mut r, n, m);
+        let b = random_belief(&mut r, n);
         let f = mutual_information(&b, &[&src]);
         let quick = quick_bound(&b, &src);
         let refined = single_bound(&b, belief_mass(&b), &src, &mut Vec::new());
@@ -111,47 +125,20 @@ fn the_sse2_kernels_are_their_scalar_twins_bit_for_bit() {
     let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(23);
     let grid = crate::grid::GridWorld::new(&crate::scenario::Scenario::paper()).unwrap();
     let n = grid.pomdp().n_states();
-    let random_belief = |n: usize, r: &mut rand_chacha::ChaCha8Rng| {
-        let mut b: Vec<f64> = (0..n)
-            .map(|_| r.random_range(0..3) as f64 * r.random_range(0.0..1.0))
-            .collect();
-        if b.iter().all(|&x| x == 0.0) {
-            b[0] = 1.0;
-        }
-        let t: f64 = b.iter().sum();
-        b.iter_mut().for_each(|x| *x /= t);
-        b
-    };
     for t in 0..6 {
         let sources = grid.uav_sources_at(t);
         let sources: Vec<&Source> = sources.iter().collect();
         for _ in 0..4 {
-            let b = random_belief(n, &mut r);
+            let b = random_belief(&mut r, n);
             let (vector, scalar) = both_ways(&b, &sources);
             assert_eq!(vector, scalar, "grid step {t}");
         }
     }
     for trial in 0..300 {
         let (n, m) = (r.random_range(1..12usize), r.random_range(1..7usize));
-        let sources: Vec<Source> = (0..3)
-            .map(|_| {
-                let cols: Vec<Vec<f64>> = (0..n)
-                    .map(|_| {
-                        let mut c: Vec<f64> = (0..m)
-                            .map(|_| r.random_range(0..4) as f64 * r.random_range(0.0..1.0))
-                            .collect();
-                        if c.iter().all(|&x| x == 0.0) {
-                            c[0] = 1.0;
-                        }
-                        let t: f64 = c.iter().sum();
-                        c.iter().map(|x| x / t).collect()
-                    })
-                    .collect();
-                Source::from_fn(m, n, |o, s| cols[s][o]).unwrap()
-            })
-            .collect();
+        let sources: Vec<Source> = (0..3).map(|_| random_source(&mut r, n, m)).collect();
         let sources: Vec<&Source> = sources.iter().collect();
-        let b = random_belief(n, &mut r);
+        let b = random_belief(&mut r, n);
         let (vector, scalar) = both_ways(&b, &sources);
         assert_eq!(vector, scalar, "trial {trial}");
     }
