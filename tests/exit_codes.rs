@@ -72,3 +72,66 @@ fn every_binary_ends_with_the_tables_codes() {
     );
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
+
+// `ACTIVE_PERCEPTION_LOG` covers the whole run: set on the orchestrator, its
+// robot and UAVs inherit it. At `warn`, a healthy one-episode run prints
+// none of the progress (info) lines of any process, which the same run
+// prints by default; a bad value is bad input (2), named, before anything
+// starts.
+#[test]
+fn the_log_filter_covers_every_process_of_a_run() {
+    // Info lines of the orchestrator, the robot and a UAV.
+    const INFO: [&str; 5] = [
+        "orchestrator: started the robot",
+        "orchestrator: UAV 0 joined",
+        "robot: planned in",
+        "robot: joined",
+        "uav-swarm[0]: joined run",
+    ];
+    let run_with = |filter: Option<&str>| {
+        let ns = namespace();
+        let args = ["run", "--namespace", &ns, "--seed", "3", "--episodes", "1"];
+        let mut run = Proc::start_logging("orchestrator", &args, Some(&ns), filter);
+        let (status, stdout) = run.wait();
+        let text = run.stderr.join("\n");
+        assert!(status.success(), "{status}\n{stdout}\n{text}");
+        assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+        text
+    };
+    let all = run_with(None);
+    for line in INFO {
+        assert!(all.contains(line), "no {line:?} by default:\n{all}");
+    }
+    let warn = run_with(Some("warn"));
+    for line in INFO {
+        assert!(!warn.contains(line), "{line:?} at warn:\n{warn}");
+    }
+    // A per-target entry lets the robot's lines through, and only them.
+    let robot = run_with(Some("warn,robot=info"));
+    assert!(robot.contains("robot: planned in"), "{robot}");
+    assert!(
+        !robot.contains("orchestrator: started the robot"),
+        "{robot}"
+    );
+    assert!(!robot.contains("uav-swarm[0]: joined run"), "{robot}");
+
+    for bin in ["orchestrator", "robot", "uav-swarm"] {
+        let ns = namespace();
+        let mut proc = Proc::start_logging(
+            bin,
+            &["--namespace", &ns],
+            Some(&ns),
+            Some("info,robot=loud"),
+        );
+        let (status, _) = proc.wait();
+        let text = proc.stderr.join("\n");
+        assert_eq!(status.code(), Some(2), "{bin}: {text}");
+        assert!(
+            text.starts_with(&format!(
+                "{bin}: error: ACTIVE_PERCEPTION_LOG: `loud` is not a level (allowed: "
+            )),
+            "{bin}: {text}"
+        );
+        assert!(shm_files(&ns).is_empty(), "{bin}: {:?}", shm_files(&ns));
+    }
+}

@@ -24,6 +24,9 @@ mod soak;
 use cli::{Cli, Command};
 
 fn main() -> ExitCode {
+    if let Err(code) = shared::ipc::os::init_logging("orchestrator") {
+        return code;
+    }
     let cli = match shared::exit::parse_command_line::<Cli>("orchestrator") {
         Ok(cli) => cli,
         Err(code) => return code,
@@ -34,7 +37,7 @@ fn main() -> ExitCode {
         // an error.
         Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
-            shared::log_line!("orchestrator: error: {err:#}");
+            log::error!("orchestrator: error: {err:#}");
             shared::exit::code(&err)
         }
     }

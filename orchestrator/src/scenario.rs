@@ -41,7 +41,7 @@ pub fn run(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
         };
         println!("ok: {}", scenario.summary());
         for warning in scenario.warnings() {
-            shared::log_line!("orchestrator: warning: {warning}");
+            log::warn!("orchestrator: warning: {warning}");
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -40,7 +40,7 @@ impl Default for SimulateArgs {
 pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     let scenario = args.experiment.checked_scenario()?;
     for warning in scenario.warnings() {
-        shared::log_line!("orchestrator: warning: {warning}");
+        log::warn!("orchestrator: warning: {warning}");
     }
     let budget = args.experiment.budget.unwrap_or(scenario.budget);
     let grid = GridWorld::new(&scenario)?;

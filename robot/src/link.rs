@@ -118,7 +118,7 @@ impl Link<'_> {
             }
             if !reported && now.duration_since(sent) >= WATCHDOG {
                 reported = true;
-                shared::log_line!(
+                log::warn!(
                     "robot: watchdog: no reply for {:.1} s: {}",
                     now.duration_since(sent).as_secs_f64(),
                     self.describe_wait(&request, sent, orchestrator)
@@ -138,7 +138,7 @@ impl Link<'_> {
         if !waited.woken() {
             let mut wakes = self.wakes.get();
             if wakes.record(waited, events, ready()) {
-                shared::log_line!(
+                log::warn!(
                     "robot: recovered a lost wake-up ({} so far)",
                     wakes.lost_wakeups_recovered
                 );

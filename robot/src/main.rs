@@ -44,6 +44,9 @@ use ports::Ports;
 use roster::SourceKey;
 
 fn main() -> ExitCode {
+    if let Err(code) = shared::ipc::os::init_logging("robot") {
+        return code;
+    }
     let cli = match shared::exit::parse_command_line::<Cli>("robot") {
         Ok(cli) => cli,
         Err(code) => return code,
@@ -51,7 +54,7 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(code) => code,
         Err(err) => {
-            shared::log_line!("robot: error: {err:#}");
+            log::error!("robot: error: {err:#}");
             exit::code(&err)
         }
     }
@@ -69,7 +72,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     };
     let grid = GridWorld::new(&scenario)?;
     let Some(policy) = plan(&grid, cli.policy_file.as_deref(), &shutdown)? else {
-        shared::log_line!("robot: interrupted while planning");
+        log::info!("robot: interrupted while planning");
         return Ok(ExitCode::from(exit::INTERRUPTED));
     };
     let ports = Ports::open(&namespace)?;
@@ -106,11 +109,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Ok(End::Shutdown) => Ok(ExitCode::SUCCESS),
         Ok(End::Interrupted) => {
             link.bye();
-            shared::log_line!("robot: interrupted");
+            log::info!("robot: interrupted");
             Ok(ExitCode::from(exit::INTERRUPTED))
         }
         Ok(End::OrchestratorGone) => {
-            shared::log_line!("robot: the orchestrator exited; leaving");
+            log::error!("robot: the orchestrator exited; leaving");
             Ok(ExitCode::from(exit::FAILED))
         }
         Err(e) => {
@@ -132,7 +135,7 @@ fn plan(
         && path.exists()
     {
         let policy = Policy::load_from_path(path, grid.pomdp())?;
-        shared::log_line!("robot: loaded the policy from {}", path.display());
+        log::info!("robot: loaded the policy from {}", path.display());
         return Ok(Some(policy));
     }
     let started = Instant::now();
@@ -149,7 +152,7 @@ fn plan(
         .join()
         .map_err(|_| anyhow::anyhow!("the planner thread panicked"))?
         .context("planning with PBVI")?;
-    shared::log_line!(
+    log::info!(
         "robot: planned in {:.1} ms ({} iterations, {} alpha vectors)",
         started.elapsed().as_secs_f64() * 1e3,
         solution.iterations,
@@ -157,7 +160,7 @@ fn plan(
     );
     if let Some(path) = policy_file {
         solution.policy.save_to_path(path)?;
-        shared::log_line!("robot: saved the policy to {}", path.display());
+        log::info!("robot: saved the policy to {}", path.display());
     }
     Ok(Some(solution.policy))
 }
@@ -191,7 +194,7 @@ impl Link<'_> {
             .waitset
             .attach_notification(orchestrator.attachment())
             .map_err(|e| ipc::IpcError::from_iox("attaching the orchestrator watch", e))?;
-        shared::log_line!(
+        log::info!(
             "robot: joined (seed {}, budget {}, policy {selection})",
             welcome.seed,
             welcome.budget
@@ -348,7 +351,7 @@ impl Link<'_> {
             match robot.optimal_mutual_information(&candidates, budget) {
                 Ok(v) => request.optimal_mutual_information = v,
                 Err(e) => {
-                    shared::log_line!(
+                    log::warn!(
                         "robot: --audit-optimal skipped from episode {episode} step {t}: {e}"
                     );
                     self.audit_failed = true;
@@ -356,7 +359,7 @@ impl Link<'_> {
             }
         }
         if selection.chosen.len() > MAX_UAVS_PER_REQUEST {
-            shared::log_line!(
+            log::warn!(
                 "robot: episode {episode} step {t}: the policy chose {} UAVs; a request carries at most {MAX_UAVS_PER_REQUEST}: asking the first {MAX_UAVS_PER_REQUEST}",
                 selection.chosen.len()
             );
@@ -377,7 +380,7 @@ impl Link<'_> {
         self.current.perceive = nanos(readings_at - perceive_sent);
         let refusal = ipc::Refusal::from_code(reply.refusal)?;
         if refusal != ipc::Refusal::None {
-            shared::log_line!(
+            log::warn!(
                 "robot: episode {episode} step {t}: perception request refused: {}",
                 refusal.describe()
             );
@@ -385,7 +388,7 @@ impl Link<'_> {
         }
         let readings = readings_of(&reply, chosen, &listed, &candidates, grid, (episode, t));
         if let Err(e) = robot.fold_readings(readings) {
-            shared::log_line!("robot: episode {episode} step {t}: readings ignored: {e}");
+            log::warn!("robot: episode {episode} step {t}: readings ignored: {e}");
         }
         self.current.update += nanos(readings_at.elapsed());
         Ok(None)
@@ -406,7 +409,7 @@ fn readings_of<'s>(
     let mut readings = Vec::new();
     for (i, &k) in chosen.iter().enumerate() {
         if reply.missing[i] != 0 {
-            shared::log_line!(
+            log::warn!(
                 "robot: episode {episode} step {t}: UAV {} sent no reading",
                 listed[k].0
             );
@@ -414,7 +417,7 @@ fn readings_of<'s>(
         }
         let reading = reply.readings[i] as usize;
         if reading >= grid.n_cells() {
-            shared::log_line!("robot: ignoring reading {reading} off the map");
+            log::warn!("robot: ignoring reading {reading} off the map");
             continue;
         }
         readings.push((candidates[k].source, reading));

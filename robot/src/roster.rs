@@ -59,7 +59,7 @@ impl Link<'_> {
                         && let Err(e) =
                             grid::uav_source_on(grid.width(), grid.height(), &sensor, cell.into())
                     {
-                        shared::log_line!("robot: ignoring UAV {}: {e}", entry.uav_id);
+                        log::warn!("robot: ignoring UAV {}: {e}", entry.uav_id);
                         continue;
                     }
                     self.uavs.insert(

@@ -5,12 +5,13 @@ Decision Processes with Limited Budget" (CDC 2019).
 
 The `robot`, `uav-swarm` and `orchestrator` binaries call it. Two layers:
 
-- the mathematics (every module but [`ipc`] and [`exit`]): deterministic
-  computation that knows nothing of iceoryx2, the OS or the clock (its only
-  IO reads and writes the files it is given: a scenario, a policy). The tidy
-  test `tests/tidy.rs` checks this.
+- the mathematics (every module but [`ipc`], [`exit`] and [`logging`]):
+  deterministic computation that knows nothing of iceoryx2, the OS or the
+  clock (its only IO reads and writes the files it is given: a scenario, a
+  policy). The tidy test `tests/tidy.rs` checks this.
 - [`ipc`], the inter-process layer of the binaries (iceoryx2 services and
-  payloads, OS handles, waiting), and [`exit`], their exit codes.
+  payloads, OS handles, waiting, the logger), [`exit`], their exit codes,
+  and [`logging`], their log filter (`ACTIVE_PERCEPTION_LOG`).
 
 - [`pomdp::Pomdp`]: a finite POMDP `(S, A, T, Ω, O, R, γ)`, validated on
   construction.
@@ -49,6 +50,7 @@ pub mod fastmath;
 pub mod grid;
 pub mod ipc;
 pub mod limits;
+pub mod logging;
 pub mod mi;
 pub mod pbvi;
 pub mod phases;

@@ -98,7 +98,7 @@ pub fn bad_command_line(
     rendered: &str,
     invalid_value: Option<&str>,
 ) -> std::process::ExitCode {
-    crate::log_line!("{binary}: error: {}", flag_error(rendered, invalid_value));
+    log::error!("{binary}: error: {}", flag_error(rendered, invalid_value));
     std::process::ExitCode::from(2)
 }
 

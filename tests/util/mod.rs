@@ -146,10 +146,27 @@ pub struct Proc {
 static SPAWN: Mutex<()> = Mutex::new(());
 
 impl Proc {
-    /// Starts `bin` (one of the workspace binaries) with `args`.
+    /// Starts `bin` (one of the workspace binaries) with `args`, at the
+    /// default log level whatever the caller's `ACTIVE_PERCEPTION_LOG` (the
+    /// tests read the lines it prints).
     pub fn start(bin: &str, args: &[&str], namespace: Option<&str>) -> Proc {
+        Proc::start_logging(bin, args, namespace, None)
+    }
+
+    /// [`Proc::start`] with `ACTIVE_PERCEPTION_LOG` set to `filter` (unset
+    /// if `None`); the processes it starts inherit it.
+    pub fn start_logging(
+        bin: &str,
+        args: &[&str],
+        namespace: Option<&str>,
+        filter: Option<&str>,
+    ) -> Proc {
         let _serial = SPAWN.lock().unwrap_or_else(|e| e.into_inner());
         let mut cmd = Command::new(bin_dir().join(bin));
+        match filter {
+            Some(filter) => cmd.env(shared::logging::VARIABLE, filter),
+            None => cmd.env_remove(shared::logging::VARIABLE),
+        };
         cmd.args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())

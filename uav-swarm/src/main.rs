@@ -12,6 +12,9 @@ mod waiting;
 use cli::{Cli, Command};
 
 fn main() -> ExitCode {
+    if let Err(code) = shared::ipc::os::init_logging("uav-swarm") {
+        return code;
+    }
     let cli = match shared::exit::parse_command_line::<Cli>("uav-swarm") {
         Ok(cli) => cli,
         Err(code) => return code,
@@ -23,7 +26,7 @@ fn main() -> ExitCode {
     match run(&cli) {
         Ok(code) => code,
         Err(err) => {
-            shared::log_line!("{tag}: error: {err:#}");
+            log::error!("{tag}: error: {err:#}");
             shared::exit::code(&err)
         }
     }

@@ -45,12 +45,6 @@ type Pending =
 type Notifier = iceoryx2::port::notifier::Notifier<iox::Service>;
 type Listener = iceoryx2::port::listener::Listener<iox::Service>;
 
-/// Writes one line to stderr, tagged with the UAV's id, in one write so
-/// that the lines of a swarm sharing a terminal or pipe do not interleave.
-fn log(id: u32, message: std::fmt::Arguments<'_>) {
-    shared::log_line!("uav-swarm[{id}]: {message}");
-}
-
 /// What the user asked for, checked, before any IPC.
 struct Plan {
     namespace: Namespace,
@@ -189,22 +183,20 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
     let reply = match join(&plan, &waitset, &listener, &shutdown, &client, &notifier)? {
         Joined::Accepted(reply) => *reply,
         Joined::Interrupted => {
-            log(plan.id, format_args!("interrupted before joining"));
+            log::info!("uav-swarm[{}]: interrupted before joining", plan.id);
             return Ok(ExitCode::from(exit::INTERRUPTED));
         }
         Joined::RunOver => {
-            log(plan.id, format_args!("the run ended before joining"));
+            log::info!("uav-swarm[{}]: the run ended before joining", plan.id);
             return Ok(ExitCode::SUCCESS);
         }
     };
     let orchestrator_pid = reply.orchestrator_pid;
-    log(
+    log::info!(
+        "uav-swarm[{}]: joined run {} (orchestrator pid {orchestrator_pid}), patrol {}",
         plan.id,
-        format_args!(
-            "joined run {} (orchestrator pid {orchestrator_pid}), patrol {}",
-            plan.namespace,
-            describe_patrol(&reply.patrol)
-        ),
+        plan.namespace,
+        describe_patrol(&reply.patrol),
     );
 
     let mut observer = match Observer::new(&plan, &reply, &server, &notifier) {
@@ -216,7 +208,7 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
         }
     };
     let Ok(watch) = PidWatch::new(orchestrator_pid) else {
-        log(plan.id, format_args!("orchestrator exited; leaving"));
+        log::error!("uav-swarm[{}]: orchestrator exited; leaving", plan.id);
         return Ok(ExitCode::from(exit::FAILED));
     };
 
@@ -232,16 +224,15 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
     .map_err(exit::failed)?;
     match end {
         End::OrchestratorDied => {
-            log(plan.id, format_args!("orchestrator exited; leaving"));
+            log::error!("uav-swarm[{}]: orchestrator exited; leaving", plan.id);
             Ok(ExitCode::from(exit::FAILED))
         }
         End::RunOver => {
-            log(
+            log::info!(
+                "uav-swarm[{}]: run {} is over; leaving after {} readings",
                 plan.id,
-                format_args!(
-                    "run {} is over; leaving after {} readings",
-                    plan.namespace, observer.answered
-                ),
+                plan.namespace,
+                observer.answered
             );
             Ok(ExitCode::SUCCESS)
         }
@@ -255,12 +246,11 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
                 &notifier,
                 Some(&mut observer),
             );
-            log(
+            log::info!(
+                "uav-swarm[{}]: left run {} after {} readings",
                 plan.id,
-                format_args!(
-                    "left run {} after {} readings",
-                    plan.namespace, observer.answered
-                ),
+                plan.namespace,
+                observer.answered
             );
             Ok(ExitCode::from(exit::INTERRUPTED))
         }
@@ -522,12 +512,11 @@ impl<'a> Observer<'a> {
                 .and_then(|r| r.write_payload(reply).send().map_err(|e| format!("{e:?}")));
             match result {
                 Ok(()) => sent += 1,
-                Err(e) => log(
+                Err(e) => log::warn!(
+                    "uav-swarm[{}]: could not reply to episode {} step {}: {e}",
                     self.id,
-                    format_args!(
-                        "could not reply to episode {} step {}: {e}",
-                        request.episode, request.step
-                    ),
+                    request.episode,
+                    request.step
                 ),
             }
         }
@@ -548,12 +537,10 @@ impl<'a> Observer<'a> {
         let (episode, step) = (request.episode, request.step);
         let true_cell = request.true_cell as usize;
         if true_cell >= self.n_cells {
-            log(
+            log::warn!(
+                "uav-swarm[{}]: ignoring the request of episode {episode} step {step}: true cell {true_cell} is off the map (cells 0..{})",
                 self.id,
-                format_args!(
-                    "ignoring the request of episode {episode} step {step}: true cell {true_cell} is off the map (cells 0..{})",
-                    self.n_cells
-                ),
+                self.n_cells
             );
             return None;
         }
@@ -562,9 +549,9 @@ impl<'a> Observer<'a> {
             .position(step)
             .and_then(|cell| self.sources.get(&cell));
         let (Some(source), Ok(t)) = (source, usize::try_from(step)) else {
-            log(
-                self.id,
-                format_args!("ignoring the request of episode {episode} step {step}: no position"),
+            log::warn!(
+                "uav-swarm[{}]: ignoring the request of episode {episode} step {step}: no position",
+                self.id
             );
             return None;
         };
@@ -640,12 +627,10 @@ fn serve(
         if !waited.woken() {
             let ready = observer.server.has_requests().unwrap_or(false);
             if observer.wakes.record(waited, wakes.events, ready) {
-                log(
+                log::warn!(
+                    "uav-swarm[{}]: recovered a lost wake-up ({} so far)",
                     observer.id,
-                    format_args!(
-                        "recovered a lost wake-up ({} so far)",
-                        observer.wakes.lost_wakeups_recovered
-                    ),
+                    observer.wakes.lost_wakeups_recovered
                 );
             }
         }
@@ -684,7 +669,7 @@ fn leave(
         notifier,
         &mut observer,
     ) {
-        log(plan.id, format_args!("leaving: {err:#}"));
+        log::warn!("uav-swarm[{}]: leaving: {err:#}", plan.id);
     }
 }
 

@@ -245,7 +245,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     print!("{}", report.table());
     if let Some(dir) = &args.out {
         report.write_files(dir)?;
-        shared::log_line!(
+        log::info!(
             "orchestrator bench: wrote {} and {}",
             dir.join("bench.csv").display(),
             dir.join("bench.json").display()
@@ -266,7 +266,7 @@ fn baselines(
 ) -> anyhow::Result<(f64, f64)> {
     let (count, warmup, placement) = (plan.count, plan.warmup, plan.placement);
     let _pinned = PinGuard::pin(plan.own_cpu)?;
-    shared::log_line!(
+    log::info!(
         "orchestrator bench: iceoryx2 ping-pong, {count} round trips ({}, {placement})",
         args.wait
     );
@@ -278,7 +278,7 @@ fn baselines(
         "iceoryx2 request-response round trip",
         &iox.round_trips,
     );
-    shared::log_line!(
+    log::info!(
         "orchestrator bench: Unix socket ping-pong, {count} round trips ({}, {placement})",
         args.wait
     );
@@ -334,7 +334,7 @@ fn runs(
         phase_file: scratch.0.join(format!("phases-{name}.txt")),
         max_uavs: plan.sizes.iter().copied().max().unwrap_or(12).max(12) + 1,
     };
-    shared::log_line!(
+    log::info!(
         "orchestrator bench: {steps} steps of the paper's scenario through the processes ({})",
         args.wait
     );
@@ -353,7 +353,7 @@ fn runs(
             let file = scratch.0.join(format!("swarm-{name}.toml"));
             std::fs::write(&file, steps::swarm_scenario(n, budget).to_toml())
                 .with_context(|| format!("writing {}", file.display()))?;
-            shared::log_line!(
+            log::info!(
                 "orchestrator bench: {steps} steps with {n} UAV processes, budget {budget} ({})",
                 args.wait
             );
@@ -447,7 +447,7 @@ fn wakeup_stress(
     shutdown: &ShutdownSignal,
 ) -> anyhow::Result<ExitCode> {
     let namespace = Namespace::new(&format!("wake-{}", std::process::id()))?;
-    shared::log_line!(
+    log::info!(
         "orchestrator bench: lost wake-ups: one listener in a WaitSet (50 ms timeout), {} notifier processes every 1-40 us, {:.1} s, drain {drain:?}",
         wakeups::NOTIFIERS,
         duration.as_secs_f64()

@@ -253,6 +253,15 @@ fn run_command(exe: &Path, spec: &RunSpec) -> Command {
     if let Some(b) = spec.budget {
         cmd.arg("--budget").arg(b.to_string());
     }
+    // The bench reads the run's progress lines (`orchestrator: all scenario
+    // UAVs joined`, `orchestrator: UAV N joined ...`, logged by
+    // `orchestrator::run`): the user's log filter, already checked by this
+    // process, must not hide them.
+    let filter = std::env::var(shared::logging::VARIABLE).unwrap_or_default();
+    cmd.env(
+        shared::logging::VARIABLE,
+        format!("{filter},orchestrator::run=info"),
+    );
     cmd
 }
 

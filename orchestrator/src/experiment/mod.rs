@@ -104,14 +104,14 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         None => Scenario::paper(),
     };
     for warning in scenario.warnings() {
-        shared::log_line!("orchestrator: warning: {warning}");
+        log::warn!("orchestrator: warning: {warning}");
     }
     let grid = GridWorld::new(&scenario)?;
     let arms = arms_of(args, &scenario)?;
     let (logs, policy_file) = prepare_out(args)?;
     let bar = progress_bar(args, arms.len() as u64 * args.runs)?;
     if !args.quiet {
-        shared::log_line!(
+        log::info!(
             "experiment: {} arm(s) x {} run(s), seed {}, scenario {}, through the processes (logs in {})",
             arms.len(),
             args.runs,
@@ -142,14 +142,14 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         draw_figures(args, &grid, &scenario, &results)?;
     }
     if !args.quiet {
-        shared::log_line!(
+        log::info!(
             "experiment: done in {:.1} s; results in {}",
             wall.as_secs_f64(),
             args.out.display()
         );
     }
     if checks.iter().any(|c| !c.passed) {
-        shared::log_line!("experiment: some checks failed (see the table)");
+        log::error!("experiment: some checks failed (see the table)");
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
@@ -240,7 +240,7 @@ fn run_arms(
         let episodes = run_arm(args, arm, i, policy_file, logs, bar, shutdown)?;
         let Some((episodes, run_stats)) = episodes else {
             bar.abandon();
-            shared::log_line!(
+            log::info!(
                 "experiment: interrupted during arm {}; nothing written",
                 arm.label
             );
@@ -300,7 +300,7 @@ fn draw_figures(
     };
     let written = plots::write_all(&figures, &args.out)?;
     if !args.quiet {
-        shared::log_line!("experiment: wrote {} figure file(s)", written.len());
+        log::info!("experiment: wrote {} figure file(s)", written.len());
     }
     Ok(())
 }

@@ -52,7 +52,7 @@ impl Children {
     ) -> anyhow::Result<()> {
         let uav = exe("uav-swarm")?;
         if args.no_robot {
-            shared::log_line!(
+            log::info!(
                 "orchestrator: waiting for a robot: start one with `robot --namespace {}`",
                 args.namespace
             );
@@ -60,7 +60,7 @@ impl Children {
             self.start_robot(args, hooks, deaths)?;
         }
         if args.no_uavs {
-            shared::log_line!(
+            log::info!(
                 "orchestrator: waiting for the scenario's {} UAV(s) to join: start them with `uav-swarm launch --namespace {}`",
                 scenario.uavs.len(),
                 args.namespace
@@ -72,7 +72,7 @@ impl Children {
             self.spawn(cmd, u64::from(spec.id), deaths)?;
         }
         if !hooks.quiet {
-            shared::log_line!(
+            log::info!(
                 "orchestrator: started {} UAV process(es)",
                 scenario.uavs.len()
             );
@@ -91,7 +91,7 @@ impl Children {
         let pid = self.spawn(cmd, ROBOT_KEY, deaths)?;
         self.robot_pid = Some(pid);
         if !hooks.quiet {
-            shared::log_line!("orchestrator: started the robot (pid {pid})");
+            log::info!("orchestrator: started the robot (pid {pid})");
         }
         Ok(())
     }
@@ -139,7 +139,7 @@ impl Children {
     pub(super) fn reap(&mut self) {
         for child in &mut self.procs {
             if matches!(child.try_wait(), Ok(None)) {
-                shared::log_line!(
+                log::warn!(
                     "orchestrator: process {} did not exit; killing it",
                     child.id()
                 );

@@ -92,7 +92,7 @@ impl Run<'_> {
                     bail!("the robot left the run");
                 }
                 Err(e) => {
-                    shared::log_line!("orchestrator: {e}");
+                    log::warn!("orchestrator: {e}");
                     self.refuse_robot(active, &request, Refusal::OutOfOrder)?;
                 }
             }
@@ -190,7 +190,7 @@ impl Run<'_> {
         request: &RobotRequest,
         refusal: Refusal,
     ) -> anyhow::Result<()> {
-        shared::log_line!(
+        log::warn!(
             "orchestrator: refused the robot's request (episode {} step {}): {}",
             request.episode,
             request.step,

@@ -40,7 +40,7 @@ impl Run<'_> {
         stats.missing_readings += step.ledger.missing;
         if !step.ledger.within(self.budget) {
             stats.steps_over_budget += 1;
-            shared::log_line!(
+            log::error!(
                 "orchestrator: error: episode {} step {} spent {} of a budget of {}",
                 self.episode,
                 step.t,

@@ -113,7 +113,7 @@ impl Run<'_> {
         }
         if let Some(total) = pass.longer_than(watchdog::STALL) {
             self.health.watchdog.count_stall();
-            shared::log_line!(
+            log::warn!(
                 "orchestrator: watchdog: one pass of the event loop took {:.2} s (deaths {:.2} s, roster {:.2} s, readings {:.2} s, robot {:.2} s)",
                 total.as_secs_f64(),
                 pass.parts[0].as_secs_f64(),

@@ -56,7 +56,7 @@ impl Run<'_> {
         self.depart(id, cost, false);
         self.suspended.insert(id);
         self.health.stats.suspensions += 1;
-        shared::log_line!(
+        log::warn!(
             "orchestrator: UAV {id} (pid {pid}) missed its deadline; suspended from the roster until it answers"
         );
         self.publish_roster(RosterChange::Suspended, id, 0.0, None)

@@ -49,7 +49,7 @@ impl Run<'_> {
         if let Some(path) = &self.args.stats
             && let Err(e) = self.health.stats_now(false).write_atomic(path)
         {
-            shared::log_line!("orchestrator: warning: {e:#}");
+            log::warn!("orchestrator: warning: {e:#}");
         }
         // A terminal's Ctrl-C reaches every process of the group at once: the
         // robot's goodbye may have been seen before our own signal.
@@ -94,14 +94,14 @@ impl Run<'_> {
     /// Removes what dead processes left, now that every process is gone.
     fn clean_up_nodes(&self) {
         if self.janitor.failures() > 0 {
-            shared::log_line!(
+            log::warn!(
                 "orchestrator: warning: {} dead node(s) could not be cleaned up during the run",
                 self.janitor.failures()
             );
         }
         let cleaned = self.node.try_cleanup_dead_nodes();
         if cleaned.cleanups > 0 {
-            shared::log_line!(
+            log::info!(
                 "orchestrator: removed the resources of {} dead process(es)",
                 cleaned.cleanups
             );
@@ -132,17 +132,17 @@ fn exit_code(result: anyhow::Result<Ended>) -> ExitCode {
     match result {
         Ok(Ended::Done) => ExitCode::SUCCESS,
         Ok(Ended::OutputClosed) => {
-            shared::log_line!(
+            log::info!(
                 "orchestrator: standard output was closed; all processes of the run stopped"
             );
             ExitCode::SUCCESS
         }
         Ok(Ended::Interrupted) => {
-            shared::log_line!("orchestrator: interrupted; all processes of the run stopped");
+            log::info!("orchestrator: interrupted; all processes of the run stopped");
             ExitCode::from(shared::exit::INTERRUPTED)
         }
         Err(e) => {
-            shared::log_line!("orchestrator: error: {e:#}");
+            log::error!("orchestrator: error: {e:#}");
             ExitCode::from(shared::exit::FAILED)
         }
     }

@@ -163,7 +163,7 @@ pub fn execute(
     // whose it is), then iceoryx2's node counter.
     let swept = crate::cleanup::sweep_after_run(&namespace);
     if swept > 0 && !hooks.quiet {
-        shared::log_line!(
+        log::info!(
             "orchestrator: removed {swept} file(s) that killed processes of run {namespace} left"
         );
     }
@@ -260,7 +260,7 @@ fn load_scenario(args: &RunArgs) -> anyhow::Result<Scenario> {
         None => Scenario::paper(),
     };
     for warning in scenario.warnings() {
-        shared::log_line!("orchestrator: warning: {warning}");
+        log::warn!("orchestrator: warning: {warning}");
     }
     Ok(scenario)
 }
@@ -285,7 +285,7 @@ fn create_node(namespace: &Namespace) -> anyhow::Result<(Config, ipc::RunNode)> 
     let node = ipc::node(&config, "orchestrator")?;
     let stale = node.try_cleanup_dead_nodes();
     if stale.cleanups > 0 {
-        shared::log_line!(
+        log::info!(
             "orchestrator: removed the resources of {} dead process(es) of run {namespace}",
             stale.cleanups
         );
@@ -451,7 +451,7 @@ impl Run<'_> {
     /// always printed).
     fn say(&self, message: std::fmt::Arguments<'_>) {
         if !self.hooks.quiet {
-            shared::log_line!("{message}");
+            log::info!("{message}");
         }
     }
 }

@@ -129,7 +129,7 @@ impl Run<'_> {
                         entry.pending = Some(pending);
                     }
                     Err(e) => {
-                        shared::log_line!("orchestrator: could not ask UAV {id}: {e}");
+                        log::warn!("orchestrator: could not ask UAV {id}: {e}");
                         entry.missing = true;
                     }
                 }
@@ -194,14 +194,14 @@ impl Run<'_> {
                     }
                     Ok(None) => {}
                     Err(e) => {
-                        shared::log_line!("orchestrator: UAV {}: {e:?}", asked.uav_id);
+                        log::warn!("orchestrator: UAV {}: {e:?}", asked.uav_id);
                         asked.missing = true;
                         asked.pending = None;
                     }
                 }
             }
             if asked.reading.is_none() && !asked.missing && now >= outstanding.deadline {
-                shared::log_line!(
+                log::warn!(
                     "orchestrator: UAV {} did not answer within {:.1} s; its reading is missing",
                     asked.uav_id,
                     self.args.uav_deadline.as_secs_f64()

@@ -60,7 +60,7 @@ impl Run<'_> {
     pub(super) fn rogue(&mut self, what: std::fmt::Arguments<'_>) {
         self.health.stats.rogue_requests += 1;
         if self.health.stats.rogue_requests <= 10 {
-            shared::log_line!("orchestrator: refused {what}");
+            log::warn!("orchestrator: refused {what}");
         }
     }
 
@@ -69,7 +69,7 @@ impl Run<'_> {
         let n = self.health.wakes.lost_wakeups_recovered;
         // 1, 10, 100, ...
         if 10u64.pow(n.checked_ilog10().unwrap_or(0)) == n {
-            shared::log_line!(
+            log::warn!(
                 "orchestrator: recovered a lost wake-up ({n} so far): work was waiting after a {} ms wait with no wake-up",
                 inbox::RECHECK.as_millis()
             );
@@ -95,7 +95,7 @@ impl Run<'_> {
         if let Err(e) = self.health.stats_now(true).write_atomic(path)
             && first
         {
-            shared::log_line!("orchestrator: warning: {e:#}");
+            log::warn!("orchestrator: warning: {e:#}");
         }
         Ok(())
     }
@@ -110,7 +110,7 @@ impl Run<'_> {
         }
         let active = self.robot.ready && !self.pacing.is_holding();
         if let Verdict::Report(gap) = self.health.watchdog.check(now, active) {
-            shared::log_line!(
+            log::warn!(
                 "orchestrator: watchdog: no progress for {:.1} s: {}",
                 gap.as_secs_f64(),
                 self.describe_wait(now)

@@ -72,7 +72,7 @@ impl Run<'_> {
             }
             let id = key as u32;
             if let Some(uav) = self.uavs.remove(&id) {
-                shared::log_line!(
+                log::warn!(
                     "orchestrator: UAV {id} (pid {}) died; it is dropped from the roster",
                     uav.pid
                 );
@@ -175,7 +175,7 @@ impl Run<'_> {
                 }
                 Ok(AnnounceKind::Leave) => self.leave(announce.uav_id)?,
                 Err(e) => {
-                    shared::log_line!("orchestrator: ignoring an announcement: {e}");
+                    log::warn!("orchestrator: ignoring an announcement: {e}");
                     continue;
                 }
             };
@@ -185,7 +185,7 @@ impl Run<'_> {
                 .write_payload(reply)
                 .send();
             if let Err(e) = sent {
-                shared::log_line!(
+                log::warn!(
                     "orchestrator: could not answer UAV {}: {e:?}",
                     announce.uav_id
                 );
@@ -244,7 +244,7 @@ impl Run<'_> {
                 patrol
             }
             Err((status, why)) => {
-                shared::log_line!("orchestrator: UAV {id} refused: {why}");
+                log::warn!("orchestrator: UAV {id} refused: {why}");
                 return Ok(self.announce_reply(status, a.patrol));
             }
         };

@@ -206,7 +206,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("creating the output folder {}", config.out.display()))?;
     let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
     let mut soak = Soak::start(&config)?;
-    shared::log_line!(
+    log::info!(
         "orchestrator: soak: started the run (pid {}) in namespace {}; its log: {}",
         soak.run_pid,
         config.namespace,
@@ -220,13 +220,13 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         .context("writing the report")?;
     print!("{}", report.table());
     if !report.run_ended_cleanly || report.stats.steps == 0 {
-        shared::log_line!(
+        log::warn!(
             "orchestrator: soak: the end of the run's log ({}):\n{}",
             soak.log_path.display(),
             log_tail(&soak.log_path)
         );
     }
-    shared::log_line!(
+    log::info!(
         "orchestrator: soak: wrote {} and {}",
         config.out.join("soak.json").display(),
         config.out.join("samples.csv").display()
@@ -443,7 +443,7 @@ impl<'a> Soak<'a> {
                 return Ok(());
             }
             if Instant::now() > start_limit {
-                shared::log_line!(
+                log::warn!(
                     "orchestrator: soak: the run took no step within {} s",
                     START_LIMIT.as_secs()
                 );
@@ -451,7 +451,7 @@ impl<'a> Soak<'a> {
             }
             self.sleep();
         }
-        shared::log_line!(
+        log::info!(
             "orchestrator: soak: the run is stepping; chaos begins (seed {})",
             self.cfg.seed
         );
@@ -544,7 +544,7 @@ impl<'a> Soak<'a> {
                 break;
             }
             if Instant::now() > limit {
-                shared::log_line!(
+                log::warn!(
                     "orchestrator: soak: the swarm did not settle within {} s: the {} sample has {alive} of {all} scenario UAVs",
                     SETTLE_LIMIT.as_secs(),
                     phase.name(),
@@ -572,7 +572,7 @@ impl<'a> Soak<'a> {
             self.run_status = Some(status);
             if !self.sigint_sent {
                 self.run_ended_early = true;
-                shared::log_line!("orchestrator: soak: the run ended by itself ({status})");
+                log::warn!("orchestrator: soak: the run ended by itself ({status})");
             }
         }
         let run_pid = self.run_status.is_none().then_some(self.run_pid);
@@ -587,7 +587,7 @@ impl<'a> Soak<'a> {
             if gap > self.cfg.stall_limit && !self.in_stall {
                 self.in_stall = true;
                 self.observed_stalls += 1;
-                shared::log_line!(
+                log::warn!(
                     "orchestrator: soak: no progress for {:.1} s at step {}",
                     gap.as_secs_f64(),
                     self.stats.steps
@@ -658,7 +658,7 @@ impl<'a> Soak<'a> {
             match swarm::wait_for(&mut self.run, EXIT_LIMIT) {
                 Some(status) => self.run_status = Some(status),
                 None => {
-                    shared::log_line!(
+                    log::warn!(
                         "orchestrator: soak: the run did not exit within {} s of SIGINT: killing it",
                         EXIT_LIMIT.as_secs()
                     );
@@ -671,9 +671,7 @@ impl<'a> Soak<'a> {
         // The run told every UAV to shut down; those still there are ended.
         let lingering = self.swarm.end(UAV_EXIT_LIMIT);
         if !lingering.is_empty() {
-            shared::log_line!(
-                "orchestrator: soak: UAV(s) {lingering:?} did not exit with the run: ended"
-            );
+            log::warn!("orchestrator: soak: UAV(s) {lingering:?} did not exit with the run: ended");
         }
         // The last stats write.
         self.read_stats(Instant::now());

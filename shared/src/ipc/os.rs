@@ -10,9 +10,11 @@
 //!   add or drop peers while it waits.
 //! - [`DyingWithParent`]: a [`Command`](std::process::Command) whose child
 //!   gets `PR_SET_PDEATHSIG` and none of the parent's descriptors.
-//! - [`stderr_line`] (and the [`log_line!`](crate::log_line) macro): one
-//!   line to stderr in one `write`, so that the processes of a run sharing a
-//!   terminal or pipe never interleave within a line.
+//! - [`init_logging`]: the process's logger behind the [`log`] facade
+//!   (`log::info!` and the like), filtered by `ACTIVE_PERCEPTION_LOG`
+//!   ([`crate::logging`]); each record is one line to stderr in one `write`
+//!   ([`stderr_line`]), so that the processes of a run sharing a terminal or
+//!   pipe never interleave within a line.
 
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -37,21 +39,72 @@ const NOW: Timespec = Timespec {
 /// unbuffered), and the orchestrator, the robot and the UAVs share one
 /// stderr: their pieces interleaved mid-line. A single `write` of at most
 /// `PIPE_BUF` (4096) bytes to a pipe is atomic. Errors are ignored, as
-/// `eprintln!` would panic on them instead.
+/// `eprintln!` would panic on them instead. The logger of
+/// [`init_logging`] prints every record with it.
 pub fn stderr_line(message: std::fmt::Arguments<'_>) {
-    use std::io::Write;
-    let mut line = message.to_string();
-    line.push('\n');
-    let _ = io::stderr().lock().write_all(line.as_bytes());
+    let _ = write_line(&mut io::stderr().lock(), message);
 }
 
-/// `eprintln!` in one write ([`stderr_line`]): what every process of a run
-/// logs with.
-#[macro_export]
-macro_rules! log_line {
-    ($($arg:tt)*) => {
-        $crate::ipc::os::stderr_line(::std::format_args!($($arg)*))
+/// `message` and a newline, formatted into one buffer first and handed to
+/// `out` in one `write_all` (one `write` to a pipe or terminal).
+fn write_line(out: &mut impl io::Write, message: std::fmt::Arguments<'_>) -> io::Result<()> {
+    let mut line = message.to_string();
+    line.push('\n');
+    out.write_all(line.as_bytes())
+}
+
+/// The logger of every binary: the records that `filter` lets through, each
+/// as its message alone (no prefix: the message says who speaks, as in
+/// `orchestrator: UAV 3 left`) in one [`stderr_line`].
+struct StderrLogger {
+    filter: crate::logging::Filter,
+}
+
+impl log::Log for StderrLogger {
+    fn enabled(&self, metadata: &log::Metadata<'_>) -> bool {
+        self.filter.enabled(metadata.target(), metadata.level())
+    }
+
+    fn log(&self, record: &log::Record<'_>) {
+        if self.enabled(record.metadata()) {
+            stderr_line(*record.args());
+        }
+    }
+
+    fn flush(&self) {}
+}
+
+/// Installs `filter`'s [`StderrLogger`] as the process's logger (a second
+/// call keeps the first logger).
+pub fn install_logger(filter: crate::logging::Filter) {
+    let max = filter.max_level();
+    if log::set_boxed_logger(Box::new(StderrLogger { filter })).is_ok() {
+        log::set_max_level(max);
+    }
+}
+
+/// What a binary does first: reads `ACTIVE_PERCEPTION_LOG`
+/// ([`crate::logging::VARIABLE`]) and installs the logger it asks for. A bad
+/// value prints `<binary>: error: ACTIVE_PERCEPTION_LOG: ...` (the part at
+/// fault and what is allowed) and gives exit code 2
+/// ([`crate::exit::BAD_INPUT`]) before the binary has done anything.
+pub fn init_logging(binary: &str) -> Result<(), std::process::ExitCode> {
+    use crate::logging::{Filter, FilterError, VARIABLE};
+    let filter = match std::env::var(VARIABLE) {
+        Ok(spec) => Filter::parse(&spec),
+        Err(std::env::VarError::NotPresent) => Ok(Filter::default()),
+        Err(std::env::VarError::NotUnicode(_)) => Err(FilterError::not_unicode()),
     };
+    match filter {
+        Ok(filter) => {
+            install_logger(filter);
+            Ok(())
+        }
+        Err(e) => {
+            stderr_line(format_args!("{binary}: error: {e}"));
+            Err(std::process::ExitCode::from(crate::exit::BAD_INPUT))
+        }
+    }
 }
 
 /// An owned descriptor that a WaitSet can wait on.
@@ -355,14 +408,49 @@ mod tests {
     /// Set in the children of the interleaving test.
     const LOG_CHILD: &str = "SHARED_LOG_LINE_CHILD";
 
+    /// Through the facade and the binaries' logger; the debug lines are
+    /// filtered out.
     fn log_line_child_lines(id: &str) {
+        install_logger(crate::logging::Filter::default());
         let pad = "x".repeat(300);
         for i in 0..2000 {
-            crate::log_line!("child {id}: line {i} {pad} end");
+            log::info!("child {id}: line {i} {pad} end");
+            log::debug!("child {id}: a debug line");
         }
     }
 
-    // Four processes writing long, formatted lines to one pipe at once: every
+    /// Counts the `write` calls it gets.
+    #[derive(Default)]
+    struct CountingWriter {
+        writes: usize,
+        bytes: Vec<u8>,
+    }
+
+    impl io::Write for CountingWriter {
+        fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+            self.writes += 1;
+            self.bytes.extend_from_slice(buf);
+            Ok(buf.len())
+        }
+
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_line_is_its_message_and_a_newline_in_one_write() {
+        let mut out = CountingWriter::default();
+        let (id, pad) = (3, "y".repeat(1000));
+        write_line(&mut out, format_args!("orchestrator: UAV {id} left {pad}")).unwrap();
+        assert_eq!(out.writes, 1);
+        assert_eq!(
+            out.bytes,
+            format!("orchestrator: UAV 3 left {pad}\n").into_bytes()
+        );
+    }
+
+    // Four processes logging long, formatted lines to one pipe at once: every
     // line arrives whole (what `eprintln!`'s several writes per line broke
     // in the end-to-end tests).
     #[test]
