@@ -98,7 +98,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
 /// run; `orchestrator run` uses the defaults.
 #[derive(Debug, Default)]
 pub struct Hooks {
-    /// No banner and no per-episode lines (the summary line stays).
+    /// No banner and no per-episode lines (the summary line stays): info
+    /// lines of this run only, which a process-wide log level
+    /// (`ACTIVE_PERCEPTION_LOG`, applied on top) cannot single out.
     pub quiet: bool,
     /// Advanced by one at the end of every episode.
     pub progress: Option<indicatif::ProgressBar>,

@@ -74,8 +74,8 @@ impl log::Log for StderrLogger {
     fn flush(&self) {}
 }
 
-/// Installs `filter`'s [`StderrLogger`] as the process's logger (a second
-/// call keeps the first logger).
+/// Installs a logger of `filter` (each record one [`stderr_line`]) as the
+/// process's logger (a second call keeps the first logger).
 pub fn install_logger(filter: crate::logging::Filter) {
     let max = filter.max_level();
     if log::set_boxed_logger(Box::new(StderrLogger { filter })).is_ok() {
