@@ -1,7 +1,6 @@
 //! The CPU placement of the benchmark's processes.
 
 use std::fmt;
-use std::io;
 use std::str::FromStr;
 
 /// Where the benchmark's processes run.
@@ -61,43 +60,7 @@ impl Placement {
     }
 }
 
-/// The CPUs the calling process may run on.
-pub fn allowed_cpus() -> io::Result<Vec<usize>> {
-    // SAFETY: cpu_set_t is plain data; all-zero is a valid (empty) set.
-    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-    // SAFETY: `set` is a valid cpu_set_t of the size passed.
-    let rc =
-        unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
-    if rc != 0 {
-        return Err(io::Error::last_os_error());
-    }
-    let max = 8 * std::mem::size_of::<libc::cpu_set_t>();
-    // SAFETY: every index is below the set's capacity.
-    Ok((0..max)
-        .filter(|&cpu| unsafe { libc::CPU_ISSET(cpu, &set) })
-        .collect())
-}
-
-/// Restricts the calling thread (the whole process while it has one
-/// thread, and the children it starts afterwards) to `cpus`.
-pub fn pin_to(cpus: &[usize]) -> io::Result<()> {
-    let max = 8 * std::mem::size_of::<libc::cpu_set_t>();
-    // SAFETY: cpu_set_t is plain data; all-zero is a valid (empty) set.
-    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-    for &cpu in cpus {
-        if cpu >= max {
-            return Err(io::Error::other(format!("CPU {cpu} is out of range")));
-        }
-        // SAFETY: `cpu` is below the set's capacity.
-        unsafe { libc::CPU_SET(cpu, &mut set) };
-    }
-    // SAFETY: `set` is a valid cpu_set_t of the size passed.
-    let rc = unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) };
-    if rc != 0 {
-        return Err(io::Error::last_os_error());
-    }
-    Ok(())
-}
+pub use shared::ipc::os::{allowed_cpus, pin_to};
 
 /// Pins the calling process for as long as the guard lives, then restores
 /// the CPUs it had.

@@ -400,9 +400,47 @@ pub fn send_signal(pid: u32, signal: i32) -> io::Result<()> {
     Ok(rustix::process::kill_process(pid, signal)?)
 }
 
+/// The CPUs the calling process may run on (its affinity mask).
+pub fn allowed_cpus() -> io::Result<Vec<usize>> {
+    let set = rustix::thread::sched_getaffinity(None)?;
+    Ok((0..rustix::thread::CpuSet::MAX_CPU)
+        .filter(|&cpu| set.is_set(cpu))
+        .collect())
+}
+
+/// Restricts the calling thread (the whole process while it has one
+/// thread, and the children it starts afterwards) to `cpus`.
+pub fn pin_to(cpus: &[usize]) -> io::Result<()> {
+    let mut set = rustix::thread::CpuSet::new();
+    for &cpu in cpus {
+        if cpu >= rustix::thread::CpuSet::MAX_CPU {
+            return Err(io::Error::other(format!("CPU {cpu} is out of range")));
+        }
+        set.set(cpu);
+    }
+    Ok(rustix::thread::sched_setaffinity(None, &set)?)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_thread_pinned_to_one_cpu_may_run_on_it_alone() {
+        // On a thread of its own: the affinity is the calling thread's.
+        std::thread::spawn(|| {
+            let all = allowed_cpus().unwrap();
+            assert!(!all.is_empty());
+            let last = *all.last().unwrap();
+            pin_to(&[last]).unwrap();
+            assert_eq!(allowed_cpus().unwrap(), [last]);
+            pin_to(&all).unwrap();
+            assert_eq!(allowed_cpus().unwrap(), all);
+            assert!(pin_to(&[usize::MAX]).is_err());
+        })
+        .join()
+        .unwrap();
+    }
     use std::process::Command;
 
     /// Set in the children of the interleaving test.
