@@ -241,19 +241,22 @@ fn child_pids(run: &Proc) -> Vec<u32> {
 /// A paced run of the default scenario that goes on until stopped, once its
 /// first episode has started; and the pids of the robot and the 12 UAVs.
 fn endless_run(ns: &str) -> (Proc, Vec<u32>) {
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            ns,
-            "--episodes",
-            "0",
-            "--step-interval",
-            "20ms",
-        ],
-        Some(ns),
-    );
+    endless_run_with(ns, &[])
+}
+
+/// [`endless_run`] with more arguments.
+fn endless_run_with(ns: &str, extra: &[&str]) -> (Proc, Vec<u32>) {
+    let mut args = vec![
+        "run",
+        "--namespace",
+        ns,
+        "--episodes",
+        "0",
+        "--step-interval",
+        "20ms",
+    ];
+    args.extend_from_slice(extra);
+    let mut run = Proc::start("orchestrator", &args, Some(ns));
     run.wait_for_line("episode 0 starts");
     let pids = child_pids(&run);
     assert_eq!(pids.len(), 13, "robot and 12 UAVs: {:?}", run.stderr);
@@ -1329,14 +1332,15 @@ fn forged_announcement(ns: &str, announce: shared::ipc::Announce) -> shared::ipc
         .client_builder()
         .create()
         .unwrap();
-    let notifier = util::orchestrator_notifier(&node);
+    let wakes = util::peer_wakes(ns, "forger");
+    let notifier = util::orchestrator_notifier(&node, &wakes);
     let pending = client
         .loan_uninit()
         .unwrap()
         .write_payload(announce)
         .send()
         .unwrap();
-    ipc::wake(&notifier, Wake::Announce).unwrap();
+    notifier.ring(Wake::Announce).unwrap();
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
     loop {
         if let Some(reply) = pending.receive().unwrap() {
@@ -1489,34 +1493,55 @@ fn a_second_robot_cannot_end_a_live_run() {
     assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
 }
 
-/// The socket inodes process `pid` holds.
-fn socket_inodes(pid: u32) -> std::collections::BTreeSet<String> {
+/// What the descriptors of `pid` point at that only their owner should hold:
+/// sockets (by inode) and the files of its iceoryx2 nodes (the node monitor
+/// lock among them, whose holder iceoryx2 takes for alive). Pipes are left
+/// out (a child's stderr is the parent's pipe by design), as are anonymous
+/// inodes (epoll, eventfd), which all share one inode.
+fn private_fds(pid: u32) -> std::collections::BTreeSet<String> {
     std::fs::read_dir(format!("/proc/{pid}/fd"))
         .map(|dir| {
             dir.flatten()
                 .filter_map(|e| std::fs::read_link(e.path()).ok())
                 .map(|l| l.to_string_lossy().into_owned())
-                .filter(|l| l.starts_with("socket:"))
+                .filter(|l| l.starts_with("socket:") || l.contains("/nodes/"))
                 .collect()
         })
         .unwrap_or_default()
 }
 
-// Children get only the descriptors they need: no robot or UAV process holds
-// one of the orchestrator's sockets (its inbox's among them).
+// Children get only the descriptors they need, on either wake path: no robot
+// or UAV process holds one of the orchestrator's sockets (its inbox's among
+// them, on the socket path) or node files (iceoryx2 opens them without
+// close-on-exec; a child holding the node's lock kept a dead orchestrator
+// "alive").
 #[test]
-fn children_inherit_none_of_the_orchestrators_sockets() {
-    let ns = namespace();
-    let (mut run, pids) = endless_run(&ns);
-    let own = socket_inodes(run.pid());
-    assert!(!own.is_empty(), "the orchestrator holds no socket?");
-    for pid in pids {
-        let shared: Vec<_> = socket_inodes(pid).intersection(&own).cloned().collect();
-        assert!(shared.is_empty(), "process {pid} inherited {shared:?}");
+fn children_inherit_none_of_the_orchestrators_descriptors() {
+    for wake in ["semaphore", "socket-event"] {
+        let ns = namespace();
+        let (mut run, pids) = endless_run_with(&ns, &["--wake", wake]);
+        let own = private_fds(run.pid());
+        assert!(
+            own.iter().any(|f| f.ends_with("node_monitor_owner_lock")),
+            "--wake {wake}: the orchestrator holds no node lock? {own:?}"
+        );
+        if wake == "socket-event" {
+            assert!(
+                own.iter().any(|f| f.starts_with("socket:")),
+                "no socket? {own:?}"
+            );
+        }
+        for pid in pids {
+            let shared: Vec<_> = private_fds(pid).intersection(&own).cloned().collect();
+            assert!(
+                shared.is_empty(),
+                "--wake {wake}: process {pid} inherited {shared:?}"
+            );
+        }
+        run.signal(libc::SIGINT);
+        let (status, _) = run.wait();
+        assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
     }
-    run.signal(libc::SIGINT);
-    let (status, _) = run.wait();
-    assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
 }
 
 // A robot started where no run is says so (exit 2) and leaves nothing in

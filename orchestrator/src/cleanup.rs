@@ -37,22 +37,11 @@ const ROOTS: [&str; 2] = ["/tmp/iceoryx2", "/dev/shm"];
 pub fn run(args: &CleanupArgs) -> anyhow::Result<ExitCode> {
     let namespace = Namespace::new(&args.namespace)?;
     let config = ipc::config(&namespace, ipc::Role::Orchestrator)?;
-    let (mut alive, mut removed, mut unclear) = (0usize, 0usize, 0usize);
-    Node::<ipc::Transport>::list(&config, |state| {
-        match state {
-            NodeState::Alive(_) => alive += 1,
-            NodeState::Dead(view) => match view.try_remove_stale_resources() {
-                Ok(()) => removed += 1,
-                Err(_) => unclear += 1,
-            },
-            // Killed while creating its node (or not ours to read): removed
-            // below with the rest of the run's files if nothing holds them.
-            NodeState::Inaccessible(_) | NodeState::Undefined(_) => unclear += 1,
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| ipc::IpcError::from_iox("listing the run's processes", e))
-    .context("cleanup")?;
+    // Incomplete nodes (killed while creating theirs, or not ours to read) go
+    // below with the rest of the run's files if nothing holds them.
+    let census = ipc::sweep_dead_nodes(&config, ipc::Wakes::detect(&config)?).context("cleanup")?;
+    let (alive, removed) = (census.alive, census.removed);
+    let unclear = census.failed + census.unclear;
     println!(
         "run {namespace}: removed the resources of {removed} dead process(es); {alive} live process(es) left alone"
     );

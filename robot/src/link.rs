@@ -7,7 +7,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::time::{Duration, Instant};
 
 use anyhow::bail;
-use shared::ipc::inbox::{self, WakeStats};
+use shared::ipc::inbox::{self, Waiter, WakeStats};
 use shared::ipc::os::{PidWatch, ShutdownSignal};
 use shared::ipc::wait::Spinner;
 use shared::ipc::{self, OrchestratorReply, RequestKind, RobotRequest, Wake};
@@ -19,9 +19,9 @@ use crate::ports::Ports;
 use crate::roster::{KnownUav, SourceKey};
 
 /// The robot's side of the run: its ports and what it knows.
-pub struct Link<'a> {
+pub struct Link<'a, 'w> {
     pub ports: &'a Ports,
-    pub waitset: &'a ipc::RunWaitSet,
+    pub waiter: &'a Waiter<'w>,
     pub shutdown: &'a ShutdownSignal,
     pub timeout: Duration,
     pub roster_epoch: u64,
@@ -50,7 +50,7 @@ pub struct Link<'a> {
 /// After this long without a reply the robot logs what it waits for.
 const WATCHDOG: Duration = Duration::from_secs(3);
 
-impl Link<'_> {
+impl Link<'_, '_> {
     /// Sends `request` and blocks until its reply, Ctrl-C, the orchestrator's
     /// death or the timeout.
     pub fn exchange(
@@ -73,7 +73,7 @@ impl Link<'_> {
             .drop_wakeups
             .is_some_and(|n| self.sent.get().is_multiple_of(n));
         if !dropped {
-            ipc::wake(&self.ports.notifier, Wake::RobotRequest)?;
+            self.ports.notifier.ring(Wake::RobotRequest)?;
         }
         let receive = || {
             pending
@@ -133,7 +133,7 @@ impl Link<'_> {
     /// lost wake-up costs one re-check), then the drain; a wait that timed
     /// out with the reply `ready` all the same is a lost wake-up, counted.
     fn wait_once(&self, timeout: Duration, ready: impl FnOnce() -> bool) -> anyhow::Result<()> {
-        let waited = inbox::wait_bounded(self.waitset, Some(timeout), |_| {})?;
+        let waited = self.waiter.wait(Some(timeout))?.waited;
         let events = inbox::drain(&self.ports.listener, |_| {})?;
         if !waited.woken() {
             let mut wakes = self.wakes.get();
@@ -185,7 +185,7 @@ impl Link<'_> {
         if let Ok(sample) = self.ports.client.loan_uninit()
             && sample.write_payload(request).send().is_ok()
         {
-            let _ = ipc::wake(&self.ports.notifier, Wake::RobotRequest);
+            let _ = self.ports.notifier.ring(Wake::RobotRequest);
         }
     }
 }

@@ -25,7 +25,7 @@ use anyhow::{Context, bail};
 use shared::episode::{self, Robot};
 use shared::exit;
 use shared::grid::GridWorld;
-use shared::ipc::inbox::WakeStats;
+use shared::ipc::inbox::{Waiter, WakeStats};
 use shared::ipc::os::{PidWatch, ShutdownSignal};
 use shared::ipc::wait::Spinner;
 use shared::ipc::{
@@ -77,15 +77,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     };
     let ports = Ports::open(&namespace)?;
     let waitset = ipc::waitset()?;
-    let _inbox_guard = waitset
-        .attach_notification(&ports.listener)
-        .map_err(|e| ipc::IpcError::from_iox("attaching the inbox", e))?;
-    let _shutdown_guard = waitset
-        .attach_notification(shutdown.attachment())
-        .map_err(|e| ipc::IpcError::from_iox("attaching the shutdown signal", e))?;
+    let waiter = Waiter::new(&waitset, &ports.listener, &ports.inbox)?;
+    let _shutdown_guard = waiter.watch(shutdown.attachment())?;
     let mut link = Link {
         ports: &ports,
-        waitset: &waitset,
+        waiter: &waiter,
         shutdown: &shutdown,
         timeout: Duration::from_secs_f64(cli.reply_timeout),
         roster_epoch: 0,
@@ -175,7 +171,7 @@ enum End {
     OrchestratorGone,
 }
 
-impl Link<'_> {
+impl Link<'_, '_> {
     /// Follows the run: joins it, then plays episodes until the orchestrator
     /// says it is over. Errors before the join are the user's (exit code 2);
     /// after it, the run's (exit code 1, [`shared::exit::failed`]).
@@ -190,10 +186,7 @@ impl Link<'_> {
             Err(end) => return Ok(end),
         };
         let orchestrator = PidWatch::new(welcome.pid).context("watching the orchestrator")?;
-        let _orchestrator_guard = self
-            .waitset
-            .attach_notification(orchestrator.attachment())
-            .map_err(|e| ipc::IpcError::from_iox("attaching the orchestrator watch", e))?;
+        let _orchestrator_guard = self.waiter.watch(orchestrator.attachment())?;
         log::info!(
             "robot: joined (seed {}, budget {}, policy {selection})",
             welcome.seed,

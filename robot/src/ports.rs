@@ -11,11 +11,15 @@ use shared::ipc::{
 pub struct Ports {
     _node: ipc::RunNode,
     pub client: ipc::Client<RobotRequest, OrchestratorReply>,
-    pub listener: ipc::Listener,
-    pub notifier: ipc::Notifier,
+    pub listener: ipc::Inbox,
+    /// The robot's inbox service (its wake-up watcher rings it too).
+    pub inbox: ipc::InboxService,
+    pub notifier: ipc::Bell,
     pub roster: ipc::Subscriber<RosterEntry>,
     /// The live view's belief stream, if the orchestrator watches.
     pub belief: Option<ipc::Publisher<BeliefSnapshot>>,
+    /// The run's wake-up path (its node, on the semaphore path).
+    pub _wakes: ipc::Wakes,
 }
 
 impl Ports {
@@ -36,6 +40,7 @@ impl Ports {
             );
         }
         let node = ipc::node(&config, "robot")?;
+        let wakes = ipc::Wakes::new(ipc::Wakes::detect(&config)?, &config, "robot")?;
         let capacity = Capacity::new(1)?;
         let control = ipc::control_service(&node, capacity, Open::Existing).map_err(|e| {
             if e.kind == IpcErrorKind::NotFound {
@@ -50,16 +55,11 @@ impl Ports {
             .client_builder()
             .create()
             .map_err(|e| ipc::IpcError::from_iox("creating the control client", e))?;
-        let inbox = ipc::robot_inbox_service(&node, capacity, Open::Existing)?;
-        let listener = inbox
-            .listener_builder()
-            .create()
-            .map_err(|e| ipc::IpcError::from_iox("creating the robot's listener", e))?;
-        let orchestrator_inbox = ipc::orchestrator_inbox_service(&node, capacity, Open::Existing)?;
-        let notifier = orchestrator_inbox
-            .notifier_builder()
-            .create()
-            .map_err(|e| ipc::IpcError::from_iox("creating the orchestrator notifier", e))?;
+        let inbox = wakes.robot_inbox(&node, capacity, Open::Existing)?;
+        let listener = inbox.listener()?;
+        let notifier = wakes
+            .orchestrator_inbox(&node, capacity, Open::Existing)?
+            .bell()?;
         let roster = ipc::roster_updates_service(&node, capacity, Open::Existing)?
             .subscriber_builder()
             .create()
@@ -79,9 +79,11 @@ impl Ports {
             _node: node,
             client,
             listener,
+            inbox,
             notifier,
             roster,
             belief,
+            _wakes: wakes,
         })
     }
 }

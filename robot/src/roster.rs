@@ -20,7 +20,7 @@ pub struct KnownUav {
 /// A UAV source's cache key: sensor bits and cell.
 pub type SourceKey = (u64, u64, usize, usize);
 
-impl Link<'_> {
+impl Link<'_, '_> {
     /// Reads roster entries up to `epoch` (the robot's view of the swarm at
     /// this step).
     pub fn sync_roster(&mut self, epoch: u64, grid: &GridWorld) -> anyhow::Result<()> {

@@ -308,14 +308,25 @@ pub fn peer_node(namespace: &str, name: &str) -> shared::ipc::RunNode {
     ipc::node(&config, name).unwrap()
 }
 
+/// This test process's handle on run `namespace`'s wake-up path (found
+/// out, as the robot and the UAVs do).
+pub fn peer_wakes(namespace: &str, name: &str) -> shared::ipc::Wakes {
+    use shared::ipc::{self, Namespace};
+    let config = ipc::config(&Namespace::new(namespace).unwrap(), ipc::Role::Peer).unwrap();
+    ipc::Wakes::new(ipc::Wakes::detect(&config).unwrap(), &config, name).unwrap()
+}
+
 /// A notifier of the orchestrator's inbox of `node`'s run (the run must have
 /// created it): how a peer wakes the orchestrator after a request.
-pub fn orchestrator_notifier(node: &shared::ipc::RunNode) -> shared::ipc::Notifier {
-    use shared::ipc::{self, Capacity, Open};
-    ipc::orchestrator_inbox_service(node, Capacity::new(1).unwrap(), Open::Existing)
+pub fn orchestrator_notifier(
+    node: &shared::ipc::RunNode,
+    wakes: &shared::ipc::Wakes,
+) -> shared::ipc::Bell {
+    use shared::ipc::{Capacity, Open};
+    wakes
+        .orchestrator_inbox(node, Capacity::new(1).unwrap(), Open::Existing)
         .unwrap()
-        .notifier_builder()
-        .create()
+        .bell()
         .unwrap()
 }
 
@@ -324,17 +335,19 @@ pub fn orchestrator_notifier(node: &shared::ipc::RunNode) -> shared::ipc::Notifi
 pub mod fake_robot {
     use std::time::{Duration, Instant};
 
-    use iceoryx2::prelude::CallbackProgression;
+    use shared::ipc::inbox::Waiter;
     use shared::ipc::{self, Capacity, Open, OrchestratorReply, RequestKind, RobotRequest, Wake};
 
     /// The fake robot's ports.
     pub struct FakeRobot {
         _node: ipc::RunNode,
         client: ipc::Client<RobotRequest, OrchestratorReply>,
-        listener: ipc::Listener,
-        notifier: ipc::Notifier,
+        listener: ipc::Inbox,
+        inbox: ipc::InboxService,
+        notifier: ipc::Bell,
         _roster: ipc::Subscriber<ipc::RosterEntry>,
         waitset: ipc::RunWaitSet,
+        _wakes: ipc::Wakes,
     }
 
     impl FakeRobot {
@@ -355,12 +368,10 @@ pub mod fake_robot {
                 }
             };
             let client = control.client_builder().create().unwrap();
-            let listener = ipc::robot_inbox_service(&node, cap, Open::Existing)
-                .unwrap()
-                .listener_builder()
-                .create()
-                .unwrap();
-            let notifier = super::orchestrator_notifier(&node);
+            let wakes = super::peer_wakes(namespace, "fake-robot");
+            let inbox = wakes.robot_inbox(&node, cap, Open::Existing).unwrap();
+            let listener = inbox.listener().unwrap();
+            let notifier = super::orchestrator_notifier(&node, &wakes);
             let roster = ipc::roster_updates_service(&node, cap, Open::Existing)
                 .unwrap()
                 .subscriber_builder()
@@ -370,9 +381,11 @@ pub mod fake_robot {
                 _node: node,
                 client,
                 listener,
+                inbox,
                 notifier,
                 _roster: roster,
                 waitset: ipc::waitset().unwrap(),
+                _wakes: wakes,
             }
         }
 
@@ -385,22 +398,16 @@ pub mod fake_robot {
                 .write_payload(request)
                 .send()
                 .unwrap();
-            ipc::wake(&self.notifier, Wake::RobotRequest).unwrap();
-            let guard = self.waitset.attach_notification(&self.listener).unwrap();
+            self.notifier.ring(Wake::RobotRequest).unwrap();
+            let waiter = Waiter::new(&self.waitset, &self.listener, &self.inbox).unwrap();
             let deadline = Instant::now() + super::PATIENCE;
             loop {
                 if let Some(reply) = pending.receive().unwrap() {
-                    drop(guard);
                     return *reply;
                 }
                 assert!(Instant::now() < deadline, "no reply");
-                self.waitset
-                    .wait_and_process_once_with_timeout(
-                        |_| CallbackProgression::Continue,
-                        Duration::from_millis(200),
-                    )
-                    .unwrap();
-                self.listener.try_wait(|_| {}).unwrap();
+                waiter.wait(Some(Duration::from_millis(200))).unwrap();
+                ipc::inbox::drain(&self.listener, |_| {}).unwrap();
             }
         }
 
@@ -413,7 +420,7 @@ pub mod fake_robot {
                 .write_payload(r)
                 .send()
                 .unwrap();
-            ipc::wake(&self.notifier, Wake::RobotRequest).unwrap();
+            self.notifier.ring(Wake::RobotRequest).unwrap();
         }
 
         /// A request of `kind` for `(episode, step)`.

@@ -17,7 +17,6 @@ use shared::ipc::{self, Namespace};
 use shared::scenario::{Patrol, Scenario, ScenarioError, Uav};
 
 use crate::cli::LaunchArgs;
-use crate::waiting::wait_once;
 
 /// How long stopped UAVs have to leave before they are killed.
 const STOP_GRACE: Duration = Duration::from_secs(2);
@@ -276,7 +275,7 @@ fn wait_for_children(
     };
     let mut stop = false;
     // Deaths are read from the pidfds afterwards, not from the callback.
-    wait_once(waitset, timeout, |id| {
+    ipc::inbox::wait_bounded(waitset, timeout, |id| {
         if stop_guard.as_ref().is_some_and(|g| id.has_event_from(g)) {
             stop = true;
         }

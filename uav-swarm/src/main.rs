@@ -7,7 +7,6 @@ use std::process::ExitCode;
 mod cli;
 mod launch;
 mod uav;
-mod waiting;
 
 use cli::{Cli, Command};
 

@@ -2,9 +2,11 @@
 //! with seeded readings from the UAV's own source, leave on Ctrl-C or when
 //! the run ends.
 //!
-//! The process blocks in one WaitSet on its inbox (wake-up events from the
-//! orchestrator), the shutdown eventfd (SIGINT, SIGTERM) and, once joined, a
-//! pidfd of the orchestrator. It never polls.
+//! The process blocks in one `Waiter` (`shared::ipc::inbox`) on its inbox
+//! (wake-up events from the orchestrator), the shutdown eventfd (SIGINT,
+//! SIGTERM) and, once joined, a pidfd of the orchestrator; on the run's
+//! wake-up path (`--wake` of the orchestrator, found out here). It never
+//! polls.
 
 use std::collections::HashMap;
 use std::process::ExitCode;
@@ -17,6 +19,7 @@ use iceoryx2::service::messaging_pattern::MessagingPattern;
 use shared::episode::uav_reading;
 use shared::exit;
 use shared::grid::uav_source_on;
+use shared::ipc::inbox::Waiter;
 use shared::ipc::os::{PidWatch, ShutdownSignal};
 use shared::ipc::wait::{Spinner, WaitMode};
 use shared::ipc::{
@@ -28,7 +31,6 @@ use shared::scenario::UavSensor;
 use shared::source::Source;
 
 use crate::cli::{PatrolArg, UavArgs};
-use crate::waiting::wait_once;
 
 /// How long the orchestrator has to answer a join.
 const JOIN_TIMEOUT: Duration = Duration::from_secs(10);
@@ -42,8 +44,8 @@ type Server = iceoryx2::port::server::Server<iox::Service, ObserveRequest, (), O
 type Client = iceoryx2::port::client::Client<iox::Service, Announce, (), AnnounceReply, ()>;
 type Pending =
     iceoryx2::pending_response::PendingResponse<iox::Service, Announce, (), AnnounceReply, ()>;
-type Notifier = iceoryx2::port::notifier::Notifier<iox::Service>;
-type Listener = iceoryx2::port::listener::Listener<iox::Service>;
+type Notifier = ipc::Bell;
+type Listener = ipc::Inbox;
 
 /// What the user asked for, checked, before any IPC.
 struct Plan {
@@ -137,6 +139,11 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
     }
 
     let node = ipc::node(&config, &format!("uav-{}", plan.id))?;
+    let wakes = ipc::Wakes::new(
+        ipc::Wakes::detect(&config)?,
+        &config,
+        &format!("uav-{}", plan.id),
+    )?;
     let capacity = Capacity::new(1)?;
     let not_found = |e: ipc::IpcError| {
         if e.kind == IpcErrorKind::NotFound {
@@ -146,16 +153,14 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
         }
     };
     let roster = ipc::roster_service(&node, capacity, Open::Existing).map_err(not_found)?;
-    let orchestrator_inbox =
-        ipc::orchestrator_inbox_service(&node, capacity, Open::Existing).map_err(not_found)?;
+    let orchestrator_inbox = wakes
+        .orchestrator_inbox(&node, capacity, Open::Existing)
+        .map_err(not_found)?;
     let client = roster
         .client_builder()
         .create()
         .map_err(|e| ipc::IpcError::from_iox("creating the roster client", e))?;
-    let notifier = orchestrator_inbox
-        .notifier_builder()
-        .create()
-        .map_err(|e| ipc::IpcError::from_iox("creating the orchestrator notifier", e))?;
+    let notifier = orchestrator_inbox.bell()?;
 
     let taken = |e: ipc::IpcError| {
         if e.kind == IpcErrorKind::AlreadyExists {
@@ -169,18 +174,18 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
         }
     };
     let observe = ipc::uav_observe_service(&node, plan.id, Open::Create).map_err(taken)?;
-    let inbox = ipc::uav_inbox_service(&node, plan.id, Open::Create).map_err(taken)?;
+    let inbox = wakes
+        .uav_inbox(&node, plan.id, Open::Create)
+        .map_err(taken)?;
     let server = observe
         .server_builder()
         .create()
         .map_err(|e| ipc::IpcError::from_iox("creating the observe server", e))?;
-    let listener = inbox
-        .listener_builder()
-        .create()
-        .map_err(|e| ipc::IpcError::from_iox("creating the inbox listener", e))?;
+    let listener = inbox.listener()?;
     let waitset = ipc::waitset()?;
+    let waiter = Waiter::new(&waitset, &listener, &inbox)?;
 
-    let reply = match join(&plan, &waitset, &listener, &shutdown, &client, &notifier)? {
+    let reply = match join(&plan, &waiter, &listener, &shutdown, &client, &notifier)? {
         Joined::Accepted(reply) => *reply,
         Joined::Interrupted => {
             log::info!("uav-swarm[{}]: interrupted before joining", plan.id);
@@ -203,7 +208,7 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
         Ok(observer) => observer,
         Err(err) => {
             // Joined but unable to serve: tell the orchestrator first.
-            leave(&plan, &waitset, &listener, None, &client, &notifier, None);
+            leave(&plan, &waiter, &listener, None, &client, &notifier, None);
             return Err(err);
         }
     };
@@ -214,7 +219,7 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
 
     // From here on an error is the run's, not the user's (exit code 1).
     let end = serve(
-        &waitset,
+        &waiter,
         &listener,
         &shutdown,
         &watch,
@@ -239,7 +244,7 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
         End::Signal => {
             leave(
                 &plan,
-                &waitset,
+                &waiter,
                 &listener,
                 Some(&watch),
                 &client,
@@ -255,14 +260,6 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::from(exit::INTERRUPTED))
         }
     }
-}
-
-/// Which attachments woke a wait.
-#[derive(Default)]
-struct Fired {
-    inbox: bool,
-    stop: bool,
-    orchestrator: bool,
 }
 
 /// The wake-up ids drained from the inbox.
@@ -311,18 +308,13 @@ enum Joined {
 /// join), only its wake-up is repeated until a listener got it.
 fn join(
     plan: &Plan,
-    waitset: &WaitSet<iox::Service>,
+    waiter: &Waiter<'_>,
     listener: &Listener,
     shutdown: &ShutdownSignal,
     client: &Client,
     notifier: &Notifier,
 ) -> anyhow::Result<Joined> {
-    let inbox_guard = waitset
-        .attach_notification(listener)
-        .map_err(|e| ipc::IpcError::from_iox("attaching the inbox", e))?;
-    let stop_guard = waitset
-        .attach_notification(shutdown.attachment())
-        .map_err(|e| ipc::IpcError::from_iox("attaching the shutdown signal", e))?;
+    let _stop_guard = waiter.watch(shutdown.attachment())?;
     let deadline = Instant::now() + JOIN_TIMEOUT;
     let mut pending: Option<Pending> = None;
     let mut woken = false;
@@ -334,7 +326,7 @@ fn join(
             }
         }
         if pending.is_some() && !woken {
-            woken = ipc::wake(notifier, Wake::Announce)? > 0;
+            woken = notifier.ring(Wake::Announce)? > 0;
         }
         let now = Instant::now();
         if now >= deadline {
@@ -356,16 +348,8 @@ fn join(
         } else {
             left.min(RETRY_INTERVAL)
         };
-        let mut fired = Fired::default();
-        wait_once(waitset, Some(timeout), |id| {
-            if id.has_event_from(&inbox_guard) {
-                fired.inbox = true;
-            }
-            if id.has_event_from(&stop_guard) {
-                fired.stop = true;
-            }
-        })?;
-        if fired.stop || shutdown.requested() {
+        waiter.wait(Some(timeout))?;
+        if shutdown.requested() {
             return Ok(Joined::Interrupted);
         }
         let wakes = drain(listener)?;
@@ -526,7 +510,7 @@ impl<'a> Observer<'a> {
                 .drop_wakeups
                 .is_some_and(|n| self.answered.is_multiple_of(n));
             if !dropped {
-                ipc::wake(self.notifier, Wake::Reading)?;
+                self.notifier.ring(Wake::Reading)?;
             }
         }
         Ok(())
@@ -571,22 +555,15 @@ enum End {
 
 /// The main loop: block, drain, answer.
 fn serve(
-    waitset: &WaitSet<iox::Service>,
+    waiter: &Waiter<'_>,
     listener: &Listener,
     shutdown: &ShutdownSignal,
     watch: &PidWatch,
     observer: &mut Observer<'_>,
     wait: WaitMode,
 ) -> anyhow::Result<End> {
-    let inbox_guard = waitset
-        .attach_notification(listener)
-        .map_err(|e| ipc::IpcError::from_iox("attaching the inbox", e))?;
-    let stop_guard = waitset
-        .attach_notification(shutdown.attachment())
-        .map_err(|e| ipc::IpcError::from_iox("attaching the shutdown signal", e))?;
-    let watch_guard = waitset
-        .attach_notification(watch.attachment())
-        .map_err(|e| ipc::IpcError::from_iox("attaching the orchestrator's pidfd", e))?;
+    let _stop_guard = waiter.watch(shutdown.attachment())?;
+    let _watch_guard = waiter.watch(watch.attachment())?;
     // Requests may have arrived while the join reply was awaited (and their
     // wake-ups drained with it).
     observer.answer_pending()?;
@@ -611,19 +588,11 @@ fn serve(
             continue;
         }
         spinner.drained();
-        let mut fired = Fired::default();
-        let waited = wait_once(waitset, None, |id| {
-            if id.has_event_from(&inbox_guard) {
-                fired.inbox = true;
-            }
-            if id.has_event_from(&stop_guard) {
-                fired.stop = true;
-            }
-            if id.has_event_from(&watch_guard) {
-                fired.orchestrator = true;
-            }
-        })?;
-        let wakes = drain(listener)?;
+        let mut told_to_stop = false;
+        let woke = waiter.wait_with(None, |id| told_to_stop |= id == Wake::Shutdown.id())?;
+        let waited = woke.waited;
+        let mut wakes = drain(listener)?;
+        wakes.shutdown |= told_to_stop;
         if !waited.woken() {
             let ready = observer.server.has_requests().unwrap_or(false);
             if observer.wakes.record(waited, wakes.events, ready) {
@@ -638,11 +607,13 @@ fn serve(
             observer.answer_pending()?;
             return Ok(End::RunOver);
         }
-        if fired.orchestrator && watch.has_exited() {
+        // A watched descriptor, or a re-check: the pidfd is looked at then
+        // (one syscall, not one per request).
+        if (woke.watched || !waited.woken()) && watch.has_exited() {
             return Ok(End::OrchestratorDied);
         }
         observer.answer_pending()?;
-        if fired.stop || shutdown.requested() {
+        if shutdown.requested() {
             return Ok(End::Signal);
         }
     }
@@ -653,7 +624,7 @@ fn serve(
 /// logged, not returned.
 fn leave(
     plan: &Plan,
-    waitset: &WaitSet<iox::Service>,
+    waiter: &Waiter<'_>,
     listener: &Listener,
     watch: Option<&PidWatch>,
     client: &Client,
@@ -662,7 +633,7 @@ fn leave(
 ) {
     if let Err(err) = try_leave(
         plan,
-        waitset,
+        waiter,
         listener,
         watch,
         client,
@@ -675,7 +646,7 @@ fn leave(
 
 fn try_leave(
     plan: &Plan,
-    waitset: &WaitSet<iox::Service>,
+    waiter: &Waiter<'_>,
     listener: &Listener,
     watch: Option<&PidWatch>,
     client: &Client,
@@ -689,18 +660,11 @@ fn try_leave(
     if pending.number_of_server_connections() == 0 {
         bail!("no orchestrator received the leave");
     }
-    let mut woken = ipc::wake(notifier, Wake::Announce)? > 0;
+    let mut woken = notifier.ring(Wake::Announce)? > 0;
     // The shutdown eventfd stays readable: only the inbox and the
     // orchestrator's pidfd are watched now.
-    let inbox_guard = waitset
-        .attach_notification(listener)
-        .map_err(|e| ipc::IpcError::from_iox("attaching the inbox", e))?;
-    let watch_guard = match watch {
-        Some(w) => Some(
-            waitset
-                .attach_notification(w.attachment())
-                .map_err(|e| ipc::IpcError::from_iox("attaching the orchestrator's pidfd", e))?,
-        ),
+    let _watch_guard = match watch {
+        Some(w) => Some(waiter.watch(w.attachment())?),
         None => None,
     };
     let deadline = Instant::now() + LEAVE_TIMEOUT;
@@ -727,24 +691,16 @@ fn try_leave(
         } else {
             (deadline - now).min(RETRY_INTERVAL)
         };
-        let mut fired = Fired::default();
-        wait_once(waitset, Some(timeout), |id| {
-            if id.has_event_from(&inbox_guard) {
-                fired.inbox = true;
-            }
-            if watch_guard.as_ref().is_some_and(|g| id.has_event_from(g)) {
-                fired.orchestrator = true;
-            }
-        })?;
+        let woke = waiter.wait(Some(timeout))?;
         drain(listener)?;
-        if fired.orchestrator {
+        if woke.watched && watch.is_some_and(PidWatch::has_exited) {
             bail!("the orchestrator exited before acknowledging");
         }
         if let Some(observer) = observer.as_deref_mut() {
             observer.answer_pending()?;
         }
         if !woken {
-            woken = ipc::wake(notifier, Wake::Announce)? > 0;
+            woken = notifier.ring(Wake::Announce)? > 0;
         }
     }
 }

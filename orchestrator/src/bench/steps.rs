@@ -209,22 +209,10 @@ fn joined_id(line: &str) -> Option<u32> {
 /// Removes the resources of the dead processes of `namespace` and, if no
 /// process of it is alive, its last file.
 fn remove_dead(namespace: &str) -> anyhow::Result<()> {
-    use iceoryx2::prelude::{CallbackProgression, Node, NodeState};
     let namespace = Namespace::new(namespace)?;
     let config = ipc::config(&namespace, ipc::Role::Orchestrator)?;
-    let mut alive = 0usize;
-    Node::<ipc::Transport>::list(&config, |state| {
-        match state {
-            NodeState::Alive(_) => alive += 1,
-            NodeState::Dead(view) => {
-                let _ = view.try_remove_stale_resources();
-            }
-            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| ipc::IpcError::from_iox("listing the run's processes", e))?;
-    if alive == 0 {
+    let census = ipc::sweep_dead_nodes(&config, ipc::Wakes::detect(&config)?)?;
+    if census.alive == 0 {
         ipc::remove_run_leftovers(&namespace);
     }
     Ok(())

@@ -58,6 +58,13 @@ pub struct RunArgs {
     /// block).
     #[arg(long, default_value = "blocking")]
     pub wait: shared::ipc::wait::WaitMode,
+    /// How the processes wake each other: semaphore (a futex in shared
+    /// memory; each process blocks on its inbox, a watcher thread covers
+    /// Ctrl-C, deaths and timers) or socket-event (iceoryx2's event, a Unix
+    /// datagram per wake-up, and a WaitSet). The robot and the UAVs follow
+    /// the run's choice.
+    #[arg(long, default_value = "semaphore")]
+    pub wake: shared::ipc::WakePath,
     /// Have the robot write every step's phase durations to FILE at the end
     /// (for `orchestrator bench`).
     #[arg(long, value_name = "FILE", hide = true)]
@@ -98,6 +105,7 @@ impl Default for RunArgs {
             no_robot: false,
             no_uavs: false,
             wait: shared::ipc::wait::WaitMode::Blocking,
+            wake: shared::ipc::WakePath::default(),
             robot_phase_times: None,
             stats: None,
             inbox_drain: shared::ipc::inbox::DrainMode::UntilEmpty,

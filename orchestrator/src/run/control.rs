@@ -46,7 +46,7 @@ fn kind_name(kind: &Result<RequestKind, ipc::UnknownCode>) -> &'static str {
     }
 }
 
-impl Run<'_> {
+impl Run<'_, '_> {
     /// Whether the robot's next request waits (one request at a time: the
     /// robot waits for each reply).
     pub(super) fn robot_busy(&self) -> bool {
@@ -180,7 +180,7 @@ impl Run<'_> {
             .write_payload(reply)
             .send()
             .map_err(|e| ipc::IpcError::from_iox("replying to the robot", e))?;
-        ipc::wake(&self.ports.robot_inbox, Wake::Reply)?;
+        self.ports.robot_inbox.ring(Wake::Reply)?;
         Ok(())
     }
 

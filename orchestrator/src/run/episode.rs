@@ -8,7 +8,7 @@ use shared::episode::World;
 use super::ledger::EpisodeSummary;
 use super::{CollectedEpisode, Run, Step};
 
-impl Run<'_> {
+impl Run<'_, '_> {
     /// Writes the previous step's record, now that its entropy is known.
     pub(super) fn close_record(&mut self, entropy: f64) -> anyhow::Result<()> {
         if let Some(mut open) = self.record.take() {

@@ -52,7 +52,7 @@ impl PassTimes {
     }
 }
 
-impl Run<'_> {
+impl Run<'_, '_> {
     /// The event loop.
     pub(super) fn serve(&mut self) -> anyhow::Result<Ended> {
         // Wake-ups found by spinning since the inbox was last drained (they
@@ -72,7 +72,7 @@ impl Run<'_> {
             } else {
                 spinner.drained();
                 // Bounded (RECHECK): a lost wake-up costs one re-check.
-                let waited = inbox::wait_bounded(self.waitset, timeout, |_| {})?;
+                let waited = self.waiter.wait(timeout)?.waited;
                 let events = inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, |_| {})?;
                 if !waited.woken() && self.health.wakes.record(waited, events, self.work_ready()) {
                     self.note_lost_wakeup();

@@ -7,7 +7,7 @@ use shared::ipc::{ObserveReply, ObserveRequest, Pending, RosterChange};
 
 use super::Run;
 
-impl Run<'_> {
+impl Run<'_, '_> {
     /// An attached UAV's cost (a suspended one is not in the roster).
     pub(super) fn cost_of(&self, id: u32) -> Option<f64> {
         self.uavs.get(&id).filter(|u| !u.suspended).map(|u| u.cost)

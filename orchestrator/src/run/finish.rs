@@ -6,8 +6,7 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use iceoryx2::prelude::CallbackProgression;
-use shared::ipc::{self, Wake, inbox};
+use shared::ipc::{Wake, inbox};
 
 use super::Run;
 use super::event_loop::Ended;
@@ -15,7 +14,7 @@ use super::event_loop::Ended;
 /// How long children get to exit on their own at the end of a run.
 const EXIT_GRACE: Duration = Duration::from_secs(2);
 
-impl Run<'_> {
+impl Run<'_, '_> {
     /// Ends the run whatever happened: the UAVs are told to leave, every
     /// child exits (or is killed after a grace period) and is reaped, dead
     /// nodes' resources are removed, and the summary is printed.
@@ -32,7 +31,7 @@ impl Run<'_> {
             let _ = out.flush();
         }
         for uav in self.uavs.values() {
-            let _ = ipc::wake(&uav.notifier, Wake::Shutdown);
+            let _ = uav.notifier.ring(Wake::Shutdown);
         }
         if !matches!(result, Ok(Ended::Done)) {
             // The robot may be blocked in a request: tell it to stop.
@@ -81,10 +80,7 @@ impl Run<'_> {
             if left.is_zero() {
                 break;
             }
-            let _ = self.waitset.wait_and_process_once_with_timeout(
-                |_| CallbackProgression::Continue,
-                left.min(Duration::from_millis(50)),
-            );
+            let _ = self.waiter.wait(Some(left.min(Duration::from_millis(50))));
             let _ = inbox::drain(&self.ports.inbox, |_| {});
             // UAVs stopped by the same Ctrl-C say goodbye: answer at once.
             let _ = self.serve_roster();
@@ -99,11 +95,15 @@ impl Run<'_> {
                 self.janitor.failures()
             );
         }
-        let cleaned = self.node.try_cleanup_dead_nodes();
-        if cleaned.cleanups > 0 {
+        let cleaned = shared::ipc::Namespace::new(&self.args.namespace)
+            .and_then(|ns| shared::ipc::config(&ns, shared::ipc::Role::Orchestrator))
+            .and_then(|config| shared::ipc::sweep_dead_nodes(&config, self.args.wake));
+        if let Ok(cleaned) = cleaned
+            && cleaned.removed > 0
+        {
             log::info!(
                 "orchestrator: removed the resources of {} dead process(es)",
-                cleaned.cleanups
+                cleaned.removed
             );
         }
     }

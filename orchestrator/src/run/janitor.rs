@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Sender, channel};
 use std::thread::JoinHandle;
 
-use iceoryx2::prelude::{CallbackProgression, Config, Node, NodeState};
+use iceoryx2::prelude::Config;
 use shared::ipc;
 
 /// The janitor thread, ended (and joined) on drop.
@@ -24,7 +24,7 @@ pub struct Janitor {
 
 impl Janitor {
     /// Starts the thread for the run of `config`.
-    pub fn start(config: Config) -> std::io::Result<Janitor> {
+    pub fn start(config: Config, path: ipc::WakePath) -> std::io::Result<Janitor> {
         let (requests, wanted) = channel::<()>();
         let failed = Arc::new(AtomicU64::new(0));
         let failures = failed.clone();
@@ -34,14 +34,9 @@ impl Janitor {
                 while wanted.recv().is_ok() {
                     // Requests made meanwhile are served by this sweep.
                     while wanted.try_recv().is_ok() {}
-                    let _ = Node::<ipc::Transport>::list(&config, |state| {
-                        if let NodeState::Dead(view) = state
-                            && view.try_remove_stale_resources().is_err()
-                        {
-                            failures.fetch_add(1, Ordering::Relaxed);
-                        }
-                        CallbackProgression::Continue
-                    });
+                    if let Ok(census) = ipc::sweep_dead_nodes(&config, path) {
+                        failures.fetch_add(census.failed as u64, Ordering::Relaxed);
+                    }
                 }
             })?;
         Ok(Janitor {

@@ -56,7 +56,7 @@ use anyhow::{Context, bail};
 use iceoryx2::prelude::Config;
 use shared::episode::{StepRecord, Transition, World};
 use shared::grid::GridWorld;
-use shared::ipc::inbox::WakeStats;
+use shared::ipc::inbox::{Waiter, WakeStats};
 use shared::ipc::os::{DeathWatch, ShutdownSignal};
 use shared::ipc::{
     self, Active, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply,
@@ -186,21 +186,16 @@ fn serve_run(
     let capacity = capacity(args, &grid)?;
     let budget = args.experiment.budget.unwrap_or(scenario.budget);
     let (config, node) = create_node(namespace)?;
-    let ports = create_ports(&node, capacity, namespace)?;
+    let wakes = ipc::Wakes::new(args.wake, &config, "orchestrator")?;
+    let ports = create_ports(&node, &wakes, capacity, namespace)?;
     if !hooks.quiet {
         print_banner(args, namespace, budget, &grid);
     }
     let waitset = ipc::waitset()?;
     let deaths = DeathWatch::new().context("creating the death watch")?;
-    let _inbox_guard = waitset
-        .attach_notification(&ports.inbox)
-        .map_err(|e| ipc::IpcError::from_iox("attaching the inbox", e))?;
-    let _shutdown_guard = waitset
-        .attach_notification(shutdown.attachment())
-        .map_err(|e| ipc::IpcError::from_iox("attaching the shutdown signal", e))?;
-    let _deaths_guard = waitset
-        .attach_notification(deaths.attachment())
-        .map_err(|e| ipc::IpcError::from_iox("attaching the death watch", e))?;
+    let waiter = Waiter::new(&waitset, &ports.inbox, &ports.inbox_service)?;
+    let _shutdown_guard = waiter.watch(shutdown.attachment())?;
+    let _deaths_guard = waiter.watch(deaths.attachment())?;
     let trace = match &args.experiment.trace {
         Some(path) => Some(TraceFile::create(path)?),
         None => None,
@@ -211,7 +206,8 @@ fn serve_run(
         None
     };
     let child_output = open_child_log(hooks)?;
-    let janitor = janitor::Janitor::start(config).context("starting the janitor thread")?;
+    let janitor =
+        janitor::Janitor::start(config, args.wake).context("starting the janitor thread")?;
     let mut run = Run {
         janitor,
         args,
@@ -219,8 +215,9 @@ fn serve_run(
         grid: &grid,
         budget,
         node: &node,
+        wakes: &wakes,
         ports: &ports,
-        waitset: &waitset,
+        waiter: &waiter,
         deaths: &deaths,
         shutdown,
         children: Children::new(child_output),
@@ -284,24 +281,26 @@ fn capacity(args: &RunArgs, grid: &GridWorld) -> anyhow::Result<Capacity> {
 /// janitor); resources left by crashed processes of the namespace go first.
 fn create_node(namespace: &Namespace) -> anyhow::Result<(Config, ipc::RunNode)> {
     let config = ipc::config(namespace, ipc::Role::Orchestrator)?;
-    let node = ipc::node(&config, "orchestrator")?;
-    let stale = node.try_cleanup_dead_nodes();
-    if stale.cleanups > 0 {
+    // A crashed run of this namespace left its inboxes: they say its path.
+    let stale = ipc::sweep_dead_nodes(&config, ipc::Wakes::detect(&config)?)?;
+    if stale.removed > 0 {
         log::info!(
             "orchestrator: removed the resources of {} dead process(es) of run {namespace}",
-            stale.cleanups
+            stale.removed
         );
     }
+    let node = ipc::node(&config, "orchestrator")?;
     Ok((config, node))
 }
 
 /// The shared services; a namespace in use says what to do.
 fn create_ports(
     node: &ipc::RunNode,
+    wakes: &ipc::Wakes,
     capacity: Capacity,
     namespace: &Namespace,
 ) -> anyhow::Result<Ports> {
-    Ports::create(node, capacity).map_err(|e| {
+    Ports::create(node, wakes, capacity).map_err(|e| {
         if e.kind == IpcErrorKind::AlreadyExists {
             anyhow::anyhow!(
                 "namespace {namespace} is in use by another orchestrator: choose another with --namespace, or, if that run crashed, remove its leftovers with `orchestrator cleanup --namespace {namespace}`"
@@ -408,7 +407,7 @@ struct Health {
     stats_written: Option<Instant>,
 }
 
-struct Run<'a> {
+struct Run<'a, 'w> {
     /// Removes dead processes' resources off the event loop.
     janitor: janitor::Janitor,
     args: &'a RunArgs,
@@ -416,8 +415,9 @@ struct Run<'a> {
     grid: &'a GridWorld,
     budget: f64,
     node: &'a ipc::RunNode,
+    wakes: &'a ipc::Wakes,
     ports: &'a Ports,
-    waitset: &'a ipc::RunWaitSet,
+    waiter: &'a Waiter<'w>,
     deaths: &'a DeathWatch,
     shutdown: &'a ShutdownSignal,
     /// The processes this orchestrator started.
@@ -448,7 +448,7 @@ struct Run<'a> {
     roster_backlog: bool,
 }
 
-impl Run<'_> {
+impl Run<'_, '_> {
     /// A progress message on stderr, unless quiet (warnings and errors are
     /// always printed).
     fn say(&self, message: std::fmt::Arguments<'_>) {

@@ -41,7 +41,7 @@ pub(super) struct Outstanding {
     pub(super) deadline: Instant,
 }
 
-impl Run<'_> {
+impl Run<'_, '_> {
     pub(super) fn perceive(
         &mut self,
         active: Active<RobotRequest, OrchestratorReply>,
@@ -125,7 +125,7 @@ impl Run<'_> {
                     });
                 match sent {
                     Ok(pending) => {
-                        let _ = ipc::wake(&uav.notifier, Wake::Observe);
+                        let _ = uav.notifier.ring(Wake::Observe);
                         entry.pending = Some(pending);
                     }
                     Err(e) => {

@@ -3,7 +3,8 @@
 //! open them), and holds them open as long as the run.
 
 use shared::ipc::{
-    self, Announce, AnnounceReply, Capacity, Open, OrchestratorReply, RobotRequest, RosterEntry,
+    self, Announce, AnnounceReply, Capacity, InboxService, Open, OrchestratorReply, RobotRequest,
+    RosterEntry, Wakes,
 };
 
 /// The orchestrator's ports: it creates every shared service.
@@ -11,8 +12,10 @@ pub(super) struct Ports {
     pub(super) control: ipc::Server<RobotRequest, OrchestratorReply>,
     pub(super) roster: ipc::Server<Announce, AnnounceReply>,
     pub(super) roster_updates: ipc::Publisher<RosterEntry>,
-    pub(super) inbox: ipc::Listener,
-    pub(super) robot_inbox: ipc::Notifier,
+    pub(super) inbox: ipc::Inbox,
+    pub(super) robot_inbox: ipc::Bell,
+    /// The orchestrator's inbox service (the wake-up watcher rings it too).
+    pub(super) inbox_service: InboxService,
     _services: SharedServices,
 }
 
@@ -21,17 +24,20 @@ struct SharedServices {
     _control: ipc::RrService<RobotRequest, OrchestratorReply>,
     _roster: ipc::RrService<Announce, AnnounceReply>,
     _roster_updates: ipc::PubSubService<RosterEntry>,
-    _inbox: ipc::EventService,
-    _robot_inbox: ipc::EventService,
+    _robot_inbox: InboxService,
 }
 
 impl Ports {
-    pub(super) fn create(node: &ipc::RunNode, capacity: Capacity) -> Result<Ports, ipc::IpcError> {
+    pub(super) fn create(
+        node: &ipc::RunNode,
+        wakes: &Wakes,
+        capacity: Capacity,
+    ) -> Result<Ports, ipc::IpcError> {
         let control_service = ipc::control_service(node, capacity, Open::Create)?;
         let roster_service = ipc::roster_service(node, capacity, Open::Create)?;
         let updates_service = ipc::roster_updates_service(node, capacity, Open::Create)?;
-        let inbox_service = ipc::orchestrator_inbox_service(node, capacity, Open::Create)?;
-        let robot_inbox_service = ipc::robot_inbox_service(node, capacity, Open::Create)?;
+        let inbox_service = wakes.orchestrator_inbox(node, capacity, Open::Create)?;
+        let robot_inbox_service = wakes.robot_inbox(node, capacity, Open::Create)?;
         let err = |what: &str| {
             let what = what.to_string();
             move |e: &dyn std::fmt::Debug| ipc::IpcError::new(format!("creating {what}: {e:?}"))
@@ -50,19 +56,13 @@ impl Ports {
                 .max_loaned_samples(4)
                 .create()
                 .map_err(|e| err("the roster publisher")(&e))?,
-            inbox: inbox_service
-                .listener_builder()
-                .create()
-                .map_err(|e| err("the inbox listener")(&e))?,
-            robot_inbox: robot_inbox_service
-                .notifier_builder()
-                .create()
-                .map_err(|e| err("the robot notifier")(&e))?,
+            inbox: inbox_service.listener()?,
+            robot_inbox: robot_inbox_service.bell()?,
+            inbox_service,
             _services: SharedServices {
                 _control: control_service,
                 _roster: roster_service,
                 _roster_updates: updates_service,
-                _inbox: inbox_service,
                 _robot_inbox: robot_inbox_service,
             },
         })

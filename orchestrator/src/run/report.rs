@@ -43,7 +43,7 @@ impl Health {
     }
 }
 
-impl Run<'_> {
+impl Run<'_, '_> {
     /// Whether a source holds work the loop would serve now (the re-check
     /// after a wait that timed out).
     pub(super) fn work_ready(&self) -> bool {

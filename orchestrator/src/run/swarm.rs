@@ -32,10 +32,10 @@ pub(super) struct Attached {
     /// The request whose deadline it missed: its reply ends the suspension.
     pub(super) late: Option<Pending<ObserveRequest, ObserveReply>>,
     pub(super) client: ipc::Client<ObserveRequest, ObserveReply>,
-    pub(super) notifier: ipc::Notifier,
+    pub(super) notifier: ipc::Bell,
     _services: (
         ipc::RrService<ObserveRequest, ObserveReply>,
-        ipc::EventService,
+        ipc::InboxService,
     ),
 }
 
@@ -49,7 +49,7 @@ pub(super) struct Attached {
 /// without waiting.
 const ANNOUNCES_PER_PASS: usize = 1;
 
-impl Run<'_> {
+impl Run<'_, '_> {
     pub(super) fn handle_deaths(&mut self) -> anyhow::Result<()> {
         let mut dead = self.deaths.drain();
         // The epoll set is level-triggered: a dead process stays reported
@@ -202,14 +202,16 @@ impl Run<'_> {
     fn wake_announcer(&self, uav_id: u32, departed: Option<&Attached>) {
         match departed.or_else(|| self.uavs.get(&uav_id)) {
             Some(uav) => {
-                let _ = ipc::wake(&uav.notifier, Wake::Reply);
+                let _ = uav.notifier.ring(Wake::Reply);
             }
             None => {
-                let passing = ipc::uav_inbox_service(self.node, uav_id, Open::Existing)
+                let passing = self
+                    .wakes
+                    .uav_inbox(self.node, uav_id, Open::Existing)
                     .ok()
-                    .and_then(|s| s.notifier_builder().create().ok());
+                    .and_then(|s| s.bell().ok());
                 if let Some(n) = passing {
-                    let _ = ipc::wake(&n, Wake::Reply);
+                    let _ = n.ring(Wake::Reply);
                 }
             }
         }
@@ -277,7 +279,7 @@ impl Run<'_> {
     ) -> Result<Attached, (AnnounceStatus, String)> {
         let id = a.uav_id;
         let observe = ipc::uav_observe_service(self.node, id, Open::Existing);
-        let inbox = ipc::uav_inbox_service(self.node, id, Open::Existing);
+        let inbox = self.wakes.uav_inbox(self.node, id, Open::Existing);
         let (Ok(observe), Ok(inbox)) = (observe, inbox) else {
             return Err((
                 AnnounceStatus::Unreachable,
@@ -285,7 +287,7 @@ impl Run<'_> {
             ));
         };
         let client = observe.client_builder().create();
-        let notifier = inbox.notifier_builder().create();
+        let notifier = inbox.bell();
         let (Ok(client), Ok(notifier)) = (client, notifier) else {
             return Err((
                 AnnounceStatus::Unreachable,

@@ -11,7 +11,7 @@ use super::Run;
 use super::trace::OpenRecord;
 use super::watch;
 
-impl Run<'_> {
+impl Run<'_, '_> {
     /// Draws the live view of a finished step: the robot's true cell after
     /// the move, its belief after all of the step's updates, the UAVs at
     /// their step-`t` positions and the ones asked.

@@ -591,13 +591,9 @@ fn remove_leftovers(namespace: &Namespace) -> Vec<String> {
         return left;
     }
     if let Ok(config) = ipc::config(namespace, ipc::Role::Orchestrator) {
-        use iceoryx2::prelude::{CallbackProgression, Node, NodeState};
-        let _ = Node::<ipc::Transport>::list(&config, |state| {
-            if let NodeState::Dead(view) = state {
-                let _ = view.try_remove_stale_resources();
-            }
-            CallbackProgression::Continue
-        });
+        for path in ipc::WakePath::ALL {
+            let _ = ipc::sweep_dead_nodes(&config, path);
+        }
     }
     ipc::remove_run_leftovers(namespace);
     let (shm, iox) = procs::run_files(&prefix);

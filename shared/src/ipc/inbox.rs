@@ -22,12 +22,15 @@
 //!   its activation and its datagram can still leave the state stuck past a
 //!   drain; the bounded wait caps what that costs.
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 
-use super::{IpcError, Listener, RunWaitSet};
+use super::bell::{Inbox, InboxService};
+use super::os::Attachment;
+use super::watcher::{Watched, Watcher};
+use super::{IpcError, Listener, RunWaitSet, Transport, Wake};
 
 /// The longest a process blocks before it re-checks its sources itself
 /// (a lost wake-up costs at most this).
@@ -63,23 +66,41 @@ impl std::str::FromStr for DrainMode {
     }
 }
 
+/// What can be drained: an iceoryx2 listener of the socket path, or an
+/// [`Inbox`] of either path.
+pub trait Drain {
+    /// One non-blocking pass over the pending event ids; how many.
+    fn try_wait_ids(&self, on_event: &mut dyn FnMut(EventId)) -> Result<u64, IpcError>;
+}
+
+impl Drain for Listener {
+    fn try_wait_ids(&self, on_event: &mut dyn FnMut(EventId)) -> Result<u64, IpcError> {
+        self.try_wait(|activation| on_event(activation.id))
+            .map_err(|e| IpcError::from_iox("draining the inbox", e))
+    }
+}
+
+impl Drain for Inbox {
+    fn try_wait_ids(&self, on_event: &mut dyn FnMut(EventId)) -> Result<u64, IpcError> {
+        self.try_wait(on_event)
+    }
+}
+
 /// Drains `listener` ([`DrainMode::UntilEmpty`]), calling `on_event` for
 /// every event id. Returns the activations found.
-pub fn drain(listener: &Listener, on_event: impl FnMut(EventId)) -> Result<u64, IpcError> {
+pub fn drain(listener: &impl Drain, on_event: impl FnMut(EventId)) -> Result<u64, IpcError> {
     drain_with(listener, DrainMode::UntilEmpty, on_event)
 }
 
 /// Drains `listener` as `mode` says.
 pub fn drain_with(
-    listener: &Listener,
+    listener: &impl Drain,
     mode: DrainMode,
     mut on_event: impl FnMut(EventId),
 ) -> Result<u64, IpcError> {
     let mut total = 0;
     for _ in 0..MAX_DRAIN_PASSES {
-        let found = listener
-            .try_wait(|activation| on_event(activation.id))
-            .map_err(|e| IpcError::from_iox("draining the inbox", e))?;
+        let found = listener.try_wait_ids(&mut on_event)?;
         total += found;
         if found == 0 || mode == DrainMode::Once {
             break;
@@ -96,7 +117,9 @@ pub enum Waited {
     /// The timeout (or [`RECHECK`]) passed with nothing fired.
     TimedOut,
     /// A signal interrupted the wait (EINTR; also after SIGSTOP and
-    /// SIGCONT): no wake-up was due, none was lost.
+    /// SIGCONT), or a semaphore wait returned with nothing (a stale
+    /// "notified" state, reset by that return): no wake-up was due, none was
+    /// lost.
     Interrupted,
 }
 
@@ -135,6 +158,151 @@ pub fn wait_bounded(
             Ok(Waited::Interrupted)
         }
         Err(e) => Err(IpcError::from_iox("waiting in the WaitSet", e)),
+    }
+}
+
+/// How one wait of a [`Waiter`] ended, and whether a watched descriptor
+/// (Ctrl-C, a pidfd) may have fired: the caller then looks at them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Woke {
+    /// How the wait ended.
+    pub waited: Waited,
+    /// A watched descriptor fired (the caller checks which).
+    pub watched: bool,
+}
+
+/// A process's one place to block: its inbox and the descriptors it
+/// watches, on the run's wake-up path ([`super::WakePath`]). On the socket
+/// path a WaitSet holds them all; on the semaphore path the thread blocks on
+/// the inbox itself and a [`Watcher`] thread rings it for the descriptors
+/// and the timers. Either way no wait lasts longer than [`RECHECK`].
+pub struct Waiter<'w> {
+    kind: WaiterKind<'w>,
+}
+
+enum WaiterKind<'w> {
+    Socket {
+        waitset: &'w RunWaitSet,
+        inbox: iceoryx2::waitset::WaitSetGuard<'w, 'w, Transport>,
+    },
+    Semaphore {
+        listener: &'w iceoryx2::port::listener::Listener<super::bell::SemService>,
+        watcher: Watcher,
+    },
+}
+
+/// A descriptor watched by a [`Waiter`]; unwatched on drop.
+pub enum Watching<'w, 'a> {
+    /// Attached to the WaitSet.
+    Socket(iceoryx2::waitset::WaitSetGuard<'w, 'a, Transport>),
+    /// Watched by the watcher thread.
+    Semaphore(Watched),
+}
+
+impl<'w> Waiter<'w> {
+    /// Blocks on `inbox` (a listener of `service`); `waitset` is used on the
+    /// socket path only.
+    pub fn new(
+        waitset: &'w RunWaitSet,
+        inbox: &'w Inbox,
+        service: &InboxService,
+    ) -> Result<Waiter<'w>, IpcError> {
+        let kind = match (inbox, service) {
+            (Inbox::Socket(listener), _) => WaiterKind::Socket {
+                waitset,
+                inbox: waitset
+                    .attach_notification(listener)
+                    .map_err(|e| IpcError::from_iox("attaching the inbox", e))?,
+            },
+            (Inbox::Semaphore(listener), InboxService::Semaphore(s)) => {
+                let bell = s
+                    .notifier_builder()
+                    .create()
+                    .map_err(|e| IpcError::from_iox("creating the watcher's notifier", e))?;
+                let watcher = Watcher::spawn(bell)
+                    .map_err(|e| IpcError::new(format!("starting the wake-up watcher: {e}")))?;
+                WaiterKind::Semaphore { listener, watcher }
+            }
+            (Inbox::Semaphore(_), InboxService::Socket(_)) => {
+                return Err(IpcError::new(
+                    "a semaphore inbox with a socket service (a bug)".to_string(),
+                ));
+            }
+        };
+        Ok(Waiter { kind })
+    }
+
+    /// Watches `attachment` as long as the returned guard lives.
+    pub fn watch<'a>(&self, attachment: &'a Attachment) -> Result<Watching<'w, 'a>, IpcError> {
+        match &self.kind {
+            WaiterKind::Socket { waitset, .. } => waitset
+                .attach_notification(attachment)
+                .map(Watching::Socket)
+                .map_err(|e| IpcError::from_iox("attaching a descriptor to the WaitSet", e)),
+            WaiterKind::Semaphore { watcher, .. } => watcher
+                .watch(attachment.fd())
+                .map(Watching::Semaphore)
+                .map_err(|e| IpcError::new(format!("watching a descriptor: {e}"))),
+        }
+    }
+
+    /// Blocks until the inbox is rung, a watched descriptor fires,
+    /// `timeout` passes or [`RECHECK`] passes, whichever is first. Whatever
+    /// it returns, the caller drains and re-checks its sources.
+    pub fn wait(&self, timeout: Option<Duration>) -> Result<Woke, IpcError> {
+        self.wait_with(timeout, |_| {})
+    }
+
+    /// [`Waiter::wait`], calling `on_event` for every peer's event id the
+    /// wait itself consumed (the semaphore path drains as it wakes; the
+    /// socket path leaves them all to the caller's drain).
+    pub fn wait_with(
+        &self,
+        timeout: Option<Duration>,
+        mut on_event: impl FnMut(EventId),
+    ) -> Result<Woke, IpcError> {
+        match &self.kind {
+            WaiterKind::Socket { waitset, inbox } => {
+                let mut watched = false;
+                let waited = wait_bounded(waitset, timeout, |id| {
+                    if !id.has_event_from(inbox) {
+                        watched = true;
+                    }
+                })?;
+                Ok(Woke { waited, watched })
+            }
+            WaiterKind::Semaphore { listener, watcher } => {
+                let timeout = timeout.map_or(RECHECK, |t| t.min(RECHECK));
+                let asked = timeout < RECHECK;
+                if asked {
+                    watcher.wake_at(Instant::now() + timeout);
+                }
+                let (mut rung, mut tick, mut watched) = (false, false, false);
+                let result = listener.blocking_wait(|activation| {
+                    if activation.id == Wake::Tick.id() {
+                        tick = true;
+                    } else if activation.id == Wake::Watched.id() {
+                        watched = true;
+                    } else {
+                        rung = true;
+                        on_event(activation.id);
+                    }
+                });
+                if asked {
+                    watcher.cancel_wake();
+                }
+                let waited = match result {
+                    Ok(_) if rung || watched => Waited::Woken,
+                    Ok(_) if tick => Waited::TimedOut,
+                    Ok(_) => Waited::Interrupted,
+                    Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+                        Waited::Interrupted
+                    }
+                    Err(e) => return Err(IpcError::from_iox("waiting on the inbox", e)),
+                };
+                Ok(Woke { waited, watched })
+            }
+        }
     }
 }
 

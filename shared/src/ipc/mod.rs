@@ -29,13 +29,16 @@
 //! [`inbox`] drains and bounds waits, [`wait`] spins or blocks, [`os`] holds
 //! the OS handles (pidfds, signals, child processes).
 
+pub mod bell;
 mod error;
 pub mod inbox;
 pub mod os;
 mod services;
 pub mod wait;
+pub mod watcher;
 mod wire;
 
+pub use bell::{Bell, Inbox, InboxService, NodeCensus, WakePath, Wakes, sweep_dead_nodes};
 pub use error::{IpcError, IpcErrorKind};
 pub use services::*;
 pub use wire::*;
@@ -183,6 +186,12 @@ pub enum Wake {
     Observe = 5,
     /// The run is over: leave.
     Shutdown = 6,
+    /// The semaphore path's watcher thread saw a descriptor fire (Ctrl-C, a
+    /// death): look at them.
+    Watched = 7,
+    /// The semaphore path's watcher thread: a [`inbox::RECHECK`] passed, or
+    /// the deadline the waiting thread asked for.
+    Tick = 8,
 }
 
 impl Wake {
@@ -192,7 +201,7 @@ impl Wake {
     }
 
     /// The largest event id in use.
-    pub const MAX_ID: usize = 6;
+    pub const MAX_ID: usize = 8;
 }
 
 /// Whether to create a service (the orchestrator, a UAV for its own) or open

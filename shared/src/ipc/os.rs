@@ -131,7 +131,7 @@ impl Attachment {
     }
 
     /// The descriptor, borrowed for as long as `self` lives.
-    fn fd(&self) -> BorrowedFd<'_> {
+    pub(crate) fn fd(&self) -> BorrowedFd<'_> {
         // SAFETY: `self.fd` owns the descriptor and closes it only when
         // dropped, which the borrow's lifetime rules out.
         unsafe { BorrowedFd::borrow_raw(self.fd.native_handle()) }

@@ -141,7 +141,7 @@ pub fn robot_belief_service(
 }
 
 /// An inbox (wake-up event service) shared by many notifiers.
-fn inbox_service(
+pub(crate) fn inbox_service(
     node: &Node<ipc::Service>,
     name: &str,
     notifiers: usize,

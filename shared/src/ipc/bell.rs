@@ -1,0 +1,395 @@
+//! The wake-up path of a run ([`WakePath`], `--wake`): how a process that
+//! sent a message wakes the one that must read it.
+//!
+//! - [`WakePath::SocketEvent`]: iceoryx2's own IPC event. Every notification
+//!   is a Unix datagram, and a process waits in a WaitSet (epoll) on its
+//!   inbox's socket beside its other descriptors (Ctrl-C, pidfds).
+//! - [`WakePath::Semaphore`] (the default): iceoryx2-cal's futex-backed
+//!   `SemaphoreShmCountingBitSet`, a process-shared semaphore in the inbox's
+//!   shared memory, through a service type of our own ([`SemService`]: the
+//!   IPC service with only its event concept changed). No socket, no epoll:
+//!   a notification is one `sem_post` (one futex wake), a wait one
+//!   `sem_wait`. It cannot join a WaitSet, so a process blocks on its one
+//!   inbox, and a watcher thread ([`super::watcher`]) turns everything else
+//!   (Ctrl-C, deaths, timers) into notifications of that same inbox.
+//!
+//! The data (requests, replies, the roster) always goes through
+//! `ipc::Service`; only the inboxes differ. Their services carry different
+//! names ([`inbox_name`]), so a run is of one path or the other: the
+//! orchestrator chooses, the robot and the UAVs find out ([`Wakes::detect`]).
+
+use std::fmt;
+use std::str::FromStr;
+
+use iceoryx2::prelude::*;
+
+use super::error::service_error;
+use super::{Capacity, IpcError, Open, Wake};
+
+/// How the processes of a run wake each other (`--wake`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum WakePath {
+    /// iceoryx2's IPC event: a Unix datagram per notification, a WaitSet.
+    SocketEvent,
+    /// A futex-backed semaphore in shared memory; one blocking listener and
+    /// a watcher thread.
+    #[default]
+    Semaphore,
+}
+
+impl WakePath {
+    /// Both paths, in the order the bench measures them.
+    pub const ALL: [WakePath; 2] = [WakePath::SocketEvent, WakePath::Semaphore];
+}
+
+impl fmt::Display for WakePath {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            WakePath::SocketEvent => "socket-event",
+            WakePath::Semaphore => "semaphore",
+        })
+    }
+}
+
+impl FromStr for WakePath {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "socket-event" => Ok(WakePath::SocketEvent),
+            "semaphore" => Ok(WakePath::Semaphore),
+            _ => Err(format!(
+                "unknown wake-up path '{}': use semaphore (a futex in shared memory, the default) or socket-event (iceoryx2's Unix-datagram event and a WaitSet)",
+                crate::limits::echo(s)
+            )),
+        }
+    }
+}
+
+/// The IPC service of iceoryx2 0.10 (`ipc_threadsafe::Service`: its ports
+/// may move to the watcher thread) with the semaphore event instead of the
+/// Unix-datagram one. Every other concept is the same type, so the files of
+/// its nodes and services are laid out as the IPC service's, under the
+/// run's prefix.
+#[derive(Debug, Clone)]
+pub struct SemService {}
+
+mod sem_service {
+    use core::fmt::Debug;
+
+    use iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable;
+    use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+    use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
+    use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
+    use iceoryx2_cal::*;
+
+    use super::SemService;
+
+    impl iceoryx2::service::Service for SemService {
+        type StaticStorage = static_storage::recommended::Ipc;
+        type ConfigSerializer = serialize::recommended::Recommended;
+        type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+            dynamic_storage::recommended::PersistentIpc<T>;
+        type Bag = bag::recommended::Recommended;
+        type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+            dynamic_storage::recommended::Ipc<T>;
+        type ServiceNameHasher = hash::recommended::Recommended;
+        type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
+        type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
+        type Connection = zero_copy_connection::recommended::Ipc;
+        // The one difference from `ipc_threadsafe::Service`.
+        type Event = event::SemaphoreShmCountingBitSet;
+        type Monitoring = monitoring::recommended::Ipc;
+        type Reactor = reactor::recommended::Ipc;
+        type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
+            arc_sync_policy::mutex_protected::MutexProtected<T>;
+        type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
+            dynamic_storage::recommended::Ipc<KeyType>;
+        type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
+        type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
+    }
+
+    impl iceoryx2::service::internal::ServiceInternal<SemService> for SemService {}
+}
+
+/// The name of an inbox service on `path`: the semaphore inboxes live
+/// beside the socket ones under names of their own, so that neither path
+/// opens the other's.
+pub fn inbox_name(path: WakePath, socket_name: &str) -> String {
+    match path {
+        WakePath::SocketEvent => socket_name.to_string(),
+        WakePath::Semaphore => socket_name.replacen("ap/inbox/", "ap/inbox-sem/", 1),
+    }
+}
+
+/// One process's handle on the run's wake-up path: the path, and for the
+/// semaphore the node its inbox services are opened through.
+pub struct Wakes {
+    path: WakePath,
+    sem_node: Option<Node<SemService>>,
+}
+
+impl Wakes {
+    /// The wake-up path `path` for a process with `config`; the semaphore
+    /// path creates a second node (`name`) beside the process's data node.
+    pub fn new(path: WakePath, config: &Config, name: &str) -> Result<Wakes, IpcError> {
+        let sem_node = match path {
+            WakePath::SocketEvent => None,
+            WakePath::Semaphore => Some(sem_node(config, name)?),
+        };
+        Ok(Wakes { path, sem_node })
+    }
+
+    /// The path of the run whose services `config` names: the path whose
+    /// orchestrator inbox exists (the socket path if neither does; opening
+    /// then fails with the run's usual "no orchestrator" error).
+    pub fn detect(config: &Config) -> Result<WakePath, IpcError> {
+        let name =
+            super::service_name(&inbox_name(WakePath::Semaphore, super::ORCHESTRATOR_INBOX))?;
+        let semaphore = <SemService as iceoryx2::service::Service>::does_exist(
+            &name,
+            config,
+            MessagingPattern::Event,
+        )
+        .map_err(|e| IpcError::from_iox("looking for the run's inbox", e))?;
+        Ok(if semaphore {
+            WakePath::Semaphore
+        } else {
+            WakePath::SocketEvent
+        })
+    }
+
+    /// The path.
+    pub fn path(&self) -> WakePath {
+        self.path
+    }
+
+    /// The orchestrator's inbox ([`super::ORCHESTRATOR_INBOX`]).
+    pub fn orchestrator_inbox(
+        &self,
+        node: &super::RunNode,
+        capacity: Capacity,
+        open: Open,
+    ) -> Result<InboxService, IpcError> {
+        let n = capacity.nodes();
+        self.inbox(node, super::ORCHESTRATOR_INBOX, n, n, open)
+    }
+
+    /// The robot's inbox ([`super::ROBOT_INBOX`]).
+    pub fn robot_inbox(
+        &self,
+        node: &super::RunNode,
+        capacity: Capacity,
+        open: Open,
+    ) -> Result<InboxService, IpcError> {
+        self.inbox(node, super::ROBOT_INBOX, 4, capacity.nodes(), open)
+    }
+
+    /// UAV `id`'s inbox ([`super::uav_inbox`]); the UAV creates it.
+    pub fn uav_inbox(
+        &self,
+        node: &super::RunNode,
+        id: u32,
+        open: Open,
+    ) -> Result<InboxService, IpcError> {
+        self.inbox(node, &super::uav_inbox(id), 4, 4, open)
+    }
+
+    fn inbox(
+        &self,
+        node: &super::RunNode,
+        socket_name: &str,
+        notifiers: usize,
+        nodes: usize,
+        open: Open,
+    ) -> Result<InboxService, IpcError> {
+        match &self.sem_node {
+            None => super::services::inbox_service(node, socket_name, notifiers, nodes, open)
+                .map(InboxService::Socket),
+            Some(sem) => {
+                let name = inbox_name(WakePath::Semaphore, socket_name);
+                // One more notifier: the process's own watcher thread.
+                event_service(sem, &name, notifiers + 1, nodes, open).map(InboxService::Semaphore)
+            }
+        }
+    }
+}
+
+/// What a pass over a run's nodes found ([`sweep_dead_nodes`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct NodeCensus {
+    /// Live nodes.
+    pub alive: usize,
+    /// Dead nodes whose resources were removed.
+    pub removed: usize,
+    /// Dead nodes whose resources could not all be removed.
+    pub failed: usize,
+    /// Nodes iceoryx2 reports as neither alive nor dead (killed while being
+    /// created, or not ours to read).
+    pub unclear: usize,
+}
+
+/// Lists the nodes of the run of `config` and removes the resources of the
+/// dead ones, through the service type of `path`: on the semaphore path the
+/// inboxes are semaphore events and everything else is laid out as the IPC
+/// service's, so [`SemService`] cleans both kinds of node of such a run,
+/// where `ipc::Service` would look for a socket that is not there.
+pub fn sweep_dead_nodes(config: &Config, path: WakePath) -> Result<NodeCensus, IpcError> {
+    match path {
+        WakePath::SocketEvent => census::<super::Transport>(config),
+        WakePath::Semaphore => census::<SemService>(config),
+    }
+}
+
+fn census<S: iceoryx2::service::Service>(config: &Config) -> Result<NodeCensus, IpcError> {
+    let mut found = NodeCensus::default();
+    Node::<S>::list(config, |state| {
+        match state {
+            NodeState::Alive(_) => found.alive += 1,
+            NodeState::Dead(view) => match view.try_remove_stale_resources() {
+                Ok(()) => found.removed += 1,
+                Err(_) => found.failed += 1,
+            },
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => found.unclear += 1,
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::from_iox("listing the run's processes", e))?;
+    Ok(found)
+}
+
+/// A node of the semaphore path, iceoryx2's signal handling off (as
+/// [`super::node`]).
+fn sem_node(config: &Config, name: &str) -> Result<Node<SemService>, IpcError> {
+    let node_name = NodeName::new(&format!("{name}-wake"))
+        .map_err(|e| IpcError::from_iox("building the wake node's name", e))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<SemService>()
+        .map_err(|e| IpcError::from_iox("creating the wake-up node", e))
+}
+
+/// An inbox on `node` (any service type), sized as the socket ones.
+fn event_service<S: iceoryx2::service::Service>(
+    node: &Node<S>,
+    name: &str,
+    notifiers: usize,
+    nodes: usize,
+    open: Open,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, IpcError> {
+    let builder = node.service_builder(&super::service_name(name)?).event();
+    match open {
+        Open::Create => builder
+            .max_listeners(2)
+            .max_notifiers(notifiers)
+            .max_nodes(nodes)
+            .event_id_max_value(Wake::MAX_ID)
+            .create()
+            .map_err(|e| service_error(name, e)),
+        Open::Existing => builder.open().map_err(|e| service_error(name, e)),
+    }
+}
+
+/// An inbox service of either path.
+pub enum InboxService {
+    /// iceoryx2's IPC event.
+    Socket(super::EventService),
+    /// The semaphore event.
+    Semaphore(iceoryx2::service::port_factory::event::PortFactory<SemService>),
+}
+
+impl InboxService {
+    /// The inbox's listener (its owner's).
+    pub fn listener(&self) -> Result<Inbox, IpcError> {
+        let err = |e| IpcError::from_iox("creating an inbox listener", e);
+        Ok(match self {
+            InboxService::Socket(s) => Inbox::Socket(s.listener_builder().create().map_err(err)?),
+            InboxService::Semaphore(s) => {
+                Inbox::Semaphore(s.listener_builder().create().map_err(err)?)
+            }
+        })
+    }
+
+    /// A notifier of the inbox (a sender's).
+    pub fn bell(&self) -> Result<Bell, IpcError> {
+        let err = |e| IpcError::from_iox("creating an inbox notifier", e);
+        Ok(match self {
+            InboxService::Socket(s) => Bell::Socket(s.notifier_builder().create().map_err(err)?),
+            InboxService::Semaphore(s) => {
+                Bell::Semaphore(s.notifier_builder().create().map_err(err)?)
+            }
+        })
+    }
+}
+
+/// An inbox's listener, of either path.
+pub enum Inbox {
+    /// iceoryx2's IPC event (waited on in a WaitSet).
+    Socket(super::Listener),
+    /// The semaphore event (waited on by itself).
+    Semaphore(iceoryx2::port::listener::Listener<SemService>),
+}
+
+impl Inbox {
+    /// One non-blocking pass: calls `on_event` for every event id pending,
+    /// returns how many.
+    pub fn try_wait(&self, mut on_event: impl FnMut(EventId)) -> Result<u64, IpcError> {
+        let found = match self {
+            Inbox::Socket(l) => l.try_wait(|a| on_event(a.id)),
+            Inbox::Semaphore(l) => l.try_wait(|a| on_event(a.id)),
+        };
+        found.map_err(|e| IpcError::from_iox("draining the inbox", e))
+    }
+}
+
+/// A notifier of an inbox, of either path: what a sender rings.
+pub enum Bell {
+    /// iceoryx2's IPC event.
+    Socket(super::Notifier),
+    /// The semaphore event.
+    Semaphore(iceoryx2::port::notifier::Notifier<SemService>),
+}
+
+impl Bell {
+    /// Sends `event` to every listener of the inbox; returns how many it
+    /// reached.
+    pub fn ring(&self, event: Wake) -> Result<usize, IpcError> {
+        let sent = match self {
+            Bell::Socket(n) => n.notify_with_custom_event_id(event.id()),
+            Bell::Semaphore(n) => n.notify_with_custom_event_id(event.id()),
+        };
+        sent.map_err(|e| IpcError::from_iox("sending a wake-up event", e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wake_paths_parse_and_print() {
+        for path in WakePath::ALL {
+            assert_eq!(path.to_string().parse(), Ok(path));
+        }
+        assert_eq!(WakePath::default(), WakePath::Semaphore);
+        let e = "futex".parse::<WakePath>().unwrap_err();
+        assert!(e.contains("semaphore") && e.contains("socket-event"), "{e}");
+    }
+
+    #[test]
+    fn each_path_has_its_own_inbox_names() {
+        use super::super::{ORCHESTRATOR_INBOX, ROBOT_INBOX, uav_inbox};
+        for name in [
+            ORCHESTRATOR_INBOX.to_string(),
+            ROBOT_INBOX.to_string(),
+            uav_inbox(7),
+        ] {
+            let sem = inbox_name(WakePath::Semaphore, &name);
+            assert_eq!(inbox_name(WakePath::SocketEvent, &name), name);
+            assert_ne!(sem, name);
+            assert!(super::super::service_name(&sem).is_ok(), "{sem}");
+        }
+    }
+}
