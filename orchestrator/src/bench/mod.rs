@@ -5,11 +5,12 @@
 //! Baselines: a request-response ping-pong with a peer process (this
 //! binary, started as the hidden `bench-peer` subcommand) over raw iceoryx2
 //! (the run's control channel and inboxes, in a namespace of its own) and
-//! over a Unix domain socket ([`pingpong`]).
+//! over a Unix domain socket ([`pingpong`], [`socket`]).
 
 mod pingpong;
 mod placement;
 mod report;
+mod socket;
 mod steps;
 mod wakeups;
 
@@ -282,7 +283,7 @@ fn baselines(
         "orchestrator bench: Unix socket ping-pong, {count} round trips ({}, {placement})",
         args.wait
     );
-    let uds = pingpong::socket_client(
+    let uds = socket::socket_client(
         &scratch.0,
         args.wait,
         warmup,
@@ -478,7 +479,7 @@ pub fn run_peer(args: &PeerArgs) -> anyhow::Result<ExitCode> {
                 .socket
                 .as_deref()
                 .context("bench-peer --transport socket needs --socket")?;
-            pingpong::socket_server(path, args.wait)?;
+            socket::socket_server(path, args.wait)?;
         }
         Transport::Notifier => {
             let name = args

@@ -1,21 +1,17 @@
-//! The baselines: a request-response ping-pong between this process and a
-//! peer process (this binary, `bench-peer`), over iceoryx2 and over a Unix
-//! domain socket, with the step's payload sizes and a chosen waiting
-//! discipline.
+//! The baselines' peer process (this binary, `bench-peer`) and the
+//! iceoryx2 baseline: a request-response ping-pong between this process and
+//! the peer with the step's payload sizes and a chosen waiting discipline
+//! (the socket one is in [`super::socket`]).
 //!
 //! iceoryx2: the services and ports of a run's control channel (the
 //! [`ipc::control_service`] with [`RobotRequest`] / [`OrchestratorReply`],
 //! the robot's and the orchestrator's inboxes), in a namespace of their
 //! own: this process plays the robot (it sends `Act`, wakes the
 //! orchestrator's inbox, waits on its own inbox in a WaitSet), the peer the
-//! orchestrator. Unix socket: the same byte counts, one request and one
-//! reply per round trip on a stream socket.
+//! orchestrator.
 
 use shared::ipc::os::DyingWithParent;
-use std::io::{BufRead, BufReader, ErrorKind, Read, Write};
-use std::os::fd::AsRawFd;
-use std::os::unix::net::{UnixListener, UnixStream};
-use std::path::{Path, PathBuf};
+use std::io::{BufRead, BufReader, Write};
 use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -27,7 +23,7 @@ use shared::ipc::{
     self, Capacity, Namespace, Open, OrchestratorReply, ReplyKind, RequestKind, RobotRequest, Wake,
 };
 
-use shared::ipc::wait::{Spinner, WaitMode, spin_until};
+use shared::ipc::wait::{Spinner, WaitMode};
 
 /// How long either side waits for the other before giving up.
 pub const PATIENCE: Duration = Duration::from_secs(10);
@@ -387,235 +383,9 @@ pub fn iceoryx2_server(namespace: &Namespace, mode: WaitMode, parent: u32) -> an
     }
 }
 
-fn say_ready() -> anyhow::Result<()> {
+pub fn say_ready() -> anyhow::Result<()> {
     let mut out = std::io::stdout().lock();
     writeln!(out, "ready").context("telling the benchmark process the peer is ready")?;
     out.flush()
         .context("telling the benchmark process the peer is ready")
-}
-
-/// A stream socket read with a waiting discipline: blocking reads, or
-/// non-blocking reads in a loop (each one a syscall: a socket has no other
-/// way to look for data) for the spin, then `poll` and a read.
-struct SocketRx {
-    mode: WaitMode,
-}
-
-impl SocketRx {
-    fn prepare(&self, stream: &UnixStream) -> anyhow::Result<()> {
-        let blocking = self.mode == WaitMode::Blocking;
-        stream
-            .set_nonblocking(!blocking)
-            .context("setting the socket's blocking mode")?;
-        if blocking {
-            stream
-                .set_read_timeout(Some(PATIENCE))
-                .context("setting the socket's read timeout")?;
-        }
-        Ok(())
-    }
-
-    /// Fills `buf`; `false` if the other side closed the socket before
-    /// the first byte.
-    fn recv_exact(&self, stream: &mut UnixStream, buf: &mut [u8]) -> anyhow::Result<bool> {
-        let fd = stream.as_raw_fd();
-        let mut got = 0;
-        let mut try_read = |got: &mut usize| -> anyhow::Result<Option<bool>> {
-            match stream.read(&mut buf[*got..]) {
-                Ok(0) if *got == 0 => Ok(Some(false)),
-                Ok(0) => bail!("the other process closed the socket in the middle of a message"),
-                Ok(n) => {
-                    *got += n;
-                    Ok((*got == buf.len()).then_some(true))
-                }
-                Err(e)
-                    if e.kind() == ErrorKind::WouldBlock || e.kind() == ErrorKind::Interrupted =>
-                {
-                    Ok(None)
-                }
-                Err(e) if e.kind() == ErrorKind::TimedOut => bail!(
-                    "no message from the other process within {} s",
-                    PATIENCE.as_secs()
-                ),
-                Err(e) => Err(anyhow::Error::new(e).context("reading from the socket")),
-            }
-        };
-        if self.mode == WaitMode::Blocking {
-            // A read timeout shows up as WouldBlock.
-            let deadline = Instant::now() + PATIENCE;
-            loop {
-                if let Some(done) = try_read(&mut got)? {
-                    return Ok(done);
-                }
-                if Instant::now() >= deadline {
-                    bail!(
-                        "no message from the other process within {} s",
-                        PATIENCE.as_secs()
-                    );
-                }
-            }
-        }
-        if let Some(done) = spin_until(self.mode.spin(), || try_read(&mut got))? {
-            return Ok(done);
-        }
-        let deadline = Instant::now() + PATIENCE;
-        loop {
-            if let Some(done) = try_read(&mut got)? {
-                return Ok(done);
-            }
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                bail!(
-                    "no message from the other process within {} s",
-                    PATIENCE.as_secs()
-                );
-            }
-            poll(fd, libc::POLLIN, left);
-        }
-    }
-}
-
-/// Blocks until `fd` is ready for `events` or `timeout` has passed.
-fn poll(fd: i32, events: libc::c_short, timeout: Duration) {
-    let mut pfd = libc::pollfd {
-        fd,
-        events,
-        revents: 0,
-    };
-    let ms = i32::try_from(timeout.as_millis().max(1)).unwrap_or(i32::MAX);
-    // SAFETY: one valid pollfd on a descriptor the caller's stream owns.
-    unsafe { libc::poll(&mut pfd, 1, ms) };
-}
-
-/// Writes all of `buf` (a non-blocking socket may take it in parts).
-fn send_all(stream: &mut UnixStream, buf: &[u8]) -> anyhow::Result<()> {
-    let mut sent = 0;
-    let deadline = Instant::now() + PATIENCE;
-    while sent < buf.len() {
-        match stream.write(&buf[sent..]) {
-            Ok(0) => bail!("the other process closed the socket"),
-            Ok(n) => sent += n,
-            Err(e) if e.kind() == ErrorKind::WouldBlock || e.kind() == ErrorKind::Interrupted => {
-                let left = deadline.saturating_duration_since(Instant::now());
-                if left.is_zero() {
-                    bail!(
-                        "the other process took nothing from the socket for {} s",
-                        PATIENCE.as_secs()
-                    );
-                }
-                poll(stream.as_raw_fd(), libc::POLLOUT, left);
-            }
-            Err(e) => return Err(anyhow::Error::new(e).context("writing to the socket")),
-        }
-    }
-    Ok(())
-}
-
-/// Removes the socket file on drop.
-struct SocketFile(PathBuf);
-
-impl Drop for SocketFile {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
-/// The kind code at the start of a socket request: `Act`, or `Bye` to end.
-fn put_header(buf: &mut [u8], kind: RequestKind, i: u64) {
-    buf[..4].copy_from_slice(&kind.code().to_le_bytes());
-    buf[8..16].copy_from_slice(&i.to_le_bytes());
-}
-
-fn header(buf: &[u8]) -> (u32, u64) {
-    let mut kind = [0; 4];
-    kind.copy_from_slice(&buf[..4]);
-    let mut i = [0; 8];
-    i.copy_from_slice(&buf[8..16]);
-    (u32::from_le_bytes(kind), u64::from_le_bytes(i))
-}
-
-/// The measuring side of the socket ping-pong; the socket file lives in
-/// `dir` for the duration.
-pub fn socket_client(
-    dir: &Path,
-    mode: WaitMode,
-    warmup: u64,
-    count: u64,
-    peer_cpu: Option<usize>,
-    shutdown: &ShutdownSignal,
-) -> anyhow::Result<Measured> {
-    let path = dir.join(format!("ap-bench-{}.sock", std::process::id()));
-    let _ = std::fs::remove_file(&path);
-    let listener = UnixListener::bind(&path)
-        .with_context(|| format!("creating the socket {}", path.display()))?;
-    let _file = SocketFile(path.clone());
-    let peer = Peer::start(
-        &[
-            "--transport".into(),
-            "socket".into(),
-            "--socket".into(),
-            path.display().to_string(),
-            "--wait".into(),
-            mode.to_string(),
-        ],
-        peer_cpu,
-    )?;
-    // The peer connected before it said it was ready.
-    listener
-        .set_nonblocking(true)
-        .context("setting the listening socket non-blocking")?;
-    let (mut stream, _) = listener
-        .accept()
-        .context("accepting the benchmark peer's connection")?;
-    let rx = SocketRx { mode };
-    rx.prepare(&stream)?;
-    let mut request = [0u8; REQUEST_BYTES];
-    let mut reply = [0u8; REPLY_BYTES];
-    let mut hist = histogram()?;
-    for i in 0..warmup + count {
-        if shutdown.requested() {
-            bail!("interrupted");
-        }
-        put_header(&mut request, RequestKind::Act, i);
-        let started = Instant::now();
-        send_all(&mut stream, &request)?;
-        if !rx.recv_exact(&mut stream, &mut reply)? {
-            bail!("the benchmark peer closed the socket in the middle of the ping-pong");
-        }
-        let elapsed = started.elapsed();
-        let (kind, step) = header(&reply);
-        if step != i || kind != ReplyKind::Moved.code() {
-            bail!("the benchmark peer answered round trip {i} with step {step} kind {kind}");
-        }
-        if i >= warmup {
-            record(&mut hist, elapsed);
-        }
-    }
-    put_header(&mut request, RequestKind::Bye, 0);
-    send_all(&mut stream, &request)?;
-    peer.finish()?;
-    Ok(Measured { round_trips: hist })
-}
-
-/// The answering side of the socket ping-pong.
-pub fn socket_server(path: &Path, mode: WaitMode) -> anyhow::Result<()> {
-    let mut stream = UnixStream::connect(path)
-        .with_context(|| format!("connecting to the socket {}", path.display()))?;
-    let rx = SocketRx { mode };
-    rx.prepare(&stream)?;
-    say_ready()?;
-    let mut request = [0u8; REQUEST_BYTES];
-    let mut reply = [0u8; REPLY_BYTES];
-    loop {
-        if !rx.recv_exact(&mut stream, &mut request)? {
-            bail!("the benchmark process closed the socket");
-        }
-        let (kind, i) = header(&request);
-        if kind == RequestKind::Bye.code() {
-            return Ok(());
-        }
-        reply[..4].copy_from_slice(&ReplyKind::Moved.code().to_le_bytes());
-        reply[8..16].copy_from_slice(&i.to_le_bytes());
-        send_all(&mut stream, &reply)?;
-    }
 }
