@@ -1,7 +1,8 @@
 //! Smoke test of `orchestrator bench` through the real processes: a quick
-//! run (baselines, the paper's scenario, one small scaling run) prints every
-//! row and ratio and writes well-formed files, and leaves nothing in shared
-//! memory. No timing is checked: benchmarks are not tests. And a run that
+//! run (baselines, the step's socket twin in both shapes, the paper's
+//! scenario, one small scaling run) prints every
+//! row, floor and ratio and writes well-formed files, and leaves nothing in
+//! shared memory. No timing is checked: benchmarks are not tests. And a run that
 //! spins before blocking gives the blocking run's trace.
 #![allow(clippy::unwrap_used)]
 
@@ -30,15 +31,23 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     for row in [
         "iceoryx2 request-response round trip",
         "Unix socket round trip",
+        "socket twin step, relay",
+        "socket twin step, direct",
         "paper step: action round trip",
         "paper step: selection (robot)",
         "paper step: perception round trip",
         "paper step: belief updates (robot)",
         "paper step: whole step",
         "paper step: step IPC (step - robot compute)",
-        "12 UAVs, budget 2: step IPC",
+        "12 UAVs, budget 2, greedy: step IPC",
+        "relay step: 6 x iceoryx2 one-way wake-up",
+        "relay step: 6 x Unix socket one-way wake-up",
+        "direct step: 5 x Unix socket one-way wake-up",
         "step IPC p50 / 3 iceoryx2 round trips p50",
         "step IPC p50 / 3 Unix socket round trips p50",
+        "step IPC p50 / socket twin (relay",
+        "step IPC p50 / hand-off floor (relay: 6 x iceoryx2 one-way)",
+        "socket twin p50, direct / relay",
     ] {
         assert!(
             stdout.lines().any(|l| l.starts_with(row)),
@@ -49,6 +58,8 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     for what in [
         "iceoryx2 request-response round trip",
         "Unix socket round trip",
+        "socket twin step, relay (the orchestrator relays the readings)",
+        "socket twin step, direct (the UAVs reply to the robot too)",
     ] {
         let line = stdout.lines().find(|l| l.starts_with(what)).unwrap();
         let numbers: Vec<f64> = line[what.len()..]
@@ -63,7 +74,11 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     let lines: Vec<&str> = csv.lines().collect();
     assert!(lines[0].starts_with("name,count,p50_us"), "{csv}");
     let columns = lines[0].split(',').count();
-    assert!(lines.len() >= 1 + 2 + 6 + 3, "{csv}");
+    // The ping-pongs, the twin's shapes, the paper run, the scaling run.
+    assert!(lines.len() >= 1 + 2 + 2 + 6 + 3, "{csv}");
+    for name in ["twin-step-relay,", "twin-step-direct,"] {
+        assert!(lines.iter().any(|l| l.starts_with(name)), "{csv}");
+    }
     assert!(
         lines.iter().all(|l| l.split(',').count() == columns),
         "{csv}"
@@ -71,6 +86,36 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("bench.json")).unwrap()).unwrap();
     assert_eq!(json["scaling"][0]["uavs"], 12);
+    assert_eq!(json["scaling"][0]["name"], "scale-n12-b2-greedy");
+    let names = |key: &str| -> Vec<String> {
+        json[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x["name"].as_str().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(
+        names("floors"),
+        [
+            "handoff-floor-relay-iceoryx2",
+            "handoff-floor-relay-socket",
+            "handoff-floor-direct-iceoryx2",
+            "handoff-floor-direct-socket"
+        ]
+    );
+    for ratio in [
+        "step-ipc-vs-twin-relay",
+        "step-ipc-vs-handoff-floor-relay-iceoryx2",
+        "step-ipc-vs-handoff-floor-relay-socket",
+        "twin-direct-vs-twin-relay",
+    ] {
+        assert!(names("ratios").iter().any(|n| n == ratio), "no {ratio}");
+    }
+    let rows = names("rows");
+    assert_eq!(rows[2..4], ["twin-step-relay", "twin-step-direct"]);
+    assert_eq!(json["rows"][2]["count"], 40);
+    assert_eq!(json["twin_steps"], 40);
     assert_eq!(
         json["scaling"][0]["steps"].as_u64().map(|n| n > 0),
         Some(true)
@@ -85,7 +130,7 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
         "{:?}",
         util::shm_files(&prefix)
     );
-    for suffix in ["-paper", "-n12-b2"] {
+    for suffix in ["-paper", "-s0"] {
         let ns = format!("{prefix}{suffix}");
         assert!(
             util::shm_files(&ns).is_empty(),
@@ -93,6 +138,9 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
             util::shm_files(&ns)
         );
     }
+    // The scratch folder (policy, phase files, the twin's sockets) is gone.
+    let scratch = std::env::temp_dir().join(format!("ap-bench-{pid}"));
+    assert!(!scratch.exists(), "{} is still there", scratch.display());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -5,13 +5,22 @@
 //! Baselines: a request-response ping-pong with a peer process (this
 //! binary, started as the hidden `bench-peer` subcommand) over raw iceoryx2
 //! (the run's control channel and inboxes, in a namespace of its own) and
-//! over a Unix domain socket ([`pingpong`], [`socket`]).
+//! over a Unix domain socket ([`pingpong`], [`socket`]); the socket twin
+//! of the whole step, four processes of this binary over blocking Unix
+//! sockets in the relay and the direct shape ([`twin`]); the hand-off
+//! floors, one-way wake-ups times the step's sequential hand-offs
+//! ([`handoffs`]). Then the runs through the real processes ([`steps`]): the
+//! paper's scenario, and the swarm scaling. What
+//! is compared with what: [`findings`]; the table and files: [`report`].
 
+mod findings;
+mod handoffs;
 mod pingpong;
 mod placement;
 mod report;
 mod socket;
 mod steps;
+mod twin;
 mod wakeups;
 
 use std::path::PathBuf;
@@ -22,10 +31,13 @@ use clap::Args;
 use shared::ipc::Namespace;
 use shared::ipc::os::ShutdownSignal;
 
+use findings::{Baselines, Findings, Twins};
+use handoffs::Shape;
 use pingpong::{REPLY_BYTES, REQUEST_BYTES, Transport};
 use placement::{PinGuard, Placement};
-use report::{Machine, Ratio, Report, Row, ScaleRow};
+use report::{Machine, Report, Row, ScaleRow};
 use shared::ipc::wait::WaitMode;
+use shared::select::SelectionPolicy;
 use steps::StepStats;
 
 /// `orchestrator bench`.
@@ -122,7 +134,8 @@ pub struct PeerArgs {
     /// The iceoryx2 namespace (iceoryx2).
     #[arg(long)]
     pub namespace: Option<String>,
-    /// The socket file (socket).
+    /// The socket file (socket), or the folder of the twin's sockets
+    /// (twin).
     #[arg(long)]
     pub socket: Option<PathBuf>,
     /// The waiting discipline.
@@ -140,6 +153,21 @@ pub struct PeerArgs {
     /// How long the notifier runs (notifier).
     #[arg(long, value_parser = parse_stress_duration)]
     pub duration: Option<std::time::Duration>,
+    /// The process's role in the step's socket twin (twin).
+    #[arg(long, value_enum)]
+    pub role: Option<twin::Role>,
+    /// The step's shape (twin).
+    #[arg(long, value_enum)]
+    pub shape: Option<handoffs::Shape>,
+    /// Which UAV this process is (twin, `--role uav`).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u16).range(0..handoffs::STEP_UAVS as i64))]
+    pub uav: u16,
+    /// Steps the twin robot times (twin).
+    #[arg(long, default_value_t = 0)]
+    pub steps: u64,
+    /// Steps the twin robot runs first, untimed (twin).
+    #[arg(long, default_value_t = 0)]
+    pub warmup: u64,
 }
 
 /// Removes the benchmark's scratch folder (policy, scenarios, phase files)
@@ -151,10 +179,6 @@ impl Drop for Scratch {
         let _ = std::fs::remove_dir_all(&self.0);
     }
 }
-
-/// Three round trips: the floor of a step (the action, and the two hops of
-/// a perception request).
-const FLOOR_ROUND_TRIPS: f64 = 3.0;
 
 /// What one `orchestrator bench` measures, from its flags (`--quick` cuts
 /// every count).
@@ -171,7 +195,18 @@ struct Plan {
     peer_cpu: Option<usize>,
 }
 
+/// The warm-up before `count` measured round trips or twin steps: a tenth
+/// as many, at least 10.
+fn warmup_of(count: u64) -> u64 {
+    (count / 10).max(10)
+}
+
 impl Plan {
+    /// The socket twin's untimed steps before its `steps`.
+    fn step_warmup(&self) -> u64 {
+        warmup_of(self.steps)
+    }
+
     fn of(args: &BenchArgs) -> anyhow::Result<Plan> {
         let count = if args.quick { 200 } else { args.round_trips };
         let steps = if args.quick {
@@ -191,7 +226,7 @@ impl Plan {
         let (own_cpu, peer_cpu) = placement.cpus()?;
         Ok(Plan {
             count,
-            warmup: (count / 10).max(10),
+            warmup: warmup_of(count),
             steps,
             sizes,
             budgets,
@@ -200,16 +235,6 @@ impl Plan {
             peer_cpu,
         })
     }
-}
-
-/// What the benchmark found so far: the table's rows, ratios, scaling rows
-/// and notes.
-#[derive(Default)]
-struct Findings {
-    rows: Vec<Row>,
-    ratios: Vec<Ratio>,
-    scaling: Vec<ScaleRow>,
-    notes: Vec<String>,
 }
 
 /// Runs the benchmarks and prints the table.
@@ -225,11 +250,14 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("creating the scratch folder {}", scratch.0.display()))?;
     let namespace = Namespace::new(&format!("bench-{pid}"))?;
     let mut found = Findings::default();
-    let floor = baselines(args, &plan, &namespace, &scratch, &shutdown, &mut found)?;
+    let base = baselines(args, &plan, &namespace, &scratch, &shutdown, &mut found)?;
+    findings::floors(base, &mut found);
     if plan.steps > 0 {
-        runs(args, &plan, &scratch, floor, &shutdown, &mut found)?;
+        let twins = twins(&plan, &scratch, &shutdown, &mut found)?;
+        let ipc_p50 = runs(args, &plan, &scratch, &shutdown, &mut found)?;
+        findings::step_ratios(ipc_p50, base, Some(twins), &mut found);
     }
-    scaling_ratios(&plan, &mut found);
+    findings::scaling_ratios(&plan.sizes, &mut found);
     let report = Report {
         machine: Machine::here(),
         wait: args.wait.to_string(),
@@ -238,7 +266,10 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         warmup: plan.warmup,
         request_bytes: REQUEST_BYTES,
         reply_bytes: REPLY_BYTES,
+        twin_steps: plan.steps,
+        twin_warmup: plan.step_warmup(),
         rows: found.rows,
+        floors: found.floors,
         ratios: found.ratios,
         scaling: found.scaling,
         notes: found.notes,
@@ -256,7 +287,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// The baselines, pinned as `--pin` says: the iceoryx2 and Unix socket
-/// ping-pongs' rows; their p50s (us), the floor a step is compared with.
+/// ping-pongs' rows; their p50s, the floors a step is compared with.
 fn baselines(
     args: &BenchArgs,
     plan: &Plan,
@@ -264,7 +295,7 @@ fn baselines(
     scratch: &Scratch,
     shutdown: &ShutdownSignal,
     found: &mut Findings,
-) -> anyhow::Result<(f64, f64)> {
+) -> anyhow::Result<Baselines> {
     let (count, warmup, placement) = (plan.count, plan.warmup, plan.placement);
     let _pinned = PinGuard::pin(plan.own_cpu)?;
     log::info!(
@@ -293,152 +324,143 @@ fn baselines(
     )
     .context("the Unix socket ping-pong")?;
     let uds = Row::from_histogram("socket-rtt", "Unix socket round trip", &uds.round_trips);
-    let p50s = (iox.p50_us, uds.p50_us);
+    let p50s = Baselines {
+        iceoryx2_rtt: iox.p50_us,
+        socket_rtt: uds.p50_us,
+    };
     found.rows.push(iox);
     found.rows.push(uds);
     Ok(p50s)
 }
 
-/// The runs through the processes: the paper's scenario (its step's phases
-/// against the baselines' `floor`), then every swarm size and budget.
+/// The CPU of the process trees (the runs, the twin): same-core pins the
+/// whole tree, which inherits the CPU; cross-core has no meaning for a tree
+/// of many processes: they stay unpinned.
+fn tree_cpu(plan: &Plan) -> Option<usize> {
+    if plan.placement == Placement::SameCore {
+        plan.own_cpu
+    } else {
+        None
+    }
+}
+
+/// The socket twin of the step, in each shape, for as many steps as the
+/// runs (after a warm-up like the ping-pongs'): its rows and medians.
+fn twins(
+    plan: &Plan,
+    scratch: &Scratch,
+    shutdown: &ShutdownSignal,
+    found: &mut Findings,
+) -> anyhow::Result<Twins> {
+    let (steps, warmup) = (plan.steps, plan.step_warmup());
+    let mut measured = Vec::new();
+    for shape in Shape::ALL {
+        if shutdown.requested() {
+            bail!("interrupted");
+        }
+        log::info!(
+            "orchestrator bench: socket twin of the step ({shape}), {steps} steps, {} processes, blocking",
+            handoffs::STEP_UAVS + 2
+        );
+        let hist = twin::measure(&scratch.0, shape, warmup, steps, tree_cpu(plan))
+            .with_context(|| format!("the socket twin of the step ({shape})"))?;
+        measured.push(hist);
+    }
+    if shutdown.requested() {
+        bail!("interrupted");
+    }
+    let [relay, direct] = measured.as_slice() else {
+        bail!("the socket twin measured {} shapes, not 2", measured.len());
+    };
+    Ok(findings::twin_rows(relay, direct, found))
+}
+
+/// The selection policies of every scaling run.
+const SCALING_POLICIES: [SelectionPolicy; 1] = [SelectionPolicy::Greedy { beta: 1.0 }];
+
+/// The runs through the processes: the paper's scenario (its step's
+/// phases; returns its step IPC's median, us), then every swarm size and
+/// budget.
 fn runs(
     args: &BenchArgs,
     plan: &Plan,
     scratch: &Scratch,
-    floor: (f64, f64),
     shutdown: &ShutdownSignal,
     found: &mut Findings,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<f64> {
     let (pid, steps) = (std::process::id(), plan.steps);
     let policy_file = scratch.0.join("policy.bin");
-    // Same-core: the whole process tree inherits the CPU; cross-core has
-    // no meaning for a tree of many processes: the runs stay unpinned.
-    let run_cpu = if plan.placement == Placement::SameCore {
-        plan.own_cpu
-    } else {
-        None
-    };
+    let run_cpu = tree_cpu(plan);
     if plan.placement == Placement::CrossCore {
         found.notes.push(
-            "--pin cross-core pins the baselines only; the runs through the processes are unpinned"
+            "--pin cross-core pins the baselines only; the socket twin and the runs through the processes are unpinned"
                 .to_string(),
         );
     }
-    let spec = |name: &str, scenario: Option<PathBuf>, budget| steps::RunSpec {
-        namespace: format!("bench-{pid}-{name}"),
-        extra_uav: scenario.is_some(),
-        scenario,
-        budget,
-        steps,
-        wait: args.wait,
-        policy_file: policy_file.clone(),
-        phase_file: scratch.0.join(format!("phases-{name}.txt")),
-        max_uavs: plan.sizes.iter().copied().max().unwrap_or(12).max(12) + 1,
-    };
+    // Namespaces: at most 24 letters, digits or '-': the scaling runs are
+    // numbered (`bench-PID-s0`, `-s1`, ... in the order of the log), their
+    // files named by size, budget and policy.
+    let spec =
+        |name: &str, namespace: &str, scenario: Option<PathBuf>, budget, policy| steps::RunSpec {
+            namespace: format!("bench-{pid}-{namespace}"),
+            extra_uav: scenario.is_some(),
+            scenario,
+            budget,
+            policy,
+            steps,
+            wait: args.wait,
+            policy_file: policy_file.clone(),
+            phase_file: scratch.0.join(format!("phases-{name}.txt")),
+            max_uavs: plan.sizes.iter().copied().max().unwrap_or(12).max(12) + 1,
+        };
     log::info!(
         "orchestrator bench: {steps} steps of the paper's scenario through the processes ({})",
         args.wait
     );
     let paper = {
         let _pinned = PinGuard::pin(run_cpu)?;
-        steps::measure_run(&spec("paper", None, None), shutdown)
+        steps::measure_run(&spec("paper", "paper", None, None, None), shutdown)
             .context("the run of the paper's scenario")?
     };
-    paper_rows(&StepStats::of(&paper.phases)?, floor, found);
+    let ipc_p50 = findings::paper_rows(&StepStats::of(&paper.phases)?, found);
+    let mut ordinal = 0usize;
     for &n in &plan.sizes {
         for &budget in &plan.budgets {
-            if shutdown.requested() {
-                bail!("interrupted");
-            }
-            let name = format!("n{n}-b{budget}");
-            let file = scratch.0.join(format!("swarm-{name}.toml"));
+            let file = scratch.0.join(format!("swarm-n{n}-b{budget}.toml"));
             std::fs::write(&file, steps::swarm_scenario(n, budget).to_toml())
                 .with_context(|| format!("writing {}", file.display()))?;
-            log::info!(
-                "orchestrator bench: {steps} steps with {n} UAV processes, budget {budget} ({})",
-                args.wait
-            );
-            let result = {
-                let _pinned = PinGuard::pin(run_cpu)?;
-                steps::measure_run(&spec(&name, Some(file.clone()), Some(budget)), shutdown)
-                    .with_context(|| format!("the run with {n} UAVs and budget {budget}"))?
-            };
-            let stats = StepStats::of(&result.phases)?;
-            found.scaling.push(ScaleRow::of(n, budget, &stats, &result));
+            for policy in SCALING_POLICIES {
+                if shutdown.requested() {
+                    bail!("interrupted");
+                }
+                let name = format!("n{n}-b{budget}-{policy}");
+                let namespace = format!("s{ordinal}");
+                ordinal += 1;
+                log::info!(
+                    "orchestrator bench: {steps} steps with {n} UAV processes, budget {budget}, {policy} ({}, namespace bench-{pid}-{namespace})",
+                    args.wait
+                );
+                let result = {
+                    let _pinned = PinGuard::pin(run_cpu)?;
+                    let spec = spec(
+                        &name,
+                        &namespace,
+                        Some(file.clone()),
+                        Some(budget),
+                        Some(policy),
+                    );
+                    steps::measure_run(&spec, shutdown).with_context(|| {
+                        format!("the run with {n} UAVs, budget {budget} and {policy}")
+                    })?
+                };
+                let stats = StepStats::of(&result.phases)?;
+                found
+                    .scaling
+                    .push(ScaleRow::of((n, budget), &policy, &stats, &result));
+            }
         }
     }
-    Ok(())
-}
-
-/// The paper run's rows (each phase of a step), its IPC against three
-/// round trips of each baseline (`iox_p50`, `socket_p50`), and its note.
-fn paper_rows(stats: &StepStats, (iox_p50, socket_p50): (f64, f64), found: &mut Findings) {
-    let what = |phase: &str| format!("paper step: {phase}");
-    for (name, phase, histogram) in [
-        ("step-act", "action round trip", &stats.act),
-        ("step-select", "selection (robot)", &stats.select),
-        ("step-perceive", "perception round trip", &stats.perceive),
-        ("step-update", "belief updates (robot)", &stats.update),
-        ("step", "whole step", &stats.step),
-    ] {
-        found
-            .rows
-            .push(Row::from_histogram(name, &what(phase), histogram));
-    }
-    let ipc_row = Row::from_histogram(
-        "step-ipc",
-        &what("step IPC (step - robot compute)"),
-        &stats.ipc,
-    );
-    found.ratios.push(Ratio {
-        name: "step-ipc-vs-3-iceoryx2-rtt".into(),
-        what: "step IPC p50 / 3 iceoryx2 round trips p50".into(),
-        value: ipc_row.p50_us / (FLOOR_ROUND_TRIPS * iox_p50),
-        target: Some(1.5),
-    });
-    found.ratios.push(Ratio {
-        name: "step-ipc-vs-3-socket-rtt".into(),
-        what: "step IPC p50 / 3 Unix socket round trips p50".into(),
-        value: ipc_row.p50_us / (FLOOR_ROUND_TRIPS * socket_p50),
-        target: Some(1.0),
-    });
-    found.rows.push(ipc_row);
-    found.notes.push(format!(
-        "paper run: {} steps, {:.2} UAVs asked per step, {:.0} steps/s",
-        stats.steps, stats.mean_asked, stats.steps_per_s
-    ));
-}
-
-/// How the step and the attach scale with the swarm: the largest swarm
-/// against 12 UAVs (budget 2), and its attach time.
-fn scaling_ratios(plan: &Plan, found: &mut Findings) {
-    let scaling = &found.scaling;
-    let at = |n: usize, budget: f64| {
-        scaling
-            .iter()
-            .find(|r: &&ScaleRow| r.uavs == n && r.budget == budget)
-    };
-    let largest = plan.sizes.iter().copied().max();
-    if let (Some(small), Some(large)) = (at(12, 2.0), largest.and_then(|n| at(n, 2.0)))
-        && large.uavs > small.uavs
-    {
-        found.ratios.push(Ratio {
-            name: format!("step-ipc-{}-vs-12-uavs", large.uavs),
-            what: format!("step IPC p50, {} UAVs / 12 UAVs (budget 2)", large.uavs),
-            value: large.ipc_p50_us / small.ipc_p50_us,
-            target: Some(2.0),
-        });
-    }
-    if let Some(row) = largest.and_then(|n| scaling.iter().find(|r| r.uavs == n))
-        && let Some(secs) = row.swarm_attach_s
-    {
-        found.ratios.push(Ratio {
-            name: format!("swarm-attach-{}-s", row.uavs),
-            what: format!("attach of {} UAV processes (s)", row.uavs),
-            value: secs,
-            target: (row.uavs >= 256).then_some(5.0),
-        });
-    }
+    Ok(ipc_p50)
 }
 
 /// `orchestrator bench --wakeups`: prints the stress test's counts.
@@ -490,6 +512,24 @@ pub fn run_peer(args: &PeerArgs) -> anyhow::Result<ExitCode> {
                 .duration
                 .context("bench-peer --transport notifier needs --duration")?;
             wakeups::notifier(&Namespace::new(name)?, args.seed, duration, args.parent)?;
+        }
+        Transport::Twin => {
+            let dir = args
+                .socket
+                .as_deref()
+                .context("bench-peer --transport twin needs --socket (a folder)")?;
+            twin::run_role(&twin::Orders {
+                role: args
+                    .role
+                    .context("bench-peer --transport twin needs --role")?,
+                shape: args
+                    .shape
+                    .context("bench-peer --transport twin needs --shape")?,
+                dir,
+                uav: usize::from(args.uav),
+                steps: args.steps,
+                warmup: args.warmup,
+            })?;
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -54,6 +54,8 @@ pub enum Transport {
     /// Wake-up events only, as fast as the peer can (the lost-wake-up
     /// stress test).
     Notifier,
+    /// One process of the step's socket twin (`--role`).
+    Twin,
 }
 
 /// The peer process: started from this binary, killed (by its pid) and
@@ -108,6 +110,17 @@ impl Peer {
     /// The peer's process id.
     pub fn pid(&self) -> u32 {
         self.child.id()
+    }
+
+    /// Everything the peer writes on its stdout after its ready line, up to
+    /// its end (the peer exits or closes it).
+    pub fn read_rest(&mut self) -> anyhow::Result<String> {
+        use std::io::Read;
+        let mut text = String::new();
+        self.stdout
+            .read_to_string(&mut text)
+            .context("reading the benchmark peer's output")?;
+        Ok(text)
     }
 
     /// Waits (at most [`PATIENCE`]) for the peer to exit after its last

@@ -106,13 +106,35 @@ pub struct Ratio {
     pub target: Option<f64>,
 }
 
-/// One scaling run: a swarm size and a budget.
+/// A hand-off floor: a ping-pong's one-way wake-up (half its median round
+/// trip) times the sequential hand-offs of a step's shape.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Floor {
+    /// A short key (e.g. `handoff-floor-relay-socket`).
+    pub name: String,
+    /// A sentence for the table.
+    pub what: String,
+    /// The ping-pong's median round trip (us).
+    pub round_trip_p50_us: f64,
+    /// Half of it (us).
+    pub one_way_us: f64,
+    /// The step's sequential hand-offs.
+    pub handoffs: u32,
+    /// The floor (us).
+    pub value_us: f64,
+}
+
+/// One scaling run: a swarm size, a budget and a selection policy.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ScaleRow {
+    /// A short key (e.g. `scale-n256-b4-lazy`), the prefix of its rows'.
+    pub name: String,
     /// UAV processes.
     pub uavs: usize,
     /// The budget.
     pub budget: f64,
+    /// The robot's selection policy (`greedy`, `lazy`).
+    pub policy: String,
     /// Steps recorded.
     pub steps: usize,
     /// Mean UAVs asked per step.
@@ -134,19 +156,21 @@ pub struct ScaleRow {
 }
 
 impl ScaleRow {
-    /// The row of a scaling run.
+    /// The row of a scaling run with `policy`.
     pub fn of(
-        uavs: usize,
-        budget: f64,
+        (uavs, budget): (usize, f64),
+        policy: &shared::select::SelectionPolicy,
         stats: &super::steps::StepStats,
         run: &super::steps::RunResult,
     ) -> ScaleRow {
-        let key = |what: &str| format!("scale-n{uavs}-b{budget}-{what}");
-        let label = |what: &str| format!("{uavs} UAVs, budget {budget}: {what}");
+        let name = format!("scale-n{uavs}-b{budget}-{policy}");
+        let key = |what: &str| format!("{name}-{what}");
+        let label = |what: &str| format!("{uavs} UAVs, budget {budget}, {policy}: {what}");
         let ipc = Row::from_histogram(&key("ipc"), &label("step IPC"), &stats.ipc);
         ScaleRow {
             uavs,
             budget,
+            policy: policy.to_string(),
             steps: stats.steps,
             mean_asked: stats.mean_asked,
             step: Row::from_histogram(&key("step"), &label("whole step"), &stats.step),
@@ -156,6 +180,7 @@ impl ScaleRow {
             steps_per_s: stats.steps_per_s,
             swarm_attach_s: run.swarm_attach.map(|d| d.as_secs_f64()),
             extra_attach_ms: run.extra_attach.map(|d| d.as_secs_f64() * 1e3),
+            name,
         }
     }
 
@@ -181,8 +206,15 @@ pub struct Report {
     pub request_bytes: usize,
     /// Bytes of a reply.
     pub reply_bytes: usize,
+    /// Steps the socket twin timed in each shape (0: no twin), after
+    /// `twin_warmup` untimed ones.
+    pub twin_steps: u64,
+    /// The twin's warm-up steps.
+    pub twin_warmup: u64,
     /// The distributions.
     pub rows: Vec<Row>,
+    /// The hand-off floors of the step's shapes.
+    pub floors: Vec<Floor>,
     /// Ratios of medians, and the swarm's attach time.
     pub ratios: Vec<Ratio>,
     /// The scaling runs.
@@ -238,12 +270,21 @@ impl Report {
             self.request_bytes,
             self.reply_bytes
         ));
+        if self.twin_steps > 0 {
+            s.push_str(&format!(
+                "socket twin: robot, orchestrator and {} UAV processes over blocking Unix stream sockets, {} steps after {} warm-up per shape\n",
+                super::handoffs::STEP_UAVS,
+                self.twin_steps,
+                self.twin_warmup
+            ));
+        }
         let width = self
             .rows
             .iter()
             .chain(self.scaling.iter().flat_map(ScaleRow::rows))
             .map(|r| r.what.len())
             .chain(self.ratios.iter().map(|r| r.what.len()))
+            .chain(self.floors.iter().map(|r| r.what.len()))
             .max()
             .unwrap_or(0)
             .max(11);
@@ -263,9 +304,10 @@ impl Report {
         }
         if !self.scaling.is_empty() {
             s.push_str(&format!(
-                "{:>6} {:>6} {:>6} {:>6} {:>12} {:>12} {:>12} {:>10} {:>12} {:>12}\n",
+                "{:>6} {:>6} {:>7} {:>6} {:>6} {:>12} {:>12} {:>12} {:>10} {:>12} {:>12}\n",
                 "UAVs",
                 "budget",
+                "policy",
                 "steps",
                 "asked",
                 "step p50 us",
@@ -280,9 +322,10 @@ impl Report {
             };
             for r in &self.scaling {
                 s.push_str(&format!(
-                    "{:>6} {:>6} {:>6} {:>6.2} {:>12.1} {:>12.1} {:>12.1} {:>10.0} {:>12} {:>12}\n",
+                    "{:>6} {:>6} {:>7} {:>6} {:>6.2} {:>12.1} {:>12.1} {:>12.1} {:>10.0} {:>12} {:>12}\n",
                     r.uavs,
                     r.budget,
+                    r.policy,
                     r.steps,
                     r.mean_asked,
                     r.step.p50_us,
@@ -291,6 +334,18 @@ impl Report {
                     r.steps_per_s,
                     opt(r.swarm_attach_s, 2),
                     opt(r.extra_attach_ms, 1)
+                ));
+            }
+        }
+        if !self.floors.is_empty() {
+            s.push_str(&format!(
+                "{:<width$} {:>8} {:>10} {:>10} {:>10}\n",
+                "hand-off floor (us)", "handoffs", "RTT p50", "one-way", "floor"
+            ));
+            for f in &self.floors {
+                s.push_str(&format!(
+                    "{:<width$} {:>8} {:>10.2} {:>10.2} {:>10.2}\n",
+                    f.what, f.handoffs, f.round_trip_p50_us, f.one_way_us, f.value_us
                 ));
             }
         }
@@ -369,12 +424,22 @@ mod tests {
             warmup: 100,
             request_bytes: 1,
             reply_bytes: 2,
+            twin_steps: 0,
+            twin_warmup: 0,
             rows: vec![Row::from_histogram("x-rtt", "x round trip", &h)],
             ratios: vec![Ratio {
                 name: "r".into(),
                 what: "a ratio".into(),
                 value: 2.0,
                 target: Some(1.5),
+            }],
+            floors: vec![Floor {
+                name: "handoff-floor-relay-x".into(),
+                what: "a floor".into(),
+                round_trip_p50_us: 20.0,
+                one_way_us: 10.0,
+                handoffs: 6,
+                value_us: 60.0,
             }],
             scaling: Vec::new(),
             notes: vec!["a note".into()],
@@ -414,6 +479,9 @@ mod tests {
             serde_json::from_str(&std::fs::read_to_string(dir.join("bench.json")).unwrap())
                 .unwrap();
         assert_eq!(json["rows"][0]["name"], "x-rtt");
+        assert_eq!(json["floors"][0]["name"], "handoff-floor-relay-x");
+        assert_eq!(json["floors"][0]["value_us"], 60.0);
+        assert!(table.contains("a floor"), "{table}");
         assert_eq!(std::fs::read_to_string(dir.join("bench.csv")).unwrap(), csv);
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -22,12 +22,14 @@ use super::pingpong::{
 /// A stream socket read with a waiting discipline: blocking reads, or
 /// non-blocking reads in a loop (each one a syscall: a socket has no other
 /// way to look for data) for the spin, then `poll` and a read.
-struct SocketRx {
-    mode: WaitMode,
+pub struct SocketRx {
+    /// How the reads wait.
+    pub mode: WaitMode,
 }
 
 impl SocketRx {
-    fn prepare(&self, stream: &UnixStream) -> anyhow::Result<()> {
+    /// Sets `stream`'s blocking mode (and read timeout) for the mode.
+    pub fn prepare(&self, stream: &UnixStream) -> anyhow::Result<()> {
         let blocking = self.mode == WaitMode::Blocking;
         stream
             .set_nonblocking(!blocking)
@@ -42,7 +44,7 @@ impl SocketRx {
 
     /// Fills `buf`; `false` if the other side closed the socket before
     /// the first byte.
-    fn recv_exact(&self, stream: &mut UnixStream, buf: &mut [u8]) -> anyhow::Result<bool> {
+    pub fn recv_exact(&self, stream: &mut UnixStream, buf: &mut [u8]) -> anyhow::Result<bool> {
         let fd = stream.as_raw_fd();
         let mut got = 0;
         let mut try_read = |got: &mut usize| -> anyhow::Result<Option<bool>> {
@@ -113,7 +115,7 @@ fn poll(fd: i32, events: libc::c_short, timeout: Duration) {
 }
 
 /// Writes all of `buf` (a non-blocking socket may take it in parts).
-fn send_all(stream: &mut UnixStream, buf: &[u8]) -> anyhow::Result<()> {
+pub fn send_all(stream: &mut UnixStream, buf: &[u8]) -> anyhow::Result<()> {
     let mut sent = 0;
     let deadline = Instant::now() + PATIENCE;
     while sent < buf.len() {
@@ -137,7 +139,7 @@ fn send_all(stream: &mut UnixStream, buf: &[u8]) -> anyhow::Result<()> {
 }
 
 /// Removes the socket file on drop.
-struct SocketFile(PathBuf);
+pub struct SocketFile(pub PathBuf);
 
 impl Drop for SocketFile {
     fn drop(&mut self) {
@@ -145,13 +147,16 @@ impl Drop for SocketFile {
     }
 }
 
-/// The kind code at the start of a socket request: `Act`, or `Bye` to end.
-fn put_header(buf: &mut [u8], kind: RequestKind, i: u64) {
-    buf[..4].copy_from_slice(&kind.code().to_le_bytes());
+/// The header of a socket message: a kind code in its first four bytes
+/// (for a request `Act`, or `Bye` to end), the round trip's number in bytes
+/// 8 to 16. `buf` holds at least 16 bytes.
+pub fn put_header(buf: &mut [u8], kind: u32, i: u64) {
+    buf[..4].copy_from_slice(&kind.to_le_bytes());
     buf[8..16].copy_from_slice(&i.to_le_bytes());
 }
 
-fn header(buf: &[u8]) -> (u32, u64) {
+/// The kind code and number of [`put_header`].
+pub fn header(buf: &[u8]) -> (u32, u64) {
     let mut kind = [0; 4];
     kind.copy_from_slice(&buf[..4]);
     let mut i = [0; 8];
@@ -201,7 +206,7 @@ pub fn socket_client(
         if shutdown.requested() {
             bail!("interrupted");
         }
-        put_header(&mut request, RequestKind::Act, i);
+        put_header(&mut request, RequestKind::Act.code(), i);
         let started = Instant::now();
         send_all(&mut stream, &request)?;
         if !rx.recv_exact(&mut stream, &mut reply)? {
@@ -216,7 +221,7 @@ pub fn socket_client(
             record(&mut hist, elapsed);
         }
     }
-    put_header(&mut request, RequestKind::Bye, 0);
+    put_header(&mut request, RequestKind::Bye.code(), 0);
     send_all(&mut stream, &request)?;
     peer.finish()?;
     Ok(Measured { round_trips: hist })
@@ -239,8 +244,7 @@ pub fn socket_server(path: &Path, mode: WaitMode) -> anyhow::Result<()> {
         if kind == RequestKind::Bye.code() {
             return Ok(());
         }
-        reply[..4].copy_from_slice(&ReplyKind::Moved.code().to_le_bytes());
-        reply[8..16].copy_from_slice(&i.to_le_bytes());
+        put_header(&mut reply, ReplyKind::Moved.code(), i);
         send_all(&mut stream, &reply)?;
     }
 }

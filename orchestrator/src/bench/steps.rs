@@ -141,6 +141,8 @@ pub struct RunSpec {
     pub scenario: Option<PathBuf>,
     /// Its budget (`None`: the scenario's).
     pub budget: Option<f64>,
+    /// The robot's selection policy (`None`: the run's default, greedy).
+    pub policy: Option<shared::select::SelectionPolicy>,
     /// Steps wanted (rounded up to whole episodes).
     pub steps: u64,
     /// Every process's waiting discipline.
@@ -240,6 +242,9 @@ fn run_command(exe: &Path, spec: &RunSpec) -> Command {
     }
     if let Some(b) = spec.budget {
         cmd.arg("--budget").arg(b.to_string());
+    }
+    if let Some(policy) = &spec.policy {
+        cmd.arg("--policy").arg(policy.to_string());
     }
     // The bench reads the run's progress lines (`orchestrator: all scenario
     // UAVs joined`, `orchestrator: UAV N joined ...`, logged by

@@ -1,0 +1,243 @@
+//! What the benchmark makes of its measurements: the rows of the paper run
+//! and of the socket twin, the hand-off floors, and every ratio (the step's
+//! IPC against three round trips, the twin of its shape and the hand-off
+//! floors; the twin against its own floor; the swarm's scaling).
+
+use hdrhistogram::Histogram;
+
+use super::handoffs::{self, REAL_STEP, Shape};
+use super::report::{Floor, Ratio, Row, ScaleRow};
+use super::steps::StepStats;
+
+/// Three round trips: the old floor of a step (the action, and the two
+/// hops of a perception request).
+const FLOOR_ROUND_TRIPS: f64 = 3.0;
+
+/// What the benchmark found so far: the table's rows, floors, ratios,
+/// scaling rows and notes.
+#[derive(Default)]
+pub struct Findings {
+    pub rows: Vec<Row>,
+    pub floors: Vec<Floor>,
+    pub ratios: Vec<Ratio>,
+    pub scaling: Vec<ScaleRow>,
+    pub notes: Vec<String>,
+}
+
+/// The ping-pongs' median round trips (us).
+#[derive(Clone, Copy, Debug)]
+pub struct Baselines {
+    pub iceoryx2_rtt: f64,
+    pub socket_rtt: f64,
+}
+
+impl Baselines {
+    /// Each ping-pong's key and median round trip.
+    fn each(self) -> [(&'static str, &'static str, f64); 2] {
+        [
+            ("iceoryx2", "iceoryx2", self.iceoryx2_rtt),
+            ("socket", "Unix socket", self.socket_rtt),
+        ]
+    }
+}
+
+/// The socket twin's median steps (us), by shape.
+#[derive(Clone, Copy, Debug)]
+pub struct Twins {
+    pub relay: f64,
+    pub direct: f64,
+}
+
+impl Twins {
+    fn of(self, shape: Shape) -> f64 {
+        match shape {
+            Shape::Relay => self.relay,
+            Shape::Direct => self.direct,
+        }
+    }
+}
+
+fn floor_name(shape: Shape, pingpong: &str) -> String {
+    format!("handoff-floor-{shape}-{pingpong}")
+}
+
+/// The hand-off floor of each shape with each ping-pong's one-way wake-up.
+pub fn floors(base: Baselines, found: &mut Findings) {
+    for shape in Shape::ALL {
+        for (key, label, rtt) in base.each() {
+            let handoffs = shape.handoffs();
+            found.floors.push(Floor {
+                name: floor_name(shape, key),
+                what: format!("{shape} step: {handoffs} x {label} one-way wake-up"),
+                round_trip_p50_us: rtt,
+                one_way_us: handoffs::one_way_us(rtt),
+                handoffs,
+                value_us: handoffs::handoff_floor_us(rtt, handoffs),
+            });
+        }
+    }
+}
+
+/// The floor of `shape` with the ping-pong `key`, if it was computed.
+fn floor_of(found: &Findings, shape: Shape, key: &str) -> Option<f64> {
+    let name = floor_name(shape, key);
+    found
+        .floors
+        .iter()
+        .find(|f| f.name == name)
+        .map(|f| f.value_us)
+}
+
+/// The twin's rows (`twin-step-relay`, `twin-step-direct`) and ratios: each
+/// shape against its socket floor, direct against relay.
+pub fn twin_rows(relay: &Histogram<u64>, direct: &Histogram<u64>, found: &mut Findings) -> Twins {
+    let mut p50 = Twins {
+        relay: 0.0,
+        direct: 0.0,
+    };
+    for (shape, hist, how) in [
+        (Shape::Relay, relay, "the orchestrator relays the readings"),
+        (Shape::Direct, direct, "the UAVs reply to the robot too"),
+    ] {
+        let row = Row::from_histogram(
+            &format!("twin-step-{shape}"),
+            &format!("socket twin step, {shape} ({how})"),
+            hist,
+        );
+        match shape {
+            Shape::Relay => p50.relay = row.p50_us,
+            Shape::Direct => p50.direct = row.p50_us,
+        }
+        found.rows.push(row);
+    }
+    for shape in Shape::ALL {
+        if let Some(floor) = floor_of(found, shape, "socket") {
+            found.ratios.push(Ratio {
+                name: format!("twin-{shape}-vs-handoff-floor-{shape}-socket"),
+                what: format!(
+                    "socket twin ({shape}) p50 / its floor ({} x socket one-way)",
+                    shape.handoffs()
+                ),
+                value: p50.of(shape) / floor,
+                target: None,
+            });
+        }
+    }
+    found.ratios.push(Ratio {
+        name: "twin-direct-vs-twin-relay".into(),
+        what: "socket twin p50, direct / relay".into(),
+        value: p50.direct / p50.relay,
+        target: None,
+    });
+    p50
+}
+
+/// The paper run's rows (each phase of a step) and its note; the step
+/// IPC's median (us).
+pub fn paper_rows(stats: &StepStats, found: &mut Findings) -> f64 {
+    let what = |phase: &str| format!("paper step: {phase}");
+    for (name, phase, histogram) in [
+        ("step-act", "action round trip", &stats.act),
+        ("step-select", "selection (robot)", &stats.select),
+        ("step-perceive", "perception round trip", &stats.perceive),
+        ("step-update", "belief updates (robot)", &stats.update),
+        ("step", "whole step", &stats.step),
+    ] {
+        found
+            .rows
+            .push(Row::from_histogram(name, &what(phase), histogram));
+    }
+    let ipc_row = Row::from_histogram(
+        "step-ipc",
+        &what("step IPC (step - robot compute)"),
+        &stats.ipc,
+    );
+    let p50 = ipc_row.p50_us;
+    found.rows.push(ipc_row);
+    found.notes.push(format!(
+        "paper run: {} steps, {:.2} UAVs asked per step, {:.0} steps/s",
+        stats.steps, stats.mean_asked, stats.steps_per_s
+    ));
+    if (stats.mean_asked - handoffs::STEP_UAVS as f64).abs() > 0.25 {
+        found.notes.push(format!(
+            "the socket twin asks {} UAVs per step, the paper run {:.2} on average",
+            handoffs::STEP_UAVS,
+            stats.mean_asked
+        ));
+    }
+    p50
+}
+
+/// The real step's IPC median `ipc_p50` against three round trips of each
+/// ping-pong, the socket twin of its shape and its hand-off floors.
+pub fn step_ratios(ipc_p50: f64, base: Baselines, twins: Option<Twins>, found: &mut Findings) {
+    for (key, label, rtt) in base.each() {
+        found.ratios.push(Ratio {
+            name: format!("step-ipc-vs-3-{key}-rtt"),
+            what: format!("step IPC p50 / 3 {label} round trips p50"),
+            value: ipc_p50 / (FLOOR_ROUND_TRIPS * rtt),
+            target: Some(if key == "socket" { 1.0 } else { 1.5 }),
+        });
+    }
+    let shape = REAL_STEP;
+    if let Some(twins) = twins {
+        found.ratios.push(Ratio {
+            name: format!("step-ipc-vs-twin-{shape}"),
+            what: format!("step IPC p50 / socket twin ({shape}, the real step's shape) p50"),
+            value: ipc_p50 / twins.of(shape),
+            target: Some(1.0),
+        });
+    }
+    for (key, label, _) in base.each() {
+        if let Some(floor) = floor_of(found, shape, key) {
+            found.ratios.push(Ratio {
+                name: format!("step-ipc-vs-{}", floor_name(shape, key)),
+                what: format!(
+                    "step IPC p50 / hand-off floor ({shape}: {} x {label} one-way)",
+                    shape.handoffs()
+                ),
+                value: ipc_p50 / floor,
+                target: (key == "iceoryx2").then_some(1.5),
+            });
+        }
+    }
+}
+
+/// How the step and the attach scale with the swarm: the largest swarm
+/// against 12 UAVs (budget 2, greedy), and its attach time.
+pub fn scaling_ratios(sizes: &[usize], found: &mut Findings) {
+    let scaling = &found.scaling;
+    let at = |n: usize, budget: f64, policy: &str| {
+        scaling
+            .iter()
+            .find(|r: &&ScaleRow| r.uavs == n && r.budget == budget && r.policy == policy)
+    };
+    let largest = sizes.iter().copied().max();
+    let mut ratios = Vec::new();
+    if let (Some(small), Some(large)) = (
+        at(12, 2.0, "greedy"),
+        largest.and_then(|n| at(n, 2.0, "greedy")),
+    ) && large.uavs > small.uavs
+    {
+        ratios.push(Ratio {
+            name: format!("step-ipc-{}-vs-12-uavs", large.uavs),
+            what: format!(
+                "step IPC p50, {} UAVs / 12 UAVs (budget 2, greedy)",
+                large.uavs
+            ),
+            value: large.ipc_p50_us / small.ipc_p50_us,
+            target: Some(2.0),
+        });
+    }
+    if let Some(row) = largest.and_then(|n| scaling.iter().find(|r| r.uavs == n))
+        && let Some(secs) = row.swarm_attach_s
+    {
+        ratios.push(Ratio {
+            name: format!("swarm-attach-{}-s", row.uavs),
+            what: format!("attach of {} UAV processes (s)", row.uavs),
+            value: secs,
+            target: (row.uavs >= 256).then_some(5.0),
+        });
+    }
+    found.ratios.extend(ratios);
+}
