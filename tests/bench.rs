@@ -1,6 +1,6 @@
 //! Smoke test of `orchestrator bench` through the real processes: a quick
 //! run (baselines, the step's socket twin in both shapes, the paper's
-//! scenario, one small scaling run) prints every
+//! scenario, one small scaling run with greedy and lazy greedy) prints every
 //! row, floor and ratio and writes well-formed files, and leaves nothing in
 //! shared memory. No timing is checked: benchmarks are not tests. And a run that
 //! spins before blocking gives the blocking run's trace.
@@ -40,6 +40,7 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
         "paper step: whole step",
         "paper step: step IPC (step - robot compute)",
         "12 UAVs, budget 2, greedy: step IPC",
+        "12 UAVs, budget 2, lazy: step IPC",
         "relay step: 6 x iceoryx2 one-way wake-up",
         "relay step: 6 x Unix socket one-way wake-up",
         "direct step: 5 x Unix socket one-way wake-up",
@@ -74,8 +75,8 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     let lines: Vec<&str> = csv.lines().collect();
     assert!(lines[0].starts_with("name,count,p50_us"), "{csv}");
     let columns = lines[0].split(',').count();
-    // The ping-pongs, the twin's shapes, the paper run, the scaling run.
-    assert!(lines.len() >= 1 + 2 + 2 + 6 + 3, "{csv}");
+    // The ping-pongs, the twin's shapes, the paper run, greedy and lazy.
+    assert!(lines.len() >= 1 + 2 + 2 + 6 + 3 + 3, "{csv}");
     for name in ["twin-step-relay,", "twin-step-direct,"] {
         assert!(lines.iter().any(|l| l.starts_with(name)), "{csv}");
     }
@@ -87,6 +88,8 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("bench.json")).unwrap()).unwrap();
     assert_eq!(json["scaling"][0]["uavs"], 12);
     assert_eq!(json["scaling"][0]["name"], "scale-n12-b2-greedy");
+    assert_eq!(json["scaling"][1]["name"], "scale-n12-b2-lazy");
+    assert_eq!(json["scaling"][1]["steps"], json["scaling"][0]["steps"]);
     let names = |key: &str| -> Vec<String> {
         json[key]
             .as_array()
@@ -130,7 +133,7 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
         "{:?}",
         util::shm_files(&prefix)
     );
-    for suffix in ["-paper", "-s0"] {
+    for suffix in ["-paper", "-s0", "-s1"] {
         let ns = format!("{prefix}{suffix}");
         assert!(
             util::shm_files(&ns).is_empty(),

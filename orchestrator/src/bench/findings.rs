@@ -1,7 +1,8 @@
 //! What the benchmark makes of its measurements: the rows of the paper run
 //! and of the socket twin, the hand-off floors, and every ratio (the step's
 //! IPC against three round trips, the twin of its shape and the hand-off
-//! floors; the twin against its own floor; the swarm's scaling).
+//! floors; the twin against its own floor; the swarm's scaling; lazy
+//! against plain greedy).
 
 use hdrhistogram::Histogram;
 
@@ -204,7 +205,9 @@ pub fn step_ratios(ipc_p50: f64, base: Baselines, twins: Option<Twins>, found: &
 }
 
 /// How the step and the attach scale with the swarm: the largest swarm
-/// against 12 UAVs (budget 2, greedy), and its attach time.
+/// against 12 UAVs (budget 2, greedy), its attach time; lazy greedy's
+/// selection against greedy's at the largest swarm, and a note if their
+/// runs differ (the same subsets make the same run).
 pub fn scaling_ratios(sizes: &[usize], found: &mut Findings) {
     let scaling = &found.scaling;
     let at = |n: usize, budget: f64, policy: &str| {
@@ -214,6 +217,7 @@ pub fn scaling_ratios(sizes: &[usize], found: &mut Findings) {
     };
     let largest = sizes.iter().copied().max();
     let mut ratios = Vec::new();
+    let mut notes = Vec::new();
     if let (Some(small), Some(large)) = (
         at(12, 2.0, "greedy"),
         largest.and_then(|n| at(n, 2.0, "greedy")),
@@ -239,5 +243,28 @@ pub fn scaling_ratios(sizes: &[usize], found: &mut Findings) {
             target: (row.uavs >= 256).then_some(5.0),
         });
     }
+    for lazy in scaling.iter().filter(|r| r.policy == "lazy") {
+        let Some(greedy) = at(lazy.uavs, lazy.budget, "greedy") else {
+            continue;
+        };
+        if Some(lazy.uavs) == largest {
+            ratios.push(Ratio {
+                name: format!("select-lazy-vs-greedy-n{}-b{}", lazy.uavs, lazy.budget),
+                what: format!(
+                    "selection p50, lazy / greedy ({} UAVs, budget {})",
+                    lazy.uavs, lazy.budget
+                ),
+                value: lazy.select.p50_us / greedy.select.p50_us,
+                target: None,
+            });
+        }
+        if lazy.steps != greedy.steps || lazy.mean_asked != greedy.mean_asked {
+            notes.push(format!(
+                "{} UAVs, budget {}: lazy ran {} steps asking {:.3} UAVs per step, greedy {} asking {:.3} (the same subsets should give the same run)",
+                lazy.uavs, lazy.budget, lazy.steps, lazy.mean_asked, greedy.steps, greedy.mean_asked
+            ));
+        }
+    }
     found.ratios.extend(ratios);
+    found.notes.extend(notes);
 }

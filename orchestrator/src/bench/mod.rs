@@ -10,7 +10,7 @@
 //! sockets in the relay and the direct shape ([`twin`]); the hand-off
 //! floors, one-way wake-ups times the step's sequential hand-offs
 //! ([`handoffs`]). Then the runs through the real processes ([`steps`]): the
-//! paper's scenario, and the swarm scaling. What
+//! paper's scenario, and the swarm scaling with plain and lazy greedy. What
 //! is compared with what: [`findings`]; the table and files: [`report`].
 
 mod findings;
@@ -375,12 +375,16 @@ fn twins(
     Ok(findings::twin_rows(relay, direct, found))
 }
 
-/// The selection policies of every scaling run.
-const SCALING_POLICIES: [SelectionPolicy; 1] = [SelectionPolicy::Greedy { beta: 1.0 }];
+/// The selection policies of every scaling run: plain greedy, then lazy
+/// greedy (the same subsets, fewer evaluations).
+const SCALING_POLICIES: [SelectionPolicy; 2] = [
+    SelectionPolicy::Greedy { beta: 1.0 },
+    SelectionPolicy::LazyGreedy { beta: 1.0 },
+];
 
 /// The runs through the processes: the paper's scenario (its step's
 /// phases; returns its step IPC's median, us), then every swarm size and
-/// budget.
+/// budget with plain and lazy greedy.
 fn runs(
     args: &BenchArgs,
     plan: &Plan,
