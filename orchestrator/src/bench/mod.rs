@@ -48,7 +48,8 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
     pub round_trips: u64,
     /// Steps of each run through the processes (whole episodes of about 20
-    /// steps); 0 skips the runs (baselines only).
+    /// steps) and of the step's socket twin in each shape; 0 skips both
+    /// (ping-pongs only).
     #[arg(long, default_value_t = 1000)]
     pub steps: u64,
     /// Swarm sizes of the scaling runs (comma-separated), or `none`.
