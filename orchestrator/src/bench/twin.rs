@@ -255,7 +255,9 @@ fn robot(orders: &Orders<'_>, rx: &SocketRx) -> anyhow::Result<()> {
     let mut reply = [0u8; REPLY_BYTES];
     let mut reading = [0u8; READING_BYTES];
     let total = orders.warmup.saturating_add(orders.steps);
-    let mut samples = Vec::with_capacity(usize::try_from(orders.steps).unwrap_or(0));
+    // Reserved up front (no allocation while timing), within reason.
+    let reserve = usize::try_from(orders.steps).map_or(1 << 20, |n| n.min(1 << 20));
+    let mut samples = Vec::with_capacity(reserve);
     for step in 0..total {
         let started = Instant::now();
         put_header(&mut request, RequestKind::Act.code(), step);
