@@ -21,6 +21,12 @@ pub struct RunArgs {
     /// Number of episodes; 0 runs until Ctrl-C.
     #[arg(long, default_value_t = 1)]
     pub episodes: u64,
+    /// The number of the first episode (episode `e` draws from the seed's
+    /// streams for `e`): the experiment's blocks run episodes `[a, b)` of an
+    /// arm with their real numbers; by hand, `--first-episode 537
+    /// --episodes 1` replays one episode of a study.
+    #[arg(long, hide = true, default_value_t = 0)]
+    pub first_episode: u64,
     /// Wait this long between steps (e.g. 200ms, 1s), so that a person can
     /// watch and attach UAVs.
     #[arg(long, value_parser = parse_duration)]
@@ -83,6 +89,11 @@ pub struct RunArgs {
 }
 
 impl RunArgs {
+    /// The episode after the last one (`None`: until Ctrl-C).
+    pub fn end_episode(&self) -> Option<u64> {
+        (self.episodes != 0).then(|| self.first_episode.saturating_add(self.episodes))
+    }
+
     /// The wait between steps: `--step-interval`, or 500ms when watching.
     pub fn pacing(&self) -> Option<Duration> {
         self.step_interval
@@ -96,6 +107,7 @@ impl Default for RunArgs {
             namespace: shared::ipc::DEFAULT_NAMESPACE.to_string(),
             experiment: ExperimentArgs::default(),
             episodes: 1,
+            first_episode: 0,
             step_interval: None,
             watch: false,
             max_uavs: 256,

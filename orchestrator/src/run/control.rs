@@ -218,10 +218,13 @@ impl Run<'_, '_> {
             reply.max_requests_per_step = self.args.max_requests_per_step;
             reply.fingerprint = self.grid.pomdp().fingerprint();
             reply.roster_epoch = self.roster.epoch();
+            // The robot numbers its episodes from this one.
+            reply.episode = self.episode;
             self.reply_robot(active, reply)?;
             self.robot.ready = true;
             self.say(format_args!(
-                "orchestrator: the robot is ready; episode 0 starts"
+                "orchestrator: the robot is ready; episode {} starts",
+                self.episode
             ));
         }
         Ok(())
@@ -261,7 +264,11 @@ impl Run<'_, '_> {
                 self.episode += 1;
             }
         }
-        if self.args.episodes != 0 && self.episode >= self.args.episodes {
+        if self
+            .args
+            .end_episode()
+            .is_some_and(|end| self.episode >= end)
+        {
             let mut reply = OrchestratorReply::new(ReplyKind::Shutdown);
             reply.episode = request.episode;
             reply.step = request.step;
