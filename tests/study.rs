@@ -1,13 +1,13 @@
-//! End-to-end tests of what the study's concurrency rests on: a run that
-//! starts at episode `e` (`run --first-episode`) plays episode `e` exactly
-//! as a run from episode 0 does.
+//! End-to-end tests of the study's concurrency (`experiment --jobs N`) and
+//! of what it rests on: a run that starts at episode `e` (`run
+//! --first-episode`) plays episode `e` exactly as a run from episode 0 does.
 
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
 #[allow(dead_code)]
 mod util;
 
-use util::{Proc, namespace, read_trace, shm_files, temp_path};
+use util::{Proc, StudyNamespaces, namespace, read_trace, shm_files, study_files, temp_path};
 
 // Episodes 2 and 3 through the processes, started at episode 2, are the
 // in-process run's episodes 2 and 3, step for step (random-2: the robot's
@@ -58,4 +58,87 @@ fn a_run_from_episode_e_plays_episode_e() {
     assert!(!got.is_empty());
     assert_eq!(got, want, "episodes 2 and 3 differ");
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
+
+/// `text` without what may differ between two runs of one study: the wall
+/// time line and the count of lost wake-ups recovered (both measured, not
+/// computed).
+fn comparable(text: &str) -> String {
+    text.lines()
+        .filter(|l| !l.starts_with("Wall time "))
+        .map(|l| match l.split_once("lost wake-ups recovered ") {
+            Some((head, tail)) => {
+                let rest = tail.trim_start_matches(|c: char| c.is_ascii_digit());
+                format!("{head}lost wake-ups recovered N{rest}")
+            }
+            None => l.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+// The same study on one job and on three, with each arm cut into blocks of
+// 5 runs ([0, 5), [5, 10), [10, 12)): the same runs.csv and results.csv,
+// byte for byte, the same table and results.json but for the measured
+// times; a log file per block; nothing left in shared memory.
+#[test]
+fn a_study_gives_the_same_results_on_any_number_of_jobs() {
+    let ns = namespace();
+    let _cleanup = StudyNamespaces(ns.clone());
+    let mut outs = Vec::new();
+    for jobs in ["1", "3"] {
+        let out = temp_path(&format!("study-jobs-{jobs}"));
+        let _ = std::fs::remove_dir_all(&out);
+        let mut args = vec![
+            "experiment",
+            "--runs",
+            "12",
+            "--seed",
+            "5",
+            "--arms",
+            "none,random-2,greedy-2",
+            "--namespace",
+            &ns,
+            "--no-figures",
+            "--quiet",
+            "--jobs",
+            jobs,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if jobs != "1" {
+            args.extend(["--block-runs", "5"]);
+        }
+        let mut exp = Proc::start("orchestrator", &args, None);
+        let (status, _) = exp.wait();
+        assert!(status.success(), "--jobs {jobs}: {}", exp.stderr.join("\n"));
+        let left = study_files(&ns);
+        assert!(left.is_empty(), "--jobs {jobs} left {left:?}");
+        outs.push(out);
+    }
+    let read = |i: usize, name: &str| std::fs::read_to_string(outs[i].join(name)).unwrap();
+    for name in ["runs.csv", "results.csv"] {
+        assert_eq!(read(0, name), read(1, name), "{name} differs");
+    }
+    assert_eq!(read(0, "runs.csv").lines().count(), 1 + 3 * 12);
+    let (one, three) = (read(0, "table.txt"), read(1, "table.txt"));
+    assert_eq!(comparable(&one), comparable(&three));
+    assert!(one.contains("in 3 block(s) on 1 job(s)"), "{one}");
+    assert!(three.contains("in 9 block(s) on 3 job(s)"), "{three}");
+    let json = |i: usize| {
+        let mut v: serde_json::Value = serde_json::from_str(&read(i, "results.json")).unwrap();
+        for key in ["wall_seconds", "jobs", "blocks"] {
+            v.as_object_mut().unwrap().remove(key);
+        }
+        comparable(&serde_json::to_string_pretty(&v).unwrap())
+    };
+    assert_eq!(json(0), json(1), "results.json differs");
+    // One log per block: an arm cut in three has three.
+    for arm in ["none", "random-2", "greedy-2"] {
+        assert!(outs[0].join(format!("logs/{arm}.log")).is_file(), "{arm}");
+        for (a, b) in [(0, 5), (5, 10), (10, 12)] {
+            let log = outs[1].join(format!("logs/{arm}.{a}-{b}.log"));
+            assert!(log.is_file(), "{}", log.display());
+        }
+    }
 }

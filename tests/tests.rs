@@ -8,7 +8,7 @@
 
 mod util;
 
-use util::{Proc, namespace, read_trace, shm_files, temp_path};
+use util::{Proc, StudyNamespaces, namespace, read_trace, shm_files, study_files, temp_path};
 
 /// The `step` objects of a trace, in order.
 fn steps(trace: &[serde_json::Value]) -> Vec<serde_json::Value> {
@@ -100,6 +100,15 @@ fn bad_command_line_input_exits_with_code_2() {
             "not a cost exponent",
         ),
         (vec!["experiment", "--runs", "0"], "--runs"),
+        (
+            vec!["experiment", "--jobs", "0"],
+            "0 jobs would run nothing",
+        ),
+        (vec!["experiment", "--jobs", "65"], "1..=64"),
+        (
+            vec!["experiment", "--namespace", "a-very-long-study-prefix"],
+            "PREFIX-ARM-BLOCK",
+        ),
     ] {
         let mut p = Proc::start("orchestrator", &args, None);
         let (status, _) = p.wait();
@@ -557,20 +566,6 @@ fn ctrl_c_while_the_robot_plans_stops_everything() {
     let _ = std::fs::remove_file(path);
 }
 
-/// Runs `orchestrator cleanup` for each arm's namespace when dropped, so a
-/// failed assertion leaves nothing in shared memory.
-struct ArmNamespaces(Vec<String>);
-
-impl Drop for ArmNamespaces {
-    fn drop(&mut self) {
-        for ns in &self.0 {
-            let _ = std::process::Command::new(util::bin_dir().join("orchestrator"))
-                .args(["cleanup", "--namespace", ns])
-                .output();
-        }
-    }
-}
-
 /// The numbers of one CSV line.
 fn csv_rows(text: &str) -> Vec<std::collections::BTreeMap<String, String>> {
     let mut lines = text.lines();
@@ -594,7 +589,7 @@ fn csv_rows(text: &str) -> Vec<std::collections::BTreeMap<String, String>> {
 fn a_small_experiment_writes_files_that_agree() {
     let ns = namespace();
     let arms = ["none", "random-2", "greedy-1", "greedy-2", "lazy-2"];
-    let _cleanup = ArmNamespaces((0..arms.len()).map(|i| format!("{ns}-{i}")).collect());
+    let _cleanup = StudyNamespaces(ns.clone());
     let out = temp_path("experiment");
     let _ = std::fs::remove_dir_all(&out);
     let mut exp = Proc::start(
@@ -714,10 +709,8 @@ fn a_small_experiment_writes_files_that_agree() {
         let b = j["discounted_return"].as_f64().unwrap();
         assert!((a - b).abs() <= 1e-14 * a.abs().max(1.0), "{a} vs {b}");
     }
-    for i in 0..arms.len() {
-        let left = shm_files(&format!("{ns}-{i}"));
-        assert!(left.is_empty(), "arm {i} left {left:?}");
-    }
+    let left = study_files(&ns);
+    assert!(left.is_empty(), "the study left {left:?}");
     let _ = std::fs::remove_dir_all(&out);
 }
 
@@ -725,7 +718,7 @@ fn a_small_experiment_writes_files_that_agree() {
 #[test]
 fn an_experiment_is_reproducible() {
     let ns = namespace();
-    let _cleanup = ArmNamespaces((0..2).map(|i| format!("{ns}-{i}")).collect());
+    let _cleanup = StudyNamespaces(ns.clone());
     let mut tables = Vec::new();
     for round in 0..2 {
         let out = temp_path(&format!("experiment-repro-{round}"));
@@ -809,7 +802,7 @@ fn the_live_view_draws_every_step() {
 #[test]
 fn an_interrupted_experiment_stops_cleanly() {
     let ns = namespace();
-    let _cleanup = ArmNamespaces((0..5).map(|i| format!("{ns}-{i}")).collect());
+    let _cleanup = StudyNamespaces(ns.clone());
     let out = temp_path("experiment-interrupted");
     let _ = std::fs::remove_dir_all(&out);
     let mut exp = Proc::start(
@@ -839,10 +832,8 @@ fn an_interrupted_experiment_stops_cleanly() {
         exp.stderr.join("\n")
     );
     assert!(!out.join("results.csv").exists());
-    for i in 0..5 {
-        let left = shm_files(&format!("{ns}-{i}"));
-        assert!(left.is_empty(), "arm {i} left {left:?}");
-    }
+    let left = study_files(&ns);
+    assert!(left.is_empty(), "the study left {left:?}");
     let _ = std::fs::remove_dir_all(&out);
 }
 

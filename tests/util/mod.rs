@@ -98,7 +98,42 @@ impl Drop for TempPath {
 /// The iceoryx2 files of a namespace: in `/dev/shm` and in iceoryx2's
 /// service directory (`/tmp/iceoryx2`: services, nodes, event sockets).
 pub fn shm_files(namespace: &str) -> Vec<String> {
-    let prefix = format!("iox2_ap-{namespace}_");
+    files_starting(&format!("iox2_ap-{namespace}_"))
+}
+
+/// The iceoryx2 files of every run of a study with namespace prefix
+/// `prefix` (its blocks' runs are `PREFIX-ARM-BLOCK`).
+pub fn study_files(prefix: &str) -> Vec<String> {
+    files_starting(&format!("iox2_ap-{prefix}-"))
+}
+
+/// Runs `orchestrator cleanup` for every run of the study with namespace
+/// prefix `.0` that left files, when dropped, so a failed assertion leaves
+/// nothing in shared memory.
+pub struct StudyNamespaces(pub String);
+
+impl Drop for StudyNamespaces {
+    fn drop(&mut self) {
+        let mut runs: Vec<String> = study_files(&self.0)
+            .iter()
+            .filter_map(|f| {
+                let name = Path::new(f).file_name()?.to_str()?;
+                let rest = name.strip_prefix("iox2_ap-")?;
+                Some(rest.split('_').next()?.to_string())
+            })
+            .collect();
+        runs.sort();
+        runs.dedup();
+        for ns in runs {
+            let _ = Command::new(bin_dir().join("orchestrator"))
+                .args(["cleanup", "--namespace", &ns])
+                .output();
+        }
+    }
+}
+
+/// The iceoryx2 files whose names start with `prefix`.
+fn files_starting(prefix: &str) -> Vec<String> {
     let mut found = Vec::new();
     let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
     while let Some(dir) = dirs.pop() {
@@ -109,7 +144,7 @@ pub fn shm_files(namespace: &str) -> Vec<String> {
             let name = entry.file_name().to_string_lossy().into_owned();
             if entry.file_type().is_ok_and(|t| t.is_dir()) && dir != Path::new("/dev/shm") {
                 dirs.push(entry.path());
-            } else if name.starts_with(&prefix) {
+            } else if name.starts_with(prefix) {
                 found.push(entry.path().display().to_string());
             }
         }

@@ -1,18 +1,21 @@
 //! `orchestrator experiment`: the paper's Monte Carlo study (Fig. 2 and
 //! Fig. 3) through the real processes.
 //!
-//! Each arm (a policy with a budget) is one multi-process run
-//! ([`crate::run::execute`]): one robot process and one process per UAV,
-//! started once and kept for all of the arm's runs (episodes). Every arm uses
-//! the same run seed, so episode `e` of every arm draws from the same
-//! streams and the arms can be compared pairwise. The first robot computes
-//! the PBVI policy and saves it in the output folder; the others load it.
+//! Each arm (a policy with a budget) is run in blocks of episodes, each a
+//! multi-process run ([`crate::run::execute`]): one robot process and one
+//! process per UAV, started once and kept for all of the block's runs
+//! (episodes); with `--jobs 1` a block is a whole arm. Blocks run side by
+//! side on `--jobs` worker threads ([`jobs`]). Every block uses the same run
+//! seed and its episodes' real numbers, so episode `e` of every arm draws
+//! from the same streams, the arms can be compared pairwise, and the results
+//! do not depend on `--jobs`. The first block's robot computes the PBVI
+//! policy and saves it in the output folder; the others load it.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::fs;
 use std::io::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -25,11 +28,11 @@ use shared::ipc::os::ShutdownSignal;
 use shared::scenario::{Patrol, Scenario};
 use shared::select::SelectionPolicy;
 
-use crate::flags::ExperimentArgs;
-use crate::run::{self, CollectedEpisode, Hooks, RunArgs};
+use crate::run::{self, CollectedEpisode};
 
 mod arms;
 mod csv_out;
+mod jobs;
 mod plots;
 mod summary;
 
@@ -68,8 +71,9 @@ pub struct Args {
     /// No progress bar and no table (the files are still written).
     #[arg(long)]
     pub quiet: bool,
-    /// Name the arms' runs (iceoryx2 namespaces) PREFIX-0, PREFIX-1, ...;
-    /// default: exp<process id>.
+    /// Name the blocks' runs (iceoryx2 namespaces) PREFIX-ARM-BLOCK
+    /// (PREFIX-0-0, PREFIX-0-1, ..., PREFIX-1-0, ...); default: exp<process
+    /// id>.
     #[arg(long, value_name = "PREFIX")]
     pub namespace: Option<String>,
     /// Do not draw the figures.
@@ -84,6 +88,14 @@ pub struct Args {
     /// that loses a wake-up, shown in the checks).
     #[arg(long, hide = true, default_value = "until-empty")]
     pub inbox_drain: shared::ipc::inbox::DrainMode,
+    /// Runs at most N blocks of episodes side by side, each with its own
+    /// processes (1 to 64; default: the number of CPUs this process may
+    /// use). The results are the same for every N.
+    #[arg(long, value_name = "N", value_parser = jobs::parse_jobs)]
+    pub jobs: Option<usize>,
+    /// Runs per block (default: from --jobs, a whole arm with one job).
+    #[arg(long, hide = true, value_name = "RUNS", value_parser = clap::value_parser!(u64).range(1..))]
+    pub block_runs: Option<u64>,
 }
 
 /// One arm's results.
@@ -91,8 +103,11 @@ struct ArmResult {
     arm: Arm,
     episodes: Vec<CollectedEpisode>,
     summary: ArmSummary,
-    wall: Duration,
-    /// The arm's run: stalls, lost wake-ups recovered, steps over budget.
+    /// The summed time of the arm's blocks (they overlap other arms' with
+    /// more than one job).
+    busy: Duration,
+    /// The arm's runs: stalls, lost wake-ups recovered, steps over budget
+    /// (summed over its blocks).
     run: run::RunStats,
 }
 
@@ -108,11 +123,17 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     }
     let grid = GridWorld::new(&scenario)?;
     let arms = arms_of(args, &scenario)?;
+    let jobs = args.jobs.unwrap_or_else(jobs::default_jobs);
+    let block_runs = args
+        .block_runs
+        .unwrap_or_else(|| jobs::block_runs(arms.len(), args.runs, jobs));
+    let blocks = jobs::partition(arms.len(), args.runs, block_runs);
+    let prefix = namespace_prefix(args, &blocks)?;
     let (logs, policy_file) = prepare_out(args)?;
     let bar = progress_bar(args, arms.len() as u64 * args.runs)?;
     if !args.quiet {
         log::info!(
-            "experiment: {} arm(s) x {} run(s), seed {}, scenario {}, through the processes (logs in {})",
+            "experiment: {} arm(s) x {} run(s), seed {}, scenario {}, through the processes in {} block(s) on {jobs} job(s) (logs in {})",
             arms.len(),
             args.runs,
             args.seed,
@@ -121,11 +142,22 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
                 .map_or("the paper's (embedded)".to_string(), |p| p
                     .display()
                     .to_string()),
+            blocks.len(),
             logs.display()
         );
     }
     let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
-    let Some(results) = run_arms(args, &arms, &grid, &policy_file, &logs, &bar, &shutdown)? else {
+    let study = jobs::Study {
+        args,
+        arms: &arms,
+        prefix,
+        policy_file: &policy_file,
+        logs: &logs,
+        bar: &bar,
+        shutdown: &shutdown,
+        blocks_per_arm: blocks_per_arm(&blocks, arms.len()),
+    };
+    let Some(results) = run_arms(&study, &blocks, jobs, &grid)? else {
         return Ok(ExitCode::from(130));
     };
     bar.finish_and_clear();
@@ -133,11 +165,16 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
 
     let paired = comparisons(&results);
     let checks = checks(&results);
-    let table = render_table(&results, &paired, &checks, args, wall);
+    let timing = Timing {
+        wall,
+        jobs,
+        blocks: blocks.len(),
+    };
+    let table = render_table(&results, &paired, &checks, args, &timing);
     if !args.quiet {
         print!("{table}");
     }
-    write_files(args, &scenario, &results, &paired, &checks, &table, wall)?;
+    write_files(args, &scenario, &results, &paired, &checks, &table, &timing)?;
     if !args.no_figures {
         draw_figures(args, &grid, &scenario, &results)?;
     }
@@ -220,32 +257,65 @@ fn progress_bar(args: &Args, total: u64) -> anyhow::Result<ProgressBar> {
     Ok(bar)
 }
 
-/// Every arm through the processes, summarised; `None` if interrupted
-/// (said, the bar abandoned).
+/// The namespaces' prefix (`--namespace`, or `exp<pid>`), checked with the
+/// longest block suffix before any process starts.
+fn namespace_prefix(args: &Args, blocks: &[jobs::Block]) -> anyhow::Result<String> {
+    let prefix = args
+        .namespace
+        .clone()
+        .unwrap_or_else(|| format!("exp{}", std::process::id()));
+    let longest = blocks
+        .iter()
+        .map(|b| format!("{prefix}-{}-{}", b.arm, b.index))
+        .max_by_key(String::len)
+        .unwrap_or_else(|| prefix.clone());
+    shared::ipc::Namespace::new(&longest).with_context(|| {
+        format!(
+            "--namespace {}: the blocks' runs are named PREFIX-ARM-BLOCK (the longest here {longest})",
+            shared::limits::echo(&prefix)
+        )
+    })?;
+    Ok(prefix)
+}
+
+/// How many blocks each arm has.
+fn blocks_per_arm(blocks: &[jobs::Block], arms: usize) -> Vec<usize> {
+    let mut count = vec![0; arms];
+    for b in blocks {
+        if let Some(c) = count.get_mut(b.arm) {
+            *c += 1;
+        }
+    }
+    count
+}
+
+/// Every block through the processes, put back together arm by arm and
+/// summarised; `None` if interrupted (said, the bar abandoned).
 fn run_arms(
-    args: &Args,
-    arms: &[Arm],
+    study: &jobs::Study<'_>,
+    blocks: &[jobs::Block],
+    jobs: usize,
     grid: &GridWorld,
-    policy_file: &Path,
-    logs: &Path,
-    bar: &ProgressBar,
-    shutdown: &ShutdownSignal,
 ) -> anyhow::Result<Option<Vec<ArmResult>>> {
+    let Some(done) = study.run_blocks(blocks, jobs)? else {
+        return Ok(None);
+    };
     // H(b_0): the robot's initial belief is the model's.
     let initial_entropy = Belief::initial(grid.pomdp()).entropy();
-    let mut results = Vec::with_capacity(arms.len());
-    for (i, arm) in arms.iter().enumerate() {
-        bar.set_prefix(arm.label.clone());
-        let arm_started = Instant::now();
-        let episodes = run_arm(args, arm, i, policy_file, logs, bar, shutdown)?;
-        let Some((episodes, run_stats)) = episodes else {
-            bar.abandon();
-            log::info!(
-                "experiment: interrupted during arm {}; nothing written",
-                arm.label
-            );
-            return Ok(None);
-        };
+    let mut results = Vec::with_capacity(study.arms.len());
+    for (i, arm) in study.arms.iter().enumerate() {
+        let mut episodes = Vec::with_capacity(study.args.runs as usize);
+        let mut busy = Duration::ZERO;
+        let mut counters = run::RunStats::default();
+        for (_, block) in blocks.iter().zip(&done).filter(|(b, _)| b.arm == i) {
+            episodes.extend(block.episodes.iter().cloned());
+            busy += block.busy;
+            counters.episodes += block.stats.episodes;
+            counters.steps += block.stats.steps;
+            counters.stalls += block.stats.stalls;
+            counters.steps_over_budget += block.stats.steps_over_budget;
+            counters.lost_wakeups_recovered += block.stats.lost_wakeups_recovered;
+        }
         let summary = summary::summarise(
             &arm.label,
             &arm.policy.to_string(),
@@ -259,8 +329,8 @@ fn run_arms(
             arm: arm.clone(),
             episodes,
             summary,
-            wall: arm_started.elapsed(),
-            run: run_stats,
+            busy,
+            run: counters,
         });
     }
     Ok(Some(results))
@@ -303,62 +373,6 @@ fn draw_figures(
         log::info!("experiment: wrote {} figure file(s)", written.len());
     }
     Ok(())
-}
-
-/// One arm through the processes.
-fn run_arm(
-    args: &Args,
-    arm: &Arm,
-    index: usize,
-    policy_file: &Path,
-    logs: &Path,
-    bar: &ProgressBar,
-    shutdown: &ShutdownSignal,
-) -> anyhow::Result<Option<(Vec<CollectedEpisode>, run::RunStats)>> {
-    let run_args = RunArgs {
-        // One namespace per arm and study, so studies can run side by side.
-        namespace: format!(
-            "{}-{index}",
-            args.namespace
-                .clone()
-                .unwrap_or_else(|| format!("exp{}", std::process::id()))
-        ),
-        experiment: ExperimentArgs {
-            scenario: args.scenario.clone(),
-            policy: arm.policy,
-            budget: Some(arm.budget),
-            seed: args.seed,
-            trace: None,
-        },
-        episodes: args.runs,
-        policy_file: Some(policy_file.to_path_buf()),
-        inbox_drain: args.inbox_drain,
-        ..RunArgs::default()
-    };
-    let log = logs.join(format!("{}.log", file_safe(&arm.label)));
-    // A fresh log per study.
-    fs::write(&log, "").with_context(|| format!("creating the log file {}", log.display()))?;
-    let hooks = Hooks {
-        quiet: true,
-        progress: Some(bar.clone()),
-        child_log: Some(log.clone()),
-        audit_optimal: arm.audited() && !args.no_audit,
-        collect: true,
-    };
-    let (code, outcome) = run::execute(&run_args, &hooks, shutdown)?;
-    if shutdown.requested() {
-        return Ok(None);
-    }
-    if code != ExitCode::SUCCESS || outcome.episodes.len() as u64 != args.runs {
-        bail!(
-            "arm {}: the run stopped after {} of {} run(s); see {} and the messages above",
-            arm.label,
-            outcome.episodes.len(),
-            args.runs,
-            log.display()
-        );
-    }
-    Ok(Some((outcome.episodes, outcome.stats)))
 }
 
 /// A label as a file name.
@@ -516,6 +530,14 @@ fn checks(results: &[ArmResult]) -> Vec<Check> {
     out
 }
 
+/// How the study ran: its wall time, jobs and blocks (the table's last line
+/// and results.json; the only outputs that depend on `--jobs`).
+struct Timing {
+    wall: Duration,
+    jobs: usize,
+    blocks: usize,
+}
+
 /// A number for the table (`-` when absent).
 fn opt(v: Option<f64>, decimals: usize) -> String {
     v.map_or("-".to_string(), |x| format!("{x:.decimals$}"))
@@ -528,7 +550,7 @@ fn render_table(
     paired: &[Paired],
     checks: &[Check],
     args: &Args,
-    wall: Duration,
+    timing: &Timing,
 ) -> String {
     let mut t = String::new();
     let _ = writeln!(
@@ -623,13 +645,15 @@ fn render_table(
     }
     let _ = writeln!(
         t,
-        "\nWall time {:.1} s for {} arm(s) x {} run(s), PBVI and process start-up included ({}).",
-        wall.as_secs_f64(),
+        "\nWall time {:.1} s for {} arm(s) x {} run(s) in {} block(s) on {} job(s), PBVI and process start-up included (per arm, its blocks' summed time, overlapping other arms' with more than one job: {}).",
+        timing.wall.as_secs_f64(),
         results.len(),
         args.runs,
+        timing.blocks,
+        timing.jobs,
         results
             .iter()
-            .map(|r| format!("{} {:.1} s", r.arm.label, r.wall.as_secs_f64()))
+            .map(|r| format!("{} {:.1} s", r.arm.label, r.busy.as_secs_f64()))
             .collect::<Vec<_>>()
             .join(", ")
     );
@@ -643,7 +667,7 @@ fn write_files(
     paired: &[Paired],
     checks: &[Check],
     table: &str,
-    wall: Duration,
+    timing: &Timing,
 ) -> anyhow::Result<()> {
     let rows: Vec<RunRow> = results
         .iter()
@@ -654,7 +678,9 @@ fn write_files(
         "runs_per_arm": args.runs,
         "scenario": args.scenario.as_ref().map(|p| p.display().to_string()),
         "scenario_summary": scenario.summary(),
-        "wall_seconds": wall.as_secs_f64(),
+        "wall_seconds": timing.wall.as_secs_f64(),
+        "jobs": timing.jobs,
+        "blocks": timing.blocks,
         "entropy_steps": ENTROPY_STEPS,
         "summary": results.iter().map(|r| &r.summary).collect::<Vec<_>>(),
         "paired": paired,
