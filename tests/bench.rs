@@ -1,9 +1,10 @@
 //! Smoke test of `orchestrator bench` through the real processes: a quick
-//! run (baselines, the step's socket twin in both shapes, the paper's
-//! scenario, one small scaling run with greedy and lazy greedy) prints every
-//! row, floor and ratio and writes well-formed files, and leaves nothing in
-//! shared memory. No timing is checked: benchmarks are not tests. And a run that
-//! spins before blocking gives the blocking run's trace.
+//! run (baselines on both wake-up paths, the step's socket twin in both
+//! shapes, the paper's scenario on both paths, one small scaling run with
+//! greedy and lazy greedy, a tiny timed study) prints every row, floor and
+//! ratio and writes well-formed files, and leaves nothing in shared memory.
+//! No timing is checked: benchmarks are not tests. And every waiting mode
+//! and wake-up path gives one trace for one seed.
 #![allow(clippy::unwrap_used)]
 
 #[allow(dead_code)]
@@ -28,28 +29,47 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     let stdout = String::from_utf8_lossy(&output.stdout);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "bench failed:\n{stdout}\n{stderr}");
-    for row in [
-        "iceoryx2 request-response round trip",
+    let mut rows = vec![
+        "iceoryx2 request-response round trip, semaphore",
+        "iceoryx2 request-response round trip, socket-event",
         "Unix socket round trip",
         "socket twin step, relay",
         "socket twin step, direct",
-        "paper step: action round trip",
-        "paper step: selection (robot)",
-        "paper step: perception round trip",
-        "paper step: belief updates (robot)",
-        "paper step: whole step",
-        "paper step: step IPC (step - robot compute)",
         "12 UAVs, budget 2, greedy: step IPC",
         "12 UAVs, budget 2, lazy: step IPC",
-        "relay step: 6 x iceoryx2 one-way wake-up",
+        "relay step: 6 x iceoryx2 semaphore one-way wake-up",
+        "relay step: 6 x iceoryx2 socket-event one-way wake-up",
         "relay step: 6 x Unix socket one-way wake-up",
         "direct step: 5 x Unix socket one-way wake-up",
-        "step IPC p50 / 3 iceoryx2 round trips p50",
-        "step IPC p50 / 3 Unix socket round trips p50",
-        "step IPC p50 / socket twin (relay",
-        "step IPC p50 / hand-off floor (relay: 6 x iceoryx2 one-way)",
+        "step IPC p50 (semaphore) / 3 iceoryx2 semaphore round trips p50",
+        "step IPC p50 (semaphore) / 3 Unix socket round trips p50",
+        "step IPC p50 (semaphore) / socket twin (relay",
+        "step IPC p50 (socket-event) / socket twin (relay",
+        "step IPC p50 (semaphore) / hand-off floor (relay: 6 x iceoryx2 semaphore one-way)",
+        "step IPC p50, semaphore / socket-event",
         "socket twin p50, direct / relay",
-    ] {
+        "simulate, 5 arms x 4 episodes in one process (s)",
+        "experiment --jobs 1, 5 arms x 4 runs (s)",
+        "experiment --jobs 1 / simulate, wall time",
+    ];
+    let phases = [
+        "action round trip",
+        "selection (robot)",
+        "perception round trip",
+        "belief updates (robot)",
+        "whole step",
+        "step IPC (step - robot compute)",
+    ];
+    let paper: Vec<String> = ["semaphore", "socket-event"]
+        .iter()
+        .flat_map(|path| {
+            phases
+                .iter()
+                .map(move |p| format!("paper step, {path}: {p}"))
+        })
+        .collect();
+    rows.extend(paper.iter().map(String::as_str));
+    for row in rows {
         assert!(
             stdout.lines().any(|l| l.starts_with(row)),
             "no {row} in\n{stdout}"
@@ -57,7 +77,8 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     }
     assert!(stdout.contains("placement unpinned, wait "), "{stdout}");
     for what in [
-        "iceoryx2 request-response round trip",
+        "iceoryx2 request-response round trip, semaphore",
+        "iceoryx2 request-response round trip, socket-event",
         "Unix socket round trip",
         "socket twin step, relay (the orchestrator relays the readings)",
         "socket twin step, direct (the UAVs reply to the robot too)",
@@ -75,8 +96,8 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     let lines: Vec<&str> = csv.lines().collect();
     assert!(lines[0].starts_with("name,count,p50_us"), "{csv}");
     let columns = lines[0].split(',').count();
-    // The ping-pongs, the twin's shapes, the paper run, greedy and lazy.
-    assert!(lines.len() >= 1 + 2 + 2 + 6 + 3 + 3, "{csv}");
+    // The ping-pongs, the twin's shapes, the paper runs, greedy and lazy.
+    assert!(lines.len() >= 1 + 3 + 2 + 2 * 6 + 3 + 3, "{csv}");
     for name in ["twin-step-relay,", "twin-step-direct,"] {
         assert!(lines.iter().any(|l| l.starts_with(name)), "{csv}");
     }
@@ -101,39 +122,58 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     assert_eq!(
         names("floors"),
         [
-            "handoff-floor-relay-iceoryx2",
+            "handoff-floor-relay-iceoryx2-semaphore",
+            "handoff-floor-relay-iceoryx2-socket-event",
             "handoff-floor-relay-socket",
-            "handoff-floor-direct-iceoryx2",
+            "handoff-floor-direct-iceoryx2-semaphore",
+            "handoff-floor-direct-iceoryx2-socket-event",
             "handoff-floor-direct-socket"
         ]
     );
     for ratio in [
-        "step-ipc-vs-twin-relay",
-        "step-ipc-vs-handoff-floor-relay-iceoryx2",
-        "step-ipc-vs-handoff-floor-relay-socket",
+        "step-ipc-semaphore-vs-twin-relay",
+        "step-ipc-socket-event-vs-twin-relay",
+        "step-ipc-semaphore-vs-handoff-floor-relay-iceoryx2-semaphore",
+        "step-ipc-semaphore-vs-step-ipc-socket-event",
+        "step-ipc-semaphore-vs-3-socket-rtt",
         "twin-direct-vs-twin-relay",
+        "study-simulate-s",
+        "study-jobs-1-s",
+        "study-jobs-1-vs-simulate",
     ] {
         assert!(names("ratios").iter().any(|n| n == ratio), "no {ratio}");
     }
     let rows = names("rows");
-    assert_eq!(rows[2..4], ["twin-step-relay", "twin-step-direct"]);
-    assert_eq!(json["rows"][2]["count"], 40);
+    assert_eq!(rows[3..5], ["twin-step-relay", "twin-step-direct"]);
+    assert!(rows.iter().any(|r| r == "step-ipc-semaphore"), "{rows:?}");
+    assert!(
+        rows.iter().any(|r| r == "step-ipc-socket-event"),
+        "{rows:?}"
+    );
+    assert_eq!(json["rows"][3]["count"], 40);
     assert_eq!(json["twin_steps"], 40);
     assert_eq!(
         json["scaling"][0]["steps"].as_u64().map(|n| n > 0),
         Some(true)
     );
     assert_eq!(json["ratios"].as_array().map(|r| r.len() >= 2), Some(true));
-    assert_eq!(json["rows"][0]["name"], "iceoryx2-rtt");
-    assert_eq!(json["rows"][1]["count"], json["rows"][0]["count"]);
+    assert_eq!(json["rows"][0]["name"], "iceoryx2-semaphore-rtt");
+    assert_eq!(json["rows"][1]["name"], "iceoryx2-socket-event-rtt");
+    assert_eq!(json["rows"][2]["count"], json["rows"][0]["count"]);
     assert_eq!(json["placement"], "unpinned");
+    assert_eq!(
+        json["wakes"],
+        serde_json::json!(["semaphore", "socket-event"])
+    );
     let prefix = format!("bench-{pid}");
     assert!(
         util::shm_files(&prefix).is_empty(),
         "{:?}",
         util::shm_files(&prefix)
     );
-    for suffix in ["-paper", "-s0", "-s1"] {
+    let study = util::study_files(&format!("{prefix}-j"));
+    assert!(study.is_empty(), "{study:?}");
+    for suffix in ["-p0", "-p1", "-s0", "-s1"] {
         let ns = format!("{prefix}{suffix}");
         assert!(
             util::shm_files(&ns).is_empty(),
@@ -147,14 +187,22 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+// One seed, one trace, in every mode: blocking or spinning first, on either
+// wake-up path.
 #[test]
-fn spinning_before_blocking_gives_the_blocking_run_bit_for_bit() {
+fn every_waiting_mode_and_wake_path_gives_one_trace_bit_for_bit() {
     let mut traces = Vec::new();
-    for wait in ["blocking", "spin-then-block=20us"] {
+    for (wait, wake) in [
+        ("blocking", "semaphore"),
+        ("spin-then-block=20us", "semaphore"),
+        ("blocking", "socket-event"),
+        ("spin-then-block=20us", "socket-event"),
+    ] {
         let ns = util::namespace();
         let trace = util::temp_path(&format!("wait-{ns}.jsonl"));
         let output = Command::new(util::bin_dir().join("orchestrator"))
             .args(["run", "--namespace", &ns, "--episodes", "2", "--wait", wait])
+            .args(["--wake", wake])
             .arg("--trace")
             .arg(&trace)
             .stdin(Stdio::null())
@@ -162,7 +210,7 @@ fn spinning_before_blocking_gives_the_blocking_run_bit_for_bit() {
             .unwrap();
         assert!(
             output.status.success(),
-            "run --wait {wait} failed:\n{}",
+            "run --wait {wait} --wake {wake} failed:\n{}",
             String::from_utf8_lossy(&output.stderr)
         );
         assert!(
@@ -174,7 +222,9 @@ fn spinning_before_blocking_gives_the_blocking_run_bit_for_bit() {
         std::fs::remove_file(&trace).unwrap();
     }
     assert!(!traces[0].is_empty());
-    assert_eq!(traces[0], traces[1]);
+    for other in &traces[1..] {
+        assert_eq!(&traces[0], other);
+    }
 }
 
 /// A trace without its one timing-dependent key, `lost_wakeups_recovered`

@@ -133,11 +133,11 @@ impl Link<'_, '_> {
     /// lost wake-up costs one re-check), then the drain; a wait that timed
     /// out with the reply `ready` all the same is a lost wake-up, counted.
     fn wait_once(&self, timeout: Duration, ready: impl FnOnce() -> bool) -> anyhow::Result<()> {
-        let waited = self.waiter.wait(Some(timeout))?.waited;
+        let woke = self.waiter.wait(Some(timeout))?;
         let events = inbox::drain(&self.ports.listener, |_| {})?;
-        if !waited.woken() {
+        if !woke.waited.woken() {
             let mut wakes = self.wakes.get();
-            if wakes.record(waited, events, ready()) {
+            if wakes.record(woke, events, ready()) {
                 log::warn!(
                     "robot: recovered a lost wake-up ({} so far)",
                     wakes.lost_wakeups_recovered

@@ -595,7 +595,7 @@ fn serve(
         wakes.shutdown |= told_to_stop;
         if !waited.woken() {
             let ready = observer.server.has_requests().unwrap_or(false);
-            if observer.wakes.record(waited, wakes.events, ready) {
+            if observer.wakes.record(woke, wakes.events, ready) {
                 log::warn!(
                     "uav-swarm[{}]: recovered a lost wake-up ({} so far)",
                     observer.id,

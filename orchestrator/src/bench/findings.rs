@@ -5,6 +5,7 @@
 //! against plain greedy).
 
 use hdrhistogram::Histogram;
+use shared::ipc::WakePath;
 
 use super::handoffs::{self, REAL_STEP, Shape};
 use super::report::{Floor, Ratio, Row, ScaleRow};
@@ -25,21 +26,30 @@ pub struct Findings {
     pub notes: Vec<String>,
 }
 
-/// The ping-pongs' median round trips (us).
-#[derive(Clone, Copy, Debug)]
+/// The ping-pongs' median round trips (us): iceoryx2 on each wake-up path
+/// measured (the path under test first), and the Unix socket.
+#[derive(Clone, Debug)]
 pub struct Baselines {
-    pub iceoryx2_rtt: f64,
+    pub iceoryx2_rtt: Vec<(WakePath, f64)>,
     pub socket_rtt: f64,
 }
 
 impl Baselines {
-    /// Each ping-pong's key and median round trip.
-    fn each(self) -> [(&'static str, &'static str, f64); 2] {
-        [
-            ("iceoryx2", "iceoryx2", self.iceoryx2_rtt),
-            ("socket", "Unix socket", self.socket_rtt),
-        ]
+    /// Each ping-pong's key, label and median round trip.
+    fn each(&self) -> Vec<(String, String, f64)> {
+        let mut each: Vec<_> = self
+            .iceoryx2_rtt
+            .iter()
+            .map(|&(path, rtt)| (iceoryx2_key(path), format!("iceoryx2 {path}"), rtt))
+            .collect();
+        each.push(("socket".into(), "Unix socket".into(), self.socket_rtt));
+        each
     }
+}
+
+/// The key of the iceoryx2 ping-pong on `path` in names.
+pub fn iceoryx2_key(path: WakePath) -> String {
+    format!("iceoryx2-{path}")
 }
 
 /// The socket twin's median steps (us), by shape.
@@ -63,12 +73,12 @@ fn floor_name(shape: Shape, pingpong: &str) -> String {
 }
 
 /// The hand-off floor of each shape with each ping-pong's one-way wake-up.
-pub fn floors(base: Baselines, found: &mut Findings) {
+pub fn floors(base: &Baselines, found: &mut Findings) {
     for shape in Shape::ALL {
         for (key, label, rtt) in base.each() {
             let handoffs = shape.handoffs();
             found.floors.push(Floor {
-                name: floor_name(shape, key),
+                name: floor_name(shape, &key),
                 what: format!("{shape} step: {handoffs} x {label} one-way wake-up"),
                 round_trip_p50_us: rtt,
                 one_way_us: handoffs::one_way_us(rtt),
@@ -133,30 +143,32 @@ pub fn twin_rows(relay: &Histogram<u64>, direct: &Histogram<u64>, found: &mut Fi
     p50
 }
 
-/// The paper run's rows (each phase of a step) and its note; the step
-/// IPC's median (us).
-pub fn paper_rows(stats: &StepStats, found: &mut Findings) -> f64 {
-    let what = |phase: &str| format!("paper step: {phase}");
+/// The paper run's rows on wake-up path `path` (each phase of a step,
+/// named `step-PHASE-PATH`) and its note; the step IPC's median (us).
+pub fn paper_rows(stats: &StepStats, path: WakePath, found: &mut Findings) -> f64 {
+    let what = |phase: &str| format!("paper step, {path}: {phase}");
     for (name, phase, histogram) in [
         ("step-act", "action round trip", &stats.act),
         ("step-select", "selection (robot)", &stats.select),
         ("step-perceive", "perception round trip", &stats.perceive),
         ("step-update", "belief updates (robot)", &stats.update),
-        ("step", "whole step", &stats.step),
+        ("step-whole", "whole step", &stats.step),
     ] {
-        found
-            .rows
-            .push(Row::from_histogram(name, &what(phase), histogram));
+        found.rows.push(Row::from_histogram(
+            &format!("{name}-{path}"),
+            &what(phase),
+            histogram,
+        ));
     }
     let ipc_row = Row::from_histogram(
-        "step-ipc",
+        &format!("step-ipc-{path}"),
         &what("step IPC (step - robot compute)"),
         &stats.ipc,
     );
     let p50 = ipc_row.p50_us;
     found.rows.push(ipc_row);
     found.notes.push(format!(
-        "paper run: {} steps, {:.2} UAVs asked per step, {:.0} steps/s",
+        "paper run, {path}: {} steps, {:.2} UAVs asked per step, {:.0} steps/s",
         stats.steps, stats.mean_asked, stats.steps_per_s
     ));
     if (stats.mean_asked - handoffs::STEP_UAVS as f64).abs() > 0.25 {
@@ -169,36 +181,62 @@ pub fn paper_rows(stats: &StepStats, found: &mut Findings) -> f64 {
     p50
 }
 
-/// The real step's IPC median `ipc_p50` against three round trips of each
-/// ping-pong, the socket twin of its shape and its hand-off floors.
-pub fn step_ratios(ipc_p50: f64, base: Baselines, twins: Option<Twins>, found: &mut Findings) {
-    for (key, label, rtt) in base.each() {
-        found.ratios.push(Ratio {
-            name: format!("step-ipc-vs-3-{key}-rtt"),
-            what: format!("step IPC p50 / 3 {label} round trips p50"),
-            value: ipc_p50 / (FLOOR_ROUND_TRIPS * rtt),
-            target: Some(if key == "socket" { 1.0 } else { 1.5 }),
-        });
-    }
+/// The real step's IPC medians, by wake-up path (`ipc_p50`, the path under
+/// test first), against each other, the socket twin of the step's shape
+/// and the hand-off floors; the path under test also against three round
+/// trips of its own ping-pong and of the socket's. Targets (issue 11): the
+/// path under test at most the twin (stretch 0.8x), half of the socket
+/// event path, 1.5x its own hand-off floor.
+pub fn step_ratios(
+    ipc_p50: &[(WakePath, f64)],
+    base: &Baselines,
+    twins: Option<Twins>,
+    found: &mut Findings,
+) {
+    let Some(&(tested, tested_p50)) = ipc_p50.first() else {
+        return;
+    };
     let shape = REAL_STEP;
-    if let Some(twins) = twins {
-        found.ratios.push(Ratio {
-            name: format!("step-ipc-vs-twin-{shape}"),
-            what: format!("step IPC p50 / socket twin ({shape}, the real step's shape) p50"),
-            value: ipc_p50 / twins.of(shape),
-            target: Some(1.0),
-        });
-    }
-    for (key, label, _) in base.each() {
-        if let Some(floor) = floor_of(found, shape, key) {
+    for &(path, p50) in ipc_p50 {
+        let primary = path == tested;
+        if let Some(twins) = twins {
             found.ratios.push(Ratio {
-                name: format!("step-ipc-vs-{}", floor_name(shape, key)),
+                name: format!("step-ipc-{path}-vs-twin-{shape}"),
+                what: format!("step IPC p50 ({path}) / socket twin ({shape}) p50"),
+                value: p50 / twins.of(shape),
+                target: primary.then_some(1.0),
+            });
+        }
+        if let Some(floor) = floor_of(found, shape, &iceoryx2_key(path)) {
+            found.ratios.push(Ratio {
+                name: format!(
+                    "step-ipc-{path}-vs-{}",
+                    floor_name(shape, &iceoryx2_key(path))
+                ),
                 what: format!(
-                    "step IPC p50 / hand-off floor ({shape}: {} x {label} one-way)",
+                    "step IPC p50 ({path}) / hand-off floor ({shape}: {} x iceoryx2 {path} one-way)",
                     shape.handoffs()
                 ),
-                value: ipc_p50 / floor,
-                target: (key == "iceoryx2").then_some(1.5),
+                value: p50 / floor,
+                target: primary.then_some(1.5),
+            });
+        }
+        if !primary {
+            found.ratios.push(Ratio {
+                name: format!("step-ipc-{tested}-vs-step-ipc-{path}"),
+                what: format!("step IPC p50, {tested} / {path}"),
+                value: tested_p50 / p50,
+                target: (path == WakePath::SocketEvent).then_some(0.5),
+            });
+        }
+    }
+    for (key, label, rtt) in base.each() {
+        if key == "socket" || key == iceoryx2_key(tested) {
+            found.ratios.push(Ratio {
+                name: format!("step-ipc-{tested}-vs-3-{key}-rtt"),
+                what: format!("step IPC p50 ({tested}) / 3 {label} round trips p50"),
+                value: tested_p50 / (FLOOR_ROUND_TRIPS * rtt),
+                target: None,
             });
         }
     }
@@ -267,4 +305,33 @@ pub fn scaling_ratios(sizes: &[usize], found: &mut Findings) {
     }
     found.ratios.extend(ratios);
     found.notes.extend(notes);
+}
+
+/// The study's wall times (as values, seconds) and each through the
+/// processes against the same episodes in one process (target: at most 4x,
+/// issue 11).
+pub fn study_ratios(times: &super::study::StudyTimes, found: &mut Findings) {
+    let simulate = times.simulate.as_secs_f64();
+    let (arms, runs) = (times.arms, times.runs);
+    found.ratios.push(Ratio {
+        name: "study-simulate-s".into(),
+        what: format!("simulate, {arms} arms x {runs} episodes in one process (s)"),
+        value: simulate,
+        target: None,
+    });
+    for &(jobs, took) in &times.experiment {
+        let took = took.as_secs_f64();
+        found.ratios.push(Ratio {
+            name: format!("study-jobs-{jobs}-s"),
+            what: format!("experiment --jobs {jobs}, {arms} arms x {runs} runs (s)"),
+            value: took,
+            target: None,
+        });
+        found.ratios.push(Ratio {
+            name: format!("study-jobs-{jobs}-vs-simulate"),
+            what: format!("experiment --jobs {jobs} / simulate, wall time"),
+            value: took / simulate,
+            target: Some(4.0),
+        });
+    }
 }

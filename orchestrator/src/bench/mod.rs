@@ -20,6 +20,7 @@ mod placement;
 mod report;
 mod socket;
 mod steps;
+mod study;
 mod twin;
 mod wakeups;
 
@@ -28,8 +29,8 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use clap::Args;
-use shared::ipc::Namespace;
 use shared::ipc::os::ShutdownSignal;
+use shared::ipc::{Namespace, WakePath};
 
 use findings::{Baselines, Findings, Twins};
 use handoffs::Shape;
@@ -52,6 +53,11 @@ pub struct BenchArgs {
     /// (ping-pongs only).
     #[arg(long, default_value_t = 1000)]
     pub steps: u64,
+    /// Runs per arm of the timed study (`orchestrator experiment` with
+    /// `--jobs 1` and its default jobs, against `orchestrator simulate` of
+    /// the same episodes); 0 skips it.
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
+    pub study_runs: u64,
     /// Swarm sizes of the scaling runs (comma-separated), or `none`.
     #[arg(long, default_value = "12,64,128,256", value_parser = parse_sizes)]
     pub uavs: Sizes,
@@ -64,6 +70,11 @@ pub struct BenchArgs {
     /// 100us, then block).
     #[arg(long, default_value = "blocking")]
     pub wait: WaitMode,
+    /// The wake-up paths to compare (comma-separated): each gets an iceoryx2
+    /// ping-pong and a run of the paper's scenario; the first is the path
+    /// under test (the targets, the scaling runs, the study).
+    #[arg(long, default_value = "semaphore,socket-event", value_parser = parse_wake, value_delimiter = ',', num_args = 1, action = clap::ArgAction::Set)]
+    pub wake: Vec<WakePath>,
     /// Pin the processes: same-core (all on one CPU) or cross-core (the two
     /// ends of a ping-pong on two CPUs; the runs stay unpinned). Default:
     /// unpinned.
@@ -73,7 +84,7 @@ pub struct BenchArgs {
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// A smoke run: 200 round trips, 40 steps, scaling at 12 UAVs and
-    /// budget 2 only.
+    /// budget 2 only, a study of 4 runs per arm.
     #[arg(long)]
     pub quick: bool,
     /// Run only the lost-wake-up stress test for this long (e.g. 20s): a
@@ -116,6 +127,11 @@ fn parse_sizes(s: &str) -> Result<Sizes, String> {
         .map(Sizes)
 }
 
+/// One path of `--wake`.
+fn parse_wake(x: &str) -> Result<WakePath, String> {
+    x.trim().parse()
+}
+
 /// One budget of `--budgets` (clap splits the list at the commas; one
 /// occurrence of the flag, as with a single value).
 fn parse_bench_budget(x: &str) -> Result<f64, String> {
@@ -142,6 +158,9 @@ pub struct PeerArgs {
     /// The waiting discipline.
     #[arg(long)]
     pub wait: WaitMode,
+    /// The wake-up path (iceoryx2).
+    #[arg(long, default_value_t)]
+    pub wake: WakePath,
     /// Pin this process to this CPU.
     #[arg(long)]
     pub cpu: Option<usize>,
@@ -189,8 +208,12 @@ struct Plan {
     warmup: u64,
     /// Steps of each run through the processes (0: none).
     steps: u64,
+    /// Runs per arm of the timed study (0: none).
+    study_runs: u64,
     sizes: Vec<usize>,
     budgets: Vec<f64>,
+    /// The wake-up paths, the one under test first, none twice.
+    wakes: Vec<WakePath>,
     placement: Placement,
     own_cpu: Option<usize>,
     peer_cpu: Option<usize>,
@@ -225,12 +248,28 @@ impl Plan {
         };
         let placement = args.pin.unwrap_or_default();
         let (own_cpu, peer_cpu) = placement.cpus()?;
+        let mut wakes = Vec::new();
+        for &path in &args.wake {
+            if wakes.contains(&path) {
+                bail!(
+                    "--wake names {path} twice: give each path once, e.g. semaphore,socket-event"
+                );
+            }
+            wakes.push(path);
+        }
+        let study_runs = if args.quick {
+            args.study_runs.min(4)
+        } else {
+            args.study_runs
+        };
         Ok(Plan {
             count,
             warmup: warmup_of(count),
             steps,
+            study_runs,
             sizes,
             budgets,
+            wakes,
             placement,
             own_cpu,
             peer_cpu,
@@ -252,16 +291,34 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     let namespace = Namespace::new(&format!("bench-{pid}"))?;
     let mut found = Findings::default();
     let base = baselines(args, &plan, &namespace, &scratch, &shutdown, &mut found)?;
-    findings::floors(base, &mut found);
+    findings::floors(&base, &mut found);
     if plan.steps > 0 {
         let twins = twins(&plan, &scratch, &shutdown, &mut found)?;
         let ipc_p50 = runs(args, &plan, &scratch, &shutdown, &mut found)?;
-        findings::step_ratios(ipc_p50, base, Some(twins), &mut found);
+        findings::step_ratios(&ipc_p50, &base, Some(twins), &mut found);
     }
     findings::scaling_ratios(&plan.sizes, &mut found);
+    if plan.study_runs > 0 {
+        let jobs = crate::experiment::jobs::default_jobs();
+        let mut each = vec![1];
+        if jobs > 1 {
+            each.push(jobs);
+        }
+        let _pinned = PinGuard::pin(tree_cpu(&plan))?;
+        let times = study::measure(
+            &scratch.0,
+            &format!("bench-{pid}-j"),
+            plan.study_runs,
+            &each,
+            &shutdown,
+        )
+        .context("the timed study")?;
+        findings::study_ratios(&times, &mut found);
+    }
     let report = Report {
         machine: Machine::here(),
         wait: args.wait.to_string(),
+        wakes: plan.wakes.iter().map(ToString::to_string).collect(),
         placement: plan.placement.to_string(),
         round_trips: plan.count,
         warmup: plan.warmup,
@@ -299,18 +356,30 @@ fn baselines(
 ) -> anyhow::Result<Baselines> {
     let (count, warmup, placement) = (plan.count, plan.warmup, plan.placement);
     let _pinned = PinGuard::pin(plan.own_cpu)?;
-    log::info!(
-        "orchestrator bench: iceoryx2 ping-pong, {count} round trips ({}, {placement})",
-        args.wait
-    );
-    let iox =
-        pingpong::iceoryx2_client(namespace, args.wait, warmup, count, plan.peer_cpu, shutdown)
-            .context("the iceoryx2 ping-pong")?;
-    let iox = Row::from_histogram(
-        "iceoryx2-rtt",
-        "iceoryx2 request-response round trip",
-        &iox.round_trips,
-    );
+    let mut iceoryx2_rtt = Vec::new();
+    for &path in &plan.wakes {
+        log::info!(
+            "orchestrator bench: iceoryx2 ping-pong ({path}), {count} round trips ({}, {placement})",
+            args.wait
+        );
+        let iox = pingpong::iceoryx2_client(
+            namespace,
+            path,
+            args.wait,
+            warmup,
+            count,
+            plan.peer_cpu,
+            shutdown,
+        )
+        .with_context(|| format!("the iceoryx2 ping-pong ({path})"))?;
+        let row = Row::from_histogram(
+            &format!("{}-rtt", findings::iceoryx2_key(path)),
+            &format!("iceoryx2 request-response round trip, {path}"),
+            &iox.round_trips,
+        );
+        iceoryx2_rtt.push((path, row.p50_us));
+        found.rows.push(row);
+    }
     log::info!(
         "orchestrator bench: Unix socket ping-pong, {count} round trips ({}, {placement})",
         args.wait
@@ -326,10 +395,9 @@ fn baselines(
     .context("the Unix socket ping-pong")?;
     let uds = Row::from_histogram("socket-rtt", "Unix socket round trip", &uds.round_trips);
     let p50s = Baselines {
-        iceoryx2_rtt: iox.p50_us,
+        iceoryx2_rtt,
         socket_rtt: uds.p50_us,
     };
-    found.rows.push(iox);
     found.rows.push(uds);
     Ok(p50s)
 }
@@ -383,16 +451,18 @@ const SCALING_POLICIES: [SelectionPolicy; 2] = [
     SelectionPolicy::LazyGreedy { beta: 1.0 },
 ];
 
-/// The runs through the processes: the paper's scenario (its step's
-/// phases; returns its step IPC's median, us), then every swarm size and
-/// budget with plain and lazy greedy.
+/// The runs through the processes: the paper's scenario on every wake-up
+/// path (its step's phases; returns each path's step IPC median, us), then
+/// every swarm size and budget with plain and lazy greedy on the path under
+/// test.
 fn runs(
     args: &BenchArgs,
     plan: &Plan,
     scratch: &Scratch,
     shutdown: &ShutdownSignal,
     found: &mut Findings,
-) -> anyhow::Result<f64> {
+) -> anyhow::Result<Vec<(WakePath, f64)>> {
+    let tested = plan.wakes.first().copied().unwrap_or_default();
     let (pid, steps) = (std::process::id(), plan.steps);
     let policy_file = scratch.0.join("policy.bin");
     let run_cpu = tree_cpu(plan);
@@ -405,8 +475,8 @@ fn runs(
     // Namespaces: at most 24 letters, digits or '-': the scaling runs are
     // numbered (`bench-PID-s0`, `-s1`, ... in the order of the log), their
     // files named by size, budget and policy.
-    let spec =
-        |name: &str, namespace: &str, scenario: Option<PathBuf>, budget, policy| steps::RunSpec {
+    let spec = |name: &str, namespace: &str, wake, scenario: Option<PathBuf>, budget, policy| {
+        steps::RunSpec {
             namespace: format!("bench-{pid}-{namespace}"),
             extra_uav: scenario.is_some(),
             scenario,
@@ -414,20 +484,32 @@ fn runs(
             policy,
             steps,
             wait: args.wait,
+            wake,
             policy_file: policy_file.clone(),
             phase_file: scratch.0.join(format!("phases-{name}.txt")),
             max_uavs: plan.sizes.iter().copied().max().unwrap_or(12).max(12) + 1,
-        };
-    log::info!(
-        "orchestrator bench: {steps} steps of the paper's scenario through the processes ({})",
-        args.wait
-    );
-    let paper = {
-        let _pinned = PinGuard::pin(run_cpu)?;
-        steps::measure_run(&spec("paper", "paper", None, None, None), shutdown)
-            .context("the run of the paper's scenario")?
+        }
     };
-    let ipc_p50 = findings::paper_rows(&StepStats::of(&paper.phases)?, found);
+    let mut ipc_p50 = Vec::new();
+    for (i, &path) in plan.wakes.iter().enumerate() {
+        if shutdown.requested() {
+            bail!("interrupted");
+        }
+        log::info!(
+            "orchestrator bench: {steps} steps of the paper's scenario through the processes ({}, {path})",
+            args.wait
+        );
+        let paper = {
+            let _pinned = PinGuard::pin(run_cpu)?;
+            let (name, namespace) = (format!("paper-{path}"), format!("p{i}"));
+            steps::measure_run(&spec(&name, &namespace, path, None, None, None), shutdown)
+                .with_context(|| format!("the run of the paper's scenario ({path})"))?
+        };
+        ipc_p50.push((
+            path,
+            findings::paper_rows(&StepStats::of(&paper.phases)?, path, found),
+        ));
+    }
     let mut ordinal = 0usize;
     for &n in &plan.sizes {
         for &budget in &plan.budgets {
@@ -442,7 +524,7 @@ fn runs(
                 let namespace = format!("s{ordinal}");
                 ordinal += 1;
                 log::info!(
-                    "orchestrator bench: {steps} steps with {n} UAV processes, budget {budget}, {policy} ({}, namespace bench-{pid}-{namespace})",
+                    "orchestrator bench: {steps} steps with {n} UAV processes, budget {budget}, {policy} ({}, {tested}, namespace bench-{pid}-{namespace})",
                     args.wait
                 );
                 let result = {
@@ -450,6 +532,7 @@ fn runs(
                     let spec = spec(
                         &name,
                         &namespace,
+                        tested,
                         Some(file.clone()),
                         Some(budget),
                         Some(policy),
@@ -499,7 +582,7 @@ pub fn run_peer(args: &PeerArgs) -> anyhow::Result<ExitCode> {
                 .namespace
                 .as_deref()
                 .context("bench-peer --transport iceoryx2 needs --namespace")?;
-            pingpong::iceoryx2_server(&Namespace::new(name)?, args.wait, args.parent)?;
+            pingpong::iceoryx2_server(&Namespace::new(name)?, args.wake, args.wait, args.parent)?;
         }
         Transport::Socket => {
             let path = args

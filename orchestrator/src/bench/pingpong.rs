@@ -5,10 +5,10 @@
 //!
 //! iceoryx2: the services and ports of a run's control channel (the
 //! [`ipc::control_service`] with [`RobotRequest`] / [`OrchestratorReply`],
-//! the robot's and the orchestrator's inboxes), in a namespace of their
-//! own: this process plays the robot (it sends `Act`, wakes the
-//! orchestrator's inbox, waits on its own inbox in a WaitSet), the peer the
-//! orchestrator.
+//! the robot's and the orchestrator's inboxes on a chosen [`WakePath`]), in
+//! a namespace of their own: this process plays the robot (it sends `Act`,
+//! rings the orchestrator's inbox, waits on its own as a run's process
+//! does, [`Waiter`]), the peer the orchestrator.
 
 use shared::ipc::os::DyingWithParent;
 use std::io::{BufRead, BufReader, Write};
@@ -17,10 +17,11 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use hdrhistogram::Histogram;
-use iceoryx2::prelude::CallbackProgression;
+use shared::ipc::inbox::{self, Waiter};
 use shared::ipc::os::{PidWatch, ShutdownSignal};
 use shared::ipc::{
-    self, Capacity, Namespace, Open, OrchestratorReply, ReplyKind, RequestKind, RobotRequest, Wake,
+    self, Capacity, Inbox, Namespace, Open, OrchestratorReply, ReplyKind, RequestKind,
+    RobotRequest, Wake, WakePath, Wakes,
 };
 
 use shared::ipc::wait::{Spinner, WaitMode};
@@ -160,18 +161,18 @@ pub struct Measured {
 }
 
 /// Receives with `mode`: spin on `check` (no syscalls) for the mode's spin,
-/// then block in `waitset` until `check` succeeds. `listener` is the inbox
-/// attached to the waitset; it is drained after every wake-up, and after
-/// every [`DRAIN_EVERY`](shared::ipc::wait::DRAIN_EVERY) receives found by
+/// then block in `waiter` until `check` succeeds. `inbox` is the listener
+/// the waiter blocks on; it is drained after every wake-up, and after every
+/// [`DRAIN_EVERY`](shared::ipc::wait::DRAIN_EVERY) receives found by
 /// spinning.
-struct Receiver<'a> {
+struct Receiver<'a, 'w> {
     spinner: Spinner,
-    waitset: &'a ipc::RunWaitSet,
-    listener: &'a ipc::Listener,
+    waiter: &'a Waiter<'w>,
+    inbox: &'a Inbox,
     peer: &'a PidWatch,
 }
 
-impl Receiver<'_> {
+impl Receiver<'_, '_> {
     fn receive<T>(
         &mut self,
         mut check: impl FnMut() -> anyhow::Result<Option<T>>,
@@ -200,30 +201,24 @@ impl Receiver<'_> {
                     PATIENCE.as_secs()
                 );
             }
-            self.waitset
-                .wait_and_process_once_with_timeout(
-                    |_| CallbackProgression::Continue,
-                    deadline - now,
-                )
-                .map_err(|e| ipc::IpcError::from_iox("waiting in the WaitSet", e))?;
+            self.waiter.wait(Some(deadline - now))?;
             self.drain()?;
             woken = true;
         }
     }
 
     fn drain(&self) -> anyhow::Result<()> {
-        self.listener
-            .try_wait(|_| {})
-            .map_err(|e| ipc::IpcError::from_iox("draining the inbox", e))?;
+        inbox::drain(self.inbox, |_| {})?;
         Ok(())
     }
 }
 
-/// The measuring side of the iceoryx2 ping-pong (the robot's role), in
-/// namespace `namespace`, which it creates and removes.
+/// The measuring side of the iceoryx2 ping-pong (the robot's role) on wake
+/// path `path`, in namespace `namespace`, which it creates and removes.
 // Long: the services, ports, peer and the measured loop in one scope, set up explicitly in order (the ports must outlive the loop).
 pub fn iceoryx2_client(
     namespace: &Namespace,
+    path: WakePath,
     mode: WaitMode,
     warmup: u64,
     count: u64,
@@ -232,30 +227,27 @@ pub fn iceoryx2_client(
 ) -> anyhow::Result<Measured> {
     let measured = {
         let config = ipc::config(namespace, ipc::Role::Orchestrator)?;
+        let _ = ipc::sweep_dead_nodes(&config, path);
         let node = ipc::node(&config, "bench")?;
-        node.try_cleanup_dead_nodes();
+        let wakes = Wakes::new(path, &config, "bench")?;
         let capacity = Capacity::new(1)?;
         let control = ipc::control_service(&node, capacity, Open::Create)?;
-        let orchestrator_inbox = ipc::orchestrator_inbox_service(&node, capacity, Open::Create)?;
-        let robot_inbox = ipc::robot_inbox_service(&node, capacity, Open::Create)?;
+        let orchestrator_inbox = wakes.orchestrator_inbox(&node, capacity, Open::Create)?;
+        let robot_inbox = wakes.robot_inbox(&node, capacity, Open::Create)?;
         let client = control
             .client_builder()
             .create()
             .map_err(|e| ipc::IpcError::from_iox("creating the control client", e))?;
-        let listener = robot_inbox
-            .listener_builder()
-            .create()
-            .map_err(|e| ipc::IpcError::from_iox("creating the listener", e))?;
-        let notifier = orchestrator_inbox
-            .notifier_builder()
-            .create()
-            .map_err(|e| ipc::IpcError::from_iox("creating the notifier", e))?;
+        let listener = robot_inbox.listener()?;
+        let notifier = orchestrator_inbox.bell()?;
         let peer = Peer::start(
             &[
                 "--transport".into(),
                 "iceoryx2".into(),
                 "--namespace".into(),
                 namespace.to_string(),
+                "--wake".into(),
+                path.to_string(),
                 "--wait".into(),
                 mode.to_string(),
             ],
@@ -263,16 +255,12 @@ pub fn iceoryx2_client(
         )?;
         let watch = PidWatch::new(peer.pid()).context("watching the benchmark peer")?;
         let waitset = ipc::waitset()?;
-        let _inbox = waitset
-            .attach_notification(&listener)
-            .map_err(|e| ipc::IpcError::from_iox("attaching the inbox", e))?;
-        let _peer = waitset
-            .attach_notification(watch.attachment())
-            .map_err(|e| ipc::IpcError::from_iox("attaching the peer watch", e))?;
+        let waiter = Waiter::new(&waitset, &listener, &robot_inbox)?;
+        let _peer = waiter.watch(watch.attachment())?;
         let mut rx = Receiver {
             spinner: Spinner::new(mode),
-            waitset: &waitset,
-            listener: &listener,
+            waiter: &waiter,
+            inbox: &listener,
             peer: &watch,
         };
         let mut hist = histogram()?;
@@ -291,7 +279,7 @@ pub fn iceoryx2_client(
                 .write_payload(request)
                 .send()
                 .map_err(|e| ipc::IpcError::from_iox("sending a request", e))?;
-            ipc::wake(&notifier, Wake::RobotRequest)?;
+            notifier.ring(Wake::RobotRequest)?;
             let reply = rx.receive(|| {
                 Ok(pending
                     .receive()
@@ -322,9 +310,9 @@ pub fn iceoryx2_client(
                 .send()
                 .map_err(|e| ipc::IpcError::from_iox("sending a request", e))?,
         );
-        ipc::wake(&notifier, Wake::RobotRequest)?;
+        notifier.ring(Wake::RobotRequest)?;
         peer.finish()?;
-        node.try_cleanup_dead_nodes();
+        let _ = ipc::sweep_dead_nodes(&config, path);
         Measured { round_trips: hist }
     };
     // Every port and service of the namespace is gone by now.
@@ -333,38 +321,34 @@ pub fn iceoryx2_client(
 }
 
 /// The answering side of the iceoryx2 ping-pong (the orchestrator's role).
-pub fn iceoryx2_server(namespace: &Namespace, mode: WaitMode, parent: u32) -> anyhow::Result<()> {
+pub fn iceoryx2_server(
+    namespace: &Namespace,
+    path: WakePath,
+    mode: WaitMode,
+    parent: u32,
+) -> anyhow::Result<()> {
     let config = ipc::config(namespace, ipc::Role::Peer)?;
     let node = ipc::node(&config, "bench-peer")?;
+    let wakes = Wakes::new(path, &config, "bench-peer")?;
     let capacity = Capacity::new(1)?;
     let control = ipc::control_service(&node, capacity, Open::Existing)?;
     let server = control
         .server_builder()
         .create()
         .map_err(|e| ipc::IpcError::from_iox("creating the control server", e))?;
-    let inbox = ipc::orchestrator_inbox_service(&node, capacity, Open::Existing)?;
-    let listener = inbox
-        .listener_builder()
-        .create()
-        .map_err(|e| ipc::IpcError::from_iox("creating the listener", e))?;
-    let robot_inbox = ipc::robot_inbox_service(&node, capacity, Open::Existing)?;
-    let notifier = robot_inbox
-        .notifier_builder()
-        .create()
-        .map_err(|e| ipc::IpcError::from_iox("creating the notifier", e))?;
+    let inbox = wakes.orchestrator_inbox(&node, capacity, Open::Existing)?;
+    let listener = inbox.listener()?;
+    let robot_inbox = wakes.robot_inbox(&node, capacity, Open::Existing)?;
+    let notifier = robot_inbox.bell()?;
     let watch = PidWatch::new(parent).context("watching the benchmark process")?;
     let waitset = ipc::waitset()?;
-    let _inbox = waitset
-        .attach_notification(&listener)
-        .map_err(|e| ipc::IpcError::from_iox("attaching the inbox", e))?;
-    let _parent = waitset
-        .attach_notification(watch.attachment())
-        .map_err(|e| ipc::IpcError::from_iox("attaching the parent watch", e))?;
+    let waiter = Waiter::new(&waitset, &listener, &inbox)?;
+    let _parent = waiter.watch(watch.attachment())?;
     say_ready()?;
     let mut rx = Receiver {
         spinner: Spinner::new(mode),
-        waitset: &waitset,
-        listener: &listener,
+        waiter: &waiter,
+        inbox: &listener,
         peer: &watch,
     };
     loop {
@@ -392,7 +376,7 @@ pub fn iceoryx2_server(namespace: &Namespace, mode: WaitMode, parent: u32) -> an
             .send()
             .map_err(|e| ipc::IpcError::from_iox("sending a reply", e))?;
         drop(active);
-        ipc::wake(&notifier, Wake::Reply)?;
+        notifier.ring(Wake::Reply)?;
     }
 }
 

@@ -196,6 +196,8 @@ pub struct Report {
     pub machine: Machine,
     /// The waiting discipline of every receive path.
     pub wait: String,
+    /// The wake-up paths compared, the one under test first.
+    pub wakes: Vec<String>,
     /// The CPU placement of the processes.
     pub placement: String,
     /// Round trips per baseline (after the warm-up).
@@ -262,9 +264,10 @@ impl Report {
             m.cpu_model, m.cpus, m.kernel
         ));
         s.push_str(&format!(
-            "placement {}, wait {}; baselines: {} round trips after {} warm-up; request {} B, reply {} B\n",
+            "placement {}, wait {}, wake {} (the first under test); baselines: {} round trips after {} warm-up; request {} B, reply {} B\n",
             self.placement,
             self.wait,
+            self.wakes.join(","),
             self.round_trips,
             self.warmup,
             self.request_bytes,
@@ -419,6 +422,7 @@ mod tests {
         Report {
             machine: Machine::here(),
             wait: "blocking".into(),
+            wakes: vec!["semaphore".into(), "socket-event".into()],
             placement: "unpinned".into(),
             round_trips: 1000,
             warmup: 100,

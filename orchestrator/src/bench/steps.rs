@@ -147,6 +147,8 @@ pub struct RunSpec {
     pub steps: u64,
     /// Every process's waiting discipline.
     pub wait: WaitMode,
+    /// The run's wake-up path.
+    pub wake: ipc::WakePath,
     /// The robot's PBVI policy, computed once and shared by every run (the
     /// scenarios differ only in their UAVs).
     pub policy_file: PathBuf,
@@ -231,6 +233,8 @@ fn run_command(exe: &Path, spec: &RunSpec) -> Command {
         .arg(episodes.to_string())
         .arg("--wait")
         .arg(spec.wait.to_string())
+        .arg("--wake")
+        .arg(spec.wake.to_string())
         .arg("--policy-file")
         .arg(&spec.policy_file)
         .arg("--robot-phase-times")

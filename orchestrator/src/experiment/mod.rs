@@ -30,9 +30,9 @@ use shared::select::SelectionPolicy;
 
 use crate::run::{self, CollectedEpisode};
 
-mod arms;
+pub(crate) mod arms;
 mod csv_out;
-mod jobs;
+pub(crate) mod jobs;
 mod plots;
 mod summary;
 

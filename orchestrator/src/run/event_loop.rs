@@ -72,9 +72,10 @@ impl Run<'_, '_> {
             } else {
                 spinner.drained();
                 // Bounded (RECHECK): a lost wake-up costs one re-check.
-                let waited = self.waiter.wait(timeout)?.waited;
+                let woke = self.waiter.wait(timeout)?;
                 let events = inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, |_| {})?;
-                if !waited.woken() && self.health.wakes.record(waited, events, self.work_ready()) {
+                if !woke.waited.woken() && self.health.wakes.record(woke, events, self.work_ready())
+                {
                     self.note_lost_wakeup();
                 }
             }

@@ -169,6 +169,9 @@ pub struct Woke {
     pub waited: Waited,
     /// A watched descriptor fired (the caller checks which).
     pub watched: bool,
+    /// The wait drained the inbox as it woke (the semaphore path): events
+    /// the caller's drain finds afterwards came after the wait ended.
+    pub drained: bool,
 }
 
 /// A process's one place to block: its inbox and the descriptors it
@@ -269,7 +272,11 @@ impl<'w> Waiter<'w> {
                         watched = true;
                     }
                 })?;
-                Ok(Woke { waited, watched })
+                Ok(Woke {
+                    waited,
+                    watched,
+                    drained: false,
+                })
             }
             WaiterKind::Semaphore { listener, watcher } => {
                 let timeout = timeout.map_or(RECHECK, |t| t.min(RECHECK));
@@ -300,7 +307,11 @@ impl<'w> Waiter<'w> {
                     }
                     Err(e) => return Err(IpcError::from_iox("waiting on the inbox", e)),
                 };
-                Ok(Woke { waited, watched })
+                Ok(Woke {
+                    waited,
+                    watched,
+                    drained: true,
+                })
             }
         }
     }
@@ -319,14 +330,20 @@ pub struct WakeStats {
 impl WakeStats {
     /// Records the end of one wait: how it ended, whether the drain after it
     /// found `events`, and whether work was `ready`. A wait that timed out
-    /// with events pending or work ready lost its wake-up. Returns whether
-    /// this one was lost.
-    pub fn record(&mut self, waited: Waited, events: u64, ready: bool) -> bool {
-        if waited != Waited::TimedOut {
+    /// with events pending or work ready lost its wake-up; but where the
+    /// wait drained the inbox as it woke ([`Woke::drained`]), events found
+    /// afterwards came after it (with their work): only work ready without
+    /// any event shows a lost one. Returns whether this one was lost.
+    pub fn record(&mut self, woke: Woke, events: u64, ready: bool) -> bool {
+        if woke.waited != Waited::TimedOut {
             return false;
         }
         self.timeouts += 1;
-        let lost = events > 0 || ready;
+        let lost = if woke.drained {
+            ready && events == 0
+        } else {
+            events > 0 || ready
+        };
         if lost {
             self.lost_wakeups_recovered += 1;
         }
@@ -340,20 +357,67 @@ mod tests {
 
     #[test]
     fn a_timed_out_wait_with_work_is_a_lost_wake_up() {
+        let socket = |waited| Woke {
+            waited,
+            watched: false,
+            drained: false,
+        };
         let mut stats = WakeStats::default();
-        assert!(!stats.record(Waited::Woken, 3, true), "a wake-up that came");
         assert!(
-            !stats.record(Waited::Interrupted, 1, true),
+            !stats.record(socket(Waited::Woken), 3, true),
+            "a wake-up that came"
+        );
+        assert!(
+            !stats.record(socket(Waited::Interrupted), 1, true),
             "a signal (SIGSTOP/SIGCONT)"
         );
-        assert!(!stats.record(Waited::TimedOut, 0, false), "an idle timeout");
-        assert!(stats.record(Waited::TimedOut, 1, false), "events pending");
-        assert!(stats.record(Waited::TimedOut, 0, true), "a request waiting");
+        assert!(
+            !stats.record(socket(Waited::TimedOut), 0, false),
+            "an idle timeout"
+        );
+        assert!(
+            stats.record(socket(Waited::TimedOut), 1, false),
+            "events pending"
+        );
+        assert!(
+            stats.record(socket(Waited::TimedOut), 0, true),
+            "a request waiting"
+        );
         assert_eq!(
             stats,
             WakeStats {
                 timeouts: 3,
                 lost_wakeups_recovered: 2
+            }
+        );
+    }
+
+    // The semaphore path drains as it wakes: a tick that ends the wait just
+    // before a request and its wake-up arrive is no lost wake-up; a request
+    // waiting without any wake-up is.
+    #[test]
+    fn after_a_draining_wait_only_work_without_its_wake_up_is_lost() {
+        let tick = Woke {
+            waited: Waited::TimedOut,
+            watched: false,
+            drained: true,
+        };
+        let mut stats = WakeStats::default();
+        assert!(
+            !stats.record(tick, 1, true),
+            "the request came after the tick"
+        );
+        assert!(
+            !stats.record(tick, 2, false),
+            "wake-ups came after the tick"
+        );
+        assert!(!stats.record(tick, 0, false), "an idle tick");
+        assert!(stats.record(tick, 0, true), "a request without its wake-up");
+        assert_eq!(
+            stats,
+            WakeStats {
+                timeouts: 4,
+                lost_wakeups_recovered: 1
             }
         );
     }
