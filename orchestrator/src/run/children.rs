@@ -42,15 +42,16 @@ impl Children {
         self.robot_pid
     }
 
-    /// Starts the robot and the scenario's UAVs, each as its own process.
+    /// Starts the robot, unless the run waits for one, and says what the run
+    /// waits for; whether the scenario's UAVs are to be started
+    /// ([`Children::start_uav`], one by one).
     pub(super) fn start(
         &mut self,
         args: &RunArgs,
         hooks: &Hooks,
         scenario: &Scenario,
         deaths: &DeathWatch,
-    ) -> anyhow::Result<()> {
-        let uav = exe("uav-swarm")?;
+    ) -> anyhow::Result<bool> {
         if args.no_robot {
             log::info!(
                 "orchestrator: waiting for a robot: start one with `robot --namespace {}`",
@@ -65,18 +66,23 @@ impl Children {
                 scenario.uavs.len(),
                 args.namespace
             );
-            return Ok(());
+            return Ok(false);
         }
-        for spec in &scenario.uavs {
-            let cmd = uav_command(&uav, spec, scenario, &args.namespace, args.wait)?;
-            self.spawn(cmd, u64::from(spec.id), deaths)?;
-        }
-        if !hooks.quiet {
-            log::info!(
-                "orchestrator: started {} UAV process(es)",
-                scenario.uavs.len()
-            );
-        }
+        Ok(true)
+    }
+
+    /// Starts the process of the scenario's UAV `spec` from the `uav-swarm`
+    /// executable `uav` ([`uav_exe`]).
+    pub(super) fn start_uav(
+        &mut self,
+        uav: &Path,
+        args: &RunArgs,
+        scenario: &Scenario,
+        spec: &Uav,
+        deaths: &DeathWatch,
+    ) -> anyhow::Result<()> {
+        let cmd = uav_command(uav, spec, scenario, &args.namespace, args.wait)?;
+        self.spawn(cmd, u64::from(spec.id), deaths)?;
         Ok(())
     }
 
@@ -151,6 +157,11 @@ impl Children {
 }
 
 /// The path of the binary `name` next to this executable.
+/// The `uav-swarm` executable next to this one.
+pub(super) fn uav_exe() -> anyhow::Result<PathBuf> {
+    exe("uav-swarm")
+}
+
 fn exe(name: &str) -> anyhow::Result<PathBuf> {
     let me = std::env::current_exe().context("locating the orchestrator executable")?;
     let dir = me.parent().unwrap_or(Path::new("."));

@@ -241,10 +241,7 @@ fn serve_run(
         stdout_closed: false,
         roster_backlog: false,
     };
-    let result = run
-        .children
-        .start(args, hooks, grid.scenario(), &deaths)
-        .and_then(|()| run.serve());
+    let result = run.start_children().and_then(|()| run.serve());
     let code = run.finish(result)?;
     Ok((
         code,

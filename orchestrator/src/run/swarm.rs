@@ -136,6 +136,34 @@ impl Run<'_, '_> {
         Ok(())
     }
 
+    /// Starts the run's children: the robot, then the scenario's UAVs one by
+    /// one, serving the joins that came meanwhile after each (on a loaded
+    /// machine, starting hundreds of UAV processes takes longer than a UAV
+    /// waits for the answer to its join).
+    pub(super) fn start_children(&mut self) -> anyhow::Result<()> {
+        let (grid, args, hooks, deaths) = (self.grid, self.args, self.hooks, self.deaths);
+        let scenario = grid.scenario();
+        if !self.children.start(args, hooks, scenario, deaths)? {
+            return Ok(());
+        }
+        let uav = super::children::uav_exe()?;
+        for spec in &scenario.uavs {
+            if self.shutdown.requested() {
+                return Ok(());
+            }
+            self.children
+                .start_uav(&uav, args, scenario, spec, deaths)?;
+            self.roster_backlog = self.serve_roster()?;
+        }
+        if !hooks.quiet {
+            log::info!(
+                "orchestrator: started {} UAV process(es)",
+                scenario.uavs.len()
+            );
+        }
+        Ok(())
+    }
+
     /// Serves the announcements in the roster server's queue, at most
     /// [`ANNOUNCES_PER_PASS`]; whether more are waiting.
     pub(super) fn serve_roster(&mut self) -> anyhow::Result<bool> {
