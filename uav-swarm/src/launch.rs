@@ -9,8 +9,6 @@ use std::process::{Child, Command, ExitCode, ExitStatus};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use iceoryx2::prelude::ipc as iox;
-use iceoryx2::prelude::*;
 use shared::exit;
 use shared::ipc::os::{DeathWatch, DyingWithParent, ShutdownSignal, send_signal};
 use shared::ipc::{self, Namespace};
@@ -257,7 +255,7 @@ fn spawn_all(
 /// the shutdown eventfd stays readable once set, so a stopping launcher
 /// leaves it out).
 fn wait_for_children(
-    waitset: &WaitSet<iox::Service>,
+    waitset: &ipc::RunWaitSet,
     deaths: &DeathWatch,
     shutdown: Option<&ShutdownSignal>,
     timeout: Option<Duration>,
@@ -288,7 +286,7 @@ fn wait_for_children(
 
 /// SIGTERMs every live child, gives them [`STOP_GRACE`] to leave, then
 /// SIGKILLs the rest; all are reaped.
-fn stop(swarm: &mut Swarm, waitset: &WaitSet<iox::Service>) -> anyhow::Result<()> {
+fn stop(swarm: &mut Swarm, waitset: &ipc::RunWaitSet) -> anyhow::Result<()> {
     let alive = swarm.alive();
     if alive == 0 {
         return Ok(());

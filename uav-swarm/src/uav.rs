@@ -13,7 +13,6 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use iceoryx2::prelude::ipc as iox;
 use iceoryx2::prelude::*;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
 use shared::episode::uav_reading;
@@ -40,10 +39,10 @@ const LEAVE_TIMEOUT: Duration = Duration::from_secs(1);
 /// wake-up no listener (both are lost, not queued, before a connection).
 const RETRY_INTERVAL: Duration = Duration::from_millis(100);
 
-type Server = iceoryx2::port::server::Server<iox::Service, ObserveRequest, (), ObserveReply, ()>;
-type Client = iceoryx2::port::client::Client<iox::Service, Announce, (), AnnounceReply, ()>;
+type Server = iceoryx2::port::server::Server<ipc::Transport, ObserveRequest, (), ObserveReply, ()>;
+type Client = iceoryx2::port::client::Client<ipc::Transport, Announce, (), AnnounceReply, ()>;
 type Pending =
-    iceoryx2::pending_response::PendingResponse<iox::Service, Announce, (), AnnounceReply, ()>;
+    iceoryx2::pending_response::PendingResponse<ipc::Transport, Announce, (), AnnounceReply, ()>;
 type Notifier = ipc::Bell;
 type Listener = ipc::Inbox;
 
@@ -132,8 +131,9 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
     // per namespace behind, which a UAV of a namespace without a run should
     // not do.
     let roster_name = ipc::service_name(ipc::ROSTER)?;
-    let exists = iox::Service::does_exist(&roster_name, &config, MessagingPattern::RequestResponse)
-        .map_err(|e| ipc::IpcError::from_iox("looking for the roster service", e))?;
+    let exists =
+        ipc::Transport::does_exist(&roster_name, &config, MessagingPattern::RequestResponse)
+            .map_err(|e| ipc::IpcError::from_iox("looking for the roster service", e))?;
     if !exists {
         return Err(plan.no_orchestrator());
     }

@@ -47,7 +47,7 @@ pub fn stress(
 ) -> anyhow::Result<Counts> {
     let counts = {
         let config = ipc::config(namespace, ipc::Role::Orchestrator)?;
-        let node = ipc::node(&config, "bench-wakeups")?;
+        let node = ipc::socket_node(&config, "bench-wakeups")?;
         node.try_cleanup_dead_nodes();
         let service = ipc::orchestrator_inbox_service(&node, Capacity::new(4)?, Open::Create)?;
         let listener = service
@@ -112,7 +112,7 @@ pub fn notifier(
     parent: u32,
 ) -> anyhow::Result<()> {
     let config = ipc::config(namespace, ipc::Role::Peer)?;
-    let node = ipc::node(&config, &format!("bench-notifier-{seed}"))?;
+    let node = ipc::socket_node(&config, &format!("bench-notifier-{seed}"))?;
     let service = ipc::orchestrator_inbox_service(&node, Capacity::new(4)?, Open::Existing)?;
     let notifier = service
         .notifier_builder()

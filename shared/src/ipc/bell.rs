@@ -13,10 +13,12 @@
 //!   inbox, and a watcher thread ([`super::watcher`]) turns everything else
 //!   (Ctrl-C, deaths, timers) into notifications of that same inbox.
 //!
-//! The data (requests, replies, the roster) always goes through
-//! `ipc::Service`; only the inboxes differ. Their services carry different
-//! names ([`inbox_name`]), so a run is of one path or the other: the
-//! orchestrator chooses, the robot and the UAVs find out ([`Wakes::detect`]).
+//! Every service of a run is of [`SemService`] (`ipc::Transport`), so that on
+//! the default path a process has one node; on the socket path its inboxes
+//! are of iceoryx2's `ipc::Service`, opened through a second node. The
+//! inboxes of the two paths carry different names ([`inbox_name`]), so a run
+//! is of one path or the other: the orchestrator chooses, the robot and the
+//! UAVs find out ([`Wakes::detect`]).
 
 use std::fmt;
 use std::str::FromStr;
@@ -123,21 +125,23 @@ pub fn inbox_name(path: WakePath, socket_name: &str) -> String {
 }
 
 /// One process's handle on the run's wake-up path: the path, and for the
-/// semaphore the node its inbox services are opened through.
+/// socket path the node its inbox services are opened through (on the
+/// semaphore path the process's own node opens them: the run's services
+/// are all of [`SemService`]).
 pub struct Wakes {
     path: WakePath,
-    sem_node: Option<Node<SemService>>,
+    socket_node: Option<super::SocketNode>,
 }
 
 impl Wakes {
-    /// The wake-up path `path` for a process with `config`; the semaphore
-    /// path creates a second node (`name`) beside the process's data node.
+    /// The wake-up path `path` for a process with `config`; the socket path
+    /// creates a second node (`name`-wake) beside the process's own.
     pub fn new(path: WakePath, config: &Config, name: &str) -> Result<Wakes, IpcError> {
-        let sem_node = match path {
-            WakePath::SocketEvent => None,
-            WakePath::Semaphore => Some(sem_node(config, name)?),
+        let socket_node = match path {
+            WakePath::SocketEvent => Some(super::socket_node(config, &format!("{name}-wake"))?),
+            WakePath::Semaphore => None,
         };
-        Ok(Wakes { path, sem_node })
+        Ok(Wakes { path, socket_node })
     }
 
     /// The path of the run whose services `config` names: the path whose
@@ -203,13 +207,15 @@ impl Wakes {
         nodes: usize,
         open: Open,
     ) -> Result<InboxService, IpcError> {
-        match &self.sem_node {
-            None => super::services::inbox_service(node, socket_name, notifiers, nodes, open)
-                .map(InboxService::Socket),
-            Some(sem) => {
+        match &self.socket_node {
+            Some(socket) => {
+                super::services::inbox_service(socket, socket_name, notifiers, nodes, open)
+                    .map(InboxService::Socket)
+            }
+            None => {
                 let name = inbox_name(WakePath::Semaphore, socket_name);
                 // One more notifier: the process's own watcher thread.
-                event_service(sem, &name, notifiers + 1, nodes, open).map(InboxService::Semaphore)
+                event_service(node, &name, notifiers + 1, nodes, open).map(InboxService::Semaphore)
             }
         }
     }
@@ -230,13 +236,13 @@ pub struct NodeCensus {
 }
 
 /// Lists the nodes of the run of `config` and removes the resources of the
-/// dead ones, through the service type of `path`: on the semaphore path the
-/// inboxes are semaphore events and everything else is laid out as the IPC
-/// service's, so [`SemService`] cleans both kinds of node of such a run,
-/// where `ipc::Service` would look for a socket that is not there.
+/// dead ones, through the service type of `path`'s inboxes: every other
+/// service is laid out alike in both types (they differ in the event only),
+/// so the inboxes' type cleans every node of such a run, where the other
+/// would look for a socket that is not there, or a semaphore.
 pub fn sweep_dead_nodes(config: &Config, path: WakePath) -> Result<NodeCensus, IpcError> {
     match path {
-        WakePath::SocketEvent => census::<super::Transport>(config),
+        WakePath::SocketEvent => census::<iceoryx2::service::ipc::Service>(config),
         WakePath::Semaphore => census::<SemService>(config),
     }
 }
@@ -256,19 +262,6 @@ fn census<S: iceoryx2::service::Service>(config: &Config) -> Result<NodeCensus, 
     })
     .map_err(|e| IpcError::from_iox("listing the run's processes", e))?;
     Ok(found)
-}
-
-/// A node of the semaphore path, iceoryx2's signal handling off (as
-/// [`super::node`]).
-fn sem_node(config: &Config, name: &str) -> Result<Node<SemService>, IpcError> {
-    let node_name = NodeName::new(&format!("{name}-wake"))
-        .map_err(|e| IpcError::from_iox("building the wake node's name", e))?;
-    NodeBuilder::new()
-        .name(&node_name)
-        .config(config)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<SemService>()
-        .map_err(|e| IpcError::from_iox("creating the wake-up node", e))
 }
 
 /// An inbox on `node` (any service type), sized as the socket ones.

@@ -151,22 +151,34 @@ pub fn config(namespace: &Namespace, role: Role) -> Result<Config, IpcError> {
 
 /// A node of the run, with iceoryx2's own signal handling disabled (the
 /// binaries handle SIGINT and SIGTERM themselves, with `ctrlc`).
-pub fn node(config: &Config, name: &str) -> Result<Node<ipc::Service>, IpcError> {
+pub fn node(config: &Config, name: &str) -> Result<RunNode, IpcError> {
+    node_of(config, name)
+}
+
+/// A node for the socket path's inboxes (`name`), as [`node`].
+pub fn socket_node(config: &Config, name: &str) -> Result<SocketNode, IpcError> {
+    node_of(config, name)
+}
+
+fn node_of<S: iceoryx2::service::Service>(
+    config: &Config,
+    name: &str,
+) -> Result<Node<S>, IpcError> {
     let node_name =
         NodeName::new(name).map_err(|e| IpcError::from_iox("building the node name", e))?;
     NodeBuilder::new()
         .name(&node_name)
         .config(config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<S>()
         .map_err(|e| IpcError::from_iox("creating the iceoryx2 node", e))
 }
 
 /// A WaitSet with iceoryx2's signal handling disabled.
-pub fn waitset() -> Result<WaitSet<ipc::Service>, IpcError> {
+pub fn waitset() -> Result<RunWaitSet, IpcError> {
     WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<Transport>()
         .map_err(|e| IpcError::from_iox("creating the WaitSet", e))
 }
 

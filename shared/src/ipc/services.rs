@@ -7,8 +7,11 @@ use super::error::service_error;
 use super::*;
 
 /// The iceoryx2 service flavour of every port: inter-process, shared
-/// memory.
-pub type Transport = ipc::Service;
+/// memory ([`SemService`](super::bell::SemService): iceoryx2's IPC service
+/// with the semaphore event, so that on the default wake-up path a process
+/// needs one node for its data and its inbox). Only the socket path's
+/// inboxes are of `ipc::Service` ([`SocketNode`]).
+pub type Transport = super::bell::SemService;
 /// A client port.
 pub type Client<Req, Resp> = iceoryx2::port::client::Client<Transport, Req, (), Resp, ()>;
 /// A server port.
@@ -18,27 +21,30 @@ pub type Pending<Req, Resp> =
     iceoryx2::pending_response::PendingResponse<Transport, Req, (), Resp, ()>;
 /// An active request (the server's side of one request).
 pub type Active<Req, Resp> = iceoryx2::active_request::ActiveRequest<Transport, Req, (), Resp, ()>;
-/// A listener port.
-pub type Listener = iceoryx2::port::listener::Listener<Transport>;
-/// A notifier port.
-pub type Notifier = iceoryx2::port::notifier::Notifier<Transport>;
+/// A listener port of the socket path's inboxes.
+pub type Listener = iceoryx2::port::listener::Listener<ipc::Service>;
+/// A notifier port of the socket path's inboxes.
+pub type Notifier = iceoryx2::port::notifier::Notifier<ipc::Service>;
 /// A publisher port.
 pub type Publisher<T> = iceoryx2::port::publisher::Publisher<Transport, T, ()>;
 /// A subscriber port.
 pub type Subscriber<T> = iceoryx2::port::subscriber::Subscriber<Transport, T, ()>;
 /// A node of the run.
 pub type RunNode = Node<Transport>;
+/// The node a process of a run on the socket path opens its inboxes
+/// through (iceoryx2's own IPC service, whose event is a Unix datagram).
+pub type SocketNode = Node<ipc::Service>;
 /// A WaitSet of the run.
 pub type RunWaitSet = WaitSet<Transport>;
 
 /// A request-response service of the run.
 pub type RrService<Req, Resp> =
-    iceoryx2::service::port_factory::request_response::PortFactory<ipc::Service, Req, (), Resp, ()>;
-/// An event service of the run.
+    iceoryx2::service::port_factory::request_response::PortFactory<Transport, Req, (), Resp, ()>;
+/// An inbox service of the socket path.
 pub type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
 /// A publish-subscribe service of the run.
 pub type PubSubService<T> =
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Transport, T, ()>;
 
 /// The process id of the node that sent a request (iceoryx2 node ids carry
 /// their creator's pid): what the orchestrator checks a claimed identity
@@ -53,7 +59,7 @@ pub fn sender_pid<Req: core::fmt::Debug + ZeroCopySend, Resp: core::fmt::Debug +
 
 /// The robot's control channel ([`CONTROL`]).
 pub fn control_service(
-    node: &Node<ipc::Service>,
+    node: &RunNode,
     capacity: Capacity,
     open: Open,
 ) -> Result<RrService<RobotRequest, OrchestratorReply>, IpcError> {
@@ -74,7 +80,7 @@ pub fn control_service(
 
 /// The announcement channel ([`ROSTER`]).
 pub fn roster_service(
-    node: &Node<ipc::Service>,
+    node: &RunNode,
     capacity: Capacity,
     open: Open,
 ) -> Result<RrService<Announce, AnnounceReply>, IpcError> {
@@ -95,7 +101,7 @@ pub fn roster_service(
 
 /// The roster stream to the robot ([`ROSTER_UPDATES`]).
 pub fn roster_updates_service(
-    node: &Node<ipc::Service>,
+    node: &RunNode,
     capacity: Capacity,
     open: Open,
 ) -> Result<PubSubService<RosterEntry>, IpcError> {
@@ -119,7 +125,7 @@ pub fn roster_updates_service(
 /// The belief stream for the live view ([`ROBOT_BELIEF`]): only the latest
 /// snapshot matters, so the buffer is one sample that overflows safely.
 pub fn robot_belief_service(
-    node: &Node<ipc::Service>,
+    node: &RunNode,
     capacity: Capacity,
     open: Open,
 ) -> Result<PubSubService<BeliefSnapshot>, IpcError> {
@@ -142,7 +148,7 @@ pub fn robot_belief_service(
 
 /// An inbox (wake-up event service) shared by many notifiers.
 pub(crate) fn inbox_service(
-    node: &Node<ipc::Service>,
+    node: &SocketNode,
     name: &str,
     notifiers: usize,
     nodes: usize,
@@ -164,7 +170,7 @@ pub(crate) fn inbox_service(
 /// The orchestrator's inbox ([`ORCHESTRATOR_INBOX`]): every process of the
 /// run notifies it.
 pub fn orchestrator_inbox_service(
-    node: &Node<ipc::Service>,
+    node: &SocketNode,
     capacity: Capacity,
     open: Open,
 ) -> Result<EventService, IpcError> {
@@ -179,7 +185,7 @@ pub fn orchestrator_inbox_service(
 
 /// The robot's inbox ([`ROBOT_INBOX`]).
 pub fn robot_inbox_service(
-    node: &Node<ipc::Service>,
+    node: &SocketNode,
     capacity: Capacity,
     open: Open,
 ) -> Result<EventService, IpcError> {
@@ -188,7 +194,7 @@ pub fn robot_inbox_service(
 
 /// UAV `id`'s observe service ([`uav_observe`]); the UAV creates it.
 pub fn uav_observe_service(
-    node: &Node<ipc::Service>,
+    node: &RunNode,
     id: u32,
     open: Open,
 ) -> Result<RrService<ObserveRequest, ObserveReply>, IpcError> {
@@ -209,11 +215,7 @@ pub fn uav_observe_service(
 }
 
 /// UAV `id`'s inbox ([`uav_inbox`]); the UAV creates it.
-pub fn uav_inbox_service(
-    node: &Node<ipc::Service>,
-    id: u32,
-    open: Open,
-) -> Result<EventService, IpcError> {
+pub fn uav_inbox_service(node: &SocketNode, id: u32, open: Open) -> Result<EventService, IpcError> {
     inbox_service(node, &uav_inbox(id), 4, 4, open)
 }
 
