@@ -264,8 +264,9 @@ fn census<S: iceoryx2::service::Service>(config: &Config) -> Result<NodeCensus, 
     Ok(found)
 }
 
-/// An inbox on `node` (any service type), sized as the socket ones.
-fn event_service<S: iceoryx2::service::Service>(
+/// An inbox on `node` (either service type), for at most two listeners,
+/// `notifiers` notifiers and `nodes` nodes.
+pub(super) fn event_service<S: iceoryx2::service::Service>(
     node: &Node<S>,
     name: &str,
     notifiers: usize,

@@ -154,17 +154,7 @@ pub(crate) fn inbox_service(
     nodes: usize,
     open: Open,
 ) -> Result<EventService, IpcError> {
-    let builder = node.service_builder(&service_name(name)?).event();
-    match open {
-        Open::Create => builder
-            .max_listeners(2)
-            .max_notifiers(notifiers)
-            .max_nodes(nodes)
-            .event_id_max_value(Wake::MAX_ID)
-            .create()
-            .map_err(|e| service_error(name, e)),
-        Open::Existing => builder.open().map_err(|e| service_error(name, e)),
-    }
+    super::bell::event_service(node, name, notifiers, nodes, open)
 }
 
 /// The orchestrator's inbox ([`ORCHESTRATOR_INBOX`]): every process of the
