@@ -280,35 +280,49 @@ impl<'w> Waiter<'w> {
             }
             WaiterKind::Semaphore { listener, watcher } => {
                 let timeout = timeout.map_or(RECHECK, |t| t.min(RECHECK));
-                let asked = timeout < RECHECK;
+                let end = Instant::now() + timeout;
+                let mut asked = timeout < RECHECK;
                 if asked {
-                    watcher.wake_at(Instant::now() + timeout);
+                    watcher.wake_at(end);
                 }
-                let (mut rung, mut tick, mut watched) = (false, false, false);
-                let result = listener.blocking_wait(|activation| {
-                    if activation.id == Wake::Tick.id() {
-                        tick = true;
-                    } else if activation.id == Wake::Watched.id() {
-                        watched = true;
-                    } else {
-                        rung = true;
-                        on_event(activation.id);
+                let (mut rung, mut watched) = (false, false);
+                // The watcher ticks on its own clock, not this wait's, and a
+                // tick rung while this thread was busy is still pending when
+                // it comes to wait: a tick before `end` is no timeout (work
+                // found then would be counted as a lost wake-up when its
+                // sender was merely between its send and its ring). Wait on
+                // until `end`, which the watcher is asked to ring.
+                let result = loop {
+                    let mut tick = false;
+                    let result = listener.blocking_wait(|activation| {
+                        if activation.id == Wake::Tick.id() {
+                            tick = true;
+                        } else if activation.id == Wake::Watched.id() {
+                            watched = true;
+                        } else {
+                            rung = true;
+                            on_event(activation.id);
+                        }
+                    });
+                    match result {
+                        Ok(_) if rung || watched => break Ok(Waited::Woken),
+                        Ok(_) if tick && Instant::now() < end => {
+                            watcher.wake_at(end);
+                            asked = true;
+                        }
+                        Ok(_) if tick => break Ok(Waited::TimedOut),
+                        Ok(_) => break Ok(Waited::Interrupted),
+                        Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+                            break Ok(Waited::Interrupted);
+                        }
+                        Err(e) => break Err(IpcError::from_iox("waiting on the inbox", e)),
                     }
-                });
+                };
                 if asked {
                     watcher.cancel_wake();
                 }
-                let waited = match result {
-                    Ok(_) if rung || watched => Waited::Woken,
-                    Ok(_) if tick => Waited::TimedOut,
-                    Ok(_) => Waited::Interrupted,
-                    Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
-                        Waited::Interrupted
-                    }
-                    Err(e) => return Err(IpcError::from_iox("waiting on the inbox", e)),
-                };
                 Ok(Woke {
-                    waited,
+                    waited: result?,
                     watched,
                     drained: true,
                 })
@@ -354,6 +368,64 @@ impl WakeStats {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ipc::{Capacity, Namespace, Open, Role, WakePath, Wakes};
+
+    /// The semaphore path's waiter on a robot inbox of a namespace of its
+    /// own; `body` gets the waiter and a bell of the inbox.
+    fn with_semaphore_waiter(tag: &str, body: impl FnOnce(&Waiter<'_>, &crate::ipc::Bell)) {
+        /// Removes the namespace's last file, also when `body` panics
+        /// (declared first, dropped after the nodes).
+        struct Leftovers(Namespace);
+        impl Drop for Leftovers {
+            fn drop(&mut self) {
+                crate::ipc::remove_run_leftovers(&self.0);
+            }
+        }
+        let namespace = Namespace::new(&format!("t-{tag}-{}", std::process::id())).unwrap();
+        let _leftovers = Leftovers(namespace.clone());
+        let config = crate::ipc::config(&namespace, Role::Orchestrator).unwrap();
+        let node = crate::ipc::node(&config, "test").unwrap();
+        let wakes = Wakes::new(WakePath::Semaphore, &config, "test").unwrap();
+        let capacity = Capacity::new(1).unwrap();
+        let service = wakes.robot_inbox(&node, capacity, Open::Create).unwrap();
+        let inbox = service.listener().unwrap();
+        let bell = service.bell().unwrap();
+        let waitset = crate::ipc::waitset().unwrap();
+        let waiter = Waiter::new(&waitset, &inbox, &service).unwrap();
+        body(&waiter, &bell);
+    }
+
+    #[test]
+    fn a_tick_rung_while_busy_does_not_end_the_next_wait_early() {
+        with_semaphore_waiter("tick", |waiter, _| {
+            // Busy for more than a tick: the watcher's tick is pending when
+            // the wait begins (it used to end the wait at once, as a
+            // timeout: a lost wake-up counted whenever work was there).
+            for timeout in [Some(RECHECK / 2), None] {
+                std::thread::sleep(RECHECK + RECHECK / 2);
+                let started = Instant::now();
+                let woke = waiter.wait(timeout).unwrap();
+                let waited = started.elapsed();
+                assert_eq!(woke.waited, Waited::TimedOut, "{timeout:?}");
+                assert!(!woke.watched);
+                let asked = timeout.unwrap_or(RECHECK);
+                assert!(waited >= asked, "{timeout:?}: {waited:?}");
+                assert!(waited < asked + RECHECK, "{timeout:?}: {waited:?}");
+            }
+        });
+    }
+
+    #[test]
+    fn a_ring_ends_a_semaphore_wait() {
+        with_semaphore_waiter("ring", |waiter, bell| {
+            std::thread::sleep(RECHECK + RECHECK / 2);
+            bell.ring(Wake::Reply).unwrap();
+            let mut ids = Vec::new();
+            let woke = waiter.wait_with(None, |id| ids.push(id)).unwrap();
+            assert_eq!(woke.waited, Waited::Woken);
+            assert_eq!(ids, [Wake::Reply.id()]);
+        });
+    }
 
     #[test]
     fn a_timed_out_wait_with_work_is_a_lost_wake_up() {
