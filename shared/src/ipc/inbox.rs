@@ -286,6 +286,7 @@ impl<'w> Waiter<'w> {
                     watcher.wake_at(end);
                 }
                 let (mut rung, mut watched) = (false, false);
+                watcher.begin_wait();
                 // The watcher ticks on its own clock, not this wait's, and a
                 // tick rung while this thread was busy is still pending when
                 // it comes to wait: a tick before `end` is no timeout (work
@@ -318,6 +319,7 @@ impl<'w> Waiter<'w> {
                         Err(e) => break Err(IpcError::from_iox("waiting on the inbox", e)),
                     }
                 };
+                watcher.end_wait();
                 if asked {
                     watcher.cancel_wake();
                 }
@@ -368,7 +370,8 @@ impl WakeStats {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ipc::{Capacity, Namespace, Open, Role, WakePath, Wakes};
+    use crate::ipc::watcher::Watcher;
+    use crate::ipc::{Capacity, Inbox, InboxService, Namespace, Open, Role, WakePath, Wakes};
 
     /// The semaphore path's waiter on a robot inbox of a namespace of its
     /// own; `body` gets the waiter and a bell of the inbox.
@@ -412,6 +415,60 @@ mod tests {
                 assert!(waited >= asked, "{timeout:?}: {waited:?}");
                 assert!(waited < asked + RECHECK, "{timeout:?}: {waited:?}");
             }
+        });
+    }
+
+    // Every ring lost, as when iceoryx2's notification state is stuck
+    // "notified" (the watcher's module doc): here the watcher rings another
+    // inbox, so no ring reaches this one. The wait still ends: the watcher
+    // interrupts it. (Without the interruption it blocks for ever: the test
+    // then rings the inbox itself after 5 s, to fail rather than hang.)
+    #[test]
+    fn a_wait_whose_wake_ups_are_all_lost_is_interrupted() {
+        struct Leftovers(Namespace);
+        impl Drop for Leftovers {
+            fn drop(&mut self) {
+                crate::ipc::remove_run_leftovers(&self.0);
+            }
+        }
+        let namespace = Namespace::new(&format!("t-lost-{}", std::process::id())).unwrap();
+        let _leftovers = Leftovers(namespace.clone());
+        let config = crate::ipc::config(&namespace, Role::Orchestrator).unwrap();
+        let node = crate::ipc::node(&config, "test").unwrap();
+        let wakes = Wakes::new(WakePath::Semaphore, &config, "test").unwrap();
+        let capacity = Capacity::new(1).unwrap();
+        let service = wakes.robot_inbox(&node, capacity, Open::Create).unwrap();
+        let elsewhere = wakes
+            .orchestrator_inbox(&node, capacity, Open::Create)
+            .unwrap();
+        let inbox = service.listener().unwrap();
+        let rescue = service.bell().unwrap();
+        let (Inbox::Semaphore(listener), InboxService::Semaphore(other)) = (&inbox, &elsewhere)
+        else {
+            panic!("not the semaphore path");
+        };
+        let bell = other.notifier_builder().create().unwrap();
+        let (done, ended) = std::sync::mpsc::channel();
+        std::thread::scope(|scope| {
+            scope.spawn(move || {
+                let waiter = Waiter {
+                    kind: WaiterKind::Semaphore {
+                        listener,
+                        watcher: Watcher::spawn(bell).unwrap(),
+                    },
+                };
+                let started = Instant::now();
+                let woke = waiter.wait(None);
+                let _ = done.send((woke, started.elapsed()));
+            });
+            let result = ended.recv_timeout(Duration::from_secs(5));
+            if result.is_err() {
+                rescue.ring(Wake::Reply).unwrap();
+            }
+            let (woke, took) = result.expect("the wait never ended");
+            assert_eq!(woke.unwrap().waited, Waited::Interrupted);
+            // A tick lost at RECHECK, the check after STUCK_AFTER more.
+            assert!(took < Duration::from_secs(2), "{took:?}");
         });
     }
 

@@ -10,6 +10,18 @@
 //! So no wait of the process lasts longer than [`RECHECK`], as on the
 //! socket path, and the hot path (a peer's notification) stays one futex
 //! wake.
+//!
+//! Those rings go through iceoryx2's notification state, which a race can
+//! leave "notified" while the listener sleeps on an empty semaphore
+//! (iceoryx2-cal 0.10 `event/common.rs`: a notifier preempted between its
+//! `sem_post` and its pending-to-notified exchange while the listener drains
+//! and goes back to sleep); every later notifier then skips its post, the
+//! watcher's included, and the wait would never end. So the watcher also
+//! checks that a wait ends after a tick: one still going [`STUCK_AFTER`]
+//! after a tick rung during it is interrupted with a signal ([`KICK`], a
+//! no-op handler without `SA_RESTART`: `sem_wait` fails with `EINTR`), and
+//! the waiting thread's next drain, which takes iceoryx2's "notified" fast
+//! path, resets the state.
 
 use std::io;
 use std::mem::MaybeUninit;
@@ -31,6 +43,15 @@ type SemNotifier = iceoryx2::port::notifier::Notifier<SemService>;
 /// The epoll key of the watcher's own control eventfd.
 const CONTROL: u64 = u64::MAX;
 
+/// How long a wait may go on after a tick rung during it before it counts
+/// as stuck (a wait lasts at most [`RECHECK`]; the rest is room for a
+/// loaded machine's scheduling).
+pub const STUCK_AFTER: Duration = Duration::from_millis(150);
+
+/// The signal that interrupts a stuck wait: its default action is to ignore
+/// it, so a stray one elsewhere does no harm.
+const KICK: i32 = libc::SIGURG;
+
 /// When the watcher sleeps until, and what the waiting thread asked for.
 #[derive(Debug)]
 struct Timers {
@@ -38,6 +59,12 @@ struct Timers {
     wake_at: Option<Instant>,
     /// The end of the watcher's current `epoll_wait`.
     sleeping_until: Instant,
+    /// The thread waiting on the inbox now, if one is.
+    waiting: Option<rustix::thread::Pid>,
+    /// Counts the waits ([`Watcher::begin_wait`]).
+    wait: u64,
+    /// The first tick rung during wait `.0`, at `.1`.
+    ticked: Option<(u64, Instant)>,
 }
 
 #[derive(Debug)]
@@ -87,8 +114,12 @@ impl Watcher {
             timers: Mutex::new(Timers {
                 wake_at: None,
                 sleeping_until: Instant::now(),
+                waiting: None,
+                wait: 0,
+                ticked: None,
             }),
         });
+        install_kick_handler()?;
         let inner = shared.clone();
         let thread = std::thread::Builder::new()
             .name("wake-watcher".into())
@@ -130,6 +161,61 @@ impl Watcher {
     pub fn cancel_wake(&self) {
         self.shared.timers().wake_at = None;
     }
+
+    /// The calling thread starts a wait on the inbox (watched for ending
+    /// after a tick).
+    pub fn begin_wait(&self) {
+        let mut timers = self.shared.timers();
+        timers.waiting = Some(rustix::thread::gettid());
+        timers.wait = timers.wait.wrapping_add(1);
+    }
+
+    /// The wait of [`Watcher::begin_wait`] ended.
+    pub fn end_wait(&self) {
+        self.shared.timers().waiting = None;
+    }
+}
+
+/// The no-op handler of [`KICK`]: its only effect is that the interrupted
+/// `sem_wait` returns `EINTR`.
+extern "C" fn on_kick(_: libc::c_int) {}
+
+/// Installs [`on_kick`] for [`KICK`], once per process, without
+/// `SA_RESTART` (`sem_wait` is never restarted anyway, signal(7)).
+fn install_kick_handler() -> io::Result<()> {
+    static INSTALLED: std::sync::OnceLock<i32> = std::sync::OnceLock::new();
+    let result = *INSTALLED.get_or_init(|| {
+        // SAFETY: a zeroed sigaction is a valid "no flags, empty mask"
+        // value; the handler is an `extern "C"` function that does nothing
+        // (async-signal-safe); sigaction is given valid pointers.
+        unsafe {
+            let mut action: libc::sigaction = std::mem::zeroed();
+            action.sa_sigaction = on_kick as extern "C" fn(libc::c_int) as libc::sighandler_t;
+            libc::sigemptyset(&mut action.sa_mask);
+            libc::sigaction(KICK, &action, std::ptr::null_mut())
+        }
+    });
+    if result == 0 {
+        Ok(())
+    } else {
+        Err(io::Error::other(
+            "installing the wake-up watcher's signal handler failed",
+        ))
+    }
+}
+
+/// Interrupts the wait of thread `tid` of this process with [`KICK`].
+fn kick(tid: rustix::thread::Pid) {
+    // SAFETY: tgkill takes two ids and a signal number; at worst the thread
+    // has ended and the call fails.
+    unsafe {
+        libc::syscall(
+            libc::SYS_tgkill,
+            libc::getpid(),
+            tid.as_raw_nonzero().get(),
+            KICK,
+        )
+    };
 }
 
 impl Drop for Watcher {
@@ -219,6 +305,34 @@ fn watch_loop(shared: &Shared, bell: &SemNotifier) {
         if tick {
             ring(Wake::Tick);
         }
+        check_stuck(shared, now, tick);
+    }
+}
+
+/// Records the first tick rung during the current wait, and interrupts a
+/// wait still going [`STUCK_AFTER`] after it (its wake-ups are being
+/// skipped: the module's doc).
+fn check_stuck(shared: &Shared, now: Instant, ticked: bool) {
+    let mut timers = shared.timers();
+    let Some(tid) = timers.waiting else {
+        timers.ticked = None;
+        return;
+    };
+    let wait = timers.wait;
+    match timers.ticked {
+        Some((w, at)) if w == wait => {
+            if now.saturating_duration_since(at) >= STUCK_AFTER {
+                timers.ticked = None;
+                drop(timers);
+                log::debug!(
+                    "wake-up watcher: a wait went on {:.0} ms after a tick; interrupting it",
+                    now.saturating_duration_since(at).as_secs_f64() * 1e3
+                );
+                kick(tid);
+            }
+        }
+        _ if ticked => timers.ticked = Some((wait, now)),
+        _ => timers.ticked = None,
     }
 }
 
