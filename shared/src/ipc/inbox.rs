@@ -373,22 +373,31 @@ mod tests {
     use crate::ipc::watcher::Watcher;
     use crate::ipc::{Capacity, Inbox, InboxService, Namespace, Open, Role, WakePath, Wakes};
 
-    /// The semaphore path's waiter on a robot inbox of a namespace of its
-    /// own; `body` gets the waiter and a bell of the inbox.
-    fn with_semaphore_waiter(tag: &str, body: impl FnOnce(&Waiter<'_>, &crate::ipc::Bell)) {
-        /// Removes the namespace's last file, also when `body` panics
-        /// (declared first, dropped after the nodes).
-        struct Leftovers(Namespace);
-        impl Drop for Leftovers {
-            fn drop(&mut self) {
-                crate::ipc::remove_run_leftovers(&self.0);
-            }
+    /// Removes a test namespace's last file, also when the test panics
+    /// (bound first, dropped after the nodes).
+    struct Leftovers(Namespace);
+
+    impl Drop for Leftovers {
+        fn drop(&mut self) {
+            crate::ipc::remove_run_leftovers(&self.0);
         }
+    }
+
+    /// A namespace of its own for test `tag`, on the semaphore path: its
+    /// guard, a node and its wake-ups.
+    fn semaphore_run(tag: &str) -> (Leftovers, crate::ipc::RunNode, Wakes) {
         let namespace = Namespace::new(&format!("t-{tag}-{}", std::process::id())).unwrap();
-        let _leftovers = Leftovers(namespace.clone());
+        let leftovers = Leftovers(namespace.clone());
         let config = crate::ipc::config(&namespace, Role::Orchestrator).unwrap();
         let node = crate::ipc::node(&config, "test").unwrap();
         let wakes = Wakes::new(WakePath::Semaphore, &config, "test").unwrap();
+        (leftovers, node, wakes)
+    }
+
+    /// The semaphore path's waiter on a robot inbox of a namespace of its
+    /// own; `body` gets the waiter and a bell of the inbox.
+    fn with_semaphore_waiter(tag: &str, body: impl FnOnce(&Waiter<'_>, &crate::ipc::Bell)) {
+        let (_leftovers, node, wakes) = semaphore_run(tag);
         let capacity = Capacity::new(1).unwrap();
         let service = wakes.robot_inbox(&node, capacity, Open::Create).unwrap();
         let inbox = service.listener().unwrap();
@@ -425,17 +434,7 @@ mod tests {
     // then rings the inbox itself after 5 s, to fail rather than hang.)
     #[test]
     fn a_wait_whose_wake_ups_are_all_lost_is_interrupted() {
-        struct Leftovers(Namespace);
-        impl Drop for Leftovers {
-            fn drop(&mut self) {
-                crate::ipc::remove_run_leftovers(&self.0);
-            }
-        }
-        let namespace = Namespace::new(&format!("t-lost-{}", std::process::id())).unwrap();
-        let _leftovers = Leftovers(namespace.clone());
-        let config = crate::ipc::config(&namespace, Role::Orchestrator).unwrap();
-        let node = crate::ipc::node(&config, "test").unwrap();
-        let wakes = Wakes::new(WakePath::Semaphore, &config, "test").unwrap();
+        let (_leftovers, node, wakes) = semaphore_run("lost");
         let capacity = Capacity::new(1).unwrap();
         let service = wakes.robot_inbox(&node, capacity, Open::Create).unwrap();
         let elsewhere = wakes
