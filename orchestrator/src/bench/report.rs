@@ -46,7 +46,7 @@ impl Machine {
 /// One measurement's distribution, in microseconds.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Row {
-    /// What was measured (a short key, e.g. `iceoryx2-rtt`).
+    /// What was measured (a short key, e.g. `iceoryx2-semaphore-rtt`).
     pub name: String,
     /// A sentence for the table.
     pub what: String,
