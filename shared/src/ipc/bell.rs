@@ -209,8 +209,7 @@ impl Wakes {
     ) -> Result<InboxService, IpcError> {
         match &self.socket_node {
             Some(socket) => {
-                super::services::inbox_service(socket, socket_name, notifiers, nodes, open)
-                    .map(InboxService::Socket)
+                event_service(socket, socket_name, notifiers, nodes, open).map(InboxService::Socket)
             }
             None => {
                 let name = inbox_name(WakePath::Semaphore, socket_name);

@@ -146,40 +146,21 @@ pub fn robot_belief_service(
     }
 }
 
-/// An inbox (wake-up event service) shared by many notifiers.
-pub(crate) fn inbox_service(
-    node: &SocketNode,
-    name: &str,
-    notifiers: usize,
-    nodes: usize,
-    open: Open,
-) -> Result<EventService, IpcError> {
-    super::bell::event_service(node, name, notifiers, nodes, open)
-}
-
-/// The orchestrator's inbox ([`ORCHESTRATOR_INBOX`]): every process of the
-/// run notifies it.
+/// The orchestrator's inbox ([`ORCHESTRATOR_INBOX`]) on the socket path,
+/// as the lost-wake-up stress test opens it (a run's processes open their
+/// inboxes through [`super::Wakes`]).
 pub fn orchestrator_inbox_service(
     node: &SocketNode,
     capacity: Capacity,
     open: Open,
 ) -> Result<EventService, IpcError> {
-    inbox_service(
+    super::bell::event_service(
         node,
         ORCHESTRATOR_INBOX,
         capacity.nodes(),
         capacity.nodes(),
         open,
     )
-}
-
-/// The robot's inbox ([`ROBOT_INBOX`]).
-pub fn robot_inbox_service(
-    node: &SocketNode,
-    capacity: Capacity,
-    open: Open,
-) -> Result<EventService, IpcError> {
-    inbox_service(node, ROBOT_INBOX, 4, capacity.nodes(), open)
 }
 
 /// UAV `id`'s observe service ([`uav_observe`]); the UAV creates it.
@@ -202,11 +183,6 @@ pub fn uav_observe_service(
             .map_err(|e| service_error(&name, e)),
         Open::Existing => builder.open().map_err(|e| service_error(&name, e)),
     }
-}
-
-/// UAV `id`'s inbox ([`uav_inbox`]); the UAV creates it.
-pub fn uav_inbox_service(node: &SocketNode, id: u32, open: Open) -> Result<EventService, IpcError> {
-    inbox_service(node, &uav_inbox(id), 4, 4, open)
 }
 
 /// Sends `event` to every listener of `notifier`'s service; returns how many
