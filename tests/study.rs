@@ -142,3 +142,167 @@ fn a_study_gives_the_same_results_on_any_number_of_jobs() {
         }
     }
 }
+
+/// `orchestrator experiment ARGS...`, which must succeed.
+fn study(args: &[&str]) {
+    let mut exp = Proc::start("orchestrator", &[&["experiment"], args].concat(), None);
+    let (status, _) = exp.wait();
+    assert!(status.success(), "{args:?}: {}", exp.stderr.join("\n"));
+}
+
+/// `orchestrator ARGS...`, which must fail with bad input (2) and say
+/// `says`.
+fn refused(args: &[&str], says: &str) {
+    let mut p = Proc::start("orchestrator", args, None);
+    let (status, _) = p.wait();
+    let text = p.stderr.join("\n");
+    assert_eq!(status.code(), Some(2), "{args:?}: {text}");
+    assert!(text.contains(says), "{args:?}: {text}");
+}
+
+// The study cut into 3 shards of 7 runs ([0, 2), [2, 4), [4, 7)), merged
+// from its folders given out of order, writes the unsharded study's files:
+// runs.csv, results.csv, the figures and the policy byte for byte, the
+// table and results.json but for the timing.
+#[test]
+fn a_sharded_study_merges_into_the_unsharded_one() {
+    let ns = namespace();
+    let _cleanup = StudyNamespaces(ns.clone());
+    let root = temp_path("sharded-study");
+    let _ = std::fs::remove_dir_all(&root);
+    let dir = |name: &str| root.join(name).to_str().unwrap().to_string();
+    let common = [
+        "--runs",
+        "7",
+        "--seed",
+        "5",
+        "--arms",
+        "none,random-2,greedy-2",
+        "--namespace",
+        &ns,
+        "--quiet",
+    ];
+    study(&[&common[..], &["--out", &dir("whole")]].concat());
+    for i in 1..=3 {
+        let shard = format!("{i}/3");
+        study(
+            &[
+                &common[..],
+                &["--shard", &shard, "--out", &dir(&format!("s{i}"))],
+            ]
+            .concat(),
+        );
+    }
+    let left = study_files(&ns);
+    assert!(left.is_empty(), "the studies left {left:?}");
+    let (s1, s2, s3, merged) = (dir("s1"), dir("s2"), dir("s3"), dir("merged"));
+    let mut merge = Proc::start(
+        "orchestrator",
+        &[
+            "experiment",
+            "merge",
+            &s3,
+            &s1,
+            &s2,
+            "--out",
+            &merged,
+            "--quiet",
+        ],
+        None,
+    );
+    let (status, _) = merge.wait();
+    assert!(status.success(), "{}", merge.stderr.join("\n"));
+
+    let read = |name: &str, file: &str| std::fs::read(root.join(name).join(file)).unwrap();
+    let mut compared = 0;
+    for entry in std::fs::read_dir(root.join("whole")).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        let exact = [".csv", ".png", ".svg", ".postcard"];
+        if exact.iter().any(|ext| name.ends_with(ext)) {
+            assert!(
+                read("whole", &name) == read("merged", &name),
+                "{name} differs"
+            );
+            compared += 1;
+        }
+    }
+    // results.csv, runs.csv, policy.postcard and three figures in two formats.
+    assert_eq!(compared, 9);
+    let text = |name: &str, file: &str| String::from_utf8(read(name, file)).unwrap();
+    assert_eq!(text("merged", "runs.csv").lines().count(), 1 + 3 * 7);
+    let (whole, sharded) = (text("whole", "table.txt"), text("merged", "table.txt"));
+    assert_eq!(comparable(&whole), comparable(&sharded));
+    assert!(sharded.contains("summed over 3 shards"), "{sharded}");
+    let json = |name: &str| {
+        let mut v: serde_json::Value = serde_json::from_str(&text(name, "results.json")).unwrap();
+        assert!(v["shards"].is_u64());
+        for key in ["wall_seconds", "jobs", "blocks", "shards"] {
+            v.as_object_mut().unwrap().remove(key);
+        }
+        comparable(&serde_json::to_string_pretty(&v).unwrap())
+    };
+    assert_eq!(json("whole"), json("merged"), "results.json differs");
+}
+
+// A merge of shards that are not every shard of one study, each once, is
+// refused before it writes anything, naming what is wrong; so are shards
+// that cannot be cut.
+#[test]
+fn merge_refuses_missing_duplicated_foreign_and_damaged_shards() {
+    let ns = namespace();
+    let _cleanup = StudyNamespaces(ns.clone());
+    let root = temp_path("refused-shards");
+    let _ = std::fs::remove_dir_all(&root);
+    let dir = |name: &str| root.join(name).to_str().unwrap().to_string();
+    let common = [
+        "--runs",
+        "2",
+        "--arms",
+        "none",
+        "--namespace",
+        &ns,
+        "--quiet",
+        "--no-figures",
+    ];
+    for (name, extra) in [
+        ("s1", ["--shard", "1/2", "--seed", "1"]),
+        ("s2", ["--shard", "2/2", "--seed", "1"]),
+        ("foreign", ["--shard", "2/2", "--seed", "2"]),
+    ] {
+        study(&[&common[..], &extra[..], &["--out", &dir(name)]].concat());
+    }
+    std::fs::create_dir_all(root.join("damaged")).unwrap();
+    let mut bytes = std::fs::read(root.join("s2/shard.postcard")).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 0x40;
+    std::fs::write(root.join("damaged/shard.postcard"), bytes).unwrap();
+    std::fs::create_dir_all(root.join("empty")).unwrap();
+
+    let out = dir("out");
+    let merge = |dirs: &[&str], says: &str| {
+        let args: Vec<String> = dirs.iter().map(|d| dir(d)).collect();
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        refused(
+            &[&["experiment", "merge", "--out", &out][..], &args].concat(),
+            says,
+        );
+        assert!(!root.join("out").exists(), "a refused merge wrote {out}");
+    };
+    merge(&["s1"], "1 of the 2 shards is missing: 2/2");
+    merge(&["s1", "s2", "s2"], "s2 is given twice");
+    merge(&["s1", "foreign"], "its seed is 2, not 1");
+    merge(&["s1", "damaged"], "it is corrupt");
+    merge(&["s1", "empty"], "it has no shard.postcard");
+    merge(&["s1", "nowhere"], "is not a folder");
+    for (shard, says) in [
+        ("0/2", "numbered 1 to 2"),
+        ("3/2", "numbered 1 to 2"),
+        ("3/3", "would leave some empty"),
+        ("2", "write I/N"),
+    ] {
+        refused(
+            &[&["experiment"], &common[..], &["--shard", shard]].concat(),
+            says,
+        );
+    }
+}

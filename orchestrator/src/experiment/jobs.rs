@@ -40,6 +40,7 @@
 //! the study writes nothing (exit code 130).
 
 use std::fs;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Mutex;
@@ -125,16 +126,17 @@ pub fn block_runs(arms: usize, runs: u64, jobs: usize) -> u64 {
     runs.div_ceil(per_arm.clamp(1, most)).max(1)
 }
 
-/// The study's blocks in study order: arm by arm, each arm's `runs`
-/// episodes cut into blocks of `block_runs` (the last may be shorter).
-pub fn partition(arms: usize, runs: u64, block_runs: u64) -> Vec<Block> {
+/// The study's blocks in study order: arm by arm, each arm's `episodes`
+/// (all of them, or a shard's) cut into blocks of `block_runs` (the last
+/// may be shorter).
+pub fn partition(arms: usize, episodes: Range<u64>, block_runs: u64) -> Vec<Block> {
     let size = block_runs.max(1);
     let mut blocks = Vec::new();
     for arm in 0..arms {
-        let mut first = 0;
+        let mut first = episodes.start;
         let mut index = 0;
-        while first < runs {
-            let end = first.saturating_add(size).min(runs);
+        while first < episodes.end {
+            let end = first.saturating_add(size).min(episodes.end);
             blocks.push(Block {
                 arm,
                 index,
@@ -358,15 +360,15 @@ mod tests {
         for arms in [1, 2, 5] {
             for runs in [1, 2, 7, 12, 100, 1000, 1001] {
                 for size in [1, 3, 4, 12, 250, 333, 5000] {
-                    assert_covers(&partition(arms, runs, size), arms, runs);
+                    assert_covers(&partition(arms, 0..runs, size), arms, runs);
                 }
                 for jobs in [1, 2, 3, 8, MAX_JOBS] {
                     let size = block_runs(arms, runs, jobs);
-                    assert_covers(&partition(arms, runs, size), arms, runs);
+                    assert_covers(&partition(arms, 0..runs, size), arms, runs);
                 }
             }
         }
-        let blocks = partition(2, 10, 4);
+        let blocks = partition(2, 0..10, 4);
         let spans: Vec<(usize, usize, u64, u64)> = blocks
             .iter()
             .map(|b| (b.arm, b.index, b.first, b.end))
@@ -382,6 +384,21 @@ mod tests {
                 (1, 2, 8, 10)
             ]
         );
+    }
+
+    // A shard's episodes, [4, 10): blocks of real episode numbers,
+    // numbered from 0 within each arm.
+    #[test]
+    fn a_shards_blocks_keep_the_episodes_numbers() {
+        let spans: Vec<(usize, usize, u64, u64)> = partition(2, 4..10, 4)
+            .iter()
+            .map(|b| (b.arm, b.index, b.first, b.end))
+            .collect();
+        assert_eq!(
+            spans,
+            [(0, 0, 4, 8), (0, 1, 8, 10), (1, 0, 4, 8), (1, 1, 8, 10)]
+        );
+        assert!(partition(3, 5..5, 4).is_empty());
     }
 
     #[test]

@@ -10,38 +10,49 @@
 //! from the same streams, the arms can be compared pairwise, and the results
 //! do not depend on `--jobs`. The first block's robot computes the PBVI
 //! policy and saves it in the output folder; the others load it.
+//!
+//! With `--shard I/N` the study runs only the I-th of N disjoint parts of
+//! every arm's episodes and writes a shard folder ([`shard`]);
+//! `experiment merge` ([`merge`]) turns the N folders into the files of the
+//! unsharded study ([`report`]), with the same results.
 
-use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::fs;
-use std::io::Write as _;
-use std::path::PathBuf;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use clap::Args as ClapArgs;
+use clap::{Args as ClapArgs, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use shared::belief::Belief;
 use shared::grid::GridWorld;
 use shared::ipc::os::ShutdownSignal;
-use shared::scenario::{Patrol, Scenario};
-use shared::select::SelectionPolicy;
+use shared::scenario::Scenario;
 
 use crate::run::{self, CollectedEpisode};
 
 pub(crate) mod arms;
+mod checks;
 mod csv_out;
 pub(crate) mod jobs;
+mod merge;
 mod plots;
+mod report;
+mod shard;
 mod summary;
 
 use arms::{Arm, PAPER_ARMS};
-use summary::{ArmSummary, ENTROPY_STEPS, Paired, RunRow};
+use shard::ShardSpec;
+use summary::ArmSummary;
 
 /// `orchestrator experiment`.
 #[derive(Clone, Debug, ClapArgs)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct Args {
+    /// `merge`: put the folders of a sharded study together.
+    #[command(subcommand)]
+    pub command: Option<Command>,
     /// Scenario file (TOML); default: the paper's experiment.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
@@ -65,9 +76,10 @@ pub struct Args {
     #[arg(long)]
     pub budget: Option<f64>,
     /// Output folder for results.csv, runs.csv, results.json and the figures
-    /// (created if missing).
-    #[arg(long, default_value = "results")]
-    pub out: PathBuf,
+    /// (created if missing); default: results, and results/shard-I-of-N for
+    /// a shard.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
     /// No progress bar and no table (the files are still written).
     #[arg(long)]
     pub quiet: bool,
@@ -96,6 +108,45 @@ pub struct Args {
     /// Runs per block (default: from --jobs, a whole arm with one job).
     #[arg(long, hide = true, value_name = "RUNS", value_parser = clap::value_parser!(u64).range(1..))]
     pub block_runs: Option<u64>,
+    /// Run only the I-th of N disjoint parts of every arm's episodes (I
+    /// from 1 to N; the same seeds as the whole study) and write a shard
+    /// folder; `experiment merge` puts the N folders together.
+    #[arg(long, value_name = "I/N", value_parser = ShardSpec::parse)]
+    pub shard: Option<ShardSpec>,
+}
+
+/// `experiment`'s subcommands.
+#[derive(Clone, Debug, Subcommand)]
+pub enum Command {
+    /// Merge the folders of every shard of a study (`--shard I/N`) into the
+    /// files the unsharded study writes.
+    Merge(merge::MergeArgs),
+}
+
+impl Args {
+    /// The output folder: `--out`, or its default.
+    fn out(&self) -> PathBuf {
+        match (&self.out, self.shard) {
+            (Some(out), _) => out.clone(),
+            (None, Some(spec)) => Path::new("results").join(spec.folder_name()),
+            (None, None) => PathBuf::from("results"),
+        }
+    }
+
+    /// The episodes of every arm this study runs: all of them, or its
+    /// shard's.
+    fn episodes(&self) -> anyhow::Result<Range<u64>> {
+        match self.shard {
+            None => Ok(0..self.runs),
+            Some(spec) if spec.count > self.runs => bail!(
+                "--shard {spec}: {} shards of {} run(s) per arm would leave some empty; give at most {} shards, or more --runs",
+                spec.count,
+                self.runs,
+                self.runs
+            ),
+            Some(spec) => Ok(spec.episodes(self.runs)),
+        }
+    }
 }
 
 /// One arm's results.
@@ -111,8 +162,52 @@ struct ArmResult {
     run: run::RunStats,
 }
 
-/// Runs the study and writes its files.
+impl ArmResult {
+    /// `arm`'s episodes, in order, summarised.
+    fn new(
+        arm: Arm,
+        episodes: Vec<CollectedEpisode>,
+        busy: Duration,
+        run: run::RunStats,
+        grid: &GridWorld,
+    ) -> ArmResult {
+        // H(b_0): the robot's initial belief is the model's.
+        let initial_entropy = Belief::initial(grid.pomdp()).entropy();
+        let summary = summary::summarise(
+            &arm.label,
+            &arm.policy.to_string(),
+            arm.budget,
+            &episodes,
+            grid.n_cells(),
+            &grid.scenario().map.obstacles,
+            initial_entropy,
+        );
+        ArmResult {
+            arm,
+            episodes,
+            summary,
+            busy,
+            run,
+        }
+    }
+}
+
+/// The counters a study adds up over its blocks (and a merge over its
+/// shards).
+fn add_counters(total: &mut run::RunStats, part: &run::RunStats) {
+    total.episodes += part.episodes;
+    total.steps += part.steps;
+    total.stalls += part.stalls;
+    total.steps_over_budget += part.steps_over_budget;
+    total.lost_wakeups_recovered += part.lost_wakeups_recovered;
+}
+
+/// Runs the study (or one shard of it) and writes its files; `merge` puts
+/// shards together.
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    if let Some(Command::Merge(merge_args)) = &args.command {
+        return merge::run(merge_args);
+    }
     let started = Instant::now();
     let scenario = match &args.scenario {
         Some(path) => Scenario::load(path)?,
@@ -123,19 +218,26 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     }
     let grid = GridWorld::new(&scenario)?;
     let arms = arms_of(args, &scenario)?;
+    let episodes = args.episodes()?;
     let jobs = args.jobs.unwrap_or_else(jobs::default_jobs);
+    let span = episodes.end - episodes.start;
     let block_runs = args
         .block_runs
-        .unwrap_or_else(|| jobs::block_runs(arms.len(), args.runs, jobs));
-    let blocks = jobs::partition(arms.len(), args.runs, block_runs);
+        .unwrap_or_else(|| jobs::block_runs(arms.len(), span, jobs));
+    let blocks = jobs::partition(arms.len(), episodes.clone(), block_runs);
     let prefix = namespace_prefix(args, &blocks)?;
-    let (logs, policy_file) = prepare_out(args)?;
-    let bar = progress_bar(args, arms.len() as u64 * args.runs)?;
+    let out = args.out();
+    let (logs, policy_file) = prepare_out(&out, args.shard.is_some())?;
+    let bar = progress_bar(args, arms.len() as u64 * span)?;
     if !args.quiet {
         log::info!(
-            "experiment: {} arm(s) x {} run(s), seed {}, scenario {}, through the processes in {} block(s) on {jobs} job(s) (logs in {})",
+            "experiment: {} arm(s) x {} run(s){}, seed {}, scenario {}, through the processes in {} block(s) on {jobs} job(s) (logs in {})",
             arms.len(),
             args.runs,
+            args.shard.map_or(String::new(), |s| format!(
+                ", shard {s}: runs {}..{} of each arm",
+                episodes.start, episodes.end
+            )),
             args.seed,
             args.scenario
                 .as_ref()
@@ -161,33 +263,85 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(130));
     };
     bar.finish_and_clear();
-    let wall = started.elapsed();
-
-    let paired = comparisons(&results);
-    let checks = checks(&results);
-    let timing = Timing {
-        wall,
+    let timing = report::Timing {
+        wall: started.elapsed(),
         jobs,
         blocks: blocks.len(),
+        shards: 1,
     };
-    let table = render_table(&results, &paired, &checks, args, &timing);
-    if !args.quiet {
-        print!("{table}");
+    if let Some(spec) = args.shard {
+        return write_shard(args, spec, &scenario, &results, &timing, &out);
     }
-    write_files(args, &scenario, &results, &paired, &checks, &table, &timing)?;
-    if !args.no_figures {
-        draw_figures(args, &grid, &scenario, &results)?;
-    }
+    let report = report::Report {
+        seed: args.seed,
+        runs: args.runs,
+        scenario_file: args.scenario.as_ref().map(|p| p.display().to_string()),
+        out,
+        quiet: args.quiet,
+        no_figures: args.no_figures,
+    };
+    report::finish(&report, &grid, &scenario, &results, &timing)
+}
+
+/// A shard's folder: its runs and what identifies its study.
+fn write_shard(
+    args: &Args,
+    spec: ShardSpec,
+    scenario: &Scenario,
+    results: &[ArmResult],
+    timing: &report::Timing,
+    out: &Path,
+) -> anyhow::Result<ExitCode> {
+    let policy = out.join("policy.postcard");
+    let policy_bytes =
+        fs::read(&policy).with_context(|| format!("reading the policy {}", policy.display()))?;
+    let episodes = spec.episodes(args.runs);
+    let file = shard::ShardFile {
+        key: shard::StudyKey {
+            program: format!("orchestrator {}", env!("CARGO_PKG_VERSION")),
+            scenario: scenario.to_toml(),
+            arms: results
+                .iter()
+                .map(|r| shard::ArmKey {
+                    label: r.arm.label.clone(),
+                    policy: r.arm.policy.to_string(),
+                    budget: r.arm.budget,
+                })
+                .collect(),
+            seed: args.seed,
+            runs: args.runs,
+            audit: !args.no_audit,
+            shards: spec.count,
+        },
+        part: shard::ShardPart {
+            shard: spec,
+            first: episodes.start,
+            end: episodes.end,
+            policy_digest: shard::digest(&policy_bytes),
+            scenario_file: args.scenario.as_ref().map(|p| p.display().to_string()),
+            wall_seconds: timing.wall.as_secs_f64(),
+            jobs: timing.jobs as u64,
+            blocks: timing.blocks as u64,
+        },
+        arms: results
+            .iter()
+            .map(|r| shard::ArmPart {
+                episodes: r.episodes.clone(),
+                stats: r.run,
+                busy_seconds: r.busy.as_secs_f64(),
+            })
+            .collect(),
+    };
+    file.write(out)?;
     if !args.quiet {
         log::info!(
-            "experiment: done in {:.1} s; results in {}",
-            wall.as_secs_f64(),
-            args.out.display()
+            "experiment: shard {spec} (runs {}..{} of each arm) done in {:.1} s, in {}; when all {} shards are done: orchestrator experiment merge FOLDER... (every shard's folder)",
+            episodes.start,
+            episodes.end,
+            timing.wall.as_secs_f64(),
+            out.display(),
+            spec.count
         );
-    }
-    if checks.iter().any(|c| !c.passed) {
-        log::error!("experiment: some checks failed (see the table)");
-        return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -226,17 +380,20 @@ fn arms_of(args: &Args, scenario: &Scenario) -> anyhow::Result<Vec<Arm>> {
 
 /// The output and log folders, created; the policy file's path, an old
 /// policy removed (the first robot plans and saves, so that planning is
-/// part of this study).
-fn prepare_out(args: &Args) -> anyhow::Result<(PathBuf, PathBuf)> {
-    fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating the output folder {}", args.out.display()))?;
-    let logs = args.out.join("logs");
+/// part of this study), and for a shard an old shard file.
+fn prepare_out(out: &Path, shard: bool) -> anyhow::Result<(PathBuf, PathBuf)> {
+    fs::create_dir_all(out)
+        .with_context(|| format!("creating the output folder {}", out.display()))?;
+    let logs = out.join("logs");
     fs::create_dir_all(&logs)
         .with_context(|| format!("creating the log folder {}", logs.display()))?;
-    let policy_file = args.out.join("policy.postcard");
+    let policy_file = out.join("policy.postcard");
     if policy_file.exists() {
         fs::remove_file(&policy_file)
             .with_context(|| format!("removing the old policy {}", policy_file.display()))?;
+    }
+    if shard {
+        shard::ShardFile::remove_old(out)?;
     }
     Ok((logs, policy_file))
 }
@@ -300,79 +457,19 @@ fn run_arms(
     let Some(done) = study.run_blocks(blocks, jobs)? else {
         return Ok(None);
     };
-    // H(b_0): the robot's initial belief is the model's.
-    let initial_entropy = Belief::initial(grid.pomdp()).entropy();
     let mut results = Vec::with_capacity(study.arms.len());
     for (i, arm) in study.arms.iter().enumerate() {
-        let mut episodes = Vec::with_capacity(study.args.runs as usize);
+        let mut episodes = Vec::new();
         let mut busy = Duration::ZERO;
         let mut counters = run::RunStats::default();
         for (_, block) in blocks.iter().zip(&done).filter(|(b, _)| b.arm == i) {
             episodes.extend(block.episodes.iter().cloned());
             busy += block.busy;
-            counters.episodes += block.stats.episodes;
-            counters.steps += block.stats.steps;
-            counters.stalls += block.stats.stalls;
-            counters.steps_over_budget += block.stats.steps_over_budget;
-            counters.lost_wakeups_recovered += block.stats.lost_wakeups_recovered;
+            add_counters(&mut counters, &block.stats);
         }
-        let summary = summary::summarise(
-            &arm.label,
-            &arm.policy.to_string(),
-            arm.budget,
-            &episodes,
-            grid.n_cells(),
-            &grid.scenario().map.obstacles,
-            initial_entropy,
-        );
-        results.push(ArmResult {
-            arm: arm.clone(),
-            episodes,
-            summary,
-            busy,
-            run: counters,
-        });
+        results.push(ArmResult::new(arm.clone(), episodes, busy, counters, grid));
     }
     Ok(Some(results))
-}
-
-/// Fig. 2, Fig. 3 and the entropy figure, in the output folder.
-fn draw_figures(
-    args: &Args,
-    grid: &GridWorld,
-    scenario: &Scenario,
-    results: &[ArmResult],
-) -> anyhow::Result<()> {
-    let map = map_figure(grid, scenario);
-    let policies: Vec<plots::PolicyFigure> = results
-        .iter()
-        .map(|r| plots::PolicyFigure {
-            name: r.arm.label.clone(),
-            visits: r.summary.visits.clone(),
-            mean_return: r.summary.mean_return,
-            se_return: r.summary.se_return,
-            entropy: r.summary.entropy_curve.clone(),
-        })
-        .collect();
-    let figures = plots::Figures {
-        caption: format!(
-            "{}, seed {}, {} runs per arm, through the processes",
-            args.scenario
-                .as_ref()
-                .map_or("the paper's scenario".to_string(), |p| p
-                    .display()
-                    .to_string()),
-            args.seed,
-            args.runs
-        ),
-        map: &map,
-        policies: &policies,
-    };
-    let written = plots::write_all(&figures, &args.out)?;
-    if !args.quiet {
-        log::info!("experiment: wrote {} figure file(s)", written.len());
-    }
-    Ok(())
 }
 
 /// A label as a file name.
@@ -387,345 +484,4 @@ fn file_safe(label: &str) -> String {
             }
         })
         .collect()
-}
-
-/// The paired comparisons the issue asks for, where both arms ran: greedy-2
-/// vs none, greedy-2 vs random-2, greedy-1 vs random-1; and, for a beta
-/// sweep, each beta against plain greedy (beta = 0) and against the random
-/// arms at the same budget.
-fn comparisons(results: &[ArmResult]) -> Vec<Paired> {
-    let by_label: BTreeMap<&str, &ArmResult> =
-        results.iter().map(|r| (r.arm.label.as_str(), r)).collect();
-    let mut pairs: Vec<(&str, &str)> = vec![
-        ("greedy-2", "none"),
-        ("greedy-2", "random-2"),
-        ("greedy-1", "random-1"),
-        ("greedy-1", "none"),
-        ("greedy-1", "random-2"),
-        ("random-2", "none"),
-        ("greedy-2", "greedy-1"),
-    ];
-    let sweep: Vec<&ArmResult> = results
-        .iter()
-        .filter(|r| r.arm.label.starts_with("greedy-beta="))
-        .collect();
-    let plain = sweep
-        .iter()
-        .find(|r| r.arm.policy == SelectionPolicy::Greedy { beta: 0.0 });
-    for r in &sweep {
-        if let Some(p) = plain
-            && p.arm.label != r.arm.label
-        {
-            pairs.push((r.arm.label.as_str(), p.arm.label.as_str()));
-        }
-        for other in results {
-            if matches!(
-                other.arm.policy,
-                SelectionPolicy::Random { .. } | SelectionPolicy::None
-            ) && (other.arm.budget == r.arm.budget || other.arm.policy == SelectionPolicy::None)
-            {
-                pairs.push((r.arm.label.as_str(), other.arm.label.as_str()));
-            }
-        }
-    }
-    let mut out: Vec<Paired> = Vec::new();
-    for (a, b) in pairs {
-        if out.iter().any(|p| p.a == a && p.b == b) {
-            continue;
-        }
-        if let (Some(ra), Some(rb)) = (by_label.get(a), by_label.get(b))
-            && let Some(p) = summary::paired((a, &ra.episodes), (b, &rb.episodes))
-        {
-            out.push(p);
-        }
-    }
-    out
-}
-
-/// A check the study makes on itself.
-#[derive(Clone, Debug, serde::Serialize)]
-struct Check {
-    what: String,
-    passed: bool,
-}
-
-/// Built-in policies are never refused, miss no reading and never exceed
-/// their budget; lazy greedy reproduces greedy exactly; no policy beats the
-/// optimum's mutual information; greedy stays above Theorem 1's
-/// 1 - 1/sqrt(e).
-fn checks(results: &[ArmResult]) -> Vec<Check> {
-    let mut out = Vec::new();
-    for r in results {
-        let s = &r.summary;
-        out.push(Check {
-            what: format!(
-                "{}: no refusals, no missing readings, at most {} spent per step (spent at most {})",
-                s.arm, s.budget, s.max_spent
-            ),
-            passed: s.refusals == 0
-                && shared::select::fits(s.max_spent, s.budget)
-                && s.missing == 0,
-        });
-        // Lost wake-ups are measured, not hidden: each cost one bounded
-        // re-check (shared::ipc::inbox::RECHECK); a stall would be a step
-        // without progress for over a second.
-        out.push(Check {
-            what: format!(
-                "{}: no stalled step and no step over budget in the processes (stalls {}, steps over budget {}; lost wake-ups recovered {}, each after a {} ms re-check)",
-                s.arm,
-                r.run.stalls,
-                r.run.steps_over_budget,
-                r.run.lost_wakeups_recovered,
-                shared::ipc::inbox::RECHECK.as_millis()
-            ),
-            passed: r.run.stalls == 0 && r.run.steps_over_budget == 0,
-        });
-        if let SelectionPolicy::Random { k } = r.arm.policy {
-            out.push(Check {
-                what: format!(
-                    "{}: at most {k} UAV(s) per step (asked at most {})",
-                    s.arm, s.max_uavs
-                ),
-                passed: s.max_uavs <= k,
-            });
-        }
-        if let Some(min) = s.mi_ratio_min {
-            out.push(Check {
-                what: format!(
-                    "{}: mutual information never above the optimum's (max ratio within 1e-9)",
-                    s.arm
-                ),
-                passed: r.episodes.iter().flat_map(|e| &e.steps).all(|st| {
-                    st.optimal_mutual_information
-                        .is_none_or(|opt| st.record.mutual_information <= opt + 1e-9)
-                }),
-            });
-            if matches!(r.arm.policy, SelectionPolicy::Greedy { beta } | SelectionPolicy::LazyGreedy { beta } if beta == 1.0)
-            {
-                out.push(Check {
-                    what: format!(
-                        "{}: greedy / optimal >= 1 - 1/sqrt(e) = 0.393 at every step (min {min:.3})",
-                        s.arm
-                    ),
-                    passed: min >= 1.0 - (-0.5f64).exp() - 1e-12,
-                });
-            }
-        }
-    }
-    for lazy in results {
-        if let SelectionPolicy::LazyGreedy { beta } = lazy.arm.policy
-            && let Some(greedy) = results.iter().find(|g| {
-                g.arm.policy == SelectionPolicy::Greedy { beta } && g.arm.budget == lazy.arm.budget
-            })
-        {
-            out.push(Check {
-                what: format!(
-                    "{} reproduces {} exactly (same UAVs, readings, paths and returns)",
-                    lazy.arm.label, greedy.arm.label
-                ),
-                passed: summary::identical(&lazy.episodes, &greedy.episodes),
-            });
-        }
-    }
-    out
-}
-
-/// How the study ran: its wall time, jobs and blocks (the table's last line
-/// and results.json; the only outputs that depend on `--jobs`).
-struct Timing {
-    wall: Duration,
-    jobs: usize,
-    blocks: usize,
-}
-
-/// A number for the table (`-` when absent).
-fn opt(v: Option<f64>, decimals: usize) -> String {
-    v.map_or("-".to_string(), |x| format!("{x:.decimals$}"))
-}
-
-/// The terminal table (also saved as `table.txt`).
-// Long: the study's table and checks, section by section in print order (its bytes are the committed table.txt).
-fn render_table(
-    results: &[ArmResult],
-    paired: &[Paired],
-    checks: &[Check],
-    args: &Args,
-    timing: &Timing,
-) -> String {
-    let mut t = String::new();
-    let _ = writeln!(
-        t,
-        "\nDiscounted return over {} run(s) per arm, seed {} (mean ± standard error). H(t): mean belief entropy in nats after all of the t-th step's updates, over the runs still going (H(0) = {:.3}).\n",
-        args.runs,
-        args.seed,
-        results
-            .first()
-            .and_then(|r| r.summary.entropy_curve.first())
-            .copied()
-            .unwrap_or(f64::NAN)
-    );
-    let header = [
-        "arm",
-        "return",
-        "±SE",
-        "SD",
-        "goal%",
-        "steps",
-        "obst%",
-        "H(t=1)",
-        "H(t=5)",
-        "H(t=10)",
-        "H(t=20)",
-        "UAVs/step",
-        "spent/step",
-        "refusals",
-        "MI/opt min",
-        "MI/opt mean",
-    ];
-    let mut rows: Vec<Vec<String>> = vec![header.iter().map(|h| (*h).to_string()).collect()];
-    for r in results {
-        let s = &r.summary;
-        let mut row = vec![
-            s.arm.clone(),
-            format!("{:.3}", s.mean_return),
-            format!("{:.3}", s.se_return),
-            format!("{:.3}", s.sd_return),
-            format!("{:.1}", 100.0 * s.goal_rate),
-            format!("{:.2}", s.mean_steps),
-            format!("{:.2}", 100.0 * s.obstacle_share),
-        ];
-        row.extend(s.entropy_at.iter().map(|h| opt(*h, 3)));
-        row.extend([
-            format!("{:.3}", s.uavs_per_step),
-            format!("{:.3}", s.spent_per_step),
-            s.refusals.to_string(),
-            opt(s.mi_ratio_min, 3),
-            opt(s.mi_ratio_mean, 3),
-        ]);
-        rows.push(row);
-    }
-    let widths: Vec<usize> = (0..header.len())
-        .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
-        .collect();
-    for row in &rows {
-        let cells: Vec<String> = row
-            .iter()
-            .enumerate()
-            .map(|(c, v)| {
-                if c == 0 {
-                    format!("{v:<w$}", w = widths[c])
-                } else {
-                    format!("{v:>w$}", w = widths[c])
-                }
-            })
-            .collect();
-        let _ = writeln!(t, "{}", cells.join("  ").trim_end());
-    }
-    if !paired.is_empty() {
-        let _ = writeln!(
-            t,
-            "\nPaired differences of the mean return (same seeds per run):\n"
-        );
-        for p in paired {
-            let _ = writeln!(
-                t,
-                "  {:<24} - {:<24} {:+.3} ± {:.3}  ({:+.1} SE)",
-                p.a, p.b, p.mean_difference, p.se, p.z
-            );
-        }
-    }
-    let _ = writeln!(t, "\nChecks:\n");
-    for c in checks {
-        let _ = writeln!(
-            t,
-            "  [{}] {}",
-            if c.passed { "ok" } else { "FAILED" },
-            c.what
-        );
-    }
-    let _ = writeln!(
-        t,
-        "\nWall time {:.1} s for {} arm(s) x {} run(s) in {} block(s) on {} job(s), PBVI and process start-up included (per arm, its blocks' summed time, overlapping other arms' with more than one job: {}).",
-        timing.wall.as_secs_f64(),
-        results.len(),
-        args.runs,
-        timing.blocks,
-        timing.jobs,
-        results
-            .iter()
-            .map(|r| format!("{} {:.1} s", r.arm.label, r.busy.as_secs_f64()))
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
-    t
-}
-
-fn write_files(
-    args: &Args,
-    scenario: &Scenario,
-    results: &[ArmResult],
-    paired: &[Paired],
-    checks: &[Check],
-    table: &str,
-    timing: &Timing,
-) -> anyhow::Result<()> {
-    let rows: Vec<RunRow> = results
-        .iter()
-        .flat_map(|r| summary::run_rows(&r.arm.label, &r.episodes))
-        .collect();
-    let json = serde_json::json!({
-        "seed": args.seed,
-        "runs_per_arm": args.runs,
-        "scenario": args.scenario.as_ref().map(|p| p.display().to_string()),
-        "scenario_summary": scenario.summary(),
-        "wall_seconds": timing.wall.as_secs_f64(),
-        "jobs": timing.jobs,
-        "blocks": timing.blocks,
-        "entropy_steps": ENTROPY_STEPS,
-        "summary": results.iter().map(|r| &r.summary).collect::<Vec<_>>(),
-        "paired": paired,
-        "checks": checks,
-        "runs": rows,
-    });
-    let write = |name: &str, text: &str| -> anyhow::Result<()> {
-        let path = args.out.join(name);
-        let mut f =
-            fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-        f.write_all(text.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))
-    };
-    write("results.csv", &csv_out::summary_csv(results)?)?;
-    write("runs.csv", &csv_out::runs_csv(&rows)?)?;
-    write(
-        "results.json",
-        &serde_json::to_string_pretty(&json).context("encoding results.json")?,
-    )?;
-    write("table.txt", table)?;
-    Ok(())
-}
-
-/// Fig. 2's map from the scenario.
-fn map_figure(grid: &GridWorld, scenario: &Scenario) -> plots::MapFigure {
-    let mut rings = Vec::new();
-    let mut ring_uavs = Vec::new();
-    for ring in &scenario.rings {
-        rings.push(ring.cells.clone());
-        ring_uavs.push(
-            scenario
-                .uavs
-                .iter()
-                .filter(|u| matches!(&u.patrol, Patrol::Ring { ring: r, .. } if *r == ring.name))
-                .map(|u| u.id)
-                .collect(),
-        );
-    }
-    plots::MapFigure {
-        width: grid.width(),
-        height: grid.height(),
-        obstacles: scenario.map.obstacles.clone(),
-        goal: grid.goal(),
-        start: grid.start(),
-        rings,
-        ring_uavs,
-    }
 }

@@ -114,7 +114,7 @@ pub struct Hooks {
 }
 
 /// One step as the orchestrator saw it.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct CollectedStep {
     /// The trace record (true cells, action, readings, spent, MI, entropy).
     pub record: StepRecord,
@@ -127,7 +127,7 @@ pub struct CollectedStep {
 }
 
 /// One finished episode.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct CollectedEpisode {
     /// The episode number (its seed streams).
     pub episode: u64,
