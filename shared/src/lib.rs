@@ -59,6 +59,7 @@ pub mod problems;
 pub mod rng;
 pub mod scenario;
 pub mod select;
+pub mod solver;
 pub mod source;
 pub mod stats;
 pub mod textbook;

@@ -30,6 +30,8 @@ pub enum Stream {
     BeliefSampling = 5,
     /// Anything a test or benchmark needs (never used by a run).
     Test = 6,
+    /// `orchestrator solve --simulate`: a policy's check episodes (`id` 0).
+    PolicySimulation = 7,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mixer.
