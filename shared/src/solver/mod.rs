@@ -154,11 +154,13 @@ pub enum SolverError {
 
 /// Runs trials from `model`'s initial belief until a [`Stop`]; `observe`
 /// sees the initial bounds and every trial's result and may stop the solve
-/// by returning `false` (an interrupt).
+/// by returning `false` (an interrupt). `cancel` is asked more often: between
+/// the initial sweeps and at every step of a trial (Ctrl-C).
 pub fn solve(
     model: &Pomdp,
     config: &SolverConfig,
     observe: &mut dyn FnMut(&Progress) -> bool,
+    cancel: &dyn Fn() -> bool,
 ) -> Result<Solved, SolverError> {
     if !(config.precision.is_finite() && config.precision > 0.0) {
         return Err(SolverError::Precision(config.precision));
@@ -167,12 +169,13 @@ pub fn solve(
     let deadline = started + config.timeout;
     let mut interrupted = false;
     let mut keep_going = |done: &Progress, interrupted: &mut bool| {
-        if !observe(done) {
+        if !observe(done) || cancel() {
             *interrupted = true;
         }
         !*interrupted
     };
-    let mut init_stop = || Instant::now() >= deadline;
+    let past = || Instant::now() >= deadline || cancel();
+    let mut init_stop = past;
     let lower = LowerBound::blind(model, config.init_sweeps, 1e-9, &mut init_stop);
     let upper = UpperBound::fib(model, config.init_sweeps, 1e-9, &mut init_stop);
     let mut search = Search {
@@ -203,7 +206,7 @@ pub fn solve(
             break;
         }
         trial += 1;
-        let improved = search.trial(deadline);
+        let improved = search.trial(&past);
         progress = search.progress(started, trial);
         if !keep_going(&progress, &mut interrupted) {
             stop = Some(Stop::Interrupted);
@@ -263,8 +266,9 @@ impl Search<'_> {
         self.upper.value(b, &mut self.scratch) - self.lower.value(b)
     }
 
-    /// One trial (the module's steps 1 and 2); whether a bound changed.
-    fn trial(&mut self, deadline: Instant) -> bool {
+    /// One trial (the module's steps 1 and 2), its walk cut short once
+    /// `past()`; whether a bound changed.
+    fn trial(&mut self, past: &dyn Fn() -> bool) -> bool {
         let gamma = self.model.gamma();
         let mut path: Vec<SparseBelief> = Vec::new();
         let mut b = self.b0.clone();
@@ -290,7 +294,7 @@ impl Search<'_> {
                 Some((_, belief)) => b = belief,
                 None => break,
             }
-            if Instant::now() >= deadline {
+            if past() {
                 break;
             }
         }

@@ -11,10 +11,15 @@ use crate::problems::tiger;
 
 fn run(model: &Pomdp, config: &SolverConfig) -> (Solved, Vec<Progress>) {
     let mut seen = Vec::new();
-    let solved = solve(model, config, &mut |p| {
-        seen.push(*p);
-        true
-    })
+    let solved = solve(
+        model,
+        config,
+        &mut |p| {
+            seen.push(*p);
+            true
+        },
+        &|| false,
+    )
     .expect("solves");
     (solved, seen)
 }
@@ -59,10 +64,15 @@ fn every_stop_leaves_valid_bounds() {
     assert!(solved.progress.lower <= 19.3725 && solved.progress.upper >= 19.371);
 
     let mut calls = 0;
-    let solved = solve(&m, &SolverConfig::default(), &mut |_| {
-        calls += 1;
-        calls < 3
-    })
+    let solved = solve(
+        &m,
+        &SolverConfig::default(),
+        &mut |_| {
+            calls += 1;
+            calls < 3
+        },
+        &|| false,
+    )
     .expect("solves");
     assert_eq!(solved.stop, Stop::Interrupted);
     assert_eq!(solved.progress.trial, 2);
@@ -79,7 +89,8 @@ fn every_stop_leaves_valid_bounds() {
                 precision: 0.0,
                 ..SolverConfig::default()
             },
-            &mut |_| true
+            &mut |_| true,
+            &|| false
         ),
         Err(SolverError::Precision(_))
     ));
