@@ -7,6 +7,8 @@
 //! comes from `stream_rng(seed, Stream::PolicySimulation, 0, episode,
 //! step)`: the same seed gives the same returns.
 
+use std::ops::Range;
+
 use super::sparse::{Scratch, from_dense, successors};
 use crate::pbvi::Policy;
 use crate::pomdp::Pomdp;
@@ -50,12 +52,14 @@ fn draw(entries: impl Iterator<Item = (usize, f64)>, u: f64) -> usize {
     last
 }
 
-/// The discounted returns of `episodes` episodes of `policy` on `model`.
-pub fn returns(model: &Pomdp, policy: &Policy, episodes: u64, seed: u64) -> Vec<f64> {
+/// The discounted returns of episodes `episodes` of `policy` on `model`
+/// (each episode's draws depend on its number only, so episodes can be run
+/// in chunks).
+pub fn returns(model: &Pomdp, policy: &Policy, episodes: Range<u64>, seed: u64) -> Vec<f64> {
     let h = horizon(model);
     let mut scratch = Scratch::new(model.n_states());
     let b0 = from_dense(model.initial_belief());
-    (0..episodes)
+    episodes
         .map(|e| {
             let mut rng = stream_rng(seed, Stream::PolicySimulation, 0, e, 0);
             let mut s = draw(
@@ -97,7 +101,7 @@ pub fn returns(model: &Pomdp, policy: &Policy, episodes: u64, seed: u64) -> Vec<
 
 /// The mean discounted return of `episodes` seeded episodes.
 pub fn evaluate(model: &Pomdp, policy: &Policy, episodes: u64, seed: u64) -> Summary {
-    Summary::of(&returns(model, policy, episodes, seed))
+    Summary::of(&returns(model, policy, 0..episodes, seed))
 }
 
 /// The policy's action at a sparse belief (the best vector; lowest index on

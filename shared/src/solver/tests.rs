@@ -46,10 +46,14 @@ fn tiger_closes_on_its_known_value() {
     let check = simulate::evaluate(&m, &solved.policy, 4000, 1);
     assert!(check.mean >= p.lower - 3.0 * check.se, "{check:?} vs {p:?}");
     // And the simulation is seeded.
-    assert_eq!(
-        simulate::returns(&m, &solved.policy, 20, 9),
-        simulate::returns(&m, &solved.policy, 20, 9)
-    );
+    let all = simulate::returns(&m, &solved.policy, 0..20, 9);
+    assert_eq!(all, simulate::returns(&m, &solved.policy, 0..20, 9));
+    let halves = [
+        simulate::returns(&m, &solved.policy, 0..7, 9),
+        simulate::returns(&m, &solved.policy, 7..20, 9),
+    ]
+    .concat();
+    assert_eq!(all, halves);
 }
 
 #[test]
