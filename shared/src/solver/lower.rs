@@ -37,20 +37,12 @@ impl LowerBound {
         for a in 0..model.n_actions() {
             let mut v = vec![v0; n_s];
             for _ in 0..sweeps {
-                let mut change: f64 = 0.0;
-                let next: Vec<f64> = (0..n_s)
-                    .map(|s| {
-                        let (cols, probs) = model.transition_row(s, a);
-                        let future: f64 = cols
-                            .iter()
-                            .zip(probs)
-                            .map(|(&s2, &t)| t * v[s2 as usize])
-                            .sum();
-                        let x = model.reward(s, a) + gamma * future;
-                        change = change.max((x - v[s]).abs());
-                        x
-                    })
-                    .collect();
+                let next = step(model, a, &v);
+                let change = next
+                    .iter()
+                    .zip(&v)
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f64::max);
                 v = next;
                 if change <= tolerance || stop() {
                     break;
@@ -110,7 +102,7 @@ impl LowerBound {
         b: &[(u32, f64)],
         successors: &[Vec<Successor>],
     ) -> AlphaVector {
-        let (n_s, n_o, gamma) = (model.n_states(), model.n_observations(), model.gamma());
+        let (n_s, n_o) = (model.n_states(), model.n_observations());
         let fallback = self.best(b).0;
         let mut best: Option<(f64, AlphaVector)> = None;
         let mut chosen = vec![fallback; n_o];
@@ -129,17 +121,7 @@ impl LowerBound {
                     .map(|(&o, &q)| q * self.alphas[chosen[o as usize]].values[s2])
                     .sum();
             }
-            let values: Vec<f64> = (0..n_s)
-                .map(|s| {
-                    let (cols, probs) = model.transition_row(s, a);
-                    let future: f64 = cols
-                        .iter()
-                        .zip(probs)
-                        .map(|(&s2, &t)| t * h[s2 as usize])
-                        .sum();
-                    model.reward(s, a) + gamma * future
-                })
-                .collect();
+            let values = step(model, a, &h);
             let v = dot(&values, b);
             if best.as_ref().is_none_or(|(bv, _)| v > *bv) {
                 best = Some((v, AlphaVector { action: a, values }));
@@ -150,4 +132,19 @@ impl LowerBound {
             None => self.alphas[fallback].clone(),
         }
     }
+}
+
+/// `R(·, a) + γ T_a v`: action `a` now, then `v` (the backup's last step).
+fn step(model: &Pomdp, a: usize, v: &[f64]) -> Vec<f64> {
+    (0..model.n_states())
+        .map(|s| {
+            let (cols, probs) = model.transition_row(s, a);
+            let future: f64 = cols
+                .iter()
+                .zip(probs)
+                .map(|(&s2, &t)| t * v[s2 as usize])
+                .sum();
+            model.reward(s, a) + model.gamma() * future
+        })
+        .collect()
 }
