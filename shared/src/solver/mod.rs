@@ -208,8 +208,12 @@ pub fn solve(
         trial += 1;
         let improved = search.trial(&past);
         progress = search.progress(started, trial);
+        // A trial cut short by the deadline or Ctrl-C may change nothing:
+        // that is not a stall.
         if !keep_going(&progress, &mut interrupted) {
             stop = Some(Stop::Interrupted);
+        } else if Instant::now() >= deadline {
+            stop = Some(Stop::Timeout);
         } else if !improved {
             stop = Some(Stop::Stalled);
         }
