@@ -5,6 +5,7 @@
 use clap::{Parser, Subcommand};
 
 use crate::cleanup::CleanupArgs;
+use crate::model::ModelArgs;
 use crate::run::RunArgs;
 use crate::scenario::ScenarioArgs;
 use crate::simulate::SimulateArgs;
@@ -35,6 +36,9 @@ pub enum Command {
     /// Reproduce the paper's Monte Carlo study (Fig. 2, Fig. 3) through the
     /// real processes: a table, CSV/JSON files and figures.
     Experiment(experiment::Args),
+    /// Print a model file in Cassandra's .pomdp format: Tiger, or a
+    /// generated RockSample(n, k), Tag or maze.
+    Model(ModelArgs),
     /// Remove what crashed processes of a run left in shared memory.
     Cleanup(CleanupArgs),
     /// Latency benchmarks, with iceoryx2 and Unix-socket baselines measured

@@ -2,8 +2,9 @@
 //! episodes, the budget ledger). `run` (the default) runs episodes through
 //! the real robot and UAV processes; `simulate` runs the same logic in one
 //! process; `experiment` runs the paper's study; `scenario` prints and
-//! checks scenario files; `cleanup` removes what a crashed run left; `bench`
-//! measures latencies; `soak` measures a run's reliability under chaos.
+//! checks scenario files; `model` prints `.pomdp` model files; `cleanup`
+//! removes what a crashed run left; `bench` measures latencies; `soak`
+//! measures a run's reliability under chaos.
 //!
 //! This file only parses the command line and dispatches: each subcommand
 //! is its own module, with its flags ([`cli`] lists them).
@@ -16,6 +17,7 @@ mod flags;
 mod bench;
 mod cleanup;
 mod experiment;
+mod model;
 mod run;
 mod scenario;
 mod simulate;
@@ -58,6 +60,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Simulate(args)) => simulate::run(&args),
         Some(Command::Run(args)) => run::run_checked(&args),
         Some(Command::Experiment(args)) => experiment::run(&args),
+        Some(Command::Model(args)) => model::run(&args),
         Some(Command::Cleanup(args)) => cleanup::run(&args),
         Some(Command::Bench(args)) => bench::run(&args),
         Some(Command::BenchPeer(args)) => bench::run_peer(&args),

@@ -17,6 +17,7 @@ The `robot`, `uav-swarm` and `orchestrator` binaries call it. Two layers:
   construction.
 - [`belief::Belief`]: equation (1) after an action and the robot's own
   reading, equation (4) after the chosen sources' readings.
+- [`pomdp_file`]: Cassandra's `.pomdp` format, read into a [`pomdp::Pomdp`].
 - [`pbvi`]: point-based value iteration (Section II-A): [`pbvi::solve`] gives a
   [`pbvi::Policy`] of alpha vectors.
 - [`source::Source`]: an information source (a UAV's likelihood `P(ω | s)`) in
@@ -55,6 +56,7 @@ pub mod mi;
 pub mod pbvi;
 pub mod phases;
 pub mod pomdp;
+pub mod pomdp_file;
 pub mod problems;
 pub mod rng;
 pub mod scenario;

@@ -58,6 +58,31 @@ pub const MIN_PBVI_EPSILON: f64 = 1e-12;
 pub const MAX_PLANNING_WORK: f64 = 1e10;
 /// Largest scenario file, in bytes (checked before it is parsed).
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+/// Largest `.pomdp` model file, in bytes (checked before it is read by
+/// [`crate::pomdp_file::load`]; [`crate::pomdp_file::parse`] checks the text's
+/// length). 256 MiB: RockSample(7,8) as generated here is about 8 MB.
+pub const MAX_POMDP_FILE_BYTES: u64 = 1 << 28;
+/// Most states of a `.pomdp` model (2^20; state indices are `u32`).
+pub const MAX_POMDP_STATES: usize = 1 << 20;
+/// Most actions of a `.pomdp` model.
+pub const MAX_POMDP_ACTIONS: usize = 1 << 12;
+/// Most observations of a `.pomdp` model.
+pub const MAX_POMDP_OBSERVATIONS: usize = 1 << 16;
+/// Largest `|S| × |A|` of a `.pomdp` model: `R(s, a)` is dense (2^24
+/// `f64`s are 128 MiB).
+pub const MAX_POMDP_STATE_ACTIONS: usize = 1 << 24;
+/// Most numbers in one `T`/`O`/`R` entry or `start:` (a matrix of 2048 × 2048):
+/// a larger table is given row by row or by single entries.
+pub const MAX_POMDP_ENTRY_NUMBERS: usize = 1 << 22;
+/// Most entries a `.pomdp` model may store while it is read (every cell a
+/// `T`, `O` or `R` entry sets, wildcards expanded over the rows they cover),
+/// and most non-zero entries of its `T` and `O` together once built (2^25,
+/// about 400 MiB of sparse rows at 12 bytes an entry).
+pub const MAX_POMDP_ENTRIES: usize = 1 << 25;
+/// Most terms of the expected immediate reward `R(s, a) = Σ_{s'} T Σ_o O R`
+/// when the file's rewards depend on `s'` or `o` (the sum over the non-zero
+/// `T(s, a, s') O(s', a, o)` of every `(s, a)`).
+pub const MAX_POMDP_REWARD_TERMS: usize = 1 << 28;
 /// Longest ring name, in bytes (what a UAV's announcement carries).
 pub const MAX_RING_NAME: usize = 32;
 /// Most characters of a user's value that an error message repeats

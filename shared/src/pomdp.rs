@@ -97,6 +97,15 @@ impl SparseMatrix {
         self.values.len()
     }
 
+    /// The bytes its arrays hold (offsets, columns, values; capacity, not
+    /// just length).
+    pub fn memory_bytes(&self) -> usize {
+        std::mem::size_of::<Self>()
+            + self.offsets.capacity() * std::mem::size_of::<u32>()
+            + self.cols.capacity() * std::mem::size_of::<u32>()
+            + self.values.capacity() * std::mem::size_of::<f64>()
+    }
+
     fn hash_into(&self, h: &mut Fnv) {
         h.write_u64(self.n_cols as u64);
         for &o in &self.offsets {
@@ -312,6 +321,30 @@ impl Pomdp {
     /// fingerprint of the model it was computed for.
     pub fn fingerprint(&self) -> u64 {
         self.fingerprint
+    }
+
+    /// Non-zero entries of `T`, over every action.
+    pub fn transition_nnz(&self) -> usize {
+        self.transition.iter().map(SparseMatrix::nnz).sum()
+    }
+
+    /// Non-zero entries of `O` as stored (once when it is the same for
+    /// every action).
+    pub fn observation_nnz(&self) -> usize {
+        self.observation.iter().map(SparseMatrix::nnz).sum()
+    }
+
+    /// An estimate of the model's memory, in bytes: its sparse `T` and `O`,
+    /// the dense `R` and `b_0`.
+    pub fn memory_bytes(&self) -> usize {
+        std::mem::size_of::<Self>()
+            + self
+                .transition
+                .iter()
+                .chain(&self.observation)
+                .map(SparseMatrix::memory_bytes)
+                .sum::<usize>()
+            + (self.reward.capacity() + self.initial_belief.capacity()) * std::mem::size_of::<f64>()
     }
 
     fn compute_fingerprint(&self) -> u64 {

@@ -1,6 +1,25 @@
-//! Small benchmark POMDPs from the literature, used by tests and benches.
+//! Benchmark POMDPs from the literature, used by tests and benches, and
+//! the generators of the model files in `models/`.
+//!
+//! - [`tiger`]: Tiger, built directly; `models/tiger.pomdp` ([`TIGER_POMDP`])
+//!   is the same model written by hand.
+//! - [`rocksample::RockSample`], [`tag::Tag`], [`maze::Maze`]: each a
+//!   [`definition::Definition`] (names, `T`, `O`, `R`, `b_0` as functions)
+//!   with a writer of its `.pomdp` text (`to_pomdp_text`, deterministic)
+//!   and [`definition::build`], the same model built directly.
 
 use crate::pomdp::{Pomdp, PomdpBuilder};
+
+pub mod definition;
+pub mod maze;
+pub mod rocksample;
+pub mod tag;
+#[cfg(test)]
+mod tests;
+
+/// The text of `models/tiger.pomdp`, written by hand (Tiger in Cassandra's
+/// format; it reads to [`tiger`]).
+pub const TIGER_POMDP: &str = include_str!("../../../models/tiger.pomdp");
 
 /// State "the tiger is behind the left door".
 pub const TIGER_LEFT: usize = 0;
@@ -41,6 +60,9 @@ pub const HEAR_RIGHT: usize = 1;
 /// (1998), 99–134.
 pub fn tiger() -> Pomdp {
     const ACCURACY: f64 = 0.85;
+    // Written as a literal (not `1.0 - ACCURACY`, which rounds to
+    // 0.15000000000000002) so that `models/tiger.pomdp` reads to this model.
+    const WRONG: f64 = 0.15;
     let mut m = PomdpBuilder::new(2, 3, 2);
     for s in [TIGER_LEFT, TIGER_RIGHT] {
         let heard = if s == TIGER_LEFT {
@@ -50,7 +72,7 @@ pub fn tiger() -> Pomdp {
         };
         m.transition(s, LISTEN, s, 1.0)
             .observation(s, LISTEN, heard, ACCURACY)
-            .observation(s, LISTEN, 1 - heard, 1.0 - ACCURACY)
+            .observation(s, LISTEN, 1 - heard, WRONG)
             .reward(s, LISTEN, -1.0);
         for open in [OPEN_LEFT, OPEN_RIGHT] {
             for s_next in [TIGER_LEFT, TIGER_RIGHT] {
@@ -73,23 +95,5 @@ pub fn tiger() -> Pomdp {
         // The tables above are constant and valid; `tiger_is_a_valid_model`
         // checks it.
         Err(e) => unreachable!("the Tiger problem is a valid POMDP: {e}"),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn tiger_is_a_valid_model() {
-        let m = tiger();
-        assert_eq!((m.n_states(), m.n_actions(), m.n_observations()), (2, 3, 2));
-        assert_eq!(m.observation(TIGER_LEFT, LISTEN, HEAR_LEFT), 0.85);
-        assert_eq!(m.observation(TIGER_RIGHT, OPEN_LEFT, HEAR_LEFT), 0.5);
-        assert_eq!(m.transition(TIGER_LEFT, OPEN_RIGHT, TIGER_RIGHT), 0.5);
-        assert_eq!(m.reward(TIGER_LEFT, OPEN_LEFT), -100.0);
-        assert_eq!(m.reward(TIGER_LEFT, OPEN_RIGHT), 10.0);
-        assert_eq!(m.min_reward(), -100.0);
-        assert_eq!(m.gamma(), 0.95);
     }
 }

@@ -1,0 +1,63 @@
+//! `orchestrator model`: prints a model file of `models/` (Tiger, the text
+//! written by hand) or generates one (RockSample(n, k), Tag, the maze), in
+//! Cassandra's `.pomdp` format, to stdout or `--out FILE`.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use shared::problems::{TIGER_POMDP, maze::Maze, rocksample::RockSample, tag::Tag};
+
+/// `orchestrator model`.
+#[derive(Debug, Args)]
+pub struct ModelArgs {
+    /// Which model.
+    #[command(subcommand)]
+    pub which: Which,
+    /// Write the file here instead of stdout.
+    #[arg(long, value_name = "FILE", global = true)]
+    pub out: Option<PathBuf>,
+}
+
+/// The models.
+#[derive(Debug, Subcommand)]
+pub enum Which {
+    /// Tiger (Kaelbling, Littman and Cassandra 1998): models/tiger.pomdp.
+    Tiger,
+    /// RockSample(N, K) (Smith and Simmons 2004): an N x N grid, K rocks.
+    Rocksample {
+        /// The side of the grid.
+        n: usize,
+        /// The number of rocks.
+        k: usize,
+    },
+    /// Tag (Pineau, Gordon and Thrun 2003): 870 states.
+    Tag,
+    /// A small Hallway-like maze (31 states, the goal absorbing).
+    Maze,
+}
+
+/// `orchestrator model`.
+pub fn run(args: &ModelArgs) -> anyhow::Result<ExitCode> {
+    let text = match &args.which {
+        Which::Tiger => TIGER_POMDP.to_owned(),
+        Which::Rocksample { n, k } => RockSample::new(*n, *k)
+            .map_err(anyhow::Error::msg)
+            .context("invalid RockSample size")?
+            .to_pomdp_text(),
+        Which::Tag => Tag.to_pomdp_text(),
+        Which::Maze => Maze::new().to_pomdp_text(),
+    };
+    match &args.out {
+        Some(path) => {
+            std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))?
+        }
+        None => std::io::stdout()
+            .lock()
+            .write_all(text.as_bytes())
+            .context("writing the model to stdout")?,
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,1146 @@
+//! The meaning of a `.pomdp` file's statements: the preamble (discount,
+//! values, the sets, start), each `T`/`O`/`R` entry checked against it and
+//! stored in the sparse tables, and at the end the [`Pomdp`] with the
+//! expected rewards, rows renormalised within the tolerance and every
+//! refusal located.
+
+use std::collections::HashMap;
+use std::rc::Rc;
+
+use super::error::{Located, found_at};
+use super::syntax::{self, Keyword, Stmt, Table, Word};
+use super::tables::{ANY, Fill, Layered, Rewards, Sel};
+use super::{ModelFile, RENORMALISE_TOLERANCE, Renormalised, Values};
+use crate::limits::{
+    MAX_POMDP_ACTIONS, MAX_POMDP_ENTRIES, MAX_POMDP_ENTRY_NUMBERS, MAX_POMDP_OBSERVATIONS,
+    MAX_POMDP_REWARD_TERMS, MAX_POMDP_STATE_ACTIONS, MAX_POMDP_STATES, echo, echo_number,
+};
+use crate::pomdp::{ModelError, PomdpBuilder, ROW_SUM_TOLERANCE, Table as ModelTable};
+
+/// One of the three sets of the model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Set {
+    States = 0,
+    Actions = 1,
+    Observations = 2,
+}
+
+impl Set {
+    fn singular(self) -> &'static str {
+        match self {
+            Set::States => "state",
+            Set::Actions => "action",
+            Set::Observations => "observation",
+        }
+    }
+
+    /// "a state", "an action", "an observation".
+    fn a(self) -> &'static str {
+        match self {
+            Set::States => "a state",
+            Set::Actions => "an action",
+            Set::Observations => "an observation",
+        }
+    }
+
+    fn plural(self) -> &'static str {
+        match self {
+            Set::States => "states",
+            Set::Actions => "actions",
+            Set::Observations => "observations",
+        }
+    }
+
+    fn cap(self) -> (usize, &'static str) {
+        match self {
+            Set::States => (MAX_POMDP_STATES, "MAX_POMDP_STATES"),
+            Set::Actions => (MAX_POMDP_ACTIONS, "MAX_POMDP_ACTIONS"),
+            Set::Observations => (MAX_POMDP_OBSERVATIONS, "MAX_POMDP_OBSERVATIONS"),
+        }
+    }
+}
+
+/// A declared set: its names (numbers as strings when given by count).
+#[derive(Debug)]
+struct Names {
+    names: Vec<String>,
+    index: HashMap<String, u32>,
+    by_count: bool,
+}
+
+impl Names {
+    fn len(&self) -> usize {
+        self.names.len()
+    }
+}
+
+#[derive(Debug)]
+enum Start {
+    Uniform,
+    Distribution(Vec<f64>),
+    /// Uniform over the states marked `true`.
+    Support(Vec<bool>),
+}
+
+struct Tables {
+    t: Layered,
+    o: Layered,
+    r: Rewards,
+}
+
+/// The state of a file being read, statement after statement.
+pub(super) struct Reader<'a> {
+    text: &'a str,
+    discount: Option<(f64, usize)>,
+    values: Option<(Values, usize)>,
+    sets: [Option<(Names, usize)>; 3],
+    start: Option<(Start, usize)>,
+    tables: Option<Tables>,
+    first_entry: Option<usize>,
+}
+
+/// What an entry's data is, once checked.
+enum Data {
+    Numbers(Vec<f64>),
+    Uniform,
+    Identity,
+}
+
+impl<'a> Reader<'a> {
+    pub(super) fn new(text: &'a str) -> Self {
+        Reader {
+            text,
+            discount: None,
+            values: None,
+            sets: [None, None, None],
+            start: None,
+            tables: None,
+            first_entry: None,
+        }
+    }
+
+    fn place(&self, at: usize) -> String {
+        let (line, column) = super::error::line_column(self.text, at);
+        format!("line {line}, column {column}")
+    }
+
+    fn set(&self, set: Set) -> Option<&Names> {
+        self.sets[set as usize].as_ref().map(|(n, _)| n)
+    }
+
+    fn size(&self, set: Set) -> usize {
+        self.set(set).map_or(0, Names::len)
+    }
+
+    /// `'name'` (or the number, for sets given by count) of element `i`.
+    fn name(&self, set: Set, i: usize) -> String {
+        match self.set(set) {
+            Some(n) if !n.by_count => format!("'{}'", n.names[i]),
+            _ => i.to_string(),
+        }
+    }
+
+    pub(super) fn apply(&mut self, stmt: Stmt<'a>) -> Result<(), Located> {
+        match stmt {
+            Stmt::Preamble {
+                keyword,
+                at,
+                args,
+                next,
+            } => {
+                if let Some(first) = self.first_entry {
+                    return Err(Located::new(
+                        at,
+                        format!(
+                            "{} after the first T/O/R entry ({}): the preamble (discount, values, states, actions, observations, start) comes first",
+                            keyword.text(),
+                            self.place(first)
+                        ),
+                    ));
+                }
+                self.preamble(keyword, at, &args, next)
+            }
+            Stmt::Entry {
+                table,
+                at,
+                elements,
+                data,
+                next,
+            } => self.entry(table, at, &elements, &data, next),
+        }
+    }
+
+    fn once<T>(
+        &self,
+        slot: &Option<(T, usize)>,
+        keyword: Keyword,
+        at: usize,
+    ) -> Result<(), Located> {
+        match slot {
+            Some((_, first)) => Err(Located::new(
+                at,
+                format!(
+                    "{} given twice (first at {})",
+                    keyword.text(),
+                    self.place(*first)
+                ),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    /// Exactly one argument, or an error saying what was expected.
+    fn one_arg<'w>(
+        &self,
+        args: &'w [Word<'a>],
+        next: usize,
+        what: &str,
+    ) -> Result<&'w Word<'a>, Located> {
+        match args {
+            [] => Err(Located::new(
+                next,
+                format!("expected {what}, found {}", found_at(self.text, next)),
+            )),
+            [one] => Ok(one),
+            [_, extra, ..] => Err(Located::new(
+                extra.at,
+                format!(
+                    "expected one value ({what}), found another: '{}'",
+                    echo(extra.text)
+                ),
+            )),
+        }
+    }
+
+    fn preamble(
+        &mut self,
+        keyword: Keyword,
+        at: usize,
+        args: &[Word<'a>],
+        next: usize,
+    ) -> Result<(), Located> {
+        match keyword {
+            Keyword::Discount => {
+                self.once(&self.discount, keyword, at)?;
+                const WHAT: &str = "the discount (a number in [0, 1))";
+                let w = self.one_arg(args, next, WHAT)?;
+                let gamma = syntax::number(w.text).ok_or_else(|| {
+                    Located::new(w.at, format!("expected {WHAT}, found '{}'", echo(w.text)))
+                })?;
+                if !(0.0..1.0).contains(&gamma) {
+                    return Err(Located::new(
+                        w.at,
+                        format!(
+                            "expected {WHAT}, found '{}' (undiscounted or invalid discounts are not supported)",
+                            echo(w.text)
+                        ),
+                    ));
+                }
+                self.discount = Some((gamma, at));
+            }
+            Keyword::Values => {
+                self.once(&self.values, keyword, at)?;
+                const WHAT: &str = "'reward' or 'cost'";
+                let w = self.one_arg(args, next, WHAT)?;
+                let values = match w.text {
+                    "reward" => Values::Reward,
+                    "cost" => Values::Cost,
+                    other => {
+                        return Err(Located::new(
+                            w.at,
+                            format!("expected {WHAT}, found '{}'", echo(other)),
+                        ));
+                    }
+                };
+                self.values = Some((values, at));
+            }
+            Keyword::States => self.declare(Set::States, keyword, at, args, next)?,
+            Keyword::Actions => self.declare(Set::Actions, keyword, at, args, next)?,
+            Keyword::Observations => self.declare(Set::Observations, keyword, at, args, next)?,
+            Keyword::Start | Keyword::StartInclude | Keyword::StartExclude => {
+                self.once(&self.start, keyword, at)?;
+                if self.set(Set::States).is_none() {
+                    return Err(Located::new(
+                        at,
+                        format!(
+                            "{} before states: (declare the states first)",
+                            keyword.text()
+                        ),
+                    ));
+                }
+                let start = self.start_spec(keyword, args, next)?;
+                self.start = Some((start, at));
+            }
+        }
+        Ok(())
+    }
+
+    fn declare(
+        &mut self,
+        set: Set,
+        keyword: Keyword,
+        at: usize,
+        args: &[Word<'a>],
+        next: usize,
+    ) -> Result<(), Located> {
+        self.once(&self.sets[set as usize], keyword, at)?;
+        let (cap, cap_name) = set.cap();
+        let over_cap = |n: usize, w: usize| {
+            Located::new(
+                w,
+                format!(
+                    "{} {} is over the cap of {cap} (limits::{cap_name})",
+                    if n == usize::MAX {
+                        "so many".to_owned()
+                    } else {
+                        n.to_string()
+                    },
+                    set.plural()
+                ),
+            )
+        };
+        let names = match args {
+            [] => {
+                return Err(Located::new(
+                    next,
+                    format!(
+                        "expected a number of {} or a list of {} names, found {}",
+                        set.plural(),
+                        set.singular(),
+                        found_at(self.text, next)
+                    ),
+                ));
+            }
+            [w] if syntax::integer(w.text).is_some() => {
+                let n = syntax::integer(w.text).unwrap_or(0);
+                if n == 0 {
+                    return Err(Located::new(
+                        w.at,
+                        format!("expected at least 1 {}, found '0'", set.singular()),
+                    ));
+                }
+                if n > cap {
+                    return Err(over_cap(n, w.at));
+                }
+                Names {
+                    names: (0..n).map(|i| i.to_string()).collect(),
+                    index: HashMap::new(),
+                    by_count: true,
+                }
+            }
+            list => {
+                if list.len() > cap {
+                    return Err(over_cap(list.len(), list[cap].at));
+                }
+                let mut names = Vec::with_capacity(list.len());
+                let mut index: HashMap<String, u32> = HashMap::with_capacity(list.len());
+                let mut first_at: HashMap<&str, usize> = HashMap::with_capacity(list.len());
+                for w in list {
+                    if !syntax::is_name(w.text) {
+                        return Err(Located::new(
+                            w.at,
+                            format!(
+                                "expected {} name (a letter, then letters, digits, '_' or '-'), found '{}'",
+                                set.a(),
+                                echo(w.text)
+                            ),
+                        ));
+                    }
+                    if let Some(first) = first_at.get(w.text) {
+                        return Err(Located::new(
+                            w.at,
+                            format!(
+                                "duplicate {} name '{}' (first at {})",
+                                set.singular(),
+                                echo(w.text),
+                                self.place(*first)
+                            ),
+                        ));
+                    }
+                    first_at.insert(w.text, w.at);
+                    index.insert(w.text.to_owned(), names.len() as u32);
+                    names.push(w.text.to_owned());
+                }
+                Names {
+                    names,
+                    index,
+                    by_count: false,
+                }
+            }
+        };
+        self.sets[set as usize] = Some((names, at));
+        Ok(())
+    }
+
+    /// Resolves one element: `*` (if allowed), a number or a name of `set`.
+    fn element(&self, set: Set, w: &Word<'a>, star: bool) -> Result<Sel, Located> {
+        let n = self.size(set);
+        if w.text == "*" && star {
+            return Ok(Sel::All);
+        }
+        let names = self.set(set);
+        let unknown = |what: String| {
+            let allowed = match names {
+                Some(names) if !names.by_count => {
+                    let shown: Vec<String> = names
+                        .names
+                        .iter()
+                        .take(5)
+                        .map(|n| format!("'{n}'"))
+                        .collect();
+                    let more = if names.len() > 5 {
+                        format!(", ... ({} in all)", names.len())
+                    } else {
+                        String::new()
+                    };
+                    format!(
+                        "{} name ({}{more}), a number from 0 to {}{}",
+                        set.a(),
+                        shown.join(", "),
+                        n - 1,
+                        if star { " or '*'" } else { "" }
+                    )
+                }
+                _ => format!(
+                    "{} number from 0 to {}{}",
+                    set.a(),
+                    n.saturating_sub(1),
+                    if star { " or '*'" } else { "" }
+                ),
+            };
+            Located::new(w.at, format!("expected {allowed}, found {what}"))
+        };
+        if let Some(i) = syntax::integer(w.text) {
+            return if i < n {
+                Ok(Sel::One(i as u32))
+            } else {
+                Err(unknown(format!("'{}' (out of range)", echo(w.text))))
+            };
+        }
+        match names.and_then(|names| names.index.get(w.text)) {
+            Some(&i) => Ok(Sel::One(i)),
+            None if syntax::is_name(w.text) => {
+                Err(unknown(format!("'{}', which is not one", echo(w.text))))
+            }
+            None => Err(unknown(format!("'{}'", echo(w.text)))),
+        }
+    }
+
+    fn start_spec(
+        &self,
+        keyword: Keyword,
+        args: &[Word<'a>],
+        next: usize,
+    ) -> Result<Start, Located> {
+        let n = self.size(Set::States);
+        if args.is_empty() {
+            return Err(Located::new(
+                next,
+                format!(
+                    "expected {} after {}, found {}",
+                    if keyword == Keyword::Start {
+                        "a start distribution (one probability per state), 'uniform' or a state"
+                    } else {
+                        "a list of states"
+                    },
+                    keyword.text(),
+                    found_at(self.text, next)
+                ),
+            ));
+        }
+        if keyword != Keyword::Start {
+            let mut marked = vec![false; n];
+            for w in args {
+                let Sel::One(s) = self.element(Set::States, w, false)? else {
+                    unreachable!("no '*' allowed here")
+                };
+                marked[s as usize] = true;
+            }
+            if keyword == Keyword::StartExclude {
+                marked.iter_mut().for_each(|m| *m = !*m);
+                if !marked.contains(&true) {
+                    return Err(Located::new(
+                        args[0].at,
+                        "start exclude: leaves no state to start in",
+                    ));
+                }
+            }
+            return Ok(Start::Support(marked));
+        }
+        if let [w] = args {
+            if w.text == "uniform" {
+                return Ok(Start::Uniform);
+            }
+            // A single state: a name, or a number when |S| > 1 (with one
+            // state, `start: 1` is the distribution).
+            let single_number = syntax::integer(w.text).is_some() && n > 1;
+            if single_number || (syntax::number(w.text).is_none() && w.text != "*") {
+                let Sel::One(s) = self.element(Set::States, w, false)? else {
+                    unreachable!("no '*' allowed here")
+                };
+                let mut marked = vec![false; n];
+                marked[s as usize] = true;
+                return Ok(Start::Support(marked));
+            }
+        }
+        let values = self.numbers(
+            args,
+            next,
+            n,
+            "probabilities of the start distribution (one per state)",
+            true,
+        )?;
+        Ok(Start::Distribution(values))
+    }
+
+    /// `count` numbers from `args` (probabilities in [0, 1] if
+    /// `probabilities`), or an error naming what was expected.
+    fn numbers(
+        &self,
+        args: &[Word<'a>],
+        next: usize,
+        count: usize,
+        what: &str,
+        probabilities: bool,
+    ) -> Result<Vec<f64>, Located> {
+        if args.len() > MAX_POMDP_ENTRY_NUMBERS {
+            return Err(Located::new(
+                args[MAX_POMDP_ENTRY_NUMBERS].at,
+                format!(
+                    "more than {MAX_POMDP_ENTRY_NUMBERS} numbers in one statement, over the cap (limits::MAX_POMDP_ENTRY_NUMBERS)"
+                ),
+            ));
+        }
+        let kind = if probabilities {
+            "a probability (a number in [0, 1])"
+        } else {
+            "a number"
+        };
+        let mut values = Vec::with_capacity(args.len().min(count));
+        for (i, w) in args.iter().enumerate() {
+            if i == count {
+                return Err(Located::new(
+                    w.at,
+                    format!(
+                        "expected {count} {what}, found more: '{}' is number {}",
+                        echo(w.text),
+                        i + 1
+                    ),
+                ));
+            }
+            let value = syntax::number(w.text)
+                .filter(|x| !probabilities || (0.0..=1.0).contains(x))
+                .ok_or_else(|| {
+                    Located::new(w.at, format!("expected {kind}, found '{}'", echo(w.text)))
+                })?;
+            values.push(value);
+        }
+        if values.len() < count {
+            return Err(Located::new(
+                next,
+                format!(
+                    "expected {count} {what}, found {}, then {}",
+                    values.len(),
+                    found_at(self.text, next)
+                ),
+            ));
+        }
+        Ok(values)
+    }
+
+    fn entry(
+        &mut self,
+        table: Table,
+        at: usize,
+        elements: &[Word<'a>],
+        data: &[Word<'a>],
+        next: usize,
+    ) -> Result<(), Located> {
+        let letter = table.letter();
+        for (set, keyword) in [
+            (Set::States, "states:"),
+            (Set::Actions, "actions:"),
+            (Set::Observations, "observations:"),
+        ] {
+            if self.set(set).is_none() {
+                return Err(Located::new(
+                    at,
+                    format!(
+                        "a {letter}: entry before {keyword} (the preamble, with states:, actions: and observations:, comes before the first T/O/R entry)"
+                    ),
+                ));
+            }
+        }
+        let (n_s, n_a, n_o) = (
+            self.size(Set::States),
+            self.size(Set::Actions),
+            self.size(Set::Observations),
+        );
+        if self.tables.is_none() {
+            if n_s.saturating_mul(n_a) > MAX_POMDP_STATE_ACTIONS {
+                return Err(Located::new(
+                    at,
+                    format!(
+                        "{n_s} states x {n_a} actions is over the cap of {MAX_POMDP_STATE_ACTIONS} state-action pairs (limits::MAX_POMDP_STATE_ACTIONS)"
+                    ),
+                ));
+            }
+            self.first_entry = Some(at);
+            self.tables = Some(Tables {
+                t: Layered::new(n_a, n_s, n_s),
+                o: Layered::new(n_a, n_s, n_o),
+                r: Rewards::default(),
+            });
+        }
+        let (sets, shape): (&[Set], &str) = match table {
+            Table::T => (
+                &[Set::Actions, Set::States, Set::States],
+                "T: action : start-state : end-state",
+            ),
+            Table::O => (
+                &[Set::Actions, Set::States, Set::Observations],
+                "O: action : end-state : observation",
+            ),
+            Table::R => (
+                &[Set::Actions, Set::States, Set::States, Set::Observations],
+                "R: action : start-state : end-state : observation",
+            ),
+        };
+        if elements.len() > sets.len() {
+            return Err(Located::new(
+                elements[sets.len()].at,
+                format!(
+                    "{letter}: takes at most {} elements ({shape}), found another: '{}'",
+                    sets.len(),
+                    echo(elements[sets.len()].text)
+                ),
+            ));
+        }
+        if table == Table::R && elements.len() < 2 {
+            return Err(Located::new(
+                next,
+                format!(
+                    "expected ':' and a start state after R: {} (R: action : start-state, then a matrix; or more elements), found {}",
+                    echo(elements[0].text),
+                    found_at(self.text, next)
+                ),
+            ));
+        }
+        let mut sel = Vec::with_capacity(elements.len());
+        for (w, &set) in elements.iter().zip(sets) {
+            sel.push(self.element(set, w, true)?);
+        }
+        let head: String = elements
+            .iter()
+            .map(|w| w.text)
+            .collect::<Vec<_>>()
+            .join(" : ");
+        let head = format!("{letter}: {}", echo(&head));
+        // The form: single entry, row or matrix, and how many numbers each takes.
+        let depth = sets.len() - elements.len(); // 0 single, 1 row, 2 matrix
+        let (rows, cols) = match table {
+            Table::T => (n_s, n_s),
+            Table::O | Table::R => (n_s, n_o),
+        };
+        let probabilities = table != Table::R;
+        let (count, what, keywords): (usize, String, &[&str]) = match depth {
+            0 => (
+                1,
+                if probabilities {
+                    "probability".into()
+                } else {
+                    "reward".into()
+                },
+                &[],
+            ),
+            1 => (
+                cols,
+                format!(
+                    "numbers for the row {head} (one per {})",
+                    if table == Table::T {
+                        "end state"
+                    } else {
+                        "observation"
+                    }
+                ),
+                if probabilities { &["uniform"] } else { &[] },
+            ),
+            _ => (
+                rows.saturating_mul(cols),
+                format!("numbers for the matrix {head} ({rows} x {cols})"),
+                match table {
+                    Table::T => &["uniform", "identity"],
+                    Table::O if n_s == n_o => &["uniform", "identity"],
+                    Table::O => &["uniform"],
+                    Table::R => &[],
+                },
+            ),
+        };
+        let value = match data.first() {
+            Some(w) if keywords.contains(&w.text) => {
+                if let Some(extra) = data.get(1) {
+                    return Err(Located::new(
+                        extra.at,
+                        format!(
+                            "expected nothing more after '{}', found '{}'",
+                            w.text,
+                            echo(extra.text)
+                        ),
+                    ));
+                }
+                if w.text == "uniform" {
+                    Data::Uniform
+                } else {
+                    Data::Identity
+                }
+            }
+            Some(w) if syntax::number(w.text).is_none() && count > 1 => {
+                let alternatives: String = keywords.iter().map(|k| format!(" or '{k}'")).collect();
+                return Err(Located::new(
+                    w.at,
+                    format!(
+                        "expected {count} {what}{alternatives}, found '{}'",
+                        echo(w.text)
+                    ),
+                ));
+            }
+            None => {
+                let alternatives: String = keywords.iter().map(|k| format!(" or '{k}'")).collect();
+                let what = if count == 1 {
+                    if probabilities {
+                        "a probability (a number in [0, 1])".to_owned()
+                    } else {
+                        "a reward (a number)".to_owned()
+                    }
+                } else {
+                    format!("{count} {what}")
+                };
+                return Err(Located::new(
+                    next,
+                    format!(
+                        "expected {what}{alternatives} after {head}, found {}",
+                        found_at(self.text, next)
+                    ),
+                ));
+            }
+            Some(_) if count > MAX_POMDP_ENTRY_NUMBERS => {
+                return Err(Located::new(
+                    at,
+                    format!(
+                        "{head} would take {rows} x {cols} = {count} numbers, over the cap of {MAX_POMDP_ENTRY_NUMBERS} in one statement (limits::MAX_POMDP_ENTRY_NUMBERS): give it row by row or by single entries"
+                    ),
+                ));
+            }
+            Some(_) => Data::Numbers(self.numbers(data, next, count, &what, probabilities)?),
+        };
+        self.store(table, at, &sel, depth, value)
+    }
+
+    fn store(
+        &mut self,
+        table: Table,
+        at: usize,
+        sel: &[Sel],
+        depth: usize,
+        data: Data,
+    ) -> Result<(), Located> {
+        let (n_s, n_a, n_o) = (
+            self.size(Set::States),
+            self.size(Set::Actions),
+            self.size(Set::Observations),
+        );
+        let negate = matches!(self.values, Some((Values::Cost, _)));
+        let tables = self
+            .tables
+            .as_mut()
+            .unwrap_or_else(|| unreachable!("created by entry"));
+        let stored = tables.t.stored + tables.o.stored + tables.r.len();
+        // What this entry adds: a column over every row costs a cell per row.
+        let actions = if sel[0] == Sel::All { n_a } else { 1 };
+        let adds = match (table, depth) {
+            (Table::R, 0) => 1,
+            (Table::R, 1) => n_o,
+            (Table::R, _) => n_s * n_o,
+            (_, 0) if sel[1] == Sel::All && sel[2] != Sel::All => actions * n_s,
+            (_, 0) => actions,
+            (Table::T, 1) => n_s,
+            (_, 1) => n_o,
+            _ => 0,
+        };
+        if stored.saturating_add(adds) > MAX_POMDP_ENTRIES {
+            return Err(Located::new(
+                at,
+                format!(
+                    "the entries stored reach {}, over the cap of {MAX_POMDP_ENTRIES} (limits::MAX_POMDP_ENTRIES)",
+                    stored.saturating_add(adds)
+                ),
+            ));
+        }
+        let one = |x: &[f64]| x[0];
+        match table {
+            Table::T | Table::O => {
+                let layered = if table == Table::T {
+                    &mut tables.t
+                } else {
+                    &mut tables.o
+                };
+                match (depth, data) {
+                    (0, Data::Numbers(v)) => layered.set_cell(sel[0], sel[1], sel[2], one(&v), at),
+                    (1, Data::Numbers(v)) => layered.set_row(sel[0], sel[1], Some(Rc::from(v)), at),
+                    (1, _) => layered.set_row(sel[0], sel[1], None, at),
+                    (_, data) => {
+                        let cols = if table == Table::T { n_s } else { n_o };
+                        let fill = match data {
+                            Data::Numbers(v) => Fill::Matrix(Rc::from(v)),
+                            Data::Uniform => Fill::Const(1.0 / cols as f64),
+                            Data::Identity => Fill::Identity,
+                        };
+                        for a in sel[0].indices(n_a) {
+                            layered.set_fill(a as usize, fill.clone(), at);
+                        }
+                    }
+                }
+            }
+            Table::R => {
+                let Data::Numbers(v) = data else {
+                    unreachable!("R takes numbers only")
+                };
+                let key = |s: &Sel| match s {
+                    Sel::All => ANY,
+                    Sel::One(i) => *i,
+                };
+                let sign = if negate { -1.0 } else { 1.0 };
+                let (a, s) = (key(&sel[0]), key(&sel[1]));
+                match depth {
+                    0 => tables
+                        .r
+                        .set([a, s, key(&sel[2]), key(&sel[3])], sign * v[0], at),
+                    1 => {
+                        for (o, x) in v.iter().enumerate() {
+                            tables.r.set([a, s, key(&sel[2]), o as u32], sign * x, at);
+                        }
+                    }
+                    _ => {
+                        for (i, x) in v.iter().enumerate() {
+                            let (s_next, o) = (i / n_o, i % n_o);
+                            tables.r.set([a, s, s_next as u32, o as u32], sign * x, at);
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The model, once every statement has been applied.
+    pub(super) fn finish(mut self) -> Result<ModelFile, Located> {
+        let end = self.text.len();
+        let missing: Vec<&str> = [
+            ("discount:", self.discount.is_some()),
+            ("states:", self.set(Set::States).is_some()),
+            ("actions:", self.set(Set::Actions).is_some()),
+            ("observations:", self.set(Set::Observations).is_some()),
+        ]
+        .iter()
+        .filter(|(_, given)| !given)
+        .map(|(k, _)| *k)
+        .collect();
+        if !missing.is_empty() {
+            return Err(Located::new(
+                end,
+                format!("the file ends without {}", missing.join(", ")),
+            ));
+        }
+        let (n_s, n_a, n_o) = (
+            self.size(Set::States),
+            self.size(Set::Actions),
+            self.size(Set::Observations),
+        );
+        let tables = match self.tables.take() {
+            Some(t) => t,
+            None => Tables {
+                t: Layered::new(n_a, n_s, n_s),
+                o: Layered::new(n_a, n_s, n_o),
+                r: Rewards::default(),
+            },
+        };
+        let nnz = tables.t.nnz_bound() + tables.o.nnz_bound();
+        if nnz > MAX_POMDP_ENTRIES as u128 {
+            return Err(Located::new(
+                end,
+                format!(
+                    "T and O would have up to {nnz} non-zero entries, over the cap of {MAX_POMDP_ENTRIES} (limits::MAX_POMDP_ENTRIES)"
+                ),
+            ));
+        }
+        let mut renormalised = Vec::new();
+        // T, row by row.
+        let mut t_rows: Vec<Vec<Vec<(u32, f64)>>> = Vec::with_capacity(n_a);
+        for a in 0..n_a {
+            let mut rows = Vec::with_capacity(n_s);
+            for s in 0..n_s {
+                let row = tables.t.row(a, s);
+                rows.push(self.checked_row(
+                    ModelTable::Transition,
+                    s,
+                    Some(a),
+                    row,
+                    &mut renormalised,
+                )?);
+            }
+            t_rows.push(rows);
+        }
+        // O: stored once when it is the same for every action.
+        let o_raw: Vec<Vec<super::tables::RowOut>> = (0..n_a)
+            .map(|a| (0..n_s).map(|s| tables.o.row(a, s)).collect())
+            .collect();
+        let shared = o_raw.iter().skip(1).all(|rows| {
+            rows.iter()
+                .zip(&o_raw[0])
+                .all(|(x, y)| x.entries == y.entries)
+        });
+        let mut o_rows: Vec<Vec<Vec<(u32, f64)>>> = Vec::new();
+        for (a, rows) in o_raw.into_iter().enumerate() {
+            if shared && a > 0 {
+                break;
+            }
+            let action = if shared { None } else { Some(a) };
+            let mut out = Vec::with_capacity(n_s);
+            for (s, row) in rows.into_iter().enumerate() {
+                out.push(self.checked_row(
+                    ModelTable::Observation,
+                    s,
+                    action,
+                    row,
+                    &mut renormalised,
+                )?);
+            }
+            o_rows.push(out);
+        }
+        let o_row = |s_next: usize, a: usize| -> &[(u32, f64)] {
+            &o_rows[if shared { 0 } else { a }][s_next]
+        };
+        // R(s, a) = Σ_{s'} T(s, a, s') Σ_o O(s', a, o) R(a, s, s', o).
+        let on_s_next = tables.r.depends_on(0b0100) || tables.r.depends_on(0b1000);
+        let on_o = tables.r.depends_on(0b1000);
+        if on_o {
+            let mut terms: u128 = 0;
+            for (a, rows) in t_rows.iter().enumerate() {
+                for row in rows {
+                    for &(s_next, _) in row {
+                        terms += o_row(s_next as usize, a).len() as u128;
+                    }
+                }
+            }
+            if terms > MAX_POMDP_REWARD_TERMS as u128 {
+                return Err(Located::new(
+                    tables.r.first_dependent_at.unwrap_or(end),
+                    format!(
+                        "the expected rewards would sum {terms} terms, over the cap of {MAX_POMDP_REWARD_TERMS} (limits::MAX_POMDP_REWARD_TERMS): rewards that depend on the observation need T x O products"
+                    ),
+                ));
+            }
+        }
+        let mut builder = PomdpBuilder::new(n_s, n_a, n_o);
+        for (a, rows) in t_rows.iter().enumerate() {
+            for (s, t_row) in rows.iter().enumerate() {
+                let reward = if !on_s_next {
+                    tables.r.get([a as u32, s as u32, ANY, ANY])
+                } else {
+                    let mut total = 0.0;
+                    let mut same: Option<Option<f64>> = None;
+                    let mut note = |v: f64| {
+                        same = match same {
+                            None => Some(Some(v)),
+                            Some(Some(x)) if x == v => Some(Some(x)),
+                            _ => Some(None),
+                        };
+                    };
+                    for &(s_next, p) in t_row {
+                        if on_o {
+                            for &(o, q) in o_row(s_next as usize, a) {
+                                let v = tables.r.get([a as u32, s as u32, s_next, o]);
+                                note(v);
+                                total += p * q * v;
+                            }
+                        } else {
+                            let v = tables.r.get([a as u32, s as u32, s_next, ANY]);
+                            note(v);
+                            total += p * v;
+                        }
+                    }
+                    // The same value everywhere: exactly it (the expectation
+                    // of a constant, without its rounding).
+                    match same {
+                        Some(Some(v)) => v,
+                        _ => total,
+                    }
+                };
+                builder.reward(s, a, reward);
+            }
+        }
+        for (a, rows) in t_rows.iter().enumerate() {
+            for (s, row) in rows.iter().enumerate() {
+                for &(s_next, p) in row {
+                    builder.transition(s, a, s_next as usize, p);
+                }
+            }
+        }
+        if shared {
+            for (s_next, row) in o_rows[0].iter().enumerate() {
+                for &(o, p) in row {
+                    builder.observation_all_actions(s_next, o as usize, p);
+                }
+            }
+        } else {
+            for (a, rows) in o_rows.iter().enumerate() {
+                for (s_next, row) in rows.iter().enumerate() {
+                    for &(o, p) in row {
+                        builder.observation(s_next, a, o as usize, p);
+                    }
+                }
+            }
+        }
+        drop(t_rows);
+        drop(o_rows);
+        let (gamma, _) = self.discount.unwrap_or((0.0, 0));
+        builder.gamma(gamma);
+        if let Some((start, at)) = self.start.take() {
+            match start {
+                Start::Uniform => {}
+                Start::Support(marked) => {
+                    let count = marked.iter().filter(|m| **m).count() as f64;
+                    builder.initial_belief(
+                        marked
+                            .iter()
+                            .map(|&m| if m { 1.0 / count } else { 0.0 })
+                            .collect(),
+                    );
+                }
+                Start::Distribution(mut b0) => {
+                    let sum: f64 = b0.iter().sum();
+                    if (sum - 1.0).abs() > ROW_SUM_TOLERANCE {
+                        if (sum - 1.0).abs() > RENORMALISE_TOLERANCE {
+                            return Err(Located::new(
+                                at,
+                                format!(
+                                    "the start distribution sums to {}, not 1 (a sum within {RENORMALISE_TOLERANCE:e} of 1 is renormalised)",
+                                    echo_number(sum)
+                                ),
+                            ));
+                        }
+                        b0.iter_mut().for_each(|p| *p /= sum);
+                        renormalised.push(Renormalised {
+                            table: None,
+                            state: 0,
+                            action: None,
+                            sum,
+                            row: "the start distribution".to_owned(),
+                            at: self.place(at),
+                        });
+                    }
+                    builder.initial_belief(b0);
+                }
+            }
+        }
+        let pomdp = builder
+            .build()
+            .map_err(|e| Located::new(end, self.describe(&e)))?;
+        let take = |set: Set, sets: &mut [Option<(Names, usize)>; 3]| {
+            sets[set as usize]
+                .take()
+                .map(|(n, _)| n.names)
+                .unwrap_or_default()
+        };
+        let values = self.values.map_or(Values::Reward, |(v, _)| v);
+        Ok(ModelFile {
+            pomdp,
+            states: take(Set::States, &mut self.sets),
+            actions: take(Set::Actions, &mut self.sets),
+            observations: take(Set::Observations, &mut self.sets),
+            values,
+            renormalised,
+        })
+    }
+
+    /// The row `T(· | s, a)` or `O(· | s', a)` as its names say it.
+    fn row_name(&self, table: ModelTable, state: usize, action: Option<usize>) -> String {
+        let a = match action {
+            Some(a) => self.name(Set::Actions, a),
+            None => "* (every action)".to_owned(),
+        };
+        match table {
+            ModelTable::Transition => {
+                format!("T(s' | s = {}, a = {a})", self.name(Set::States, state))
+            }
+            ModelTable::Observation => {
+                format!("O(o | s' = {}, a = {a})", self.name(Set::States, state))
+            }
+        }
+    }
+
+    /// A model error in the file's names.
+    fn describe(&self, e: &ModelError) -> String {
+        match e {
+            ModelError::RowSum {
+                table,
+                state,
+                action,
+                sum,
+            } => self.row_sum(*table, *state, Some(*action), *sum),
+            other => other.to_string(),
+        }
+    }
+
+    /// [`ModelError::RowSum`]'s message, in the file's names.
+    fn row_sum(&self, table: ModelTable, state: usize, action: Option<usize>, sum: f64) -> String {
+        format!(
+            "the row {} sums to {}, not 1 (a row within {RENORMALISE_TOLERANCE:e} of 1 is renormalised; this one is not)",
+            self.row_name(table, state, action),
+            echo_number(sum)
+        )
+    }
+
+    /// A row of `T` or `O` whose sum is 1 (within [`ROW_SUM_TOLERANCE`]),
+    /// renormalised when it is within [`RENORMALISE_TOLERANCE`], refused
+    /// beyond (the model's [`ModelError::RowSum`], named and located).
+    fn checked_row(
+        &self,
+        table: ModelTable,
+        state: usize,
+        action: Option<usize>,
+        row: super::tables::RowOut,
+        renormalised: &mut Vec<Renormalised>,
+    ) -> Result<Vec<(u32, f64)>, Located> {
+        let mut entries = row.entries;
+        let sum = entries.iter().fold(0.0, |sum, (_, p)| sum + p);
+        let off = (sum - 1.0).abs();
+        if off <= ROW_SUM_TOLERANCE {
+            return Ok(entries);
+        }
+        let at = row.at.unwrap_or(self.text.len());
+        if off > RENORMALISE_TOLERANCE {
+            let mut message = self.row_sum(table, state, action, sum);
+            if entries.is_empty() {
+                message.push_str(if row.at.is_none() {
+                    ": no entry sets it"
+                } else {
+                    ": every entry is 0"
+                });
+            } else if row.at.is_some() {
+                message.push_str(": it was last set here");
+            }
+            return Err(Located::new(at, message));
+        }
+        entries.iter_mut().for_each(|(_, p)| *p /= sum);
+        renormalised.push(Renormalised {
+            table: Some(table),
+            state,
+            action,
+            sum,
+            row: self.row_name(table, state, action),
+            at: self.place(at),
+        });
+        Ok(entries)
+    }
+}
