@@ -68,9 +68,10 @@ pub const MAX_POMDP_STATES: usize = 1 << 20;
 pub const MAX_POMDP_ACTIONS: usize = 1 << 12;
 /// Most observations of a `.pomdp` model.
 pub const MAX_POMDP_OBSERVATIONS: usize = 1 << 16;
-/// Largest `|S| × |A|` of a `.pomdp` model: `R(s, a)` is dense (2^24
-/// `f64`s are 128 MiB).
-pub const MAX_POMDP_STATE_ACTIONS: usize = 1 << 24;
+/// Largest `|S| × |A|` of a `.pomdp` model (2^22, 25 times RockSample(7,8)'s
+/// 163085): `R(s, a)` is dense (32 MiB of `f64`), and the reader keeps a
+/// slot per row of `T` and `O` of every action (about 60 bytes each).
+pub const MAX_POMDP_STATE_ACTIONS: usize = 1 << 22;
 /// Most numbers in one `T`/`O`/`R` entry or `start:` (a matrix of 2048 × 2048):
 /// a larger table is given row by row or by single entries.
 pub const MAX_POMDP_ENTRY_NUMBERS: usize = 1 << 22;

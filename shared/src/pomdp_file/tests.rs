@@ -189,3 +189,30 @@ fn a_model_built_directly_equals_its_file() {
         T: go : 0 : 1 1\nT: go : 1\n+.25 7.5E-1\nO: * : * : o 1\nR: go : 1 : * : * -2.5e-3\n";
     assert_eq!(parse(text).unwrap().pomdp, b.build().unwrap());
 }
+
+#[test]
+fn sizes_over_a_cap_are_refused_naming_it() {
+    // |S| x |A| over MAX_POMDP_STATE_ACTIONS (2^22), at the first entry.
+    let e = err("discount: 0.5\nstates: 5000\nactions: 1000\nobservations: 1\nT: * uniform\n");
+    assert_eq!(
+        e,
+        "line 5, column 1: 5000 states x 1000 actions is over the cap of 4194304 state-action pairs (limits::MAX_POMDP_STATE_ACTIONS)"
+    );
+    // Dense fills beyond MAX_POMDP_ENTRIES non-zeros, counted before they
+    // are built.
+    let e = err(
+        "discount: 0.5\nstates: 2000\nactions: 2000\nobservations: 1\nT: * uniform\nO: * uniform\n",
+    );
+    assert!(
+        e.contains("T and O would have up to 8004000000 non-zero entries, over the cap of 33554432 (limits::MAX_POMDP_ENTRIES)"),
+        "{e}"
+    );
+    // A matrix of numbers larger than MAX_POMDP_ENTRY_NUMBERS.
+    let e = err("discount: 0.5\nstates: 3000\nactions: 1\nobservations: 1\nT: 0\n1 0 0\n");
+    assert!(
+        e.starts_with("line 5, column 1: T: 0 would take 3000 x 3000 = 9000000 numbers, over the cap of 4194304 in one statement (limits::MAX_POMDP_ENTRY_NUMBERS)"),
+        "{e}"
+    );
+    // (A file over MAX_POMDP_FILE_BYTES: shared/tests/pomdp_file.rs, with a
+    // sparse file.)
+}
