@@ -61,3 +61,33 @@ pub fn run(args: &ModelArgs) -> anyhow::Result<ExitCode> {
     }
     Ok(ExitCode::SUCCESS)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writes_the_generated_text_and_refuses_bad_sizes() {
+        let dir = std::env::temp_dir().join(format!("orchestrator-model-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join("rs.pomdp");
+        let args = ModelArgs {
+            which: Which::Rocksample { n: 3, k: 2 },
+            out: Some(out.clone()),
+        };
+        assert_eq!(run(&args).unwrap(), ExitCode::SUCCESS);
+        let written = std::fs::read_to_string(&out).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(written, RockSample::new(3, 2).unwrap().to_pomdp_text());
+        let bad = ModelArgs {
+            which: Which::Rocksample { n: 2, k: 4 },
+            out: None,
+        };
+        let err = run(&bad).unwrap_err();
+        assert_eq!(
+            format!("{err:#}"),
+            "invalid RockSample size: k = 4 rocks: at most 16, and fewer than the 4 cells"
+        );
+        assert_eq!(shared::exit::code_number(&err), 2);
+    }
+}
