@@ -128,20 +128,27 @@ fn word<'a>(i: &mut Input<'a>) -> ModalResult<Word<'a>> {
         .parse_next(i)
 }
 
-/// Whether the input starts a new statement: a word followed by `:`, or
-/// `start include:` / `start exclude:`.
-fn statement_start(i: &mut Input<'_>) -> ModalResult<()> {
-    alt((
-        (word, ws, ':').void(),
-        ("start", ws, alt(("include", "exclude")), ws, ':').void(),
-    ))
-    .parse_next(i)
-}
-
 /// A word of a statement's arguments or data: any word that does not start
-/// the next statement.
+/// the next statement (a word followed by `:`, or `start include:` /
+/// `start exclude:`). Each word is read once; only what follows it is
+/// looked ahead.
 fn argument<'a>(i: &mut Input<'a>) -> ModalResult<Word<'a>> {
-    preceded((ws, not(statement_start)), word).parse_next(i)
+    let before = i.checkpoint();
+    ws(i)?;
+    let w = word(i)?;
+    let after = i.checkpoint();
+    let colon = opt((ws, ':')).parse_next(i)?.is_some();
+    let starts = colon
+        || (w.text == "start"
+            && opt((ws, alt(("include", "exclude")), ws, ':'))
+                .parse_next(i)?
+                .is_some());
+    if starts {
+        i.reset(&before);
+        return Err(ErrMode::Backtrack(ContextError::new()));
+    }
+    i.reset(&after);
+    Ok(w)
 }
 
 /// The arguments or data of a statement, at most one more than
