@@ -216,3 +216,9 @@ fn sizes_over_a_cap_are_refused_naming_it() {
     // (A file over MAX_POMDP_FILE_BYTES: shared/tests/pomdp_file.rs, with a
     // sparse file.)
 }
+
+#[test]
+fn windows_line_endings_and_tabs_read_the_same() {
+    let crlf = TIGER.replace('\n', "\r\n").replace(' ', "\t");
+    assert_eq!(parse(&crlf).unwrap().pomdp, crate::problems::tiger());
+}
