@@ -9,6 +9,7 @@ use crate::model::ModelArgs;
 use crate::run::RunArgs;
 use crate::scenario::ScenarioArgs;
 use crate::simulate::SimulateArgs;
+use crate::solve::SolveArgs;
 use crate::{bench, experiment, soak};
 
 /// Runs and checks experiments of budget-constrained online active
@@ -39,6 +40,9 @@ pub enum Command {
     /// Print a model file in Cassandra's .pomdp format: Tiger, or a
     /// generated RockSample(n, k), Tag or maze.
     Model(ModelArgs),
+    /// Solve a .pomdp model with the anytime point-based solver: bounds on
+    /// the optimal value, a policy file, and a check by simulation.
+    Solve(SolveArgs),
     /// Remove what crashed processes of a run left in shared memory.
     Cleanup(CleanupArgs),
     /// Latency benchmarks, with iceoryx2 and Unix-socket baselines measured

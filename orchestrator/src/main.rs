@@ -2,7 +2,8 @@
 //! episodes, the budget ledger). `run` (the default) runs episodes through
 //! the real robot and UAV processes; `simulate` runs the same logic in one
 //! process; `experiment` runs the paper's study; `scenario` prints and
-//! checks scenario files; `model` prints `.pomdp` model files; `cleanup`
+//! checks scenario files; `model` prints `.pomdp` model files; `solve`
+//! solves one with bounds; `cleanup`
 //! removes what a crashed run left; `bench` measures latencies; `soak`
 //! measures a run's reliability under chaos.
 //!
@@ -22,6 +23,7 @@ mod run;
 mod scenario;
 mod simulate;
 mod soak;
+mod solve;
 
 use cli::{Cli, Command};
 
@@ -61,6 +63,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Run(args)) => run::run_checked(&args),
         Some(Command::Experiment(args)) => experiment::run(&args),
         Some(Command::Model(args)) => model::run(&args),
+        Some(Command::Solve(args)) => solve::run(&args),
         Some(Command::Cleanup(args)) => cleanup::run(&args),
         Some(Command::Bench(args)) => bench::run(&args),
         Some(Command::BenchPeer(args)) => bench::run_peer(&args),
