@@ -40,7 +40,10 @@ fn tiger_is_solved_to_its_known_value_and_checked_by_simulation() {
     assert!(status.success(), "{text}");
     assert!(text.contains("trial      1"), "{text}");
     assert!(text.contains("the gap reached the precision"), "{text}");
-    assert!(text.contains("at least the lower bound minus 3 SE"), "{text}");
+    assert!(
+        text.contains("at least the lower bound minus 3 SE"),
+        "{text}"
+    );
     let policy: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     let (lower, upper) = (
@@ -96,9 +99,15 @@ fn bad_input_is_refused() {
     std::fs::write(&bad_model, "discount: 0.95\nvalues: reward\nstates: 2\nactions: 1\nobservations: 1\nT: 0 : 0 : 0 1.5\n").unwrap();
     let tiger = model("tiger.pomdp");
     for (args, says) in [
-        (vec!["solve", "/nonexistent/model.pomdp"], "/nonexistent/model.pomdp"),
+        (
+            vec!["solve", "/nonexistent/model.pomdp"],
+            "/nonexistent/model.pomdp",
+        ),
         (vec!["solve", &tiger, "--precision", "0"], "not a precision"),
-        (vec!["solve", &tiger, "--precision", "nan"], "not a precision"),
+        (
+            vec!["solve", &tiger, "--precision", "nan"],
+            "not a precision",
+        ),
         (vec!["solve", &tiger, "--timeout", "soon"], "soon"),
         (vec!["solve", &tiger, "--max-depth", "0"], "max-depth"),
         (vec!["solve", &tiger, "--simulate", "0"], "simulate"),

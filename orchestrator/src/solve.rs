@@ -193,43 +193,72 @@ impl ProgressLines {
     }
 }
 
+/// The policy file's contents (serialised as they are written: a large
+/// model's vectors are never copied into a JSON tree).
+#[derive(serde::Serialize)]
+struct PolicyFile<'a> {
+    model: String,
+    model_fingerprint: String,
+    states: usize,
+    actions: &'a [String],
+    discount: f64,
+    lower_bound: f64,
+    upper_bound: f64,
+    gap: f64,
+    stopped: &'static str,
+    trials: usize,
+    seconds: f64,
+    alpha_vectors: Vec<VectorOut<'a>>,
+}
+
+/// One alpha vector and its action.
+#[derive(serde::Serialize)]
+struct VectorOut<'a> {
+    action: usize,
+    action_name: Option<&'a str>,
+    values: &'a [f64],
+}
+
 /// The policy file: the alpha vectors with their actions, the model's
-/// fingerprint, the bounds and why the solver stopped.
+/// fingerprint, the bounds and why the solver stopped, as compact JSON.
 fn write_policy(
     out: &Path,
     model: &Path,
     file: &ModelFile,
     solved: &solver::Solved,
 ) -> anyhow::Result<()> {
+    use std::io::Write as _;
     let p = solved.progress;
-    let vectors: Vec<serde_json::Value> = solved
-        .policy
-        .alpha_vectors()
-        .iter()
-        .map(|alpha| {
-            serde_json::json!({
-                "action": alpha.action,
-                "action_name": file.actions.get(alpha.action),
-                "values": alpha.values,
+    let policy = PolicyFile {
+        model: model.display().to_string(),
+        model_fingerprint: format!("{:016x}", file.pomdp.fingerprint()),
+        states: file.pomdp.n_states(),
+        actions: &file.actions,
+        discount: file.pomdp.gamma(),
+        lower_bound: p.lower,
+        upper_bound: p.upper,
+        gap: p.gap(),
+        stopped: solved.stop.describe(),
+        trials: p.trial,
+        seconds: p.elapsed.as_secs_f64(),
+        alpha_vectors: solved
+            .policy
+            .alpha_vectors()
+            .iter()
+            .map(|alpha| VectorOut {
+                action: alpha.action,
+                action_name: file.actions.get(alpha.action).map(String::as_str),
+                values: &alpha.values,
             })
-        })
-        .collect();
-    let json = serde_json::json!({
-        "model": model.display().to_string(),
-        "model_fingerprint": format!("{:016x}", file.pomdp.fingerprint()),
-        "states": file.pomdp.n_states(),
-        "actions": file.actions,
-        "discount": file.pomdp.gamma(),
-        "lower_bound": p.lower,
-        "upper_bound": p.upper,
-        "gap": p.gap(),
-        "stopped": solved.stop.describe(),
-        "trials": p.trial,
-        "seconds": p.elapsed.as_secs_f64(),
-        "alpha_vectors": vectors,
-    });
-    let text = serde_json::to_string_pretty(&json).context("encoding the policy")?;
-    std::fs::write(out, text).with_context(|| format!("writing the policy {}", out.display()))
+            .collect(),
+    };
+    let write = || -> std::io::Result<()> {
+        let mut w = std::io::BufWriter::new(std::fs::File::create(out)?);
+        serde_json::to_writer(&mut w, &policy)?;
+        w.write_all(b"\n")?;
+        w.flush()
+    };
+    write().with_context(|| format!("writing the policy {}", out.display()))
 }
 
 /// `--simulate`: the policy's mean discounted return, which must be at
