@@ -77,26 +77,27 @@ pub fn run(args: &SolveArgs) -> anyhow::Result<ExitCode> {
     let shutdown = ShutdownSignal::install().context("installing the signal handler")?;
     let config = SolverConfig {
         precision: args.precision,
-        timeout: args.timeout,
         max_depth: args.max_depth as usize,
         ..SolverConfig::default()
     };
-    let mut lines = ProgressLines::new(args.quiet);
-    let solved = solver::solve(
-        &file.pomdp,
-        &config,
-        &mut |p| {
-            lines.see(p);
-            true
-        },
-        &|| shutdown.requested(),
-    )?;
+    let started = Instant::now();
+    let deadline = started + args.timeout;
+    let mut lines = ProgressLines::new(args.quiet, started);
+    let solved = solver::solve(&file.pomdp, &config, &mut |p| lines.see(p), &|| {
+        if shutdown.requested() {
+            Some(Stop::Interrupted)
+        } else if Instant::now() >= deadline {
+            Some(Stop::Timeout)
+        } else {
+            None
+        }
+    })?;
+    let seconds = started.elapsed().as_secs_f64();
     lines.last(&solved.progress);
     let p = solved.progress;
-    write_policy(&out, &args.model, &file, &solved)?;
+    write_policy(&out, &args.model, &file, &solved, seconds)?;
     log::info!(
-        "solve: stopped after {:.3} s, {}: lower {:.6}, upper {:.6}, gap {:.6} at the start belief; {} alpha vectors, {} beliefs; policy in {}",
-        p.elapsed.as_secs_f64(),
+        "solve: stopped after {seconds:.3} s, {}: lower {:.6}, upper {:.6}, gap {:.6} at the start belief; {} alpha vectors, {} beliefs; policy in {}",
         solved.stop.describe(),
         p.lower,
         p.upper,
@@ -149,13 +150,15 @@ fn describe(path: &Path, file: &ModelFile, took: Duration) {
 /// second, then the last.
 struct ProgressLines {
     quiet: bool,
+    started: Instant,
     last_printed: Option<(usize, Instant)>,
 }
 
 impl ProgressLines {
-    fn new(quiet: bool) -> Self {
+    fn new(quiet: bool, started: Instant) -> Self {
         ProgressLines {
             quiet,
+            started,
             last_printed: None,
         }
     }
@@ -181,7 +184,7 @@ impl ProgressLines {
         if !self.quiet {
             log::info!(
                 "solve: {:>9.3} s  trial {:>6}  lower {:>12.6}  upper {:>12.6}  gap {:>10.6}  alpha vectors {:>6}  beliefs {:>7}",
-                p.elapsed.as_secs_f64(),
+                self.started.elapsed().as_secs_f64(),
                 p.trial,
                 p.lower,
                 p.upper,
@@ -226,6 +229,7 @@ fn write_policy(
     model: &Path,
     file: &ModelFile,
     solved: &solver::Solved,
+    seconds: f64,
 ) -> anyhow::Result<()> {
     use std::io::Write as _;
     let p = solved.progress;
@@ -240,7 +244,7 @@ fn write_policy(
         gap: p.gap(),
         stopped: solved.stop.describe(),
         trials: p.trial,
-        seconds: p.elapsed.as_secs_f64(),
+        seconds,
         alpha_vectors: solved
             .policy
             .alpha_vectors()

@@ -27,9 +27,8 @@
 //! expectation ([`simulate`] checks that by sampling).
 //!
 //! Everything is deterministic: the same model and settings give the same
-//! trials, vectors and points (a timeout only decides how many).
-
-use std::time::{Duration, Instant};
+//! trials, vectors and points (a timeout only decides how many). The
+//! solver reads no clock: the caller's `halt` says when time is up.
 
 use crate::pbvi::{AlphaVector, Policy, PolicyError, policy_from_alpha_vectors};
 use crate::pomdp::Pomdp;
@@ -48,8 +47,6 @@ use upper::UpperBound;
 pub struct SolverConfig {
     /// Stop when `V_U(b_0) - V_L(b_0) <= precision` (> 0).
     pub precision: f64,
-    /// Stop after this long (the bounds' set-up included).
-    pub timeout: Duration,
     /// The deepest a trial walks (the discount makes deeper beliefs matter
     /// less than `γ^depth`).
     pub max_depth: usize,
@@ -61,13 +58,12 @@ pub struct SolverConfig {
 }
 
 impl Default for SolverConfig {
-    /// Precision 1e-3 (SARSOP's default target gap), 60 s, depth 200,
+    /// Precision 1e-3 (SARSOP's default target gap), depth 200,
     /// 10 000 initial sweeps (each stopping at a change below 1e-9), 2^27
     /// floats (1 GiB).
     fn default() -> Self {
         SolverConfig {
             precision: 1e-3,
-            timeout: Duration::from_secs(60),
             max_depth: 200,
             init_sweeps: 10_000,
             max_floats: 1 << 27,
@@ -80,7 +76,7 @@ impl Default for SolverConfig {
 pub enum Stop {
     /// The gap at `b_0` reached the precision.
     Precision,
-    /// The timeout passed.
+    /// The timeout passed (the caller's clock).
     Timeout,
     /// The caller asked (Ctrl-C).
     Interrupted,
@@ -109,8 +105,6 @@ impl Stop {
 /// The state of the solve after a trial.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Progress {
-    /// Since the solve started.
-    pub elapsed: Duration,
     /// Trials so far (0: the initial bounds).
     pub trial: usize,
     /// `V_L(b_0)`.
@@ -152,29 +146,21 @@ pub enum SolverError {
     Policy(#[from] PolicyError),
 }
 
-/// Runs trials from `model`'s initial belief until a [`Stop`]; `observe`
-/// sees the initial bounds and every trial's result and may stop the solve
-/// by returning `false` (an interrupt). `cancel` is asked more often: between
-/// the initial sweeps and at every step of a trial (Ctrl-C).
+/// Runs trials from `model`'s initial belief until a [`Stop`]. `observe`
+/// sees the initial bounds and every trial's result. `halt` is the caller's
+/// clock and Ctrl-C (the maths reads neither): asked between the initial
+/// sweeps, at every step of a trial and after each trial, it ends the solve
+/// when it returns a reason ([`Stop::Timeout`] or [`Stop::Interrupted`]).
 pub fn solve(
     model: &Pomdp,
     config: &SolverConfig,
-    observe: &mut dyn FnMut(&Progress) -> bool,
-    cancel: &dyn Fn() -> bool,
+    observe: &mut dyn FnMut(&Progress),
+    halt: &dyn Fn() -> Option<Stop>,
 ) -> Result<Solved, SolverError> {
     if !(config.precision.is_finite() && config.precision > 0.0) {
         return Err(SolverError::Precision(config.precision));
     }
-    let started = Instant::now();
-    let deadline = started + config.timeout;
-    let mut interrupted = false;
-    let mut keep_going = |done: &Progress, interrupted: &mut bool| {
-        if !observe(done) || cancel() {
-            *interrupted = true;
-        }
-        !*interrupted
-    };
-    let past = || Instant::now() >= deadline || cancel();
+    let past = || halt().is_some();
     let mut init_stop = past;
     let lower = LowerBound::blind(model, config.init_sweeps, 1e-9, &mut init_stop);
     let upper = UpperBound::fib(model, config.init_sweeps, 1e-9, &mut init_stop);
@@ -187,42 +173,35 @@ pub fn solve(
         b0: from_dense(model.initial_belief()),
     };
     let mut trial = 0;
-    let mut progress = search.progress(started, trial);
-    let mut stop = None;
-    if !keep_going(&progress, &mut interrupted) {
-        stop = Some(Stop::Interrupted);
-    }
-    while stop.is_none() {
-        stop = if progress.gap() <= config.precision {
-            Some(Stop::Precision)
-        } else if Instant::now() >= deadline {
-            Some(Stop::Timeout)
-        } else if search.floats() + search.trial_floats() > config.max_floats {
-            Some(Stop::Memory)
-        } else {
-            None
-        };
-        if stop.is_some() {
-            break;
+    let mut progress = search.progress(trial);
+    observe(&progress);
+    let stop = loop {
+        if let Some(reason) = halt() {
+            break reason;
+        }
+        if progress.gap() <= config.precision {
+            break Stop::Precision;
+        }
+        if search.floats() + search.trial_floats() > config.max_floats {
+            break Stop::Memory;
         }
         trial += 1;
         let improved = search.trial(&past);
-        progress = search.progress(started, trial);
-        // A trial cut short by the deadline or Ctrl-C may change nothing:
-        // that is not a stall.
-        if !keep_going(&progress, &mut interrupted) {
-            stop = Some(Stop::Interrupted);
-        } else if Instant::now() >= deadline {
-            stop = Some(Stop::Timeout);
-        } else if !improved {
-            stop = Some(Stop::Stalled);
+        progress = search.progress(trial);
+        observe(&progress);
+        // A trial cut short by `halt` may change nothing: not a stall.
+        if let Some(reason) = halt() {
+            break reason;
         }
-    }
+        if !improved {
+            break Stop::Stalled;
+        }
+    };
     let policy = policy_from_alpha_vectors(model, search.lower.alphas)?;
     Ok(Solved {
         policy,
         progress,
-        stop: stop.unwrap_or(Stop::Timeout),
+        stop,
     })
 }
 
@@ -237,9 +216,8 @@ struct Search<'a> {
 }
 
 impl Search<'_> {
-    fn progress(&mut self, started: Instant, trial: usize) -> Progress {
+    fn progress(&mut self, trial: usize) -> Progress {
         Progress {
-            elapsed: started.elapsed(),
             trial,
             lower: self.lower.value(&self.b0),
             upper: self.upper.value(&self.b0, &mut self.scratch),

@@ -1,7 +1,7 @@
 //! The solver against independent references: Tiger's known value, and
 //! brute-force finite-horizon expectimax on random small models.
 
-use std::time::Duration;
+use std::cell::Cell;
 
 use proptest::prelude::*;
 
@@ -11,16 +11,7 @@ use crate::problems::tiger;
 
 fn run(model: &Pomdp, config: &SolverConfig) -> (Solved, Vec<Progress>) {
     let mut seen = Vec::new();
-    let solved = solve(
-        model,
-        config,
-        &mut |p| {
-            seen.push(*p);
-            true
-        },
-        &|| false,
-    )
-    .expect("solves");
+    let solved = solve(model, config, &mut |p| seen.push(*p), &|| None).expect("solves");
     (solved, seen)
 }
 
@@ -59,27 +50,26 @@ fn tiger_closes_on_its_known_value() {
 #[test]
 fn every_stop_leaves_valid_bounds() {
     let m = tiger();
-    let quick = SolverConfig {
-        timeout: Duration::ZERO,
-        ..SolverConfig::default()
-    };
-    let (solved, _) = run(&m, &quick);
-    assert_eq!(solved.stop, Stop::Timeout);
+    // Time up at once: the initial bounds.
+    let solved = solve(&m, &SolverConfig::default(), &mut |_| {}, &|| {
+        Some(Stop::Timeout)
+    })
+    .expect("solves");
+    assert_eq!((solved.stop, solved.progress.trial), (Stop::Timeout, 0));
     assert!(solved.progress.lower <= 19.3725 && solved.progress.upper >= 19.371);
 
-    let mut calls = 0;
+    // Ctrl-C after two trials.
+    let trials = Cell::new(0);
     let solved = solve(
         &m,
         &SolverConfig::default(),
-        &mut |_| {
-            calls += 1;
-            calls < 3
-        },
-        &|| false,
+        &mut |p| trials.set(p.trial),
+        &|| (trials.get() >= 2).then_some(Stop::Interrupted),
     )
     .expect("solves");
     assert_eq!(solved.stop, Stop::Interrupted);
     assert_eq!(solved.progress.trial, 2);
+    assert!(solved.progress.lower <= 19.3725 && solved.progress.upper >= 19.371);
 
     let tiny = SolverConfig {
         max_floats: 10,
@@ -93,8 +83,8 @@ fn every_stop_leaves_valid_bounds() {
                 precision: 0.0,
                 ..SolverConfig::default()
             },
-            &mut |_| true,
-            &|| false
+            &mut |_| {},
+            &|| None
         ),
         Err(SolverError::Precision(_))
     ));
