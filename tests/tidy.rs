@@ -10,6 +10,9 @@
 //!   service name is spelled, outside `shared/src/ipc/`.
 //! - Every source file of a crate starts with a doc comment saying what it is
 //!   for.
+//! - Zenoh lives in one place: only `uav-swarm` depends on it, and only its
+//!   `src/remote/` names it (the orchestrator, the robot and `shared` know
+//!   nothing of the network).
 
 use std::path::{Path, PathBuf};
 
@@ -203,6 +206,28 @@ fn every_source_file_says_what_it_is_for() {
         missing.is_empty(),
         "start these files with a `//!` comment saying what they are for:\n{}",
         missing.join("\n")
+    );
+}
+
+#[test]
+fn zenoh_lives_in_uav_swarm_alone() {
+    let files = sources();
+    let outside: Vec<_> = files
+        .iter()
+        .filter(|(path, _)| !path.starts_with("uav-swarm/src/remote/") && path != "tests/tidy.rs")
+        .collect();
+    let mut found = uses(&outside, &["zenoh"]);
+    for manifest in ["shared", "robot", "orchestrator"] {
+        let path = root().join(manifest).join("Cargo.toml");
+        let text = std::fs::read_to_string(&path).expect("reading a manifest");
+        if text.lines().any(|l| l.trim_start().starts_with("zenoh")) {
+            found.push(format!("{manifest}/Cargo.toml depends on zenoh"));
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "Zenoh belongs in uav-swarm/src/remote (ARCHITECTURE.md, \"Where Zenoh lives\"):\n{}",
+        found.join("\n")
     );
 }
 

@@ -1,5 +1,6 @@
-//! The command line: one UAV (the default), or `launch` for a scenario's
-//! swarm. Every value is checked here, before any IPC happens.
+//! The command line: one UAV (the default; with `--connect`, a remote one),
+//! `launch` for a scenario's swarm, or `gateway` for the remote UAVs of a
+//! run. Every value is checked here, before any IPC happens.
 
 use std::path::PathBuf;
 
@@ -35,6 +36,32 @@ pub struct Cli {
 pub enum Command {
     /// Start one `uav-swarm` process per UAV of a scenario and wait for them.
     Launch(LaunchArgs),
+    /// On the run's host: present the UAVs that connect over Zenoh
+    /// (`uav-swarm --connect ...` on other hosts) to the run as local UAVs.
+    Gateway(GatewayArgs),
+}
+
+/// `uav-swarm gateway`.
+#[derive(Debug, Args)]
+pub struct GatewayArgs {
+    /// The run whose remote UAVs to serve (the orchestrator's
+    /// `--namespace`).
+    #[arg(long, default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
+    pub namespace: Namespace,
+    /// The Zenoh endpoint to listen on, `tcp/HOST:PORT` (port 0: any free
+    /// port, printed once bound). Loopback unless told otherwise: see the
+    /// README on securing it before listening on a network.
+    #[arg(long, default_value = crate::remote::DEFAULT_LISTEN, value_parser = parse_endpoint)]
+    pub listen: crate::remote::Endpoint,
+    /// A Zenoh configuration file (JSON5) to start from, e.g. for TLS or
+    /// user-password authentication; scouting stays off and the endpoint is
+    /// `--listen`'s.
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// How every remote UAV's stand-in waits for requests (the
+    /// orchestrator's `--wait`).
+    #[arg(long, default_value = "blocking")]
+    pub wait: shared::ipc::wait::WaitMode,
 }
 
 /// `uav-swarm launch`.
@@ -107,6 +134,20 @@ pub struct UavArgs {
     /// spin-then-block[=DURATION].
     #[arg(long, default_value = "blocking")]
     pub wait: shared::ipc::wait::WaitMode,
+    /// Join from another host: connect to the run's gateway (`uav-swarm
+    /// gateway` on the run's host) at this Zenoh endpoint, `tcp/HOST:PORT`.
+    /// The run is the gateway's (no `--namespace`).
+    #[arg(
+        long,
+        value_name = "ENDPOINT",
+        value_parser = parse_endpoint,
+        conflicts_with_all = ["namespace", "wait", "drop_wakeups"]
+    )]
+    pub connect: Option<crate::remote::Endpoint>,
+    /// With `--connect`: a Zenoh configuration file (JSON5) to start from,
+    /// e.g. for TLS or user-password authentication.
+    #[arg(long, value_name = "FILE", requires = "connect")]
+    pub zenoh_config: Option<PathBuf>,
 }
 
 /// The patrol a UAV asks for.
@@ -143,6 +184,15 @@ impl UavArgs {
         }
     }
 
+    /// The sensor of the flags.
+    pub fn sensor(&self) -> shared::scenario::UavSensor {
+        shared::scenario::UavSensor {
+            fov: self.fov,
+            hit: self.hit,
+            in_view_other: self.in_view_other,
+        }
+    }
+
     /// Checks what the per-flag parsers cannot see: the two probabilities
     /// together.
     pub fn check_sensor(&self) -> anyhow::Result<()> {
@@ -156,6 +206,10 @@ impl UavArgs {
         }
         Ok(())
     }
+}
+
+fn parse_endpoint(s: &str) -> Result<crate::remote::Endpoint, String> {
+    crate::remote::Endpoint::parse(s)
 }
 
 fn parse_namespace(s: &str) -> Result<Namespace, String> {

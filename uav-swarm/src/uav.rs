@@ -2,34 +2,35 @@
 //! with seeded readings from the UAV's own source, leave on Ctrl-C or when
 //! the run ends.
 //!
+//! The joining and serving ([`attend`]) take where the readings come from as
+//! a [`Readings`]: the UAV's own [`Sensor`] here, a remote UAV in the gateway
+//! (`crate::remote::gateway`), which presents each remote UAV to the run
+//! exactly as this process presents a local one.
+//!
 //! The process blocks in one `Waiter` (`shared::ipc::inbox`) on its inbox
 //! (wake-up events from the orchestrator), the shutdown eventfd (SIGINT,
 //! SIGTERM) and, once joined, a pidfd of the orchestrator; on the run's
 //! wake-up path (`--wake` of the orchestrator, found out here). It never
 //! polls.
 
-use std::collections::HashMap;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use iceoryx2::prelude::*;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
-use shared::episode::uav_reading;
 use shared::exit;
-use shared::grid::uav_source_on;
 use shared::ipc::inbox::Waiter;
 use shared::ipc::os::{PidWatch, ShutdownSignal};
 use shared::ipc::wait::{Spinner, WaitMode};
 use shared::ipc::{
     self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Capacity, IpcErrorKind, Namespace,
-    ObserveReply, ObserveRequest, Open, PatrolKind, PatrolWire, Role, SensorWire, Wake,
+    ObserveReply, ObserveRequest, Open, PatrolWire, Role, SensorWire, Wake,
 };
-use shared::limits::{MAX_CELLS, MAX_MAP_SIDE};
 use shared::scenario::UavSensor;
-use shared::source::Source;
 
 use crate::cli::{PatrolArg, UavArgs};
+use crate::sensor::{Sensor, describe_patrol};
 
 /// How long the orchestrator has to answer a join.
 const JOIN_TIMEOUT: Duration = Duration::from_secs(10);
@@ -47,35 +48,80 @@ type Notifier = ipc::Bell;
 type Listener = ipc::Inbox;
 
 /// What the user asked for, checked, before any IPC.
-struct Plan {
-    namespace: Namespace,
-    id: u32,
-    cost: f64,
-    sensor: UavSensor,
-    patrol: PatrolWire,
-    die_on_request: Option<u64>,
-    drop_wakeups: Option<u64>,
+pub struct Plan {
+    /// The run.
+    pub namespace: Namespace,
+    /// The UAV's id.
+    pub id: u32,
+    /// The cost of one reading.
+    pub cost: f64,
+    /// The sensor.
+    pub sensor: UavSensor,
+    /// The patrol, as asked for (a named ring is resolved by the
+    /// orchestrator).
+    pub patrol: PatrolWire,
+    /// `--die-on-request` (local UAVs only).
+    pub die_on_request: Option<u64>,
+    /// `--drop-wakeups` (local UAVs only).
+    pub drop_wakeups: Option<u64>,
+}
+
+/// Where a joined UAV's readings come from.
+pub trait Readings {
+    /// The orchestrator accepted the join: the run's seed, map and the
+    /// UAV's resolved patrol are in `reply`.
+    fn joined(&mut self, plan: &Plan, reply: &AnnounceReply) -> anyhow::Result<()>;
+    /// The reading for `request`, or why there is none (the request is then
+    /// dropped and the orchestrator counts the reading missing).
+    fn reading(&mut self, request: &ObserveRequest) -> Result<u32, String>;
+}
+
+/// A local UAV's readings: its own [`Sensor`].
+#[derive(Default)]
+pub struct OwnSensor(Option<Sensor>);
+
+impl Readings for OwnSensor {
+    fn joined(&mut self, plan: &Plan, reply: &AnnounceReply) -> anyhow::Result<()> {
+        let map = (reply.width as usize, reply.height as usize);
+        self.0 = Some(Sensor::new(
+            plan.id,
+            reply.seed,
+            map,
+            &plan.sensor,
+            reply.patrol,
+        )?);
+        Ok(())
+    }
+
+    fn reading(&mut self, request: &ObserveRequest) -> Result<u32, String> {
+        match &self.0 {
+            Some(sensor) => sensor.reading(request.episode, request.step, request.true_cell),
+            None => Err("not joined".to_string()),
+        }
+    }
+}
+
+/// The patrol a UAV's command line asks for, on the wire.
+pub fn patrol_wire(patrol: PatrolArg) -> anyhow::Result<PatrolWire> {
+    match patrol {
+        PatrolArg::Named { ring, phase } => PatrolWire::named(&ring, phase),
+        PatrolArg::Cells { cells, phase } => PatrolWire::ring(&cells, phase),
+        PatrolArg::Fixed { cell } => PatrolWire::fixed(cell),
+    }
+    .context("bad patrol")
 }
 
 impl Plan {
-    fn from_args(args: &UavArgs) -> anyhow::Result<Plan> {
+    /// The plan of a local UAV's command line.
+    pub fn from_args(args: &UavArgs) -> anyhow::Result<Plan> {
         let id = args.id.context("--id is required")?;
         args.check_sensor()?;
-        let patrol = match args.patrol()? {
-            PatrolArg::Named { ring, phase } => PatrolWire::named(&ring, phase),
-            PatrolArg::Cells { cells, phase } => PatrolWire::ring(&cells, phase),
-            PatrolArg::Fixed { cell } => PatrolWire::fixed(cell),
-        }
-        .context("bad patrol")?;
+        let patrol = patrol_wire(args.patrol()?)?;
         Ok(Plan {
             namespace: args.namespace.clone(),
             id,
             cost: args.cost,
-            sensor: UavSensor {
-                fov: args.fov,
-                hit: args.hit,
-                in_view_other: args.in_view_other,
-            },
+            sensor: args.sensor(),
             patrol,
             die_on_request: args.die_on_request,
             drop_wakeups: args.drop_wakeups,
@@ -95,46 +141,72 @@ impl Plan {
     }
 
     fn no_orchestrator(&self) -> anyhow::Error {
-        let ns = &self.namespace;
-        anyhow::anyhow!(
-            "no orchestrator is running in namespace {ns}: start one with `orchestrator run --namespace {ns}`"
-        )
+        no_orchestrator(&self.namespace)
     }
 }
 
-/// Describes a patrol for logs.
-fn describe_patrol(p: &PatrolWire) -> String {
-    let cells = p
-        .cells()
-        .iter()
-        .map(u16::to_string)
-        .collect::<Vec<_>>()
-        .join(",");
-    match p.kind() {
-        Ok(PatrolKind::Fixed) => format!("fixed over cell {cells}"),
-        Ok(PatrolKind::Ring) => format!("ring [{cells}] phase {}", p.phase),
-        Ok(PatrolKind::NamedRing) => format!("ring {:?} phase {}", p.ring_name(), p.phase),
-        Err(e) => format!("({e})"),
-    }
+/// The error of a UAV (or gateway) of a namespace without a run.
+pub fn no_orchestrator(ns: &Namespace) -> anyhow::Error {
+    anyhow::anyhow!(
+        "no orchestrator is running in namespace {ns}: start one with `orchestrator run --namespace {ns}`"
+    )
+}
+
+/// Whether run `namespace` has an orchestrator's roster service. Looks
+/// before creating a node: a node leaves a small shared-memory file per
+/// namespace behind, which a UAV of a namespace without a run should not do.
+pub fn run_exists(namespace: &Namespace) -> anyhow::Result<bool> {
+    let config = ipc::config(namespace, Role::Peer)?;
+    let roster_name = ipc::service_name(ipc::ROSTER)?;
+    Ok(
+        ipc::Transport::does_exist(&roster_name, &config, MessagingPattern::RequestResponse)
+            .map_err(|e| ipc::IpcError::from_iox("looking for the roster service", e))?,
+    )
 }
 
 /// Runs one UAV. Exit codes: 0 after a clean leave or the end of the run, 1
 /// if the orchestrator died, errors (bad input, no orchestrator, rejected
 /// join) are returned and exit 2.
-// Long: the node, services and ports in one scope, created in order and dropped in reverse after the serve loop that borrows them, then the end's report.
 pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
     let plan = Plan::from_args(args)?;
     let shutdown = ShutdownSignal::install().context("installing the Ctrl-C handler")?;
-    let config = ipc::config(&plan.namespace, Role::Peer)?;
+    let mut sensor = OwnSensor::default();
+    let code = match attend(&plan, &shutdown, &mut sensor, args.wait)? {
+        Outcome::Interrupted => exit::INTERRUPTED,
+        Outcome::RunOver => 0,
+        Outcome::OrchestratorDied => exit::FAILED,
+        Outcome::Left => exit::INTERRUPTED,
+    };
+    Ok(ExitCode::from(code))
+}
 
-    // Look before creating a node: a node leaves a small shared-memory file
-    // per namespace behind, which a UAV of a namespace without a run should
-    // not do.
-    let roster_name = ipc::service_name(ipc::ROSTER)?;
-    let exists =
-        ipc::Transport::does_exist(&roster_name, &config, MessagingPattern::RequestResponse)
-            .map_err(|e| ipc::IpcError::from_iox("looking for the roster service", e))?;
-    if !exists {
+/// How a UAV's time in a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// Shut down before it had joined.
+    Interrupted,
+    /// The run ended (before or after the join).
+    RunOver,
+    /// The orchestrator's process is gone.
+    OrchestratorDied,
+    /// Shut down after the join: it left the roster.
+    Left,
+}
+
+/// Joins run `plan.namespace` as UAV `plan.id` (its own observe service and
+/// inbox, the announcement, the orchestrator's verdict), then answers its
+/// requests with `readings` until `shutdown` (then it leaves), the end of
+/// the run or the orchestrator's death. Errors before the join are the
+/// user's (exit code 2), after it the run's (exit code 1).
+// Long: the node, services and ports in one scope, created in order and dropped in reverse after the serve loop that borrows them, then the end's report.
+pub fn attend(
+    plan: &Plan,
+    shutdown: &ShutdownSignal,
+    readings: &mut dyn Readings,
+    wait: WaitMode,
+) -> anyhow::Result<Outcome> {
+    let config = ipc::config(&plan.namespace, Role::Peer)?;
+    if !run_exists(&plan.namespace)? {
         return Err(plan.no_orchestrator());
     }
 
@@ -185,15 +257,15 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
     let waitset = ipc::waitset()?;
     let waiter = Waiter::new(&waitset, &listener, &inbox)?;
 
-    let reply = match join(&plan, &waiter, &listener, &shutdown, &client, &notifier)? {
+    let reply = match join(plan, &waiter, &listener, shutdown, &client, &notifier)? {
         Joined::Accepted(reply) => *reply,
         Joined::Interrupted => {
             log::info!("uav-swarm[{}]: interrupted before joining", plan.id);
-            return Ok(ExitCode::from(exit::INTERRUPTED));
+            return Ok(Outcome::Interrupted);
         }
         Joined::RunOver => {
             log::info!("uav-swarm[{}]: the run ended before joining", plan.id);
-            return Ok(ExitCode::SUCCESS);
+            return Ok(Outcome::RunOver);
         }
     };
     let orchestrator_pid = reply.orchestrator_pid;
@@ -204,33 +276,24 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
         describe_patrol(&reply.patrol),
     );
 
-    let mut observer = match Observer::new(&plan, &reply, &server, &notifier) {
-        Ok(observer) => observer,
-        Err(err) => {
-            // Joined but unable to serve: tell the orchestrator first.
-            leave(&plan, &waiter, &listener, None, &client, &notifier, None);
-            return Err(err);
-        }
-    };
+    if let Err(err) = readings.joined(plan, &reply) {
+        // Joined but unable to serve: tell the orchestrator first.
+        leave(plan, &waiter, &listener, None, &client, &notifier, None);
+        return Err(err);
+    }
+    let mut observer = Observer::new(plan, &server, &notifier, readings);
     let Ok(watch) = PidWatch::new(orchestrator_pid) else {
         log::error!("uav-swarm[{}]: orchestrator exited; leaving", plan.id);
-        return Ok(ExitCode::from(exit::FAILED));
+        return Ok(Outcome::OrchestratorDied);
     };
 
     // From here on an error is the run's, not the user's (exit code 1).
-    let end = serve(
-        &waiter,
-        &listener,
-        &shutdown,
-        &watch,
-        &mut observer,
-        args.wait,
-    )
-    .map_err(exit::failed)?;
+    let end =
+        serve(&waiter, &listener, shutdown, &watch, &mut observer, wait).map_err(exit::failed)?;
     match end {
         End::OrchestratorDied => {
             log::error!("uav-swarm[{}]: orchestrator exited; leaving", plan.id);
-            Ok(ExitCode::from(exit::FAILED))
+            Ok(Outcome::OrchestratorDied)
         }
         End::RunOver => {
             log::info!(
@@ -239,11 +302,11 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
                 plan.namespace,
                 observer.answered
             );
-            Ok(ExitCode::SUCCESS)
+            Ok(Outcome::RunOver)
         }
         End::Signal => {
             leave(
-                &plan,
+                plan,
                 &waiter,
                 &listener,
                 Some(&watch),
@@ -257,7 +320,7 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
                 plan.namespace,
                 observer.answered
             );
-            Ok(ExitCode::from(exit::INTERRUPTED))
+            Ok(Outcome::Left)
         }
     }
 }
@@ -398,13 +461,9 @@ fn check_join_reply(plan: &Plan, reply: AnnounceReply) -> anyhow::Result<Announc
 /// Answers observe requests.
 struct Observer<'a> {
     id: u32,
-    seed: u64,
-    n_cells: usize,
-    patrol: PatrolWire,
-    /// One source per cell of the patrol.
-    sources: HashMap<usize, Source>,
     server: &'a Server,
     notifier: &'a Notifier,
+    readings: &'a mut dyn Readings,
     answered: u64,
     received: u64,
     die_on_request: Option<u64>,
@@ -416,52 +475,23 @@ struct Observer<'a> {
 }
 
 impl<'a> Observer<'a> {
-    /// Builds the UAV's source at every cell of its resolved patrol, which
-    /// also checks the orchestrator's map and patrol.
     fn new(
         plan: &Plan,
-        reply: &AnnounceReply,
         server: &'a Server,
         notifier: &'a Notifier,
-    ) -> anyhow::Result<Observer<'a>> {
-        let (width, height) = (reply.width as usize, reply.height as usize);
-        if !(1..=MAX_MAP_SIDE).contains(&width)
-            || !(1..=MAX_MAP_SIDE).contains(&height)
-            || width * height > MAX_CELLS
-        {
-            bail!("the orchestrator sent an impossible map of {width} x {height} cells");
-        }
-        let patrol = reply.patrol;
-        match patrol.kind() {
-            Ok(PatrolKind::Ring | PatrolKind::Fixed) if !patrol.cells().is_empty() => {}
-            _ => bail!(
-                "the orchestrator sent an unresolved patrol: {}",
-                describe_patrol(&patrol)
-            ),
-        }
-        let mut sources = HashMap::new();
-        for &cell in patrol.cells() {
-            let cell = usize::from(cell);
-            if let std::collections::hash_map::Entry::Vacant(slot) = sources.entry(cell) {
-                let source = uav_source_on(width, height, &plan.sensor, cell)
-                    .with_context(|| format!("UAV {} at cell {cell}", plan.id))?;
-                slot.insert(source);
-            }
-        }
-        Ok(Observer {
+        readings: &'a mut dyn Readings,
+    ) -> Observer<'a> {
+        Observer {
             id: plan.id,
-            seed: reply.seed,
-            n_cells: width * height,
-            patrol,
-            sources,
             server,
             notifier,
+            readings,
             answered: 0,
             received: 0,
             die_on_request: plan.die_on_request,
             drop_wakeups: plan.drop_wakeups,
             wakes: ipc::inbox::WakeStats::default(),
-        })
+        }
     }
 
     /// Answers every request that has arrived, then wakes the orchestrator
@@ -516,31 +546,20 @@ impl<'a> Observer<'a> {
         Ok(())
     }
 
-    /// The reading for one request, or `None` (logged) if it is malformed.
-    fn reading(&self, request: &ObserveRequest) -> Option<u32> {
-        let (episode, step) = (request.episode, request.step);
-        let true_cell = request.true_cell as usize;
-        if true_cell >= self.n_cells {
-            log::warn!(
-                "uav-swarm[{}]: ignoring the request of episode {episode} step {step}: true cell {true_cell} is off the map (cells 0..{})",
-                self.id,
-                self.n_cells
-            );
-            return None;
+    /// The reading for one request, or `None` (logged) if there is none.
+    fn reading(&mut self, request: &ObserveRequest) -> Option<u32> {
+        match self.readings.reading(request) {
+            Ok(reading) => Some(reading),
+            Err(why) => {
+                log::warn!(
+                    "uav-swarm[{}]: ignoring the request of episode {} step {}: {why}",
+                    self.id,
+                    request.episode,
+                    request.step
+                );
+                None
+            }
         }
-        let source = self
-            .patrol
-            .position(step)
-            .and_then(|cell| self.sources.get(&cell));
-        let (Some(source), Ok(t)) = (source, usize::try_from(step)) else {
-            log::warn!(
-                "uav-swarm[{}]: ignoring the request of episode {episode} step {step}: no position",
-                self.id
-            );
-            return None;
-        };
-        let reading = uav_reading(self.seed, self.id, episode, t, source, true_cell);
-        u32::try_from(reading).ok()
     }
 }
 

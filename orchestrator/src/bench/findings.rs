@@ -181,6 +181,37 @@ pub fn paper_rows(stats: &StepStats, path: WakePath, found: &mut Findings) -> f6
     p50
 }
 
+/// The remote rows: the perception round trip and the whole step with `n`
+/// UAVs local (`remote-step-perceive-local`, `remote-step-whole-local`) and
+/// the same UAVs remote over loopback TCP (`...-remote`), and a note with
+/// the medians' ratio.
+pub fn remote_rows(local: &StepStats, remote: &StepStats, n: usize, found: &mut Findings) {
+    let mut p50 = Vec::new();
+    for (side, stats) in [("local", local), ("remote", remote)] {
+        let what = |phase: &str| format!("{n} {side} UAVs: {phase}");
+        let perceive = Row::from_histogram(
+            &format!("remote-step-perceive-{side}"),
+            &what("perception round trip"),
+            &stats.perceive,
+        );
+        p50.push(perceive.p50_us);
+        found.rows.push(perceive);
+        found.rows.push(Row::from_histogram(
+            &format!("remote-step-whole-{side}"),
+            &what("whole step"),
+            &stats.step,
+        ));
+    }
+    if let [local, remote] = p50[..]
+        && local > 0.0
+    {
+        found.notes.push(format!(
+            "{n} remote UAVs (gateway, loopback TCP): perception round trip p50 {remote:.0} us, {:.1}x the local UAVs' {local:.0} us",
+            remote / local
+        ));
+    }
+}
+
 /// The real step's IPC medians, by wake-up path (`ipc_p50`, the path under
 /// test first), against each other, the socket twin of the step's shape
 /// and the hand-off floors; the path under test also against three round

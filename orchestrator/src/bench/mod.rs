@@ -488,6 +488,7 @@ fn runs(
             policy_file: policy_file.clone(),
             phase_file: scratch.0.join(format!("phases-{name}.txt")),
             max_uavs: plan.sizes.iter().copied().max().unwrap_or(12).max(12) + 1,
+            remote: false,
         }
     };
     let mut ipc_p50 = Vec::new();
@@ -510,6 +511,7 @@ fn runs(
             findings::paper_rows(&StepStats::of(&paper.phases)?, path, found),
         ));
     }
+    remote_pair(&spec, tested, scratch, run_cpu, shutdown, found)?;
     let mut ordinal = 0usize;
     for &n in &plan.sizes {
         for &budget in &plan.budgets {
@@ -549,6 +551,63 @@ fn runs(
         }
     }
     Ok(ipc_p50)
+}
+
+/// The UAVs of the remote rows: the paper's first two, so that greedy-2
+/// asks both at (almost) every step.
+const REMOTE_UAVS: usize = 2;
+
+/// The same step with the paper's first [`REMOTE_UAVS`] UAVs local, then
+/// remote (a gateway and `uav-swarm --connect` processes on loopback TCP),
+/// back to back: the remote rows.
+fn remote_pair(
+    spec: &dyn Fn(
+        &str,
+        &str,
+        WakePath,
+        Option<PathBuf>,
+        Option<f64>,
+        Option<shared::select::SelectionPolicy>,
+    ) -> steps::RunSpec,
+    tested: WakePath,
+    scratch: &Scratch,
+    run_cpu: Option<usize>,
+    shutdown: &ShutdownSignal,
+    found: &mut Findings,
+) -> anyhow::Result<()> {
+    let file = scratch.0.join("remote-pair.toml");
+    let mut scenario = shared::scenario::Scenario::paper();
+    scenario.uavs.truncate(REMOTE_UAVS);
+    std::fs::write(&file, scenario.to_toml())
+        .with_context(|| format!("writing {}", file.display()))?;
+    let mut stats = Vec::new();
+    for (i, remote) in [false, true].into_iter().enumerate() {
+        if shutdown.requested() {
+            bail!("interrupted");
+        }
+        let side = if remote { "remote" } else { "local" };
+        log::info!(
+            "orchestrator bench: the paper's step with {REMOTE_UAVS} {side} UAVs ({tested})"
+        );
+        let mut run = spec(
+            &format!("uavs-{side}"),
+            &format!("r{i}"),
+            tested,
+            Some(file.clone()),
+            None,
+            None,
+        );
+        run.extra_uav = false;
+        run.remote = remote;
+        let result = {
+            let _pinned = PinGuard::pin(run_cpu)?;
+            steps::measure_run(&run, shutdown)
+                .with_context(|| format!("the run with {REMOTE_UAVS} {side} UAVs"))?
+        };
+        stats.push(StepStats::of(&result.phases)?);
+    }
+    findings::remote_rows(&stats[0], &stats[1], REMOTE_UAVS, found);
+    Ok(())
 }
 
 /// `orchestrator bench --wakeups`: prints the stress test's counts.

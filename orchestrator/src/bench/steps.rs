@@ -1,7 +1,10 @@
 //! Steps through the real processes: `orchestrator run` (this binary) as a
 //! child, with the robot recording every step's phases
 //! (`--robot-phase-times`), and the run's log read line by line to time the
-//! swarm's attach and one extra UAV's.
+//! swarm's attach and one extra UAV's. A run may have its scenario's UAVs
+//! remote: started as `uav-swarm --connect` processes of a `uav-swarm
+//! gateway` on loopback TCP (both found next to this executable, as the
+//! local UAVs are; this binary knows nothing of the network).
 
 use shared::ipc::os::DyingWithParent;
 use std::io::{BufRead, BufReader, Read};
@@ -158,6 +161,8 @@ pub struct RunSpec {
     pub extra_uav: bool,
     /// Largest swarm.
     pub max_uavs: usize,
+    /// The scenario's UAVs remote, through a gateway on loopback TCP.
+    pub remote: bool,
 }
 
 /// What a run measured.
@@ -247,6 +252,9 @@ fn run_command(exe: &Path, spec: &RunSpec) -> Command {
     if let Some(b) = spec.budget {
         cmd.arg("--budget").arg(b.to_string());
     }
+    if spec.remote {
+        cmd.arg("--no-uavs");
+    }
     if let Some(policy) = &spec.policy {
         cmd.arg("--policy").arg(policy.to_string());
     }
@@ -292,6 +300,64 @@ fn stop_extra_uav(mut uav: Guard) {
     }
 }
 
+/// How long the gateway may take to print its endpoint.
+const GATEWAY_START: Duration = Duration::from_secs(60);
+
+/// The processes of a run's remote UAVs: the gateway and one `uav-swarm
+/// --connect` per scenario UAV, killed (by pid) on drop.
+struct RemoteSwarm {
+    _gateway: Guard,
+    _uavs: Vec<Guard>,
+}
+
+/// Starts the gateway of `spec`'s run on a free loopback port and the
+/// scenario's UAVs as remote UAVs connected to it.
+fn start_remote_swarm(uav_exe: &Path, spec: &RunSpec) -> anyhow::Result<RemoteSwarm> {
+    let scenario = match &spec.scenario {
+        Some(path) => Scenario::load(path)?,
+        None => Scenario::paper(),
+    };
+    let mut cmd = Command::new(uav_exe);
+    cmd.args(["gateway", "--namespace", &spec.namespace])
+        .args(["--listen", "tcp/127.0.0.1:0", "--wait"])
+        .arg(spec.wait.to_string())
+        .env(shared::logging::VARIABLE, "info")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    let mut gateway = spawn(cmd)?;
+    let lines = gateway
+        .0
+        .stderr
+        .take()
+        .map(lines_of)
+        .context("the gateway has no stderr pipe")?;
+    let until = Instant::now() + GATEWAY_START;
+    let endpoint = loop {
+        let left = until.saturating_duration_since(Instant::now());
+        let (_, line) = lines
+            .recv_timeout(left)
+            .context("the gateway did not say where it listens")?;
+        if let Some(rest) = line.split("listening on ").nth(1) {
+            break rest.split_whitespace().next().unwrap_or("").to_string();
+        }
+    };
+    // The rest of its log is not needed; the pipe must not fill.
+    std::thread::spawn(move || while lines.recv().is_ok() {});
+    let mut uavs = Vec::new();
+    for uav in &scenario.uavs {
+        let mut cmd = Command::new(uav_exe);
+        cmd.args(["--connect", &endpoint])
+            .args(uav.command_line(&scenario)?)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null());
+        uavs.push(spawn(cmd)?);
+    }
+    Ok(RemoteSwarm {
+        _gateway: gateway,
+        _uavs: uavs,
+    })
+}
+
 /// Runs `spec` through the processes and collects the robot's phases.
 pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<RunResult> {
     let exe = std::env::current_exe().context("locating the orchestrator executable")?;
@@ -312,6 +378,7 @@ pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<
     let mut swarm_attach = None;
     let mut extra: Option<(Instant, Guard)> = None;
     let mut extra_attach = None;
+    let mut remote: Option<RemoteSwarm> = None;
     loop {
         if shutdown.requested() {
             bail!("interrupted");
@@ -328,6 +395,12 @@ pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<
         };
         if line == "orchestrator: all scenario UAVs joined" {
             swarm_attach = Some(at - started);
+        }
+        if spec.remote
+            && remote.is_none()
+            && line.starts_with("orchestrator: waiting for the scenario's")
+        {
+            remote = Some(start_remote_swarm(&uav_exe, spec)?);
         }
         // As soon as the swarm is in (the robot is still loading its policy),
         // so that even a short run is still going when the UAV joins.
@@ -347,6 +420,8 @@ pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<
         }
     }
     let status = run.0.wait().context("waiting for the run")?;
+    // The gateway and its UAVs end with the run; whatever is left is killed.
+    drop(remote);
     if let Some((_, uav)) = extra.take() {
         stop_extra_uav(uav);
     }

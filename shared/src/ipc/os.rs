@@ -167,6 +167,26 @@ impl ShutdownSignal {
         })
     }
 
+    /// A shutdown signal that no OS signal sets, only its
+    /// [`ShutdownTrigger`] (which another thread may hold): how one of
+    /// several UAVs served in one process (the gateway of remote UAVs) is
+    /// told to leave.
+    pub fn manual() -> io::Result<(ShutdownSignal, ShutdownTrigger)> {
+        use rustix::event::EventfdFlags;
+        let eventfd = rustix::event::eventfd(0, EventfdFlags::CLOEXEC | EventfdFlags::NONBLOCK)?;
+        let writer = rustix::io::fcntl_dupfd_cloexec(&eventfd, 0)?;
+        let requested = Arc::new(AtomicBool::new(false));
+        let trigger = ShutdownTrigger {
+            writer: Arc::new(writer),
+            requested: requested.clone(),
+        };
+        let signal = ShutdownSignal {
+            attachment: Attachment::own(eventfd, "eventfd")?,
+            requested,
+        };
+        Ok((signal, trigger))
+    }
+
     /// Whether a shutdown was requested.
     pub fn requested(&self) -> bool {
         self.requested.load(Ordering::SeqCst)
@@ -189,6 +209,22 @@ impl ShutdownSignal {
     /// What to attach to the WaitSet.
     pub fn attachment(&self) -> &Attachment {
         &self.attachment
+    }
+}
+
+/// Sets a [`ShutdownSignal::manual`] and wakes whoever waits on it; may be
+/// cloned and sent to other threads.
+#[derive(Clone, Debug)]
+pub struct ShutdownTrigger {
+    writer: Arc<OwnedFd>,
+    requested: Arc<AtomicBool>,
+}
+
+impl ShutdownTrigger {
+    /// Requests the shutdown and writes the eventfd.
+    pub fn trigger(&self) {
+        self.requested.store(true, Ordering::SeqCst);
+        let _ = rustix::io::write(&*self.writer, &1u64.to_ne_bytes());
     }
 }
 

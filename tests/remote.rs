@@ -1,0 +1,267 @@
+//! End-to-end tests of remote UAVs over Zenoh, on loopback only: the run's
+//! gateway (`uav-swarm gateway`) listens on 127.0.0.1 on a free port it
+//! prints, remote UAVs (`uav-swarm --connect`) connect to it; Zenoh's
+//! scouting is off in every session, so nothing else is contacted.
+
+mod util;
+
+use util::{Proc, namespace, read_trace, shm_files, temp_path};
+
+/// The paper's scenario with `uavs` of its UAVs (the first ones), written to
+/// a file.
+fn scenario_with_uavs(uavs: usize) -> util::TempPath {
+    let mut scenario = shared::scenario::Scenario::paper();
+    scenario.uavs.truncate(uavs);
+    let path = temp_path(&format!("remote-scenario-{}.toml", namespace()));
+    std::fs::write(&path, scenario.to_toml()).expect("writing a scenario");
+    path
+}
+
+/// Starts the gateway of run `ns` on a free loopback port; returns it and
+/// the endpoint it printed.
+fn gateway(ns: &str) -> (Proc, String) {
+    let mut gateway = Proc::start(
+        "uav-swarm",
+        &["gateway", "--namespace", ns, "--listen", "tcp/127.0.0.1:0"],
+        None,
+    );
+    let line = gateway.wait_for_line("listening on ");
+    let endpoint = line
+        .split("listening on ")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .expect("an endpoint")
+        .to_string();
+    assert!(endpoint.starts_with("tcp/127.0.0.1:"), "{line}");
+    (gateway, endpoint)
+}
+
+/// A remote UAV at `endpoint` with `args`.
+fn remote(endpoint: &str, args: &[&str]) -> Proc {
+    let mut all = vec!["--connect", endpoint];
+    all.extend_from_slice(args);
+    Proc::start("uav-swarm", &all, None)
+}
+
+/// A run of the paper's scenario without UAVs, paced, with a trace; once
+/// its first episode has started.
+fn paced_run(ns: &str, episodes: &str, interval: &str) -> (Proc, util::TempPath, util::TempPath) {
+    let scenario = scenario_with_uavs(0);
+    let trace = temp_path(&format!("remote-trace-{ns}.jsonl"));
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            ns,
+            "--scenario",
+            scenario.to_str().expect("utf-8"),
+            "--episodes",
+            episodes,
+            "--step-interval",
+            interval,
+            "--trace",
+            trace.to_str().expect("utf-8"),
+        ],
+        Some(ns),
+    );
+    run.wait_for_line("episode 0 starts");
+    (run, scenario, trace)
+}
+
+/// The trace lines that asked `uav`, and those with a missing reading.
+fn asked_steps(trace: &[serde_json::Value], uav: u64) -> (Vec<usize>, Vec<usize>) {
+    let mut asked = Vec::new();
+    let mut missing = Vec::new();
+    for (i, line) in trace.iter().enumerate() {
+        let step = &line["step"];
+        let has = |field: &str, f: &dyn Fn(&serde_json::Value) -> bool| {
+            step[field].as_array().is_some_and(|v| v.iter().any(f))
+        };
+        if has("asked", &|v| v.as_u64() == Some(uav)) {
+            asked.push(i);
+        }
+        if has("readings", &|v| v.is_null()) {
+            missing.push(i);
+        }
+    }
+    (asked, missing)
+}
+
+// A remote UAV joins a running run through the gateway and is asked from
+// the next step; a second session claiming its id is refused; killed while
+// the orchestrator waits for its reading, it is noticed through Zenoh
+// liveliness: the reading is missing, it leaves the roster, the run goes
+// on; started again, it gets a fresh roster entry; when the run ends, the
+// gateway and the UAV end too and nothing is left in shared memory.
+#[test]
+fn a_remote_uav_joins_is_asked_dies_and_rejoins() {
+    let ns = namespace();
+    let (mut run, _scenario, trace) = paced_run(&ns, "12", "25ms");
+    let (mut gateway, endpoint) = gateway(&ns);
+    // Dies by SIGKILL on its 3rd request, without replying.
+    let mut first = remote(
+        &endpoint,
+        &["--id", "20", "--cell", "27", "--die-on-request", "3"],
+    );
+    first.wait_for_line("joined run");
+    run.wait_for_line("UAV 20 joined");
+    let mut twin = remote(&endpoint, &["--id", "20", "--cell", "28"]);
+    let (status, _) = twin.wait();
+    assert_eq!(status.code(), Some(2), "{}", twin.stderr.join("\n"));
+    assert!(
+        twin.stderr.iter().any(|l| l.contains("already served")),
+        "{}",
+        twin.stderr.join("\n")
+    );
+    gateway.wait_for_line("refusing UAV 20");
+    run.wait_for_line("UAV 20 left");
+    let (status, _) = first.wait();
+    assert_eq!(status.code(), None, "killed by a signal");
+    gateway.wait_for_line("is gone");
+    let mut again = remote(&endpoint, &["--id", "20", "--cell", "27"]);
+    again.wait_for_line("joined run");
+    run.wait_for_line("UAV 20 joined");
+    let (status, stdout) = run.wait();
+    assert!(status.success(), "{stdout}\n{}", run.stderr.join("\n"));
+    assert!(stdout.contains("missing readings 1"), "{stdout}");
+    let (status, _) = again.wait();
+    assert!(status.success(), "{}", again.stderr.join("\n"));
+    let (status, _) = gateway.wait();
+    assert!(status.success(), "{}", gateway.stderr.join("\n"));
+    let lines = read_trace(&trace);
+    let (asked, missing) = asked_steps(&lines, 20);
+    assert!(asked.len() > 3, "asked {asked:?}");
+    assert_eq!(missing, vec![asked[2]], "the fatal third request");
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
+
+/// `orchestrator run` of `scenario` writing `trace`, `extra` flags added.
+fn traced_run(
+    ns: &str,
+    scenario: &std::path::Path,
+    trace: &std::path::Path,
+    extra: &[&str],
+) -> Proc {
+    let mut args = vec![
+        "run",
+        "--namespace",
+        ns,
+        "--scenario",
+        scenario.to_str().expect("utf-8"),
+        "--episodes",
+        "2",
+        "--trace",
+        trace.to_str().expect("utf-8"),
+    ];
+    args.extend_from_slice(extra);
+    Proc::start("orchestrator", &args, Some(ns))
+}
+
+// One seed, one trace: a scenario's UAV run remotely (the orchestrator
+// waits for it with --no-uavs) gives exactly the trace of the same UAV run
+// locally.
+#[test]
+fn a_remote_uav_gives_the_trace_of_a_local_one() {
+    let scenario = scenario_with_uavs(1);
+    let spec = shared::scenario::Scenario::load(&*scenario).expect("a scenario");
+    let uav_args = spec.uavs[0].command_line(&spec).expect("a command line");
+
+    let local_ns = namespace();
+    let local_trace = temp_path(&format!("local-trace-{local_ns}.jsonl"));
+    let mut local = traced_run(&local_ns, &scenario, &local_trace, &[]);
+    let (status, stdout) = local.wait();
+    assert!(status.success(), "{stdout}\n{}", local.stderr.join("\n"));
+
+    let ns = namespace();
+    let remote_trace = temp_path(&format!("remote-trace-{ns}.jsonl"));
+    let mut run = traced_run(&ns, &scenario, &remote_trace, &["--no-uavs"]);
+    run.wait_for_line("waiting for");
+    let (mut gateway, endpoint) = gateway(&ns);
+    let args: Vec<&str> = uav_args.iter().map(String::as_str).collect();
+    let mut uav = remote(&endpoint, &args);
+    let (status, stdout) = run.wait();
+    assert!(status.success(), "{stdout}\n{}", run.stderr.join("\n"));
+    assert!(uav.wait().0.success(), "{}", uav.stderr.join("\n"));
+    assert!(gateway.wait().0.success(), "{}", gateway.stderr.join("\n"));
+
+    let local_text = std::fs::read_to_string(&local_trace).expect("the local trace");
+    let remote_text = std::fs::read_to_string(&remote_trace).expect("the remote trace");
+    assert!(local_text.lines().count() > 10, "{local_text}");
+    assert_eq!(local_text, remote_text, "the traces differ");
+    assert!(shm_files(&ns).is_empty() && shm_files(&local_ns).is_empty());
+}
+
+// Bad endpoints, flags that make no sense with --connect, a remote UAV with
+// no gateway to reach and a gateway without a run: clear errors, exit 2.
+#[test]
+fn bad_endpoints_and_a_missing_gateway_exit_with_code_2() {
+    let free_port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port();
+    let nobody = format!("tcp/127.0.0.1:{free_port}");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["--connect", "nonsense", "--id", "1", "--cell", "3"],
+            "is not a Zenoh endpoint",
+        ),
+        (
+            vec![
+                "--connect",
+                "udp/127.0.0.1:7447",
+                "--id",
+                "1",
+                "--cell",
+                "3",
+            ],
+            "is not supported",
+        ),
+        (
+            vec![
+                "--connect",
+                "tcp/127.0.0.1:70000",
+                "--id",
+                "1",
+                "--cell",
+                "3",
+            ],
+            "is not a port",
+        ),
+        (
+            vec![
+                "--connect",
+                &nobody,
+                "--namespace",
+                "x",
+                "--id",
+                "1",
+                "--cell",
+                "3",
+            ],
+            "cannot be used with",
+        ),
+        (
+            vec!["--connect", &nobody, "--id", "1", "--cell", "3"],
+            "start `uav-swarm gateway",
+        ),
+        (vec!["gateway", "--listen", "tcp/127.0.0.1"], "has no port"),
+        (
+            vec![
+                "gateway",
+                "--namespace",
+                "no-such-run-here",
+                "--listen",
+                "tcp/127.0.0.1:0",
+            ],
+            "no orchestrator is running",
+        ),
+    ];
+    for (args, expected) in cases {
+        let mut p = Proc::start("uav-swarm", &args, None);
+        let (status, _) = p.wait();
+        let stderr = p.stderr.join("\n");
+        assert_eq!(status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(expected), "{args:?}: {stderr}");
+    }
+}
