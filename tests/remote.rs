@@ -185,10 +185,21 @@ fn a_remote_uav_gives_the_trace_of_a_local_one() {
     assert!(uav.wait().0.success(), "{}", uav.stderr.join("\n"));
     assert!(gateway.wait().0.success(), "{}", gateway.stderr.join("\n"));
 
-    let local_text = std::fs::read_to_string(&local_trace).expect("the local trace");
-    let remote_text = std::fs::read_to_string(&remote_trace).expect("the remote trace");
-    assert!(local_text.lines().count() > 10, "{local_text}");
-    assert_eq!(local_text, remote_text, "the traces differ");
+    // Every field of every line, the ledger included, but the count of
+    // lost wake-ups recovered: a health counter of the run's processes
+    // (timing), not of the episode.
+    let lines = |path: &std::path::Path| -> Vec<serde_json::Value> {
+        let mut lines = read_trace(path);
+        for line in &mut lines {
+            line.as_object_mut()
+                .and_then(|o| o.remove("lost_wakeups_recovered"))
+                .expect("a wake-up count in every line");
+        }
+        lines
+    };
+    let (local_lines, remote_lines) = (lines(&local_trace), lines(&remote_trace));
+    assert!(local_lines.len() > 10, "{local_lines:?}");
+    assert_eq!(local_lines, remote_lines, "the traces differ");
     assert!(shm_files(&ns).is_empty() && shm_files(&local_ns).is_empty());
 }
 
