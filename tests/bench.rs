@@ -1,6 +1,7 @@
 //! Smoke test of `orchestrator bench` through the real processes: a quick
 //! run (baselines on both wake-up paths, the step's socket twin in both
-//! shapes, the paper's scenario on both paths, one small scaling run with
+//! shapes, the paper's scenario on both paths, its first two UAVs local and
+//! remote (a gateway on loopback TCP), one small scaling run with
 //! greedy and lazy greedy, a tiny timed study) prints every row, floor and
 //! ratio and writes well-formed files, and leaves nothing in shared memory.
 //! No timing is checked: benchmarks are not tests. And every waiting mode
@@ -51,6 +52,10 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
         "simulate, 5 arms x 4 episodes in one process (s)",
         "experiment --jobs 1, 5 arms x 4 runs (s)",
         "experiment --jobs 1 / simulate, wall time",
+        "2 local UAVs: perception round trip",
+        "2 local UAVs: whole step",
+        "2 remote UAVs: perception round trip",
+        "2 remote UAVs: whole step",
     ];
     let phases = [
         "action round trip",
@@ -146,6 +151,9 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     let rows = names("rows");
     assert_eq!(rows[3..5], ["twin-step-relay", "twin-step-direct"]);
     assert!(rows.iter().any(|r| r == "step-ipc-semaphore"), "{rows:?}");
+    for key in ["remote-step-perceive-local", "remote-step-perceive-remote"] {
+        assert!(rows.iter().any(|r| r == key), "no {key} in {rows:?}");
+    }
     assert!(
         rows.iter().any(|r| r == "step-ipc-socket-event"),
         "{rows:?}"

@@ -2,7 +2,10 @@
 //! gateway (`uav-swarm gateway`) listens on 127.0.0.1 on a free port it
 //! prints, remote UAVs (`uav-swarm --connect`) connect to it; Zenoh's
 //! scouting is off in every session, so nothing else is contacted.
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
 
+#[allow(dead_code)]
 mod util;
 
 use util::{Proc, namespace, read_trace, shm_files, temp_path};
@@ -133,6 +136,39 @@ fn a_remote_uav_joins_is_asked_dies_and_rejoins() {
     let (asked, missing) = asked_steps(&lines, 20);
     assert!(asked.len() > 3, "asked {asked:?}");
     assert_eq!(missing, vec![asked[2]], "the fatal third request");
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
+
+// The gateway is a process of the run: SIGKILLed, it is noticed like a dead
+// local UAV process (the orchestrator watches its pid for each of its
+// UAVs), its UAVs are dropped from the roster, the run goes on to its end,
+// and the remote UAV, its gateway gone, exits with code 1.
+#[test]
+fn a_killed_gateway_is_a_dead_uav_process_and_the_run_goes_on() {
+    let ns = namespace();
+    let (mut run, _scenario, _trace) = paced_run(&ns, "6", "25ms");
+    let (gateway, endpoint) = gateway(&ns);
+    let mut uav = remote(&endpoint, &["--id", "21", "--cell", "27"]);
+    uav.wait_for_line("joined run");
+    run.wait_for_line("UAV 21 joined");
+    gateway.signal(libc::SIGKILL);
+    run.wait_for_line("UAV 21 (pid");
+    let (status, _) = uav.wait();
+    assert_eq!(status.code(), Some(1), "{}", uav.stderr.join("\n"));
+    assert!(
+        uav.stderr.iter().any(|l| l.contains("went away")),
+        "{}",
+        uav.stderr.join("\n")
+    );
+    let (status, stdout) = run.wait();
+    assert!(status.success(), "{stdout}\n{}", run.stderr.join("\n"));
+    assert!(
+        run.stderr
+            .iter()
+            .any(|l| l.contains("UAV 21") && l.contains("died")),
+        "{}",
+        run.stderr.join("\n")
+    );
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 

@@ -511,7 +511,14 @@ fn runs(
             findings::paper_rows(&StepStats::of(&paper.phases)?, path, found),
         ));
     }
-    remote_pair(&spec, tested, scratch, run_cpu, shutdown, found)?;
+    remote_pair(
+        |name, namespace, file| spec(name, namespace, tested, Some(file), None, None),
+        tested,
+        scratch,
+        run_cpu,
+        shutdown,
+        found,
+    )?;
     let mut ordinal = 0usize;
     for &n in &plan.sizes {
         for &budget in &plan.budgets {
@@ -561,14 +568,7 @@ const REMOTE_UAVS: usize = 2;
 /// remote (a gateway and `uav-swarm --connect` processes on loopback TCP),
 /// back to back: the remote rows.
 fn remote_pair(
-    spec: &dyn Fn(
-        &str,
-        &str,
-        WakePath,
-        Option<PathBuf>,
-        Option<f64>,
-        Option<shared::select::SelectionPolicy>,
-    ) -> steps::RunSpec,
+    spec: impl Fn(&str, &str, PathBuf) -> steps::RunSpec,
     tested: WakePath,
     scratch: &Scratch,
     run_cpu: Option<usize>,
@@ -589,14 +589,7 @@ fn remote_pair(
         log::info!(
             "orchestrator bench: the paper's step with {REMOTE_UAVS} {side} UAVs ({tested})"
         );
-        let mut run = spec(
-            &format!("uavs-{side}"),
-            &format!("r{i}"),
-            tested,
-            Some(file.clone()),
-            None,
-            None,
-        );
+        let mut run = spec(&format!("uavs-{side}"), &format!("r{i}"), file.clone());
         run.extra_uav = false;
         run.remote = remote;
         let result = {
