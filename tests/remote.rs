@@ -289,6 +289,10 @@ fn bad_endpoints_and_a_missing_gateway_exit_with_code_2() {
             "cannot be used with",
         ),
         (
+            vec!["--connect", "tcp/127.0.0.1:0", "--id", "1", "--cell", "3"],
+            "port 0 only means any free port",
+        ),
+        (
             vec!["--connect", &nobody, "--id", "1", "--cell", "3"],
             "start `uav-swarm gateway",
         ),

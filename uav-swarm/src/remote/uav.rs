@@ -45,6 +45,11 @@ enum Event {
 /// Ctrl-C.
 pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
     let endpoint = args.connect.as_ref().context("--connect is required")?;
+    if endpoint.port() == 0 {
+        bail!(
+            "--connect {endpoint}: port 0 only means any free port to a listener; give the port the gateway printed (`uav-swarm gateway: listening on ...`)"
+        );
+    }
     let id = args.id.context("--id is required")?;
     args.check_sensor()?;
     let patrol_arg = args.patrol()?;
