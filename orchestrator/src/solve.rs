@@ -123,19 +123,12 @@ fn default_out(model: &Path) -> PathBuf {
     PathBuf::from(format!("{stem}.policy.json"))
 }
 
-/// The model's sizes, sparsity and memory, and the rows renormalised.
+/// The model's sizes, sparsity, memory and rows renormalised.
 fn describe(path: &Path, file: &ModelFile, took: Duration) {
-    let m = &file.pomdp;
     log::info!(
-        "solve: {}: {} states, {} actions, {} observations, discount {}; {} nonzero transitions, {} nonzero observation probabilities, about {:.1} MiB; loaded in {:.3} s",
+        "solve: {}: {}; loaded in {:.3} s",
         path.display(),
-        m.n_states(),
-        m.n_actions(),
-        m.n_observations(),
-        m.gamma(),
-        m.transition_nnz(),
-        m.observation_nnz(),
-        m.memory_bytes() as f64 / f64::from(1u32 << 20),
+        file.summary(),
         took.as_secs_f64()
     );
     if !file.renormalised.is_empty() {
