@@ -22,6 +22,9 @@ The `robot`, `uav-swarm` and `orchestrator` binaries call it. Two layers:
   [`pbvi::Policy`] of alpha vectors.
 - [`source::Source`]: an information source (a UAV's likelihood `P(ω | s)`) in
   lumped form.
+- [`sources`]: the information sources file (TOML) of any `.pomdp` model:
+  the sources' costs and likelihoods (fixed or patrolling) and the run's
+  settings, read into a [`sources::SourcesFile`].
 - [`mi`]: exact mutual information `I(s; ω^ι)` between the state and a set of
   conditionally independent sources (equations 5 to 7).
 - [`select`]: the perception policies: the paper's generalized greedy
@@ -63,6 +66,7 @@ pub mod scenario;
 pub mod select;
 pub mod solver;
 pub mod source;
+pub mod sources;
 pub mod stats;
 pub mod textbook;
 pub mod trace;

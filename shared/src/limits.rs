@@ -84,6 +84,18 @@ pub const MAX_POMDP_ENTRIES: usize = 1 << 25;
 /// when the file's rewards depend on `s'` or `o` (the sum over the non-zero
 /// `T(s, a, s') O(s', a, o)` of every `(s, a)`).
 pub const MAX_POMDP_REWARD_TERMS: usize = 1 << 28;
+/// Largest information sources file ([`crate::sources`]), in bytes (checked
+/// before it is read by [`crate::sources::load`]; [`crate::sources::parse`]
+/// checks the text's length). 16 MiB: RockSample(4, 4)'s sensors file is
+/// about 40 kB.
+pub const MAX_SOURCES_FILE_BYTES: u64 = 1 << 24;
+/// Most readings of one information source of a sources file.
+pub const MAX_SOURCE_READINGS: usize = 1024;
+/// Most probabilities the tables of a sources file stand for once every
+/// row is resolved (`"*"` rows expanded): the sum over the sources of
+/// `tables × states × readings` (2^24, 128 MiB of `f64`). Checked before
+/// any table is built.
+pub const MAX_SOURCES_NUMBERS: usize = 1 << 24;
 /// Longest ring name, in bytes (what a UAV's announcement carries).
 pub const MAX_RING_NAME: usize = 32;
 /// Most characters of a user's value that an error message repeats

@@ -604,6 +604,15 @@ impl Fnv {
         }
     }
 
+    /// `bytes`, after their length (so that concatenations differ).
+    pub(crate) fn write_bytes(&mut self, bytes: &[u8]) {
+        self.write_u64(bytes.len() as u64);
+        for &byte in bytes {
+            self.0 ^= u64::from(byte);
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+
     pub(crate) fn finish(&self) -> u64 {
         self.0
     }

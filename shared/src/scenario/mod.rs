@@ -373,6 +373,7 @@ impl From<Uav> for UavToml {
 mod command_line;
 mod defaults;
 mod parse;
+pub(crate) use parse::short_lines;
 mod validate;
 mod warnings;
 

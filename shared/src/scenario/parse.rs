@@ -93,7 +93,7 @@ impl fmt::Display for Scenario {
 
 /// `message` with every line cut to at most 160 characters (toml's errors
 /// quote the offending line, which may be megabytes long).
-pub(super) fn short_lines(message: &str) -> String {
+pub(crate) fn short_lines(message: &str) -> String {
     let lines: Vec<String> = message
         .lines()
         .map(|line| match line.char_indices().nth(160) {
