@@ -1,6 +1,7 @@
 //! `orchestrator model`: prints a model file of `models/` (Tiger, the text
 //! written by hand) or generates one (RockSample(n, k), Tag, the maze), in
-//! Cassandra's `.pomdp` format, to stdout or `--out FILE`.
+//! Cassandra's `.pomdp` format, or RockSample's remote sensors as a sources
+//! file (TOML, `docs/sources.md`), to stdout or `--out FILE`.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -33,6 +34,14 @@ pub enum Which {
         /// The number of rocks.
         k: usize,
     },
+    /// Remote rock sensors for RockSample(N, K): a sources file (TOML,
+    /// docs/sources.md) of fixed sensors at the corners and a patrol.
+    RocksampleSensors {
+        /// The side of the grid.
+        n: usize,
+        /// The number of rocks.
+        k: usize,
+    },
     /// Tag (Pineau, Gordon and Thrun 2003): 870 states.
     Tag,
     /// A small Hallway-like maze (31 states, the goal absorbing).
@@ -47,6 +56,12 @@ pub fn run(args: &ModelArgs) -> anyhow::Result<ExitCode> {
             .map_err(anyhow::Error::msg)
             .context("invalid RockSample size")?
             .to_pomdp_text(),
+        Which::RocksampleSensors { n, k } => RockSample::new(*n, *k)
+            .map_err(anyhow::Error::msg)
+            .context("invalid RockSample size")?
+            .default_sensors_toml()
+            .map_err(anyhow::Error::msg)
+            .context("cannot place RockSample sensors")?,
         Which::Tag => Tag.to_pomdp_text(),
         Which::Maze => Maze::new().to_pomdp_text(),
     };
@@ -89,5 +104,37 @@ mod tests {
             "invalid RockSample size: k = 4 rocks: at most 16, and fewer than the 4 cells"
         );
         assert_eq!(shared::exit::code_number(&err), 2);
+    }
+
+    #[test]
+    fn prints_rocksample_sensors_and_refuses_a_model_without_rocks() {
+        let dir = std::env::temp_dir().join(format!("orchestrator-sensors-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join("rs.toml");
+        let args = ModelArgs {
+            which: Which::RocksampleSensors { n: 3, k: 2 },
+            out: Some(out.clone()),
+        };
+        assert_eq!(run(&args).unwrap(), ExitCode::SUCCESS);
+        let written = std::fs::read_to_string(&out).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let rs = RockSample::new(3, 2).unwrap();
+        assert_eq!(written, rs.default_sensors_toml().unwrap());
+        let model = shared::pomdp_file::parse(&rs.to_pomdp_text()).unwrap();
+        assert_eq!(
+            shared::sources::parse(&written, &model)
+                .unwrap()
+                .sources
+                .len(),
+            5
+        );
+        let none = ModelArgs {
+            which: Which::RocksampleSensors { n: 3, k: 0 },
+            out: None,
+        };
+        assert_eq!(
+            format!("{:#}", run(&none).unwrap_err()),
+            "cannot place RockSample sensors: RockSample with no rocks has nothing to sense"
+        );
     }
 }

@@ -7,12 +7,15 @@
 //!   [`definition::Definition`] (names, `T`, `O`, `R`, `b_0` as functions)
 //!   with a writer of its `.pomdp` text (`to_pomdp_text`, deterministic)
 //!   and [`definition::build`], the same model built directly.
+//! - [`rocksample_sensors`]: remote rock sensors for RockSample, a sources
+//!   file ([`crate::sources`]; `models/rocksample-4-4-sensors.toml`).
 
 use crate::pomdp::{Pomdp, PomdpBuilder};
 
 pub mod definition;
 pub mod maze;
 pub mod rocksample;
+pub mod rocksample_sensors;
 pub mod tag;
 #[cfg(test)]
 mod tests;
