@@ -12,8 +12,16 @@ use shared::select::SelectionPolicy;
 #[derive(Clone, Debug, Args)]
 pub struct ExperimentArgs {
     /// Scenario file (TOML); default: the paper's experiment.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["pomdp", "sources"])]
     pub scenario: Option<PathBuf>,
+    /// A model in Cassandra's `.pomdp` format instead of a grid scenario
+    /// (with `--sources`; docs/pomdp-format.md).
+    #[arg(long, value_name = "FILE", requires = "sources")]
+    pub pomdp: Option<PathBuf>,
+    /// The information sources of `--pomdp`'s model, with the run's horizon,
+    /// budget and planning (TOML; docs/sources.md).
+    #[arg(long, value_name = "FILE", requires = "pomdp")]
+    pub sources: Option<PathBuf>,
     /// The robot's perception policy: none, random-K, greedy, greedy-beta=B,
     /// lazy, lazy-beta=B, optimal.
     #[arg(long, default_value = "greedy")]
@@ -34,6 +42,8 @@ impl Default for ExperimentArgs {
     fn default() -> Self {
         ExperimentArgs {
             scenario: None,
+            pomdp: None,
+            sources: None,
             policy: SelectionPolicy::Greedy { beta: 1.0 },
             budget: None,
             seed: 1,
@@ -43,23 +53,29 @@ impl Default for ExperimentArgs {
 }
 
 impl ExperimentArgs {
-    /// The scenario (`--scenario` or the paper's), checked with the policy
-    /// and the budget (`--budget` or the scenario's) against the selection
-    /// cap, before any process starts.
-    pub fn checked_scenario(&self) -> anyhow::Result<shared::scenario::Scenario> {
-        use shared::scenario::Scenario;
-        let scenario = match &self.scenario {
-            Some(path) => Scenario::load(path)?,
-            None => Scenario::paper(),
-        };
-        let budget = self.budget.unwrap_or(scenario.budget);
-        scenario
+    /// Where the problem comes from: `--scenario`, `--pomdp` with
+    /// `--sources`, or the paper's.
+    pub fn problem_spec(&self) -> shared::task::ProblemSpec {
+        shared::task::ProblemSpec {
+            scenario: self.scenario.clone(),
+            pomdp: self.pomdp.clone(),
+            sources: self.sources.clone(),
+        }
+    }
+
+    /// The problem, checked with the policy and the budget (`--budget` or
+    /// the problem's) against the selection cap, before any process starts;
+    /// and the budget.
+    pub fn checked_problem(&self) -> anyhow::Result<(shared::task::Problem, f64)> {
+        let problem = self.problem_spec().load()?;
+        let budget = self.budget.unwrap_or(problem.budget_and_beta().0);
+        problem
             .check_selection(&self.policy, budget)
             .map_err(|e| match self.budget {
                 Some(_) => anyhow::anyhow!("--budget {e}"),
                 None => anyhow::anyhow!("--policy {}: {e}", self.policy),
             })?;
-        Ok(scenario)
+        Ok((problem, budget))
     }
 }
 

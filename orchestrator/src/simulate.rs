@@ -8,7 +8,8 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Args;
 use shared::episode::{self, EpisodeTrace};
-use shared::grid::GridWorld;
+use shared::pbvi::Policy;
+use shared::task::Problem;
 use shared::stats::Summary;
 use shared::trace::TraceLine;
 
@@ -38,28 +39,14 @@ impl Default for SimulateArgs {
 /// Plans, runs the episodes and prints one summary line per episode and a
 /// total.
 pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
-    let scenario = args.experiment.checked_scenario()?;
-    for warning in scenario.warnings() {
-        log::warn!("orchestrator: warning: {warning}");
+    let (problem, budget) = args.experiment.checked_problem()?;
+    if let Some(grid) = problem.grid() {
+        for warning in grid.scenario().warnings() {
+            log::warn!("orchestrator: warning: {warning}");
+        }
     }
-    let budget = args.experiment.budget.unwrap_or(scenario.budget);
-    let grid = GridWorld::new(&scenario)?;
     let mut out = std::io::stdout().lock();
-    let started = Instant::now();
-    let solution = episode::plan(&grid).context("planning the policy with PBVI")?;
-    writeln!(
-        out,
-        "planned: PBVI on {:?} beliefs, {} iterations{}, {} alpha vectors, {:.1} ms",
-        scenario.planning.beliefs,
-        solution.iterations,
-        if solution.converged {
-            " (converged)"
-        } else {
-            " (iteration limit)"
-        },
-        solution.policy.alpha_vectors().len(),
-        started.elapsed().as_secs_f64() * 1e3
-    )?;
+    let policy = plan(&problem, &mut out)?;
     writeln!(
         out,
         "run: seed {}, policy {}, budget {budget}, {} episode(s), in one process",
@@ -72,8 +59,8 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     let mut returns = Vec::new();
     for e in 0..args.episodes {
         let trace = episode::run_episode(
-            &grid,
-            &solution.policy,
+            problem.task(),
+            &policy,
             args.experiment.policy,
             budget,
             args.experiment.seed,
@@ -97,6 +84,42 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
         )?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The problem's policy (PBVI on the scenario's beliefs, or the sources
+/// file's planning on a model file), with a line saying how it was found.
+fn plan(problem: &Problem, out: &mut impl Write) -> anyhow::Result<Policy> {
+    let started = Instant::now();
+    match problem {
+        Problem::Grid(grid) => {
+            let solution = episode::plan(grid).context("planning the policy with PBVI")?;
+            writeln!(
+                out,
+                "planned: PBVI on {:?} beliefs, {} iterations{}, {} alpha vectors, {:.1} ms",
+                grid.scenario().planning.beliefs,
+                solution.iterations,
+                if solution.converged {
+                    " (converged)"
+                } else {
+                    " (iteration limit)"
+                },
+                solution.policy.alpha_vectors().len(),
+                started.elapsed().as_secs_f64() * 1e3
+            )?;
+            Ok(solution.policy)
+        }
+        Problem::File(file) => {
+            let Some((policy, what)) = file.plan(&|| false)? else {
+                anyhow::bail!("planning was interrupted");
+            };
+            writeln!(
+                out,
+                "planned: PBVI backups at HSVI's beliefs, {what}, {:.1} ms",
+                started.elapsed().as_secs_f64() * 1e3
+            )?;
+            Ok(policy)
+        }
+    }
 }
 
 fn print_summary(out: &mut impl Write, trace: &EpisodeTrace) -> std::io::Result<()> {

@@ -15,8 +15,16 @@ pub struct Cli {
     pub namespace: String,
     /// Scenario file (TOML); default: the paper's experiment. Must be the
     /// orchestrator's.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["pomdp", "sources"])]
     pub scenario: Option<PathBuf>,
+    /// A model in Cassandra's `.pomdp` format instead of a grid scenario
+    /// (with `--sources`). Must be the orchestrator's.
+    #[arg(long, value_name = "FILE", requires = "sources")]
+    pub pomdp: Option<PathBuf>,
+    /// The information sources of `--pomdp`'s model (TOML). Must be the
+    /// orchestrator's.
+    #[arg(long, value_name = "FILE", requires = "pomdp")]
+    pub sources: Option<PathBuf>,
     /// Perception policy: none, random-K, greedy, greedy-beta=B, lazy,
     /// lazy-beta=B, optimal.
     #[arg(long, default_value = "greedy")]

@@ -24,7 +24,6 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use shared::episode::{self, Robot};
 use shared::exit;
-use shared::grid::GridWorld;
 use shared::ipc::inbox::{Waiter, WakeStats};
 use shared::ipc::os::{PidWatch, ShutdownSignal};
 use shared::ipc::wait::Spinner;
@@ -33,15 +32,15 @@ use shared::ipc::{
 };
 use shared::limits::MAX_UAVS_PER_REQUEST;
 use shared::pbvi::Policy;
-use shared::scenario::Scenario;
 use shared::select::{Candidate, SelectionPolicy};
 use shared::source::Source;
+use shared::task::{Problem, ProblemSpec};
 
 use cli::Cli;
 use link::Link;
 use phases::{StepPhases, nanos, write_phases};
 use ports::Ports;
-use roster::SourceKey;
+use roster::Listed;
 
 fn main() -> ExitCode {
     if let Err(code) = shared::ipc::os::init_logging("robot") {
@@ -66,12 +65,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     if !(cli.reply_timeout.is_finite() && cli.reply_timeout > 0.0) {
         bail!("--reply-timeout must be a positive number of seconds");
     }
-    let scenario = match &cli.scenario {
-        Some(path) => Scenario::load(path)?,
-        None => Scenario::paper(),
+    let spec = ProblemSpec {
+        scenario: cli.scenario.clone(),
+        pomdp: cli.pomdp.clone(),
+        sources: cli.sources.clone(),
     };
-    let grid = GridWorld::new(&scenario)?;
-    let Some(policy) = plan(&grid, cli.policy_file.as_deref(), &shutdown)? else {
+    let problem = spec.load()?;
+    let Some(policy) = plan(&problem, cli.policy_file.as_deref(), &shutdown)? else {
         log::info!("robot: interrupted while planning");
         return Ok(ExitCode::from(exit::INTERRUPTED));
     };
@@ -97,7 +97,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         phases: cli.phase_times.as_ref().map(|_| Vec::new()),
         current: StepPhases::default(),
     };
-    let outcome = link.follow(&grid, &policy, cli.policy);
+    let outcome = link.follow(&problem, &policy, cli.policy);
     if let (Some(path), Some(phases)) = (&cli.phase_times, &link.phases) {
         write_phases(path, phases)?;
     }
@@ -119,46 +119,65 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     }
 }
 
-/// Computes (or loads) the PBVI policy in a worker thread, so that Ctrl-C is
-/// honoured within a few milliseconds even while planning. `None` if
-/// interrupted.
+/// Computes (or loads) the policy in a worker thread, so that Ctrl-C is
+/// honoured within a few milliseconds even while planning: PBVI on a grid
+/// scenario's beliefs, or a model file's planning (its sources file's
+/// `[planning]`). `None` if interrupted.
 fn plan(
-    grid: &GridWorld,
+    problem: &Problem,
     policy_file: Option<&std::path::Path>,
     shutdown: &ShutdownSignal,
 ) -> anyhow::Result<Option<Policy>> {
     if let Some(path) = policy_file
         && path.exists()
     {
-        let policy = Policy::load_from_path(path, grid.pomdp())?;
+        let policy = Policy::load_from_path(path, problem.task().pomdp())?;
         log::info!("robot: loaded the policy from {}", path.display());
         return Ok(Some(policy));
     }
     let started = Instant::now();
-    let worker_grid = grid.clone();
-    let worker = std::thread::spawn(move || episode::plan(&worker_grid));
+    let worker_problem = problem.clone();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let worker_stop = stop.clone();
+    let worker = std::thread::spawn(move || -> anyhow::Result<Option<(Policy, String)>> {
+        match &worker_problem {
+            Problem::Grid(grid) => {
+                let solution = episode::plan(grid).context("planning with PBVI")?;
+                let what = format!(
+                    "{} iterations, {} alpha vectors",
+                    solution.iterations,
+                    solution.policy.alpha_vectors().len()
+                );
+                Ok(Some((solution.policy, what)))
+            }
+            Problem::File(file) => file
+                .plan(&|| worker_stop.load(std::sync::atomic::Ordering::Relaxed))
+                .context("planning the model file's policy"),
+        }
+    });
     while !worker.is_finished() {
         if shutdown.requested() {
             // The worker holds no IPC resources; the process exits now.
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
             return Ok(None);
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    let solution = worker
+    let Some((policy, what)) = worker
         .join()
-        .map_err(|_| anyhow::anyhow!("the planner thread panicked"))?
-        .context("planning with PBVI")?;
+        .map_err(|_| anyhow::anyhow!("the planner thread panicked"))??
+    else {
+        return Ok(None);
+    };
     log::info!(
-        "robot: planned in {:.1} ms ({} iterations, {} alpha vectors)",
+        "robot: planned in {:.1} ms ({what})",
         started.elapsed().as_secs_f64() * 1e3,
-        solution.iterations,
-        solution.policy.alpha_vectors().len()
     );
     if let Some(path) = policy_file {
-        solution.policy.save_to_path(path)?;
+        policy.save_to_path(path)?;
         log::info!("robot: saved the policy to {}", path.display());
     }
-    Ok(Some(solution.policy))
+    Ok(Some(policy))
 }
 
 /// Why the robot stopped following the run.
@@ -177,11 +196,11 @@ impl Link<'_, '_> {
     /// after it, the run's (exit code 1, [`shared::exit::failed`]).
     fn follow(
         &mut self,
-        grid: &GridWorld,
+        problem: &Problem,
         policy: &Policy,
         selection: SelectionPolicy,
     ) -> anyhow::Result<End> {
-        let welcome = match self.join(grid, selection)? {
+        let welcome = match self.join(problem, selection)? {
             Ok(welcome) => welcome,
             Err(end) => return Ok(end),
         };
@@ -192,7 +211,7 @@ impl Link<'_, '_> {
             welcome.seed,
             welcome.budget
         );
-        self.steps(grid, policy, selection, &welcome, &orchestrator)
+        self.steps(problem, policy, selection, &welcome, &orchestrator)
             .map_err(exit::failed)
     }
 
@@ -200,12 +219,12 @@ impl Link<'_, '_> {
     /// robot, and its budget fits the selection cap with `selection`.
     fn join(
         &mut self,
-        grid: &GridWorld,
+        problem: &Problem,
         selection: SelectionPolicy,
     ) -> anyhow::Result<Result<OrchestratorReply, End>> {
         let mut hello = RobotRequest::new(RequestKind::Hello);
         hello.pid = std::process::id();
-        hello.fingerprint = grid.pomdp().fingerprint();
+        hello.fingerprint = problem.fingerprint();
         let welcome = match self.exchange(hello, None)? {
             Ok(reply) => reply,
             Err(end) => return Ok(Err(end)),
@@ -220,7 +239,7 @@ impl Link<'_, '_> {
         }
         // The orchestrator's budget with this policy must stay within the
         // selection cap (checked before the first step, never mid-run).
-        if let Err(why) = grid.scenario().check_selection(&selection, welcome.budget) {
+        if let Err(why) = problem.check_selection(&selection, welcome.budget) {
             bail!("the run's budget cannot be used with policy {selection}: {why}");
         }
         Ok(Ok(welcome))
@@ -230,7 +249,7 @@ impl Link<'_, '_> {
     /// says the run is over.
     fn steps(
         &mut self,
-        grid: &GridWorld,
+        problem: &Problem,
         policy: &Policy,
         selection: SelectionPolicy,
         welcome: &OrchestratorReply,
@@ -242,14 +261,14 @@ impl Link<'_, '_> {
         let mut episode = welcome.episode;
         let mut last_act: Option<Instant> = None;
         loop {
-            let mut robot = Robot::new(grid, policy, selection, seed, episode);
+            let mut robot = Robot::new(problem.task(), policy, selection, seed, episode);
             let mut t: u64 = 0;
             loop {
                 let action = robot.act();
                 let mut act = RobotRequest::new(RequestKind::Act);
                 act.episode = episode;
                 act.step = t;
-                act.action = action.index() as u32;
+                act.action = action as u32;
                 act.entropy = self.last_entropy;
                 let act_sent = Instant::now();
                 if let (Some(phases), Some(last)) = (self.phases.as_mut(), last_act)
@@ -274,9 +293,9 @@ impl Link<'_, '_> {
                     ),
                 }
                 robot.observe_own(action, moved.own_reading as usize)?;
-                self.sync_roster(moved.roster_epoch, grid)?;
+                self.sync_roster(moved.roster_epoch, problem)?;
                 self.current.update = nanos(moved_at.elapsed());
-                if let Some(end) = self.perceive(&mut robot, grid, episode, t, budget, watch)? {
+                if let Some(end) = self.perceive(&mut robot, problem, episode, t, budget, watch)? {
                     return Ok(end);
                 }
                 let entropy_from = Instant::now();
@@ -314,20 +333,20 @@ impl Link<'_, '_> {
     fn perceive(
         &mut self,
         robot: &mut Robot<'_>,
-        grid: &GridWorld,
+        problem: &Problem,
         episode: u64,
         t: u64,
         budget: f64,
         orchestrator: Option<&PidWatch>,
     ) -> anyhow::Result<Option<End>> {
         let select_from = Instant::now();
-        let listed = self.candidates_at(t, grid)?;
+        let listed = self.candidates_at(t, problem)?;
         let candidates: Vec<Candidate<'_>> = listed
             .iter()
-            .filter_map(|(_, cost, key)| {
-                self.sources.get(key).map(|source| Candidate {
+            .filter_map(|listed| {
+                roster::source_of(&self.sources, listed, problem, t).map(|source| Candidate {
                     source,
-                    cost: *cost,
+                    cost: listed.cost,
                 })
             })
             .collect();
@@ -359,7 +378,7 @@ impl Link<'_, '_> {
         }
         let chosen = &selection.chosen[..selection.chosen.len().min(MAX_UAVS_PER_REQUEST)];
         for (slot, &k) in request.uav_ids.iter_mut().zip(chosen) {
-            *slot = listed[k].0;
+            *slot = listed[k].id;
         }
         request.n_uavs = chosen.len() as u32;
         let perceive_sent = Instant::now();
@@ -379,7 +398,7 @@ impl Link<'_, '_> {
             );
             return Ok(None);
         }
-        let readings = readings_of(&reply, chosen, &listed, &candidates, grid, (episode, t));
+        let readings = readings_of(&reply, chosen, &listed, &candidates, (episode, t));
         if let Err(e) = robot.fold_readings(readings) {
             log::warn!("robot: episode {episode} step {t}: readings ignored: {e}");
         }
@@ -390,13 +409,12 @@ impl Link<'_, '_> {
 
 /// The readings `reply` carries for the `chosen` candidates (indices into
 /// `listed` and `candidates`), each with its UAV's source; a missing reading
-/// or one off the map is logged and left out.
+/// or one its source cannot give is logged and left out.
 fn readings_of<'s>(
     reply: &OrchestratorReply,
     chosen: &[usize],
-    listed: &[(u32, f64, SourceKey)],
+    listed: &[Listed],
     candidates: &[Candidate<'s>],
-    grid: &GridWorld,
     (episode, t): (u64, u64),
 ) -> Vec<(&'s Source, usize)> {
     let mut readings = Vec::new();
@@ -404,13 +422,17 @@ fn readings_of<'s>(
         if reply.missing[i] != 0 {
             log::warn!(
                 "robot: episode {episode} step {t}: UAV {} sent no reading",
-                listed[k].0
+                listed[k].id
             );
             continue;
         }
         let reading = reply.readings[i] as usize;
-        if reading >= grid.n_cells() {
-            log::warn!("robot: ignoring reading {reading} off the map");
+        if reading >= candidates[k].source.n_readings() {
+            log::warn!(
+                "robot: ignoring reading {reading} of UAV {}: its source has readings 0..{}",
+                listed[k].id,
+                candidates[k].source.n_readings()
+            );
             continue;
         }
         readings.push((candidates[k].source, reading));

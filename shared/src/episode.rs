@@ -1,33 +1,42 @@
-//! One episode of the paper's experiment, as pure functions of a seed.
+//! One episode of a [`Task`] (the paper's experiment, or any model with its
+//! sources), as pure functions of a seed.
 //!
 //! The step (scenario.md, "One step") is split by who owns each part, so that
 //! the processes and the in-process [`run_episode`] call the very same code:
 //!
 //! | part | owner | here |
 //! | --- | --- | --- |
-//! | the true cell, motion, reward, own reading | orchestrator | [`World`] |
+//! | the true state, motion, reward, own reading | orchestrator | [`World`] |
 //! | belief, action, selection, folding readings | robot | [`Robot`] |
-//! | a UAV's reading of the true cell | uav-swarm | [`uav_reading`] |
+//! | a UAV's reading of the true state | uav-swarm | [`uav_reading`] |
 //!
 //! Every draw comes from [`stream_rng`] keyed by `(seed, stream, id, episode,
 //! step)`, so a run is a function of its seed alone.
 //!
-//! **Step numbering.** Step `t` (from 0) starts from belief `b_t` and true
-//! cell `s_t`; the robot acts `a_t = π(b_t)`; the world moves to `s_{t+1}` and
-//! earns `R(s_t)`; the own reading and the UAV readings are of `s_{t+1}`; the
-//! UAVs are at their step-`t` positions; the belief after all of step `t`'s
-//! updates is `b_{t+1}`. The step that reaches the goal is completed, then the
-//! episode ends with `t_end = t + 1`; otherwise `t_end = horizon`.
+//! The states are called cells in the names below (the grid's word); on any
+//! task they are the POMDP's state indices.
 //!
-//! **Return.** `Σ_{t < t_end} γ^t R(s_t) + γ^{t_end} R(s_{t_end})`.
+//! **Step numbering.** Step `t` (from 0) starts from belief `b_t` and true
+//! state `s_t`; the robot acts `a_t = π(b_t)`; the world moves to `s_{t+1}`
+//! and earns `R(s_t, a_t)`; the own reading and the UAV readings are of
+//! `s_{t+1}`; the sources are at their step-`t` tables (a UAV at its step-`t`
+//! position); the belief after all of step `t`'s updates is `b_{t+1}`. The
+//! step that reaches a terminal state (the grid's goal) is completed, then
+//! the episode ends with `t_end = t + 1`; otherwise `t_end = horizon`.
+//!
+//! **Return.** `Σ_{t < t_end} γ^t R(s_t, a_t) + γ^{t_end} F(s_{t_end})`, with
+//! `F` the task's [`final_reward`](Task::final_reward) (the grid: `R(s)`,
+//! so its return is the paper's `Σ γ^t R(s_t) + γ^{t_end} R(s_{t_end})`; a
+//! model file: 0).
 
 use crate::belief::{Belief, BeliefError};
-use crate::grid::{Action, GridWorld};
+use crate::grid::GridWorld;
 use crate::pbvi::{self, BeliefSet, PbviConfig, PbviError, Policy, Solution};
 use crate::rng::{Stream, stream_rng, uniform01};
 use crate::scenario::PlanningBeliefs;
 use crate::select::{Candidate, SelectError, SelectionPolicy, total_cost};
 use crate::source::Source;
+use crate::task::{Task, sample_observation, sample_transition};
 
 /// Solves the scenario's POMDP with the scenario's planning settings
 /// (`planning` in the scenario file).
@@ -56,18 +65,18 @@ pub struct Transition {
     pub cell: usize,
     /// `s_{t+1}`.
     pub next_cell: usize,
-    /// `R(s_t)`.
+    /// `R(s_t, a_t)`.
     pub reward: f64,
     /// The robot's own reading of `s_{t+1}`.
     pub own_reading: usize,
-    /// Whether `s_{t+1}` is the goal.
+    /// Whether `s_{t+1}` ends the episode (the grid's goal).
     pub reached_goal: bool,
 }
 
 /// The ground truth of one episode: the orchestrator's side of a step.
 #[derive(Clone, Debug)]
 pub struct World<'g> {
-    grid: &'g GridWorld,
+    task: &'g dyn Task,
     seed: u64,
     episode: u64,
     t: usize,
@@ -77,14 +86,15 @@ pub struct World<'g> {
 }
 
 impl<'g> World<'g> {
-    /// Episode `episode` of the run with `seed`, at the scenario's start cell.
-    pub fn new(grid: &'g GridWorld, seed: u64, episode: u64) -> Self {
+    /// Episode `episode` of the run with `seed`, at the task's start state
+    /// for it.
+    pub fn new(task: &'g dyn Task, seed: u64, episode: u64) -> Self {
         World {
-            grid,
+            task,
             seed,
             episode,
             t: 0,
-            cell: grid.start(),
+            cell: task.start_state(seed, episode),
             discounted: 0.0,
             discount: 1.0,
         }
@@ -106,17 +116,20 @@ impl<'g> World<'g> {
     }
 
     /// Steps 2 and 3 of the step: the true move `s_{t+1} ~ T(s_t, a_t, ·)`,
-    /// the reward `R(s_t)` and the robot's own reading of `s_{t+1}`.
-    pub fn step(&mut self, action: Action) -> Transition {
+    /// the reward `R(s_t, a_t)` and the robot's own reading
+    /// `o ~ O(s_{t+1}, a_t, ·)`. `action` must be one of the model's (the
+    /// orchestrator refuses others before calling this).
+    pub fn step(&mut self, action: usize) -> Transition {
         let (seed, episode, t) = (self.seed, self.episode, self.t as u64);
         let u_motion = uniform01(&mut stream_rng(seed, Stream::Motion, 0, episode, t));
         let u_sensor = uniform01(&mut stream_rng(seed, Stream::RobotSensor, 0, episode, t));
         let cell = self.cell;
-        let next_cell = self.grid.sample_motion(cell, action, u_motion);
-        let own_reading = self.grid.sample_robot_reading(next_cell, u_sensor);
-        let reward = self.grid.reward(cell);
+        let pomdp = self.task.pomdp();
+        let next_cell = sample_transition(pomdp, cell, action, u_motion);
+        let own_reading = sample_observation(pomdp, next_cell, action, u_sensor);
+        let reward = self.task.reward(cell, action);
         self.discounted += self.discount * reward;
-        self.discount *= self.grid.pomdp().gamma();
+        self.discount *= pomdp.gamma();
         self.cell = next_cell;
         self.t += 1;
         Transition {
@@ -124,14 +137,14 @@ impl<'g> World<'g> {
             next_cell,
             reward,
             own_reading,
-            reached_goal: next_cell == self.grid.goal(),
+            reached_goal: self.task.is_terminal(next_cell),
         }
     }
 
     /// The episode's return once it has ended at `t_end = t`: the rewards so
-    /// far plus the terminal `γ^{t_end} R(s_{t_end})`.
+    /// far plus the final `γ^{t_end} F(s_{t_end})`.
     pub fn episode_return(&self) -> f64 {
-        self.discounted + self.discount * self.grid.reward(self.cell)
+        self.discounted + self.discount * self.task.final_reward(self.cell)
     }
 }
 
@@ -159,7 +172,7 @@ pub fn uav_reading(
 /// policy.
 #[derive(Clone, Debug)]
 pub struct Robot<'p> {
-    grid: &'p GridWorld,
+    task: &'p dyn Task,
     policy: &'p Policy,
     selection: SelectionPolicy,
     belief: Belief,
@@ -170,17 +183,17 @@ pub struct Robot<'p> {
 impl<'p> Robot<'p> {
     /// A robot at the start of episode `episode`, with belief `b_0`.
     pub fn new(
-        grid: &'p GridWorld,
+        task: &'p dyn Task,
         policy: &'p Policy,
         selection: SelectionPolicy,
         seed: u64,
         episode: u64,
     ) -> Self {
         Robot {
-            grid,
+            task,
             policy,
             selection,
-            belief: Belief::initial(grid.pomdp()),
+            belief: Belief::initial(task.pomdp()),
             seed,
             episode,
         }
@@ -191,17 +204,19 @@ impl<'p> Robot<'p> {
         &self.belief
     }
 
-    /// Step 1: `a_t`, the action of the best alpha vector at `b_t`.
-    pub fn act(&self) -> Action {
-        Action::from_index(self.policy.action(self.belief.as_slice())).unwrap_or(Action::Stop)
+    /// Step 1: `a_t`, the action of the best alpha vector at `b_t` (a
+    /// policy is checked against its model when loaded, so it is one of the
+    /// model's).
+    pub fn act(&self) -> usize {
+        self.policy.action(self.belief.as_slice())
     }
 
-    /// Step 3: equation (1) with the own reading. The robot's sensor gives
-    /// every cell a positive probability, so this cannot fail on the grid;
-    /// should it, the belief stays as it was and the error is returned.
-    pub fn observe_own(&mut self, action: Action, reading: usize) -> Result<(), BeliefError> {
-        self.belief
-            .update(self.grid.pomdp(), action.index(), reading)
+    /// Step 3: equation (1) with the own reading. The grid's sensor gives
+    /// every cell a positive probability, so this cannot fail there; should
+    /// it (a reading impossible under the belief), the belief stays as it
+    /// was and the error is returned.
+    pub fn observe_own(&mut self, action: usize, reading: usize) -> Result<(), BeliefError> {
+        self.belief.update(self.task.pomdp(), action, reading)
     }
 
     /// Step 4: the sources to ask at step `t`, among `candidates`, within
@@ -253,8 +268,8 @@ pub struct StepRecord {
     pub t: usize,
     /// `s_t`.
     pub cell: usize,
-    /// `a_t`.
-    pub action: Action,
+    /// `a_t`, by name (the grid: "up", "right", "down", "left", "stop").
+    pub action: String,
     /// `s_{t+1}`.
     pub next_cell: usize,
     /// `R(s_t)`.
@@ -312,32 +327,32 @@ pub enum EpisodeError {
     },
 }
 
-/// Runs episode `episode` of the scenario in one process: the reference that
+/// Runs episode `episode` of the task in one process: the reference that
 /// the multi-process run must reproduce step for step.
 pub fn run_episode(
-    grid: &GridWorld,
+    task: &dyn Task,
     policy: &Policy,
     selection: SelectionPolicy,
     budget: f64,
     seed: u64,
     episode: u64,
 ) -> Result<EpisodeTrace, EpisodeError> {
-    let mut world = World::new(grid, seed, episode);
-    let mut robot = Robot::new(grid, policy, selection, seed, episode);
+    let mut world = World::new(task, seed, episode);
+    let mut robot = Robot::new(task, policy, selection, seed, episode);
     let initial_entropy = robot.belief().entropy();
     let mut steps = Vec::new();
     let mut reached_goal = false;
     // Candidates in increasing UAV id, as the robot process lists them.
-    let mut by_id: Vec<usize> = (0..grid.uav_count()).collect();
-    by_id.sort_by_key(|&k| grid.uav_id(k));
-    for t in 0..grid.scenario().horizon {
+    let mut by_id: Vec<usize> = (0..task.source_count()).collect();
+    by_id.sort_by_key(|&k| task.source_id(k));
+    for t in 0..task.horizon() {
         let action = robot.act();
         let tr = world.step(action);
         robot
             .observe_own(action, tr.own_reading)
             .map_err(|source| EpisodeError::Belief { t, source })?;
         let perceived = perceive(
-            grid,
+            task,
             &mut robot,
             &by_id,
             (seed, episode, t),
@@ -347,7 +362,7 @@ pub fn run_episode(
         steps.push(StepRecord {
             t,
             cell: tr.cell,
-            action,
+            action: task.action_name(action),
             next_cell: tr.next_cell,
             reward: tr.reward,
             own_reading: tr.own_reading,
@@ -386,7 +401,7 @@ struct Perceived {
 /// process lists them), each chosen UAV's reading of `next_cell` from its
 /// own stream, and equation (4).
 fn perceive(
-    grid: &GridWorld,
+    task: &dyn Task,
     robot: &mut Robot<'_>,
     by_id: &[usize],
     (seed, episode, t): (u64, u64, usize),
@@ -396,8 +411,8 @@ fn perceive(
     let candidates: Vec<Candidate<'_>> = by_id
         .iter()
         .map(|&k| Candidate {
-            source: grid.uav_source_at(k, t),
-            cost: grid.uav_cost(k),
+            source: task.source_at(k, t),
+            cost: task.source_cost(k),
         })
         .collect();
     let chosen = robot
@@ -409,7 +424,7 @@ fn perceive(
         .map(|&k| {
             uav_reading(
                 seed,
-                grid.uav_id(by_id[k]),
+                task.source_id(by_id[k]),
                 episode,
                 t,
                 candidates[k].source,
@@ -430,7 +445,7 @@ fn perceive(
         asked: chosen
             .chosen
             .iter()
-            .map(|&k| grid.uav_id(by_id[k]))
+            .map(|&k| task.source_id(by_id[k]))
             .collect(),
         readings,
         spent: total_cost(&candidates, &chosen.chosen),

@@ -31,6 +31,9 @@ The `robot`, `uav-swarm` and `orchestrator` binaries call it. Two layers:
   (Algorithm 1), its lazy twin, random-k, none and the brute-force optimum.
 - [`scenario::Scenario`] and [`grid::GridWorld`]: the paper's robotic
   navigation problem (Section V), from an embedded default or a TOML file.
+- [`task::Task`]: what an episode needs of a problem (a POMDP, its start and
+  end, its declared sources), produced by the grid or by a `.pomdp` file
+  with a sources file; [`episode`] runs episodes of any task.
 
 ```
 use shared::belief::Belief;
@@ -68,5 +71,6 @@ pub mod solver;
 pub mod source;
 pub mod sources;
 pub mod stats;
+pub mod task;
 pub mod textbook;
 pub mod trace;

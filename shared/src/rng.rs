@@ -32,6 +32,9 @@ pub enum Stream {
     Test = 6,
     /// `orchestrator solve --simulate`: a policy's check episodes (`id` 0).
     PolicySimulation = 7,
+    /// The true start state `s_0 ~ b_0` of a task whose start is a
+    /// distribution (orchestrator; `step` is 0).
+    StartState = 8,
 }
 
 /// SplitMix64 finaliser: a bijective 64-bit mixer.

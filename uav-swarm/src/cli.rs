@@ -81,21 +81,34 @@ pub struct LaunchArgs {
 }
 
 /// One UAV: its id, patrol (exactly one of `--ring`, `--ring-cells`,
-/// `--cell`), cost and sensor.
+/// `--cell`), cost and sensor; or, in a model file's run, one of its
+/// declared sources (`--pomdp`, `--sources`, `--source`).
 #[derive(Debug, Args)]
 #[command(group(
     ArgGroup::new("patrol")
         .required(true)
         .multiple(false)
-        .args(["ring", "ring_cells", "cell"])
+        .args(["ring", "ring_cells", "cell", "source"])
 ))]
 pub struct UavArgs {
     /// The run to join (the orchestrator's `--namespace`).
     #[arg(long, default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
     pub namespace: Namespace,
-    /// This UAV's id, unique in the run.
-    #[arg(long, required = true)]
+    /// This UAV's id, unique in the run (with `--source`: the source's id in
+    /// the sources file, which it must match if given).
+    #[arg(long, required_unless_present = "source")]
     pub id: Option<u32>,
+    /// Serve the declared source of this name of a model file's run (with
+    /// the orchestrator's `--pomdp` and `--sources`); id and cost are the
+    /// sources file's.
+    #[arg(long, value_name = "NAME", requires_all = ["pomdp", "sources"], conflicts_with_all = ["phase", "connect", "cost", "fov", "hit", "in_view_other"])]
+    pub source: Option<String>,
+    /// The run's model (Cassandra's `.pomdp` format), with `--source`.
+    #[arg(long, value_name = "FILE", requires = "source")]
+    pub pomdp: Option<PathBuf>,
+    /// The run's sources file (TOML), with `--source`.
+    #[arg(long, value_name = "FILE", requires = "source")]
+    pub sources: Option<PathBuf>,
     /// Patrol the ring of this name of the orchestrator's scenario.
     #[arg(long, value_name = "NAME", value_parser = parse_ring_name)]
     pub ring: Option<String>,
@@ -180,7 +193,7 @@ impl UavArgs {
                 phase,
             }),
             (None, None, Some(cell)) => Ok(PatrolArg::Fixed { cell }),
-            _ => anyhow::bail!("give exactly one of --ring, --ring-cells or --cell"),
+            _ => anyhow::bail!("give exactly one of --ring, --ring-cells, --cell or --source"),
         }
     }
 

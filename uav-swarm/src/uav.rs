@@ -27,7 +27,9 @@ use shared::ipc::{
     self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Capacity, IpcErrorKind, Namespace,
     ObserveReply, ObserveRequest, Open, PatrolWire, Role, SensorWire, Wake,
 };
+use shared::episode::uav_reading;
 use shared::scenario::UavSensor;
+use shared::task::{FileTask, Task};
 
 use crate::cli::{PatrolArg, UavArgs};
 use crate::sensor::{Sensor, describe_patrol};
@@ -64,6 +66,12 @@ pub struct Plan {
     pub die_on_request: Option<u64>,
     /// `--drop-wakeups` (local UAVs only).
     pub drop_wakeups: Option<u64>,
+    /// [`ipc::GRID_SENSOR`], or a model file's declared source's index + 1
+    /// (`--source`).
+    pub source: u32,
+    /// With a declared source: the fingerprint of the model and sources
+    /// files as read here.
+    pub fingerprint: u64,
 }
 
 /// Where a joined UAV's readings come from.
@@ -111,7 +119,68 @@ pub fn patrol_wire(patrol: PatrolArg) -> anyhow::Result<PatrolWire> {
     .context("bad patrol")
 }
 
+/// A model file's declared source's readings: its table at each step
+/// ([`shared::sources::SourceSpec::at`]), drawn from the run seed's stream
+/// for this UAV, episode and step, as any UAV's.
+pub struct DeclaredSource {
+    task: FileTask,
+    k: usize,
+    seed: u64,
+}
+
+impl Readings for DeclaredSource {
+    fn joined(&mut self, _plan: &Plan, reply: &AnnounceReply) -> anyhow::Result<()> {
+        self.seed = reply.seed;
+        Ok(())
+    }
+
+    fn reading(&mut self, request: &ObserveRequest) -> Result<u32, String> {
+        let n = self.task.pomdp().n_states();
+        let state = request.true_cell as usize;
+        if state >= n {
+            return Err(format!("true state {state} is not the model's (states 0..{n})"));
+        }
+        let t = usize::try_from(request.step).map_err(|_| "no step".to_string())?;
+        let spec = &self.task.sources().sources[self.k];
+        let reading = uav_reading(self.seed, spec.id, request.episode, t, spec.at(t), state);
+        u32::try_from(reading).map_err(|_| format!("reading {reading} does not fit the wire"))
+    }
+}
+
 impl Plan {
+    /// The plan of a declared source's command line (`--source NAME` with
+    /// `--pomdp` and `--sources`) and its readings.
+    pub fn declared(args: &UavArgs) -> anyhow::Result<(Plan, DeclaredSource)> {
+        let (Some(name), Some(pomdp), Some(sources)) = (&args.source, &args.pomdp, &args.sources)
+        else {
+            anyhow::bail!("--source needs --pomdp and --sources");
+        };
+        let task = FileTask::load(pomdp, sources)?;
+        let k = task.source_named(name)?;
+        let spec = &task.sources().sources[k];
+        if let Some(id) = args.id
+            && id != spec.id
+        {
+            anyhow::bail!(
+                "--id {id}: source {name:?} is id {} in {} (leave --id out, or give that one)",
+                spec.id,
+                sources.display()
+            );
+        }
+        let plan = Plan {
+            namespace: args.namespace.clone(),
+            id: spec.id,
+            cost: spec.cost,
+            sensor: UavSensor::default(),
+            patrol: PatrolWire::fixed(0).context("a placeholder patrol")?,
+            die_on_request: args.die_on_request,
+            drop_wakeups: args.drop_wakeups,
+            source: u32::try_from(k + 1).context("too many sources")?,
+            fingerprint: task.fingerprint(),
+        };
+        Ok((plan, DeclaredSource { task, k, seed: 0 }))
+    }
+
     /// The plan of a local UAV's command line.
     pub fn from_args(args: &UavArgs) -> anyhow::Result<Plan> {
         let id = args.id.context("--id is required")?;
@@ -125,6 +194,8 @@ impl Plan {
             patrol,
             die_on_request: args.die_on_request,
             drop_wakeups: args.drop_wakeups,
+            source: ipc::GRID_SENSOR,
+            fingerprint: 0,
         })
     }
 
@@ -133,7 +204,8 @@ impl Plan {
             kind: kind.code(),
             uav_id: self.id,
             pid: std::process::id(),
-            reserved: 0,
+            source: self.source,
+            fingerprint: self.fingerprint,
             cost: self.cost,
             sensor: SensorWire::from_sensor(&self.sensor),
             patrol: self.patrol,
@@ -168,10 +240,17 @@ pub fn run_exists(namespace: &Namespace) -> anyhow::Result<bool> {
 /// if the orchestrator died, errors (bad input, no orchestrator, rejected
 /// join) are returned and exit 2.
 pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
-    let plan = Plan::from_args(args)?;
+    let mut own = OwnSensor::default();
+    let mut declared;
+    let (plan, readings): (Plan, &mut dyn Readings) = if args.source.is_some() {
+        let (plan, source) = Plan::declared(args)?;
+        declared = source;
+        (plan, &mut declared)
+    } else {
+        (Plan::from_args(args)?, &mut own)
+    };
     let shutdown = ShutdownSignal::install().context("installing the Ctrl-C handler")?;
-    let mut sensor = OwnSensor::default();
-    let code = match attend(&plan, &shutdown, &mut sensor, args.wait)? {
+    let code = match attend(&plan, &shutdown, readings, args.wait)? {
         Outcome::Interrupted => exit::INTERRUPTED,
         Outcome::RunOver => 0,
         Outcome::OrchestratorDied => exit::FAILED,
@@ -450,6 +529,14 @@ fn check_join_reply(plan: &Plan, reply: AnnounceReply) -> anyhow::Result<Announc
             plan.sensor.hit,
             plan.sensor.in_view_other,
             plan.cost
+        ),
+        AnnounceStatus::WrongSource => bail!(
+            "run {ns} refused UAV {id}: {} (see the orchestrator's log for why)",
+            if plan.source == ipc::GRID_SENSOR {
+                "the run is a model file's: serve one of its declared sources with --pomdp, --sources and --source NAME"
+            } else {
+                "the run is a grid scenario's, or its --pomdp and --sources are not the files this UAV read"
+            }
         ),
         // Statuses added to the wire later (e.g. the orchestrator could not
         // reach the UAV's services).

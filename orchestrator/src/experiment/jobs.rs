@@ -270,6 +270,8 @@ impl Study<'_> {
             namespace: self.namespace(block),
             experiment: ExperimentArgs {
                 scenario: args.scenario.clone(),
+                pomdp: args.pomdp.clone(),
+                sources: args.sources.clone(),
                 policy: arm.policy,
                 budget: Some(arm.budget),
                 seed: args.seed,

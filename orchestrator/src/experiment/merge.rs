@@ -49,7 +49,7 @@ pub fn run(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     let key = &assembled.key;
     let scenario = Scenario::from_toml_str(&key.scenario)
         .context("the shards' scenario (merge with the orchestrator that ran them)")?;
-    let grid = GridWorld::new(&scenario)?;
+    let problem = shared::task::Problem::Grid(Box::new(GridWorld::new(&scenario)?));
     let (first_dir, first) = &assembled.shards[0];
     let mut results = Vec::with_capacity(key.arms.len());
     for (i, arm_key) in key.arms.iter().enumerate() {
@@ -74,7 +74,7 @@ pub fn run(args: &MergeArgs) -> anyhow::Result<ExitCode> {
             busy += Duration::try_from_secs_f64(part.busy_seconds).unwrap_or_default();
             add_counters(&mut counters, &part.stats);
         }
-        results.push(ArmResult::new(arm, episodes, busy, counters, &grid));
+        results.push(ArmResult::new(arm, episodes, busy, counters, &problem));
     }
     let parts = assembled.shards.iter().map(|(_, s)| &s.part);
     let timing = report::Timing {
@@ -104,7 +104,7 @@ pub fn run(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         quiet: args.quiet,
         no_figures: args.no_figures,
     };
-    report::finish(&report, &grid, &scenario, &results, &timing)
+    report::finish(&report, &problem, &results, &timing)
 }
 
 /// The first shard's `policy.postcard` into `out`, if it is the policy the

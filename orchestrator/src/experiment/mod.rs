@@ -26,9 +26,9 @@ use anyhow::{Context, bail};
 use clap::{Args as ClapArgs, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use shared::belief::Belief;
-use shared::grid::GridWorld;
 use shared::ipc::os::ShutdownSignal;
 use shared::scenario::Scenario;
+use shared::task::{Problem, ProblemSpec};
 
 use crate::run::{self, CollectedEpisode};
 
@@ -54,8 +54,16 @@ pub struct Args {
     #[command(subcommand)]
     pub command: Option<Command>,
     /// Scenario file (TOML); default: the paper's experiment.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["pomdp", "sources"])]
     pub scenario: Option<PathBuf>,
+    /// A model in Cassandra's `.pomdp` format instead of a grid scenario
+    /// (with `--sources`; docs/pomdp-format.md).
+    #[arg(long, value_name = "FILE", requires = "sources")]
+    pub pomdp: Option<PathBuf>,
+    /// The information sources of `--pomdp`'s model, with the run's horizon,
+    /// budget and planning (TOML; docs/sources.md).
+    #[arg(long, value_name = "FILE", requires = "pomdp")]
+    pub sources: Option<PathBuf>,
     /// Runs (episodes) per arm; the paper used 50.
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
     pub runs: u64,
@@ -124,6 +132,26 @@ pub enum Command {
 }
 
 impl Args {
+    /// Where the problem comes from.
+    pub(crate) fn problem_spec(&self) -> ProblemSpec {
+        ProblemSpec {
+            scenario: self.scenario.clone(),
+            pomdp: self.pomdp.clone(),
+            sources: self.sources.clone(),
+        }
+    }
+
+    /// The problem as the captions and the log name it.
+    fn problem_name(&self) -> String {
+        match (&self.scenario, &self.pomdp, &self.sources) {
+            (_, Some(pomdp), Some(sources)) => {
+                format!("{} with {}", pomdp.display(), sources.display())
+            }
+            (Some(path), _, _) => path.display().to_string(),
+            _ => "the paper's scenario".to_string(),
+        }
+    }
+
     /// The output folder: `--out`, or its default.
     fn out(&self) -> PathBuf {
         match (&self.out, self.shard) {
@@ -169,17 +197,21 @@ impl ArmResult {
         episodes: Vec<CollectedEpisode>,
         busy: Duration,
         run: run::RunStats,
-        grid: &GridWorld,
+        problem: &Problem,
     ) -> ArmResult {
         // H(b_0): the robot's initial belief is the model's.
-        let initial_entropy = Belief::initial(grid.pomdp()).entropy();
+        let task = problem.task();
+        let initial_entropy = Belief::initial(task.pomdp()).entropy();
+        let obstacles = problem
+            .grid()
+            .map_or(&[][..], |g| &g.scenario().map.obstacles[..]);
         let summary = summary::summarise(
             &arm.label,
             &arm.policy.to_string(),
             arm.budget,
             &episodes,
-            grid.n_cells(),
-            &grid.scenario().map.obstacles,
+            task.pomdp().n_states(),
+            obstacles,
             initial_entropy,
         );
         ArmResult {
@@ -209,15 +241,18 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         return merge::run(merge_args);
     }
     let started = Instant::now();
-    let scenario = match &args.scenario {
-        Some(path) => Scenario::load(path)?,
-        None => Scenario::paper(),
-    };
-    for warning in scenario.warnings() {
-        log::warn!("orchestrator: warning: {warning}");
+    let problem = args.problem_spec().load()?;
+    if let Some(grid) = problem.grid() {
+        for warning in grid.scenario().warnings() {
+            log::warn!("orchestrator: warning: {warning}");
+        }
     }
-    let grid = GridWorld::new(&scenario)?;
-    let arms = arms_of(args, &scenario)?;
+    if args.shard.is_some() && problem.file().is_some() {
+        bail!(
+            "--shard works on grid scenarios only for now: a shard records its scenario, and a model file's study has none (run the whole study, or split it by --seed)"
+        );
+    }
+    let arms = arms_of(args, &problem)?;
     let episodes = args.episodes()?;
     let jobs = args.jobs.unwrap_or_else(jobs::default_jobs);
     let span = episodes.end - episodes.start;
@@ -231,7 +266,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let bar = progress_bar(args, arms.len() as u64 * span)?;
     if !args.quiet {
         log::info!(
-            "experiment: {} arm(s) x {} run(s){}, seed {}, scenario {}, through the processes in {} block(s) on {jobs} job(s) (logs in {})",
+            "experiment: {} arm(s) x {} run(s){}, seed {}, problem {}, through the processes in {} block(s) on {jobs} job(s) (logs in {})",
             arms.len(),
             args.runs,
             args.shard.map_or(String::new(), |s| format!(
@@ -239,11 +274,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
                 episodes.start, episodes.end
             )),
             args.seed,
-            args.scenario
-                .as_ref()
-                .map_or("the paper's (embedded)".to_string(), |p| p
-                    .display()
-                    .to_string()),
+            args.problem_name(),
             blocks.len(),
             logs.display()
         );
@@ -259,7 +290,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         shutdown: &shutdown,
         blocks_per_arm: blocks_per_arm(&blocks, arms.len()),
     };
-    let Some(results) = run_arms(&study, &blocks, jobs, &grid)? else {
+    let Some(results) = run_arms(&study, &blocks, jobs, &problem)? else {
         return Ok(ExitCode::from(130));
     };
     bar.finish_and_clear();
@@ -269,18 +300,19 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         blocks: blocks.len(),
         shards: 1,
     };
-    if let Some(spec) = args.shard {
-        return write_shard(args, spec, &scenario, &results, &timing, &out);
+    if let (Some(spec), Some(grid)) = (args.shard, problem.grid()) {
+        return write_shard(args, spec, grid.scenario(), &results, &timing, &out);
     }
     let report = report::Report {
         seed: args.seed,
         runs: args.runs,
-        scenario_file: args.scenario.as_ref().map(|p| p.display().to_string()),
+        scenario_file: (args.scenario.is_some() || args.pomdp.is_some())
+            .then(|| args.problem_name()),
         out,
         quiet: args.quiet,
         no_figures: args.no_figures,
     };
-    report::finish(&report, &grid, &scenario, &results, &timing)
+    report::finish(&report, &problem, &results, &timing)
 }
 
 /// A shard's folder: its runs and what identifies its study.
@@ -348,7 +380,7 @@ fn write_shard(
 
 /// The arms to run (`--arms`, then `--beta-sweep`'s new ones), each checked
 /// against the selection cap before any process starts.
-fn arms_of(args: &Args, scenario: &Scenario) -> anyhow::Result<Vec<Arm>> {
+fn arms_of(args: &Args, problem: &Problem) -> anyhow::Result<Vec<Arm>> {
     let default_budget = match args.budget {
         Some(b) if (0.0..=shared::limits::MAX_BUDGET).contains(&b) => b,
         Some(b) => bail!(
@@ -356,7 +388,7 @@ fn arms_of(args: &Args, scenario: &Scenario) -> anyhow::Result<Vec<Arm>> {
             shared::limits::echo_number(b),
             shared::limits::MAX_BUDGET
         ),
-        None => scenario.budget,
+        None => problem.budget_and_beta().0,
     };
     let mut arms = Arm::parse_list(&args.arms, default_budget).map_err(anyhow::Error::msg)?;
     if let Some(text) = &args.beta_sweep {
@@ -371,7 +403,7 @@ fn arms_of(args: &Args, scenario: &Scenario) -> anyhow::Result<Vec<Arm>> {
         bail!("no arms to run: give --arms (e.g. {PAPER_ARMS})");
     }
     for arm in &arms {
-        scenario
+        problem
             .check_selection(&arm.policy, arm.budget)
             .map_err(|e| anyhow::anyhow!("arm '{}': budget {e}", arm.label))?;
     }
@@ -452,7 +484,7 @@ fn run_arms(
     study: &jobs::Study<'_>,
     blocks: &[jobs::Block],
     jobs: usize,
-    grid: &GridWorld,
+    problem: &Problem,
 ) -> anyhow::Result<Option<Vec<ArmResult>>> {
     let Some(done) = study.run_blocks(blocks, jobs)? else {
         return Ok(None);
@@ -467,7 +499,7 @@ fn run_arms(
             busy += block.busy;
             add_counters(&mut counters, &block.stats);
         }
-        results.push(ArmResult::new(arm.clone(), episodes, busy, counters, grid));
+        results.push(ArmResult::new(arm.clone(), episodes, busy, counters, problem));
     }
     Ok(Some(results))
 }

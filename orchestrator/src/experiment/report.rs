@@ -12,7 +12,8 @@ use std::time::Duration;
 
 use anyhow::Context;
 use shared::grid::GridWorld;
-use shared::scenario::{Patrol, Scenario};
+use shared::scenario::Patrol;
+use shared::task::Problem;
 
 use super::checks::{self, Check};
 use super::summary::{self, ENTROPY_STEPS, Paired, RunRow};
@@ -61,8 +62,7 @@ pub(super) struct Timing {
 /// writes the files and the figures: the exit code is 1 if a check failed.
 pub(super) fn finish(
     report: &Report,
-    grid: &GridWorld,
-    scenario: &Scenario,
+    problem: &Problem,
     results: &[ArmResult],
     timing: &Timing,
 ) -> anyhow::Result<ExitCode> {
@@ -72,9 +72,9 @@ pub(super) fn finish(
     if !report.quiet {
         print!("{table}");
     }
-    write_files(report, scenario, results, &paired, &checks, &table, timing)?;
+    write_files(report, problem, results, &paired, &checks, &table, timing)?;
     if !report.no_figures {
-        draw_figures(report, grid, scenario, results)?;
+        draw_figures(report, problem.grid(), results)?;
     }
     if !report.quiet {
         log::info!(
@@ -90,14 +90,14 @@ pub(super) fn finish(
     Ok(ExitCode::SUCCESS)
 }
 
-/// Fig. 2, Fig. 3 and the entropy figure, in the output folder.
+/// Fig. 2 (a grid's only), Fig. 3 and the entropy figure, in the output
+/// folder.
 fn draw_figures(
     report: &Report,
-    grid: &GridWorld,
-    scenario: &Scenario,
+    grid: Option<&GridWorld>,
     results: &[ArmResult],
 ) -> anyhow::Result<()> {
-    let map = map_figure(grid, scenario);
+    let map = grid.map(map_figure);
     let policies: Vec<plots::PolicyFigure> = results
         .iter()
         .map(|r| plots::PolicyFigure {
@@ -115,7 +115,7 @@ fn draw_figures(
             report.seed,
             report.runs
         ),
-        map: &map,
+        map: map.as_ref(),
         policies: &policies,
     };
     let written = plots::write_all(&figures, &report.out)?;
@@ -254,7 +254,7 @@ fn render_table(
 
 fn write_files(
     report: &Report,
-    scenario: &Scenario,
+    problem: &Problem,
     results: &[ArmResult],
     paired: &[Paired],
     checks: &[Check],
@@ -269,7 +269,7 @@ fn write_files(
         "seed": report.seed,
         "runs_per_arm": report.runs,
         "scenario": report.scenario_file,
-        "scenario_summary": scenario.summary(),
+        "scenario_summary": problem_summary(problem),
         "wall_seconds": timing.wall.as_secs_f64(),
         "jobs": timing.jobs,
         "blocks": timing.blocks,
@@ -297,8 +297,24 @@ fn write_files(
     Ok(())
 }
 
-/// Fig. 2's map from the scenario.
-fn map_figure(grid: &GridWorld, scenario: &Scenario) -> plots::MapFigure {
+/// What `results.json` says of the problem: the scenario's summary, or the
+/// model's and its sources'.
+fn problem_summary(problem: &Problem) -> String {
+    match problem {
+        Problem::Grid(grid) => grid.scenario().summary(),
+        Problem::File(file) => format!(
+            "{}; {} declared source(s), horizon {}, budget {}",
+            file.model().summary(),
+            file.sources().sources.len(),
+            file.sources().run.horizon,
+            file.sources().run.budget
+        ),
+    }
+}
+
+/// Fig. 2's map from the grid's scenario.
+fn map_figure(grid: &GridWorld) -> plots::MapFigure {
+    let scenario = grid.scenario();
     let mut rings = Vec::new();
     let mut ring_uavs = Vec::new();
     for ring in &scenario.rings {

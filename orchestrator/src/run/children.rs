@@ -12,6 +12,7 @@ use anyhow::{Context, bail};
 use shared::ipc::os::{DeathWatch, send_signal};
 use shared::ipc::wait::WaitMode;
 use shared::scenario::{Scenario, Uav};
+use shared::task::Problem;
 
 use super::{Hooks, RunArgs};
 
@@ -49,7 +50,7 @@ impl Children {
         &mut self,
         args: &RunArgs,
         hooks: &Hooks,
-        scenario: &Scenario,
+        uavs: usize,
         deaths: &DeathWatch,
     ) -> anyhow::Result<bool> {
         if args.no_robot {
@@ -62,8 +63,7 @@ impl Children {
         }
         if args.no_uavs {
             log::info!(
-                "orchestrator: waiting for the scenario's {} UAV(s) to join: start them with `uav-swarm launch --namespace {}`",
-                scenario.uavs.len(),
+                "orchestrator: waiting for the problem's {uavs} UAV(s) to join: start them with `uav-swarm launch --namespace {}` (with the run's --scenario, or --pomdp and --sources)",
                 args.namespace
             );
             return Ok(false);
@@ -71,18 +71,38 @@ impl Children {
         Ok(true)
     }
 
-    /// Starts the process of the scenario's UAV `spec` from the `uav-swarm`
-    /// executable `uav` ([`uav_exe`]).
+    /// Starts the process of the problem's UAV `k` (a scenario's UAV, or a
+    /// model file's declared source) from the `uav-swarm` executable `uav`
+    /// ([`uav_exe`]).
     pub(super) fn start_uav(
         &mut self,
         uav: &Path,
         args: &RunArgs,
-        scenario: &Scenario,
-        spec: &Uav,
+        problem: &Problem,
+        k: usize,
         deaths: &DeathWatch,
     ) -> anyhow::Result<()> {
-        let cmd = uav_command(uav, spec, scenario, &args.namespace, args.wait)?;
-        self.spawn(cmd, u64::from(spec.id), deaths)?;
+        let (cmd, id) = match problem {
+            Problem::Grid(grid) => {
+                let scenario = grid.scenario();
+                let spec = &scenario.uavs[k];
+                let cmd = uav_command(uav, spec, scenario, &args.namespace, args.wait)?;
+                (cmd, spec.id)
+            }
+            Problem::File(file) => {
+                let spec = &file.sources().sources[k];
+                let mut cmd = Command::new(uav);
+                cmd.arg("--namespace")
+                    .arg(&args.namespace)
+                    .arg("--wait")
+                    .arg(args.wait.to_string())
+                    .args(args.experiment.problem_spec().flags())
+                    .arg("--source")
+                    .arg(&spec.name);
+                (cmd, spec.id)
+            }
+        };
+        self.spawn(cmd, u64::from(id), deaths)?;
         Ok(())
     }
 
@@ -182,9 +202,7 @@ fn robot_command(robot: &Path, args: &RunArgs, hooks: &Hooks) -> Command {
         .arg(&args.namespace)
         .arg("--policy")
         .arg(args.experiment.policy.to_string());
-    if let Some(path) = &args.experiment.scenario {
-        cmd.arg("--scenario").arg(path);
-    }
+    cmd.args(args.experiment.problem_spec().flags());
     if let Some(path) = &args.policy_file {
         cmd.arg("--policy-file").arg(path);
     }

@@ -9,7 +9,6 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use iceoryx2::identifiers::UniqueClientId;
 use shared::episode::World;
-use shared::grid::Action;
 use shared::ipc::{
     self, Active, OrchestratorReply, Refusal, ReplyKind, RequestKind, RobotRequest, Wake,
 };
@@ -144,10 +143,10 @@ impl Run<'_, '_> {
         active: Active<RobotRequest, OrchestratorReply>,
         request: &RobotRequest,
     ) -> anyhow::Result<()> {
-        if request.fingerprint != self.grid.pomdp().fingerprint() {
+        if request.fingerprint != self.fingerprint {
             self.refuse_robot(active, request, Refusal::ModelMismatch)?;
             bail!(
-                "the robot's model differs from the orchestrator's: start both with the same --scenario"
+                "the robot's model differs from the orchestrator's: start both with the same --scenario (or --pomdp and --sources)"
             );
         }
         if self.robot.welcome.is_some() || self.robot.ready {
@@ -216,7 +215,7 @@ impl Run<'_, '_> {
             reply.budget = self.budget;
             reply.pid = std::process::id();
             reply.max_requests_per_step = self.args.max_requests_per_step;
-            reply.fingerprint = self.grid.pomdp().fingerprint();
+            reply.fingerprint = self.fingerprint;
             reply.roster_epoch = self.roster.epoch();
             // The robot numbers its episodes from this one.
             reply.episode = self.episode;
@@ -252,10 +251,11 @@ impl Run<'_, '_> {
             self.refuse_robot(active, request, Refusal::WrongStep)?;
             return Ok(None);
         }
-        let Some(action) = Action::from_index(request.action as usize) else {
+        let action = request.action as usize;
+        if action >= self.task.pomdp().n_actions() {
             self.refuse_robot(active, request, Refusal::BadAction)?;
             return Ok(None);
-        };
+        }
         self.close_record(request.entropy)?;
         if let Some(s) = self.step.take() {
             self.record_step_summary(&s);
@@ -284,10 +284,10 @@ impl Run<'_, '_> {
 
     /// Step `t` of the current episode (a new world at step 0): the world
     /// moves, the step and its record open; the `Moved` reply.
-    fn move_world(&mut self, t: u64, action: Action) -> anyhow::Result<OrchestratorReply> {
+    fn move_world(&mut self, t: u64, action: usize) -> anyhow::Result<OrchestratorReply> {
         if t == 0 {
             self.world = Some(World::new(
-                self.grid,
+                self.task,
                 self.args.experiment.seed,
                 self.episode,
             ));
@@ -296,7 +296,7 @@ impl Run<'_, '_> {
             bail!("internal error: no world for episode {}", self.episode);
         };
         let transition = world.step(action);
-        let last = transition.reached_goal || world.t() >= self.grid.scenario().horizon;
+        let last = transition.reached_goal || world.t() >= self.task.horizon();
         let mut reply = OrchestratorReply::new(ReplyKind::Moved);
         reply.episode = self.episode;
         reply.step = t;
@@ -312,7 +312,8 @@ impl Run<'_, '_> {
             outstanding: None,
             departed: Vec::new(),
         });
-        self.record = Some(OpenRecord::new(self.episode, t, action, &transition));
+        let name = self.task.action_name(action);
+        self.record = Some(OpenRecord::new(self.episode, t, name, &transition));
         Ok(reply)
     }
 

@@ -87,13 +87,14 @@ impl Run<'_, '_> {
             uav.suspended = false;
             uav.late = None;
             uav.last_reply = Some(Instant::now());
-            let (cost, sensor, patrol) = (uav.cost, uav.sensor, uav.patrol);
+            let details = (uav.source, uav.sensor, uav.patrol);
+            let cost = uav.cost;
             self.health.stats.resumptions += 1;
             self.health.progressed = true;
             self.say(format_args!(
                 "orchestrator: UAV {id} answered again; back in the roster from the next step"
             ));
-            self.publish_roster(RosterChange::Resumed, id, cost, Some((sensor, patrol)))?;
+            self.publish_roster(RosterChange::Resumed, id, cost, Some(details))?;
         }
         Ok(())
     }

@@ -55,14 +55,13 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use iceoryx2::prelude::Config;
 use shared::episode::{StepRecord, Transition, World};
-use shared::grid::GridWorld;
 use shared::ipc::inbox::{Waiter, WakeStats};
 use shared::ipc::os::{DeathWatch, ShutdownSignal};
 use shared::ipc::{
     self, Active, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply,
     RobotRequest,
 };
-use shared::scenario::Scenario;
+use shared::task::{Problem, Task};
 
 pub use args::RunArgs;
 use children::Children;
@@ -80,11 +79,11 @@ use trace::OpenRecord;
 pub use trace::TraceFile;
 use watchdog::Watchdog;
 
-/// `orchestrator run`: the scenario first checked with the policy and the
+/// `orchestrator run`: the problem first checked with the policy and the
 /// budget against the selection cap, before any process starts; then
 /// [`run`].
 pub fn run_checked(args: &RunArgs) -> anyhow::Result<ExitCode> {
-    args.experiment.checked_scenario()?;
+    args.experiment.checked_problem()?;
     run(args)
 }
 
@@ -181,15 +180,18 @@ fn serve_run(
     shutdown: &ShutdownSignal,
     namespace: &Namespace,
 ) -> anyhow::Result<(ExitCode, Outcome)> {
-    let scenario = load_scenario(args)?;
-    let grid = GridWorld::new(&scenario)?;
-    let capacity = capacity(args, &grid)?;
-    let budget = args.experiment.budget.unwrap_or(scenario.budget);
+    let problem = load_problem(args)?;
+    let task = problem.task();
+    let capacity = capacity(args, task)?;
+    let budget = args
+        .experiment
+        .budget
+        .unwrap_or(problem.budget_and_beta().0);
     let (config, node) = create_node(namespace)?;
     let wakes = ipc::Wakes::new(args.wake, &config, "orchestrator")?;
     let ports = create_ports(&node, &wakes, capacity, namespace)?;
     if !hooks.quiet {
-        print_banner(args, namespace, budget, &grid);
+        print_banner(args, namespace, budget, task);
     }
     let waitset = ipc::waitset()?;
     let deaths = DeathWatch::new().context("creating the death watch")?;
@@ -200,6 +202,9 @@ fn serve_run(
         Some(path) => Some(TraceFile::create(path)?),
         None => None,
     };
+    if args.watch && problem.grid().is_none() {
+        bail!("--watch draws a grid: it needs a grid scenario, not --pomdp (use --trace to follow a model file's run)");
+    }
     let watch = if args.watch {
         Some(open_view(&node, capacity)?)
     } else {
@@ -212,7 +217,9 @@ fn serve_run(
         janitor,
         args,
         hooks,
-        grid: &grid,
+        problem: &problem,
+        task,
+        fingerprint: problem.fingerprint(),
         budget,
         node: &node,
         wakes: &wakes,
@@ -223,7 +230,7 @@ fn serve_run(
         children: Children::new(child_output),
         uavs: BTreeMap::new(),
         suspended: BTreeSet::new(),
-        expected_uavs: grid.uav_count(),
+        expected_uavs: task.source_count(),
         roster: RosterLog::default(),
         robot: RobotLink::default(),
         episode: args.first_episode,
@@ -252,26 +259,26 @@ fn serve_run(
     ))
 }
 
-/// `--scenario` or the paper's, its warnings said.
-fn load_scenario(args: &RunArgs) -> anyhow::Result<Scenario> {
-    let scenario = match &args.experiment.scenario {
-        Some(path) => Scenario::load(path)?,
-        None => Scenario::paper(),
-    };
-    for warning in scenario.warnings() {
-        log::warn!("orchestrator: warning: {warning}");
+/// `--scenario`, `--pomdp` with `--sources`, or the paper's; a scenario's
+/// warnings said.
+fn load_problem(args: &RunArgs) -> anyhow::Result<Problem> {
+    let problem = args.experiment.problem_spec().load()?;
+    if let Some(grid) = problem.grid() {
+        for warning in grid.scenario().warnings() {
+            log::warn!("orchestrator: warning: {warning}");
+        }
     }
-    Ok(scenario)
+    Ok(problem)
 }
 
 /// The services' capacity (`--max-uavs`), room for the scenario's UAVs.
-fn capacity(args: &RunArgs, grid: &GridWorld) -> anyhow::Result<Capacity> {
+fn capacity(args: &RunArgs, task: &dyn Task) -> anyhow::Result<Capacity> {
     let capacity = Capacity::new(args.max_uavs)?;
-    if capacity.max_uavs < grid.uav_count() {
+    if capacity.max_uavs < task.source_count() {
         bail!(
-            "--max-uavs {} is smaller than the scenario's {} UAVs",
+            "--max-uavs {} is smaller than the problem's {} UAVs (sources)",
             capacity.max_uavs,
-            grid.uav_count()
+            task.source_count()
         );
     }
     Ok(capacity)
@@ -312,14 +319,14 @@ fn create_ports(
 }
 
 /// The run's first line on standard output.
-fn print_banner(args: &RunArgs, namespace: &Namespace, budget: f64, grid: &GridWorld) {
+fn print_banner(args: &RunArgs, namespace: &Namespace, budget: f64, task: &dyn Task) {
     // A closed stdout is noticed at the first episode line (`out_line`).
     let _ = writeln!(
         std::io::stdout(),
         "run {namespace}: seed {}, policy {}, budget {budget}, {} UAV(s) in the scenario, {}",
         args.experiment.seed,
         args.experiment.policy,
-        grid.uav_count(),
+        task.source_count(),
         match args.episodes {
             0 => "episodes until Ctrl-C".to_string(),
             n => format!("{n} episode(s)"),
@@ -412,7 +419,11 @@ struct Run<'a, 'w> {
     janitor: janitor::Janitor,
     args: &'a RunArgs,
     hooks: &'a Hooks,
-    grid: &'a GridWorld,
+    /// The run's problem, and the same as a task.
+    problem: &'a Problem,
+    task: &'a dyn Task,
+    /// What the robot's `Hello` and a declared source's join must match.
+    fingerprint: u64,
     budget: f64,
     node: &'a ipc::RunNode,
     wakes: &'a ipc::Wakes,

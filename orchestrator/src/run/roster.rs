@@ -5,9 +5,14 @@
 
 use shared::grid::{self, GridWorld};
 use shared::ipc::{
-    Announce, AnnounceStatus, IpcError, PatrolKind, PatrolWire, RosterChange, RosterEntry,
-    SensorWire,
+    Announce, AnnounceStatus, GRID_SENSOR, IpcError, PatrolKind, PatrolWire, RosterChange,
+    RosterEntry, SensorWire,
 };
+use shared::task::Problem;
+
+/// What a joined UAV is: its source ([`GRID_SENSOR`] or a declared
+/// source's index + 1), its sensor and its resolved patrol.
+pub(super) type Details = (u32, SensorWire, PatrolWire);
 
 /// Every roster entry of the run, in order, and whether the robot listens.
 #[derive(Default)]
@@ -40,16 +45,18 @@ impl RosterLog {
     }
 
     /// Appends the next entry: `change` of UAV `uav_id`, in effect from
-    /// `step` of `episode`; a departure carries no cost, sensor or patrol.
+    /// `step` of `episode`; a departure carries no cost, source, sensor or
+    /// patrol.
     pub(super) fn record(
         &mut self,
         change: RosterChange,
         uav_id: u32,
         (episode, step): (u64, u64),
         cost: f64,
-        details: Option<(SensorWire, PatrolWire)>,
+        details: Option<Details>,
     ) -> Result<RosterEntry, IpcError> {
-        let (sensor, patrol) = details.unwrap_or((
+        let (source, sensor, patrol) = details.unwrap_or((
+            GRID_SENSOR,
             SensorWire {
                 fov: 0,
                 reserved: 0,
@@ -62,6 +69,8 @@ impl RosterLog {
             epoch: self.epoch + 1,
             change: change.code(),
             uav_id,
+            source,
+            reserved: 0,
             episode,
             step,
             cost,
@@ -75,15 +84,17 @@ impl RosterLog {
 }
 
 /// The checks of a join that need no IPC: a new id, room in the swarm
-/// (`attached` UAVs of at most `max_uavs`), a valid cost, a patrol on the
-/// map (a named ring resolved) and a sensor that fits the grid there. The
-/// resolved patrol, or why the join is refused.
+/// (`attached` UAVs of at most `max_uavs`), a valid cost, then on a grid a
+/// patrol on the map (a named ring resolved) and a sensor that fits the grid
+/// there, on a model file one of its declared sources, read from the same
+/// files, with its own id and cost. The resolved patrol, or why the join is
+/// refused.
 pub(super) fn admit(
     a: &Announce,
     known: bool,
     attached: usize,
     max_uavs: usize,
-    grid: &GridWorld,
+    problem: &Problem,
 ) -> Result<PatrolWire, (AnnounceStatus, String)> {
     let id = a.uav_id;
     if known {
@@ -101,6 +112,19 @@ pub(super) fn admit(
     if let Err(e) = shared::scenario::check_cost("cost", a.cost) {
         return Err((AnnounceStatus::BadSensor, e.to_string()));
     }
+    let grid = match problem {
+        Problem::Grid(grid) if a.source == GRID_SENSOR => grid,
+        Problem::Grid(_) => {
+            return Err((
+                AnnounceStatus::WrongSource,
+                format!(
+                    "it serves declared source {} of a model file, but this run is a grid scenario's",
+                    a.source
+                ),
+            ));
+        }
+        Problem::File(file) => return admit_declared(a, file),
+    };
     let patrol = resolve_patrol(grid, &a.patrol).map_err(|why| (AnnounceStatus::BadPatrol, why))?;
     let sensor = a.sensor.to_sensor();
     let first = patrol.position(0).unwrap_or(0);
@@ -108,6 +132,39 @@ pub(super) fn admit(
         return Err((AnnounceStatus::BadSensor, e.to_string()));
     }
     Ok(patrol)
+}
+
+/// A model file's UAV: one of the run's declared sources, from the same
+/// model and sources files, announced with the file's id and cost.
+fn admit_declared(
+    a: &Announce,
+    file: &shared::task::FileTask,
+) -> Result<PatrolWire, (AnnounceStatus, String)> {
+    let wrong = |why: String| Err((AnnounceStatus::WrongSource, why));
+    let declared = &file.sources().sources;
+    let Some(spec) = (a.source as usize)
+        .checked_sub(1)
+        .and_then(|k| declared.get(k))
+    else {
+        return wrong(format!(
+            "this run is a model file's: a UAV must serve one of its {} declared sources (uav-swarm --pomdp FILE --sources FILE --source NAME)",
+            declared.len()
+        ));
+    };
+    if a.fingerprint != file.fingerprint() {
+        return wrong(format!(
+            "it read another model or sources file than the run's (fingerprint {:016x}, the run's {:016x}): start it with the orchestrator's --pomdp and --sources",
+            a.fingerprint,
+            file.fingerprint()
+        ));
+    }
+    if spec.id != a.uav_id || spec.cost.to_bits() != a.cost.to_bits() {
+        return wrong(format!(
+            "source {:?} is id {} at cost {}, announced as id {} at cost {}",
+            spec.name, spec.id, spec.cost, a.uav_id, a.cost
+        ));
+    }
+    PatrolWire::fixed(0).map_err(|e| (AnnounceStatus::WrongSource, e.to_string()))
 }
 
 /// A UAV's patrol on `grid`: a named ring looked up in the scenario, every
@@ -152,7 +209,8 @@ mod tests {
             kind: AnnounceKind::Join.code(),
             uav_id: id,
             pid: 1,
-            reserved: 0,
+            source: GRID_SENSOR,
+            fingerprint: 0,
             cost: 1.0,
             sensor: SensorWire::from_sensor(&scenario.uav_sensor),
             patrol,
@@ -166,7 +224,7 @@ mod tests {
         let patrol = PatrolWire::fixed(5).expect("a patrol");
         let sensor = SensorWire::from_sensor(&Scenario::paper().uav_sensor);
         let joined = log
-            .record(RosterChange::Joined, 3, (0, 1), 2.0, Some((sensor, patrol)))
+            .record(RosterChange::Joined, 3, (0, 1), 2.0, Some((GRID_SENSOR, sensor, patrol)))
             .expect("an entry");
         let died = log
             .record(RosterChange::Died, 3, (1, 4), 0.0, None)
@@ -208,7 +266,7 @@ mod tests {
 
     #[test]
     fn joins_are_refused_in_order_duplicate_full_cost_patrol() {
-        let grid = grid();
+        let grid = Problem::Grid(Box::new(grid()));
         let ok = join(7, PatrolWire::fixed(0).expect("a patrol"));
         assert!(admit(&ok, false, 0, 2, &grid).is_ok());
         let status = |r: Result<PatrolWire, (AnnounceStatus, String)>| r.err().map(|(s, _)| s);
@@ -229,10 +287,53 @@ mod tests {
             status(admit(&free, false, 0, 2, &grid)),
             Some(AnnounceStatus::BadSensor)
         );
-        let lost = join(7, PatrolWire::fixed(grid.n_cells()).expect("a patrol"));
+        let lost = join(7, PatrolWire::fixed(64).expect("a patrol"));
         assert_eq!(
             status(admit(&lost, false, 0, 2, &grid)),
             Some(AnnounceStatus::BadPatrol)
         );
+    }
+
+    fn tiger_posts() -> Problem {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let spec = shared::task::ProblemSpec {
+            scenario: None,
+            pomdp: Some(root.join("models/tiger.pomdp")),
+            sources: Some(root.join("models/tiger-posts.toml")),
+        };
+        spec.load().expect("the Tiger posts")
+    }
+
+    #[test]
+    fn a_model_files_run_admits_only_its_declared_sources() {
+        let problem = tiger_posts();
+        let file = problem.file().expect("a model file");
+        let near = &file.sources().sources[0];
+        let mut ok = join(near.id, PatrolWire::fixed(0).expect("a patrol"));
+        ok.source = 1;
+        ok.fingerprint = file.fingerprint();
+        ok.cost = near.cost;
+        assert!(admit(&ok, false, 0, 2, &problem).is_ok());
+        let refused = |a: &Announce| {
+            let (status, why) = admit(a, false, 0, 2, &problem).expect_err("refused");
+            assert_eq!(status, AnnounceStatus::WrongSource, "{why}");
+            why
+        };
+        let mut foreign = ok;
+        foreign.fingerprint ^= 1;
+        assert!(refused(&foreign).contains("another model or sources file"));
+        let mut unknown = ok;
+        unknown.source = 9;
+        assert!(refused(&unknown).contains("one of its 2 declared sources"));
+        let mut grid_uav = ok;
+        grid_uav.source = GRID_SENSOR;
+        assert!(refused(&grid_uav).contains("declared sources"));
+        let mut other_id = ok;
+        other_id.uav_id = near.id + 10;
+        assert!(refused(&other_id).contains("announced as id"));
+        // And a declared source in a grid's run.
+        let grid = Problem::Grid(Box::new(grid()));
+        let (status, _) = admit(&ok, false, 0, 2, &grid).expect_err("refused");
+        assert_eq!(status, AnnounceStatus::WrongSource);
     }
 }

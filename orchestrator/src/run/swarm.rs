@@ -27,6 +27,8 @@ pub(super) struct Attached {
     pub(super) last_reply: Option<Instant>,
     /// As announced (for a resumed roster entry).
     pub(super) sensor: SensorWire,
+    /// As announced: [`ipc::GRID_SENSOR`] or a declared source's index + 1.
+    pub(super) source: u32,
     /// Out of the roster after a missed deadline, until it answers.
     pub(super) suspended: bool,
     /// The request whose deadline it missed: its reply ends the suspension.
@@ -97,7 +99,7 @@ impl Run<'_, '_> {
         change: RosterChange,
         uav_id: u32,
         cost: f64,
-        details: Option<(SensorWire, PatrolWire)>,
+        details: Option<roster::Details>,
     ) -> anyhow::Result<()> {
         let next_step = self.step.as_ref().map_or(0, |s| s.t + 1);
         let entry = self
@@ -141,25 +143,21 @@ impl Run<'_, '_> {
     /// machine, starting hundreds of UAV processes takes longer than a UAV
     /// waits for the answer to its join).
     pub(super) fn start_children(&mut self) -> anyhow::Result<()> {
-        let (grid, args, hooks, deaths) = (self.grid, self.args, self.hooks, self.deaths);
-        let scenario = grid.scenario();
-        if !self.children.start(args, hooks, scenario, deaths)? {
+        let (problem, args, hooks, deaths) = (self.problem, self.args, self.hooks, self.deaths);
+        let count = self.task.source_count();
+        if !self.children.start(args, hooks, count, deaths)? {
             return Ok(());
         }
         let uav = super::children::uav_exe()?;
-        for spec in &scenario.uavs {
+        for k in 0..count {
             if self.shutdown.requested() {
                 return Ok(());
             }
-            self.children
-                .start_uav(&uav, args, scenario, spec, deaths)?;
+            self.children.start_uav(&uav, args, problem, k, deaths)?;
             self.roster_backlog = self.serve_roster()?;
         }
         if !hooks.quiet {
-            log::info!(
-                "orchestrator: started {} UAV process(es)",
-                scenario.uavs.len()
-            );
+            log::info!("orchestrator: started {count} UAV process(es)");
         }
         Ok(())
     }
@@ -250,8 +248,8 @@ impl Run<'_, '_> {
             status: status.code(),
             orchestrator_pid: std::process::id(),
             seed: self.args.experiment.seed,
-            width: self.grid.width() as u32,
-            height: self.grid.height() as u32,
+            width: self.problem.grid().map_or(0, |g| g.width() as u32),
+            height: self.problem.grid().map_or(0, |g| g.height() as u32),
             patrol,
         }
     }
@@ -265,7 +263,7 @@ impl Run<'_, '_> {
             self.uavs.contains_key(&id),
             self.uavs.len(),
             self.args.max_uavs,
-            self.grid,
+            self.problem,
         )
         .and_then(|patrol| Ok((self.attach(a, patrol)?, patrol)));
         let patrol = match admitted {
@@ -278,7 +276,8 @@ impl Run<'_, '_> {
                 return Ok(self.announce_reply(status, a.patrol));
             }
         };
-        self.publish_roster(RosterChange::Joined, id, a.cost, Some((a.sensor, patrol)))?;
+        let details = (a.source, a.sensor, patrol);
+        self.publish_roster(RosterChange::Joined, id, a.cost, Some(details))?;
         self.health.stats.joins += 1;
         self.health.progressed = true;
         let from = self.step.as_ref().map_or(0, |s| s.t + 1);
@@ -335,6 +334,7 @@ impl Run<'_, '_> {
             fov: a.sensor.fov as usize,
             last_reply: None,
             sensor: a.sensor,
+            source: a.source,
             suspended: false,
             late: None,
             client,

@@ -9,7 +9,6 @@ use std::path::Path;
 
 use anyhow::Context;
 use shared::episode::{StepRecord, Transition};
-use shared::grid::Action;
 use shared::trace::{LedgerRequest, RunFields, TraceLedger, TraceLine};
 
 use super::CollectedStep;
@@ -28,7 +27,7 @@ pub(super) struct OpenRecord {
 impl OpenRecord {
     /// Step `t` of `episode`, just moved: no readings, nothing spent, the
     /// entropy still to come.
-    pub(super) fn new(episode: u64, t: u64, action: Action, transition: &Transition) -> Self {
+    pub(super) fn new(episode: u64, t: u64, action: String, transition: &Transition) -> Self {
         OpenRecord {
             episode,
             record: StepRecord {
@@ -141,7 +140,7 @@ mod tests {
             own_reading: 10,
             reached_goal: false,
         };
-        OpenRecord::new(2, 5, Action::from_index(0).expect("an action"), &transition)
+        OpenRecord::new(2, 5, "up".to_string(), &transition)
     }
 
     #[test]

@@ -31,9 +31,11 @@ impl Run<'_, '_> {
             }
             // The robot's snapshot of this step is not there (the step ended
             // the episode): show none rather than a stale one.
-            _ => vec![0.0; self.grid.n_cells()],
+            _ => vec![0.0; self.task.pomdp().n_states()],
         };
-        let frame = self.frame(open, belief);
+        let Some(frame) = self.frame(open, belief) else {
+            return;
+        };
         // A terminal gets colour and a redrawn screen; a pipe gets plain
         // frames one after the other.
         let terminal = std::io::stdout().is_terminal();
@@ -52,7 +54,8 @@ impl Run<'_, '_> {
     }
 
     /// The frame of `open` with the robot's `belief`.
-    fn frame(&self, open: &OpenRecord, belief: Vec<f64>) -> watch::Frame {
+    fn frame(&self, open: &OpenRecord, belief: Vec<f64>) -> Option<watch::Frame> {
+        let grid = self.problem.grid()?;
         let r = &open.record;
         let uavs = self
             .uavs
@@ -63,28 +66,28 @@ impl Run<'_, '_> {
                 Some(watch::UavFrame {
                     id,
                     center,
-                    view: grid::uav_view_on(self.grid.width(), self.grid.height(), center, uav.fov),
+                    view: grid::uav_view_on(grid.width(), grid.height(), center, uav.fov),
                     asked: asked.is_some(),
                     reading: asked.and_then(|k| r.readings.get(k).copied().flatten()),
                 })
             })
             .collect();
-        watch::Frame {
+        Some(watch::Frame {
             episode: open.episode,
             t: r.t as u64,
-            horizon: self.grid.scenario().horizon as u64,
-            action: Some(r.action),
+            horizon: grid.scenario().horizon as u64,
+            action: Some(r.action.clone()),
             true_cell: r.next_cell,
-            width: self.grid.width(),
-            height: self.grid.height(),
-            obstacles: self.grid.scenario().map.obstacles.clone(),
-            goal: self.grid.goal(),
+            width: grid.width(),
+            height: grid.height(),
+            obstacles: grid.scenario().map.obstacles.clone(),
+            goal: grid.goal(),
             belief,
             uavs,
             budget: self.budget,
             spent: r.spent,
             return_so_far: self.world.as_ref().map_or(0.0, World::discounted_reward),
             entropy: r.entropy,
-        }
+        })
     }
 }

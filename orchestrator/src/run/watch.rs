@@ -21,7 +21,6 @@
 use std::fmt::Write as _;
 
 use anstyle::{Ansi256Color, Reset, Style};
-use shared::grid::Action;
 
 /// One UAV as the view shows it.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -47,7 +46,7 @@ pub struct Frame {
     /// The episode's horizon (for "step t / horizon"; 0 to leave it out).
     pub horizon: u64,
     /// The action taken at this step (`None` before the first).
-    pub action: Option<Action>,
+    pub action: Option<String>,
     /// The robot's true cell.
     pub true_cell: usize,
     pub width: usize,
@@ -349,7 +348,7 @@ fn panel_lines(frame: &Frame, uavs: &[&UavFrame]) -> Vec<String> {
         format!("step {}", frame.t)
     };
     lines.push(format!("episode {}   {step}", frame.episode));
-    let action = frame.action.map(Action::name).unwrap_or("-");
+    let action = frame.action.as_deref().unwrap_or("-");
     lines.push(format!("action   {action}"));
     let at_goal = if frame.true_cell == frame.goal {
         "  GOAL"
@@ -432,7 +431,7 @@ mod tests {
             episode: 2,
             t: 5,
             horizon: 40,
-            action: Some(Action::Up),
+            action: Some("up".to_string()),
             true_cell: 0,
             width: 3,
             height: 3,
@@ -566,7 +565,7 @@ mod tests {
             episode: 3,
             t: t as u64,
             horizon: 40,
-            action: Some(Action::Right),
+            action: Some("right".to_string()),
             true_cell: 27,
             width: world.width(),
             height: world.height(),

@@ -32,6 +32,7 @@ use crate::scenario::{
     validate_uav_sensor,
 };
 use crate::source::Source;
+use crate::task::Task;
 
 /// The robot's actions. "up" is `+width` (row + 1), "right" is `+1`.
 #[derive(
@@ -299,14 +300,14 @@ impl GridWorld {
     /// 1)`, over the cells in increasing order.
     pub fn sample_motion(&self, cell: usize, action: Action, u: f64) -> usize {
         let (cols, probs) = self.pomdp.transition_row(cell, action.index());
-        inverse_cdf(cols, probs, u).unwrap_or(cell)
+        crate::task::inverse_cdf(cols, probs, u).unwrap_or(cell)
     }
 
     /// Draws the robot's own reading of `cell` (= `s'`) by inverse CDF on a
     /// uniform `u ∈ [0, 1)`, over the cells in increasing order.
     pub fn sample_robot_reading(&self, cell: usize, u: f64) -> usize {
         let (cols, probs) = self.pomdp.observation_row(cell, Action::Stop.index());
-        inverse_cdf(cols, probs, u).unwrap_or(cell)
+        crate::task::inverse_cdf(cols, probs, u).unwrap_or(cell)
     }
 
     /// Number of scenario UAVs. The `uav_*` accessors below take a UAV's
@@ -360,6 +361,55 @@ impl GridWorld {
         (0..self.uav_count())
             .map(|k| self.uav_source_at(k, t).clone())
             .collect()
+    }
+}
+
+/// The grid as a [`Task`]: a fixed start cell, the goal ends an episode and
+/// its reward is counted once more at the end, `R(s)` whatever the action;
+/// the declared sources are the scenario's UAVs.
+impl Task for GridWorld {
+    fn pomdp(&self) -> &Pomdp {
+        &self.pomdp
+    }
+
+    fn horizon(&self) -> usize {
+        self.scenario.horizon
+    }
+
+    fn start_state(&self, _seed: u64, _episode: u64) -> usize {
+        self.start()
+    }
+
+    fn reward(&self, s: usize, _a: usize) -> f64 {
+        GridWorld::reward(self, s)
+    }
+
+    fn is_terminal(&self, s: usize) -> bool {
+        s == self.goal()
+    }
+
+    fn final_reward(&self, s: usize) -> f64 {
+        GridWorld::reward(self, s)
+    }
+
+    fn action_name(&self, a: usize) -> String {
+        Action::from_index(a).map_or_else(|| format!("action {a}"), |a| a.name().to_string())
+    }
+
+    fn source_count(&self) -> usize {
+        self.uav_count()
+    }
+
+    fn source_id(&self, k: usize) -> u32 {
+        self.uav_id(k)
+    }
+
+    fn source_cost(&self, k: usize) -> f64 {
+        self.uav_cost(k)
+    }
+
+    fn source_at(&self, k: usize, t: usize) -> &Source {
+        self.uav_source_at(k, t)
     }
 }
 
@@ -562,19 +612,6 @@ fn robot_sensor_row(shape: &Shape, sensor: &RobotSensor, s_next: usize) -> Vec<(
             (o, p)
         })
         .collect()
-}
-
-/// The first entry whose cumulative probability exceeds `u`; the last
-/// positive entry when rounding leaves `u` above the total.
-fn inverse_cdf(cols: &[u32], probs: &[f64], u: f64) -> Option<usize> {
-    let mut acc = 0.0;
-    for (&c, &p) in cols.iter().zip(probs) {
-        acc += p;
-        if u < acc {
-            return Some(c as usize);
-        }
-    }
-    cols.last().map(|&c| c as usize)
 }
 
 #[cfg(test)]

@@ -463,7 +463,7 @@ wire_enum! {
 /// A UAV's announcement on [`ROSTER`](super::ROSTER).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
-#[type_name("ap.Announce.v1")]
+#[type_name("ap.Announce.v2")]
 pub struct Announce {
     /// [`AnnounceKind`] code.
     pub kind: u32,
@@ -471,8 +471,13 @@ pub struct Announce {
     pub uav_id: u32,
     /// The UAV's process id.
     pub pid: u32,
-    /// Reserved (zero).
-    pub reserved: u32,
+    /// Which source it serves: [`GRID_SENSOR`] (a grid UAV, described by
+    /// `sensor` and `patrol`), or `k + 1` for the run's declared source `k`
+    /// (a model file's sources file; `sensor` and `patrol` unused).
+    pub source: u32,
+    /// With a declared source: the fingerprint of the run's model and
+    /// sources as the UAV read them (the orchestrator refuses another).
+    pub fingerprint: u64,
     /// Cost of one reading.
     pub cost: f64,
     /// Its sensor.
@@ -501,8 +506,14 @@ wire_enum! {
         /// whose `pid` is not the sender's, a leave for a UAV another
         /// process owns).
         NotYours = 7,
+        /// A declared source that the run has not, or read from another
+        /// model or sources file than the run's.
+        WrongSource = 8,
     }
 }
+
+/// [`Announce::source`] of a grid UAV: its sensor and patrol describe it.
+pub const GRID_SENSOR: u32 = 0;
 
 /// The orchestrator's reply on [`ROSTER`](super::ROSTER).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
@@ -544,7 +555,7 @@ wire_enum! {
 /// One change of the roster, published on [`ROSTER_UPDATES`](super::ROSTER_UPDATES).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
-#[type_name("ap.RosterEntry.v1")]
+#[type_name("ap.RosterEntry.v2")]
 pub struct RosterEntry {
     /// 1, 2, 3, ...: the robot checks that none is missing.
     pub epoch: u64,
@@ -552,6 +563,10 @@ pub struct RosterEntry {
     pub change: u32,
     /// The UAV.
     pub uav_id: u32,
+    /// The source it serves, as in [`Announce::source`].
+    pub source: u32,
+    /// Reserved (zero).
+    pub reserved: u32,
     /// The episode from which the change applies.
     pub episode: u64,
     /// The step (of that episode) from which the change applies.

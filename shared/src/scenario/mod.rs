@@ -378,7 +378,7 @@ mod validate;
 mod warnings;
 
 pub(crate) use validate::{GridShape, validate_uav_sensor};
-pub use validate::{check_budget, check_cost};
+pub use validate::{check_budget, check_cost, check_selection_on};
 
 #[cfg(test)]
 mod tests;

@@ -71,20 +71,39 @@ impl Scenario {
     /// with the budget, the cap and the largest budget that fits; `budget`
     /// itself must be in `0..=limits::MAX_BUDGET`.
     pub fn check_selection(&self, policy: &SelectionPolicy, budget: f64) -> Result<(), String> {
+        let n = self.map.n_cells().max(1);
+        let sources: Vec<(f64, usize)> = self
+            .uavs
+            .iter()
+            .map(|u| (u.cost, class_bound(u.sensor(self).fov, n)))
+            .collect();
+        check_selection_on(&sources, n, policy, budget)
+    }
+}
+
+/// [`Scenario::check_selection`] on any sources: `(cost, reading classes)`
+/// of each, over `n` states; the words say "UAVs" and "cells" as a grid's.
+pub fn check_selection_on(
+    sources: &[(f64, usize)],
+    n: usize,
+    policy: &SelectionPolicy,
+    budget: f64,
+) -> Result<(), String> {
+    {
         check_budget("budget", budget).map_err(|e| match e {
             ScenarioError::Invalid { message, .. } => message,
             other => other.to_string(),
         })?;
         if matches!(policy, SelectionPolicy::Optimal)
-            && self.uavs.len() > select::MAX_OPTIMAL_CANDIDATES
+            && sources.len() > select::MAX_OPTIMAL_CANDIDATES
         {
             return Err(format!(
                 "policy optimal enumerates every subset of the UAVs: the scenario has {} UAVs, at most {} allowed (select::MAX_OPTIMAL_CANDIDATES)",
-                self.uavs.len(),
+                sources.len(),
                 select::MAX_OPTIMAL_CANDIDATES
             ));
         }
-        let mut costs: Vec<f64> = self.uavs.iter().map(|u| u.cost).collect();
+        let mut costs: Vec<f64> = sources.iter().map(|u| u.0).collect();
         costs.sort_by(f64::total_cmp);
         // `cumulative[k]`: the cost of the `k` cheapest UAVs.
         let mut cumulative = vec![0.0];
@@ -100,12 +119,8 @@ impl Scenario {
             SelectionPolicy::Random { k } => k.min(affordable),
             _ => affordable,
         };
-        let n = self.map.n_cells().max(1);
-        let mut classes: Vec<usize> = self
-            .uavs
-            .iter()
-            .map(|u| class_bound(u.sensor(self).fov, n))
-            .collect();
+        let n = n.max(1);
+        let mut classes: Vec<usize> = sources.iter().map(|u| u.1).collect();
         classes.sort_unstable_by(|a, b| b.cmp(a));
         // `entries[k]`: the largest table of `k` UAVs, `|S| × Π classes`.
         let table = |k: usize| {
@@ -132,7 +147,9 @@ impl Scenario {
             fit + 1,
         ))
     }
+}
 
+impl Scenario {
     fn validate_map(&self) -> Result<GridShape, ScenarioError> {
         let map = &self.map;
         for (field, side) in [("map.width", map.width), ("map.height", map.height)] {

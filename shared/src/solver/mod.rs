@@ -85,6 +85,9 @@ pub enum Stop {
     /// A trial changed neither bound: more trials would not either (the
     /// remaining gap lies beyond `max_depth`).
     Stalled,
+    /// The caller's cap on trials (a stop that does not depend on the
+    /// clock, for plans that must be the same on every machine).
+    Trials,
 }
 
 impl Stop {
@@ -98,6 +101,7 @@ impl Stop {
             Stop::Stalled => {
                 "trials stopped improving the bounds (the gap lies deeper than --max-depth)"
             }
+            Stop::Trials => "the trial cap was reached",
         }
     }
 }

@@ -157,6 +157,8 @@ impl RemoteUav {
             patrol,
             die_on_request: None,
             drop_wakeups: None,
+            source: shared::ipc::GRID_SENSOR,
+            fingerprint: 0,
         };
         log::info!(
             "uav-swarm gateway: UAV {id} of session {zid} announced; joining it to run {}",

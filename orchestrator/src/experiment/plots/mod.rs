@@ -59,7 +59,9 @@ pub struct PolicyFigure {
 pub struct Figures<'a> {
     /// A subtitle naming the scenario, seed and run count.
     pub caption: String,
-    pub map: &'a MapFigure,
+    /// The grid's map (`None`: a model file's study, which has no map and
+    /// no Fig. 2).
+    pub map: Option<&'a MapFigure>,
     pub policies: &'a [PolicyFigure],
 }
 
@@ -68,7 +70,9 @@ pub struct Figures<'a> {
 pub fn write_all(figures: &Figures<'_>, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     ensure_font()?;
     let mut written = Vec::with_capacity(6);
-    written.extend(write_figure(&VisitsFigure(figures), dir, "fig2_visits")?);
+    if let Some(map) = figures.map {
+        written.extend(write_figure(&VisitsFigure(figures, map), dir, "fig2_visits")?);
+    }
     written.extend(write_figure(&ReturnsFigure(figures), dir, "fig3_returns")?);
     written.extend(write_figure(&EntropyFigure(figures), dir, "entropy")?);
     Ok(written)
@@ -327,7 +331,7 @@ mod tests {
         let (map, policies) = synthetic();
         let figures = Figures {
             caption: "paper scenario, seed 1, 50 runs per policy (synthetic test data)".to_owned(),
-            map: &map,
+            map: Some(&map),
             policies: &policies,
         };
         let dir = std::env::temp_dir().join(format!(
@@ -342,7 +346,7 @@ mod tests {
         let written = write_all(&figures, &dir).expect("figures are written");
         assert_eq!(written.len(), 6);
         let sizes = [
-            ("fig2_visits", VisitsFigure(&figures).size()),
+            ("fig2_visits", VisitsFigure(&figures, &map).size()),
             ("fig3_returns", ReturnsFigure(&figures).size()),
             ("entropy", EntropyFigure(&figures).size()),
         ];
@@ -379,7 +383,7 @@ mod tests {
         for policies in [&policies[..], &[]] {
             let figures = Figures {
                 caption: String::new(),
-                map: &map,
+                map: Some(&map),
                 policies,
             };
             write_all(&figures, &dir).expect("degenerate figures are written");

@@ -3,7 +3,7 @@
 use super::*;
 
 /// Fig. 2: the map and one visit heatmap per policy.
-pub(super) struct VisitsFigure<'a, 'b>(pub(super) &'a Figures<'b>);
+pub(super) struct VisitsFigure<'a, 'b>(pub(super) &'a Figures<'b>, pub(super) &'a MapFigure);
 
 /// Pixel layout of Fig. 2.
 struct VisitsLayout {
@@ -31,7 +31,7 @@ const LEGEND_LINE: i32 = 26;
 
 impl VisitsFigure<'_, '_> {
     fn layout(&self) -> VisitsLayout {
-        let map = self.0.map;
+        let map = self.1;
         let side = map.width.max(map.height).max(1) as i32;
         let cell = (300 / side).clamp(6, 48);
         let panels = 1 + self.0.policies.len();
@@ -72,7 +72,7 @@ impl Figure for VisitsFigure<'_, '_> {
         DB::ErrorType: 'static,
     {
         let figures = self.0;
-        let map = figures.map;
+        let map = self.1;
         let l = self.layout();
         let n = map.width * map.height;
         root.fill(&WHITE)?;
