@@ -1,0 +1,312 @@
+//! End-to-end tests of a model file's runs (`--pomdp FILE --sources FILE`):
+//! the whole pipeline through the processes on Tiger with its listening
+//! posts and on RockSample(4,4) with its remote rock sensors, the same
+//! steps as in one process, greedy against random, and the refusals.
+
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
+#[allow(dead_code)]
+mod util;
+
+use util::{Proc, StudyNamespaces, namespace, read_trace, shm_files, study_files, temp_path};
+
+/// A file of the repository's `models/`.
+fn model(name: &str) -> String {
+    format!("{}/models/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `--pomdp` and `--sources` of Tiger with its two listening posts.
+fn tiger_posts() -> [String; 4] {
+    [
+        "--pomdp".into(),
+        model("tiger.pomdp"),
+        "--sources".into(),
+        model("tiger-posts.toml"),
+    ]
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+// Tiger with its posts through the processes (one robot, one uav-swarm per
+// declared source, the orchestrator's budget) plays the in-process
+// episodes step for step; the budget of 1 buys one post per step.
+#[test]
+fn a_model_files_run_through_the_processes_is_the_in_process_run() {
+    let ns = namespace();
+    let (run_trace, sim_trace) = (temp_path("tiger-run.jsonl"), temp_path("tiger-sim.jsonl"));
+    let files = tiger_posts();
+    let common = [&strs(&files)[..], &["--seed", "5", "--policy", "random-1"]].concat();
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            &["run", "--namespace", &ns, "--episodes", "3"],
+            &common[..],
+            &["--trace", run_trace.to_str().unwrap()],
+        ]
+        .concat(),
+        Some(&ns),
+    );
+    let (status, stdout) = run.wait();
+    let log = run.stderr.join("\n");
+    assert!(status.success(), "{stdout}\n{log}");
+    assert!(log.contains("started 2 UAV process(es)"), "{log}");
+    let mut sim = Proc::start(
+        "orchestrator",
+        &[
+            &["simulate", "--episodes", "3"],
+            &common[..],
+            &["--trace", sim_trace.to_str().unwrap()],
+        ]
+        .concat(),
+        None,
+    );
+    let (status, _) = sim.wait();
+    assert!(status.success(), "{}", sim.stderr.join("\n"));
+    let got = read_trace(&run_trace);
+    let want = read_trace(&sim_trace);
+    assert_eq!(got.len(), 3 * 40, "Tiger's episodes last the horizon");
+    for (g, w) in got.iter().zip(&want) {
+        assert_eq!(g["step"], w["step"]);
+        let step = &g["step"];
+        assert!(step["spent"].as_f64().unwrap() <= 1.0);
+        let action = step["action"].as_str().unwrap();
+        assert!(["listen", "open-left", "open-right"].contains(&action));
+    }
+    assert_eq!(got.len(), want.len());
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
+
+/// The paired difference `a - b` of a study's `results.json`: (mean, SE).
+fn paired(results: &serde_json::Value, a: &str, b: &str) -> (f64, f64) {
+    let p = results["paired"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["a"] == a && p["b"] == b)
+        .unwrap_or_else(|| panic!("no pair {a} - {b} in {results}"));
+    (
+        p["mean_difference"].as_f64().unwrap(),
+        p["se"].as_f64().unwrap(),
+    )
+}
+
+/// Runs a study of `files` with `arms` and returns its `results.json`.
+fn study(files: &[String], arms: &str, runs: &str, name: &str) -> serde_json::Value {
+    let ns = namespace();
+    let _cleanup = StudyNamespaces(ns.clone());
+    let out = temp_path(name);
+    let mut exp = Proc::start(
+        "orchestrator",
+        &[
+            &["experiment", "--namespace", &ns, "--quiet"][..],
+            &strs(files),
+            &[
+                "--arms",
+                arms,
+                "--runs",
+                runs,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        ]
+        .concat(),
+        None,
+    );
+    let (status, _) = exp.wait();
+    assert!(status.success(), "{}", exp.stderr.join("\n"));
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    // No map, so no Fig. 2; the returns and the entropy are drawn.
+    assert!(!out.join("fig2_visits.png").exists());
+    assert!(out.join("fig3_returns.png").exists());
+    assert!(out.join("entropy.svg").exists());
+    assert!(study_files(&ns).is_empty(), "{:?}", study_files(&ns));
+    results
+}
+
+// The bar: at equal budget, greedy beats random by more than 2
+// paired standard errors, on both shipped examples.
+#[test]
+fn greedy_beats_random_on_tiger_posts_and_rocksample() {
+    let tiger = study(&tiger_posts(), "none,random-1,greedy-1", "300", "tiger");
+    let (d, se) = paired(&tiger, "greedy-1", "random-1");
+    assert!(d > 2.0 * se, "Tiger posts: greedy - random = {d} +- {se}");
+    let rocks = [
+        "--pomdp".into(),
+        model("rocksample-4-4.pomdp"),
+        "--sources".into(),
+        model("rocksample-4-4-sensors.toml"),
+    ];
+    let rs = study(&rocks, "random-2,greedy-2", "200", "rocksample");
+    let (d, se) = paired(&rs, "greedy-2", "random-2");
+    assert!(d > 2.0 * se, "RockSample: greedy - random = {d} +- {se}");
+}
+
+/// Runs `bin args` to its end: (exit code, stderr).
+fn fails(bin: &str, args: &[&str]) -> (i32, String) {
+    let mut p = Proc::start(bin, args, None);
+    let (status, _) = p.wait();
+    (status.code().unwrap_or(-1), p.stderr.join("\n"))
+}
+
+// Bad input, before any process starts: exit 2 and what to do.
+#[test]
+fn model_file_flags_are_checked_before_anything_runs() {
+    let pomdp = model("tiger.pomdp");
+    let sources = model("tiger-posts.toml");
+    let (code, err) = fails("orchestrator", &["simulate", "--pomdp", &pomdp]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--sources"), "{err}");
+    let (code, err) = fails(
+        "orchestrator",
+        &[
+            "run",
+            "--pomdp",
+            &pomdp,
+            "--sources",
+            &sources,
+            "--scenario",
+            &model("tiger-posts.toml"),
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("cannot be used with"), "{err}");
+    // A sources file of another model.
+    let (code, err) = fails(
+        "orchestrator",
+        &[
+            "simulate",
+            "--pomdp",
+            &model("maze.pomdp"),
+            "--sources",
+            &sources,
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("tiger-left"), "{err}");
+    let ns = namespace();
+    let (code, err) = fails(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--pomdp",
+            &pomdp,
+            "--sources",
+            &sources,
+            "--watch",
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--watch draws a grid"), "{err}");
+    let (code, err) = fails(
+        "orchestrator",
+        &[
+            "experiment",
+            "--pomdp",
+            &pomdp,
+            "--sources",
+            &sources,
+            "--shard",
+            "1/2",
+            "--runs",
+            "4",
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--shard works on grid scenarios only"), "{err}");
+    // A UAV of a source the file has not, or with another id.
+    let (code, err) = fails(
+        "uav-swarm",
+        &[
+            "--namespace",
+            &ns,
+            "--pomdp",
+            &pomdp,
+            "--sources",
+            &sources,
+            "--source",
+            "post-middle",
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("post-near, post-far"), "{err}");
+    let (code, err) = fails(
+        "uav-swarm",
+        &[
+            "--namespace",
+            &ns,
+            "--pomdp",
+            &pomdp,
+            "--sources",
+            &sources,
+            "--source",
+            "post-far",
+            "--id",
+            "9",
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("is id 2"), "{err}");
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
+
+// A UAV of a model file's source cannot join a grid's run, nor a grid UAV
+// a model file's: the orchestrator refuses the join with the reason.
+#[test]
+fn a_declared_source_joins_only_its_own_run() {
+    let ns = namespace();
+    let mut run = Proc::start(
+        "orchestrator",
+        &["run", "--namespace", &ns, "--episodes", "0", "--no-uavs"],
+        Some(&ns),
+    );
+    run.wait_for_line("waiting for the problem's");
+    let (code, err) = fails(
+        "uav-swarm",
+        &[
+            "--namespace",
+            &ns,
+            "--pomdp",
+            &model("tiger.pomdp"),
+            "--sources",
+            &model("tiger-posts.toml"),
+            "--source",
+            "post-near",
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("refused UAV 1"), "{err}");
+    run.signal(libc::SIGINT);
+    let _ = run.wait();
+    let stderr = run.stderr.join("\n");
+    assert!(
+        stderr.contains("this run is a grid scenario's"),
+        "{stderr}"
+    );
+    drop(run);
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+
+    let ns = namespace();
+    let files = tiger_posts();
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            &["run", "--namespace", &ns, "--episodes", "0", "--no-uavs"][..],
+            &strs(&files),
+        ]
+        .concat(),
+        Some(&ns),
+    );
+    run.wait_for_line("waiting for the problem's");
+    let (code, err) = fails("uav-swarm", &["--namespace", &ns, "--id", "7", "--cell", "0"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("declared sources with --pomdp"), "{err}");
+    run.signal(libc::SIGINT);
+    let _ = run.wait();
+    drop(run);
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
