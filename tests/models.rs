@@ -217,7 +217,10 @@ fn model_file_flags_are_checked_before_anything_runs() {
         ],
     );
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("--shard works on grid scenarios only"), "{err}");
+    assert!(
+        err.contains("--shard works on grid scenarios only"),
+        "{err}"
+    );
     // A UAV of a source the file has not, or with another id.
     let (code, err) = fails(
         "uav-swarm",
@@ -283,10 +286,7 @@ fn a_declared_source_joins_only_its_own_run() {
     run.signal(libc::SIGINT);
     let _ = run.wait();
     let stderr = run.stderr.join("\n");
-    assert!(
-        stderr.contains("this run is a grid scenario's"),
-        "{stderr}"
-    );
+    assert!(stderr.contains("this run is a grid scenario's"), "{stderr}");
     drop(run);
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 
@@ -302,7 +302,10 @@ fn a_declared_source_joins_only_its_own_run() {
         Some(&ns),
     );
     run.wait_for_line("waiting for the problem's");
-    let (code, err) = fails("uav-swarm", &["--namespace", &ns, "--id", "7", "--cell", "0"]);
+    let (code, err) = fails(
+        "uav-swarm",
+        &["--namespace", &ns, "--id", "7", "--cell", "0"],
+    );
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("declared sources with --pomdp"), "{err}");
     run.signal(libc::SIGINT);

@@ -139,7 +139,6 @@ impl Link<'_, '_> {
         }
         Ok(out)
     }
-
 }
 
 /// The source of `listed` at step `t`: from the grid UAVs' cache `sources`

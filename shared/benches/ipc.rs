@@ -85,6 +85,8 @@ fn payloads(c: &mut Criterion) {
                 epoch: black_box(5),
                 change: RosterChange::Joined.code(),
                 uav_id: black_box(7),
+                source: 0,
+                reserved: 0,
                 episode: 0,
                 step: 0,
                 cost: 1.0,

@@ -112,7 +112,11 @@ fn paper_episodes(c: &mut Criterion) {
         let trace = run_episode(&world, &solution.policy, greedy, 2.0, 7, episode).unwrap();
         let mut robot = Robot::new(&world, &solution.policy, greedy, 7, episode);
         for step in &trace.steps {
-            robot.observe_own(step.action, step.own_reading).unwrap();
+            let action = shared::grid::Action::ALL
+                .iter()
+                .position(|a| a.name() == step.action)
+                .unwrap();
+            robot.observe_own(action, step.own_reading).unwrap();
             steps.push((robot.belief().as_slice().to_vec(), step.t));
             let readings = step.asked.iter().zip(&step.readings).map(|(&id, &o)| {
                 let k = (0..world.uav_count())

@@ -19,6 +19,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use iceoryx2::prelude::*;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
+use shared::episode::uav_reading;
 use shared::exit;
 use shared::ipc::inbox::Waiter;
 use shared::ipc::os::{PidWatch, ShutdownSignal};
@@ -27,7 +28,6 @@ use shared::ipc::{
     self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Capacity, IpcErrorKind, Namespace,
     ObserveReply, ObserveRequest, Open, PatrolWire, Role, SensorWire, Wake,
 };
-use shared::episode::uav_reading;
 use shared::scenario::UavSensor;
 use shared::task::{FileTask, Task};
 
@@ -138,7 +138,9 @@ impl Readings for DeclaredSource {
         let n = self.task.pomdp().n_states();
         let state = request.true_cell as usize;
         if state >= n {
-            return Err(format!("true state {state} is not the model's (states 0..{n})"));
+            return Err(format!(
+                "true state {state} is not the model's (states 0..{n})"
+            ));
         }
         let t = usize::try_from(request.step).map_err(|_| "no step".to_string())?;
         let spec = &self.task.sources().sources[self.k];

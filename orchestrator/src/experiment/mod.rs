@@ -499,7 +499,13 @@ fn run_arms(
             busy += block.busy;
             add_counters(&mut counters, &block.stats);
         }
-        results.push(ArmResult::new(arm.clone(), episodes, busy, counters, problem));
+        results.push(ArmResult::new(
+            arm.clone(),
+            episodes,
+            busy,
+            counters,
+            problem,
+        ));
     }
     Ok(Some(results))
 }

@@ -253,14 +253,13 @@ mod tests {
     use super::*;
     use crate::run::CollectedStep;
     use shared::episode::StepRecord;
-    use shared::grid::Action;
 
     fn step(t: usize, cell: usize, next: usize, asked: &[u32], entropy: f64) -> CollectedStep {
         CollectedStep {
             record: StepRecord {
                 t,
                 cell,
-                action: Action::Up,
+                action: "up".to_string(),
                 next_cell: next,
                 reward: -1.0,
                 own_reading: next,

@@ -203,7 +203,9 @@ fn serve_run(
         None => None,
     };
     if args.watch && problem.grid().is_none() {
-        bail!("--watch draws a grid: it needs a grid scenario, not --pomdp (use --trace to follow a model file's run)");
+        bail!(
+            "--watch draws a grid: it needs a grid scenario, not --pomdp (use --trace to follow a model file's run)"
+        );
     }
     let watch = if args.watch {
         Some(open_view(&node, capacity)?)

@@ -224,7 +224,13 @@ mod tests {
         let patrol = PatrolWire::fixed(5).expect("a patrol");
         let sensor = SensorWire::from_sensor(&Scenario::paper().uav_sensor);
         let joined = log
-            .record(RosterChange::Joined, 3, (0, 1), 2.0, Some((GRID_SENSOR, sensor, patrol)))
+            .record(
+                RosterChange::Joined,
+                3,
+                (0, 1),
+                2.0,
+                Some((GRID_SENSOR, sensor, patrol)),
+            )
             .expect("an entry");
         let died = log
             .record(RosterChange::Died, 3, (1, 4), 0.0, None)

@@ -65,7 +65,12 @@ impl FileTask {
             .iter()
             .position(|s| s.name == name)
             .ok_or_else(|| {
-                let names: Vec<&str> = self.sources.sources.iter().map(|s| s.name.as_str()).collect();
+                let names: Vec<&str> = self
+                    .sources
+                    .sources
+                    .iter()
+                    .map(|s| s.name.as_str())
+                    .collect();
                 anyhow::anyhow!(
                     "the sources file has no source named {:?} (it has: {})",
                     crate::limits::echo(name),
@@ -222,9 +227,9 @@ impl ProblemSpec {
             (None, Some(_), None) => anyhow::bail!(
                 "--pomdp needs --sources: the information sources of the model (docs/sources.md; e.g. models/tiger-posts.toml for models/tiger.pomdp)"
             ),
-            (None, None, Some(_)) => anyhow::bail!(
-                "--sources needs --pomdp: the model the sources observe"
-            ),
+            (None, None, Some(_)) => {
+                anyhow::bail!("--sources needs --pomdp: the model the sources observe")
+            }
             (scenario, None, None) => {
                 let scenario = match scenario {
                     Some(path) => Scenario::load(path)?,

@@ -135,9 +135,7 @@ mod tests {
         // and one (seed, episode) always gives the same state.
         let tiger = crate::problems::tiger();
         let n = 4000;
-        let left = (0..n)
-            .filter(|&e| sample_start(&tiger, 1, e) == 0)
-            .count();
+        let left = (0..n).filter(|&e| sample_start(&tiger, 1, e) == 0).count();
         let share = left as f64 / n as f64;
         assert!((share - 0.5).abs() < 0.03, "{share}");
         assert_eq!(sample_start(&tiger, 9, 3), sample_start(&tiger, 9, 3));

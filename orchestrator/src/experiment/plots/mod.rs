@@ -71,7 +71,11 @@ pub fn write_all(figures: &Figures<'_>, dir: &Path) -> anyhow::Result<Vec<PathBu
     ensure_font()?;
     let mut written = Vec::with_capacity(6);
     if let Some(map) = figures.map {
-        written.extend(write_figure(&VisitsFigure(figures, map), dir, "fig2_visits")?);
+        written.extend(write_figure(
+            &VisitsFigure(figures, map),
+            dir,
+            "fig2_visits",
+        )?);
     }
     written.extend(write_figure(&ReturnsFigure(figures), dir, "fig3_returns")?);
     written.extend(write_figure(&EntropyFigure(figures), dir, "entropy")?);
