@@ -313,3 +313,33 @@ fn a_declared_source_joins_only_its_own_run() {
     drop(run);
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
+
+// `uav-swarm launch --pomdp --sources` starts the declared sources of a run
+// waiting for its UAVs (`--no-uavs`), and the run plays to its end.
+#[test]
+fn launch_starts_a_model_files_declared_sources() {
+    let ns = namespace();
+    let files = tiger_posts();
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            &["run", "--namespace", &ns, "--episodes", "2", "--no-uavs"][..],
+            &strs(&files),
+        ]
+        .concat(),
+        Some(&ns),
+    );
+    run.wait_for_line("waiting for the problem's 2 UAV(s)");
+    let mut swarm = Proc::start(
+        "uav-swarm",
+        &[&["launch", "--namespace", &ns][..], &strs(&files)].concat(),
+        None,
+    );
+    let (status, stdout) = run.wait();
+    assert!(status.success(), "{stdout}\n{}", run.stderr.join("\n"));
+    assert!(stdout.contains("episode 1: return"), "{stdout}");
+    let (status, _) = swarm.wait();
+    assert!(status.success(), "{}", swarm.stderr.join("\n"));
+    drop(run);
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}

@@ -72,8 +72,15 @@ pub struct LaunchArgs {
     pub namespace: Namespace,
     /// Scenario file (TOML) whose UAVs to start; default: the paper's
     /// experiment.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["pomdp", "sources"])]
     pub scenario: Option<PathBuf>,
+    /// A model file's run: start one UAV per declared source of
+    /// `--sources` (the orchestrator's `--pomdp` and `--sources`).
+    #[arg(long, value_name = "FILE", requires = "sources")]
+    pub pomdp: Option<PathBuf>,
+    /// The run's sources file, with `--pomdp`.
+    #[arg(long, value_name = "FILE", requires = "pomdp")]
+    pub sources: Option<PathBuf>,
     /// How every UAV waits for requests: blocking (the WaitSet), busy-poll
     /// or spin-then-block[=DURATION] (the orchestrator's `--wait`).
     #[arg(long, default_value = "blocking")]

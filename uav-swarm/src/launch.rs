@@ -150,6 +150,36 @@ impl Swarm {
     }
 }
 
+/// One UAV per declared source of a model file's sources file.
+fn declared_specs(
+    args: &LaunchArgs,
+    pomdp: &std::path::Path,
+    sources: &std::path::Path,
+) -> anyhow::Result<Vec<Spec>> {
+    let task = shared::task::FileTask::load(pomdp, sources)?;
+    Ok(task
+        .sources()
+        .sources
+        .iter()
+        .map(|s| Spec {
+            id: s.id,
+            describe: format!("declared source {:?}, cost {}", s.name, s.cost),
+            args: vec![
+                "--namespace".to_string(),
+                args.namespace.to_string(),
+                "--wait".to_string(),
+                args.wait.to_string(),
+                "--pomdp".to_string(),
+                pomdp.display().to_string(),
+                "--sources".to_string(),
+                sources.display().to_string(),
+                "--source".to_string(),
+                s.name.clone(),
+            ],
+        })
+        .collect())
+}
+
 fn load(path: &Option<PathBuf>) -> anyhow::Result<Scenario> {
     let Some(path) = path else {
         return Ok(Scenario::paper());
@@ -169,12 +199,17 @@ fn load(path: &Option<PathBuf>) -> anyhow::Result<Scenario> {
 /// Ctrl-C if every UAV then stopped cleanly, 1 if any failed or had to be
 /// killed, 2 on the launcher's own errors (see [`shared::exit`]).
 pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
-    let scenario = load(&args.scenario)?;
-    let specs = scenario
-        .uavs
-        .iter()
-        .map(|uav| spec(&args.namespace, &scenario, uav, args.wait))
-        .collect::<anyhow::Result<Vec<Spec>>>()?;
+    let specs = match (&args.pomdp, &args.sources) {
+        (Some(pomdp), Some(sources)) => declared_specs(args, pomdp, sources)?,
+        _ => {
+            let scenario = load(&args.scenario)?;
+            scenario
+                .uavs
+                .iter()
+                .map(|uav| spec(&args.namespace, &scenario, uav, args.wait))
+                .collect::<anyhow::Result<Vec<Spec>>>()?
+        }
+    };
     if specs.is_empty() {
         say(format_args!("the scenario has no UAVs; nothing to start"));
         return Ok(ExitCode::SUCCESS);

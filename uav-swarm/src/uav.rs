@@ -351,10 +351,13 @@ pub fn attend(
     };
     let orchestrator_pid = reply.orchestrator_pid;
     log::info!(
-        "uav-swarm[{}]: joined run {} (orchestrator pid {orchestrator_pid}), patrol {}",
+        "uav-swarm[{}]: joined run {} (orchestrator pid {orchestrator_pid}), {}",
         plan.id,
         plan.namespace,
-        describe_patrol(&reply.patrol),
+        match plan.source {
+            ipc::GRID_SENSOR => format!("patrol {}", describe_patrol(&reply.patrol)),
+            k => format!("declared source {k} of the run's sources file"),
+        }
     );
 
     if let Err(err) = readings.joined(plan, &reply) {
