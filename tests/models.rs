@@ -267,7 +267,7 @@ fn a_declared_source_joins_only_its_own_run() {
         &["run", "--namespace", &ns, "--episodes", "0", "--no-uavs"],
         Some(&ns),
     );
-    run.wait_for_line("waiting for the problem's");
+    run.wait_for_line("waiting for the scenario's");
     let (code, err) = fails(
         "uav-swarm",
         &[
@@ -301,7 +301,7 @@ fn a_declared_source_joins_only_its_own_run() {
         .concat(),
         Some(&ns),
     );
-    run.wait_for_line("waiting for the problem's");
+    run.wait_for_line("waiting for the model file's");
     let (code, err) = fails(
         "uav-swarm",
         &["--namespace", &ns, "--id", "7", "--cell", "0"],
@@ -329,7 +329,7 @@ fn launch_starts_a_model_files_declared_sources() {
         .concat(),
         Some(&ns),
     );
-    run.wait_for_line("waiting for the problem's 2 UAV(s)");
+    run.wait_for_line("waiting for the model file's 2 declared source(s)");
     let mut swarm = Proc::start(
         "uav-swarm",
         &[&["launch", "--namespace", &ns][..], &strs(&files)].concat(),

@@ -62,10 +62,19 @@ impl Children {
             self.start_robot(args, hooks, deaths)?;
         }
         if args.no_uavs {
-            log::info!(
-                "orchestrator: waiting for the problem's {uavs} UAV(s) to join: start them with `uav-swarm launch --namespace {}` (with the run's --scenario, or --pomdp and --sources)",
-                args.namespace
-            );
+            let spec = args.experiment.problem_spec();
+            match (&spec.pomdp, &spec.sources) {
+                (Some(pomdp), Some(sources)) => log::info!(
+                    "orchestrator: waiting for the model file's {uavs} declared source(s) to join: start them with `uav-swarm launch --namespace {} --pomdp {} --sources {}`",
+                    args.namespace,
+                    pomdp.display(),
+                    sources.display()
+                ),
+                _ => log::info!(
+                    "orchestrator: waiting for the scenario's {uavs} UAV(s) to join: start them with `uav-swarm launch --namespace {}`",
+                    args.namespace
+                ),
+            }
             return Ok(false);
         }
         Ok(true)
