@@ -152,6 +152,43 @@ pub fn echo_number(x: f64) -> String {
     }
 }
 
+/// Why [`read_text_capped`] gave no text.
+#[derive(Debug)]
+pub enum CappedRead {
+    /// The file could not be opened or read, or is not UTF-8.
+    Io(std::io::Error),
+    /// It holds more than the cap: its size (or the bytes read, one past
+    /// the cap, when the metadata does not tell).
+    TooLarge(u64),
+}
+
+/// The text of the file at `path`, at most `cap` bytes: refused by its
+/// metadata's size before reading, and read no further than one byte past
+/// the cap for files whose size the metadata does not tell (pipes, /proc).
+/// The readers of scenarios, `.pomdp` models and sources files share it.
+pub fn read_text_capped(path: &std::path::Path, cap: u64) -> Result<String, CappedRead> {
+    use std::io::Read;
+    let file = std::fs::File::open(path).map_err(CappedRead::Io)?;
+    if let Ok(meta) = file.metadata()
+        && meta.len() > cap
+    {
+        return Err(CappedRead::TooLarge(meta.len()));
+    }
+    let mut bytes = Vec::new();
+    file.take(cap.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(CappedRead::Io)?;
+    if bytes.len() as u64 > cap {
+        return Err(CappedRead::TooLarge(bytes.len() as u64));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        CappedRead::Io(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            e.utf8_error(),
+        ))
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -65,10 +65,45 @@ pub fn uniform01(rng: &mut impl rand::Rng) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
+/// The index `i` in `0..n` that a uniform `u ∈ [0, 1)` picks by inverse
+/// CDF over the probabilities `p(0), p(1), ...` in increasing order,
+/// skipping zeros; the last positive index when rounding leaves `u` above
+/// their sum (0 if none is positive).
+pub fn inverse_cdf_by(n: usize, u: f64, p: impl Fn(usize) -> f64) -> usize {
+    let mut acc = 0.0;
+    let mut last = 0;
+    for i in 0..n {
+        let pi = p(i);
+        if pi > 0.0 {
+            acc += pi;
+            last = i;
+            if u < acc {
+                return i;
+            }
+        }
+    }
+    last
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::Rng;
+
+    #[test]
+    fn inverse_cdf_skips_zeros_and_falls_back_to_the_last_positive() {
+        let p = [0.0, 0.25, 0.0, 0.5, 0.2499, 0.0];
+        let pick = |u| inverse_cdf_by(p.len(), u, |i| p[i]);
+        assert_eq!(pick(0.0), 1);
+        assert_eq!(pick(0.2499), 1);
+        assert_eq!(pick(0.25), 3);
+        assert_eq!(pick(0.7499), 3);
+        assert_eq!(pick(0.75), 4);
+        // 0.9999 is above the sum 0.9999 - rounding: the last positive.
+        assert_eq!(pick(0.99995), 4);
+        assert_eq!(inverse_cdf_by(3, 0.5, |_| 0.0), 0);
+        assert_eq!(inverse_cdf_by(0, 0.5, |_| 1.0), 0);
+    }
 
     #[test]
     fn same_tuple_same_numbers_different_tuple_different_numbers() {

@@ -76,7 +76,6 @@ mod tables;
 mod tests;
 
 use std::fmt;
-use std::io::Read;
 use std::path::Path;
 
 pub use error::PomdpFileError;
@@ -225,22 +224,17 @@ fn read_all(text: &str) -> Result<ModelFile, error::Located> {
 /// read (or is not UTF-8).
 pub fn load(path: impl AsRef<Path>) -> Result<ModelFile, PomdpFileError> {
     let path = path.as_ref();
-    let io = |source| PomdpFileError::Io {
-        path: path.to_owned(),
-        source,
-    };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let bytes = file.metadata().map_err(io)?.len();
-    if bytes > MAX_POMDP_FILE_BYTES {
-        return Err(PomdpFileError::TooLarge {
-            path: Some(path.to_owned()),
-            bytes,
-            cap: MAX_POMDP_FILE_BYTES,
-        });
-    }
-    let mut text = String::new();
-    file.take(MAX_POMDP_FILE_BYTES + 1)
-        .read_to_string(&mut text)
-        .map_err(io)?;
+    let text =
+        crate::limits::read_text_capped(path, MAX_POMDP_FILE_BYTES).map_err(|e| match e {
+            crate::limits::CappedRead::Io(source) => PomdpFileError::Io {
+                path: path.to_owned(),
+                source,
+            },
+            crate::limits::CappedRead::TooLarge(bytes) => PomdpFileError::TooLarge {
+                path: Some(path.to_owned()),
+                bytes,
+                cap: MAX_POMDP_FILE_BYTES,
+            },
+        })?;
     parse(&text).map_err(|e| e.in_file(path.to_owned()))
 }

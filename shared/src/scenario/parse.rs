@@ -26,37 +26,18 @@ impl Scenario {
     /// Reads, parses and validates a scenario file of at most
     /// [`limits::MAX_SCENARIO_BYTES`] (checked before it is read in full).
     pub fn load(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
-        use std::io::Read;
         let path = path.as_ref();
-        let io = |source| ScenarioError::Io {
-            path: path.display().to_string(),
-            source,
-        };
-        let file = std::fs::File::open(path).map_err(io)?;
-        let too_large = |size| ScenarioError::TooLarge {
-            what: format!("scenario file {}", path.display()),
-            size,
-        };
-        if let Ok(meta) = file.metadata()
-            && meta.len() > limits::MAX_SCENARIO_BYTES
-        {
-            return Err(too_large(meta.len()));
-        }
-        // Also bounded for files whose size the metadata does not tell
-        // (pipes, /proc).
-        let mut bytes = Vec::new();
-        file.take(limits::MAX_SCENARIO_BYTES + 1)
-            .read_to_end(&mut bytes)
-            .map_err(io)?;
-        if bytes.len() as u64 > limits::MAX_SCENARIO_BYTES {
-            return Err(too_large(bytes.len() as u64));
-        }
-        let text = String::from_utf8(bytes).map_err(|e| {
-            io(std::io::Error::new(
-                std::io::ErrorKind::InvalidData,
-                e.utf8_error(),
-            ))
-        })?;
+        let text =
+            limits::read_text_capped(path, limits::MAX_SCENARIO_BYTES).map_err(|e| match e {
+                limits::CappedRead::Io(source) => ScenarioError::Io {
+                    path: path.display().to_string(),
+                    source,
+                },
+                limits::CappedRead::TooLarge(size) => ScenarioError::TooLarge {
+                    what: format!("scenario file {}", path.display()),
+                    size,
+                },
+            })?;
         Scenario::from_toml_str(&text)
     }
 

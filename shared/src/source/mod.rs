@@ -331,19 +331,9 @@ impl Source {
     /// One uniform draw in `[0, 1)` picks the reading by inverse CDF over the
     /// readings in increasing order, so the result depends only on `u`.
     pub fn reading_for_uniform(&self, s: usize, u: f64) -> usize {
-        let mut acc = 0.0;
-        let mut last = 0;
-        for o in 0..self.n_readings {
-            let p = self.likelihood[self.class_of(o) * self.n_states + s];
-            if p > 0.0 {
-                acc += p;
-                last = o;
-                if u < acc {
-                    return o;
-                }
-            }
-        }
-        last
+        crate::rng::inverse_cdf_by(self.n_readings, u, |o| {
+            self.likelihood[self.class_of(o) * self.n_states + s]
+        })
     }
 }
 

@@ -32,7 +32,6 @@ mod resolve;
 #[cfg(test)]
 mod tests;
 
-use std::io::Read;
 use std::path::Path;
 
 use crate::limits::{self, MAX_SOURCES_FILE_BYTES};
@@ -251,33 +250,16 @@ pub fn parse(text: &str, model: &ModelFile) -> Result<SourcesFile, SourcesError>
 /// As [`parse`]; [`SourcesError::Io`], naming the path, if it cannot be
 /// read.
 pub fn load(path: &Path, model: &ModelFile) -> Result<SourcesFile, SourcesError> {
-    let io = |error| SourcesError::Io {
-        path: path.display().to_string(),
-        error,
-    };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let too_large = |size| SourcesError::TooLarge {
-        what: format!("sources file {}", path.display()),
-        size,
-    };
-    if let Ok(meta) = file.metadata()
-        && meta.len() > MAX_SOURCES_FILE_BYTES
-    {
-        return Err(too_large(meta.len()));
-    }
-    // Also bounded for files whose size the metadata does not tell.
-    let mut bytes = Vec::new();
-    file.take(MAX_SOURCES_FILE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(io)?;
-    if bytes.len() as u64 > MAX_SOURCES_FILE_BYTES {
-        return Err(too_large(bytes.len() as u64));
-    }
-    let text = String::from_utf8(bytes).map_err(|e| {
-        io(std::io::Error::new(
-            std::io::ErrorKind::InvalidData,
-            e.utf8_error(),
-        ))
-    })?;
+    let text =
+        crate::limits::read_text_capped(path, MAX_SOURCES_FILE_BYTES).map_err(|e| match e {
+            crate::limits::CappedRead::Io(error) => SourcesError::Io {
+                path: path.display().to_string(),
+                error,
+            },
+            crate::limits::CappedRead::TooLarge(size) => SourcesError::TooLarge {
+                what: format!("sources file {}", path.display()),
+                size,
+            },
+        })?;
     parse(&text, model)
 }

@@ -97,18 +97,7 @@ pub fn sample_observation(pomdp: &Pomdp, s_next: usize, a: usize, u: f64) -> usi
 pub fn sample_start(pomdp: &Pomdp, seed: u64, episode: u64) -> usize {
     let u = uniform01(&mut stream_rng(seed, Stream::StartState, 0, episode, 0));
     let b0 = pomdp.initial_belief();
-    let mut acc = 0.0;
-    let mut last = 0;
-    for (s, &p) in b0.iter().enumerate() {
-        if p > 0.0 {
-            acc += p;
-            last = s;
-            if u < acc {
-                return s;
-            }
-        }
-    }
-    last
+    crate::rng::inverse_cdf_by(b0.len(), u, |s| b0[s])
 }
 
 #[cfg(test)]
