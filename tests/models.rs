@@ -144,6 +144,14 @@ fn greedy_beats_random_on_tiger_posts_and_rocksample() {
     assert!(d > 2.0 * se, "RockSample: greedy - random = {d} +- {se}");
 }
 
+/// The command line of Tiger's declared source `name` in run `ns`.
+fn source_uav(ns: &str, name: &str) -> Vec<String> {
+    let mut args = vec!["--namespace".to_string(), ns.to_string()];
+    args.extend(tiger_posts());
+    args.extend(["--source".to_string(), name.to_string()]);
+    args
+}
+
 /// Runs `bin args` to its end: (exit code, stderr).
 fn fails(bin: &str, args: &[&str]) -> (i32, String) {
     let mut p = Proc::start(bin, args, None);
@@ -222,36 +230,12 @@ fn model_file_flags_are_checked_before_anything_runs() {
         "{err}"
     );
     // A UAV of a source the file has not, or with another id.
-    let (code, err) = fails(
-        "uav-swarm",
-        &[
-            "--namespace",
-            &ns,
-            "--pomdp",
-            &pomdp,
-            "--sources",
-            &sources,
-            "--source",
-            "post-middle",
-        ],
-    );
+    let (code, err) = fails("uav-swarm", &strs(&source_uav(&ns, "post-middle")));
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("post-near, post-far"), "{err}");
-    let (code, err) = fails(
-        "uav-swarm",
-        &[
-            "--namespace",
-            &ns,
-            "--pomdp",
-            &pomdp,
-            "--sources",
-            &sources,
-            "--source",
-            "post-far",
-            "--id",
-            "9",
-        ],
-    );
+    let mut other_id = source_uav(&ns, "post-far");
+    other_id.extend(["--id".to_string(), "9".to_string()]);
+    let (code, err) = fails("uav-swarm", &strs(&other_id));
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("is id 2"), "{err}");
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
@@ -268,19 +252,7 @@ fn a_declared_source_joins_only_its_own_run() {
         Some(&ns),
     );
     run.wait_for_line("waiting for the scenario's");
-    let (code, err) = fails(
-        "uav-swarm",
-        &[
-            "--namespace",
-            &ns,
-            "--pomdp",
-            &model("tiger.pomdp"),
-            "--sources",
-            &model("tiger-posts.toml"),
-            "--source",
-            "post-near",
-        ],
-    );
+    let (code, err) = fails("uav-swarm", &strs(&source_uav(&ns, "post-near")));
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("refused UAV 1"), "{err}");
     run.signal(libc::SIGINT);
