@@ -92,38 +92,90 @@ fn paired(results: &serde_json::Value, a: &str, b: &str) -> (f64, f64) {
     )
 }
 
-/// Runs a study of `files` with `arms` and returns its `results.json`.
-fn study(files: &[String], arms: &str, runs: &str, name: &str) -> serde_json::Value {
+/// Runs `orchestrator experiment` with `files` and `more` flags, quietly,
+/// writing into `out`; panics if it fails.
+fn run_study(files: &[String], more: &[&str], out: &std::path::Path) {
     let ns = namespace();
     let _cleanup = StudyNamespaces(ns.clone());
-    let out = temp_path(name);
     let mut exp = Proc::start(
         "orchestrator",
         &[
             &["experiment", "--namespace", &ns, "--quiet"][..],
             &strs(files),
-            &[
-                "--arms",
-                arms,
-                "--runs",
-                runs,
-                "--out",
-                out.to_str().unwrap(),
-            ],
+            more,
+            &["--out", out.to_str().unwrap()],
         ]
         .concat(),
         None,
     );
     let (status, _) = exp.wait();
     assert!(status.success(), "{}", exp.stderr.join("\n"));
+    assert!(study_files(&ns).is_empty(), "{:?}", study_files(&ns));
+}
+
+/// Runs a study of `files` with `arms` and returns its `results.json`.
+fn study(files: &[String], arms: &str, runs: &str, name: &str) -> serde_json::Value {
+    let out = temp_path(name);
+    run_study(files, &["--arms", arms, "--runs", runs], &out);
     let results: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     // No map, so no Fig. 2; the returns and the entropy are drawn.
     assert!(!out.join("fig2_visits.png").exists());
     assert!(out.join("fig3_returns.png").exists());
     assert!(out.join("entropy.svg").exists());
-    assert!(study_files(&ns).is_empty(), "{:?}", study_files(&ns));
     results
+}
+
+// A model file's study in two shards merges into the whole study's files
+// (the shards carry the model's and the sources' texts, from which the
+// merge rebuilds the problem).
+#[test]
+fn a_model_files_sharded_study_merges_into_the_whole_one() {
+    let root = temp_path("tiger-shards");
+    let files = tiger_posts();
+    let common = [
+        "--arms",
+        "none,random-1,greedy-1",
+        "--runs",
+        "6",
+        "--seed",
+        "3",
+    ];
+    run_study(&files, &common, &root.join("whole"));
+    for i in 1..=2 {
+        let shard = format!("{i}/2");
+        let more = [&common[..], &["--shard", &shard]].concat();
+        run_study(&files, &more, &root.join(format!("s{i}")));
+    }
+    let dir = |name: &str| root.join(name).to_str().unwrap().to_string();
+    let mut merge = Proc::start(
+        "orchestrator",
+        &[
+            "experiment",
+            "merge",
+            &dir("s2"),
+            &dir("s1"),
+            "--out",
+            &dir("merged"),
+            "--quiet",
+        ],
+        None,
+    );
+    let (status, _) = merge.wait();
+    assert!(status.success(), "{}", merge.stderr.join("\n"));
+    let read = |name: &str, file: &str| std::fs::read(root.join(name).join(file)).unwrap();
+    for file in [
+        "runs.csv",
+        "results.csv",
+        "policy.postcard",
+        "fig3_returns.svg",
+    ] {
+        assert!(
+            read("whole", file) == read("merged", file),
+            "{file} differs"
+        );
+    }
+    assert!(!root.join("merged/fig2_visits.svg").exists());
 }
 
 // The bar: at equal budget, greedy beats random by more than 2
@@ -210,25 +262,6 @@ fn model_file_flags_are_checked_before_anything_runs() {
     );
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--watch draws a grid"), "{err}");
-    let (code, err) = fails(
-        "orchestrator",
-        &[
-            "experiment",
-            "--pomdp",
-            &pomdp,
-            "--sources",
-            &sources,
-            "--shard",
-            "1/2",
-            "--runs",
-            "4",
-        ],
-    );
-    assert_eq!(code, 2, "{err}");
-    assert!(
-        err.contains("--shard works on grid scenarios only"),
-        "{err}"
-    );
     // A UAV of a source the file has not, or with another id.
     let (code, err) = fails("uav-swarm", &strs(&source_uav(&ns, "post-middle")));
     assert_eq!(code, 2, "{err}");

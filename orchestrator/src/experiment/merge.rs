@@ -15,6 +15,7 @@ use anyhow::Context;
 use clap::Args as ClapArgs;
 use shared::grid::GridWorld;
 use shared::scenario::Scenario;
+use shared::task::{FileTask, Problem};
 
 use super::arms::Arm;
 use super::shard::{self, ShardFile};
@@ -47,9 +48,7 @@ pub fn run(args: &MergeArgs) -> anyhow::Result<ExitCode> {
     }
     let assembled = shard::assemble(read)?;
     let key = &assembled.key;
-    let scenario = Scenario::from_toml_str(&key.scenario)
-        .context("the shards' scenario (merge with the orchestrator that ran them)")?;
-    let problem = shared::task::Problem::Grid(Box::new(GridWorld::new(&scenario)?));
+    let problem = problem_of(key)?;
     let (first_dir, first) = &assembled.shards[0];
     let mut results = Vec::with_capacity(key.arms.len());
     for (i, arm_key) in key.arms.iter().enumerate() {
@@ -105,6 +104,26 @@ pub fn run(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         no_figures: args.no_figures,
     };
     report::finish(&report, &problem, &results, &timing)
+}
+
+/// The shards' problem, rebuilt from their key: the scenario's TOML, or the
+/// model's and the sources file's texts.
+fn problem_of(key: &shard::StudyKey) -> anyhow::Result<Problem> {
+    let again = "merge with the orchestrator that ran them";
+    Ok(match &key.model {
+        None => {
+            let scenario = Scenario::from_toml_str(&key.scenario)
+                .with_context(|| format!("the shards' scenario ({again})"))?;
+            Problem::Grid(Box::new(GridWorld::new(&scenario)?))
+        }
+        Some(text) => {
+            let model = shared::pomdp_file::parse(&text.pomdp)
+                .with_context(|| format!("the shards' model ({again})"))?;
+            let sources = shared::sources::parse(&text.sources, &model)
+                .with_context(|| format!("the shards' sources file ({again})"))?;
+            Problem::File(Box::new(FileTask::new(model, sources)))
+        }
+    })
 }
 
 /// The first shard's `policy.postcard` into `out`, if it is the policy the

@@ -27,7 +27,6 @@ use clap::{Args as ClapArgs, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use shared::belief::Belief;
 use shared::ipc::os::ShutdownSignal;
-use shared::scenario::Scenario;
 use shared::task::{Problem, ProblemSpec};
 
 use crate::run::{self, CollectedEpisode};
@@ -247,11 +246,6 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             log::warn!("orchestrator: warning: {warning}");
         }
     }
-    if args.shard.is_some() && problem.file().is_some() {
-        bail!(
-            "--shard works on grid scenarios only for now: a shard records its scenario, and a model file's study has none (run the whole study, or split it by --seed)"
-        );
-    }
     let arms = arms_of(args, &problem)?;
     let episodes = args.episodes()?;
     let jobs = args.jobs.unwrap_or_else(jobs::default_jobs);
@@ -300,8 +294,8 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         blocks: blocks.len(),
         shards: 1,
     };
-    if let (Some(spec), Some(grid)) = (args.shard, problem.grid()) {
-        return write_shard(args, spec, grid.scenario(), &results, &timing, &out);
+    if let Some(spec) = args.shard {
+        return write_shard(args, spec, &problem, &results, &timing, &out);
     }
     let report = report::Report {
         seed: args.seed,
@@ -315,11 +309,33 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     report::finish(&report, &problem, &results, &timing)
 }
 
+/// A model file's study: the texts of its two files, for the shard's key
+/// (read again: the merge rebuilds the problem from them).
+fn model_text(args: &Args) -> anyhow::Result<Option<shard::ModelText>> {
+    let (Some(pomdp), Some(sources)) = (&args.pomdp, &args.sources) else {
+        return Ok(None);
+    };
+    let read = |path: &Path, cap| {
+        shared::limits::read_text_capped(path, cap).map_err(|e| match e {
+            shared::limits::CappedRead::Io(e) => {
+                anyhow::anyhow!("reading {} again for the shard: {e}", path.display())
+            }
+            shared::limits::CappedRead::TooLarge(n) => {
+                anyhow::anyhow!("{} grew to {n} bytes during the study", path.display())
+            }
+        })
+    };
+    Ok(Some(shard::ModelText {
+        pomdp: read(pomdp, shared::limits::MAX_POMDP_FILE_BYTES)?,
+        sources: read(sources, shared::limits::MAX_SOURCES_FILE_BYTES)?,
+    }))
+}
+
 /// A shard's folder: its runs and what identifies its study.
 fn write_shard(
     args: &Args,
     spec: ShardSpec,
-    scenario: &Scenario,
+    problem: &Problem,
     results: &[ArmResult],
     timing: &report::Timing,
     out: &Path,
@@ -331,7 +347,10 @@ fn write_shard(
     let file = shard::ShardFile {
         key: shard::StudyKey {
             program: format!("orchestrator {}", env!("CARGO_PKG_VERSION")),
-            scenario: scenario.to_toml(),
+            scenario: problem
+                .grid()
+                .map_or_else(String::new, |g| g.scenario().to_toml()),
+            model: model_text(args)?,
             arms: results
                 .iter()
                 .map(|r| shard::ArmKey {
@@ -350,7 +369,8 @@ fn write_shard(
             first: episodes.start,
             end: episodes.end,
             policy_digest: shard::digest(&policy_bytes),
-            scenario_file: args.scenario.as_ref().map(|p| p.display().to_string()),
+            scenario_file: (args.scenario.is_some() || args.pomdp.is_some())
+                .then(|| args.problem_name()),
             wall_seconds: timing.wall.as_secs_f64(),
             jobs: timing.jobs as u64,
             blocks: timing.blocks as u64,

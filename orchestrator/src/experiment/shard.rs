@@ -43,7 +43,8 @@ pub const SHARD_FILE: &str = "shard.postcard";
 pub const MANIFEST_FILE: &str = "shard.json";
 
 const MAGIC: &[u8; 8] = b"APSHARD\0";
-const FORMAT_VERSION: u16 = 1;
+/// 2: the key holds a model file's texts (`StudyKey::model`).
+const FORMAT_VERSION: u16 = 2;
 const HEADER_LEN: usize = 8 + 2 + 8 + 8;
 
 /// `--shard I/N`: the `index`-th (from 1) of `count` shards.
@@ -109,6 +110,13 @@ pub struct ArmKey {
     pub budget: f64,
 }
 
+/// A model file and its sources file, as text.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelText {
+    pub pomdp: String,
+    pub sources: String,
+}
+
 /// What every shard of one study shares; two shards with different keys are
 /// of different studies.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -116,8 +124,12 @@ pub struct StudyKey {
     /// `orchestrator` and its version: another version may play the same
     /// episode differently.
     pub program: String,
-    /// The scenario, as TOML (`Scenario::to_toml`).
+    /// The scenario, as TOML (`Scenario::to_toml`); empty for a model
+    /// file's study.
     pub scenario: String,
+    /// A model file's study: the `.pomdp` model's and the sources file's
+    /// texts, as the study read them (`None`: a grid scenario's).
+    pub model: Option<ModelText>,
     pub arms: Vec<ArmKey>,
     pub seed: u64,
     /// Runs per arm of the whole study.
@@ -156,12 +168,20 @@ impl StudyKey {
             .into_iter()
             .find(|(_, a, b)| a != b)
             .map(|(what, a, b)| format!("its {what} is {a}, not {b}"))
-            .or_else(|| scenario_difference(&self.scenario, &other.scenario))
+            .or_else(|| text_difference("scenario", &self.scenario, &other.scenario))
+            .or_else(|| match (&self.model, &other.model) {
+                (None, None) => None,
+                (Some(_), None) => Some("it is a model file's study, not a scenario's".into()),
+                (None, Some(_)) => Some("it is a scenario's study, not a model file's".into()),
+                (Some(a), Some(b)) => text_difference("model", &a.pomdp, &b.pomdp)
+                    .or_else(|| text_difference("sources file", &a.sources, &b.sources)),
+            })
     }
 }
 
-/// Where scenario `a` first differs from `b`, in words.
-fn scenario_difference(a: &str, b: &str) -> Option<String> {
+/// Where text `a` of `what` (a scenario's TOML, a model's or a sources
+/// file's text) first differs from `b`, in words.
+fn text_difference(what: &str, a: &str, b: &str) -> Option<String> {
     let (mut al, mut bl) = (a.lines(), b.lines());
     for n in 1.. {
         match (al.next(), bl.next()) {
@@ -173,8 +193,13 @@ fn scenario_difference(a: &str, b: &str) -> Option<String> {
                         format!("'{}'", shared::limits::echo(l))
                     })
                 };
+                let whose = match what {
+                    "scenario" => "the scenarios' TOML",
+                    "model" => "the models' .pomdp text",
+                    _ => "the sources files",
+                };
                 return Some(format!(
-                    "its scenario differs at line {n} of the scenarios' TOML: {} against {}",
+                    "its {what} differs at line {n} of {whose}: {} against {}",
                     quote(x),
                     quote(y)
                 ));
@@ -492,10 +517,42 @@ mod tests {
         assert_eq!(last.episodes(u64::MAX).end, u64::MAX);
     }
 
+    #[test]
+    fn model_file_keys_differ_by_their_texts() {
+        let mut a = key();
+        a.scenario.clear();
+        a.model = Some(ModelText {
+            pomdp: "discount: 0.95\nstates: 2\n".into(),
+            sources: "budget = 1.0\n".into(),
+        });
+        let mut b = a.clone();
+        if let Some(m) = b.model.as_mut() {
+            m.sources = "budget = 2.0\n".into();
+        }
+        assert_eq!(
+            a.difference(&b).as_deref(),
+            Some(
+                "its sources file differs at line 1 of the sources files: 'budget = 1.0' against 'budget = 2.0'"
+            )
+        );
+        let mut c = a.clone();
+        if let Some(m) = c.model.as_mut() {
+            m.pomdp = "discount: 0.95\nstates: 3\n".into();
+        }
+        assert!(
+            a.difference(&c)
+                .is_some_and(|d| d.starts_with("its model differs at line 2")),
+            "{:?}",
+            a.difference(&c)
+        );
+        assert_eq!(a.difference(&a.clone()), None);
+    }
+
     fn key() -> StudyKey {
         StudyKey {
             program: "orchestrator 0.1.0".into(),
             scenario: "budget = 2.0\n[map]\nwidth = 8\n".into(),
+            model: None,
             arms: vec![ArmKey {
                 label: "none".into(),
                 policy: "none".into(),
@@ -617,6 +674,15 @@ mod tests {
             (
                 |k| k.scenario.push_str("height = 8\n"),
                 "its scenario differs at line 4 of the scenarios' TOML: 'height = 8' against nothing",
+            ),
+            (
+                |k| {
+                    k.model = Some(ModelText {
+                        pomdp: "discount: 0.9\n".into(),
+                        sources: String::new(),
+                    })
+                },
+                "it is a model file's study, not a scenario's",
             ),
         ] {
             let mut foreign = k.clone();
