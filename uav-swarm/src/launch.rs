@@ -31,7 +31,7 @@ fn say(message: std::fmt::Arguments<'_>) {
 struct Spec {
     id: u32,
     describe: String,
-    args: Vec<String>,
+    args: Vec<std::ffi::OsString>,
 }
 
 fn spec(
@@ -47,6 +47,7 @@ fn spec(
         wait.to_string(),
     ];
     args.extend(uav.command_line(scenario)?);
+    let args = args.into_iter().map(Into::into).collect();
     let describe = match &uav.patrol {
         Patrol::Ring { ring, phase } => format!("ring {ring:?} phase {phase}"),
         Patrol::Fixed { cell } => format!("fixed over cell {cell}"),
@@ -165,16 +166,16 @@ fn declared_specs(
             id: s.id,
             describe: format!("declared source {:?}, cost {}", s.name, s.cost),
             args: vec![
-                "--namespace".to_string(),
-                args.namespace.to_string(),
-                "--wait".to_string(),
-                args.wait.to_string(),
-                "--pomdp".to_string(),
-                pomdp.display().to_string(),
-                "--sources".to_string(),
-                sources.display().to_string(),
-                "--source".to_string(),
-                s.name.clone(),
+                "--namespace".into(),
+                args.namespace.to_string().into(),
+                "--wait".into(),
+                args.wait.to_string().into(),
+                "--pomdp".into(),
+                pomdp.as_os_str().to_owned(),
+                "--sources".into(),
+                sources.as_os_str().to_owned(),
+                "--source".into(),
+                s.name.clone().into(),
             ],
         })
         .collect())
