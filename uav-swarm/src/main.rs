@@ -6,6 +6,7 @@
 use std::process::ExitCode;
 
 mod cli;
+mod declared;
 mod launch;
 mod remote;
 mod sensor;

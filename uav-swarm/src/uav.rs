@@ -19,7 +19,6 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use iceoryx2::prelude::*;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
-use shared::episode::uav_reading;
 use shared::exit;
 use shared::ipc::inbox::Waiter;
 use shared::ipc::os::{PidWatch, ShutdownSignal};
@@ -29,7 +28,6 @@ use shared::ipc::{
     ObserveReply, ObserveRequest, Open, PatrolWire, Role, SensorWire, Wake,
 };
 use shared::scenario::UavSensor;
-use shared::task::{FileTask, Task};
 
 use crate::cli::{PatrolArg, UavArgs};
 use crate::sensor::{Sensor, describe_patrol};
@@ -119,70 +117,7 @@ pub fn patrol_wire(patrol: PatrolArg) -> anyhow::Result<PatrolWire> {
     .context("bad patrol")
 }
 
-/// A model file's declared source's readings: its table at each step
-/// ([`shared::sources::SourceSpec::at`]), drawn from the run seed's stream
-/// for this UAV, episode and step, as any UAV's.
-pub struct DeclaredSource {
-    task: FileTask,
-    k: usize,
-    seed: u64,
-}
-
-impl Readings for DeclaredSource {
-    fn joined(&mut self, _plan: &Plan, reply: &AnnounceReply) -> anyhow::Result<()> {
-        self.seed = reply.seed;
-        Ok(())
-    }
-
-    fn reading(&mut self, request: &ObserveRequest) -> Result<u32, String> {
-        let n = self.task.pomdp().n_states();
-        let state = request.true_cell as usize;
-        if state >= n {
-            return Err(format!(
-                "true state {state} is not the model's (states 0..{n})"
-            ));
-        }
-        let t = usize::try_from(request.step).map_err(|_| "no step".to_string())?;
-        let spec = &self.task.sources().sources[self.k];
-        let reading = uav_reading(self.seed, spec.id, request.episode, t, spec.at(t), state);
-        u32::try_from(reading).map_err(|_| format!("reading {reading} does not fit the wire"))
-    }
-}
-
 impl Plan {
-    /// The plan of a declared source's command line (`--source NAME` with
-    /// `--pomdp` and `--sources`) and its readings.
-    pub fn declared(args: &UavArgs) -> anyhow::Result<(Plan, DeclaredSource)> {
-        let (Some(name), Some(pomdp), Some(sources)) = (&args.source, &args.pomdp, &args.sources)
-        else {
-            anyhow::bail!("--source needs --pomdp and --sources");
-        };
-        let task = FileTask::load(pomdp, sources)?;
-        let k = task.source_named(name)?;
-        let spec = &task.sources().sources[k];
-        if let Some(id) = args.id
-            && id != spec.id
-        {
-            anyhow::bail!(
-                "--id {id}: source {name:?} is id {} in {} (leave --id out, or give that one)",
-                spec.id,
-                sources.display()
-            );
-        }
-        let plan = Plan {
-            namespace: args.namespace.clone(),
-            id: spec.id,
-            cost: spec.cost,
-            sensor: UavSensor::default(),
-            patrol: PatrolWire::fixed(0).context("a placeholder patrol")?,
-            die_on_request: args.die_on_request,
-            drop_wakeups: args.drop_wakeups,
-            source: u32::try_from(k + 1).context("too many sources")?,
-            fingerprint: task.fingerprint(),
-        };
-        Ok((plan, DeclaredSource { task, k, seed: 0 }))
-    }
-
     /// The plan of a local UAV's command line.
     pub fn from_args(args: &UavArgs) -> anyhow::Result<Plan> {
         let id = args.id.context("--id is required")?;
