@@ -40,10 +40,8 @@ impl Default for SimulateArgs {
 /// total.
 pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
     let (problem, budget) = args.experiment.checked_problem()?;
-    if let Some(grid) = problem.grid() {
-        for warning in grid.scenario().warnings() {
-            log::warn!("orchestrator: warning: {warning}");
-        }
+    for warning in problem.warnings() {
+        log::warn!("orchestrator: warning: {warning}");
     }
     let mut out = std::io::stdout().lock();
     let policy = plan(&problem, &mut out)?;

@@ -140,6 +140,12 @@ impl Args {
         }
     }
 
+    /// The problem's files as the outputs name them (`None`: the embedded
+    /// scenario).
+    fn problem_file(&self) -> Option<String> {
+        (self.scenario.is_some() || self.pomdp.is_some()).then(|| self.problem_name())
+    }
+
     /// The problem as the captions and the log name it.
     fn problem_name(&self) -> String {
         match (&self.scenario, &self.pomdp, &self.sources) {
@@ -241,10 +247,8 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     }
     let started = Instant::now();
     let problem = args.problem_spec().load()?;
-    if let Some(grid) = problem.grid() {
-        for warning in grid.scenario().warnings() {
-            log::warn!("orchestrator: warning: {warning}");
-        }
+    for warning in problem.warnings() {
+        log::warn!("orchestrator: warning: {warning}");
     }
     let arms = arms_of(args, &problem)?;
     let episodes = args.episodes()?;
@@ -300,8 +304,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let report = report::Report {
         seed: args.seed,
         runs: args.runs,
-        scenario_file: (args.scenario.is_some() || args.pomdp.is_some())
-            .then(|| args.problem_name()),
+        scenario_file: args.problem_file(),
         out,
         quiet: args.quiet,
         no_figures: args.no_figures,
@@ -369,8 +372,7 @@ fn write_shard(
             first: episodes.start,
             end: episodes.end,
             policy_digest: shard::digest(&policy_bytes),
-            scenario_file: (args.scenario.is_some() || args.pomdp.is_some())
-                .then(|| args.problem_name()),
+            scenario_file: args.problem_file(),
             wall_seconds: timing.wall.as_secs_f64(),
             jobs: timing.jobs as u64,
             blocks: timing.blocks as u64,

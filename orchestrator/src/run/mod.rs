@@ -265,10 +265,8 @@ fn serve_run(
 /// warnings said.
 fn load_problem(args: &RunArgs) -> anyhow::Result<Problem> {
     let problem = args.experiment.problem_spec().load()?;
-    if let Some(grid) = problem.grid() {
-        for warning in grid.scenario().warnings() {
-            log::warn!("orchestrator: warning: {warning}");
-        }
+    for warning in problem.warnings() {
+        log::warn!("orchestrator: warning: {warning}");
     }
     Ok(problem)
 }

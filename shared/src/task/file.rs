@@ -284,6 +284,13 @@ impl Problem {
         }
     }
 
+    /// The scenario's warnings (a model file has none: its readers refuse
+    /// rather than warn).
+    pub fn warnings(&self) -> Vec<String> {
+        self.grid()
+            .map_or_else(Vec::new, |grid| grid.scenario().warnings())
+    }
+
     /// The run's default budget and `β` (the scenario's or the sources
     /// file's).
     pub fn budget_and_beta(&self) -> (f64, f64) {
