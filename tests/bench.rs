@@ -52,11 +52,26 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
         "simulate, 5 arms x 4 episodes in one process (s)",
         "experiment --jobs 1, 5 arms x 4 runs (s)",
         "experiment --jobs 1 / simulate, wall time",
+    ];
+    // The remote rows need a uav-swarm with remote UAVs (`--features
+    // remote`); without it the bench says why it has none.
+    let remote_rows = [
         "2 local UAVs: perception round trip",
         "2 local UAVs: whole step",
         "2 remote UAVs: perception round trip",
         "2 remote UAVs: whole step",
     ];
+    if cfg!(feature = "remote") {
+        rows.extend(remote_rows);
+    } else {
+        assert!(
+            stdout.contains("remote rows not measured") && stdout.contains("--features remote"),
+            "{stdout}"
+        );
+        for row in remote_rows {
+            assert!(!stdout.contains(row), "{row} in\n{stdout}");
+        }
+    }
     let phases = [
         "action round trip",
         "selection (robot)",
@@ -152,7 +167,8 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     assert_eq!(rows[3..5], ["twin-step-relay", "twin-step-direct"]);
     assert!(rows.iter().any(|r| r == "step-ipc-semaphore"), "{rows:?}");
     for key in ["remote-step-perceive-local", "remote-step-perceive-remote"] {
-        assert!(rows.iter().any(|r| r == key), "no {key} in {rows:?}");
+        let found = rows.iter().any(|r| r == key);
+        assert_eq!(found, cfg!(feature = "remote"), "{key} in {rows:?}");
     }
     assert!(
         rows.iter().any(|r| r == "step-ipc-socket-event"),

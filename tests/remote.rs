@@ -1,7 +1,10 @@
 //! End-to-end tests of remote UAVs over Zenoh, on loopback only: the run's
 //! gateway (`uav-swarm gateway`) listens on 127.0.0.1 on a free port it
 //! prints, remote UAVs (`uav-swarm --connect`) connect to it; Zenoh's
-//! scouting is off in every session, so nothing else is contacted.
+//! scouting is off in every session, so nothing else is contacted. They
+//! need remote UAVs in the build: `cargo test --workspace --features
+//! remote` (the README's test command).
+#![cfg(feature = "remote")]
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
 

@@ -12,7 +12,8 @@
 //!   for.
 //! - Zenoh lives in one place: only `uav-swarm` depends on it, and only its
 //!   `src/remote/` names it (the orchestrator, the robot and `shared` know
-//!   nothing of the network).
+//!   nothing of the network). And only where it is asked for: the default
+//!   build (the README's first command) compiles none of it.
 
 use std::path::{Path, PathBuf};
 
@@ -229,6 +230,44 @@ fn zenoh_lives_in_uav_swarm_alone() {
         "Zenoh belongs in uav-swarm/src/remote (ARCHITECTURE.md, \"Where Zenoh lives\"):\n{}",
         found.join("\n")
     );
+}
+
+/// The packages `cargo build --workspace` compiles with `features` (normal
+/// and build dependencies), one `name vVERSION` a line.
+fn build_tree(features: &[&str]) -> String {
+    let out = std::process::Command::new(env!("CARGO"))
+        .args(["tree", "--workspace", "--locked", "-e", "normal,build"])
+        .args(["--prefix", "none"])
+        .args(features)
+        .current_dir(root())
+        .output()
+        .expect("running cargo tree");
+    assert!(
+        out.status.success(),
+        "cargo tree failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn the_default_build_compiles_no_zenoh() {
+    let zenoh = |tree: &str| {
+        tree.lines()
+            .filter(|l| l.starts_with("zenoh"))
+            .map(str::to_string)
+            .collect::<std::collections::BTreeSet<_>>()
+    };
+    let default = build_tree(&[]);
+    assert!(default.contains("iceoryx2 v"), "{default}");
+    assert!(
+        zenoh(&default).is_empty(),
+        "the default build compiles Zenoh (keep it behind uav-swarm's `remote` feature):\n{:?}",
+        zenoh(&default)
+    );
+    // The check can fail: the remote build does have it.
+    let remote = build_tree(&["--features", "uav-swarm/remote"]);
+    assert!(zenoh(&remote).iter().any(|l| l.starts_with("zenoh v")));
 }
 
 #[test]

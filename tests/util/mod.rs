@@ -14,21 +14,25 @@ use std::time::{Duration, Instant};
 pub const PATIENCE: Duration = Duration::from_secs(120);
 
 /// The folder of the binaries, built from the current source once per test
-/// run (`cargo test` alone does not build other packages' binaries).
+/// run (`cargo test` alone does not build other packages' binaries), with
+/// the features these tests have (`remote`, `secure`), so that their
+/// dependencies are the ones `cargo test` already built.
 pub fn bin_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
+        // The workspace's bins and tests with this run's features: the same
+        // feature resolution as `cargo test --workspace` (dev-dependencies
+        // included), so that no dependency is built a second time with other
+        // features, and the tests already built are fresh.
+        let mut build = vec!["build", "--quiet", "--workspace", "--bins", "--tests"];
+        match (cfg!(feature = "remote"), cfg!(feature = "secure")) {
+            // All of them: the README's test command, `--all-features`.
+            (true, true) => build.push("--all-features"),
+            (true, false) => build.extend(["--features", "remote"]),
+            _ => {}
+        }
         let status = Command::new(env!("CARGO"))
-            .args([
-                "build",
-                "--quiet",
-                "-p",
-                "orchestrator",
-                "-p",
-                "robot",
-                "-p",
-                "uav-swarm",
-            ])
+            .args(build)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .status()
             .expect("running cargo build for the binaries");

@@ -12,12 +12,23 @@ use shared::limits::{MAX_COST, MAX_FOV, MAX_RING_LEN, MAX_RING_NAME, MIN_COST, e
 /// checks use.
 const SUM_TOLERANCE: f64 = 1e-12;
 
+/// What `--version` says: the version and whether this build has remote
+/// UAVs (`orchestrator bench` reads it to know whether it can measure its
+/// remote rows).
+#[cfg(feature = "remote")]
+pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (remote UAVs: built in)");
+#[cfg(not(feature = "remote"))]
+pub const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (remote UAVs: not built in; cargo build --release -p uav-swarm --features remote)"
+);
+
 /// A UAV of the active-perception simulator: it joins an orchestrator's run
 /// and answers its requests for readings of the robot's cell.
 #[derive(Debug, Parser)]
 #[command(
     name = "uav-swarm",
-    version,
+    version = VERSION,
     about,
     args_conflicts_with_subcommands = true,
     subcommand_negates_reqs = true
@@ -51,8 +62,8 @@ pub struct GatewayArgs {
     /// The Zenoh endpoint to listen on, `tcp/HOST:PORT` (port 0: any free
     /// port, printed once bound). Loopback unless told otherwise: see the
     /// README on securing it before listening on a network.
-    #[arg(long, default_value = crate::remote::DEFAULT_LISTEN, value_parser = parse_endpoint)]
-    pub listen: crate::remote::Endpoint,
+    #[arg(long, default_value = crate::endpoint::DEFAULT_LISTEN, value_parser = parse_endpoint)]
+    pub listen: crate::endpoint::Endpoint,
     /// A Zenoh configuration file (JSON5) to start from, e.g. for TLS or
     /// user-password authentication; scouting stays off and the endpoint is
     /// `--listen`'s.
@@ -163,7 +174,7 @@ pub struct UavArgs {
         value_parser = parse_endpoint,
         conflicts_with_all = ["namespace", "wait", "drop_wakeups"]
     )]
-    pub connect: Option<crate::remote::Endpoint>,
+    pub connect: Option<crate::endpoint::Endpoint>,
     /// With `--connect`: a Zenoh configuration file (JSON5) to start from,
     /// e.g. for TLS or user-password authentication.
     #[arg(long, value_name = "FILE", requires = "connect")]
@@ -228,8 +239,8 @@ impl UavArgs {
     }
 }
 
-fn parse_endpoint(s: &str) -> Result<crate::remote::Endpoint, String> {
-    crate::remote::Endpoint::parse(s)
+fn parse_endpoint(s: &str) -> Result<crate::endpoint::Endpoint, String> {
+    crate::endpoint::Endpoint::parse(s)
 }
 
 fn parse_namespace(s: &str) -> Result<Namespace, String> {

@@ -1,13 +1,18 @@
 //! The uav-swarm process: one UAV of a run (`uav-swarm --id N PATROL ...`;
 //! with `--connect ENDPOINT`, from another host), `uav-swarm launch`, which
 //! starts one such process per UAV of a scenario, or `uav-swarm gateway`,
-//! which presents a run's remote UAVs to it as local ones.
+//! which presents a run's remote UAVs to it as local ones. The last two
+//! need Zenoh, built only with the `remote` feature
+//! (`cargo build --release -p uav-swarm --features remote`); without it they
+//! are refused with exit code 2 and that command.
 
 use std::process::ExitCode;
 
 mod cli;
 mod declared;
+mod endpoint;
 mod launch;
+#[cfg(feature = "remote")]
 mod remote;
 mod sensor;
 mod uav;
@@ -36,11 +41,53 @@ fn main() -> ExitCode {
     }
 }
 
+#[cfg(feature = "remote")]
 fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
     match &cli.command {
         Some(Command::Launch(args)) => launch::run(args),
         Some(Command::Gateway(args)) => remote::gateway::run(args),
         None if cli.uav.connect.is_some() => remote::uav::run(&cli.uav),
         None => uav::run(&cli.uav),
+    }
+}
+
+#[cfg(not(feature = "remote"))]
+fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
+    match &cli.command {
+        Some(Command::Launch(args)) => launch::run(args),
+        Some(Command::Gateway(_)) => Err(without_remote("gateway")),
+        None if cli.uav.connect.is_some() => Err(without_remote("--connect")),
+        None => uav::run(&cli.uav),
+    }
+}
+
+/// The refusal of a remote UAV's flag by a build without Zenoh (exit code
+/// 2: the user's build, not the run, is what is missing). Compiled in every
+/// build, so that the tests (built with remote UAVs) check its words.
+#[cfg_attr(feature = "remote", allow(dead_code))]
+fn without_remote(what: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "{what}: this uav-swarm was built without remote UAVs (Zenoh); build the one that has them with `cargo build --release -p uav-swarm --features remote` (target/release/uav-swarm; README, \"Remote UAVs over Zenoh\")"
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_build_without_remote_uavs_names_the_one_that_has_them() {
+        let err = super::without_remote("--connect");
+        assert_eq!(shared::exit::code_number(&err), shared::exit::BAD_INPUT);
+        let said = err.to_string();
+        assert!(said.starts_with("--connect: "), "{said}");
+        assert!(
+            said.contains("cargo build --release -p uav-swarm --features remote"),
+            "{said}"
+        );
+        assert!(
+            super::cli::VERSION.contains("remote UAVs: ")
+                && super::cli::VERSION.contains(env!("CARGO_PKG_VERSION")),
+            "{}",
+            super::cli::VERSION
+        );
     }
 }

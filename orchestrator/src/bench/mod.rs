@@ -575,6 +575,11 @@ fn remote_pair(
     shutdown: &ShutdownSignal,
     found: &mut Findings,
 ) -> anyhow::Result<()> {
+    if let Some(why) = steps::remote_uavs_missing()? {
+        log::warn!("orchestrator bench: {why}");
+        found.notes.push(why);
+        return Ok(());
+    }
     let file = scratch.0.join("remote-pair.toml");
     let mut scenario = shared::scenario::Scenario::paper();
     scenario.uavs.truncate(REMOTE_UAVS);

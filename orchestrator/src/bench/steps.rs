@@ -300,6 +300,31 @@ fn stop_extra_uav(mut uav: Guard) {
     }
 }
 
+/// What `uav-swarm --version` says when the binary has remote UAVs (its
+/// `remote` feature).
+const REMOTE_BUILT: &str = "(remote UAVs: built in)";
+
+/// Whether the `uav-swarm` beside this binary was built with remote UAVs:
+/// `None` if it was, else why not (to be said instead of the remote rows).
+pub fn remote_uavs_missing() -> anyhow::Result<Option<String>> {
+    let exe = std::env::current_exe().context("locating the orchestrator binary")?;
+    let uav_exe = exe.with_file_name("uav-swarm");
+    let out = Command::new(&uav_exe)
+        .arg("--version")
+        .stdin(Stdio::null())
+        .stderr(Stdio::null())
+        .output()
+        .with_context(|| format!("running {} --version", uav_exe.display()))?;
+    let said = String::from_utf8_lossy(&out.stdout);
+    Ok((!said.contains(REMOTE_BUILT)).then(|| {
+        format!(
+            "remote rows not measured: {} says `{}` (build it with `cargo build --release -p uav-swarm --features remote`)",
+            uav_exe.display(),
+            said.trim()
+        )
+    }))
+}
+
 /// How long the gateway may take to print its endpoint.
 const GATEWAY_START: Duration = Duration::from_secs(60);
 

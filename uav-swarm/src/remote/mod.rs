@@ -22,5 +22,3 @@ pub mod keys;
 pub mod proxy;
 pub mod uav;
 pub mod wire;
-
-pub use config::{DEFAULT_LISTEN, Endpoint};
