@@ -74,11 +74,13 @@ impl Endpoint {
     }
 
     /// The port (0: any free port, for a listener).
+    #[cfg(feature = "remote")]
     pub fn port(&self) -> u16 {
         self.port
     }
 
     /// This endpoint on `port` instead.
+    #[cfg(feature = "remote")]
     pub fn with_port(&self, port: u16) -> Endpoint {
         Endpoint {
             port,
@@ -87,6 +89,7 @@ impl Endpoint {
     }
 
     /// The host, as written (IPv6 in brackets).
+    #[cfg(feature = "remote")]
     pub fn host(&self) -> &str {
         &self.host
     }
