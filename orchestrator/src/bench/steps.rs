@@ -318,9 +318,8 @@ pub fn remote_uavs_missing() -> anyhow::Result<Option<String>> {
     let said = String::from_utf8_lossy(&out.stdout);
     Ok((!said.contains(REMOTE_BUILT)).then(|| {
         format!(
-            "remote rows not measured: {} says `{}` (build it with `cargo build --release -p uav-swarm --features remote`)",
-            uav_exe.display(),
-            said.trim()
+            "remote rows not measured: {} was built without remote UAVs (`cargo build --release -p uav-swarm --features remote` builds them in)",
+            uav_exe.display()
         )
     }))
 }
