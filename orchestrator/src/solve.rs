@@ -224,7 +224,6 @@ fn write_policy(
     solved: &solver::Solved,
     seconds: f64,
 ) -> anyhow::Result<()> {
-    use std::io::Write as _;
     let p = solved.progress;
     let policy = PolicyFile {
         model: model.display().to_string(),
@@ -249,13 +248,10 @@ fn write_policy(
             })
             .collect(),
     };
-    let write = || -> std::io::Result<()> {
-        let mut w = std::io::BufWriter::new(std::fs::File::create(out)?);
-        serde_json::to_writer(&mut w, &policy)?;
-        w.write_all(b"\n")?;
-        w.flush()
-    };
-    write().with_context(|| format!("writing the policy {}", out.display()))
+    let mut json = serde_json::to_vec(&policy).context("encoding the policy")?;
+    json.push(b'\n');
+    shared::files::write_replacing(out, &json)
+        .with_context(|| format!("writing the policy {}", out.display()))
 }
 
 /// `--simulate`: the policy's mean discounted return, which must be at

@@ -131,9 +131,18 @@ fn plan(
     if let Some(path) = policy_file
         && path.exists()
     {
-        let policy = Policy::load_from_path(path, problem.task().pomdp())?;
-        log::info!("robot: loaded the policy from {}", path.display());
-        return Ok(Some(policy));
+        match Policy::load_from_path(path, problem.task().pomdp()) {
+            Ok(policy) => {
+                log::info!("robot: loaded the policy from {}", path.display());
+                return Ok(Some(policy));
+            }
+            // Empty or truncated (a full disk's write, an interrupted copy):
+            // planned again and replaced.
+            Err(err) if err.is_unreadable() => {
+                log::warn!("robot: warning: {err}; planning again, then replacing it")
+            }
+            Err(err) => return Err(err.into()),
+        }
     }
     let started = Instant::now();
     let worker_problem = problem.clone();

@@ -54,6 +54,7 @@ pub mod belief;
 pub mod episode;
 pub mod exit;
 pub mod fastmath;
+pub mod files;
 pub mod grid;
 pub mod ipc;
 pub mod limits;

@@ -140,6 +140,11 @@ pub fn bad_command_line(
     std::process::ExitCode::from(2)
 }
 
+/// The largest policy file read (`--policy-file`, a study's
+/// `policy.postcard`): 1 GiB, several times the largest grid policy
+/// (`MAX_CELLS` states, PBVI's beliefs) a run can plan.
+pub const MAX_POLICY_FILE_BYTES: u64 = 1 << 30;
+
 /// A number for an error message: as Rust prints it (`2.5`, `1000000`,
 /// `NaN`, `inf`) when that is short, else in scientific notation (`1e-300`,
 /// `1e308`), never hundreds of digits.
@@ -152,26 +157,34 @@ pub fn echo_number(x: f64) -> String {
     }
 }
 
-/// Why [`read_text_capped`] gave no text.
+/// Why [`read_capped`] or [`read_text_capped`] gave nothing.
 #[derive(Debug)]
 pub enum CappedRead {
-    /// The file could not be opened or read, or is not UTF-8.
+    /// The file could not be opened or read, is not a regular file, or (for
+    /// text) is not UTF-8.
     Io(std::io::Error),
     /// It holds more than the cap: its size (or the bytes read, one past
     /// the cap, when the metadata does not tell).
     TooLarge(u64),
 }
 
-/// The text of the file at `path`, at most `cap` bytes: refused by its
-/// metadata's size before reading, and read no further than one byte past
-/// the cap for files whose size the metadata does not tell (pipes, /proc).
-/// The readers of scenarios, `.pomdp` models and sources files share it.
-pub fn read_text_capped(path: &std::path::Path, cap: u64) -> Result<String, CappedRead> {
+/// The bytes of the file at `path`, at most `cap`: refused unless it is a
+/// regular file (a FIFO would block the reader until a writer came, a
+/// device like `/dev/zero` never ends), refused by its metadata's size
+/// before reading, and read no further than one byte past the cap whatever
+/// the metadata says (files whose size it does not tell: `/proc`; files
+/// that grow). Every reader of a file argument shares it: scenarios,
+/// `.pomdp` models, sources files, policy and shard files, Zenoh's
+/// configuration.
+pub fn read_capped(path: &std::path::Path, cap: u64) -> Result<Vec<u8>, CappedRead> {
     use std::io::Read;
+    // The type before opening (opening a FIFO blocks), and again of what
+    // was opened, in case the path changed in between.
+    not_regular(&std::fs::metadata(path).map_err(CappedRead::Io)?)?;
     let file = std::fs::File::open(path).map_err(CappedRead::Io)?;
-    if let Ok(meta) = file.metadata()
-        && meta.len() > cap
-    {
+    let meta = file.metadata().map_err(CappedRead::Io)?;
+    not_regular(&meta)?;
+    if meta.len() > cap {
         return Err(CappedRead::TooLarge(meta.len()));
     }
     let mut bytes = Vec::new();
@@ -181,12 +194,43 @@ pub fn read_text_capped(path: &std::path::Path, cap: u64) -> Result<String, Capp
     if bytes.len() as u64 > cap {
         return Err(CappedRead::TooLarge(bytes.len() as u64));
     }
-    String::from_utf8(bytes).map_err(|e| {
+    Ok(bytes)
+}
+
+/// [`read_capped`] as UTF-8 text; the readers of scenarios, `.pomdp`
+/// models and sources files share it.
+pub fn read_text_capped(path: &std::path::Path, cap: u64) -> Result<String, CappedRead> {
+    String::from_utf8(read_capped(path, cap)?).map_err(|e| {
         CappedRead::Io(std::io::Error::new(
             std::io::ErrorKind::InvalidData,
             e.utf8_error(),
         ))
     })
+}
+
+/// An error unless `meta` is a regular file's, naming what it is instead.
+fn not_regular(meta: &std::fs::Metadata) -> Result<(), CappedRead> {
+    use std::os::unix::fs::FileTypeExt;
+    let kind = meta.file_type();
+    let what = if kind.is_file() {
+        return Ok(());
+    } else if kind.is_dir() {
+        "a directory"
+    } else if kind.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if kind.is_char_device() {
+        "a character device"
+    } else if kind.is_block_device() {
+        "a block device"
+    } else if kind.is_socket() {
+        "a socket"
+    } else {
+        "not a regular file"
+    };
+    Err(CappedRead::Io(std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        format!("it is {what}: give a regular file"),
+    )))
 }
 
 #[cfg(test)]
@@ -245,5 +289,45 @@ mod tests {
             shown,
             format!("{}... (50000000 bytes)", "é".repeat(MAX_ECHO))
         );
+    }
+
+    fn refusal(path: &std::path::Path) -> String {
+        match read_capped(path, 1 << 20) {
+            Err(CappedRead::Io(e)) => e.to_string(),
+            other => panic!("{}: {other:?}", path.display()),
+        }
+    }
+
+    #[test]
+    fn only_regular_files_are_read() {
+        assert!(refusal(std::path::Path::new("/dev/zero")).contains("a character device"));
+        assert!(refusal(std::path::Path::new("/")).contains("a directory"));
+        let dir = std::env::temp_dir().join(format!("ap-capped-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("a scratch folder");
+        let link = dir.join("zero");
+        std::os::unix::fs::symlink("/dev/zero", &link).expect("a link");
+        assert!(refusal(&link).contains("a character device"), "followed");
+        // A FIFO with no writer: opening it would block forever.
+        let fifo = dir.join("fifo");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if made.is_ok_and(|s| s.success()) {
+            assert!(refusal(&fifo).contains("a FIFO"));
+        } else {
+            eprintln!("skipped the FIFO case: mkfifo is not available here");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn the_cap_counts_the_bytes_read_not_the_metadata() {
+        // /proc files say 0 bytes in their metadata and hold more.
+        let path = std::path::Path::new("/proc/self/status");
+        match read_capped(path, 16) {
+            Err(CappedRead::TooLarge(n)) => assert_eq!(n, 17, "one byte past the cap"),
+            other => panic!("{other:?}"),
+        }
+        let text = read_text_capped(path, 1 << 20).expect("under the cap");
+        assert!(text.contains("Name:"), "{text}");
     }
 }

@@ -135,10 +135,10 @@ fn copy_policy(
 ) -> anyhow::Result<()> {
     let from = dir.join("policy.postcard");
     let to = out.join("policy.postcard");
-    match fs::read(&from) {
+    match shared::limits::read_capped(&from, shared::limits::MAX_POLICY_FILE_BYTES) {
         Ok(bytes) if shard::digest(&bytes) == first.part.policy_digest => {
             if from.canonicalize().ok() != to.canonicalize().ok() {
-                fs::write(&to, bytes).with_context(|| format!("writing {}", to.display()))?;
+                shared::files::write_replacing(&to, &bytes)?;
             }
         }
         _ => log::warn!(

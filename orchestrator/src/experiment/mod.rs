@@ -344,8 +344,15 @@ fn write_shard(
     out: &Path,
 ) -> anyhow::Result<ExitCode> {
     let policy = out.join("policy.postcard");
-    let policy_bytes =
-        fs::read(&policy).with_context(|| format!("reading the policy {}", policy.display()))?;
+    let policy_bytes = shared::limits::read_capped(&policy, shared::limits::MAX_POLICY_FILE_BYTES)
+        .map_err(|e| match e {
+            shared::limits::CappedRead::Io(e) => anyhow::Error::new(e),
+            shared::limits::CappedRead::TooLarge(n) => anyhow::anyhow!(
+                "{n} bytes, over the {} a policy file may have",
+                shared::limits::MAX_POLICY_FILE_BYTES
+            ),
+        })
+        .with_context(|| format!("reading the policy {}", policy.display()))?;
     let episodes = spec.episodes(args.runs);
     let file = shard::ShardFile {
         key: shard::StudyKey {

@@ -326,19 +326,20 @@ impl ShardFile {
                 "{shown} is not a folder: give the shard folders that `orchestrator experiment --shard I/N` wrote"
             );
         }
-        let size = match fs::metadata(&path) {
-            Ok(m) => m.len(),
-            Err(_) => bail!(
-                "{shown} is not a shard folder: it has no {SHARD_FILE} (a shard writes it when all of its runs are done; was it interrupted?)"
-            ),
-        };
-        if size > MAX_SHARD_BYTES {
+        if fs::symlink_metadata(&path).is_err() {
             bail!(
-                "{}: {size} bytes, over the {MAX_SHARD_BYTES} a shard file may have: cut the study into more shards",
-                path.display()
+                "{shown} is not a shard folder: it has no {SHARD_FILE} (a shard writes it when all of its runs are done; was it interrupted?)"
             );
         }
-        let bytes = fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+        let bytes = shared::limits::read_capped(&path, MAX_SHARD_BYTES).map_err(|e| match e {
+            shared::limits::CappedRead::Io(e) => {
+                anyhow::anyhow!("reading {}: {e}", path.display())
+            }
+            shared::limits::CappedRead::TooLarge(size) => anyhow::anyhow!(
+                "{}: {size} bytes or more, over the {MAX_SHARD_BYTES} a shard file may have: cut the study into more shards",
+                path.display()
+            ),
+        })?;
         ShardFile::decode(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     }
 

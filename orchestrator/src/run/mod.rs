@@ -181,6 +181,10 @@ fn serve_run(
     namespace: &Namespace,
 ) -> anyhow::Result<(ExitCode, Outcome)> {
     let problem = load_problem(args)?;
+    if let Some(path) = &args.stats {
+        // Written at the end (and each second): refused now, not then.
+        shared::files::check_output(path).context("--stats")?;
+    }
     let task = problem.task();
     let capacity = capacity(args, task)?;
     let budget = args

@@ -3,7 +3,6 @@
 //! episodes. [`RunStats`] is the stats file's contract: the run writes it,
 //! the soak reads it back.
 
-use std::io::Write;
 use std::path::Path;
 
 use anyhow::Context;
@@ -108,17 +107,12 @@ pub struct RunStats {
 impl RunStats {
     /// Writes the counters to `path` atomically (a temporary file beside it,
     /// then a rename), so a reader never sees half a file.
+    /// A FIFO, a device or a directory at `path` is refused, never
+    /// replaced (`shared::files`).
     pub fn write_atomic(&self, path: &Path) -> anyhow::Result<()> {
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".tmp");
-        let tmp = std::path::PathBuf::from(tmp);
         let json = serde_json::to_string(self).context("encoding the run's stats")?;
-        let mut file = std::fs::File::create(&tmp)
-            .with_context(|| format!("creating the stats file {}", tmp.display()))?;
-        writeln!(file, "{json}").with_context(|| format!("writing {}", tmp.display()))?;
-        drop(file);
-        std::fs::rename(&tmp, path)
-            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+        shared::files::write_replacing(path, format!("{json}\n").as_bytes())
+            .context("writing the run's stats (--stats)")
     }
 }
 

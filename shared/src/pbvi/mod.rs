@@ -125,6 +125,22 @@ pub enum PolicyError {
     },
 }
 
+impl PolicyError {
+    /// Whether a loaded file could not be read as a policy at all (empty,
+    /// truncated, another format or version): a cache to compute again,
+    /// unlike a policy of another model, or a file that is not a regular
+    /// file or too large, which the user must look at.
+    pub fn is_unreadable(&self) -> bool {
+        match self {
+            PolicyError::File { source, .. } => source.is_unreadable(),
+            PolicyError::NotAPolicy
+            | PolicyError::Corrupt(_)
+            | PolicyError::UnsupportedVersion { .. } => true,
+            PolicyError::Io { .. } | PolicyError::WrongModel { .. } => false,
+        }
+    }
+}
+
 /// The stopping rule and options of [`solve`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PbviConfig {

@@ -239,7 +239,7 @@ impl Policy {
 
     /// [`save`](Self::save) to a file.
     pub fn save_to_path(&self, path: &Path) -> Result<(), PolicyError> {
-        std::fs::write(path, self.save()).map_err(|source| PolicyError::Io {
+        crate::files::write_replacing(path, &self.save()).map_err(|source| PolicyError::Io {
             path: path.display().to_string(),
             source,
         })
@@ -247,10 +247,23 @@ impl Policy {
 
     /// [`load`](Self::load) from a file; errors name the file.
     pub fn load_from_path(path: &Path, model: &Pomdp) -> Result<Policy, PolicyError> {
-        let bytes = std::fs::read(path).map_err(|source| PolicyError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let bytes = crate::limits::read_capped(path, crate::limits::MAX_POLICY_FILE_BYTES)
+            .map_err(|e| match e {
+                crate::limits::CappedRead::Io(source) => PolicyError::Io {
+                    path: path.display().to_string(),
+                    source,
+                },
+                crate::limits::CappedRead::TooLarge(size) => PolicyError::Io {
+                    path: path.display().to_string(),
+                    source: std::io::Error::new(
+                        std::io::ErrorKind::InvalidData,
+                        format!(
+                            "{size} bytes, over the {} a policy file may have (limits::MAX_POLICY_FILE_BYTES)",
+                            crate::limits::MAX_POLICY_FILE_BYTES
+                        ),
+                    ),
+                },
+            })?;
         Policy::load(&bytes, model).map_err(|e| PolicyError::File {
             path: path.display().to_string(),
             source: Box::new(e),

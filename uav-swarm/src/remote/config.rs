@@ -8,6 +8,8 @@ use std::time::Duration;
 
 use anyhow::Context;
 
+/// The largest Zenoh configuration file read (`--zenoh-config`): 1 MiB.
+const MAX_CONFIG_BYTES: u64 = 1 << 20;
 /// How long a remote UAV tries to reach its gateway before giving up.
 pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(3);
 /// A session's lease: a peer silent this long (no keep-alive; its network
@@ -29,9 +31,19 @@ pub enum Side<'a> {
 /// endpoint, scouting and gossip off, the lease.
 pub fn session_config(side: Side<'_>, file: Option<&Path>) -> anyhow::Result<zenoh::Config> {
     let mut config = match file {
-        Some(path) => zenoh::Config::from_file(path)
-            .map_err(|e| anyhow::anyhow!("{e}"))
-            .with_context(|| format!("reading the Zenoh configuration {}", path.display()))?,
+        Some(path) => {
+            let text = shared::limits::read_text_capped(path, MAX_CONFIG_BYTES)
+                .map_err(|e| match e {
+                    shared::limits::CappedRead::Io(e) => anyhow::Error::new(e),
+                    shared::limits::CappedRead::TooLarge(n) => anyhow::anyhow!(
+                        "{n} bytes, over the {MAX_CONFIG_BYTES} a Zenoh configuration may have"
+                    ),
+                })
+                .with_context(|| format!("reading the Zenoh configuration {}", path.display()))?;
+            zenoh::Config::from_json5(&text)
+                .map_err(|e| anyhow::anyhow!("{e}"))
+                .with_context(|| format!("reading the Zenoh configuration {}", path.display()))?
+        }
         None => zenoh::Config::default(),
     };
     let connect_ms = CONNECT_TIMEOUT.as_millis().to_string();

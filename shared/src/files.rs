@@ -1,0 +1,182 @@
+//! Writing the user's output files safely: the one writer of every output
+//! that replaces a whole file (stats, policies, a study's results, a
+//! solver's policy). Reads are capped by [`crate::limits::read_capped`].
+//!
+//! The rules: the bytes go to a temporary file beside the target, are
+//! synced, then renamed over it, so a reader (or the next run) sees the old
+//! file or the new one, never half of one, and a failed write (a full disk)
+//! leaves nothing under the final name. A target that exists and is not a
+//! regular file (a FIFO, a device, a directory) is refused, never replaced;
+//! a symbolic link is followed, and the file it names is replaced.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Writes `bytes` to `path` by the rules above. The error names the file
+/// and the OS's reason (e.g. "No space left on device").
+pub fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let target = target_of(path)?;
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = target.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let written = (|| {
+        let mut file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        std::fs::rename(&tmp, &target)
+    })();
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written.map_err(|e| named(path, e))
+}
+
+/// Whether [`write_replacing`] may write `path` (it is a regular file, a
+/// link to one, or nothing yet): for an output written late, to refuse it
+/// before the work.
+pub fn check_output(path: &Path) -> std::io::Result<()> {
+    target_of(path).map(drop)
+}
+
+/// The file to replace: `path`, or the file its symbolic links name; an
+/// error if that exists and is not a regular file.
+fn target_of(path: &Path) -> std::io::Result<PathBuf> {
+    use std::os::unix::fs::FileTypeExt;
+    let meta = match std::fs::metadata(path) {
+        Ok(meta) => meta,
+        // A new file (or a dangling link, written as a new file at the link).
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(path.to_path_buf()),
+        Err(e) => return Err(named(path, e)),
+    };
+    let kind = meta.file_type();
+    let what = if kind.is_file() {
+        return match std::fs::symlink_metadata(path) {
+            Ok(link) if link.file_type().is_symlink() => std::fs::canonicalize(path),
+            _ => Ok(path.to_path_buf()),
+        };
+    } else if kind.is_dir() {
+        "a directory"
+    } else if kind.is_fifo() {
+        "a FIFO (named pipe)"
+    } else if kind.is_char_device() {
+        "a character device"
+    } else if kind.is_block_device() {
+        "a block device"
+    } else if kind.is_socket() {
+        "a socket"
+    } else {
+        "not a regular file"
+    };
+    Err(std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        format!(
+            "{} is {what}, which an output never replaces: give the path of a regular file, or of a new one",
+            path.display()
+        ),
+    ))
+}
+
+/// `error` with the file's path in front, unless it already names it.
+fn named(path: &Path, error: std::io::Error) -> std::io::Error {
+    if error.kind() == std::io::ErrorKind::InvalidInput {
+        return error;
+    }
+    std::io::Error::new(error.kind(), format!("writing {}: {error}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("ap-files-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("a scratch folder");
+        dir
+    }
+
+    fn leftovers(dir: &Path) -> Vec<String> {
+        std::fs::read_dir(dir)
+            .expect("reading the scratch folder")
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".tmp"))
+            .collect()
+    }
+
+    #[test]
+    fn a_file_is_written_and_replaced_whole() {
+        let dir = scratch("replace");
+        let path = dir.join("out.json");
+        write_replacing(&path, b"first").expect("a new file");
+        write_replacing(&path, b"second").expect("replaced");
+        assert_eq!(std::fs::read(&path).expect("read back"), b"second");
+        assert!(leftovers(&dir).is_empty(), "{:?}", leftovers(&dir));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_link_is_followed_and_stays_a_link() {
+        let dir = scratch("link");
+        let real = dir.join("real.csv");
+        std::fs::write(&real, "old").expect("the real file");
+        let link = dir.join("link.csv");
+        std::os::unix::fs::symlink(&real, &link).expect("a link");
+        write_replacing(&link, b"new").expect("through the link");
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .expect("the link")
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(std::fs::read(&real).expect("read back"), b"new");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_fifo_a_device_and_a_directory_are_never_replaced() {
+        let dir = scratch("special");
+        let fifo = dir.join("fifo");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        let mut cases = vec![
+            (PathBuf::from("/dev/null"), "a character device"),
+            (dir.clone(), "a directory"),
+        ];
+        if made.is_ok_and(|s| s.success()) {
+            cases.push((fifo.clone(), "a FIFO"));
+        } else {
+            eprintln!("skipped the FIFO case: mkfifo is not available here");
+        }
+        for (path, what) in cases {
+            let err = write_replacing(&path, b"x").expect_err("refused");
+            assert!(err.to_string().contains(what), "{}: {err}", path.display());
+        }
+        if fifo.exists() {
+            let kind = std::fs::symlink_metadata(&fifo)
+                .expect("the FIFO")
+                .file_type();
+            assert!(
+                std::os::unix::fs::FileTypeExt::is_fifo(&kind),
+                "still a FIFO"
+            );
+        }
+        assert!(leftovers(&dir).is_empty());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_failed_write_leaves_nothing_under_the_final_name() {
+        let dir = scratch("fail");
+        // A folder that does not exist: the temporary file cannot be made.
+        let path = dir.join("missing").join("policy.postcard");
+        let err = write_replacing(&path, b"x").expect_err("no folder");
+        assert!(err.to_string().contains("policy.postcard"), "{err}");
+        assert!(!path.exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -1,0 +1,170 @@
+//! End-to-end tests of the file arguments and the outputs that replace a
+//! whole file: a FIFO, a device or a link to one is refused as an input
+//! (before, a FIFO hung the reader and `/dev/zero` was read until the
+//! machine ran out of memory) and never replaced as an output (before,
+//! `--stats` renamed a regular file over it); a policy file that is empty
+//! or truncated is planned again and replaced.
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
+
+#[allow(dead_code)]
+mod util;
+
+use std::path::{Path, PathBuf};
+
+use util::{Proc, namespace, temp_path};
+
+/// Runs `bin args` to its end: (exit code, stderr).
+fn ends(bin: &str, args: &[&str]) -> (i32, String) {
+    let mut p = Proc::start(bin, args, None);
+    let (status, _) = p.wait();
+    (status.code().unwrap_or(-1), p.stderr.join("\n"))
+}
+
+/// A FIFO at `path`, if this machine has `mkfifo`.
+fn fifo(path: &Path) -> bool {
+    let made = std::process::Command::new("mkfifo")
+        .arg(path)
+        .status()
+        .is_ok_and(|s| s.success());
+    if !made {
+        eprintln!("skipped the FIFO cases: mkfifo is not available here");
+    }
+    made
+}
+
+fn is_fifo(path: &Path) -> bool {
+    std::fs::symlink_metadata(path)
+        .is_ok_and(|m| std::os::unix::fs::FileTypeExt::is_fifo(&m.file_type()))
+}
+
+fn model(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models")
+        .join(name)
+        .to_string_lossy()
+        .into_owned()
+}
+
+fn scratch(name: &str) -> util::TempPath {
+    let dir = temp_path(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn s(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn special_files_are_refused_as_inputs() {
+    let dir = scratch("special-inputs");
+    let zero_link = dir.join("policy.postcard");
+    std::os::unix::fs::symlink("/dev/zero", &zero_link).unwrap();
+    let ns = namespace();
+    for policy in ["/dev/zero", s(&zero_link)] {
+        let (code, err) = ends("robot", &["--namespace", &ns, "--policy-file", policy]);
+        assert_eq!(code, 2, "{err}");
+        assert!(
+            err.contains("a character device: give a regular file"),
+            "{err}"
+        );
+    }
+    // A shard folder whose shard file is a link to /dev/zero.
+    let shard = dir.join("shard-1");
+    std::fs::create_dir_all(&shard).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", shard.join("shard.postcard")).unwrap();
+    let (code, err) = ends("orchestrator", &["experiment", "merge", s(&shard)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("a character device"), "{err}");
+    let pipe = dir.join("input.toml");
+    if fifo(&pipe) {
+        for args in [
+            vec!["scenario", "--check", s(&pipe)],
+            vec!["solve", s(&pipe)],
+            vec!["run", "--scenario", s(&pipe)],
+        ] {
+            let (code, err) = ends("orchestrator", &args);
+            assert_eq!(code, 2, "{args:?}: {err}");
+            assert!(err.contains("a FIFO (named pipe)"), "{args:?}: {err}");
+        }
+    }
+}
+
+#[test]
+fn outputs_never_replace_a_fifo_or_a_device() {
+    let dir = scratch("special-outputs");
+    let pipe = dir.join("out");
+    if !fifo(&pipe) {
+        return;
+    }
+    let ns = namespace();
+    let (code, err) = ends(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--episodes",
+            "1",
+            "--stats",
+            s(&pipe),
+        ],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--stats") && err.contains("a FIFO"), "{err}");
+    assert!(
+        util::shm_files(&ns).is_empty(),
+        "{:?}",
+        util::shm_files(&ns)
+    );
+    let (code, err) = ends(
+        "orchestrator",
+        &["solve", &model("tiger.pomdp"), "--out", s(&pipe)],
+    );
+    assert_ne!(code, 0, "{err}");
+    assert!(err.contains("a FIFO"), "{err}");
+    assert!(is_fifo(&pipe), "the FIFO was replaced");
+}
+
+#[test]
+fn an_empty_policy_file_is_planned_again_and_replaced() {
+    let dir = scratch("empty-policy");
+    let policy: PathBuf = dir.join("policy.postcard");
+    // What a full disk's plain write left.
+    std::fs::write(&policy, b"").unwrap();
+    let run = |ns: &str| {
+        let mut p = Proc::start(
+            "orchestrator",
+            &[
+                "run",
+                "--namespace",
+                ns,
+                "--episodes",
+                "1",
+                "--policy-file",
+                s(&policy),
+            ],
+            Some(ns),
+        );
+        let (status, _) = p.wait();
+        assert!(status.success(), "{}", p.stderr.join("\n"));
+        p.stderr.join("\n")
+    };
+    let first = run(&namespace());
+    assert!(
+        first.contains("planning again, then replacing it"),
+        "{first}"
+    );
+    assert!(std::fs::metadata(&policy).unwrap().len() > 0);
+    let again = run(&namespace());
+    assert!(again.contains("loaded the policy"), "{again}");
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.file_name())
+        .filter(|n| n.to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
