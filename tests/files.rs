@@ -168,3 +168,45 @@ fn an_empty_policy_file_is_planned_again_and_replaced() {
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
+
+#[test]
+fn an_output_that_finds_no_room_exits_74_and_leaves_nothing() {
+    let dir = scratch("no-room");
+    let out = dir.join("tiger.policy.json");
+    // A file size limit of 0 (`ulimit -f 0`) with SIGXFSZ ignored: every
+    // write to a file fails with EFBIG, as on a full disk; stderr is a pipe.
+    let mut child = std::process::Command::new("bash")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f 0 && exec \"$0\" \"$@\"")
+        .arg(util::bin_dir().join("orchestrator"))
+        .args(["solve", &model("tiger.pomdp"), "--out", s(&out)])
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + util::PATIENCE;
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("solve under ulimit -f 0 did not end");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert_eq!(status.code(), Some(74), "{err}");
+    assert!(
+        err.contains(s(&out)) && err.contains("File too large"),
+        "{err}"
+    );
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.file_name())
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}

@@ -6,11 +6,14 @@
 //! | 0    | success (also `--help`, `--version`, and a closed standard output) |
 //! | 1    | the run started and then failed: a peer died or stopped answering, an IPC error mid-run, a failed check |
 //! | 2    | bad input or nothing to work with: a bad flag, file or scenario, no run to join, a refused join |
+//! | 74   | an output could not be written for want of room: the disk or the quota is full, or a file size limit was hit (`EX_IOERR` of sysexits.h) |
 //! | 130  | interrupted (Ctrl-C, SIGTERM) |
 //!
 //! An error is bad input (2) unless it was marked with [`failed`] where the
 //! run had already started: a binary marks the errors of its running phase,
-//! everything before it is the user's input or environment.
+//! everything before it is the user's input or environment. An error caused,
+//! at any depth, by a full disk ([`is_out_of_room`]) is [`OUT_OF_ROOM`]
+//! whatever its mark: the user must free room, not fix an input.
 
 use std::process::ExitCode;
 
@@ -20,6 +23,9 @@ pub const SUCCESS: u8 = 0;
 pub const FAILED: u8 = 1;
 /// Bad input, or nothing to work with (no run to join).
 pub const BAD_INPUT: u8 = 2;
+/// An output could not be written: no room on the disk, the quota, or the
+/// file size limit (sysexits.h's `EX_IOERR`).
+pub const OUT_OF_ROOM: u8 = 74;
 /// Interrupted by Ctrl-C or SIGTERM (128 + SIGINT, the shells' convention).
 pub const INTERRUPTED: u8 = 130;
 
@@ -77,17 +83,41 @@ pub fn parse_command_line<C: clap::Parser>(binary: &str) -> Result<C, ExitCode> 
 
 /// [`code`] as a number (for tests and logs).
 pub fn code_number(err: &anyhow::Error) -> u8 {
-    if err.chain().any(|cause| cause.is::<RunFailed>()) {
+    if err.chain().any(is_out_of_room) {
+        OUT_OF_ROOM
+    } else if err.chain().any(|cause| cause.is::<RunFailed>()) {
         FAILED
     } else {
         BAD_INPUT
     }
 }
 
+/// Whether `cause` is an I/O error for want of room: `ENOSPC`, `EDQUOT`,
+/// `EFBIG` (a file size limit, `ulimit -f`).
+pub fn is_out_of_room(cause: &(dyn std::error::Error + 'static)) -> bool {
+    use std::io::ErrorKind;
+    cause.downcast_ref::<std::io::Error>().is_some_and(|e| {
+        matches!(
+            e.kind(),
+            ErrorKind::StorageFull | ErrorKind::QuotaExceeded | ErrorKind::FileTooLarge
+        )
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use anyhow::Context;
+
+    #[test]
+    fn a_full_disk_is_out_of_room_at_any_depth_and_mark() {
+        let full = std::io::Error::from(std::io::ErrorKind::StorageFull);
+        let err = anyhow::Error::new(full).context("writing results.csv");
+        assert_eq!(code_number(&err), OUT_OF_ROOM);
+        assert_eq!(code_number(&failed(err)), OUT_OF_ROOM);
+        let other = anyhow::Error::new(std::io::Error::from(std::io::ErrorKind::PermissionDenied));
+        assert_eq!(code_number(&other), BAD_INPUT);
+    }
 
     #[test]
     fn unmarked_errors_are_bad_input() {

@@ -31,7 +31,29 @@ pub fn bin_dir() -> &'static Path {
             (true, false) => build.extend(["--features", "remote"]),
             _ => {}
         }
-        let status = Command::new(env!("CARGO"))
+        let mut cargo = Command::new(env!("CARGO"));
+        // Without what cargo sets for a test process: a build script that
+        // reads one of these (ring's reads CARGO_MANIFEST_DIR) would see it
+        // changed, and everything above it would be built again.
+        for (key, _) in std::env::vars_os() {
+            let key = key.to_string_lossy();
+            if key.starts_with("CARGO_PKG_")
+                || key.starts_with("CARGO_BIN_EXE_")
+                || [
+                    "CARGO_MANIFEST_DIR",
+                    "CARGO_MANIFEST_PATH",
+                    "CARGO_CRATE_NAME",
+                    "CARGO_BIN_NAME",
+                    "CARGO_PRIMARY_PACKAGE",
+                    "CARGO_TARGET_TMPDIR",
+                    "OUT_DIR",
+                ]
+                .contains(&key.as_ref())
+            {
+                cargo.env_remove(key.as_ref());
+            }
+        }
+        let status = cargo
             .args(build)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .status()

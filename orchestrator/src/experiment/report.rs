@@ -4,8 +4,6 @@
 //! (`experiment merge`): only the timing line and keys differ.
 
 use std::fmt::Write as _;
-use std::fs;
-use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -280,12 +278,12 @@ fn write_files(
         "checks": checks,
         "runs": rows,
     });
+    // Whole or not at all: a full disk leaves no empty or half file.
     let write = |name: &str, text: &str| -> anyhow::Result<()> {
-        let path = report.out.join(name);
-        let mut f =
-            fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
-        f.write_all(text.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))
+        Ok(shared::files::write_replacing(
+            &report.out.join(name),
+            text.as_bytes(),
+        )?)
     };
     write("results.csv", &csv_out::summary_csv(results)?)?;
     write("runs.csv", &csv_out::runs_csv(&rows)?)?;

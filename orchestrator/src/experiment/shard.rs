@@ -305,16 +305,13 @@ impl ShardFile {
     /// Writes `shard.postcard` (whole or not at all) and `shard.json` in
     /// `dir`.
     pub fn write(&self, dir: &Path) -> anyhow::Result<()> {
-        let path = dir.join(SHARD_FILE);
-        let partial = dir.join(format!("{SHARD_FILE}.partial"));
-        fs::write(&partial, self.encode()?)
-            .with_context(|| format!("writing {}", partial.display()))?;
-        fs::rename(&partial, &path).with_context(|| format!("writing {}", path.display()))?;
+        shared::files::write_replacing(&dir.join(SHARD_FILE), &self.encode()?)?;
         let manifest = serde_json::json!({ "key": self.key, "part": self.part });
         let text = serde_json::to_string_pretty(&manifest).context("encoding the manifest")?;
-        let manifest_path = dir.join(MANIFEST_FILE);
-        fs::write(&manifest_path, text)
-            .with_context(|| format!("writing {}", manifest_path.display()))
+        Ok(shared::files::write_replacing(
+            &dir.join(MANIFEST_FILE),
+            text.as_bytes(),
+        )?)
     }
 
     /// Reads the shard folder `dir`.

@@ -5,7 +5,6 @@
 //! here. Every figure is drawn by one generic function on any plotters
 //! backend: once into an RGB buffer (encoded with `png`), once into SVG text.
 
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -218,20 +217,21 @@ fn write_figure<F: Figure>(figure: &F, dir: &Path, stem: &str) -> anyhow::Result
         &format!("font-family=\"{FONT}\""),
         &format!("font-family=\"{FONT}, sans-serif\""),
     );
-    std::fs::write(&svg_path, svg).with_context(|| format!("writing {}", svg_path.display()))?;
+    shared::files::write_replacing(&svg_path, svg.as_bytes())?;
     Ok([png_path, svg_path])
 }
 
 /// Encodes an 8-bit RGB buffer as a PNG file.
+/// Whole or not at all (`shared::files`).
 fn write_png(path: &Path, rgb: &[u8], (w, h): (u32, u32)) -> anyhow::Result<()> {
-    let file = std::fs::File::create(path)?;
-    let mut encoder = png::Encoder::new(BufWriter::new(file), w, h);
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, w, h);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
     let mut writer = encoder.write_header()?;
     writer.write_image_data(rgb)?;
     writer.finish()?;
-    Ok(())
+    Ok(shared::files::write_replacing(path, &bytes)?)
 }
 
 /// Draws the title and the caption at the top of `root`; returns the height
