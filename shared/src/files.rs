@@ -15,6 +15,18 @@ use std::path::{Path, PathBuf};
 /// Writes `bytes` to `path` by the rules above. The error names the file
 /// and the OS's reason (e.g. "No space left on device").
 pub fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_whole(path, bytes, true)
+}
+
+/// [`write_replacing`] without the sync: still whole or not at all for a
+/// reader, not durable across a crash of the machine. For a file rewritten
+/// every second from a run's event loop (`--stats`), where a sync could
+/// stall a step.
+pub fn write_replacing_unsynced(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_whole(path, bytes, false)
+}
+
+fn write_whole(path: &Path, bytes: &[u8], sync: bool) -> std::io::Result<()> {
     let target = target_of(path)?;
     let name = target
         .file_name()
@@ -27,7 +39,9 @@ pub fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
             .create_new(true)
             .open(&tmp)?;
         file.write_all(bytes)?;
-        file.sync_all()?;
+        if sync {
+            file.sync_all()?;
+        }
         std::fs::rename(&tmp, &target)
     })();
     if written.is_err() {
@@ -46,19 +60,34 @@ pub fn check_output(path: &Path) -> std::io::Result<()> {
 /// The file to replace: `path`, or the file its symbolic links name; an
 /// error if that exists and is not a regular file.
 fn target_of(path: &Path) -> std::io::Result<PathBuf> {
-    use std::os::unix::fs::FileTypeExt;
     let meta = match std::fs::metadata(path) {
         Ok(meta) => meta,
         // A new file (or a dangling link, written as a new file at the link).
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(path.to_path_buf()),
         Err(e) => return Err(named(path, e)),
     };
-    let kind = meta.file_type();
-    let what = if kind.is_file() {
+    let Some(what) = not_a_regular_file(&meta.file_type()) else {
         return match std::fs::symlink_metadata(path) {
             Ok(link) if link.file_type().is_symlink() => std::fs::canonicalize(path),
             _ => Ok(path.to_path_buf()),
         };
+    };
+    Err(std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        format!(
+            "{} is {what}, which an output never replaces: give the path of a regular file, or of a new one",
+            path.display()
+        ),
+    ))
+}
+
+/// What a file of type `kind` is, if it is not a regular file ("a FIFO
+/// (named pipe)", "a character device", ...): for the refusals of
+/// [`write_replacing`] and [`crate::limits::read_capped`].
+pub fn not_a_regular_file(kind: &std::fs::FileType) -> Option<&'static str> {
+    use std::os::unix::fs::FileTypeExt;
+    Some(if kind.is_file() {
+        return None;
     } else if kind.is_dir() {
         "a directory"
     } else if kind.is_fifo() {
@@ -71,14 +100,7 @@ fn target_of(path: &Path) -> std::io::Result<PathBuf> {
         "a socket"
     } else {
         "not a regular file"
-    };
-    Err(std::io::Error::new(
-        std::io::ErrorKind::InvalidInput,
-        format!(
-            "{} is {what}, which an output never replaces: give the path of a regular file, or of a new one",
-            path.display()
-        ),
-    ))
+    })
 }
 
 /// `error` with the file's path in front, unless it already names it.

@@ -210,27 +210,13 @@ pub fn read_text_capped(path: &std::path::Path, cap: u64) -> Result<String, Capp
 
 /// An error unless `meta` is a regular file's, naming what it is instead.
 fn not_regular(meta: &std::fs::Metadata) -> Result<(), CappedRead> {
-    use std::os::unix::fs::FileTypeExt;
-    let kind = meta.file_type();
-    let what = if kind.is_file() {
-        return Ok(());
-    } else if kind.is_dir() {
-        "a directory"
-    } else if kind.is_fifo() {
-        "a FIFO (named pipe)"
-    } else if kind.is_char_device() {
-        "a character device"
-    } else if kind.is_block_device() {
-        "a block device"
-    } else if kind.is_socket() {
-        "a socket"
-    } else {
-        "not a regular file"
-    };
-    Err(CappedRead::Io(std::io::Error::new(
-        std::io::ErrorKind::InvalidInput,
-        format!("it is {what}: give a regular file"),
-    )))
+    match crate::files::not_a_regular_file(&meta.file_type()) {
+        None => Ok(()),
+        Some(what) => Err(CappedRead::Io(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("it is {what}: give a regular file"),
+        ))),
+    }
 }
 
 #[cfg(test)]

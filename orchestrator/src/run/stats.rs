@@ -108,10 +108,11 @@ impl RunStats {
     /// Writes the counters to `path` atomically (a temporary file beside it,
     /// then a rename), so a reader never sees half a file.
     /// A FIFO, a device or a directory at `path` is refused, never
-    /// replaced (`shared::files`).
+    /// replaced; not synced: it is rewritten every second from the event
+    /// loop (`shared::files`).
     pub fn write_atomic(&self, path: &Path) -> anyhow::Result<()> {
         let json = serde_json::to_string(self).context("encoding the run's stats")?;
-        shared::files::write_replacing(path, format!("{json}\n").as_bytes())
+        shared::files::write_replacing_unsynced(path, format!("{json}\n").as_bytes())
             .context("writing the run's stats (--stats)")
     }
 }
