@@ -316,25 +316,33 @@ fn paced_run_without_uavs(
     episodes: &str,
     interval: &str,
 ) -> (Proc, util::TempPath, util::TempPath) {
+    paced_run_without_uavs_with(ns, episodes, interval, &[])
+}
+
+/// [`paced_run_without_uavs`] with more arguments.
+fn paced_run_without_uavs_with(
+    ns: &str,
+    episodes: &str,
+    interval: &str,
+    extra: &[&str],
+) -> (Proc, util::TempPath, util::TempPath) {
     let scenario = scenario_without_uavs();
     let trace = temp_path(&format!("trace-{ns}.jsonl"));
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            ns,
-            "--scenario",
-            scenario.to_str().unwrap(),
-            "--episodes",
-            episodes,
-            "--step-interval",
-            interval,
-            "--trace",
-            trace.to_str().unwrap(),
-        ],
-        Some(ns),
-    );
+    let mut args = vec![
+        "run",
+        "--namespace",
+        ns,
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--episodes",
+        episodes,
+        "--step-interval",
+        interval,
+        "--trace",
+        trace.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let mut run = Proc::start("orchestrator", &args, Some(ns));
     run.wait_for_line("episode 0 starts");
     (run, scenario, trace)
 }
@@ -403,6 +411,163 @@ fn a_uav_attached_mid_run_is_asked_from_the_next_step() {
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
     let _ = std::fs::remove_file(trace);
     let _ = std::fs::remove_file(scenario);
+}
+
+/// Four cells of the paper's map where a view of side 7 is whole.
+const WIDE_CELLS: [&str; 4] = ["27", "28", "35", "36"];
+
+/// A UAV over `cell` with a view of side 7 (up to 50 reading classes: 64 x
+/// 50^3 entries of joint table fit the cap of 2^26, 64 x 50^4 do not) and
+/// the least cost there is.
+fn cheap_wide_uav(ns: &str, id: &str, cell: &str) -> Proc {
+    let args = [
+        "--namespace",
+        ns,
+        "--id",
+        id,
+        "--cell",
+        cell,
+        "--fov",
+        "7",
+        "--cost",
+        "0.000001",
+    ];
+    Proc::start("uav-swarm", &args, None)
+}
+
+// Cheap UAVs with wide views attached to a run whose policy searches sets
+// whole: each is admitted while every set the budget affords keeps its joint
+// table within the cap, and the first that would pass it is refused with
+// the reason; the robot never meets a selection it cannot make, and the run
+// goes on (it used to end with the robot's "joint readings ... need a table
+// of more than 67108864 entries"). Under greedy, which caps its own sets,
+// the same UAV joins.
+#[test]
+fn a_join_that_would_pass_the_selection_caps_is_refused_and_the_run_goes_on() {
+    for (policy, refused) in [("optimal", true), ("random-4", true), ("greedy", false)] {
+        let ns = namespace();
+        let stats = temp_path(&format!("stats-{ns}.json"));
+        let (mut run, scenario, trace) = paced_run_without_uavs_with(
+            &ns,
+            "0",
+            "5ms",
+            &["--policy", policy, "--stats", stats.to_str().unwrap()],
+        );
+        let mut uavs = Vec::new();
+        for (k, cell) in WIDE_CELLS.into_iter().enumerate() {
+            let id = (20 + k).to_string();
+            let mut uav = cheap_wide_uav(&ns, &id, cell);
+            if k < 3 || !refused {
+                uav.wait_for_line("joined run");
+                run.wait_for_line(&format!("UAV {id} joined"));
+                uavs.push(uav);
+            } else {
+                let (status, _) = uav.wait();
+                assert_eq!(status.code(), Some(2), "{}", uav.stderr.join("\n"));
+                assert!(
+                    uav.stderr.iter().any(|l| l.contains("would pass the selection caps")),
+                    "{}",
+                    uav.stderr.join("\n")
+                );
+                let line = run.wait_for_line(&format!("UAV {id} refused"));
+                assert!(line.contains("more than the cap of 67108864"), "{line}");
+            }
+        }
+        // The run goes on: two more episodes end with every UAV in the
+        // roster.
+        let now = stats_when(&stats, |s| s["joins"].as_u64() == Some(uavs.len() as u64));
+        let episodes = now["episodes"].as_u64().expect("episodes");
+        stats_when(&stats, |s| s["episodes"].as_u64() >= Some(episodes + 2));
+        run.signal(libc::SIGINT);
+        let (status, _) = run.wait();
+        assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
+        assert!(
+            !run.stderr.iter().any(|l| l.contains("cannot choose")),
+            "{}",
+            run.stderr.join("\n")
+        );
+        for mut uav in uavs {
+            let (status, _) = uav.wait();
+            assert!(status.success(), "{}", uav.stderr.join("\n"));
+        }
+        assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+        let _ = std::fs::remove_file(trace);
+        let _ = std::fs::remove_file(scenario);
+    }
+}
+
+// A robot started by hand with another policy than the orchestrator's: the
+// orchestrator admits joins by its own (greedy) policy, so the robot's
+// optimal search meets a set it cannot take. It asks nothing at such steps,
+// says so once, and the run goes on.
+#[test]
+fn a_robot_whose_policy_cannot_choose_asks_nothing_and_the_run_goes_on() {
+    let ns = namespace();
+    let scenario = scenario_without_uavs();
+    let stats = temp_path(&format!("stats-{ns}.json"));
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--no-robot",
+            "--episodes",
+            "0",
+            "--step-interval",
+            "5ms",
+            "--stats",
+            stats.to_str().unwrap(),
+        ],
+        Some(&ns),
+    );
+    run.wait_for_line("waiting for a robot");
+    let mut robot = Proc::start(
+        "robot",
+        &[
+            "--namespace",
+            &ns,
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--policy",
+            "optimal",
+        ],
+        Some(&ns),
+    );
+    run.wait_for_line("episode 0 starts");
+    // Optimal fails to extend a set of 4 (64 x 50^4 entries) when a fifth
+    // candidate is there.
+    let mut uavs = Vec::new();
+    for (k, cell) in WIDE_CELLS.into_iter().chain(["27"]).enumerate() {
+        let id = (20 + k).to_string();
+        let mut uav = cheap_wide_uav(&ns, &id, cell);
+        uav.wait_for_line("joined run");
+        uavs.push(uav);
+    }
+    let line = robot.wait_for_line("cannot choose");
+    assert!(line.contains("it asks no UAV at such steps"), "{line}");
+    let now = stats_when(&stats, |s| s["joins"].as_u64() == Some(5));
+    let episodes = now["episodes"].as_u64().expect("episodes");
+    stats_when(&stats, |s| s["episodes"].as_u64() >= Some(episodes + 2));
+    // A robot started by hand is stopped by hand.
+    robot.signal(libc::SIGINT);
+    let (status, _) = robot.wait();
+    assert_eq!(status.code(), Some(130), "{}", robot.stderr.join("\n"));
+    assert!(
+        !robot.stderr.iter().any(|l| l.contains("error")),
+        "{}",
+        robot.stderr.join("\n")
+    );
+    run.signal(libc::SIGINT);
+    let (status, _) = run.wait();
+    assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
+    for mut uav in uavs {
+        let (status, _) = uav.wait();
+        assert!(status.success(), "{}", uav.stderr.join("\n"));
+    }
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 
 // A UAV SIGKILLed while the orchestrator waits for its reading: the step

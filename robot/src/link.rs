@@ -31,6 +31,10 @@ pub struct Link<'a, 'w> {
     pub audit_optimal: bool,
     /// Set once the audit could not run (said once, then skipped).
     pub audit_failed: bool,
+    /// Steps at which the policy could not choose (e.g. a `random-K` count
+    /// over its work cap): the robot asked nothing there, said the first
+    /// time and counted at the end.
+    pub selection_failures: u64,
     /// How to wait for replies (`--wait`), and the replies found by spinning
     /// since the inbox was last drained.
     pub spinner: std::cell::Cell<Spinner>,

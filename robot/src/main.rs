@@ -90,6 +90,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         last_entropy: f64::NAN,
         audit_optimal: cli.audit_optimal,
         audit_failed: false,
+        selection_failures: 0,
         spinner: std::cell::Cell::new(Spinner::new(cli.wait)),
         wakes: std::cell::Cell::new(WakeStats::default()),
         drop_wakeups: cli.drop_wakeups,
@@ -98,6 +99,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         current: StepPhases::default(),
     };
     let outcome = link.follow(&problem, &policy, cli.policy);
+    if link.selection_failures > 1 {
+        log::warn!(
+            "robot: the policy could not choose at {} step(s); the robot asked no UAV there",
+            link.selection_failures
+        );
+    }
     if let (Some(path), Some(phases)) = (&cli.phase_times, &link.phases) {
         write_phases(path, phases)?;
     }
@@ -359,7 +366,24 @@ impl Link<'_, '_> {
                 })
             })
             .collect();
-        let selection = robot.choose(t as usize, &candidates, budget)?;
+        // The run goes on whatever the roster: a policy that cannot choose
+        // at a step (the orchestrator admits no join that would take
+        // `optimal` or `random-K` past the selection caps, but a robot
+        // started by hand may run another policy than the orchestrator's)
+        // asks nothing there.
+        let selection = match robot.choose(t as usize, &candidates, budget) {
+            Ok(selection) => selection,
+            Err(e) => {
+                self.selection_failures += 1;
+                if self.selection_failures == 1 {
+                    log::warn!(
+                        "robot: episode {episode} step {t}: the policy cannot choose among {} UAV(s): {e}; it asks no UAV at such steps, and the run goes on",
+                        candidates.len()
+                    );
+                }
+                shared::select::Selection::empty()
+            }
+        };
         if selection.chosen.is_empty() {
             self.current.select = nanos(select_from.elapsed());
             return Ok(None);

@@ -478,6 +478,11 @@ fn check_join_reply(plan: &Plan, reply: AnnounceReply) -> anyhow::Result<Announc
                 "the run is a grid scenario's, or its --pomdp and --sources are not the files this UAV read"
             }
         ),
+        AnnounceStatus::SelectionCap => bail!(
+            "run {ns} refused UAV {id} (cost {}, fov {}): the run's policy takes or searches sets whole, and with this UAV the sets its budget affords would pass the selection caps (see the orchestrator's log); a costlier UAV or a smaller view fits, or a greedy policy",
+            plan.cost,
+            plan.sensor.fov
+        ),
         // Statuses added to the wire later (e.g. the orchestrator could not
         // reach the UAV's services).
         #[allow(unreachable_patterns)]

@@ -8,6 +8,7 @@ use shared::ipc::{
     Announce, AnnounceStatus, GRID_SENSOR, IpcError, PatrolKind, PatrolWire, RosterChange,
     RosterEntry, SensorWire,
 };
+use shared::select::SelectionPolicy;
 use shared::task::Problem;
 
 /// What a joined UAV is: its source ([`GRID_SENSOR`] or a declared
@@ -132,6 +133,43 @@ pub(super) fn admit(
         return Err((AnnounceStatus::BadSensor, e.to_string()));
     }
     Ok(patrol)
+}
+
+/// The selection caps on the roster a join would make. A policy that takes
+/// or searches sets whole (`optimal`, `random-K`: not
+/// [`SelectionPolicy::caps_its_own_set`]) must stay within them on every UAV
+/// attached (suspended ones too: they may answer again) and the joiner, by
+/// the check the run's start applied to the scenario's UAVs
+/// ([`shared::scenario::check_selection_on`]); a join that would pass them is
+/// refused, so that the robot's selection never fails mid-run and `optimal`
+/// stays the exact optimum it is reported as. The greedy policies cap their
+/// own sets, so under them no join is refused for this.
+/// `roster`: `(cost, source, fov)` of each attached UAV.
+pub(super) fn within_selection_caps(
+    policy: &SelectionPolicy,
+    budget: f64,
+    problem: &Problem,
+    roster: impl Iterator<Item = (f64, u32, usize)>,
+    joiner: &Announce,
+) -> Result<(), (AnnounceStatus, String)> {
+    if policy.caps_its_own_set() {
+        return Ok(());
+    }
+    let joining = (joiner.cost, joiner.source, joiner.sensor.fov as usize);
+    let sources: Vec<(f64, usize)> = roster
+        .chain(std::iter::once(joining))
+        .map(|(cost, source, fov)| (cost, problem.reading_classes(source, fov).unwrap_or(1)))
+        .collect();
+    let n = problem.task().pomdp().n_states();
+    shared::scenario::check_selection_on(&sources, n, policy, budget).map_err(|why| {
+        (
+            AnnounceStatus::SelectionCap,
+            format!(
+                "with it, {} UAVs under policy {policy} and budget {budget} would pass the selection caps: {why}",
+                sources.len()
+            ),
+        )
+    })
 }
 
 /// A model file's UAV: one of the run's declared sources, from the same

@@ -265,6 +265,12 @@ impl Run<'_, '_> {
             self.args.max_uavs,
             self.problem,
         )
+        .and_then(|patrol| {
+            let roster = self.uavs.values().map(|u| (u.cost, u.source, u.fov));
+            let policy = &self.args.experiment.policy;
+            roster::within_selection_caps(policy, self.budget, self.problem, roster, a)?;
+            Ok(patrol)
+        })
         .and_then(|patrol| Ok((self.attach(a, patrol)?, patrol)));
         let patrol = match admitted {
             Ok((uav, patrol)) => {

@@ -509,6 +509,10 @@ wire_enum! {
         /// A declared source that the run has not, or read from another
         /// model or sources file than the run's.
         WrongSource = 8,
+        /// The run's policy takes or searches sets whole (`optimal`,
+        /// `random-K`), and with this UAV the sets it may pick would pass
+        /// the selection caps (see the orchestrator's log).
+        SelectionCap = 9,
     }
 }
 

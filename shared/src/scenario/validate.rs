@@ -98,7 +98,7 @@ pub fn check_selection_on(
             && sources.len() > select::MAX_OPTIMAL_CANDIDATES
         {
             return Err(format!(
-                "policy optimal enumerates every subset of the UAVs: the scenario has {} UAVs, at most {} allowed (select::MAX_OPTIMAL_CANDIDATES)",
+                "policy optimal enumerates every subset of the UAVs: {} UAVs, at most {} allowed (select::MAX_OPTIMAL_CANDIDATES)",
                 sources.len(),
                 select::MAX_OPTIMAL_CANDIDATES
             ));
@@ -445,9 +445,10 @@ pub fn check_cost(field: &str, cost: f64) -> Result<(), ScenarioError> {
     }
 }
 
-/// At most `fov² + 1` reading classes (one per in-view cell, one for all the
-/// cells out of view), and at most one per cell.
-fn class_bound(fov: usize, n_cells: usize) -> usize {
+/// The most reading classes a grid UAV with a view of side `fov` gives:
+/// `fov² + 1` (one per in-view cell, one for all the cells out of view), and
+/// at most one per cell.
+pub fn class_bound(fov: usize, n_cells: usize) -> usize {
     fov.saturating_mul(fov)
         .saturating_add(1)
         .min(n_cells)

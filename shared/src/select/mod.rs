@@ -102,7 +102,8 @@ pub struct Selection {
 }
 
 impl Selection {
-    pub(super) fn empty() -> Self {
+    /// Nothing chosen.
+    pub fn empty() -> Self {
         Selection {
             chosen: Vec::new(),
             mutual_information: 0.0,

@@ -47,6 +47,21 @@ pub enum SelectionPolicy {
 }
 
 impl SelectionPolicy {
+    /// Whether the policy keeps its own sets within the selection caps
+    /// whatever the candidates: the greedy ones consider a candidate only
+    /// while the joint table fits [`crate::limits::MAX_JOINT_ENTRIES`], and
+    /// `none` asks nothing. `random-K` and `optimal` take or search sets
+    /// whole, so a run must keep their candidates within the caps
+    /// ([`crate::scenario::check_selection_on`]) as UAVs join.
+    pub fn caps_its_own_set(&self) -> bool {
+        matches!(
+            self,
+            SelectionPolicy::None
+                | SelectionPolicy::Greedy { .. }
+                | SelectionPolicy::LazyGreedy { .. }
+        )
+    }
+
     /// Chooses the sources to ask for belief `b` among `candidates` within
     /// `budget`. Only [`SelectionPolicy::Random`] draws from `rng`.
     pub fn select(

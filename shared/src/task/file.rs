@@ -302,6 +302,21 @@ impl Problem {
 }
 
 impl Problem {
+    /// The most reading classes of one UAV's readings, as the selection
+    /// caps count them: a grid UAV's with a view of side `fov`
+    /// ([`crate::scenario::class_bound`]), or `source`'s, a declared
+    /// source's index + 1 on a model file (its largest table of the cycle).
+    /// `None`: the problem has no such source.
+    pub fn reading_classes(&self, source: u32, fov: usize) -> Option<usize> {
+        match self {
+            Problem::Grid(grid) => Some(crate::scenario::class_bound(fov, grid.n_cells())),
+            Problem::File(file) => {
+                let spec = file.sources.sources.get((source as usize).checked_sub(1)?)?;
+                Some(spec.cycle.iter().map(Source::n_classes).max().unwrap_or(1))
+            }
+        }
+    }
+
     /// Checks that `policy` with `budget` stays within the selection cap on
     /// the problem's declared sources (see
     /// [`Scenario::check_selection`]).
@@ -313,14 +328,9 @@ impl Problem {
         match self {
             Problem::Grid(grid) => grid.scenario().check_selection(policy, budget),
             Problem::File(file) => {
-                let sources: Vec<(f64, usize)> = file
-                    .sources
-                    .sources
-                    .iter()
-                    .map(|s| {
-                        let classes = s.cycle.iter().map(Source::n_classes).max().unwrap_or(1);
-                        (s.cost, classes)
-                    })
+                let sources: Vec<(f64, usize)> = (1..)
+                    .zip(&file.sources.sources)
+                    .map(|(k, s)| (s.cost, self.reading_classes(k, 0).unwrap_or(1)))
                     .collect();
                 crate::scenario::check_selection_on(
                     &sources,
