@@ -140,7 +140,7 @@ pub(super) fn admit(
 /// [`SelectionPolicy::caps_its_own_set`]) must stay within them on every UAV
 /// attached (suspended ones too: they may answer again) and the joiner, by
 /// the check the run's start applied to the scenario's UAVs
-/// ([`shared::scenario::check_selection_on`]); a join that would pass them is
+/// ([`shared::scenario::check_join_on`]); a join that would pass them is
 /// refused, so that the robot's selection never fails mid-run and `optimal`
 /// stays the exact optimum it is reported as. The greedy policies cap their
 /// own sets, so under them no join is refused for this.
@@ -161,15 +161,8 @@ pub(super) fn within_selection_caps(
         .map(|(cost, source, fov)| (cost, problem.reading_classes(source, fov).unwrap_or(1)))
         .collect();
     let n = problem.task().pomdp().n_states();
-    shared::scenario::check_selection_on(&sources, n, policy, budget).map_err(|why| {
-        (
-            AnnounceStatus::SelectionCap,
-            format!(
-                "with it, {} UAVs under policy {policy} and budget {budget} would pass the selection caps: {why}",
-                sources.len()
-            ),
-        )
-    })
+    shared::scenario::check_join_on(&sources, n, policy, budget)
+        .map_err(|why| (AnnounceStatus::SelectionCap, why))
 }
 
 /// A model file's UAV: one of the run's declared sources, from the same
@@ -306,6 +299,43 @@ mod tests {
             resolve_patrol(&grid, &off).err(),
             Some(format!("cell {n} is off the map (cells 0..={})", n - 1))
         );
+    }
+
+    #[test]
+    fn a_join_past_the_selection_caps_is_refused_under_optimal_and_random_only() {
+        let grid = Problem::Grid(Box::new(grid()));
+        let mut cheap = join(50, PatrolWire::fixed(0).expect("a patrol"));
+        cheap.cost = 1e-6;
+        // The paper's view of side 3: 10 reading classes; 64 x 10^6 table
+        // entries fit the cap of 2^26, 64 x 10^7 do not.
+        let roster = |k: usize| (0..k).map(|_| (1e-6, GRID_SENSOR, 3));
+        let check = |policy: &str, k: usize| {
+            let policy: SelectionPolicy = policy.parse().expect("a policy");
+            within_selection_caps(&policy, 2.0, &grid, roster(k), &cheap)
+        };
+        assert!(check("optimal", 5).is_ok());
+        let (status, why) = check("optimal", 6).expect_err("a 7th cheap UAV");
+        assert_eq!(status, AnnounceStatus::SelectionCap);
+        assert_eq!(
+            why,
+            "with it, budget 2 affords up to 7 UAVs at once under policy optimal, whose joint readings need a table of up to 640000000 entries, more than the cap of 67108864 (limits::MAX_JOINT_ENTRIES)"
+        );
+        assert!(check("random-6", 6).is_ok());
+        let (_, why) = check("random-7", 6).expect_err("random-7");
+        assert!(why.starts_with("with it, budget 2 affords up to 7 UAVs"), "{why}");
+        // A costly joiner that the budget cannot add to the cheap set fits.
+        let mut costly = cheap;
+        costly.cost = 2.0;
+        let policy = SelectionPolicy::Optimal;
+        assert!(within_selection_caps(&policy, 2.0, &grid, roster(6), &costly).is_ok());
+        // Count: optimal searches at most 20 candidates, whatever their cost.
+        let (_, why) = within_selection_caps(&policy, 0.0, &grid, roster(20), &costly)
+            .expect_err("a 21st UAV");
+        assert!(why.contains("the run would have 21 UAVs, more than 20"), "{why}");
+        // Greedy caps its own sets: nothing is refused for the caps.
+        for policy in ["greedy", "lazy", "none"] {
+            assert!(check(policy, 40).is_ok(), "{policy}");
+        }
     }
 
     #[test]

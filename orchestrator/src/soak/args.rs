@@ -39,6 +39,11 @@ pub struct Args {
     /// Most extra UAVs (ids from 100 up) alive at once.
     #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(0..=64))]
     pub max_extra: u32,
+    /// Cost of a reading of each extra UAV. A tiny one (down to 1e-6) lets
+    /// the budget afford every extra UAV at once: the joins the selection
+    /// caps refuse under `optimal` and `random-K`.
+    #[arg(long, default_value_t = 1.0)]
+    pub extra_cost: f64,
     /// Busy-loop threads beside the run (CPU load), until the soak ends.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=64))]
     pub hogs: u32,
@@ -74,6 +79,7 @@ pub(super) struct Config {
     pub(super) uav_deadline: Duration,
     pub(super) interval: Duration,
     pub(super) max_extra: u32,
+    pub(super) extra_cost: f64,
     pub(super) hogs: u32,
     pub(super) scenario: Scenario,
     pub(super) scenario_path: Option<PathBuf>,
@@ -111,6 +117,7 @@ impl Config {
                 "--stall-limit must be at least 1s (the run's stats file is written about once a second)"
             );
         }
+        shared::scenario::check_cost("--extra-cost", args.extra_cost)?;
         let scenario = match &args.scenario {
             Some(path) => Scenario::load(path)?,
             None => Scenario::paper(),
@@ -127,6 +134,7 @@ impl Config {
             uav_deadline: args.uav_deadline,
             interval: args.interval,
             max_extra: args.max_extra,
+            extra_cost: args.extra_cost,
             hogs: args.hogs,
             scenario,
             scenario_path: args.scenario.clone(),
@@ -158,6 +166,11 @@ mod tests {
         };
         assert!(parse(&[]).unwrap().is_ok());
         assert!(parse(&["--steps", "0"]).is_err());
+        assert!(parse(&["--extra-cost", "0.000001"]).unwrap().is_ok());
+        for cost in ["0", "-1", "1e7", "NaN"] {
+            let err = parse(&["--extra-cost", cost]).unwrap().unwrap_err();
+            assert!(err.to_string().contains("--extra-cost"), "{err}");
+        }
         assert!(parse(&["--duration", "10"]).is_err());
         assert!(parse(&["--hogs", "65"]).is_err());
         assert!(parse(&["--policy", "bogus"]).is_err());

@@ -210,7 +210,7 @@ impl<'a> Soak<'a> {
             uav_exe,
             cfg.namespace.as_str(),
             &cfg.scenario,
-            cfg.max_extra,
+            (cfg.max_extra, cfg.extra_cost),
             log,
             now,
         );

@@ -41,6 +41,7 @@ pub struct Swarm {
     log: File,
     started: Instant,
     max_extra: usize,
+    extra_cost: f64,
     extra_sensor: UavSensor,
     specs: BTreeMap<u32, UavSpec>,
     scenario_ids: BTreeSet<u32>,
@@ -59,13 +60,14 @@ pub struct Swarm {
 
 impl Swarm {
     /// The swarm of `scenario` in run `namespace`; extra UAVs get ids from
-    /// 100 (or past the scenario's) up. `log` receives a line per action
+    /// 100 (or past the scenario's) up, at most `max_extra` alive at once,
+    /// each at `extra_cost` a reading. `log` receives a line per action
     /// and the stderr of the soak's UAVs.
     pub fn new(
         uav_exe: PathBuf,
         namespace: &str,
         scenario: &Scenario,
-        max_extra: u32,
+        (max_extra, extra_cost): (u32, f64),
         log: File,
         started: Instant,
     ) -> Swarm {
@@ -91,6 +93,7 @@ impl Swarm {
             log,
             started,
             max_extra: max_extra as usize,
+            extra_cost,
             extra_sensor: scenario.uav_sensor.clone(),
             specs,
             scenario_ids,
@@ -276,7 +279,7 @@ impl Swarm {
                 self.specs.insert(
                     id,
                     UavSpec {
-                        cost: 1.0,
+                        cost: self.extra_cost,
                         patrol: Patrol::Ring {
                             ring: name,
                             phase: (phase % len.max(1) as u64) as usize,

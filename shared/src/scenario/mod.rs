@@ -378,7 +378,7 @@ mod validate;
 mod warnings;
 
 pub(crate) use validate::{GridShape, validate_uav_sensor};
-pub use validate::{check_budget, check_cost, check_selection_on, class_bound};
+pub use validate::{check_budget, check_cost, check_join_on, check_selection_on, class_bound};
 
 #[cfg(test)]
 mod tests;

@@ -89,64 +89,134 @@ pub fn check_selection_on(
     policy: &SelectionPolicy,
     budget: f64,
 ) -> Result<(), String> {
-    {
-        check_budget("budget", budget).map_err(|e| match e {
-            ScenarioError::Invalid { message, .. } => message,
-            other => other.to_string(),
-        })?;
-        if matches!(policy, SelectionPolicy::Optimal)
-            && sources.len() > select::MAX_OPTIMAL_CANDIDATES
-        {
-            return Err(format!(
-                "policy optimal enumerates every subset of the UAVs: {} UAVs, at most {} allowed (select::MAX_OPTIMAL_CANDIDATES)",
-                sources.len(),
-                select::MAX_OPTIMAL_CANDIDATES
-            ));
-        }
-        let mut costs: Vec<f64> = sources.iter().map(|u| u.0).collect();
-        costs.sort_by(f64::total_cmp);
-        // `cumulative[k]`: the cost of the `k` cheapest UAVs.
-        let mut cumulative = vec![0.0];
-        for &c in &costs {
-            cumulative.push(cumulative[cumulative.len() - 1] + c);
-        }
-        let affordable = cumulative[1..]
-            .iter()
-            .take_while(|&&total| select::fits(total, budget))
-            .count();
-        let most = match *policy {
-            SelectionPolicy::None => 0,
-            SelectionPolicy::Random { k } => k.min(affordable),
-            _ => affordable,
-        };
-        let n = n.max(1);
-        let mut classes: Vec<usize> = sources.iter().map(|u| u.1).collect();
-        classes.sort_unstable_by(|a, b| b.cmp(a));
-        // `entries[k]`: the largest table of `k` UAVs, `|S| × Π classes`.
-        let table = |k: usize| {
-            classes[..k]
-                .iter()
-                .fold(n as f64, |product, &c| product * c as f64)
-        };
-        let cap = limits::MAX_JOINT_ENTRIES as f64;
-        if table(most) <= cap {
-            return Ok(());
-        }
-        let fit = (0..most).take_while(|&k| table(k + 1) <= cap).count();
-        let who = match *policy {
-            SelectionPolicy::Random { k } if k < affordable => format!("{policy} asks"),
-            _ => format!("budget {} affords", echo_number(budget)),
-        };
-        Err(format!(
-            "{} is too large for the selection cap: {who} up to {most} UAVs at once, whose joint readings need a table of up to {} entries ({n} cells x {} reading classes), more than the cap of {} (limits::MAX_JOINT_ENTRIES); at most {fit} UAVs fit the cap, so the budget must be below {} (what the {} cheapest UAVs cost)",
+    match selection_excess(sources, n, policy, budget)? {
+        None => Ok(()),
+        Some(Excess::Count(count)) => Err(format!(
+            "policy optimal enumerates every subset of the UAVs: {count} UAVs, at most {} allowed (select::MAX_OPTIMAL_CANDIDATES)",
+            select::MAX_OPTIMAL_CANDIDATES
+        )),
+        Some(Excess::Table(t)) => Err(format!(
+            "{} is too large for the selection cap: {} up to {} UAVs at once, whose joint readings need a table of up to {} entries ({} cells x {} reading classes), more than the cap of {} (limits::MAX_JOINT_ENTRIES); at most {} UAVs fit the cap, so the budget must be below {} (what the {} cheapest UAVs cost)",
             echo_number(budget),
-            short_number(table(most)),
-            short_number(table(most) / n as f64),
+            t.who,
+            t.most,
+            short_number(t.entries),
+            n.max(1),
+            short_number(t.entries / n.max(1) as f64),
             limits::MAX_JOINT_ENTRIES,
-            echo_number(cumulative[fit + 1]),
-            fit + 1,
-        ))
+            t.fit,
+            echo_number(t.budget_below),
+            t.fit + 1,
+        )),
     }
+}
+
+/// Whether a run's roster after a join, `sources` as for
+/// [`check_selection_on`], keeps `policy` with `budget` within the selection
+/// caps; the error says why in a join's words (the budget is the run's, so
+/// no budget is advised).
+pub fn check_join_on(
+    sources: &[(f64, usize)],
+    n: usize,
+    policy: &SelectionPolicy,
+    budget: f64,
+) -> Result<(), String> {
+    match selection_excess(sources, n, policy, budget)? {
+        None => Ok(()),
+        Some(Excess::Count(count)) => Err(format!(
+            "policy optimal enumerates every subset of the UAVs, and with it the run would have {count} UAVs, more than {} (select::MAX_OPTIMAL_CANDIDATES)",
+            select::MAX_OPTIMAL_CANDIDATES
+        )),
+        Some(Excess::Table(t)) => Err(format!(
+            "with it, {} up to {} UAVs at once under policy {policy}, whose joint readings need a table of up to {} entries, more than the cap of {} (limits::MAX_JOINT_ENTRIES)",
+            t.who,
+            t.most,
+            short_number(t.entries),
+            limits::MAX_JOINT_ENTRIES,
+        )),
+    }
+}
+
+/// How a policy's sets pass the selection caps.
+enum Excess {
+    /// `optimal` with more than [`select::MAX_OPTIMAL_CANDIDATES`] UAVs.
+    Count(usize),
+    /// A set's joint table over [`limits::MAX_JOINT_ENTRIES`].
+    Table(TableExcess),
+}
+
+struct TableExcess {
+    /// "budget B affords" or "random-K asks".
+    who: String,
+    /// The largest set the policy may pick.
+    most: usize,
+    /// Its table's entries, at most.
+    entries: f64,
+    /// The most UAVs whose table fits.
+    fit: usize,
+    /// What the `fit + 1` cheapest UAVs cost.
+    budget_below: f64,
+}
+
+/// The worst case of `policy` with `budget` on `sources`: the largest set
+/// the budget affords (the cheapest UAVs first; at most `k` for random-k,
+/// none for `none`) with the UAVs of the most reading classes. `Err`: the
+/// budget itself is out of range.
+fn selection_excess(
+    sources: &[(f64, usize)],
+    n: usize,
+    policy: &SelectionPolicy,
+    budget: f64,
+) -> Result<Option<Excess>, String> {
+    check_budget("budget", budget).map_err(|e| match e {
+        ScenarioError::Invalid { message, .. } => message,
+        other => other.to_string(),
+    })?;
+    if matches!(policy, SelectionPolicy::Optimal) && sources.len() > select::MAX_OPTIMAL_CANDIDATES
+    {
+        return Ok(Some(Excess::Count(sources.len())));
+    }
+    let mut costs: Vec<f64> = sources.iter().map(|u| u.0).collect();
+    costs.sort_by(f64::total_cmp);
+    // `cumulative[k]`: the cost of the `k` cheapest UAVs.
+    let mut cumulative = vec![0.0];
+    for &c in &costs {
+        cumulative.push(cumulative[cumulative.len() - 1] + c);
+    }
+    let affordable = cumulative[1..]
+        .iter()
+        .take_while(|&&total| select::fits(total, budget))
+        .count();
+    let most = match *policy {
+        SelectionPolicy::None => 0,
+        SelectionPolicy::Random { k } => k.min(affordable),
+        _ => affordable,
+    };
+    let n = n.max(1);
+    let mut classes: Vec<usize> = sources.iter().map(|u| u.1).collect();
+    classes.sort_unstable_by(|a, b| b.cmp(a));
+    // The largest table of `k` UAVs, `|S| × Π classes`.
+    let table = |k: usize| {
+        classes[..k]
+            .iter()
+            .fold(n as f64, |product, &c| product * c as f64)
+    };
+    let cap = limits::MAX_JOINT_ENTRIES as f64;
+    if table(most) <= cap {
+        return Ok(None);
+    }
+    let fit = (0..most).take_while(|&k| table(k + 1) <= cap).count();
+    let who = match *policy {
+        SelectionPolicy::Random { k } if k < affordable => format!("{policy} asks"),
+        _ => format!("budget {} affords", echo_number(budget)),
+    };
+    Ok(Some(Excess::Table(TableExcess {
+        who,
+        most,
+        entries: table(most),
+        fit,
+        budget_below: cumulative[fit + 1],
+    })))
 }
 
 impl Scenario {
