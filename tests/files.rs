@@ -210,3 +210,105 @@ fn an_output_that_finds_no_room_exits_74_and_leaves_nothing() {
         .collect();
     assert!(left.is_empty(), "{left:?}");
 }
+
+/// `sh -c script` in a mount namespace of its own (`unshare -m`, with a user
+/// namespace when not root), where a full 64 KiB tmpfs is mounted on `dir`
+/// before `exec`ing `argv`: (exit code, stdout and stderr). `None`, said,
+/// where this machine allows no such namespace.
+fn on_a_full_disk(dir: &Path, argv: &[&str]) -> Option<(i32, String)> {
+    let root = std::process::Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| o.stdout.starts_with(b"0\n"));
+    let unshare: &[&str] = if root { &["-m"] } else { &["-r", "-m"] };
+    let script = "mount -t tmpfs -o size=64k tmpfs \"$0\" || exit 99; \
+                  head -c 1048576 /dev/zero > \"$0/filler\" 2>/dev/null; exec \"$@\"";
+    let mut child = std::process::Command::new("unshare")
+        .args(unshare)
+        .args(["sh", "-c", script, s(dir)])
+        .args(argv)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .ok()?;
+    let mut out = child.stdout.take().unwrap();
+    let mut err = child.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut text = String::new();
+        let _ = std::io::Read::read_to_string(&mut out, &mut text);
+        let mut more = String::new();
+        let _ = std::io::Read::read_to_string(&mut err, &mut more);
+        text + &more
+    });
+    let deadline = std::time::Instant::now() + util::PATIENCE;
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("{argv:?} on a full disk did not end");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let text = reader.join().unwrap();
+    match status.code() {
+        Some(99) | None => {
+            eprintln!("skipped: this machine allows no mount namespace with a tmpfs: {text}");
+            None
+        }
+        Some(code) if text.contains("unshare:") => {
+            eprintln!("skipped: unshare failed ({code}): {text}");
+            None
+        }
+        Some(code) => Some((code, text)),
+    }
+}
+
+// A study on a full disk: the robot cannot save its policy and says so, but
+// its messages went to a log on the same disk, which stayed empty ("see its
+// messages above" pointed nowhere). The children's output now reaches the
+// terminal when the log cannot be written, and the study exits with 74
+// naming the file and the OS error.
+#[test]
+fn a_study_on_a_full_disk_says_why_on_the_terminal_and_exits_74() {
+    let dir = scratch("full-disk-study");
+    let prefix = namespace();
+    let _cleanup = util::StudyNamespaces(prefix.clone());
+    let orchestrator = util::bin_dir().join("orchestrator");
+    let out = dir.join("out");
+    let argv = [
+        s(&orchestrator),
+        "experiment",
+        "--runs",
+        "2",
+        "--arms",
+        "none",
+        "--jobs",
+        "1",
+        "--no-figures",
+        "--quiet",
+        "--namespace",
+        &prefix,
+        "--out",
+        s(&out),
+    ];
+    let Some((code, text)) = on_a_full_disk(&dir, &argv) else {
+        return;
+    };
+    assert_eq!(code, 74, "{text}");
+    let log = out.join("logs").join("none.log");
+    for needle in [
+        format!("the log file {}: No space left on device", log.display()),
+        format!("robot: error: policy file {}", out.join("policy.postcard").display()),
+        "the robot process found no room for an output (exit code 74".to_string(),
+        "its log could not be written".to_string(),
+    ] {
+        assert!(text.contains(&needle), "{needle:?} not in:\n{text}");
+    }
+    // Said by the log's copier, the robot (once: no cause repeated in a
+    // chain) and the study.
+    assert_eq!(text.matches("No space left on device").count(), 3, "{text}");
+    assert!(util::study_files(&prefix).is_empty());
+}

@@ -146,7 +146,10 @@ fn plan(
             // Empty or truncated (a full disk's write, an interrupted copy):
             // planned again and replaced.
             Err(err) if err.is_unreadable() => {
-                log::warn!("robot: warning: {err}; planning again, then replacing it")
+                log::warn!(
+                    "robot: warning: {:#}; planning again, then replacing it",
+                    anyhow::Error::new(err)
+                )
             }
             Err(err) => return Err(err.into()),
         }

@@ -310,7 +310,7 @@ pub struct EpisodeTrace {
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum EpisodeError {
     /// The selection policy rejected its input.
-    #[error("selection at step {t}: {source}")]
+    #[error("selection at step {t}")]
     Select {
         /// The step.
         t: usize,
@@ -318,7 +318,7 @@ pub enum EpisodeError {
         source: SelectError,
     },
     /// A belief update failed.
-    #[error("belief update at step {t}: {source}")]
+    #[error("belief update at step {t}")]
     Belief {
         /// The step.
         t: usize,

@@ -32,7 +32,7 @@ pub const INTERRUPTED: u8 = 130;
 /// The marker [`failed`] puts on an error: it shows as the error it wraps
 /// (same message, same causes), and [`code`] maps it to [`FAILED`].
 #[derive(Debug)]
-struct RunFailed(Box<dyn std::error::Error + Send + Sync>);
+struct RunFailed(anyhow::Error);
 
 impl std::fmt::Display for RunFailed {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -52,7 +52,7 @@ pub fn failed(err: anyhow::Error) -> anyhow::Error {
     if err.chain().any(|cause| cause.is::<RunFailed>()) {
         return err;
     }
-    anyhow::Error::new(RunFailed(err.into()))
+    anyhow::Error::new(RunFailed(err))
 }
 
 /// The exit code of a binary that ends with `err`: [`FAILED`] if it was
@@ -83,13 +83,30 @@ pub fn parse_command_line<C: clap::Parser>(binary: &str) -> Result<C, ExitCode> 
 
 /// [`code`] as a number (for tests and logs).
 pub fn code_number(err: &anyhow::Error) -> u8 {
-    if err.chain().any(is_out_of_room) {
+    // A mark shows as the error it wraps, so it hides that error from the
+    // chain: look inside.
+    let room = |cause: &(dyn std::error::Error + 'static)| {
+        is_out_of_room(cause)
+            || cause
+                .downcast_ref::<RunFailed>()
+                .is_some_and(|marked| marked.0.chain().any(is_out_of_room))
+    };
+    if err.chain().any(room) {
         OUT_OF_ROOM
     } else if err.chain().any(|cause| cause.is::<RunFailed>()) {
         FAILED
     } else {
         BAD_INPUT
     }
+}
+
+/// An error that is [`OUT_OF_ROOM`] and says `what`: for a failure seen from
+/// outside, such as a child process that exited with code 74.
+pub fn out_of_room(what: impl std::fmt::Display) -> anyhow::Error {
+    anyhow::Error::new(std::io::Error::new(
+        std::io::ErrorKind::StorageFull,
+        what.to_string(),
+    ))
 }
 
 /// Whether `cause` is an I/O error for want of room: `ENOSPC`, `EDQUOT`,
@@ -117,6 +134,9 @@ mod tests {
         assert_eq!(code_number(&failed(err)), OUT_OF_ROOM);
         let other = anyhow::Error::new(std::io::Error::from(std::io::ErrorKind::PermissionDenied));
         assert_eq!(code_number(&other), BAD_INPUT);
+        let child = out_of_room("the robot found no room (exit code 74)");
+        assert_eq!(child.to_string(), "the robot found no room (exit code 74)");
+        assert_eq!(code_number(&failed(child)), OUT_OF_ROOM);
     }
 
     #[test]

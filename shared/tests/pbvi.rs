@@ -556,3 +556,24 @@ fn corrupt_or_truncated_bytes_are_errors() {
         Err(PolicyError::UnsupportedVersion { found: 99, .. })
     ));
 }
+
+// A file's error names the file once and its cause once, as a chain does
+// (`{:#}`, how every binary prints errors): the message says no cause that
+// `source()` also gives.
+#[test]
+fn a_policy_files_errors_say_each_cause_once() {
+    let dir = std::env::temp_dir().join(format!("policy-chain-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("tiger.postcard");
+    std::fs::write(&path, b"hello").unwrap();
+    let err = Policy::load_from_path(&path, &tiger()).unwrap_err();
+    let chained = format!("{:#}", anyhow::Error::new(err));
+    let shown = path.display().to_string();
+    assert_eq!(chained.matches(&shown).count(), 1, "{chained}");
+    assert_eq!(chained.matches("bad magic").count(), 1, "{chained}");
+    let missing = dir.join("missing.postcard");
+    let err = Policy::load_from_path(&missing, &tiger()).unwrap_err();
+    let chained = format!("{:#}", anyhow::Error::new(err));
+    assert_eq!(chained.matches("No such file").count(), 1, "{chained}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

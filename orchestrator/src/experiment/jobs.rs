@@ -304,12 +304,22 @@ impl Study<'_> {
             return Ok(None);
         }
         if code != ExitCode::SUCCESS || outcome.episodes.len() as u64 != block.runs() {
-            return Err(shared::exit::failed(anyhow::anyhow!(
-                "{what}: the run stopped after {} of {} run(s); see {} and the messages above",
+            let see = match &outcome.log_failure {
+                None => format!("see {} and the messages above", log.display()),
+                Some(why) => format!(
+                    "its log could not be written ({why}): the processes' messages are above"
+                ),
+            };
+            let why = format!(
+                "{what}: the run stopped after {} of {} run(s); {see}",
                 outcome.episodes.len(),
                 block.runs(),
-                log.display()
-            )));
+            );
+            return Err(if code == ExitCode::from(shared::exit::OUT_OF_ROOM) {
+                shared::exit::out_of_room(why)
+            } else {
+                shared::exit::failed(anyhow::anyhow!(why))
+            });
         }
         let numbered = outcome
             .episodes

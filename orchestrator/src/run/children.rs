@@ -4,7 +4,6 @@
 //! reaped.
 
 use shared::ipc::os::DyingWithParent;
-use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
@@ -14,6 +13,7 @@ use shared::ipc::wait::WaitMode;
 use shared::scenario::{Scenario, Uav};
 use shared::task::Problem;
 
+use super::child_log::ChildLog;
 use super::{Hooks, RunArgs};
 
 /// The death-watch key of the robot (UAV keys are their ids).
@@ -23,14 +23,14 @@ pub(super) const ROBOT_KEY: u64 = u64::MAX;
 pub(super) struct Children {
     procs: Vec<Child>,
     /// Where the children write, if not to the terminal.
-    output: Option<File>,
+    output: Option<ChildLog>,
     /// The robot process (its `Hello` must come from that process).
     robot_pid: Option<u32>,
 }
 
 impl Children {
     /// No children yet; they will write to `output` (or the terminal).
-    pub(super) fn new(output: Option<File>) -> Children {
+    pub(super) fn new(output: Option<ChildLog>) -> Children {
         Children {
             procs: Vec::new(),
             output,
@@ -134,9 +134,8 @@ impl Children {
     fn spawn(&mut self, mut cmd: Command, key: u64, deaths: &DeathWatch) -> anyhow::Result<u32> {
         cmd.dying_with_parent().stdin(Stdio::null());
         if let Some(log) = &self.output {
-            let out = log.try_clone().context("sharing the log file")?;
-            cmd.stdout(out);
-            cmd.stderr(log.try_clone().context("sharing the log file")?);
+            cmd.stdout(log.writer()?);
+            cmd.stderr(log.writer()?);
         }
         let child = cmd.spawn().context("starting a child process")?;
         let pid = child.id();
@@ -171,6 +170,20 @@ impl Children {
     }
 
     /// Kills the children still running and reaps every child.
+    /// How the robot this orchestrator started exited, once it has (`None`:
+    /// not started here, or still running).
+    pub(super) fn robot_exit(&mut self) -> Option<std::process::ExitStatus> {
+        let pid = self.robot_pid?;
+        let child = self.procs.iter_mut().find(|c| c.id() == pid)?;
+        child.try_wait().ok().flatten()
+    }
+
+    /// Once every child is reaped: ends the copy into the log file, and
+    /// says why the file could not be written, if it could not.
+    pub(super) fn close_log(&mut self) -> Option<String> {
+        self.output.as_mut().and_then(ChildLog::close)
+    }
+
     pub(super) fn reap(&mut self) {
         for child in &mut self.procs {
             if matches!(child.try_wait(), Ok(None)) {

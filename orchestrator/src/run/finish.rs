@@ -126,7 +126,8 @@ impl Run<'_, '_> {
     }
 }
 
-/// The exit code of how the run ended (0 done, 130 interrupted, 1 failed),
+/// The exit code of how the run ended (0 done, 130 interrupted, 1 failed,
+/// 74 out of room),
 /// said on stderr unless done.
 fn exit_code(result: anyhow::Result<Ended>) -> ExitCode {
     match result {
@@ -143,7 +144,8 @@ fn exit_code(result: anyhow::Result<Ended>) -> ExitCode {
         }
         Err(e) => {
             log::error!("orchestrator: error: {e:#}");
-            ExitCode::from(shared::exit::FAILED)
+            // Failed (1), or out of room (74) if that was the cause.
+            shared::exit::code(&shared::exit::failed(e))
         }
     }
 }

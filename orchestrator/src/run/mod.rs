@@ -25,6 +25,7 @@
 //! (dead nodes' resources, off the loop).
 
 mod args;
+mod child_log;
 mod children;
 mod control;
 mod episode;
@@ -46,7 +47,6 @@ mod watch;
 mod watchdog;
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::fs::File;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -147,6 +147,9 @@ pub struct Outcome {
     pub episodes: Vec<CollectedEpisode>,
     /// The run's reliability counters at its end.
     pub stats: RunStats,
+    /// Why [`Hooks::child_log`] could not be written (its file and the OS
+    /// error), if it could not: the children's messages went to stderr.
+    pub log_failure: Option<String>,
 }
 
 /// Runs `args` through the processes: the exit code `orchestrator run`
@@ -261,6 +264,7 @@ fn serve_run(
         Outcome {
             episodes: std::mem::take(&mut run.episodes.collected),
             stats: run.health.stats_now(false),
+            log_failure: run.children.close_log(),
         },
     ))
 }
@@ -356,17 +360,12 @@ fn open_view(
 }
 
 /// The children's log file ([`Hooks::child_log`]), opened for appending.
-fn open_child_log(hooks: &Hooks) -> anyhow::Result<Option<File>> {
-    match &hooks.child_log {
-        Some(path) => Ok(Some(
-            std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(path)
-                .with_context(|| format!("opening the log file {}", path.display()))?,
-        )),
-        None => Ok(None),
-    }
+fn open_child_log(hooks: &Hooks) -> anyhow::Result<Option<child_log::ChildLog>> {
+    hooks
+        .child_log
+        .as_deref()
+        .map(child_log::ChildLog::open)
+        .transpose()
 }
 
 /// The current step.

@@ -41,6 +41,27 @@ pub(super) struct Attached {
     ),
 }
 
+/// The run's error when its robot is gone: how it exited, if it was ours;
+/// out of room ([`shared::exit::OUT_OF_ROOM`]) if it found none.
+fn robot_died(status: Option<std::process::ExitStatus>) -> anyhow::Error {
+    use std::os::unix::process::ExitStatusExt;
+    let see = "see its messages above";
+    match status.map(|s| (s.code(), s.signal())) {
+        Some((Some(code), _)) if code == i32::from(shared::exit::OUT_OF_ROOM) => {
+            shared::exit::out_of_room(format!(
+                "the robot process found no room for an output (exit code {code}; {see})"
+            ))
+        }
+        Some((Some(code), _)) => {
+            anyhow::anyhow!("the robot process exited unexpectedly with code {code} ({see})")
+        }
+        Some((None, Some(signal))) => {
+            anyhow::anyhow!("the robot process exited unexpectedly: killed by signal {signal} ({see})")
+        }
+        _ => anyhow::anyhow!("the robot process exited unexpectedly ({see})"),
+    }
+}
+
 /// Announcements served in one pass of the event loop. A join opens the
 /// UAV's two iceoryx2 services and their ports (milliseconds in a release
 /// build, up to a quarter of a second in a debug build on a loaded machine);
@@ -70,7 +91,7 @@ impl Run<'_, '_> {
             }
             self.deaths.forget(key);
             if key == ROBOT_KEY {
-                bail!("the robot process exited unexpectedly (see its messages above)");
+                return Err(robot_died(self.children.robot_exit()));
             }
             let id = key as u32;
             if let Some(uav) = self.uavs.remove(&id) {

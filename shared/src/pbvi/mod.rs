@@ -80,7 +80,7 @@ pub enum PbviError {
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyError {
     /// Reading or writing the file failed.
-    #[error("policy file {path}: {source}")]
+    #[error("policy file {path}")]
     Io {
         /// The file.
         path: String,
@@ -88,7 +88,7 @@ pub enum PolicyError {
         source: std::io::Error,
     },
     /// A load from a file failed; `source` says why.
-    #[error("policy file {path}: {source}")]
+    #[error("policy file {path}")]
     File {
         /// The file.
         path: String,

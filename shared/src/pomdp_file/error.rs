@@ -10,7 +10,7 @@ use crate::limits::echo;
 #[derive(Debug, thiserror::Error)]
 pub enum PomdpFileError {
     /// The file could not be read.
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
