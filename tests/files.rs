@@ -301,7 +301,10 @@ fn a_study_on_a_full_disk_says_why_on_the_terminal_and_exits_74() {
     let log = out.join("logs").join("none.log");
     for needle in [
         format!("the log file {}: No space left on device", log.display()),
-        format!("robot: error: policy file {}", out.join("policy.postcard").display()),
+        format!(
+            "robot: error: policy file {}",
+            out.join("policy.postcard").display()
+        ),
         "the robot process found no room for an output (exit code 74".to_string(),
         "its log could not be written".to_string(),
     ] {

@@ -465,7 +465,9 @@ fn a_join_that_would_pass_the_selection_caps_is_refused_and_the_run_goes_on() {
                 let (status, _) = uav.wait();
                 assert_eq!(status.code(), Some(2), "{}", uav.stderr.join("\n"));
                 assert!(
-                    uav.stderr.iter().any(|l| l.contains("would pass the selection caps")),
+                    uav.stderr
+                        .iter()
+                        .any(|l| l.contains("would pass the selection caps")),
                     "{}",
                     uav.stderr.join("\n")
                 );
@@ -1815,6 +1817,10 @@ fn absurd_input_is_refused_before_anything_starts() {
             1,
         ),
     );
+    let reserved = write(
+        "reserved-id",
+        &paper.replacen("id = 0", "id = 4294967295", 1),
+    );
     let p = |path: &util::TempPath| path.to_str().unwrap().to_owned();
     let cases: Vec<(Vec<String>, &str)> = vec![
         (
@@ -1893,6 +1899,18 @@ fn absurd_input_is_refused_before_anything_starts() {
             vec!["experiment".into(), "--arms".into(), "greedy-7".into()],
             "arm 'greedy-7': budget 7 is too large for the selection cap",
         ),
+        (
+            vec!["experiment".into(), "--runs".into(), u64::MAX.to_string()],
+            "18446744073709551615 is not in 1..=1000000",
+        ),
+        (
+            vec!["experiment".into(), "--runs".into(), "1000000".into()],
+            "5 arm(s) x 1000000 run(s) = 5000000 episodes, more than a study may have (1000000, limits::MAX_STUDY_EPISODES",
+        ),
+        (
+            vec!["scenario".into(), "--check".into(), p(&reserved)],
+            "uavs[0].id: id 4294967295 is reserved; ids are in 0..=4294967294",
+        ),
     ];
     for (mut args, needle) in cases {
         if matches!(args[0].as_str(), "run" | "experiment") {
@@ -1924,6 +1942,10 @@ fn absurd_input_is_refused_before_anything_starts() {
         (
             vec!["--id", "1", "--ring", long.as_str()],
             "... (100000 bytes)' must have 1 to 32 bytes",
+        ),
+        (
+            vec!["--id", "4294967295", "--cell", "3"],
+            "4294967295 is not in 0..=4294967294",
         ),
     ] {
         let mut proc = Proc::start("uav-swarm", &args, Some(&ns));

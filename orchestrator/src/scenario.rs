@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Args;
-use shared::scenario::{Scenario, ScenarioError};
+use shared::scenario::Scenario;
 
 /// `orchestrator scenario`: exactly one of `--print-default` or `--check`.
 #[derive(Debug, Args)]
@@ -30,15 +30,7 @@ pub fn run(args: &ScenarioArgs) -> anyhow::Result<ExitCode> {
             .context("writing the default scenario to stdout")?;
     }
     if let Some(path) = &args.check {
-        let scenario = match Scenario::load(path) {
-            Ok(scenario) => scenario,
-            // The error already names the file.
-            Err(err @ ScenarioError::Io { .. }) => return Err(err.into()),
-            Err(err) => {
-                return Err(anyhow::Error::new(err)
-                    .context(format!("{} is not a valid scenario", path.display())));
-            }
-        };
+        let scenario = Scenario::load_named(path)?;
         println!("ok: {}", scenario.summary());
         for warning in scenario.warnings() {
             log::warn!("orchestrator: warning: {warning}");

@@ -33,6 +33,17 @@ pub const MAX_HORIZON: usize = 100_000;
 /// given on a command line) rejects a budget that affords such a set, so
 /// that a valid run never reaches the cap.
 pub const MAX_JOINT_ENTRIES: usize = 1 << 26;
+
+/// The largest UAV (source) id: `u32::MAX` is reserved, for every UAV of a
+/// scenario, a sources file and `uav-swarm --id`.
+pub const MAX_UAV_ID: u32 = u32::MAX - 1;
+
+/// Most runs (episodes) per arm of a study (`experiment --runs`).
+pub const MAX_RUNS: u64 = 1_000_000;
+
+/// Most episodes of a study in all, arms times runs: every episode's steps
+/// are kept in memory until the report is written.
+pub const MAX_STUDY_EPISODES: u64 = 1_000_000;
 /// Largest per-step budget.
 pub const MAX_BUDGET: f64 = 1e6;
 /// Smallest cost of a UAV (far above the budget's absolute tolerance of
@@ -201,9 +212,18 @@ pub fn read_capped(path: &std::path::Path, cap: u64) -> Result<Vec<u8>, CappedRe
 /// models and sources files share it.
 pub fn read_text_capped(path: &std::path::Path, cap: u64) -> Result<String, CappedRead> {
     String::from_utf8(read_capped(path, cap)?).map_err(|e| {
+        let bytes = e.as_bytes();
+        let at = e.utf8_error().valid_up_to();
+        // The bytes before `at` are UTF-8: lines and columns in characters.
+        let before = std::str::from_utf8(&bytes[..at]).unwrap_or_default();
+        let line = before.matches('\n').count() + 1;
+        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
         CappedRead::Io(std::io::Error::new(
             std::io::ErrorKind::InvalidData,
-            e.utf8_error(),
+            format!(
+                "line {line}, column {column}: byte 0x{:02x} is not UTF-8 (the file must be UTF-8 text)",
+                bytes[at]
+            ),
         ))
     })
 }
@@ -315,5 +335,24 @@ mod tests {
         }
         let text = read_text_capped(path, 1 << 20).expect("under the cap");
         assert!(text.contains("Name:"), "{text}");
+    }
+
+    #[test]
+    fn a_byte_that_is_not_utf8_is_located_by_line_and_column() {
+        let dir = std::env::temp_dir().join(format!("utf8-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("a folder");
+        let path = dir.join("model.pomdp");
+        std::fs::write(&path, b"states: 2\n# caf\xc3\xa9 \xff\n").expect("written");
+        match read_text_capped(&path, 1 << 20) {
+            Err(CappedRead::Io(e)) => {
+                assert_eq!(e.kind(), std::io::ErrorKind::InvalidData);
+                assert_eq!(
+                    e.to_string(),
+                    "line 2, column 8: byte 0xff is not UTF-8 (the file must be UTF-8 text)"
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

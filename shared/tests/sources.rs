@@ -316,3 +316,25 @@ proptest! {
         }
     }
 }
+
+// A sources file that is not TOML, or not the schema, is named in the
+// error a command line prints; one that cannot be read names itself once.
+#[test]
+fn a_bad_sources_file_is_named_on_the_command_line() {
+    let dir = std::env::temp_dir().join(format!("sources-named-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("posts.toml");
+    std::fs::write(&bad, "not = [toml\n").unwrap();
+    let message = format!("{:#}", sources::load_named(&bad, &tiger()).unwrap_err());
+    assert!(
+        message.starts_with(&format!(
+            "{} is not a valid sources file: TOML parse error at line 1, column 12",
+            bad.display()
+        )),
+        "{message}"
+    );
+    let missing = dir.join("missing.toml");
+    let message = format!("{:#}", sources::load_named(&missing, &tiger()).unwrap_err());
+    assert_eq!(message.matches("missing.toml").count(), 1, "{message}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -114,7 +114,7 @@ pub struct UavArgs {
     pub namespace: Namespace,
     /// This UAV's id, unique in the run (with `--source`: the source's id in
     /// the sources file, which it must match if given).
-    #[arg(long, required_unless_present = "source")]
+    #[arg(long, required_unless_present = "source", value_parser = clap::value_parser!(u32).range(..=i64::from(shared::limits::MAX_UAV_ID)))]
     pub id: Option<u32>,
     /// Serve the declared source of this name of a model file's run (with
     /// the orchestrator's `--pomdp` and `--sources`); id and cost are the

@@ -12,7 +12,7 @@ use anyhow::Context;
 use shared::exit;
 use shared::ipc::os::{DeathWatch, DyingWithParent, ShutdownSignal, send_signal};
 use shared::ipc::{self, Namespace};
-use shared::scenario::{Patrol, Scenario, ScenarioError, Uav};
+use shared::scenario::{Patrol, Scenario, Uav};
 
 use crate::cli::LaunchArgs;
 
@@ -185,15 +185,7 @@ fn load(path: &Option<PathBuf>) -> anyhow::Result<Scenario> {
     let Some(path) = path else {
         return Ok(Scenario::paper());
     };
-    match Scenario::load(path) {
-        Ok(scenario) => Ok(scenario),
-        // The error already names the file.
-        Err(err @ ScenarioError::Io { .. }) => Err(err.into()),
-        Err(err) => {
-            Err(anyhow::Error::new(err)
-                .context(format!("{} is not a valid scenario", path.display())))
-        }
-    }
+    Scenario::load_named(path)
 }
 
 /// Runs the launcher. Exit code 0 if every UAV exited with 0, 130 after

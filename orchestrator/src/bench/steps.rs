@@ -338,7 +338,7 @@ struct RemoteSwarm {
 /// scenario's UAVs as remote UAVs connected to it.
 fn start_remote_swarm(uav_exe: &Path, spec: &RunSpec) -> anyhow::Result<RemoteSwarm> {
     let scenario = match &spec.scenario {
-        Some(path) => Scenario::load(path)?,
+        Some(path) => Scenario::load_named(path)?,
         None => Scenario::paper(),
     };
     let mut cmd = Command::new(uav_exe);

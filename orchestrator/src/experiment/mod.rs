@@ -63,8 +63,9 @@ pub struct Args {
     /// budget and planning (TOML; docs/sources.md).
     #[arg(long, value_name = "FILE", requires = "pomdp")]
     pub sources: Option<PathBuf>,
-    /// Runs (episodes) per arm; the paper used 50.
-    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..))]
+    /// Runs (episodes) per arm; the paper used 50 (1 to 1000000, and at
+    /// most 1000000 episodes over all arms).
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=shared::limits::MAX_RUNS))]
     pub runs: u64,
     /// Run seed: the same seed gives the same table.
     #[arg(long, default_value_t = 1)]
@@ -430,6 +431,15 @@ fn arms_of(args: &Args, problem: &Problem) -> anyhow::Result<Vec<Arm>> {
     }
     if arms.is_empty() {
         bail!("no arms to run: give --arms (e.g. {PAPER_ARMS})");
+    }
+    let episodes = (arms.len() as u64).saturating_mul(args.runs);
+    if episodes > shared::limits::MAX_STUDY_EPISODES {
+        bail!(
+            "{} arm(s) x {} run(s) = {episodes} episodes, more than a study may have ({}, limits::MAX_STUDY_EPISODES: each episode's steps are kept until the report is written): give fewer --runs or arms",
+            arms.len(),
+            args.runs,
+            shared::limits::MAX_STUDY_EPISODES
+        );
     }
     for arm in &arms {
         problem

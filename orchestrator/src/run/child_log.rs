@@ -152,8 +152,13 @@ mod tests {
         };
         let mut terminal = Vec::new();
         let text = b"robot: error: the run's budget cannot be used\n";
-        let failure = copy(&text[..], &mut file, Path::new("out/greedy.log"), &mut terminal)
-            .expect("the failure");
+        let failure = copy(
+            &text[..],
+            &mut file,
+            Path::new("out/greedy.log"),
+            &mut terminal,
+        )
+        .expect("the failure");
         assert!(failure.starts_with("out/greedy.log: "), "{failure}");
         let shown = String::from_utf8(terminal).expect("text");
         let mut lines = shown.lines();
@@ -182,7 +187,10 @@ mod tests {
         b.write_all(b"two\n").expect("written");
         drop(b);
         assert_eq!(log.close(), None);
-        assert_eq!(std::fs::read_to_string(&path).expect("the log"), "one\ntwo\n");
+        assert_eq!(
+            std::fs::read_to_string(&path).expect("the log"),
+            "one\ntwo\n"
+        );
         assert!(log.writer().is_err(), "closed");
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -98,6 +98,15 @@ pub(super) fn admit(
     problem: &Problem,
 ) -> Result<PatrolWire, (AnnounceStatus, String)> {
     let id = a.uav_id;
+    if id > shared::limits::MAX_UAV_ID {
+        return Err((
+            AnnounceStatus::BadSensor,
+            format!(
+                "id {id} is reserved; ids are in 0..={} (limits::MAX_UAV_ID)",
+                shared::limits::MAX_UAV_ID
+            ),
+        ));
+    }
     if known {
         return Err((
             AnnounceStatus::DuplicateId,
@@ -322,7 +331,10 @@ mod tests {
         );
         assert!(check("random-6", 6).is_ok());
         let (_, why) = check("random-7", 6).expect_err("random-7");
-        assert!(why.starts_with("with it, budget 2 affords up to 7 UAVs"), "{why}");
+        assert!(
+            why.starts_with("with it, budget 2 affords up to 7 UAVs"),
+            "{why}"
+        );
         // A costly joiner that the budget cannot add to the cheap set fits.
         let mut costly = cheap;
         costly.cost = 2.0;
@@ -331,7 +343,10 @@ mod tests {
         // Count: optimal searches at most 20 candidates, whatever their cost.
         let (_, why) = within_selection_caps(&policy, 0.0, &grid, roster(20), &costly)
             .expect_err("a 21st UAV");
-        assert!(why.contains("the run would have 21 UAVs, more than 20"), "{why}");
+        assert!(
+            why.contains("the run would have 21 UAVs, more than 20"),
+            "{why}"
+        );
         // Greedy caps its own sets: nothing is refused for the caps.
         for policy in ["greedy", "lazy", "none"] {
             assert!(check(policy, 40).is_ok(), "{policy}");

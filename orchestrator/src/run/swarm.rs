@@ -56,7 +56,9 @@ fn robot_died(status: Option<std::process::ExitStatus>) -> anyhow::Error {
             anyhow::anyhow!("the robot process exited unexpectedly with code {code} ({see})")
         }
         Some((None, Some(signal))) => {
-            anyhow::anyhow!("the robot process exited unexpectedly: killed by signal {signal} ({see})")
+            anyhow::anyhow!(
+                "the robot process exited unexpectedly: killed by signal {signal} ({see})"
+            )
         }
         _ => anyhow::anyhow!("the robot process exited unexpectedly ({see})"),
     }

@@ -119,7 +119,7 @@ impl Config {
         }
         shared::scenario::check_cost("--extra-cost", args.extra_cost)?;
         let scenario = match &args.scenario {
-            Some(path) => Scenario::load(path)?,
+            Some(path) => Scenario::load_named(path)?,
             None => Scenario::paper(),
         };
         let steps = match (args.steps, args.duration) {

@@ -41,6 +41,19 @@ impl Scenario {
         Scenario::from_toml_str(&text)
     }
 
+    /// [`Scenario::load`] for a command line: an error that does not name
+    /// the file (all but [`ScenarioError::Io`] and
+    /// [`ScenarioError::TooLarge`]) is said as `PATH is not a valid
+    /// scenario: ...`.
+    pub fn load_named(path: impl AsRef<Path>) -> anyhow::Result<Scenario> {
+        let path = path.as_ref();
+        Scenario::load(path).map_err(|err| match err {
+            ScenarioError::Io { .. } | ScenarioError::TooLarge { .. } => err.into(),
+            _ => anyhow::Error::new(err)
+                .context(format!("{} is not a valid scenario", path.display())),
+        })
+    }
+
     /// The scenario as TOML text; [`Scenario::from_toml_str`] reads it back
     /// to an equal scenario.
     pub fn to_toml(&self) -> String {

@@ -417,6 +417,16 @@ impl Scenario {
         }
         let mut ids = HashMap::new();
         for (i, uav) in self.uavs.iter().enumerate() {
+            if uav.id > limits::MAX_UAV_ID {
+                return Err(ScenarioError::invalid(
+                    format!("uavs[{i}].id"),
+                    format!(
+                        "id {} is reserved; ids are in 0..={} (limits::MAX_UAV_ID)",
+                        uav.id,
+                        limits::MAX_UAV_ID
+                    ),
+                ));
+            }
             if let Some(first) = ids.insert(uav.id, i) {
                 return Err(ScenarioError::invalid(
                     format!("uavs[{i}].id"),

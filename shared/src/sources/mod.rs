@@ -242,6 +242,17 @@ pub fn parse(text: &str, model: &ModelFile) -> Result<SourcesFile, SourcesError>
     resolve::resolve(raw, model)
 }
 
+/// [`load`] for a command line: an error that does not name the file (all
+/// but [`SourcesError::Io`] and [`SourcesError::TooLarge`]) is said as
+/// `PATH is not a valid sources file: ...`.
+pub fn load_named(path: &Path, model: &ModelFile) -> anyhow::Result<SourcesFile> {
+    load(path, model).map_err(|err| match err {
+        SourcesError::Io { .. } | SourcesError::TooLarge { .. } => err.into(),
+        _ => anyhow::Error::new(err)
+            .context(format!("{} is not a valid sources file", path.display())),
+    })
+}
+
 /// Reads a sources file (at most [`limits::MAX_SOURCES_FILE_BYTES`],
 /// checked before it is read in full) against `model`.
 ///

@@ -190,11 +190,11 @@ fn header(source: &RawSource) -> Result<Vec<String>, String> {
     if let Some(why) = bad_name(&source.name) {
         return Err(format!("name {why}"));
     }
-    if source.id == u32::MAX {
+    if source.id > limits::MAX_UAV_ID {
         return Err(format!(
-            "id {} is reserved; ids are in 0..={}",
-            u32::MAX,
-            u32::MAX - 1
+            "id {} is reserved; ids are in 0..={} (limits::MAX_UAV_ID)",
+            source.id,
+            limits::MAX_UAV_ID
         ));
     }
     if !(limits::MIN_COST..=limits::MAX_COST).contains(&source.cost) {

@@ -284,7 +284,7 @@ fn refusals_name_the_source_the_field_and_what_is_allowed() {
         ),
         (
             one("readings = 2\nlikelihood = []").replace("id = 0", "id = 4294967295"),
-            "source[0] \"s\": id 4294967295 is reserved; ids are in 0..=4294967294",
+            "source[0] \"s\": id 4294967295 is reserved; ids are in 0..=4294967294 (limits::MAX_UAV_ID)",
         ),
         (
             one("readings = 2\nlikelihood = []").replace("\"s\"", "\"\""),

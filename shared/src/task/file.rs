@@ -38,7 +38,7 @@ impl FileTask {
     /// Reads `pomdp` and `sources` (the sources checked against the model).
     pub fn load(pomdp: &Path, sources: &Path) -> anyhow::Result<FileTask> {
         let model = pomdp_file::load(pomdp)?;
-        let sources = sources::load(sources, &model)?;
+        let sources = sources::load_named(sources, &model)?;
         Ok(FileTask::new(model, sources))
     }
 
@@ -232,7 +232,7 @@ impl ProblemSpec {
             }
             (scenario, None, None) => {
                 let scenario = match scenario {
-                    Some(path) => Scenario::load(path)?,
+                    Some(path) => Scenario::load_named(path)?,
                     None => Scenario::paper(),
                 };
                 Ok(Problem::Grid(Box::new(GridWorld::new(&scenario)?)))
@@ -311,7 +311,10 @@ impl Problem {
         match self {
             Problem::Grid(grid) => Some(crate::scenario::class_bound(fov, grid.n_cells())),
             Problem::File(file) => {
-                let spec = file.sources.sources.get((source as usize).checked_sub(1)?)?;
+                let spec = file
+                    .sources
+                    .sources
+                    .get((source as usize).checked_sub(1)?)?;
                 Some(spec.cycle.iter().map(Source::n_classes).max().unwrap_or(1))
             }
         }
