@@ -135,3 +135,22 @@ fn the_log_filter_covers_every_process_of_a_run() {
         assert!(shm_files(&ns).is_empty(), "{bin}: {:?}", shm_files(&ns));
     }
 }
+
+// `uav-swarm launch` of a namespace without a run: nothing to join, bad
+// input (2), said once, before any UAV is started (it used to start twelve
+// that each said so, and exit 1), and nothing left behind.
+#[test]
+fn a_launch_without_a_run_is_refused_once_with_code_2() {
+    let ns = namespace();
+    let mut launch = Proc::start("uav-swarm", &["launch", "--namespace", &ns], Some(&ns));
+    let (status, stdout) = launch.wait();
+    let text = launch.stderr.join("\n");
+    assert_eq!(status.code(), Some(2), "{text}");
+    assert_eq!(
+        text.matches("no orchestrator is running").count(),
+        1,
+        "{text}"
+    );
+    assert!(!stdout.contains("started UAV"), "{stdout}");
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}

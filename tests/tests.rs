@@ -1645,6 +1645,11 @@ fn a_second_robot_cannot_end_a_live_run() {
         second.stderr.join("\n")
     );
     let before = stats_when(&stats, |s| s["rogue_requests"].as_u64() >= Some(1));
+    // Its Hello was refused, and counted by reason.
+    assert_eq!(
+        before["refusals"]["not_the_robot"], before["rogue_requests"],
+        "{before}"
+    );
     let steps = before["steps"].as_u64().unwrap();
     stats_when(&stats, |s| s["steps"].as_u64() > Some(steps + 20));
     run.signal(libc::SIGINT);

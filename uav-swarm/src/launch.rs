@@ -207,6 +207,10 @@ pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
         say(format_args!("the scenario has no UAVs; nothing to start"));
         return Ok(ExitCode::SUCCESS);
     }
+    // Without a run, every UAV would fail alike: said once, as bad input.
+    if !crate::uav::run_exists(&args.namespace)? {
+        return Err(crate::uav::no_orchestrator(&args.namespace));
+    }
     let shutdown = ShutdownSignal::install().context("installing the Ctrl-C handler")?;
     let exe = std::env::current_exe().context("finding the uav-swarm executable")?;
     let mut swarm = Swarm {

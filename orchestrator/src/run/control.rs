@@ -127,6 +127,7 @@ impl Run<'_, '_> {
                 "a control request (kind {}) from process {from:?}, which is not the run's robot",
                 request.kind
             ));
+            self.health.stats.refusals.count(Refusal::NotTheRobot);
             let mut reply = OrchestratorReply::new(ReplyKind::Refused);
             reply.refusal = Refusal::NotTheRobot.code();
             reply.episode = request.episode;
