@@ -1140,6 +1140,52 @@ fn a_stalled_step_is_reported_by_the_watchdog() {
     assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
 }
 
+// A SIGSTOPped orchestrator holds up its run while no peer is late: the
+// stall is counted (it used to be none in an unpaced run: the pass after
+// SIGCONT found everything ready) and said as the orchestrator's own, and
+// no peer is blamed for it.
+#[test]
+fn a_stopped_orchestrator_is_a_stall_of_its_own() {
+    let ns = namespace();
+    let stats = temp_path("frozen-stats.json");
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--episodes",
+            "0",
+            "--stats",
+            stats.to_str().unwrap(),
+        ],
+        Some(&ns),
+    );
+    run.wait_for_line("episode 0 starts");
+    stats_when(&stats, |s| s["steps"].as_u64() > Some(10));
+    run.signal(libc::SIGSTOP);
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    run.signal(libc::SIGCONT);
+    // Stopped in its wait, or in a pass: either is timed.
+    let line = run.wait_for_line("orchestrator: watchdog: ");
+    let frozen: f64 = ["did not run for ", "one pass of the event loop took "]
+        .iter()
+        .find_map(|said| line.split(said).nth(1))
+        .and_then(|r| r.split(' ').next())
+        .and_then(|d| d.parse().ok())
+        .unwrap_or(0.0);
+    assert!((1.5..10.0).contains(&frozen), "{line}");
+    let after = stats_when(&stats, |s| s["stalls"].as_u64() >= Some(1));
+    let steps = after["steps"].as_u64().unwrap();
+    stats_when(&stats, |s| s["steps"].as_u64() > Some(steps + 10));
+    run.signal(libc::SIGINT);
+    let (status, _) = run.wait();
+    let text = run.stderr.join("\n");
+    assert_eq!(status.code(), Some(130), "{text}");
+    assert!(!text.contains("orchestrator: watchdog: no progress"), "{text}");
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
+
 /// The pids a soak's `run.log` names: the run's (from the soak's own stderr
 /// line), the robot's and every UAV's that joined.
 fn soak_pids(soak: &Proc, log: &std::path::Path) -> Vec<u32> {

@@ -72,7 +72,9 @@ impl Run<'_, '_> {
             } else {
                 spinner.drained();
                 // Bounded (RECHECK): a lost wake-up costs one re-check.
+                let wait_started = Instant::now();
                 let woke = self.waiter.wait(timeout)?;
+                self.note_frozen(wait_started.elapsed());
                 let events = inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, |_| {})?;
                 if !woke.waited.woken() && self.health.wakes.record(woke, events, self.work_ready())
                 {
@@ -124,6 +126,25 @@ impl Run<'_, '_> {
             );
         }
         Ok(None)
+    }
+
+    /// A wait returns within [`inbox::RECHECK`]: one that took longer by
+    /// more than [`watchdog::STALL`] means this process did not run
+    /// meanwhile (SIGSTOP, a starved CPU), which holds up the whole run
+    /// while no peer is late. Counted as a stall and said as the
+    /// orchestrator's own; the peers' clock restarts, so that the watchdog
+    /// does not blame them for it.
+    fn note_frozen(&mut self, waited: Duration) {
+        let frozen = waited.saturating_sub(inbox::RECHECK);
+        if frozen <= watchdog::STALL {
+            return;
+        }
+        self.health.watchdog.count_stall();
+        self.health.watchdog.progress(Instant::now());
+        log::warn!(
+            "orchestrator: watchdog: the orchestrator itself did not run for {:.2} s (stopped, or starved of CPU); the run waited for it, not for a peer",
+            frozen.as_secs_f64()
+        );
     }
 
     /// `--wait` other than blocking: looks for a robot request, an
