@@ -1182,7 +1182,10 @@ fn a_stopped_orchestrator_is_a_stall_of_its_own() {
     let (status, _) = run.wait();
     let text = run.stderr.join("\n");
     assert_eq!(status.code(), Some(130), "{text}");
-    assert!(!text.contains("orchestrator: watchdog: no progress"), "{text}");
+    assert!(
+        !text.contains("orchestrator: watchdog: no progress"),
+        "{text}"
+    );
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 
@@ -2086,6 +2089,14 @@ fn cleanup_removes_what_uavs_killed_during_start_up_left() {
     }
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
     assert!(!nodes.join(id).exists(), "the emptied node folder stays");
+    // iceoryx2's own warnings about the dead nodes, if any, are one short
+    // line each (no Debug dump of the object that spoke).
+    for line in run.stderr.iter().chain(&cleanup.stderr) {
+        assert!(line.len() < 1000, "{} bytes: {line}", line.len());
+        if line.contains("iceoryx2 ") && !line.starts_with("orchestrator: iceoryx2 ") {
+            assert!(!line.contains(" { "), "{line}");
+        }
+    }
 }
 
 // What a process killed while creating a service leaves (a `.service` file

@@ -32,6 +32,7 @@
 pub mod bell;
 mod error;
 pub mod inbox;
+mod iox_log;
 pub mod os;
 mod services;
 pub mod wait;

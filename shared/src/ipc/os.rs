@@ -97,6 +97,7 @@ pub fn init_logging(binary: &str) -> Result<(), std::process::ExitCode> {
     };
     match filter {
         Ok(filter) => {
+            super::iox_log::install(binary, &filter);
             install_logger(filter);
             Ok(())
         }
