@@ -319,3 +319,73 @@ fn bad_endpoints_and_a_missing_gateway_exit_with_code_2() {
         assert!(stderr.contains(expected), "{args:?}: {stderr}");
     }
 }
+
+// A SIGSTOPped gateway is one hung process: the first of its UAVs to miss a
+// deadline takes the others with it (they share its pid), so the run pays
+// one deadline for the gateway, not one per remote UAV behind it; when it
+// answers again, they are all back.
+#[test]
+fn a_stopped_gateway_costs_one_deadline_for_all_its_uavs() {
+    let ns = namespace();
+    let scenario = scenario_with_uavs(0);
+    let stats = temp_path(&format!("remote-stats-{ns}.json"));
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--scenario",
+            scenario.to_str().expect("utf-8"),
+            "--episodes",
+            "0",
+            "--step-interval",
+            "10ms",
+            "--uav-deadline",
+            "300ms",
+            "--stats",
+            stats.to_str().expect("utf-8"),
+        ],
+        Some(&ns),
+    );
+    run.wait_for_line("episode 0 starts");
+    let (gateway, endpoint) = gateway(&ns);
+    let mut uavs = Vec::new();
+    for (id, cell) in [("30", "27"), ("31", "28"), ("32", "35"), ("33", "36")] {
+        let mut uav = remote(&endpoint, &["--id", id, "--cell", cell]);
+        uav.wait_for_line("joined run");
+        run.wait_for_line(&format!("UAV {id} joined"));
+        uavs.push(uav);
+    }
+    gateway.signal(libc::SIGSTOP);
+    let line = run.wait_for_line("more UAV(s) of process");
+    assert!(line.contains("3 more UAV(s)"), "{line}");
+    let read = |path: &std::path::Path| -> serde_json::Value {
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        serde_json::from_str(&text).unwrap_or(serde_json::Value::Null)
+    };
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    while read(&stats)["suspensions"].as_u64() != Some(4) {
+        assert!(std::time::Instant::now() < deadline, "{}", read(&stats));
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    // Steps go on without them for a while: still one deadline paid.
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    gateway.signal(libc::SIGCONT);
+    while read(&stats)["resumptions"].as_u64() != Some(4) {
+        assert!(std::time::Instant::now() < deadline, "{}", read(&stats));
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    run.signal(libc::SIGINT);
+    let (status, _) = run.wait();
+    let text = run.stderr.join("\n");
+    assert_eq!(status.code(), Some(130), "{text}");
+    assert_eq!(text.matches("missed its deadline").count(), 1, "{text}");
+    assert_eq!(read(&stats)["suspensions"].as_u64(), Some(4), "{text}");
+    for mut uav in uavs {
+        uav.wait();
+    }
+    let mut gateway = gateway;
+    gateway.wait();
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}

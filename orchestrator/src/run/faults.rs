@@ -38,28 +38,76 @@ impl Run<'_, '_> {
 
     /// A UAV missed its deadline: out of the roster until it answers (the
     /// robot sees it like a leave from the next step), so a hung UAV costs
-    /// one deadline, not one per step.
+    /// one deadline, not one per step. The other UAVs of its process (a
+    /// gateway's remote UAVs share its pid) go with it: a stopped gateway
+    /// costs one deadline, not one per UAV behind it; they are back when it
+    /// answers ([`Run::resume_answered`]).
     pub(super) fn suspend(
         &mut self,
         id: u32,
         late: Option<Pending<ObserveRequest, ObserveReply>>,
     ) -> anyhow::Result<()> {
-        let Some(uav) = self.uavs.get_mut(&id) else {
+        let Some(pid) = self.suspend_one(id, late) else {
             return Ok(());
         };
-        if uav.suspended {
-            return Ok(());
+        log::warn!(
+            "orchestrator: UAV {id} (pid {pid}) missed its deadline; suspended from the roster until it answers"
+        );
+        self.publish_roster(RosterChange::Suspended, id, 0.0, None)?;
+        let siblings: Vec<u32> = self
+            .uavs
+            .iter()
+            .filter(|(_, u)| u.pid == pid && !u.suspended)
+            .map(|(&sibling, _)| sibling)
+            .collect();
+        if !siblings.is_empty() {
+            log::warn!(
+                "orchestrator: {} more UAV(s) of process {pid} suspended with it: {siblings:?}",
+                siblings.len()
+            );
         }
+        for sibling in siblings {
+            self.suspend_one(sibling, None);
+            self.publish_roster(RosterChange::Suspended, sibling, 0.0, None)?;
+        }
+        Ok(())
+    }
+
+    /// Marks `id` suspended (its late request, if it missed one); its pid,
+    /// or `None` if it is not attached or already suspended.
+    fn suspend_one(
+        &mut self,
+        id: u32,
+        late: Option<Pending<ObserveRequest, ObserveReply>>,
+    ) -> Option<u32> {
+        let uav = self.uavs.get_mut(&id).filter(|u| !u.suspended)?;
         uav.suspended = true;
         uav.late = late;
         let (cost, pid) = (uav.cost, uav.pid);
         self.depart(id, cost, false);
         self.suspended.insert(id);
         self.health.stats.suspensions += 1;
-        log::warn!(
-            "orchestrator: UAV {id} (pid {pid}) missed its deadline; suspended from the roster until it answers"
-        );
-        self.publish_roster(RosterChange::Suspended, id, 0.0, None)
+        Some(pid)
+    }
+
+    /// The suspended UAVs of process `pid` that missed no request of their
+    /// own (suspended with a sibling): back in the roster, as their process
+    /// answers again or the sibling leaves.
+    pub(super) fn resume_siblings(&mut self, pid: u32) -> anyhow::Result<()> {
+        let siblings: Vec<u32> = self
+            .suspended
+            .iter()
+            .copied()
+            .filter(|id| {
+                self.uavs
+                    .get(id)
+                    .is_some_and(|u| u.pid == pid && u.late.is_none())
+            })
+            .collect();
+        for id in siblings {
+            self.resume(id)?;
+        }
+        Ok(())
     }
 
     /// Suspended UAVs whose late reply came are back in the roster.
@@ -80,22 +128,31 @@ impl Run<'_, '_> {
             })
             .collect();
         for id in answered {
-            self.suspended.remove(&id);
-            let Some(uav) = self.uavs.get_mut(&id) else {
-                continue;
-            };
-            uav.suspended = false;
-            uav.late = None;
-            uav.last_reply = Some(Instant::now());
-            let details = (uav.source, uav.sensor, uav.patrol);
-            let cost = uav.cost;
-            self.health.stats.resumptions += 1;
-            self.health.progressed = true;
-            self.say(format_args!(
-                "orchestrator: UAV {id} answered again; back in the roster from the next step"
-            ));
-            self.publish_roster(RosterChange::Resumed, id, cost, Some(details))?;
+            let pid = self.uavs.get(&id).map(|u| u.pid);
+            self.resume(id)?;
+            if let Some(pid) = pid {
+                self.resume_siblings(pid)?;
+            }
         }
         Ok(())
+    }
+
+    /// Suspended UAV `id` is back in the roster from the next step.
+    fn resume(&mut self, id: u32) -> anyhow::Result<()> {
+        self.suspended.remove(&id);
+        let Some(uav) = self.uavs.get_mut(&id) else {
+            return Ok(());
+        };
+        uav.suspended = false;
+        uav.late = None;
+        uav.last_reply = Some(Instant::now());
+        let details = (uav.source, uav.sensor, uav.patrol);
+        let cost = uav.cost;
+        self.health.stats.resumptions += 1;
+        self.health.progressed = true;
+        self.say(format_args!(
+            "orchestrator: UAV {id} answered again; back in the roster from the next step"
+        ));
+        self.publish_roster(RosterChange::Resumed, id, cost, Some(details))
     }
 }

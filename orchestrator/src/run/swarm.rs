@@ -381,6 +381,10 @@ impl Run<'_, '_> {
                 self.depart(id, uav.cost, uav.suspended);
                 self.mark_missing(id);
                 self.publish_roster(RosterChange::Left, id, 0.0, None)?;
+                // Its process answered: the UAVs suspended with it are back.
+                if uav.suspended && uav.late.is_some() {
+                    self.resume_siblings(uav.pid)?;
+                }
                 self.health.stats.leaves += 1;
                 self.health.progressed = true;
                 self.say(format_args!("orchestrator: UAV {id} left"));
