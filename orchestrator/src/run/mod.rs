@@ -14,7 +14,8 @@
 //! progress.
 //!
 //! The parts, by job: [`ports`] (the shared services), [`children`] (the
-//! processes started and reaped), [`swarm`] and [`faults`] (the attached
+//! processes started and reaped), [`child_log`] (their output copied into a
+//! study's log file, or to stderr when it cannot be written), [`swarm`] and [`faults`] (the attached
 //! UAVs: joins, leaves, deaths, suspensions), [`roster`] (the roster log and
 //! the join checks, pure), [`control`] (the robot's requests: `Hello`,
 //! `Act`), [`perception`] (a `Perceive` served: the budget check, the UAVs
