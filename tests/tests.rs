@@ -475,11 +475,10 @@ fn a_join_that_would_pass_the_selection_caps_is_refused_and_the_run_goes_on() {
                 assert!(line.contains("more than the cap of 67108864"), "{line}");
             }
         }
-        // The run goes on: two more episodes end with every UAV in the
-        // roster.
+        // The run goes on: ten more steps with every UAV in the roster.
         let now = stats_when(&stats, |s| s["joins"].as_u64() == Some(uavs.len() as u64));
-        let episodes = now["episodes"].as_u64().expect("episodes");
-        stats_when(&stats, |s| s["episodes"].as_u64() >= Some(episodes + 2));
+        let steps = now["steps"].as_u64().expect("steps");
+        stats_when(&stats, |s| s["steps"].as_u64() >= Some(steps + 10));
         run.signal(libc::SIGINT);
         let (status, _) = run.wait();
         assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
@@ -550,9 +549,10 @@ fn a_robot_whose_policy_cannot_choose_asks_nothing_and_the_run_goes_on() {
     }
     let line = robot.wait_for_line("cannot choose");
     assert!(line.contains("it asks no UAV at such steps"), "{line}");
+    // Ten more steps (each pays the search up to the set it cannot take).
     let now = stats_when(&stats, |s| s["joins"].as_u64() == Some(5));
-    let episodes = now["episodes"].as_u64().expect("episodes");
-    stats_when(&stats, |s| s["episodes"].as_u64() >= Some(episodes + 2));
+    let steps = now["steps"].as_u64().expect("steps");
+    stats_when(&stats, |s| s["steps"].as_u64() >= Some(steps + 10));
     // A robot started by hand is stopped by hand.
     robot.signal(libc::SIGINT);
     let (status, _) = robot.wait();
