@@ -158,8 +158,14 @@ fn plan(
     let worker_problem = problem.clone();
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let worker_stop = stop.clone();
-    let worker = std::thread::spawn(move || -> anyhow::Result<Option<(Policy, String)>> {
-        match &worker_problem {
+    // The policy file is written by the worker too, so that Ctrl-C during a
+    // large policy's write is honoured at once: the write is aborted and
+    // leaves nothing behind.
+    let abort = std::sync::Arc::new(shared::files::Abort::default());
+    let worker_abort = abort.clone();
+    let save_to = policy_file.map(std::path::Path::to_path_buf);
+    let worker = std::thread::spawn(move || -> anyhow::Result<Option<Policy>> {
+        let planned = match &worker_problem {
             Problem::Grid(grid) => {
                 let solution = episode::plan(grid).context("planning with PBVI")?;
                 let what = format!(
@@ -167,36 +173,38 @@ fn plan(
                     solution.iterations,
                     solution.policy.alpha_vectors().len()
                 );
-                Ok(Some((solution.policy, what)))
+                Some((solution.policy, what))
             }
             Problem::File(file) => file
                 .plan(&|| worker_stop.load(std::sync::atomic::Ordering::Relaxed))
-                .context("planning the model file's policy"),
+                .context("planning the model file's policy")?,
+        };
+        let Some((policy, what)) = planned else {
+            return Ok(None);
+        };
+        log::info!(
+            "robot: planned in {:.1} ms ({what})",
+            started.elapsed().as_secs_f64() * 1e3,
+        );
+        if let Some(path) = &save_to {
+            policy.save_to_path_unless(path, &worker_abort)?;
+            log::info!("robot: saved the policy to {}", path.display());
         }
+        Ok(Some(policy))
     });
     while !worker.is_finished() {
         if shutdown.requested() {
-            // The worker holds no IPC resources; the process exits now.
+            // The worker holds no IPC resources; the process exits now, and
+            // a policy file being written is removed first.
             stop.store(true, std::sync::atomic::Ordering::Relaxed);
+            abort.abort();
             return Ok(None);
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    let Some((policy, what)) = worker
+    worker
         .join()
-        .map_err(|_| anyhow::anyhow!("the planner thread panicked"))??
-    else {
-        return Ok(None);
-    };
-    log::info!(
-        "robot: planned in {:.1} ms ({what})",
-        started.elapsed().as_secs_f64() * 1e3,
-    );
-    if let Some(path) = policy_file {
-        policy.save_to_path(path)?;
-        log::info!("robot: saved the policy to {}", path.display());
-    }
-    Ok(Some(policy))
+        .map_err(|_| anyhow::anyhow!("the planner thread panicked"))?
 }
 
 /// Why the robot stopped following the run.

@@ -26,23 +26,119 @@ pub fn write_replacing_unsynced(path: &Path, bytes: &[u8]) -> std::io::Result<()
     write_whole(path, bytes, false)
 }
 
+/// [`write_replacing`] that `abort` can stop from another thread (Ctrl-C
+/// during a large policy's write): the bytes go out in chunks of
+/// [`ABORT_CHUNK`], and an abort between two of them, or before the
+/// rename, removes the temporary file at once; the target keeps its old
+/// contents (or stays absent). An aborted write is an
+/// [`std::io::ErrorKind::Interrupted`] error.
+pub fn write_replacing_unless(path: &Path, bytes: &[u8], abort: &Abort) -> std::io::Result<()> {
+    write_chunks(path, bytes, true, Some(abort))
+}
+
+/// The most bytes [`write_replacing_unless`] writes between two looks at
+/// its [`Abort`].
+pub const ABORT_CHUNK: usize = 8 << 20;
+
+/// Stops a [`write_replacing_unless`] of another thread.
+#[derive(Debug, Default)]
+pub struct Abort {
+    /// Whether aborted, and the temporary file being written, if any. The
+    /// writer creates and renames it only while holding the lock, so an
+    /// abort either finds it (and removes it) or comes after the rename.
+    state: std::sync::Mutex<(bool, Option<PathBuf>)>,
+    aborted: std::sync::atomic::AtomicBool,
+}
+
+impl Abort {
+    /// Stops the write: its temporary file is removed now, and the writer
+    /// gives up at its next look.
+    pub fn abort(&self) {
+        self.aborted
+            .store(true, std::sync::atomic::Ordering::SeqCst);
+        let mut state = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        state.0 = true;
+        if let Some(tmp) = state.1.take() {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+
+    fn aborted(&self) -> bool {
+        self.aborted.load(std::sync::atomic::Ordering::SeqCst)
+    }
+}
+
+fn interrupted() -> std::io::Error {
+    std::io::Error::new(
+        std::io::ErrorKind::Interrupted,
+        "interrupted: nothing was written",
+    )
+}
+
 fn write_whole(path: &Path, bytes: &[u8], sync: bool) -> std::io::Result<()> {
+    write_chunks(path, bytes, sync, None)
+}
+
+fn write_chunks(
+    path: &Path,
+    bytes: &[u8],
+    sync: bool,
+    abort: Option<&Abort>,
+) -> std::io::Result<()> {
     let target = target_of(path)?;
     let name = target
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let tmp = target.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    // Holds `abort`'s lock while the temporary file is created or renamed.
+    let locked = |step: &mut dyn FnMut() -> std::io::Result<()>, created: Option<bool>| {
+        let Some(abort) = abort else {
+            return step();
+        };
+        let mut state = abort.state.lock().unwrap_or_else(|e| e.into_inner());
+        if state.0 {
+            return Err(interrupted());
+        }
+        step()?;
+        state.1 = match created {
+            Some(true) => Some(tmp.clone()),
+            _ => None,
+        };
+        Ok(())
+    };
+    let mut file = None;
     let written = (|| {
-        let mut file = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)?;
-        file.write_all(bytes)?;
+        locked(
+            &mut || {
+                file = Some(
+                    std::fs::OpenOptions::new()
+                        .write(true)
+                        .create_new(true)
+                        .open(&tmp)?,
+                );
+                Ok(())
+            },
+            Some(true),
+        )?;
+        let Some(file) = file.as_mut() else {
+            return Err(interrupted());
+        };
+        let chunk = if abort.is_some() {
+            ABORT_CHUNK
+        } else {
+            bytes.len().max(1)
+        };
+        for piece in bytes.chunks(chunk) {
+            if abort.is_some_and(Abort::aborted) {
+                return Err(interrupted());
+            }
+            file.write_all(piece)?;
+        }
         if sync {
             file.sync_all()?;
         }
-        std::fs::rename(&tmp, &target)
+        locked(&mut || std::fs::rename(&tmp, &target), Some(false))
     })();
     if written.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -199,6 +295,43 @@ mod tests {
         let err = write_replacing(&path, b"x").expect_err("no folder");
         assert!(err.to_string().contains("policy.postcard"), "{err}");
         assert!(!path.exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn an_aborted_write_leaves_the_old_file_and_no_temporary_file() {
+        let dir = scratch("abort");
+        let path = dir.join("policy.postcard");
+        std::fs::write(&path, b"old").expect("an old file");
+        let abort = Abort::default();
+        abort.abort();
+        let err = write_replacing_unless(&path, b"new", &abort).expect_err("aborted");
+        assert_eq!(err.kind(), std::io::ErrorKind::Interrupted);
+        assert_eq!(std::fs::read(&path).expect("the old file"), b"old");
+        assert!(leftovers(&dir).is_empty(), "{:?}", leftovers(&dir));
+        // Aborted from another thread while it writes 64 chunks: the file is
+        // the old one or the new one, whole, and no temporary file stays.
+        let big = vec![7u8; 64 * ABORT_CHUNK];
+        let abort = std::sync::Arc::new(Abort::default());
+        let writer = {
+            let (abort, path, big) = (abort.clone(), path.clone(), big.clone());
+            std::thread::spawn(move || write_replacing_unless(&path, &big, &abort))
+        };
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        abort.abort();
+        let result = writer.join().expect("the writer");
+        let now = std::fs::read(&path).expect("the file");
+        match result {
+            Ok(()) => assert_eq!(now.len(), big.len()),
+            Err(e) => {
+                assert_eq!(e.kind(), std::io::ErrorKind::Interrupted, "{e}");
+                assert_eq!(now, b"old");
+            }
+        }
+        assert!(leftovers(&dir).is_empty(), "{:?}", leftovers(&dir));
+        // Without an abort it is write_replacing.
+        write_replacing_unless(&path, b"new", &Abort::default()).expect("written");
+        assert_eq!(std::fs::read(&path).expect("the file"), b"new");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -245,6 +245,22 @@ impl Policy {
         })
     }
 
+    /// [`save_to_path`](Self::save_to_path) that `abort` can stop from
+    /// another thread ([`crate::files::write_replacing_unless`]): nothing is
+    /// left under the file's name or beside it.
+    pub fn save_to_path_unless(
+        &self,
+        path: &Path,
+        abort: &crate::files::Abort,
+    ) -> Result<(), PolicyError> {
+        crate::files::write_replacing_unless(path, &self.save(), abort).map_err(|source| {
+            PolicyError::Io {
+                path: path.display().to_string(),
+                source,
+            }
+        })
+    }
+
     /// [`load`](Self::load) from a file; errors name the file.
     pub fn load_from_path(path: &Path, model: &Pomdp) -> Result<Policy, PolicyError> {
         let bytes = crate::limits::read_capped(path, crate::limits::MAX_POLICY_FILE_BYTES)
