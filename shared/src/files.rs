@@ -309,15 +309,15 @@ mod tests {
         assert_eq!(err.kind(), std::io::ErrorKind::Interrupted);
         assert_eq!(std::fs::read(&path).expect("the old file"), b"old");
         assert!(leftovers(&dir).is_empty(), "{:?}", leftovers(&dir));
-        // Aborted from another thread while it writes 64 chunks: the file is
-        // the old one or the new one, whole, and no temporary file stays.
+        // Aborted from another thread while it writes (or before it starts)
+        // 64 chunks: the file is the old one or the new one, whole, and no
+        // temporary file stays.
         let big = vec![7u8; 64 * ABORT_CHUNK];
         let abort = std::sync::Arc::new(Abort::default());
         let writer = {
             let (abort, path, big) = (abort.clone(), path.clone(), big.clone());
             std::thread::spawn(move || write_replacing_unless(&path, &big, &abort))
         };
-        std::thread::sleep(std::time::Duration::from_millis(20));
         abort.abort();
         let result = writer.join().expect("the writer");
         let now = std::fs::read(&path).expect("the file");

@@ -42,7 +42,7 @@ pub struct Args {
     /// Cost of a reading of each extra UAV. A tiny one (down to 1e-6) lets
     /// the budget afford every extra UAV at once: the joins the selection
     /// caps refuse under `optimal` and `random-K`.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub extra_cost: f64,
     /// Busy-loop threads beside the run (CPU load), until the soak ends.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=64))]
