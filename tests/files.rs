@@ -169,6 +169,23 @@ fn an_empty_policy_file_is_planned_again_and_replaced() {
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
 
+/// Waits for `child` (at most [`util::PATIENCE`], then kills it and fails
+/// the test, naming `what`).
+fn ended(child: &mut std::process::Child, what: &str) -> std::process::ExitStatus {
+    let deadline = std::time::Instant::now() + util::PATIENCE;
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what} did not end");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
 #[test]
 fn an_output_that_finds_no_room_exits_74_and_leaves_nothing() {
     let dir = scratch("no-room");
@@ -185,17 +202,7 @@ fn an_output_that_finds_no_room_exits_74_and_leaves_nothing() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let deadline = std::time::Instant::now() + util::PATIENCE;
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break status;
-        }
-        if std::time::Instant::now() > deadline {
-            let _ = child.kill();
-            panic!("solve under ulimit -f 0 did not end");
-        }
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    };
+    let status = ended(&mut child, "solve under ulimit -f 0");
     let mut err = String::new();
     std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
     assert_eq!(status.code(), Some(74), "{err}");
@@ -241,17 +248,7 @@ fn on_a_full_disk(dir: &Path, argv: &[&str]) -> Option<(i32, String)> {
         let _ = std::io::Read::read_to_string(&mut err, &mut more);
         text + &more
     });
-    let deadline = std::time::Instant::now() + util::PATIENCE;
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break status;
-        }
-        if std::time::Instant::now() > deadline {
-            let _ = child.kill();
-            panic!("{argv:?} on a full disk did not end");
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    };
+    let status = ended(&mut child, &format!("{argv:?} on a full disk"));
     let text = reader.join().unwrap();
     match status.code() {
         Some(99) | None => {

@@ -11,7 +11,7 @@
 #[allow(dead_code)]
 mod util;
 
-use util::{Proc, namespace, read_trace, shm_files, temp_path};
+use util::{Proc, namespace, read_trace, shm_files, stats_when, temp_path};
 
 /// The paper's scenario with `uavs` of its UAVs (the first ones), written to
 /// a file.
@@ -360,28 +360,21 @@ fn a_stopped_gateway_costs_one_deadline_for_all_its_uavs() {
     gateway.signal(libc::SIGSTOP);
     let line = run.wait_for_line("more UAV(s) of process");
     assert!(line.contains("3 more UAV(s)"), "{line}");
-    let read = |path: &std::path::Path| -> serde_json::Value {
-        let text = std::fs::read_to_string(path).unwrap_or_default();
-        serde_json::from_str(&text).unwrap_or(serde_json::Value::Null)
-    };
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
-    while read(&stats)["suspensions"].as_u64() != Some(4) {
-        assert!(std::time::Instant::now() < deadline, "{}", read(&stats));
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
+    stats_when(&stats, |s| s["suspensions"].as_u64() == Some(4));
     // Steps go on without them for a while: still one deadline paid.
     std::thread::sleep(std::time::Duration::from_secs(1));
     gateway.signal(libc::SIGCONT);
-    while read(&stats)["resumptions"].as_u64() != Some(4) {
-        assert!(std::time::Instant::now() < deadline, "{}", read(&stats));
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
+    stats_when(&stats, |s| s["resumptions"].as_u64() == Some(4));
     run.signal(libc::SIGINT);
     let (status, _) = run.wait();
     let text = run.stderr.join("\n");
     assert_eq!(status.code(), Some(130), "{text}");
     assert_eq!(text.matches("missed its deadline").count(), 1, "{text}");
-    assert_eq!(read(&stats)["suspensions"].as_u64(), Some(4), "{text}");
+    assert_eq!(
+        stats_when(&stats, |_| true)["suspensions"].as_u64(),
+        Some(4),
+        "{text}"
+    );
     for mut uav in uavs {
         uav.wait();
     }

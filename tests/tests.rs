@@ -8,7 +8,9 @@
 
 mod util;
 
-use util::{Proc, StudyNamespaces, namespace, read_trace, shm_files, study_files, temp_path};
+use util::{
+    Proc, StudyNamespaces, namespace, read_trace, shm_files, stats_when, study_files, temp_path,
+};
 
 /// The `step` objects of a trace, in order.
 fn steps(trace: &[serde_json::Value]) -> Vec<serde_json::Value> {
@@ -1393,30 +1395,6 @@ fn uav_pid(run: &Proc, id: u32) -> u32 {
         .and_then(|rest| rest.split(',').next())
         .and_then(|d| d.parse().ok())
         .unwrap_or_else(|| panic!("UAV {id} did not join:\n{}", run.stderr.join("\n")))
-}
-
-/// The run's `--stats` file, once `ready` says it is what the test waits
-/// for (at most 20 s).
-fn stats_when(
-    path: &std::path::Path,
-    ready: impl Fn(&serde_json::Value) -> bool,
-) -> serde_json::Value {
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
-    loop {
-        let read = std::fs::read_to_string(path)
-            .ok()
-            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
-        if let Some(s) = &read
-            && ready(s)
-        {
-            return s.clone();
-        }
-        assert!(
-            std::time::Instant::now() < deadline,
-            "the stats never got there: {read:?}"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
 }
 
 // A hung UAV (SIGSTOP) costs one deadline, not one per step: it is

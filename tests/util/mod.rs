@@ -502,3 +502,24 @@ pub mod fake_robot {
         }
     }
 }
+
+/// The run's `--stats` file, once `ready` says it is what the test waits
+/// for (at most 20 s).
+pub fn stats_when(path: &Path, ready: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let read = std::fs::read_to_string(path)
+            .ok()
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
+        if let Some(s) = &read
+            && ready(s)
+        {
+            return s.clone();
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the stats never got there: {read:?}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
