@@ -27,10 +27,11 @@ pub struct Link<'a, 'w> {
     pub roster_epoch: u64,
     pub uavs: BTreeMap<u32, KnownUav>,
     pub sources: HashMap<SourceKey, Source>,
+    /// `H(b)` of the first slot's last step (the goodbye carries it).
     pub last_entropy: f64,
     pub audit_optimal: bool,
     /// Set once the audit could not run (said once, then skipped).
-    pub audit_failed: bool,
+    pub audit_failed: std::cell::Cell<bool>,
     /// Steps at which the policy could not choose (e.g. a `random-K` count
     /// over its work cap): the robot asked nothing there, said the first
     /// time and counted at the end.
@@ -45,33 +46,42 @@ pub struct Link<'a, 'w> {
     pub drop_wakeups: Option<u64>,
     /// Requests sent so far.
     pub sent: std::cell::Cell<u64>,
-    /// Every step's phases, if recorded (`--phase-times`).
+    /// Every step's phases, if recorded (`--phase-times`): one record per
+    /// round of the batch.
     pub phases: Option<Vec<StepPhases>>,
-    /// The current step's phases.
-    pub current: StepPhases,
 }
 
 /// After this long without a reply the robot logs what it waits for.
 const WATCHDOG: Duration = Duration::from_secs(3);
 
 impl Link<'_, '_> {
-    /// Sends `request` and blocks until its reply, Ctrl-C, the orchestrator's
-    /// death or the timeout.
+    /// Sends `request` alone and blocks until its reply (`Hello`).
     pub fn exchange(
         &self,
-        mut request: RobotRequest,
+        request: RobotRequest,
         orchestrator: Option<&PidWatch>,
     ) -> anyhow::Result<Result<OrchestratorReply, End>> {
-        request.lost_wakeups = self.wakes.get().lost_wakeups_recovered;
-        request.pid = std::process::id();
-        let pending = self
-            .ports
-            .client
-            .loan_uninit()
-            .map_err(|e| ipc::IpcError::from_iox("loaning a request", e))?
-            .write_payload(request)
-            .send()
-            .map_err(|e| ipc::IpcError::from_iox("sending a request", e))?;
+        Ok(self
+            .exchange_batch(&[request], orchestrator)?
+            .map(|replies| replies[0]))
+    }
+
+    /// Sends `requests` as one batch and blocks until its reply (one entry
+    /// per request, in order), Ctrl-C, the orchestrator's death or the
+    /// timeout.
+    pub fn exchange_batch(
+        &self,
+        requests: &[RobotRequest],
+        orchestrator: Option<&PidWatch>,
+    ) -> anyhow::Result<Result<Vec<OrchestratorReply>, End>> {
+        let lost_wakeups = self.wakes.get().lost_wakeups_recovered;
+        let pid = std::process::id();
+        let mut batch = requests.to_vec();
+        for request in &mut batch {
+            request.lost_wakeups = lost_wakeups;
+            request.pid = pid;
+        }
+        let pending = ipc::batch::send(&self.ports.client, &batch)?;
         self.sent.set(self.sent.get() + 1);
         let dropped = self
             .drop_wakeups
@@ -79,11 +89,15 @@ impl Link<'_, '_> {
         if !dropped {
             self.ports.notifier.ring(Wake::RobotRequest)?;
         }
-        let receive = || {
-            pending
-                .receive()
-                .map(|reply| reply.map(|r| *r))
-                .map_err(|e| ipc::IpcError::from_iox("receiving a reply", e))
+        let receive = || -> anyhow::Result<Option<Vec<OrchestratorReply>>> {
+            match ipc::batch::receive(&pending)? {
+                Some(replies) if replies.len() != batch.len() => bail!(
+                    "the orchestrator answered a batch of {} request(s) with {} entries",
+                    batch.len(),
+                    replies.len()
+                ),
+                other => Ok(other),
+            }
         };
         let mut spinner = self.spinner.get();
         if let Some(reply) = spinner.spin(None, receive)? {
@@ -96,6 +110,7 @@ impl Link<'_, '_> {
             }
             return Ok(Ok(reply));
         }
+        let request = &batch[0];
         let sent = Instant::now();
         let deadline = sent + self.timeout;
         // The orchestrator's pidfd is checked only after a wait without a
@@ -117,7 +132,7 @@ impl Link<'_, '_> {
                 bail!(
                     "no reply from the orchestrator within {:.0} s: {}",
                     self.timeout.as_secs_f64(),
-                    self.describe_wait(&request, sent, orchestrator)
+                    self.describe_wait(request, batch.len(), sent, orchestrator)
                 );
             }
             if !reported && now.duration_since(sent) >= WATCHDOG {
@@ -125,7 +140,7 @@ impl Link<'_, '_> {
                 log::warn!(
                     "robot: watchdog: no reply for {:.1} s: {}",
                     now.duration_since(sent).as_secs_f64(),
-                    self.describe_wait(&request, sent, orchestrator)
+                    self.describe_wait(request, batch.len(), sent, orchestrator)
                 );
             }
             self.wait_once(deadline - now, || pending.has_response())?;
@@ -157,6 +172,7 @@ impl Link<'_, '_> {
     fn describe_wait(
         &self,
         request: &RobotRequest,
+        entries: usize,
         sent: Instant,
         orchestrator: Option<&PidWatch>,
     ) -> String {
@@ -172,8 +188,12 @@ impl Link<'_, '_> {
             Some(w) => format!("the orchestrator (pid {}) is alive", w.pid()),
             None => "the orchestrator is not known yet".to_string(),
         };
+        let more = match entries {
+            1 => String::new(),
+            n => format!(" and {} more episode(s) of the batch", n - 1),
+        };
         format!(
-            "waiting for the reply to {kind} for episode {} step {} (sent {:.1} s ago); {orchestrator}; lost wake-ups recovered by the robot: {}",
+            "waiting for the reply to {kind} for episode {} step {}{more} (sent {:.1} s ago); {orchestrator}; lost wake-ups recovered by the robot: {}",
             request.episode,
             request.step,
             sent.elapsed().as_secs_f64(),
@@ -186,9 +206,7 @@ impl Link<'_, '_> {
         let mut request = RobotRequest::new(RequestKind::Bye);
         request.entropy = self.last_entropy;
         request.lost_wakeups = self.wakes.get().lost_wakeups_recovered;
-        if let Ok(sample) = self.ports.client.loan_uninit()
-            && sample.write_payload(request).send().is_ok()
-        {
+        if ipc::batch::send(&self.ports.client, &[request]).is_ok() {
             let _ = self.ports.notifier.ring(Wake::RobotRequest);
         }
     }

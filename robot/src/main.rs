@@ -6,8 +6,8 @@
 //! orchestrator publishes), and it talks only to the orchestrator, over
 //! iceoryx2 (see `shared::ipc`).
 //!
-//! Here: `main`, the run (`run`, `plan`) and the step loop (`Link::follow`,
-//! `steps`, `perceive`); the command line in `cli`, the ports in `ports`,
+//! Here: `main`, the run (`run`, `plan`, `Link::follow`); the batched step
+//! loop in `steps`; the command line in `cli`, the ports in `ports`,
 //! the request/reply exchange in `link`, the roster in `roster`, the
 //! `--phase-times` record in `phases`.
 
@@ -16,31 +16,27 @@ mod link;
 mod phases;
 mod ports;
 mod roster;
+mod steps;
 
 use std::collections::{BTreeMap, HashMap};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use shared::episode::{self, Robot};
+use shared::episode;
 use shared::exit;
 use shared::ipc::inbox::{Waiter, WakeStats};
 use shared::ipc::os::{PidWatch, ShutdownSignal};
 use shared::ipc::wait::Spinner;
-use shared::ipc::{
-    self, BeliefSnapshot, Namespace, OrchestratorReply, ReplyKind, RequestKind, RobotRequest,
-};
-use shared::limits::MAX_UAVS_PER_REQUEST;
+use shared::ipc::{self, Namespace, OrchestratorReply, ReplyKind, RequestKind, RobotRequest};
 use shared::pbvi::Policy;
-use shared::select::{Candidate, SelectionPolicy};
-use shared::source::Source;
+use shared::select::SelectionPolicy;
 use shared::task::{Problem, ProblemSpec};
 
 use cli::Cli;
 use link::Link;
-use phases::{StepPhases, nanos, write_phases};
+use phases::write_phases;
 use ports::Ports;
-use roster::Listed;
 
 fn main() -> ExitCode {
     if let Err(code) = shared::ipc::os::init_logging("robot") {
@@ -89,14 +85,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         sources: HashMap::new(),
         last_entropy: f64::NAN,
         audit_optimal: cli.audit_optimal,
-        audit_failed: false,
+        audit_failed: std::cell::Cell::new(false),
         selection_failures: 0,
         spinner: std::cell::Cell::new(Spinner::new(cli.wait)),
         wakes: std::cell::Cell::new(WakeStats::default()),
         drop_wakeups: cli.drop_wakeups,
         sent: std::cell::Cell::new(0),
         phases: cli.phase_times.as_ref().map(|_| Vec::new()),
-        current: StepPhases::default(),
     };
     let outcome = link.follow(&problem, &policy, cli.policy);
     if link.selection_failures > 1 {
@@ -271,215 +266,4 @@ impl Link<'_, '_> {
         }
         Ok(Ok(welcome))
     }
-
-    /// The run's steps, from the Welcome's episode until the orchestrator
-    /// says the run is over.
-    fn steps(
-        &mut self,
-        problem: &Problem,
-        policy: &Policy,
-        selection: SelectionPolicy,
-        welcome: &OrchestratorReply,
-        orchestrator: &PidWatch,
-    ) -> anyhow::Result<End> {
-        let watch = Some(orchestrator);
-        let seed = welcome.seed;
-        let budget = welcome.budget;
-        let mut episode = welcome.episode;
-        let mut last_act: Option<Instant> = None;
-        loop {
-            let mut robot = Robot::new(problem.task(), policy, selection, seed, episode);
-            let mut t: u64 = 0;
-            loop {
-                let action = robot.act();
-                let mut act = RobotRequest::new(RequestKind::Act);
-                act.episode = episode;
-                act.step = t;
-                act.action = action as u32;
-                act.entropy = self.last_entropy;
-                let act_sent = Instant::now();
-                if let (Some(phases), Some(last)) = (self.phases.as_mut(), last_act)
-                    && let Some(previous) = phases.last_mut()
-                {
-                    previous.period = nanos(act_sent - last);
-                }
-                last_act = Some(act_sent);
-                self.current = StepPhases::default();
-                let moved = match self.exchange(act, watch)? {
-                    Ok(reply) => reply,
-                    Err(end) => return Ok(end),
-                };
-                let moved_at = Instant::now();
-                self.current.act = nanos(moved_at - act_sent);
-                match ReplyKind::from_code(moved.kind)? {
-                    ReplyKind::Moved => {}
-                    ReplyKind::Shutdown => return Ok(End::Shutdown),
-                    other => bail!(
-                        "unexpected reply {other:?} to an action: {}",
-                        ipc::Refusal::from_code(moved.refusal)?.describe()
-                    ),
-                }
-                robot.observe_own(action, moved.own_reading as usize)?;
-                self.sync_roster(moved.roster_epoch, problem)?;
-                self.current.update = nanos(moved_at.elapsed());
-                if let Some(end) = self.perceive(&mut robot, problem, episode, t, budget, watch)? {
-                    return Ok(end);
-                }
-                let entropy_from = Instant::now();
-                self.last_entropy = robot.belief().entropy();
-                let done = Instant::now();
-                self.current.update += nanos(done - entropy_from);
-                self.current.step = nanos(done - act_sent);
-                if let Some(phases) = self.phases.as_mut() {
-                    phases.push(self.current);
-                }
-                self.publish_belief(&robot, episode, t + 1);
-                if moved.last_step != 0 {
-                    break;
-                }
-                t += 1;
-            }
-            episode += 1;
-        }
-    }
-
-    /// Publishes `b_t` (the belief after all of step `t - 1`'s updates) for
-    /// the live view, if the orchestrator watches (best effort: a display
-    /// must never stop the run).
-    fn publish_belief(&self, robot: &Robot<'_>, episode: u64, t: u64) {
-        if let Some(publisher) = &self.ports.belief
-            && let Ok(sample) = publisher.loan_uninit()
-        {
-            let belief = robot.belief();
-            let snapshot = BeliefSnapshot::of(episode, t, belief.as_slice(), self.last_entropy);
-            let _ = sample.write_payload(snapshot).send();
-        }
-    }
-
-    /// Steps 4 and 5: choose, ask, fold in.
-    fn perceive(
-        &mut self,
-        robot: &mut Robot<'_>,
-        problem: &Problem,
-        episode: u64,
-        t: u64,
-        budget: f64,
-        orchestrator: Option<&PidWatch>,
-    ) -> anyhow::Result<Option<End>> {
-        let select_from = Instant::now();
-        let listed = self.candidates_at(t, problem)?;
-        let candidates: Vec<Candidate<'_>> = listed
-            .iter()
-            .filter_map(|listed| {
-                roster::source_of(&self.sources, listed, problem, t).map(|source| Candidate {
-                    source,
-                    cost: listed.cost,
-                })
-            })
-            .collect();
-        // The run goes on whatever the roster: a policy that cannot choose
-        // at a step (the orchestrator admits no join that would take
-        // `optimal` or `random-K` past the selection caps, but a robot
-        // started by hand may run another policy than the orchestrator's)
-        // asks nothing there.
-        let selection = match robot.choose(t as usize, &candidates, budget) {
-            Ok(selection) => selection,
-            Err(e) => {
-                self.selection_failures += 1;
-                if self.selection_failures == 1 {
-                    log::warn!(
-                        "robot: episode {episode} step {t}: the policy cannot choose among {} UAV(s): {e}; it asks no UAV at such steps, and the run goes on",
-                        candidates.len()
-                    );
-                }
-                shared::select::Selection::empty()
-            }
-        };
-        if selection.chosen.is_empty() {
-            self.current.select = nanos(select_from.elapsed());
-            return Ok(None);
-        }
-        let mut request = RobotRequest::new(RequestKind::Perceive);
-        request.episode = episode;
-        request.step = t;
-        request.mutual_information = selection.mutual_information;
-        if self.audit_optimal && !self.audit_failed {
-            match robot.optimal_mutual_information(&candidates, budget) {
-                Ok(v) => request.optimal_mutual_information = v,
-                Err(e) => {
-                    log::warn!(
-                        "robot: --audit-optimal skipped from episode {episode} step {t}: {e}"
-                    );
-                    self.audit_failed = true;
-                }
-            }
-        }
-        if selection.chosen.len() > MAX_UAVS_PER_REQUEST {
-            log::warn!(
-                "robot: episode {episode} step {t}: the policy chose {} UAVs; a request carries at most {MAX_UAVS_PER_REQUEST}: asking the first {MAX_UAVS_PER_REQUEST}",
-                selection.chosen.len()
-            );
-        }
-        let chosen = &selection.chosen[..selection.chosen.len().min(MAX_UAVS_PER_REQUEST)];
-        for (slot, &k) in request.uav_ids.iter_mut().zip(chosen) {
-            *slot = listed[k].id;
-        }
-        request.n_uavs = chosen.len() as u32;
-        let perceive_sent = Instant::now();
-        self.current.select = nanos(perceive_sent - select_from);
-        self.current.asked = request.n_uavs;
-        let reply = match self.exchange(request, orchestrator)? {
-            Ok(reply) => reply,
-            Err(end) => return Ok(Some(end)),
-        };
-        let readings_at = Instant::now();
-        self.current.perceive = nanos(readings_at - perceive_sent);
-        let refusal = ipc::Refusal::from_code(reply.refusal)?;
-        if refusal != ipc::Refusal::None {
-            log::warn!(
-                "robot: episode {episode} step {t}: perception request refused: {}",
-                refusal.describe()
-            );
-            return Ok(None);
-        }
-        let readings = readings_of(&reply, chosen, &listed, &candidates, (episode, t));
-        if let Err(e) = robot.fold_readings(readings) {
-            log::warn!("robot: episode {episode} step {t}: readings ignored: {e}");
-        }
-        self.current.update += nanos(readings_at.elapsed());
-        Ok(None)
-    }
-}
-
-/// The readings `reply` carries for the `chosen` candidates (indices into
-/// `listed` and `candidates`), each with its UAV's source; a missing reading
-/// or one its source cannot give is logged and left out.
-fn readings_of<'s>(
-    reply: &OrchestratorReply,
-    chosen: &[usize],
-    listed: &[Listed],
-    candidates: &[Candidate<'s>],
-    (episode, t): (u64, u64),
-) -> Vec<(&'s Source, usize)> {
-    let mut readings = Vec::new();
-    for (i, &k) in chosen.iter().enumerate() {
-        if reply.missing[i] != 0 {
-            log::warn!(
-                "robot: episode {episode} step {t}: UAV {} sent no reading",
-                listed[k].id
-            );
-            continue;
-        }
-        let reading = reply.readings[i] as usize;
-        if reading >= candidates[k].source.n_readings() {
-            log::warn!(
-                "robot: ignoring reading {reading} of UAV {}: its source has readings 0..{}",
-                listed[k].id,
-                candidates[k].source.n_readings()
-            );
-            continue;
-        }
-        readings.push((candidates[k].source, reading));
-    }
-    readings
 }

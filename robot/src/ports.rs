@@ -2,15 +2,12 @@
 //! namespace, after checking that an orchestrator is there.
 
 use anyhow::bail;
-use shared::ipc::{
-    self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply, RobotRequest,
-    RosterEntry,
-};
+use shared::ipc::{self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, RosterEntry};
 
 /// The robot's iceoryx2 ports.
 pub struct Ports {
     _node: ipc::RunNode,
-    pub client: ipc::Client<RobotRequest, OrchestratorReply>,
+    pub client: ipc::ControlClient,
     pub listener: ipc::Inbox,
     /// The robot's inbox service (its wake-up watcher rings it too).
     pub inbox: ipc::InboxService,
@@ -51,10 +48,7 @@ impl Ports {
                 e.into()
             }
         })?;
-        let client = control
-            .client_builder()
-            .create()
-            .map_err(|e| ipc::IpcError::from_iox("creating the control client", e))?;
+        let client = ipc::batch::control_client(&control)?;
         let inbox = wakes.robot_inbox(&node, capacity, Open::Existing)?;
         let listener = inbox.listener()?;
         let notifier = wakes

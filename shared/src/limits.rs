@@ -16,6 +16,9 @@ pub const MAX_RINGS: usize = 64;
 pub const MAX_RING_LEN: usize = 256;
 /// Most UAVs one perception request may name.
 pub const MAX_UAVS_PER_REQUEST: usize = 16;
+/// Most episodes in flight in one run (`--batch`): the longest slice a
+/// control or observe message carries.
+pub const MAX_BATCH: usize = 256;
 /// Largest UAV field of view (side of the square block, odd).
 pub const MAX_FOV: usize = 15;
 /// Longest episode horizon, in steps.

@@ -402,7 +402,7 @@ pub mod fake_robot {
     /// The fake robot's ports.
     pub struct FakeRobot {
         _node: ipc::RunNode,
-        client: ipc::Client<RobotRequest, OrchestratorReply>,
+        client: ipc::ControlClient,
         listener: ipc::Inbox,
         inbox: ipc::InboxService,
         notifier: ipc::Bell,
@@ -428,7 +428,7 @@ pub mod fake_robot {
                     Err(e) => panic!("no orchestrator: {e}"),
                 }
             };
-            let client = control.client_builder().create().unwrap();
+            let client = ipc::batch::control_client(&control).unwrap();
             let wakes = super::peer_wakes(namespace, "fake-robot");
             let inbox = wakes.robot_inbox(&node, cap, Open::Existing).unwrap();
             let listener = inbox.listener().unwrap();
@@ -452,19 +452,20 @@ pub mod fake_robot {
 
         /// Sends a request and waits for its reply.
         pub fn exchange(&self, request: RobotRequest) -> OrchestratorReply {
-            let pending = self
-                .client
-                .loan_uninit()
-                .unwrap()
-                .write_payload(request)
-                .send()
-                .unwrap();
+            let replies = self.exchange_batch(&[request]);
+            assert_eq!(replies.len(), 1, "one entry asked, {replies:?} answered");
+            replies[0]
+        }
+
+        /// Sends a batch of requests and waits for its reply.
+        pub fn exchange_batch(&self, requests: &[RobotRequest]) -> Vec<OrchestratorReply> {
+            let pending = ipc::batch::send(&self.client, requests).unwrap();
             self.notifier.ring(Wake::RobotRequest).unwrap();
             let waiter = Waiter::new(&self.waitset, &self.listener, &self.inbox).unwrap();
             let deadline = Instant::now() + super::PATIENCE;
             loop {
-                if let Some(reply) = pending.receive().unwrap() {
-                    return *reply;
+                if let Some(replies) = ipc::batch::receive(&pending).unwrap() {
+                    return replies;
                 }
                 assert!(Instant::now() < deadline, "no reply");
                 waiter.wait(Some(Duration::from_millis(200))).unwrap();
@@ -475,12 +476,7 @@ pub mod fake_robot {
         /// Says goodbye (the orchestrator ends the run; no reply).
         pub fn exchange_bye(&self) {
             let r = Self::request(RequestKind::Bye, 0, 0);
-            self.client
-                .loan_uninit()
-                .unwrap()
-                .write_payload(r)
-                .send()
-                .unwrap();
+            drop(ipc::batch::send(&self.client, &[r]).unwrap());
             self.notifier.ring(Wake::RobotRequest).unwrap();
         }
 

@@ -40,7 +40,7 @@ const LEAVE_TIMEOUT: Duration = Duration::from_secs(1);
 /// wake-up no listener (both are lost, not queued, before a connection).
 const RETRY_INTERVAL: Duration = Duration::from_millis(100);
 
-type Server = iceoryx2::port::server::Server<ipc::Transport, ObserveRequest, (), ObserveReply, ()>;
+type Server = ipc::ObserveServer;
 type Client = iceoryx2::port::client::Client<ipc::Transport, Announce, (), AnnounceReply, ()>;
 type Pending =
     iceoryx2::pending_response::PendingResponse<ipc::Transport, Announce, (), AnnounceReply, ()>;
@@ -265,10 +265,7 @@ pub fn attend(
     let inbox = wakes
         .uav_inbox(&node, plan.id, Open::Create)
         .map_err(taken)?;
-    let server = observe
-        .server_builder()
-        .create()
-        .map_err(|e| ipc::IpcError::from_iox("creating the observe server", e))?;
+    let server = ipc::batch::observe_server(&observe)?;
     let listener = inbox.listener()?;
     let waitset = ipc::waitset()?;
     let waiter = Waiter::new(&waitset, &listener, &inbox)?;
@@ -527,42 +524,47 @@ impl<'a> Observer<'a> {
     }
 
     /// Answers every request that has arrived, then wakes the orchestrator
-    /// once if anything was sent. A request that cannot be answered is
-    /// logged and dropped (the orchestrator counts it missing).
+    /// once if anything was sent. A request carries one entry per episode
+    /// that asks this UAV; the reply carries one reading per entry
+    /// answered. An entry that cannot be answered is logged and left out
+    /// (the orchestrator counts its reading missing); a request none of
+    /// whose entries can be answered gets no reply.
     fn answer_pending(&mut self) -> anyhow::Result<()> {
         let mut sent = 0u64;
+        let mut replies = Vec::new();
         while let Some(active) = self
             .server
             .receive()
             .map_err(|e| ipc::IpcError::from_iox("receiving an observe request", e))?
         {
-            let request = *active.payload();
             self.received += 1;
             if self.die_on_request == Some(self.received) {
                 // Fault injection (`--die-on-request`): a UAV lost mid-step.
                 let _ = shared::ipc::os::send_signal(std::process::id(), libc::SIGKILL);
             }
-            let Some(reading) = self.reading(&request) else {
+            replies.clear();
+            for request in active.payload() {
+                if let Some(reading) = self.reading(request) {
+                    replies.push(ObserveReply {
+                        episode: request.episode,
+                        step: request.step,
+                        uav_id: self.id,
+                        reading,
+                        lost_wakeups: self.wakes.lost_wakeups_recovered,
+                    });
+                }
+            }
+            if replies.is_empty() {
+                // Nothing to say: no reply, as for a lost UAV (the
+                // orchestrator's deadline decides).
                 continue;
-            };
-            let reply = ObserveReply {
-                episode: request.episode,
-                step: request.step,
-                uav_id: self.id,
-                reading,
-                lost_wakeups: self.wakes.lost_wakeups_recovered,
-            };
-            let result = active
-                .loan_uninit()
-                .map_err(|e| format!("{e:?}"))
-                .and_then(|r| r.write_payload(reply).send().map_err(|e| format!("{e:?}")));
-            match result {
+            }
+            match ipc::batch::respond(&active, &replies) {
                 Ok(()) => sent += 1,
                 Err(e) => log::warn!(
-                    "uav-swarm[{}]: could not reply to episode {} step {}: {e}",
+                    "uav-swarm[{}]: could not reply to {} request(s): {e}",
                     self.id,
-                    request.episode,
-                    request.step
+                    active.payload().len()
                 ),
             }
         }

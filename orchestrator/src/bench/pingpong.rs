@@ -234,10 +234,7 @@ pub fn iceoryx2_client(
         let control = ipc::control_service(&node, capacity, Open::Create)?;
         let orchestrator_inbox = wakes.orchestrator_inbox(&node, capacity, Open::Create)?;
         let robot_inbox = wakes.robot_inbox(&node, capacity, Open::Create)?;
-        let client = control
-            .client_builder()
-            .create()
-            .map_err(|e| ipc::IpcError::from_iox("creating the control client", e))?;
+        let client = ipc::batch::control_client(&control)?;
         let listener = robot_inbox.listener()?;
         let notifier = orchestrator_inbox.bell()?;
         let peer = Peer::start(
@@ -273,19 +270,10 @@ pub fn iceoryx2_client(
             request.action = (i % 4) as u32;
             request.entropy = 1.0;
             let started = Instant::now();
-            let pending = client
-                .loan_uninit()
-                .map_err(|e| ipc::IpcError::from_iox("loaning a request", e))?
-                .write_payload(request)
-                .send()
-                .map_err(|e| ipc::IpcError::from_iox("sending a request", e))?;
+            let pending = ipc::batch::send(&client, &[request])?;
             notifier.ring(Wake::RobotRequest)?;
-            let reply = rx.receive(|| {
-                Ok(pending
-                    .receive()
-                    .map_err(|e| ipc::IpcError::from_iox("receiving a reply", e))?
-                    .map(|r| *r))
-            })?;
+            let reply =
+                rx.receive(|| Ok(ipc::batch::receive(&pending)?.and_then(|r| r.first().copied())))?;
             let elapsed = started.elapsed();
             let Some(reply) = reply else {
                 bail!("the benchmark peer exited in the middle of the ping-pong");
@@ -302,14 +290,7 @@ pub fn iceoryx2_client(
             }
         }
         let bye = RobotRequest::new(RequestKind::Bye);
-        drop(
-            client
-                .loan_uninit()
-                .map_err(|e| ipc::IpcError::from_iox("loaning a request", e))?
-                .write_payload(bye)
-                .send()
-                .map_err(|e| ipc::IpcError::from_iox("sending a request", e))?,
-        );
+        drop(ipc::batch::send(&client, &[bye])?);
         notifier.ring(Wake::RobotRequest)?;
         peer.finish()?;
         let _ = ipc::sweep_dead_nodes(&config, path);
@@ -332,10 +313,7 @@ pub fn iceoryx2_server(
     let wakes = Wakes::new(path, &config, "bench-peer")?;
     let capacity = Capacity::new(1)?;
     let control = ipc::control_service(&node, capacity, Open::Existing)?;
-    let server = control
-        .server_builder()
-        .create()
-        .map_err(|e| ipc::IpcError::from_iox("creating the control server", e))?;
+    let server = ipc::batch::control_server(&control)?;
     let inbox = wakes.orchestrator_inbox(&node, capacity, Open::Existing)?;
     let listener = inbox.listener()?;
     let robot_inbox = wakes.robot_inbox(&node, capacity, Open::Existing)?;
@@ -360,7 +338,9 @@ pub fn iceoryx2_server(
         let Some(active) = active else {
             bail!("the benchmark process exited");
         };
-        let request = *active;
+        let Some(&request) = active.payload().first() else {
+            bail!("the benchmark process sent an empty request");
+        };
         if request.kind == RequestKind::Bye.code() {
             return Ok(());
         }
@@ -369,12 +349,7 @@ pub fn iceoryx2_server(
         reply.step = request.step;
         reply.own_reading = request.action;
         reply.roster_epoch = 12;
-        active
-            .loan_uninit()
-            .map_err(|e| ipc::IpcError::from_iox("loaning a reply", e))?
-            .write_payload(reply)
-            .send()
-            .map_err(|e| ipc::IpcError::from_iox("sending a reply", e))?;
+        ipc::batch::respond(&active, &[reply])?;
         drop(active);
         notifier.ring(Wake::Reply)?;
     }

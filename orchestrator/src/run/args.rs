@@ -36,6 +36,13 @@ pub struct RunArgs {
     /// run at 500ms per step unless `--step-interval` says otherwise.
     #[arg(long)]
     pub watch: bool,
+    /// Episodes in flight at once (1 to 256), each step of all of them
+    /// carried by one message per phase: the robot's actions in one
+    /// request, every UAV's readings for all of them in one exchange. The
+    /// results do not depend on it. Unpaced runs only (a paced run or
+    /// `--watch` plays one episode at a time).
+    #[arg(long, default_value_t = 1, value_parser = parse_batch)]
+    pub batch: usize,
     /// Largest swarm the run accepts (scenario UAVs plus attached ones).
     #[arg(long, default_value_t = 256)]
     pub max_uavs: usize,
@@ -94,6 +101,28 @@ impl RunArgs {
         (self.episodes != 0).then(|| self.first_episode.saturating_add(self.episodes))
     }
 
+    /// The episode slots: `--batch` (1 when paced, which
+    /// [`RunArgs::check_batch`] says to a user).
+    pub fn batch_size(&self) -> usize {
+        if self.pacing().is_some() {
+            1
+        } else {
+            self.batch.clamp(1, shared::limits::MAX_BATCH)
+        }
+    }
+
+    /// `--batch` above 1 with a paced run (`--step-interval`, `--watch`) is
+    /// refused: a person follows one episode at a time.
+    pub fn check_batch(&self) -> anyhow::Result<()> {
+        if self.batch > 1 && self.pacing().is_some() {
+            anyhow::bail!(
+                "--batch {} needs an unpaced run: --step-interval and --watch play one episode at a time (drop --batch, or the pacing)",
+                self.batch
+            );
+        }
+        Ok(())
+    }
+
     /// The wait between steps: `--step-interval`, or 500ms when watching.
     pub fn pacing(&self) -> Option<Duration> {
         self.step_interval
@@ -110,6 +139,7 @@ impl Default for RunArgs {
             first_episode: 0,
             step_interval: None,
             watch: false,
+            batch: 1,
             max_uavs: 256,
             max_requests_per_step: 2,
             uav_deadline: Duration::from_secs(10),
@@ -134,6 +164,18 @@ fn parse_deadline(s: &str) -> Result<Duration, String> {
                 .to_owned(),
         ),
         d => Ok(d),
+    }
+}
+
+/// `--batch`: 1 to [`shared::limits::MAX_BATCH`].
+pub fn parse_batch(s: &str) -> Result<usize, String> {
+    let max = shared::limits::MAX_BATCH;
+    match s.parse::<usize>() {
+        Ok(n) if (1..=max).contains(&n) => Ok(n),
+        _ => Err(format!(
+            "'{}' is not a batch size: give a whole number of episodes in flight, 1..={max}",
+            shared::limits::echo(s)
+        )),
     }
 }
 

@@ -1,7 +1,9 @@
 //! The robot's control channel: who the run's robot is (the client of the
 //! accepted `Hello`), its requests served one at a time (`Hello`, `Act`,
-//! `Perceive`, `Bye`), the `Welcome` once the swarm is up, and `Act`: the
-//! world's step, the trace record opened, the `Moved` reply (held back when
+//! `Perceive`, `Bye`; a request is a batch of entries of one kind), the
+//! `Welcome` once the swarm is up, and an `Act` batch: per entry (one per
+//! episode slot) the slot's previous step closed, the world's step, the
+//! trace record opened, the `Moved` entry; the reply (held back when
 //! paced).
 
 use std::time::Instant;
@@ -10,14 +12,14 @@ use anyhow::{Context, bail};
 use iceoryx2::identifiers::UniqueClientId;
 use shared::episode::World;
 use shared::ipc::{
-    self, Active, OrchestratorReply, Refusal, ReplyKind, RequestKind, RobotRequest, Wake,
+    self, ControlRequest, OrchestratorReply, Refusal, ReplyKind, RequestKind, RobotRequest, Wake,
 };
 
 use super::children::ROBOT_KEY;
 use super::event_loop::Ended;
 use super::ledger::StepLedger;
 use super::trace::OpenRecord;
-use super::{Run, Step};
+use super::{Run, Slot, Step};
 
 /// The run's robot, as the control channel knows it.
 #[derive(Default)]
@@ -26,7 +28,7 @@ pub(super) struct RobotLink {
     /// from any other client are refused and counted.
     client: Option<UniqueClientId>,
     /// Its `Hello`, answered once the swarm is up.
-    welcome: Option<Active<RobotRequest, OrchestratorReply>>,
+    welcome: Option<ControlRequest>,
     /// Welcomed: its `Act`s are served.
     pub(super) ready: bool,
     /// Its last request: when, what, episode and step (the watchdog's
@@ -49,7 +51,7 @@ impl Run<'_, '_> {
     /// Whether the robot's next request waits (one request at a time: the
     /// robot waits for each reply).
     pub(super) fn robot_busy(&self) -> bool {
-        self.pacing.is_holding() || self.step.as_ref().is_some_and(|s| s.outstanding.is_some())
+        self.pacing.is_holding() || self.outstanding.is_some()
     }
 
     /// Serves the robot's requests. `Some` once the run is over.
@@ -63,9 +65,24 @@ impl Run<'_, '_> {
             .receive()
             .map_err(|e| ipc::IpcError::from_iox("receiving a robot request", e))?
         {
-            let request = *active;
-            let kind = RequestKind::from_code(request.kind);
-            if !self.genuine(&active, &request, &kind) {
+            let entries: Vec<RobotRequest> = active.payload().to_vec();
+            let Some(&request) = entries.first() else {
+                // An empty batch asks nothing; it gets an empty answer.
+                ipc::batch::respond(&active, &[])?;
+                continue;
+            };
+            // A batch is of one kind; a mixed one is refused whole.
+            let kind = match RequestKind::from_code(request.kind) {
+                Ok(k) if entries.iter().any(|e| e.kind != request.kind) => {
+                    log::warn!("orchestrator: a batch of {k:?} and other kinds");
+                    Err(ipc::UnknownCode {
+                        what: "request kind (a mixed batch)",
+                        code: request.kind,
+                    })
+                }
+                other => other,
+            };
+            if !self.genuine(&active, &entries, &kind) {
                 continue;
             }
             self.health
@@ -81,18 +98,20 @@ impl Run<'_, '_> {
             match kind {
                 Ok(RequestKind::Hello) => self.hello(active, &request)?,
                 Ok(RequestKind::Act) => {
-                    if let Some(ended) = self.act(active, &request)? {
+                    if let Some(ended) = self.act(active, &entries)? {
                         return Ok(Some(ended));
                     }
                 }
-                Ok(RequestKind::Perceive) => self.perceive(active, &request)?,
+                Ok(RequestKind::Perceive) => self.perceive(active, &entries)?,
                 Ok(RequestKind::Bye) => {
-                    self.close_record(request.entropy)?;
+                    if self.slots.len() == 1 {
+                        self.close_record(0, request.entropy)?;
+                    }
                     bail!("the robot left the run");
                 }
                 Err(e) => {
                     log::warn!("orchestrator: {e}");
-                    self.refuse_robot(active, &request, Refusal::OutOfOrder)?;
+                    self.refuse_robot(active, &entries, Refusal::OutOfOrder)?;
                 }
             }
             if self.robot_busy() {
@@ -107,8 +126,8 @@ impl Run<'_, '_> {
     /// first Hello with --no-robot). Anything else is refused here.
     fn genuine(
         &mut self,
-        active: &Active<RobotRequest, OrchestratorReply>,
-        request: &RobotRequest,
+        active: &ControlRequest,
+        entries: &[RobotRequest],
         kind: &Result<RequestKind, ipc::UnknownCode>,
     ) -> bool {
         let from = ipc::sender_pid(active);
@@ -125,33 +144,29 @@ impl Run<'_, '_> {
         if !genuine {
             self.rogue(format_args!(
                 "a control request (kind {}) from process {from:?}, which is not the run's robot",
-                request.kind
+                entries[0].kind
             ));
             self.health.stats.refusals.count(Refusal::NotTheRobot);
-            let mut reply = OrchestratorReply::new(ReplyKind::Refused);
-            reply.refusal = Refusal::NotTheRobot.code();
-            reply.episode = request.episode;
-            reply.step = request.step;
-            let _ = active.loan_uninit().map(|r| r.write_payload(reply).send());
+            let replies: Vec<OrchestratorReply> = entries
+                .iter()
+                .map(|request| refused(request, Refusal::NotTheRobot))
+                .collect();
+            let _ = ipc::batch::respond(active, &replies);
         }
         genuine
     }
 
     /// The robot's `Hello`: its model must be ours; it is connected to the
     /// roster and welcomed once the swarm is up.
-    fn hello(
-        &mut self,
-        active: Active<RobotRequest, OrchestratorReply>,
-        request: &RobotRequest,
-    ) -> anyhow::Result<()> {
+    fn hello(&mut self, active: ControlRequest, request: &RobotRequest) -> anyhow::Result<()> {
         if request.fingerprint != self.fingerprint {
-            self.refuse_robot(active, request, Refusal::ModelMismatch)?;
+            self.refuse_robot(active, &[*request], Refusal::ModelMismatch)?;
             bail!(
                 "the robot's model differs from the orchestrator's: start both with the same --scenario (or --pomdp and --sources)"
             );
         }
         if self.robot.welcome.is_some() || self.robot.ready {
-            return self.refuse_robot(active, request, Refusal::OutOfOrder);
+            return self.refuse_robot(active, &[*request], Refusal::OutOfOrder);
         }
         let from = ipc::sender_pid(&active);
         if !self.deaths.is_watched(ROBOT_KEY)
@@ -169,41 +184,53 @@ impl Run<'_, '_> {
         self.send_welcome_if_ready()
     }
 
+    /// Answers a control request with `replies` (one per entry) and wakes
+    /// the robot.
     pub(super) fn reply_robot(
         &self,
-        active: Active<RobotRequest, OrchestratorReply>,
-        reply: OrchestratorReply,
+        active: ControlRequest,
+        replies: &[OrchestratorReply],
     ) -> anyhow::Result<()> {
-        active
-            .loan_uninit()
-            .map_err(|e| ipc::IpcError::from_iox("loaning a reply", e))?
-            .write_payload(reply)
-            .send()
-            .map_err(|e| ipc::IpcError::from_iox("replying to the robot", e))?;
+        ipc::batch::respond(&active, replies)?;
         self.ports.robot_inbox.ring(Wake::Reply)?;
         Ok(())
     }
 
+    /// Refuses every entry of a request with `refusal`.
     pub(super) fn refuse_robot(
         &mut self,
-        active: Active<RobotRequest, OrchestratorReply>,
-        request: &RobotRequest,
+        active: ControlRequest,
+        entries: &[RobotRequest],
         refusal: Refusal,
     ) -> anyhow::Result<()> {
+        let replies: Vec<OrchestratorReply> = entries
+            .iter()
+            .map(|request| self.refusal_entry(request, refusal))
+            .collect();
+        self.reply_robot(active, &replies)
+    }
+
+    /// One refused entry: logged, counted, its reply.
+    pub(super) fn refusal_entry(
+        &mut self,
+        request: &RobotRequest,
+        refusal: Refusal,
+    ) -> OrchestratorReply {
         log::warn!(
             "orchestrator: refused the robot's request (episode {} step {}): {}",
             request.episode,
             request.step,
             refusal.describe()
         );
-        let mut reply = OrchestratorReply::new(ReplyKind::Refused);
-        reply.refusal = refusal.code();
-        reply.episode = request.episode;
-        reply.step = request.step;
+        let mut reply = refused(request, refusal);
         reply.budget = self.budget;
-        reply.spent = self.step.as_ref().map_or(0.0, |s| s.ledger.spent);
+        reply.spent = self
+            .slots
+            .get(request.slot as usize)
+            .and_then(|s| s.step.as_ref())
+            .map_or(0.0, |s| s.ledger.spent);
         self.health.stats.refusals.count(refusal);
-        self.reply_robot(active, reply)
+        reply
     }
 
     pub(super) fn send_welcome_if_ready(&mut self) -> anyhow::Result<()> {
@@ -216,115 +243,177 @@ impl Run<'_, '_> {
             reply.budget = self.budget;
             reply.pid = std::process::id();
             reply.max_requests_per_step = self.args.max_requests_per_step;
+            reply.batch = self.slots.len() as u32;
             reply.fingerprint = self.fingerprint;
             reply.roster_epoch = self.roster.epoch();
             // The robot numbers its episodes from this one.
-            reply.episode = self.episode;
-            self.reply_robot(active, reply)?;
+            reply.episode = self.next_episode;
+            self.reply_robot(active, &[reply])?;
             self.robot.ready = true;
             self.say(format_args!(
                 "orchestrator: the robot is ready; episode {} starts",
-                self.episode
+                self.next_episode
             ));
         }
         Ok(())
     }
 
-    /// The robot's `Act`: closes the previous step (and episode), then, if
-    /// the run goes on, moves the world and replies `Moved`.
+    /// The robot's `Act` batch: each entry closes its slot's previous step
+    /// (and episode), then moves its world (the run's next episode, if the
+    /// slot is free and one is left) or is answered `Shutdown`. The run is
+    /// done once no episode is left and none is in flight.
     fn act(
         &mut self,
-        active: Active<RobotRequest, OrchestratorReply>,
-        request: &RobotRequest,
+        active: ControlRequest,
+        entries: &[RobotRequest],
     ) -> anyhow::Result<Option<Ended>> {
-        if !self.robot.ready {
-            self.refuse_robot(active, request, Refusal::OutOfOrder)?;
-            return Ok(None);
+        let mut named = vec![false; self.slots.len()];
+        let mut replies = Vec::with_capacity(entries.len());
+        for request in entries {
+            let reply = self.act_entry(request, &mut named)?;
+            replies.push(reply);
         }
-        // The expected (episode, step): the next step of this episode, or
-        // step 0 of the next one after the last step.
-        let (expect_episode, expect_t) = match &self.step {
-            Some(s) if s.last => (self.episode + 1, 0),
-            Some(s) => (self.episode, s.t + 1),
-            None => (self.episode, 0),
-        };
-        if request.episode != expect_episode || request.step != expect_t {
-            self.refuse_robot(active, request, Refusal::WrongStep)?;
-            return Ok(None);
-        }
-        let action = request.action as usize;
-        if action >= self.task.pomdp().n_actions() {
-            self.refuse_robot(active, request, Refusal::BadAction)?;
-            return Ok(None);
-        }
-        self.close_record(request.entropy)?;
-        if let Some(s) = self.step.take() {
-            self.record_step_summary(&s);
-            if s.last {
-                self.end_episode();
-                self.episode += 1;
-            }
-        }
-        if self
+        let no_more = self
             .args
             .end_episode()
-            .is_some_and(|end| self.episode >= end)
-        {
-            let mut reply = OrchestratorReply::new(ReplyKind::Shutdown);
-            reply.episode = request.episode;
-            reply.step = request.step;
-            self.reply_robot(active, reply)?;
+            .is_some_and(|end| self.next_episode >= end);
+        if no_more && self.slots.iter().all(|s| s.world.is_none()) {
+            self.reply_robot(active, &replies)?;
             return Ok(Some(Ended::Done));
         }
-        let reply = self.move_world(request.step, action)?;
-        if let Some((active, reply)) = self.pacing.hold((active, reply), Instant::now) {
-            self.reply_robot(active, reply)?;
+        if let Some((active, replies)) = self.pacing.hold((active, replies), Instant::now) {
+            self.reply_robot(active, &replies)?;
         }
         Ok(None)
     }
 
-    /// Step `t` of the current episode (a new world at step 0): the world
-    /// moves, the step and its record open; the `Moved` reply.
-    fn move_world(&mut self, t: u64, action: usize) -> anyhow::Result<OrchestratorReply> {
-        if t == 0 {
-            self.world = Some(World::new(
-                self.task,
-                self.args.experiment.seed,
-                self.episode,
-            ));
+    /// One `Act` entry (`named`: the slots already named in this batch).
+    fn act_entry(
+        &mut self,
+        request: &RobotRequest,
+        named: &mut [bool],
+    ) -> anyhow::Result<OrchestratorReply> {
+        if !self.robot.ready {
+            return Ok(self.refusal_entry(request, Refusal::OutOfOrder));
         }
-        let Some(world) = self.world.as_mut() else {
-            bail!("internal error: no world for episode {}", self.episode);
+        let slot = request.slot as usize;
+        if named.get(slot).is_none_or(|&n| n) {
+            return Ok(self.refusal_entry(request, Refusal::BadSlot));
+        }
+        named[slot] = true;
+        if self.slots[slot].done {
+            return Ok(shutdown(request));
+        }
+        // The expected (episode, step): the next step of the slot's
+        // episode, or step 0 of the run's next one after its last step.
+        let s: &Slot<'_> = &self.slots[slot];
+        let starts = s.world.is_none() || s.step.as_ref().is_some_and(|st| st.last);
+        let no_more = self
+            .args
+            .end_episode()
+            .is_some_and(|end| self.next_episode >= end);
+        let expected = match &s.step {
+            // Once no episode is left, the robot's later numbers (it counts
+            // the slots answered `Shutdown` too) are all past the end.
+            _ if starts => {
+                request.step == 0
+                    && (request.episode == self.next_episode
+                        || (no_more && request.episode > self.next_episode))
+            }
+            Some(st) => (request.episode, request.step) == (s.episode, st.t + 1),
+            None => false,
+        };
+        if !expected {
+            return Ok(self.refusal_entry(request, Refusal::WrongStep));
+        }
+        let action = request.action as usize;
+        if action >= self.task.pomdp().n_actions() {
+            return Ok(self.refusal_entry(request, Refusal::BadAction));
+        }
+        self.close_record(slot, request.entropy)?;
+        if let Some(st) = self.slots[slot].step.take() {
+            self.record_step_summary(slot, &st);
+            if st.last {
+                self.end_episode(slot)?;
+            }
+        }
+        if starts {
+            if no_more {
+                self.slots[slot].done = true;
+                return Ok(shutdown(request));
+            }
+            let episode = self.next_episode;
+            self.next_episode += 1;
+            let s = &mut self.slots[slot];
+            s.episode = episode;
+            s.summary = super::EpisodeSummary::new(episode);
+            s.world = Some(World::new(self.task, self.args.experiment.seed, episode));
+        }
+        let mut reply = self.move_world(slot, request.step, action)?;
+        reply.slot = request.slot;
+        Ok(reply)
+    }
+
+    /// Step `t` of slot `slot`'s episode: the world moves, the step and its
+    /// record open; the `Moved` entry.
+    fn move_world(
+        &mut self,
+        slot: usize,
+        t: u64,
+        action: usize,
+    ) -> anyhow::Result<OrchestratorReply> {
+        let epoch = self.roster.epoch();
+        let s = &mut self.slots[slot];
+        let Some(world) = s.world.as_mut() else {
+            bail!("internal error: no world for episode {}", s.episode);
         };
         let transition = world.step(action);
         let last = transition.reached_goal || world.t() >= self.task.horizon();
         let mut reply = OrchestratorReply::new(ReplyKind::Moved);
-        reply.episode = self.episode;
+        reply.episode = s.episode;
         reply.step = t;
         reply.own_reading = transition.own_reading as u32;
         reply.last_step = u32::from(last);
-        reply.roster_epoch = self.roster.epoch();
+        reply.roster_epoch = epoch;
         reply.budget = self.budget;
-        self.step = Some(Step {
+        s.step = Some(Step {
             t,
             transition,
             last,
             ledger: StepLedger::default(),
-            outstanding: None,
             departed: Vec::new(),
         });
         let name = self.task.action_name(action);
-        self.record = Some(OpenRecord::new(self.episode, t, name, &transition));
+        s.record = Some(OpenRecord::new(s.episode, t, name, &transition));
         Ok(reply)
     }
 
     /// Sends the held `Moved` reply once it is due.
     pub(super) fn release_paced_reply(&mut self) -> anyhow::Result<()> {
         if self.pacing.due(Instant::now())
-            && let Some((active, reply)) = self.pacing.release(Instant::now())
+            && let Some((active, replies)) = self.pacing.release(Instant::now())
         {
-            self.reply_robot(active, reply)?;
+            self.reply_robot(active, &replies)?;
         }
         Ok(())
     }
+}
+
+/// A `Refused` entry answering `request`.
+fn refused(request: &RobotRequest, refusal: Refusal) -> OrchestratorReply {
+    let mut reply = OrchestratorReply::new(ReplyKind::Refused);
+    reply.refusal = refusal.code();
+    reply.episode = request.episode;
+    reply.step = request.step;
+    reply.slot = request.slot;
+    reply
+}
+
+/// A `Shutdown` entry answering `request`: no more episodes for its slot.
+fn shutdown(request: &RobotRequest) -> OrchestratorReply {
+    let mut reply = OrchestratorReply::new(ReplyKind::Shutdown);
+    reply.episode = request.episode;
+    reply.step = request.step;
+    reply.slot = request.slot;
+    reply
 }

@@ -1,7 +1,7 @@
-//! Steps and episodes closed: a step's record completed with the robot's
-//! entropy (to the trace, the live view and the collection), its ledger
-//! added to the episode's totals and checked again against the budget, an
-//! episode's line printed and its totals added to the run's.
+//! Steps and episodes closed, slot by slot: a step's record completed with
+//! the robot's entropy (to the trace, the live view and the collection),
+//! its ledger added to the episode's totals and checked again against the
+//! budget, an episode's line printed and its totals added to the run's.
 
 use shared::episode::World;
 
@@ -9,31 +9,36 @@ use super::ledger::EpisodeSummary;
 use super::{CollectedEpisode, Run, Step};
 
 impl Run<'_, '_> {
-    /// Writes the previous step's record, now that its entropy is known.
-    pub(super) fn close_record(&mut self, entropy: f64) -> anyhow::Result<()> {
-        if let Some(mut open) = self.record.take() {
-            open.record.entropy = entropy;
-            // A record closed without the robot (the run was cut short) has
-            // no belief to show.
-            if self.view.is_some() && !entropy.is_nan() {
-                self.show(&open);
-            }
-            if self.hooks.collect {
-                self.episodes.current_steps.push(open.collected());
-            }
-            let lost_wakeups = self.health.lost_wakeups();
-            if let Some(out) = self.trace.as_mut() {
-                out.write(&open.trace_line(self.args.experiment.seed, self.budget, lost_wakeups))?;
-            }
+    /// Writes slot `slot`'s open step record, now that its entropy is known.
+    pub(super) fn close_record(&mut self, slot: usize, entropy: f64) -> anyhow::Result<()> {
+        let Some(mut open) = self.slots[slot].record.take() else {
+            return Ok(());
+        };
+        open.record.entropy = entropy;
+        // A record closed without the robot (the run was cut short) has no
+        // belief to show.
+        if self.view.is_some() && !entropy.is_nan() {
+            self.show(slot, &open);
+        }
+        if self.hooks.collect {
+            self.slots[slot].steps.push(open.collected());
+        }
+        let lost_wakeups = self.health.lost_wakeups();
+        if let Some(out) = self.trace.as_mut() {
+            out.write(
+                open.episode,
+                &open.trace_line(self.args.experiment.seed, self.budget, lost_wakeups),
+            )?;
         }
         Ok(())
     }
 
-    /// Adds a finished step to its episode and the run's counters; the
-    /// ledger is checked again, independently of the grant path.
-    pub(super) fn record_step_summary(&mut self, step: &Step) {
-        self.episodes
-            .current
+    /// Adds a finished step to its slot's episode and the run's counters;
+    /// the ledger is checked again, independently of the grant path.
+    pub(super) fn record_step_summary(&mut self, slot: usize, step: &Step) {
+        let episode = self.slots[slot].episode;
+        self.slots[slot]
+            .summary
             .add_step(&step.ledger, step.transition.reached_goal);
         let stats = &mut self.health.stats;
         stats.steps += 1;
@@ -41,8 +46,7 @@ impl Run<'_, '_> {
         if !step.ledger.within(self.budget) {
             stats.steps_over_budget += 1;
             log::error!(
-                "orchestrator: error: episode {} step {} spent {} of a budget of {}",
-                self.episode,
+                "orchestrator: error: episode {episode} step {} spent {} of a budget of {}",
                 step.t,
                 step.ledger.spent,
                 self.budget
@@ -50,22 +54,27 @@ impl Run<'_, '_> {
         }
     }
 
-    /// Ends the current episode: its return, its collection, the progress
-    /// bar, its line, the totals.
-    pub(super) fn end_episode(&mut self) {
-        let mut done = std::mem::replace(
-            &mut self.episodes.current,
-            EpisodeSummary::new(self.episode + 1),
-        );
-        done.discounted_return = self.world.as_ref().map_or(0.0, World::episode_return);
+    /// Ends slot `slot`'s episode: its return, its collection, the progress
+    /// bar, its line, the totals, the trace's order. The slot is free for
+    /// the run's next episode.
+    pub(super) fn end_episode(&mut self, slot: usize) -> anyhow::Result<()> {
+        let s = &mut self.slots[slot];
+        let episode = s.episode;
+        let mut done = std::mem::replace(&mut s.summary, EpisodeSummary::new(episode + 1));
+        done.episode = episode;
+        done.discounted_return = s.world.take().map_or(0.0, |w| World::episode_return(&w));
+        let steps = std::mem::take(&mut s.steps);
         if self.hooks.collect {
             self.episodes.collected.push(CollectedEpisode {
-                episode: done.episode,
-                steps: std::mem::take(&mut self.episodes.current_steps),
+                episode,
+                steps,
                 discounted_return: done.discounted_return,
                 reached_goal: done.reached_goal,
                 missing: done.missing,
             });
+        }
+        if let Some(out) = self.trace.as_mut() {
+            out.ended(episode)?;
         }
         if let Some(bar) = &self.hooks.progress {
             bar.inc(1);
@@ -75,5 +84,6 @@ impl Run<'_, '_> {
         }
         self.health.stats.episodes += 1;
         self.episodes.totals.add(&done);
+        Ok(())
     }
 }

@@ -157,7 +157,7 @@ impl Run<'_, '_> {
         timeout: Option<Duration>,
     ) -> anyhow::Result<bool> {
         let ports = self.ports;
-        let outstanding = self.step.as_ref().and_then(|s| s.outstanding.as_ref());
+        let outstanding = self.outstanding.as_ref();
         let found = spinner.spin(timeout, || -> anyhow::Result<Option<()>> {
             let ready = ports.control.has_requests().unwrap_or(true)
                 || ports.roster.has_requests().unwrap_or(true)
@@ -170,11 +170,7 @@ impl Run<'_, '_> {
     /// The earliest of: the paced reply's release, the readings' deadline.
     fn next_timer(&self) -> Option<Instant> {
         let paced = self.pacing.release_at();
-        let deadline = self
-            .step
-            .as_ref()
-            .and_then(|s| s.outstanding.as_ref())
-            .map(|o| o.deadline);
+        let deadline = self.outstanding.as_ref().map(|o| o.deadline);
         match (paced, deadline) {
             (Some(a), Some(b)) => Some(a.min(b)),
             (a, b) => a.or(b),

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use shared::ipc::{ObserveReply, ObserveRequest, Pending, RosterChange};
+use shared::ipc::{ObservePending, RosterChange};
 
 use super::Run;
 
@@ -13,12 +13,13 @@ impl Run<'_, '_> {
         self.uavs.get(&id).filter(|u| !u.suspended).map(|u| u.cost)
     }
 
-    /// The cost of a UAV the robot may name this step: attached, or in the
-    /// roster it was given and departed since.
-    pub(super) fn cost_this_step(&self, id: u32) -> Option<f64> {
+    /// The cost of a UAV the robot may name at slot `slot`'s step:
+    /// attached, or in the roster it was given and departed since.
+    pub(super) fn cost_this_step(&self, slot: usize, id: u32) -> Option<f64> {
         self.cost_of(id).or_else(|| {
-            self.step
-                .as_ref()
+            self.slots
+                .get(slot)
+                .and_then(|s| s.step.as_ref())
                 .and_then(|s| s.departed.iter().find(|&&(d, _)| d == id))
                 .map(|&(_, cost)| cost)
         })
@@ -31,7 +32,7 @@ impl Run<'_, '_> {
         if was_suspended {
             return;
         }
-        if let Some(step) = self.step.as_mut() {
+        for step in self.slots.iter_mut().filter_map(|s| s.step.as_mut()) {
             step.departed.push((id, cost));
         }
     }
@@ -42,11 +43,7 @@ impl Run<'_, '_> {
     /// gateway's remote UAVs share its pid) go with it: a stopped gateway
     /// costs one deadline, not one per UAV behind it; they are back when it
     /// answers ([`Run::resume_answered`]).
-    pub(super) fn suspend(
-        &mut self,
-        id: u32,
-        late: Option<Pending<ObserveRequest, ObserveReply>>,
-    ) -> anyhow::Result<()> {
+    pub(super) fn suspend(&mut self, id: u32, late: Option<ObservePending>) -> anyhow::Result<()> {
         let Some(pid) = self.suspend_one(id, late) else {
             return Ok(());
         };
@@ -75,11 +72,7 @@ impl Run<'_, '_> {
 
     /// Marks `id` suspended (its late request, if it missed one); its pid,
     /// or `None` if it is not attached or already suspended.
-    fn suspend_one(
-        &mut self,
-        id: u32,
-        late: Option<Pending<ObserveRequest, ObserveReply>>,
-    ) -> Option<u32> {
+    fn suspend_one(&mut self, id: u32, late: Option<ObservePending>) -> Option<u32> {
         let uav = self.uavs.get_mut(&id).filter(|u| !u.suspended)?;
         uav.suspended = true;
         uav.late = late;

@@ -20,11 +20,13 @@ impl Run<'_, '_> {
     /// nodes' resources are removed, and the summary is printed.
     pub(super) fn finish(&mut self, result: anyhow::Result<Ended>) -> anyhow::Result<ExitCode> {
         // A step cut short still counts in the summary.
-        let _ = self.close_record(f64::NAN);
-        if let Some(step) = self.step.take() {
-            self.record_step_summary(&step);
-            if step.last {
-                self.end_episode();
+        for slot in 0..self.slots.len() {
+            let _ = self.close_record(slot, f64::NAN);
+            if let Some(step) = self.slots[slot].step.take() {
+                self.record_step_summary(slot, &step);
+                if step.last {
+                    let _ = self.end_episode(slot);
+                }
             }
         }
         if let Some(out) = self.trace.as_mut() {

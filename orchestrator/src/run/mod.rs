@@ -59,8 +59,7 @@ use shared::episode::{StepRecord, Transition, World};
 use shared::ipc::inbox::{Waiter, WakeStats};
 use shared::ipc::os::{DeathWatch, ShutdownSignal};
 use shared::ipc::{
-    self, Active, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply,
-    RobotRequest,
+    self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply,
 };
 use shared::task::{Problem, Task};
 
@@ -85,6 +84,7 @@ use watchdog::Watchdog;
 /// [`run`].
 pub fn run_checked(args: &RunArgs) -> anyhow::Result<ExitCode> {
     args.experiment.checked_problem()?;
+    args.check_batch()?;
     run(args)
 }
 
@@ -243,27 +243,27 @@ fn serve_run(
         expected_uavs: task.source_count(),
         roster: RosterLog::default(),
         robot: RobotLink::default(),
-        episode: args.first_episode,
-        world: None,
-        step: None,
+        slots: (0..args.batch_size()).map(|_| Slot::default()).collect(),
+        next_episode: args.first_episode,
+        outstanding: None,
         pacing: Pacing::new(args.pacing()),
-        record: None,
-        trace,
+        trace: trace.map(|file| trace::OrderedTrace::new(file, args.first_episode)),
         view: watch.as_ref().map(|(subscriber, _)| subscriber),
-        episodes: Episodes {
-            current: EpisodeSummary::new(args.first_episode),
-            ..Episodes::default()
-        },
+        episodes: Episodes::default(),
         health: Health::new(Instant::now()),
         stdout_closed: false,
         roster_backlog: false,
     };
     let result = run.start_children().and_then(|()| run.serve());
     let code = run.finish(result)?;
+    // Episodes end in any order when several are in flight: the collection
+    // is by episode number, as one at a time gives it.
+    let mut episodes = std::mem::take(&mut run.episodes.collected);
+    episodes.sort_by_key(|e| e.episode);
     Ok((
         code,
         Outcome {
-            episodes: std::mem::take(&mut run.episodes.collected),
+            episodes,
             stats: run.health.stats_now(false),
             log_failure: run.children.close_log(),
         },
@@ -369,14 +369,36 @@ fn open_child_log(hooks: &Hooks) -> anyhow::Result<Option<child_log::ChildLog>> 
         .transpose()
 }
 
-/// The current step.
+/// One episode slot: the episode it plays (one at a time), its world, its
+/// step under way and that step's open record. A run has `--batch` slots;
+/// the robot names the slot in every `Act` and `Perceive` entry.
+#[derive(Default)]
+struct Slot<'a> {
+    /// The episode in the slot (meaningful while `world` is set).
+    episode: u64,
+    /// The episode's ground truth; `None` before the slot's first episode
+    /// and once its episode has ended (its next `Act` starts the run's
+    /// next episode).
+    world: Option<World<'a>>,
+    /// The step under way (closed by the slot's next `Act`).
+    step: Option<Step>,
+    /// The step's record, waiting for the robot's entropy.
+    record: Option<OpenRecord>,
+    /// The episode's totals so far.
+    summary: EpisodeSummary,
+    /// The episode's closed steps ([`Hooks::collect`]).
+    steps: Vec<CollectedStep>,
+    /// Answered `Shutdown`: the run has no more episodes for it.
+    done: bool,
+}
+
+/// The current step of a slot.
 struct Step {
     t: u64,
     transition: Transition,
     last: bool,
     /// Its perception requests and what they cost.
     ledger: StepLedger,
-    outstanding: Option<Outstanding>,
     /// UAVs that left the roster since this step's `Moved` (died, left,
     /// suspended), with their cost: the robot chose on the roster it was
     /// given, so a request naming them is served for the others and they
@@ -384,16 +406,12 @@ struct Step {
     departed: Vec<(u32, f64)>,
 }
 
-/// The episodes: the current one's totals, the finished ones', and what
-/// [`Hooks::collect`] keeps.
+/// The finished episodes' totals and what [`Hooks::collect`] keeps.
 #[derive(Default)]
 struct Episodes {
-    current: EpisodeSummary,
     totals: Totals,
-    /// Finished episodes ([`Hooks::collect`]).
+    /// Finished episodes ([`Hooks::collect`]), in the order they ended.
     collected: Vec<CollectedEpisode>,
-    /// The current episode's closed steps ([`Hooks::collect`]).
-    current_steps: Vec<CollectedStep>,
 }
 
 /// The run's health: its reliability counters, the lost wake-ups of every
@@ -445,13 +463,16 @@ struct Run<'a, 'w> {
     roster: RosterLog,
     /// The run's robot: its client, its `Hello`, its last request.
     robot: RobotLink,
-    episode: u64,
-    world: Option<World<'a>>,
-    step: Option<Step>,
-    /// A `Moved` reply held back by `--step-interval`.
-    pacing: Pacing<(Active<RobotRequest, OrchestratorReply>, OrchestratorReply)>,
-    record: Option<OpenRecord>,
-    trace: Option<TraceFile>,
+    /// The episode slots (`--batch`).
+    slots: Vec<Slot<'a>>,
+    /// The next episode a slot starts.
+    next_episode: u64,
+    /// The perception batch waiting for its readings.
+    outstanding: Option<Outstanding>,
+    /// A `Moved` reply held back by `--step-interval` (a paced run has one
+    /// slot).
+    pacing: Pacing<(ipc::ControlRequest, Vec<OrchestratorReply>)>,
+    trace: Option<trace::OrderedTrace>,
     /// The robot's belief stream, when watching (`--watch`).
     view: Option<&'a ipc::Subscriber<BeliefSnapshot>>,
     episodes: Episodes,
@@ -464,6 +485,17 @@ struct Run<'a, 'w> {
 }
 
 impl Run<'_, '_> {
+    /// Where the run is, for messages: the earliest episode in flight and
+    /// its next step (the next episode's step 0 if none is).
+    fn position(&self) -> (u64, u64) {
+        self.slots
+            .iter()
+            .filter(|s| s.world.is_some())
+            .map(|s| (s.episode, s.step.as_ref().map_or(0, |st| st.t + 1)))
+            .min()
+            .unwrap_or((self.next_episode, 0))
+    }
+
     /// A progress message on stderr, unless quiet (warnings and errors are
     /// always printed).
     fn say(&self, message: std::fmt::Arguments<'_>) {

@@ -1,24 +1,32 @@
-//! A `Perceive` served: the budget check (the orchestrator is the only
-//! authority, [`StepLedger::check`]), the chosen UAVs asked (and no other),
-//! their readings gathered until each answered, died or missed the
-//! deadline, and the `Readings` reply.
+//! A `Perceive` batch served: per entry (one per episode slot that asks)
+//! the budget check (the orchestrator is the only authority,
+//! [`StepLedger::check`]), then the chosen UAVs asked (and no other): one
+//! `ObserveRequest` batch per UAV carrying every granted entry that names
+//! it; their readings gathered until each UAV answered, died or missed the
+//! deadline; one `Readings` reply with an entry per request entry.
 //!
 //! [`StepLedger::check`]: super::ledger::StepLedger::check
 
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 use shared::ipc::{
-    self, Active, ObserveReply, ObserveRequest, OrchestratorReply, Pending, Refusal, ReplyKind,
+    self, ControlRequest, ObservePending, ObserveRequest, OrchestratorReply, Refusal, ReplyKind,
     RobotRequest, Wake,
 };
 
 use super::Run;
 
-/// One UAV asked in the outstanding perception request.
+/// One UAV asked in the outstanding batch: one request for all the entries
+/// that name it.
 pub(super) struct Asked {
     pub(super) uav_id: u32,
-    pub(super) pending: Option<Pending<ObserveRequest, ObserveReply>>,
-    pub(super) reading: Option<u32>,
+    pub(super) pending: Option<ObservePending>,
+    /// The entries that name it: (entry index, position in its UAV list).
+    pub(super) wanted: Vec<(usize, usize)>,
+    /// It answered (whatever entries its reply held).
+    pub(super) answered: bool,
+    /// It died, missed the deadline or could not be asked.
     pub(super) missing: bool,
 }
 
@@ -28,120 +36,166 @@ impl Asked {
         self.pending.as_ref().is_some_and(|p| p.has_response())
     }
 
-    /// Still waited for: no reading, not given up.
+    /// Still waited for: no reply, not given up.
     pub(super) fn waiting(&self) -> bool {
-        self.reading.is_none() && !self.missing
+        !self.answered && !self.missing
     }
 }
 
-/// A granted perception request waiting for its readings.
+/// One entry of the outstanding batch.
+pub(super) struct Entry {
+    pub(super) request: RobotRequest,
+    /// `None` if granted.
+    pub(super) refusal: Option<Refusal>,
+    /// The readings of its UAVs, in its order (`None`: missing so far).
+    pub(super) readings: Vec<Option<u32>>,
+}
+
+/// A perception batch waiting for its readings.
 pub(super) struct Outstanding {
-    pub(super) active: Active<RobotRequest, OrchestratorReply>,
+    pub(super) active: ControlRequest,
+    pub(super) entries: Vec<Entry>,
     pub(super) asked: Vec<Asked>,
     pub(super) deadline: Instant,
 }
 
 impl Run<'_, '_> {
+    /// A `Perceive` batch: every entry checked and charged (or refused) on
+    /// its own, then the UAVs of the granted ones asked.
     pub(super) fn perceive(
         &mut self,
-        active: Active<RobotRequest, OrchestratorReply>,
-        request: &RobotRequest,
+        active: ControlRequest,
+        requests: &[RobotRequest],
     ) -> anyhow::Result<()> {
-        let refusal = self.check_perception(request);
-        let ids: Vec<u32> = request.uavs().to_vec();
-        let cost = ipc::request_cost(&ids, |id| self.cost_this_step(id));
-        let Some(step) = self.step.as_mut() else {
-            return self.refuse_robot(active, request, Refusal::OutOfOrder);
-        };
-        step.ledger.record(ids.clone(), refusal, cost);
-        if let Some(open) = self.record.as_mut() {
-            open.ledger = step.ledger.requests.clone();
-        }
-        if refusal != Refusal::None {
-            return self.refuse_robot(active, request, refusal);
-        }
-        let asked = self.ask(&ids);
-        if let Some(open) = self.record.as_mut() {
-            open.record.mutual_information = request.mutual_information;
-            open.optimal_mutual_information = request.optimal_mutual_information;
-        }
-        let deadline = Instant::now() + self.args.uav_deadline;
-        if let Some(step) = self.step.as_mut() {
-            step.outstanding = Some(Outstanding {
-                active,
-                asked,
-                deadline,
+        let mut named = vec![false; self.slots.len()];
+        let mut entries = Vec::with_capacity(requests.len());
+        for request in requests {
+            let refusal = self.charge(request, &mut named);
+            if refusal != Refusal::None {
+                // Said and counted as any refusal; answered with the batch.
+                let _ = self.refusal_entry(request, refusal);
+            }
+            entries.push(Entry {
+                request: *request,
+                refusal: (refusal != Refusal::None).then_some(refusal),
+                readings: vec![None; request.uavs().len()],
             });
         }
+        let asked = self.ask(&entries);
+        self.outstanding = Some(Outstanding {
+            active,
+            entries,
+            asked,
+            deadline: Instant::now() + self.args.uav_deadline,
+        });
         self.collect_readings()
     }
 
-    /// The orchestrator's budget check: the only authority.
-    fn check_perception(&self, request: &RobotRequest) -> Refusal {
-        let Some(step) = &self.step else {
+    /// The budget check of one entry and its ledger line: the refusal, or
+    /// `Refusal::None` with the entry's UAVs charged.
+    fn charge(&mut self, request: &RobotRequest, named: &mut [bool]) -> Refusal {
+        let slot = request.slot as usize;
+        if named.get(slot).is_none_or(|&n| n) {
+            return Refusal::BadSlot;
+        }
+        named[slot] = true;
+        let refusal = self.check_perception(slot, request);
+        let ids: Vec<u32> = request.uavs().to_vec();
+        let cost = ipc::request_cost(&ids, |id| self.cost_this_step(slot, id));
+        let s = &mut self.slots[slot];
+        let Some(step) = s.step.as_mut() else {
             return Refusal::OutOfOrder;
         };
-        if request.episode != self.episode || request.step != step.t {
+        step.ledger.record(ids, refusal, cost);
+        if let Some(open) = s.record.as_mut() {
+            open.ledger = step.ledger.requests.clone();
+            if refusal == Refusal::None {
+                open.record.mutual_information = request.mutual_information;
+                open.optimal_mutual_information = request.optimal_mutual_information;
+            }
+        }
+        refusal
+    }
+
+    /// The orchestrator's budget check: the only authority.
+    fn check_perception(&self, slot: usize, request: &RobotRequest) -> Refusal {
+        let s = &self.slots[slot];
+        let Some(step) = &s.step else {
+            return Refusal::OutOfOrder;
+        };
+        if s.world.is_none() || request.episode != s.episode || request.step != step.t {
             return Refusal::WrongStep;
         }
         step.ledger.check(
             request,
             self.args.max_requests_per_step,
             self.budget,
-            |id| self.cost_this_step(id),
+            |id| self.cost_this_step(slot, id),
         )
     }
 
-    /// Sends an `ObserveRequest` of this step's true cell to each of `ids`
-    /// (and wakes it); a UAV gone or suspended is missing at once.
-    fn ask(&self, ids: &[u32]) -> Vec<Asked> {
-        let Some(step) = self.step.as_ref() else {
-            return Vec::new();
-        };
-        let true_cell = step.transition.next_cell as u32;
-        let (episode, t) = (self.episode, step.t);
-        let mut asked = Vec::with_capacity(ids.len());
-        for &id in ids {
-            let mut entry = Asked {
+    /// Sends each UAV named by a granted entry one `ObserveRequest` batch
+    /// (an entry per episode that names it: its step and true cell) and
+    /// wakes it; a UAV gone or suspended is missing at once.
+    fn ask(&self, entries: &[Entry]) -> Vec<Asked> {
+        let mut by_uav: BTreeMap<u32, Vec<(usize, usize)>> = BTreeMap::new();
+        for (i, entry) in entries.iter().enumerate() {
+            if entry.refusal.is_none() {
+                for (k, &id) in entry.request.uavs().iter().enumerate() {
+                    by_uav.entry(id).or_default().push((i, k));
+                }
+            }
+        }
+        let mut asked = Vec::with_capacity(by_uav.len());
+        for (id, wanted) in by_uav {
+            let mut uav = Asked {
                 uav_id: id,
                 pending: None,
-                reading: None,
+                wanted,
+                answered: false,
                 missing: false,
             };
-            if let Some(uav) = self.uavs.get(&id).filter(|u| !u.suspended) {
-                let sent = uav
-                    .client
-                    .loan_uninit()
-                    .map_err(|e| format!("{e:?}"))
-                    .and_then(|r| {
-                        r.write_payload(ObserveRequest {
-                            episode,
-                            step: t,
-                            true_cell,
-                            reserved: 0,
-                        })
-                        .send()
-                        .map_err(|e| format!("{e:?}"))
-                    });
-                match sent {
-                    Ok(pending) => {
-                        let _ = uav.notifier.ring(Wake::Observe);
-                        entry.pending = Some(pending);
-                    }
-                    Err(e) => {
-                        log::warn!("orchestrator: could not ask UAV {id}: {e}");
-                        entry.missing = true;
+            match self.uavs.get(&id).filter(|u| !u.suspended) {
+                Some(attached) => {
+                    let batch: Vec<ObserveRequest> = uav
+                        .wanted
+                        .iter()
+                        .map(|&(i, _)| self.observe_request(&entries[i].request))
+                        .collect();
+                    match ipc::batch::send(&attached.client, &batch) {
+                        Ok(pending) => {
+                            let _ = attached.notifier.ring(Wake::Observe);
+                            uav.pending = Some(pending);
+                        }
+                        Err(e) => {
+                            log::warn!("orchestrator: could not ask UAV {id}: {e}");
+                            uav.missing = true;
+                        }
                     }
                 }
-            } else {
-                entry.missing = true;
+                None => uav.missing = true,
             }
-            asked.push(entry);
+            asked.push(uav);
         }
         asked
     }
 
-    /// Gathers the readings of the outstanding request; replies once every
+    /// The `ObserveRequest` of a granted entry: its slot's step and true
+    /// cell `s_{t+1}`.
+    fn observe_request(&self, request: &RobotRequest) -> ObserveRequest {
+        let true_cell = self.slots[request.slot as usize]
+            .step
+            .as_ref()
+            .map_or(0, |s| s.transition.next_cell as u32);
+        ObserveRequest {
+            episode: request.episode,
+            step: request.step,
+            true_cell,
+            reserved: 0,
+        }
+    }
+
+    /// Gathers the readings of the outstanding batch; replies once every
     /// UAV answered, died or missed the deadline.
     pub(super) fn collect_readings(&mut self) -> anyhow::Result<()> {
         self.resume_answered()?;
@@ -152,15 +206,11 @@ impl Run<'_, '_> {
         self.reply_readings_if_complete()
     }
 
-    /// A UAV that will not answer: its reading in the outstanding request is
-    /// missing.
+    /// A UAV that will not answer: its readings in the outstanding batch
+    /// are missing.
     pub(super) fn mark_missing(&mut self, id: u32) {
-        if let Some(o) = self.step.as_mut().and_then(|s| s.outstanding.as_mut()) {
-            for a in o
-                .asked
-                .iter_mut()
-                .filter(|a| a.uav_id == id && a.reading.is_none())
-            {
+        if let Some(o) = self.outstanding.as_mut() {
+            for a in o.asked.iter_mut().filter(|a| a.uav_id == id && !a.answered) {
                 a.missing = true;
                 a.pending = None;
             }
@@ -169,24 +219,34 @@ impl Run<'_, '_> {
 
     /// Reads the UAVs' replies; returns the UAVs that missed the deadline
     /// (with their pending request, whose reply would end a suspension).
-    fn gather_readings(&mut self) -> Vec<(u32, Option<Pending<ObserveRequest, ObserveReply>>)> {
+    fn gather_readings(&mut self) -> Vec<(u32, Option<ObservePending>)> {
         let now = Instant::now();
         let mut late = Vec::new();
-        let Some(outstanding) = self.step.as_mut().and_then(|s| s.outstanding.as_mut()) else {
+        let Some(outstanding) = self.outstanding.as_mut() else {
             return late;
         };
         for asked in &mut outstanding.asked {
-            if asked.reading.is_some() || asked.missing {
+            if !asked.waiting() {
                 continue;
             }
             if let Some(pending) = &asked.pending {
-                match pending.receive() {
-                    Ok(Some(reply)) => {
-                        asked.reading = Some(reply.reading);
+                match ipc::batch::receive(pending) {
+                    Ok(Some(replies)) => {
+                        asked.answered = true;
                         asked.pending = None;
-                        self.health
-                            .uav_lost
-                            .update(u64::from(asked.uav_id), reply.lost_wakeups);
+                        for reply in &replies {
+                            self.health
+                                .uav_lost
+                                .update(u64::from(asked.uav_id), reply.lost_wakeups);
+                            // The reply's entries name their episode and
+                            // step; an entry it lacks stays missing.
+                            for &(i, k) in &asked.wanted {
+                                let r = &outstanding.entries[i].request;
+                                if (r.episode, r.step) == (reply.episode, reply.step) {
+                                    outstanding.entries[i].readings[k] = Some(reply.reading);
+                                }
+                            }
+                        }
                         if let Some(uav) = self.uavs.get_mut(&asked.uav_id) {
                             uav.last_reply = Some(now);
                         }
@@ -194,13 +254,13 @@ impl Run<'_, '_> {
                     }
                     Ok(None) => {}
                     Err(e) => {
-                        log::warn!("orchestrator: UAV {}: {e:?}", asked.uav_id);
+                        log::warn!("orchestrator: UAV {}: {e}", asked.uav_id);
                         asked.missing = true;
                         asked.pending = None;
                     }
                 }
             }
-            if asked.reading.is_none() && !asked.missing && now >= outstanding.deadline {
+            if asked.waiting() && now >= outstanding.deadline {
                 log::warn!(
                     "orchestrator: UAV {} did not answer within {:.1} s; its reading is missing",
                     asked.uav_id,
@@ -213,43 +273,65 @@ impl Run<'_, '_> {
         late
     }
 
-    /// Replies `Readings` once every UAV asked answered, died or missed the
-    /// deadline.
+    /// Replies once every UAV asked answered, died or missed the deadline:
+    /// one entry per request entry (`Readings`, or `Refused` with its
+    /// reason), each slot's record and ledger completed.
     fn reply_readings_if_complete(&mut self) -> anyhow::Result<()> {
-        let Some(step) = self.step.as_mut() else {
-            return Ok(());
-        };
-        let Some(outstanding) = step.outstanding.as_mut() else {
-            return Ok(());
-        };
-        if outstanding.asked.iter().any(Asked::waiting) {
+        if self
+            .outstanding
+            .as_ref()
+            .is_none_or(|o| o.asked.iter().any(Asked::waiting))
+        {
             return Ok(());
         }
-        let Some(outstanding) = step.outstanding.take() else {
+        let Some(outstanding) = self.outstanding.take() else {
             return Ok(());
         };
-        step.ledger.missing += outstanding
-            .asked
-            .iter()
-            .filter(|a| a.reading.is_none())
-            .count() as u64;
-        let mut reply = OrchestratorReply::new(ReplyKind::Readings);
-        reply.episode = self.episode;
-        reply.step = step.t;
-        reply.spent = step.ledger.spent;
-        reply.budget = self.budget;
-        reply.n_uavs = outstanding.asked.len() as u32;
-        for (i, a) in outstanding.asked.iter().enumerate() {
-            reply.uav_ids[i] = a.uav_id;
-            reply.readings[i] = a.reading.unwrap_or(0);
-            reply.missing[i] = u8::from(a.reading.is_none());
+        let mut replies = Vec::with_capacity(outstanding.entries.len());
+        for entry in &outstanding.entries {
+            let request = &entry.request;
+            let slot = request.slot as usize;
+            let spent = self
+                .slots
+                .get(slot)
+                .and_then(|s| s.step.as_ref())
+                .map_or(0.0, |s| s.ledger.spent);
+            if let Some(refusal) = entry.refusal {
+                let mut reply = OrchestratorReply::new(ReplyKind::Refused);
+                reply.refusal = refusal.code();
+                reply.episode = request.episode;
+                reply.step = request.step;
+                reply.slot = request.slot;
+                reply.spent = spent;
+                reply.budget = self.budget;
+                replies.push(reply);
+                continue;
+            }
+            let mut reply = OrchestratorReply::new(ReplyKind::Readings);
+            reply.episode = request.episode;
+            reply.step = request.step;
+            reply.slot = request.slot;
+            reply.spent = spent;
+            reply.budget = self.budget;
+            let ids = request.uavs();
+            reply.n_uavs = ids.len() as u32;
+            for (i, (&id, reading)) in ids.iter().zip(&entry.readings).enumerate() {
+                reply.uav_ids[i] = id;
+                reply.readings[i] = reading.unwrap_or(0);
+                reply.missing[i] = u8::from(reading.is_none());
+            }
+            let s = &mut self.slots[slot];
+            if let Some(step) = s.step.as_mut() {
+                step.ledger.missing += entry.readings.iter().filter(|r| r.is_none()).count() as u64;
+                if let Some(open) = s.record.as_mut() {
+                    open.set_readings(
+                        ids.iter().copied().zip(entry.readings.iter().copied()),
+                        spent,
+                    );
+                }
+            }
+            replies.push(reply);
         }
-        if let Some(open) = self.record.as_mut() {
-            open.set_readings(
-                outstanding.asked.iter().map(|a| (a.uav_id, a.reading)),
-                step.ledger.spent,
-            );
-        }
-        self.reply_robot(outstanding.active, reply)
+        self.reply_robot(outstanding.active, &replies)
     }
 }

@@ -3,13 +3,12 @@
 //! open them), and holds them open as long as the run.
 
 use shared::ipc::{
-    self, Announce, AnnounceReply, Capacity, InboxService, Open, OrchestratorReply, RobotRequest,
-    RosterEntry, Wakes,
+    self, Announce, AnnounceReply, Capacity, InboxService, Open, RosterEntry, Wakes,
 };
 
 /// The orchestrator's ports: it creates every shared service.
 pub(super) struct Ports {
-    pub(super) control: ipc::Server<RobotRequest, OrchestratorReply>,
+    pub(super) control: ipc::ControlServer,
     pub(super) roster: ipc::Server<Announce, AnnounceReply>,
     pub(super) roster_updates: ipc::Publisher<RosterEntry>,
     pub(super) inbox: ipc::Inbox,
@@ -21,7 +20,7 @@ pub(super) struct Ports {
 
 /// The shared services, open as long as the run.
 struct SharedServices {
-    _control: ipc::RrService<RobotRequest, OrchestratorReply>,
+    _control: ipc::ControlService,
     _roster: ipc::RrService<Announce, AnnounceReply>,
     _roster_updates: ipc::PubSubService<RosterEntry>,
     _robot_inbox: InboxService,
@@ -43,10 +42,7 @@ impl Ports {
             move |e: &dyn std::fmt::Debug| ipc::IpcError::new(format!("creating {what}: {e:?}"))
         };
         Ok(Ports {
-            control: control_service
-                .server_builder()
-                .create()
-                .map_err(|e| err("the control server")(&e))?,
+            control: ipc::batch::control_server(&control_service)?,
             roster: roster_service
                 .server_builder()
                 .create()

@@ -48,7 +48,7 @@ impl Run<'_, '_> {
     /// after a wait that timed out).
     pub(super) fn work_ready(&self) -> bool {
         let ports = self.ports;
-        let outstanding = self.step.as_ref().and_then(|s| s.outstanding.as_ref());
+        let outstanding = self.outstanding.as_ref();
         let robot_servable = !self.pacing.is_holding() && outstanding.is_none();
         ports.roster.has_requests().unwrap_or(false)
             || (robot_servable && ports.control.has_requests().unwrap_or(false))
@@ -133,11 +133,25 @@ impl Run<'_, '_> {
             ),
             None => "no request from the robot yet".to_string(),
         };
-        let position = match &self.step {
-            Some(s) => format!("episode {} step {}", self.episode, s.t),
-            None => format!("episode {} before its first step", self.episode),
+        let in_flight: Vec<String> = self
+            .slots
+            .iter()
+            .filter(|s| s.world.is_some())
+            .filter_map(|s| {
+                s.step
+                    .as_ref()
+                    .map(|st| format!("episode {} step {}", s.episode, st.t))
+            })
+            .collect();
+        let position = match in_flight.len() {
+            0 => format!("episode {} before its first step", self.next_episode),
+            1..=4 => in_flight.join(", "),
+            n => format!(
+                "{}, ... ({n} episodes in flight)",
+                in_flight[..4].join(", ")
+            ),
         };
-        let waiting = match self.step.as_ref().and_then(|s| s.outstanding.as_ref()) {
+        let waiting = match self.outstanding.as_ref() {
             Some(o) => {
                 let uavs: Vec<String> = o
                     .asked

@@ -24,6 +24,7 @@ pub struct Refusals {
     pub model_mismatch: u64,
     pub bad_action: u64,
     pub not_the_robot: u64,
+    pub bad_slot: u64,
 }
 
 impl Refusals {
@@ -41,12 +42,13 @@ impl Refusals {
             Refusal::ModelMismatch => &mut self.model_mismatch,
             Refusal::BadAction => &mut self.bad_action,
             Refusal::NotTheRobot => &mut self.not_the_robot,
+            Refusal::BadSlot => &mut self.bad_slot,
         };
         *slot += 1;
     }
 
     /// Every reason with its count, in the order of the stats file.
-    pub fn by_reason(&self) -> [(&'static str, u64); 10] {
+    pub fn by_reason(&self) -> [(&'static str, u64); 11] {
         [
             ("over_budget", self.over_budget),
             ("unknown_uav", self.unknown_uav),
@@ -58,6 +60,7 @@ impl Refusals {
             ("model_mismatch", self.model_mismatch),
             ("bad_action", self.bad_action),
             ("not_the_robot", self.not_the_robot),
+            ("bad_slot", self.bad_slot),
         ]
     }
 }

@@ -8,8 +8,8 @@ use std::time::Instant;
 
 use anyhow::bail;
 use shared::ipc::{
-    self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, ObserveReply, ObserveRequest,
-    Open, PatrolWire, Pending, RosterChange, RosterEntry, SensorWire, Wake,
+    self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Open, PatrolWire, RosterChange,
+    RosterEntry, SensorWire, Wake,
 };
 
 use super::Run;
@@ -32,13 +32,10 @@ pub(super) struct Attached {
     /// Out of the roster after a missed deadline, until it answers.
     pub(super) suspended: bool,
     /// The request whose deadline it missed: its reply ends the suspension.
-    pub(super) late: Option<Pending<ObserveRequest, ObserveReply>>,
-    pub(super) client: ipc::Client<ObserveRequest, ObserveReply>,
+    pub(super) late: Option<ipc::ObservePending>,
+    pub(super) client: ipc::ObserveClient,
     pub(super) notifier: ipc::Bell,
-    _services: (
-        ipc::RrService<ObserveRequest, ObserveReply>,
-        ipc::InboxService,
-    ),
+    _services: (ipc::ObserveService, ipc::InboxService),
 }
 
 /// The run's error when its robot is gone: how it exited, if it was ours;
@@ -124,10 +121,8 @@ impl Run<'_, '_> {
         cost: f64,
         details: Option<roster::Details>,
     ) -> anyhow::Result<()> {
-        let next_step = self.step.as_ref().map_or(0, |s| s.t + 1);
-        let entry = self
-            .roster
-            .record(change, uav_id, (self.episode, next_step), cost, details)?;
+        let from = self.position();
+        let entry = self.roster.record(change, uav_id, from, cost, details)?;
         if self.roster.subscribed() {
             self.send_roster_entry(entry)?;
         }
@@ -309,13 +304,12 @@ impl Run<'_, '_> {
         self.publish_roster(RosterChange::Joined, id, a.cost, Some(details))?;
         self.health.stats.joins += 1;
         self.health.progressed = true;
-        let from = self.step.as_ref().map_or(0, |s| s.t + 1);
+        let (episode, from) = self.position();
         self.say(format_args!(
-            "orchestrator: UAV {id} joined (pid {}, cost {}, {} patrol cell(s)); the robot sees it from episode {} step {from}",
+            "orchestrator: UAV {id} joined (pid {}, cost {}, {} patrol cell(s)); the robot sees it from episode {episode} step {from}",
             a.pid,
             a.cost,
             patrol.cells().len(),
-            self.episode
         ));
         if self.expected_uavs > 0 {
             self.expected_uavs -= 1;
@@ -342,7 +336,7 @@ impl Run<'_, '_> {
                 "its services cannot be opened".into(),
             ));
         };
-        let client = observe.client_builder().create();
+        let client = ipc::batch::observe_client(&observe);
         let notifier = inbox.bell();
         let (Ok(client), Ok(notifier)) = (client, notifier) else {
             return Err((

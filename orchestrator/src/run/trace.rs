@@ -123,6 +123,79 @@ impl TraceFile {
     pub fn flush(&mut self) -> std::io::Result<()> {
         self.0.flush()
     }
+
+    /// Writes one line already in JSON.
+    fn write_json(&mut self, json: &str) -> anyhow::Result<()> {
+        writeln!(self.0, "{json}").context("writing the trace")
+    }
+}
+
+/// The run's trace in episode order, whatever order the episodes in flight
+/// end in: the lowest episode not yet ended is written as it goes, later
+/// ones wait in memory until every earlier one has ended (at most the
+/// batch's episodes, each at most a horizon of lines). With one episode in
+/// flight nothing waits.
+pub(super) struct OrderedTrace {
+    file: TraceFile,
+    /// The lowest episode not yet ended: its lines go straight to the file.
+    next: u64,
+    /// Later episodes' lines, and whether each has ended.
+    waiting: std::collections::BTreeMap<u64, (Vec<String>, bool)>,
+}
+
+impl OrderedTrace {
+    /// The trace of a run whose first episode is `first`.
+    pub(super) fn new(file: TraceFile, first: u64) -> OrderedTrace {
+        OrderedTrace {
+            file,
+            next: first,
+            waiting: Default::default(),
+        }
+    }
+
+    /// Adds a line of `episode`.
+    pub(super) fn write(&mut self, episode: u64, line: &TraceLine<'_>) -> anyhow::Result<()> {
+        let json = serde_json::to_value(line)
+            .context("writing the trace")?
+            .to_string();
+        if episode == self.next {
+            self.file.write_json(&json)
+        } else {
+            self.waiting.entry(episode).or_default().0.push(json);
+            Ok(())
+        }
+    }
+
+    /// `episode` has ended: the episodes after it that waited for it go
+    /// out, up to the next one still under way.
+    pub(super) fn ended(&mut self, episode: u64) -> anyhow::Result<()> {
+        if episode != self.next {
+            self.waiting.entry(episode).or_default().1 = true;
+            return Ok(());
+        }
+        self.next += 1;
+        while let Some((lines, ended)) = self.waiting.remove(&self.next) {
+            for line in &lines {
+                self.file.write_json(line)?;
+            }
+            if !ended {
+                break;
+            }
+            self.next += 1;
+        }
+        Ok(())
+    }
+
+    /// Everything still waiting (the run was cut short), in episode order,
+    /// then the file's buffer.
+    pub(super) fn flush(&mut self) -> anyhow::Result<()> {
+        for (_, (lines, _)) in std::mem::take(&mut self.waiting) {
+            for line in &lines {
+                self.file.write_json(line)?;
+            }
+        }
+        self.file.flush().context("writing the trace")
+    }
 }
 
 #[cfg(test)]
@@ -194,6 +267,41 @@ mod tests {
             serde_json::to_value(line).expect("JSON").to_string(),
             format!(r#"{{"episode":2,"seed":7,{step}}}"#)
         );
+    }
+
+    #[test]
+    fn the_trace_is_in_episode_order_whatever_order_episodes_end_in() {
+        let path = std::env::temp_dir().join(format!("ordered-trace-{}.jsonl", std::process::id()));
+        let open = moved();
+        let line = |episode: u64| {
+            let mut l = open.trace_line(1, 1.0, 0);
+            l.episode = episode;
+            l
+        };
+        let mut trace = OrderedTrace::new(TraceFile::create(&path).expect("file"), 10);
+        // Episodes 10, 11, 12 in flight; 12 ends first, then 10, then 11.
+        for e in [12, 11, 10, 12] {
+            trace.write(e, &line(e)).expect("write");
+        }
+        trace.ended(12).expect("ended");
+        trace.write(10, &line(10)).expect("write");
+        trace.ended(10).expect("ended");
+        trace.write(11, &line(11)).expect("write");
+        trace.write(13, &line(13)).expect("write");
+        trace.ended(11).expect("ended");
+        trace.write(13, &line(13)).expect("write");
+        trace.flush().expect("flush");
+        let text = std::fs::read_to_string(&path).expect("read");
+        let _ = std::fs::remove_file(&path);
+        let episodes: Vec<u64> = text
+            .lines()
+            .map(|l| {
+                serde_json::from_str::<serde_json::Value>(l).expect("JSON")["episode"]
+                    .as_u64()
+                    .expect("episode")
+            })
+            .collect();
+        assert_eq!(episodes, [10, 10, 11, 11, 12, 12, 13, 13]);
     }
 
     #[test]

@@ -15,7 +15,7 @@ impl Run<'_, '_> {
     /// Draws the live view of a finished step: the robot's true cell after
     /// the move, its belief after all of the step's updates, the UAVs at
     /// their step-`t` positions and the ones asked.
-    pub(super) fn show(&self, open: &OpenRecord) {
+    pub(super) fn show(&self, slot: usize, open: &OpenRecord) {
         let Some(subscriber) = self.view else {
             return;
         };
@@ -33,7 +33,7 @@ impl Run<'_, '_> {
             // the episode): show none rather than a stale one.
             _ => vec![0.0; self.task.pomdp().n_states()],
         };
-        let Some(frame) = self.frame(open, belief) else {
+        let Some(frame) = self.frame(slot, open, belief) else {
             return;
         };
         // A terminal gets colour and a redrawn screen; a pipe gets plain
@@ -54,7 +54,7 @@ impl Run<'_, '_> {
     }
 
     /// The frame of `open` with the robot's `belief`.
-    fn frame(&self, open: &OpenRecord, belief: Vec<f64>) -> Option<watch::Frame> {
+    fn frame(&self, slot: usize, open: &OpenRecord, belief: Vec<f64>) -> Option<watch::Frame> {
         let grid = self.problem.grid()?;
         let r = &open.record;
         let uavs = self
@@ -86,7 +86,10 @@ impl Run<'_, '_> {
             uavs,
             budget: self.budget,
             spent: r.spent,
-            return_so_far: self.world.as_ref().map_or(0.0, World::discounted_reward),
+            return_so_far: self.slots[slot]
+                .world
+                .as_ref()
+                .map_or(0.0, World::discounted_reward),
             entropy: r.entropy,
         })
     }

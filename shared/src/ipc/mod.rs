@@ -10,10 +10,10 @@
 //!
 //! | service | pattern | from → to | payloads |
 //! | --- | --- | --- | --- |
-//! | [`CONTROL`] | request-response | robot → orchestrator | [`RobotRequest`] / [`OrchestratorReply`] |
+//! | [`CONTROL`] | request-response | robot → orchestrator | `[`[`RobotRequest`]`]` / `[`[`OrchestratorReply`]`]` (batches, [`batch`]) |
 //! | [`ROSTER`] | request-response | UAV → orchestrator | [`Announce`] / [`AnnounceReply`] |
 //! | [`ROSTER_UPDATES`] | publish-subscribe | orchestrator → robot | [`RosterEntry`] |
-//! | [`uav_observe`]`(id)` | request-response | orchestrator → one UAV | [`ObserveRequest`] / [`ObserveReply`] |
+//! | [`uav_observe`]`(id)` | request-response | orchestrator → one UAV | `[`[`ObserveRequest`]`]` / `[`[`ObserveReply`]`]` (batches) |
 //! | [`ORCHESTRATOR_INBOX`] | event | robot, UAVs → orchestrator | [`Wake`] ids |
 //! | [`ROBOT_INBOX`] | event | orchestrator → robot | [`Wake`] ids |
 //! | [`uav_inbox`]`(id)` | event | orchestrator → one UAV | [`Wake`] ids |
@@ -29,6 +29,7 @@
 //! [`inbox`] drains and bounds waits, [`wait`] spins or blocks, [`os`] holds
 //! the OS handles (pidfds, signals, child processes).
 
+pub mod batch;
 pub mod bell;
 mod error;
 pub mod inbox;

@@ -49,7 +49,10 @@ pub type PubSubService<T> =
 /// The process id of the node that sent a request (iceoryx2 node ids carry
 /// their creator's pid): what the orchestrator checks a claimed identity
 /// against. `None` if iceoryx2 cannot tell.
-pub fn sender_pid<Req: core::fmt::Debug + ZeroCopySend, Resp: core::fmt::Debug + ZeroCopySend>(
+pub fn sender_pid<
+    Req: core::fmt::Debug + IceoryxSend + ?Sized,
+    Resp: core::fmt::Debug + IceoryxSend + ?Sized,
+>(
     active: &Active<Req, Resp>,
 ) -> Option<u32> {
     use iceoryx2::service::header::payload_header::PayloadHeader;
@@ -57,15 +60,38 @@ pub fn sender_pid<Req: core::fmt::Debug + ZeroCopySend, Resp: core::fmt::Debug +
     u32::try_from(pid.value()).ok()
 }
 
+/// The control channel's request-response service: batches (slices) of
+/// [`RobotRequest`] entries, answered by batches of [`OrchestratorReply`].
+pub type ControlService = RrService<[RobotRequest], [OrchestratorReply]>;
+/// The robot's port on [`CONTROL`].
+pub type ControlClient = Client<[RobotRequest], [OrchestratorReply]>;
+/// The orchestrator's port on [`CONTROL`].
+pub type ControlServer = Server<[RobotRequest], [OrchestratorReply]>;
+/// A control request as the orchestrator holds it until it replies.
+pub type ControlRequest = Active<[RobotRequest], [OrchestratorReply]>;
+/// A control request as the robot holds it until the reply comes.
+pub type ControlPending = Pending<[RobotRequest], [OrchestratorReply]>;
+/// UAV `id`'s observe service: batches of [`ObserveRequest`] entries,
+/// answered by batches of [`ObserveReply`].
+pub type ObserveService = RrService<[ObserveRequest], [ObserveReply]>;
+/// The orchestrator's port on a UAV's observe service.
+pub type ObserveClient = Client<[ObserveRequest], [ObserveReply]>;
+/// A UAV's port on its observe service.
+pub type ObserveServer = Server<[ObserveRequest], [ObserveReply]>;
+/// An observe request as the orchestrator holds it until the reply comes.
+pub type ObservePending = Pending<[ObserveRequest], [ObserveReply]>;
+/// An observe request as a UAV holds it until it replies.
+pub type ObserveActive = Active<[ObserveRequest], [ObserveReply]>;
+
 /// The robot's control channel ([`CONTROL`]).
 pub fn control_service(
     node: &RunNode,
     capacity: Capacity,
     open: Open,
-) -> Result<RrService<RobotRequest, OrchestratorReply>, IpcError> {
+) -> Result<ControlService, IpcError> {
     let builder = node
         .service_builder(&service_name(CONTROL)?)
-        .request_response::<RobotRequest, OrchestratorReply>();
+        .request_response::<[RobotRequest], [OrchestratorReply]>();
     match open {
         Open::Create => builder
             .max_servers(1)
@@ -168,11 +194,11 @@ pub fn uav_observe_service(
     node: &RunNode,
     id: u32,
     open: Open,
-) -> Result<RrService<ObserveRequest, ObserveReply>, IpcError> {
+) -> Result<ObserveService, IpcError> {
     let name = uav_observe(id);
     let builder = node
         .service_builder(&service_name(&name)?)
-        .request_response::<ObserveRequest, ObserveReply>();
+        .request_response::<[ObserveRequest], [ObserveReply]>();
     match open {
         Open::Create => builder
             .max_servers(1)

@@ -1,6 +1,23 @@
 //! The payloads of a run (fixed-layout `#[repr(C)]` structs, written in
 //! place in shared memory), the codes of their enums, and the orchestrator's
 //! checks of a perception request against the budget.
+//!
+//! **Batches.** The control channel and every UAV's observe service carry
+//! slices of these entries (iceoryx2 dynamic slice payloads, loaned at the
+//! batch's length and written in place, at most
+//! [`MAX_BATCH`](crate::limits::MAX_BATCH) entries; `ipc::batch`):
+//!
+//! | service | request | reply |
+//! | --- | --- | --- |
+//! | control, `Hello` / `Bye` | `[RobotRequest; 1]` | `[OrchestratorReply; 1]` |
+//! | control, `Act` | one [`RobotRequest`] per episode slot in flight | one `Moved` (or `Shutdown`, `Refused`) per entry, in order |
+//! | control, `Perceive` | one per slot that asks UAVs | one `Readings` (or `Refused`) per entry, in order |
+//! | `uav/<id>/observe` | one [`ObserveRequest`] per entry that asks this UAV | one [`ObserveReply`] per entry answered |
+//!
+//! Each entry is the single-episode layout it always was: a batch of one
+//! is the unbatched protocol. Every entry names its `(episode, step)` (and
+//! on the control channel its `slot`) and is checked, charged or refused on
+//! its own.
 
 use iceoryx2::prelude::*;
 
@@ -104,6 +121,9 @@ wire_enum! {
         /// The request did not come from the run's robot (another client of
         /// the control channel, or a second robot): refused, never charged.
         NotTheRobot = 10,
+        /// An `Act` or `Perceive` entry whose slot is outside the run's
+        /// batch, or a slot named twice in one batch.
+        BadSlot = 11,
     }
 }
 
@@ -122,6 +142,9 @@ impl Refusal {
             Refusal::ModelMismatch => "the robot's model differs from the orchestrator's",
             Refusal::BadAction => "the action is not one of the model's",
             Refusal::NotTheRobot => "the request did not come from the run's robot",
+            Refusal::BadSlot => {
+                "the episode slot is not one of the run's batch, or is named twice in one batch"
+            }
         }
     }
 }
@@ -169,7 +192,7 @@ pub fn check_uavs(
 /// The robot's request on [`CONTROL`](super::CONTROL).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
-#[type_name("ap.RobotRequest.v3")]
+#[type_name("ap.RobotRequest.v4")]
 pub struct RobotRequest {
     /// [`RequestKind`] code.
     pub kind: u32,
@@ -183,6 +206,12 @@ pub struct RobotRequest {
     pub action: u32,
     /// How many entries of `uav_ids` are used (`Perceive`).
     pub n_uavs: u32,
+    /// The episode slot (`Act`, `Perceive`): `0..batch` of the `Welcome`.
+    /// A slot plays one episode at a time; its next `Act` after an
+    /// episode's last step starts the run's next episode.
+    pub slot: u32,
+    /// Reserved (zero).
+    pub reserved: u32,
     /// The UAVs to ask (`Perceive`), in the order the policy picked them.
     pub uav_ids: [u32; MAX_UAVS_PER_REQUEST],
     /// The robot's model fingerprint (`Hello`).
@@ -213,6 +242,8 @@ impl RobotRequest {
             step: 0,
             action: 0,
             n_uavs: 0,
+            slot: 0,
+            reserved: 0,
             uav_ids: [0; MAX_UAVS_PER_REQUEST],
             fingerprint: 0,
             mutual_information: 0.0,
@@ -231,7 +262,7 @@ impl RobotRequest {
 /// The orchestrator's reply on [`CONTROL`](super::CONTROL).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
-#[type_name("ap.OrchestratorReply.v1")]
+#[type_name("ap.OrchestratorReply.v2")]
 pub struct OrchestratorReply {
     /// [`ReplyKind`] code.
     pub kind: u32,
@@ -253,8 +284,8 @@ pub struct OrchestratorReply {
     /// How many entries of `uav_ids` / `readings` / `missing` are used
     /// (`Readings`).
     pub n_uavs: u32,
-    /// Reserved (zero).
-    pub reserved: u32,
+    /// The episode slot the entry answers (the request entry's).
+    pub slot: u32,
     /// The UAVs asked, in the request's order.
     pub uav_ids: [u32; MAX_UAVS_PER_REQUEST],
     /// Their readings (a reported cell); meaningless where `missing` is 1.
@@ -271,6 +302,11 @@ pub struct OrchestratorReply {
     pub pid: u32,
     /// Perception requests allowed per step (`Welcome`).
     pub max_requests_per_step: u32,
+    /// Episodes the robot may keep in flight, one per slot (`Welcome`):
+    /// the run's `--batch`.
+    pub batch: u32,
+    /// Reserved (zero).
+    pub reserved: u32,
     /// The orchestrator's model fingerprint (`Welcome`).
     pub fingerprint: u64,
 }
@@ -287,7 +323,7 @@ impl OrchestratorReply {
             last_step: 0,
             roster_epoch: 0,
             n_uavs: 0,
-            reserved: 0,
+            slot: 0,
             uav_ids: [0; MAX_UAVS_PER_REQUEST],
             readings: [0; MAX_UAVS_PER_REQUEST],
             missing: [0; MAX_UAVS_PER_REQUEST],
@@ -296,6 +332,8 @@ impl OrchestratorReply {
             seed: 0,
             pid: 0,
             max_requests_per_step: 0,
+            batch: 0,
+            reserved: 0,
             fingerprint: 0,
         }
     }
