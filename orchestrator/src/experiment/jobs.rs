@@ -281,6 +281,7 @@ impl Study<'_> {
             first_episode: block.first,
             policy_file: Some(self.policy_file.to_path_buf()),
             inbox_drain: args.inbox_drain,
+            batch: args.batch,
             ..RunArgs::default()
         };
         let log = self.log_file(block);

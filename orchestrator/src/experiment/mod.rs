@@ -45,6 +45,10 @@ use arms::{Arm, PAPER_ARMS};
 use shard::ShardSpec;
 use summary::ArmSummary;
 
+/// Episodes in flight per block by default (`--batch`), chosen by
+/// measurement: README, "Batched episodes".
+pub const DEFAULT_BATCH: usize = 16;
+
 /// `orchestrator experiment`.
 #[derive(Clone, Debug, ClapArgs)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -113,6 +117,11 @@ pub struct Args {
     /// use). The results are the same for every N.
     #[arg(long, value_name = "N", value_parser = jobs::parse_jobs)]
     pub jobs: Option<usize>,
+    /// Episodes in flight per block (1 to 256): each step of all of them
+    /// is one message per phase between the block's processes. The results
+    /// are the same for every K.
+    #[arg(long, value_name = "K", default_value_t = DEFAULT_BATCH, value_parser = crate::run::parse_batch)]
+    pub batch: usize,
     /// Runs per block (default: from --jobs, a whole arm with one job).
     #[arg(long, hide = true, value_name = "RUNS", value_parser = clap::value_parser!(u64).range(1..))]
     pub block_runs: Option<u64>,

@@ -63,7 +63,7 @@ use shared::ipc::{
 };
 use shared::task::{Problem, Task};
 
-pub use args::RunArgs;
+pub use args::{RunArgs, parse_batch};
 use children::Children;
 use control::RobotLink;
 pub use ledger::EpisodeSummary;
