@@ -10,6 +10,7 @@ mod util;
 
 use util::{
     Proc, StudyNamespaces, namespace, read_trace, shm_files, stats_when, study_files, temp_path,
+    uav_pid,
 };
 
 /// The `step` objects of a trace, in order.
@@ -1386,17 +1387,6 @@ fn a_soak_with_bad_input_exits_with_code_2() {
     }
 }
 
-/// The pid the orchestrator logged for UAV `id` when it joined.
-fn uav_pid(run: &Proc, id: u32) -> u32 {
-    let prefix = format!("orchestrator: UAV {id} joined (pid ");
-    run.stderr
-        .iter()
-        .find_map(|l| l.strip_prefix(&prefix))
-        .and_then(|rest| rest.split(',').next())
-        .and_then(|d| d.parse().ok())
-        .unwrap_or_else(|| panic!("UAV {id} did not join:\n{}", run.stderr.join("\n")))
-}
-
 // A hung UAV (SIGSTOP) costs one deadline, not one per step: it is
 // suspended from the roster until it answers, so the run goes on at full
 // speed; once it answers (SIGCONT) it is back.
@@ -1942,6 +1932,24 @@ fn absurd_input_is_refused_before_anything_starts() {
         (
             vec!["scenario".into(), "--check".into(), p(&reserved)],
             "uavs[0].id: id 4294967295 is reserved; ids are in 0..=4294967294",
+        ),
+        (
+            vec!["run".into(), "--batch".into(), "0".into()],
+            "'0' is not a batch size: give a whole number of episodes in flight, 1..=256",
+        ),
+        (
+            vec!["experiment".into(), "--batch".into(), "257".into()],
+            "'257' is not a batch size",
+        ),
+        (
+            vec![
+                "run".into(),
+                "--batch".into(),
+                "4".into(),
+                "--step-interval".into(),
+                "10ms".into(),
+            ],
+            "--batch 4 needs an unpaced run",
         ),
     ];
     for (mut args, needle) in cases {

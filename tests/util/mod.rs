@@ -499,6 +499,17 @@ pub mod fake_robot {
     }
 }
 
+/// The pid the orchestrator logged for UAV `id` when it joined.
+pub fn uav_pid(run: &Proc, id: u32) -> u32 {
+    let prefix = format!("orchestrator: UAV {id} joined (pid ");
+    run.stderr
+        .iter()
+        .find_map(|l| l.strip_prefix(&prefix))
+        .and_then(|rest| rest.split(',').next())
+        .and_then(|d| d.parse().ok())
+        .unwrap_or_else(|| panic!("UAV {id} did not join:\n{}", run.stderr.join("\n")))
+}
+
 /// The run's `--stats` file, once `ready` says it is what the test waits
 /// for (at most 20 s).
 pub fn stats_when(path: &Path, ready: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {

@@ -339,8 +339,8 @@ pub fn scaling_ratios(sizes: &[usize], found: &mut Findings) {
 }
 
 /// The study's wall times (as values, seconds) and each through the
-/// processes against the same episodes in one process (target: at most 4x,
-/// issue 11).
+/// processes against the same episodes in one process (target: at most
+/// 1.5x, issue 23).
 pub fn study_ratios(times: &super::study::StudyTimes, found: &mut Findings) {
     let simulate = times.simulate.as_secs_f64();
     let (arms, runs) = (times.arms, times.runs);
@@ -362,7 +362,67 @@ pub fn study_ratios(times: &super::study::StudyTimes, found: &mut Findings) {
             name: format!("study-jobs-{jobs}-vs-simulate"),
             what: format!("experiment --jobs {jobs} / simulate, wall time"),
             value: took / simulate,
-            target: Some(4.0),
+            target: Some(1.5),
+        });
+    }
+}
+
+/// The batch sweep's figures: per K, episode-steps per second, CPU and
+/// wall time per episode-step (µs), each against `simulate`'s in the same
+/// run (targets at the default K: wall at most 1.5x, CPU at most 2x,
+/// issue 23).
+pub fn batch_ratios(sweep: &super::study::BatchSweep, found: &mut Findings) {
+    let steps = sweep.steps.max(1) as f64;
+    let per_step = |d: std::time::Duration| d.as_secs_f64() * 1e6 / steps;
+    let sim_wall = per_step(sweep.simulate.wall);
+    let sim_cpu = per_step(sweep.simulate.cpu);
+    found.ratios.push(Ratio {
+        name: "batch-simulate-wall-us-per-step".into(),
+        what: format!(
+            "simulate: wall time per episode-step ({} steps, us)",
+            sweep.steps
+        ),
+        value: sim_wall,
+        target: None,
+    });
+    found.ratios.push(Ratio {
+        name: "batch-simulate-cpu-us-per-step".into(),
+        what: "simulate: CPU (user + sys) per episode-step (us)".into(),
+        value: sim_cpu,
+        target: None,
+    });
+    let default = crate::experiment::DEFAULT_BATCH;
+    for &(k, cost) in &sweep.by_batch {
+        let (wall, cpu) = (per_step(cost.wall), per_step(cost.cpu));
+        found.ratios.push(Ratio {
+            name: format!("batch-{k}-steps-per-s"),
+            what: format!("--batch {k}: episode-steps per second through the processes"),
+            value: 1e6 / wall,
+            target: None,
+        });
+        found.ratios.push(Ratio {
+            name: format!("batch-{k}-wall-us-per-step"),
+            what: format!("--batch {k}: wall time per episode-step (us)"),
+            value: wall,
+            target: None,
+        });
+        found.ratios.push(Ratio {
+            name: format!("batch-{k}-cpu-us-per-step"),
+            what: format!("--batch {k}: CPU of every process per episode-step (us)"),
+            value: cpu,
+            target: None,
+        });
+        found.ratios.push(Ratio {
+            name: format!("batch-{k}-wall-vs-simulate"),
+            what: format!("--batch {k} / simulate, wall time per episode-step"),
+            value: wall / sim_wall,
+            target: (k == default).then_some(1.5),
+        });
+        found.ratios.push(Ratio {
+            name: format!("batch-{k}-cpu-vs-simulate"),
+            what: format!("--batch {k} / simulate, CPU per episode-step"),
+            value: cpu / sim_cpu,
+            target: (k == default).then_some(2.0),
         });
     }
 }

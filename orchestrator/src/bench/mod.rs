@@ -314,6 +314,20 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         )
         .context("the timed study")?;
         findings::study_ratios(&times, &mut found);
+        let batches: &[usize] = if args.quick {
+            &[1, crate::experiment::DEFAULT_BATCH]
+        } else {
+            &[1, 2, 4, 8, 16, 32, 64, 128]
+        };
+        let sweep = study::sweep_batches(
+            &scratch.0,
+            &format!("bench-{pid}-k"),
+            plan.study_runs,
+            batches,
+            &shutdown,
+        )
+        .context("the batch sweep")?;
+        findings::batch_ratios(&sweep, &mut found);
     }
     let report = Report {
         machine: Machine::here(),

@@ -82,6 +82,152 @@ pub fn measure(
     })
 }
 
+/// What one timed command cost: wall time, and the CPU time (user + sys)
+/// of it and every process under it that was waited for.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Cost {
+    pub wall: Duration,
+    pub cpu: Duration,
+}
+
+impl std::ops::AddAssign for Cost {
+    fn add_assign(&mut self, other: Cost) {
+        self.wall += other.wall;
+        self.cpu += other.cpu;
+    }
+}
+
+/// The batch sweep: the study's episode-steps through the processes at
+/// each `--batch`, and in one process.
+pub struct BatchSweep {
+    /// Episode-steps of the study (the same at every K: the results are).
+    pub steps: u64,
+    /// `orchestrator simulate` of every arm.
+    pub simulate: Cost,
+    /// `orchestrator experiment --jobs 1 --batch K`, by K.
+    pub by_batch: Vec<(usize, Cost)>,
+}
+
+/// The arms of the sweep: greedy and random at the paper's budget (the
+/// robot's selection is the same work in both processes' counts).
+const SWEEP_ARMS: &str = "none,random-2,greedy-2";
+
+/// Times the study of `runs` runs per arm ([`SWEEP_ARMS`], no audit, no
+/// figures, one job) at each of `batches`, and the same episodes in one
+/// process; the steps are counted from the first study's runs.csv.
+pub fn sweep_batches(
+    scratch: &Path,
+    prefix: &str,
+    runs: u64,
+    batches: &[usize],
+    shutdown: &ShutdownSignal,
+) -> anyhow::Result<BatchSweep> {
+    let exe = std::env::current_exe().context("locating the orchestrator executable")?;
+    let arms = Arm::parse_list(SWEEP_ARMS, PAPER_BUDGET).map_err(anyhow::Error::msg)?;
+    let mut simulate = Cost::default();
+    for arm in &arms {
+        let mut cmd = Command::new(&exe);
+        cmd.args(["simulate", "--policy"])
+            .arg(arm.policy.to_string())
+            .arg("--budget")
+            .arg(arm.budget.to_string())
+            .arg("--episodes")
+            .arg(runs.to_string());
+        simulate += costed(cmd, shutdown).with_context(|| format!("simulate of {arm}"))?;
+    }
+    let mut by_batch = Vec::new();
+    let mut steps = 0;
+    for &k in batches {
+        log::info!(
+            "orchestrator bench: experiment, {} arms x {runs} runs through the processes, --jobs 1 --batch {k}",
+            arms.len()
+        );
+        let out = scratch.join(format!("study-batch-{k}"));
+        let mut cmd = Command::new(&exe);
+        cmd.args([
+            "experiment",
+            "--quiet",
+            "--no-audit",
+            "--no-figures",
+            "--jobs",
+            "1",
+        ])
+        .args(["--arms", SWEEP_ARMS, "--runs"])
+        .arg(runs.to_string())
+        .arg("--batch")
+        .arg(k.to_string())
+        .arg("--namespace")
+        .arg(format!("{prefix}-{k}"))
+        .arg("--out")
+        .arg(&out);
+        let cost = costed(cmd, shutdown).with_context(|| format!("experiment --batch {k}"))?;
+        if steps == 0 {
+            steps = study_steps(&out.join("runs.csv"))?;
+        }
+        by_batch.push((k, cost));
+    }
+    Ok(BatchSweep {
+        steps,
+        simulate,
+        by_batch,
+    })
+}
+
+/// The episode-steps of a study: the sum of runs.csv's `steps` column.
+fn study_steps(path: &Path) -> anyhow::Result<u64> {
+    let text = match shared::limits::read_text_capped(path, 1 << 30) {
+        Ok(text) => text,
+        Err(shared::limits::CappedRead::Io(e)) => bail!("reading {}: {e}", path.display()),
+        Err(shared::limits::CappedRead::TooLarge(n)) => {
+            bail!(
+                "{} holds {n} bytes, more than a study's runs.csv",
+                path.display()
+            )
+        }
+    };
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default();
+    let Some(col) = header.split(',').position(|h| h == "steps") else {
+        bail!("{} has no steps column", path.display());
+    };
+    let mut steps = 0u64;
+    for line in lines {
+        // The arm's label is quoted only if it holds a comma; the paper's
+        // labels hold none.
+        let field = line.split(',').nth(col).unwrap_or_default();
+        steps += field
+            .parse::<u64>()
+            .with_context(|| format!("{}: steps {field:?}", path.display()))?;
+    }
+    Ok(steps)
+}
+
+/// [`timed`], with the CPU time of the command and its waited-for
+/// descendants (the change of this process's `RUSAGE_CHILDREN`).
+fn costed(cmd: Command, shutdown: &ShutdownSignal) -> anyhow::Result<Cost> {
+    let before = children_cpu();
+    let wall = timed(cmd, shutdown)?;
+    Ok(Cost {
+        wall,
+        cpu: children_cpu().saturating_sub(before),
+    })
+}
+
+/// User + system time of this process's waited-for descendants so far.
+fn children_cpu() -> Duration {
+    // SAFETY: getrusage writes the struct it is given; zeroed is a valid
+    // initial value.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: a valid pointer to a rusage struct.
+    if unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut usage) } != 0 {
+        return Duration::ZERO;
+    }
+    let tv = |t: libc::timeval| {
+        Duration::from_secs(t.tv_sec.max(0) as u64) + Duration::from_micros(t.tv_usec.max(0) as u64)
+    };
+    tv(usage.ru_utime) + tv(usage.ru_stime)
+}
+
 /// Runs `cmd` to its end (stdout discarded, stderr kept for an error) and
 /// returns its wall time; on Ctrl-C or after [`LIMIT`] it is told to stop
 /// (SIGTERM: an experiment then stops its runs), then killed.
