@@ -2043,7 +2043,7 @@ fn cleanup_removes_what_uavs_killed_during_start_up_left() {
     run.wait();
     // What such a kill can leave, made certain: the monitor files of a node
     // that never wrote its details, and a service tag in its folder.
-    let nodes = std::path::Path::new("/tmp/iceoryx2/nodes");
+    let nodes = std::path::Path::new(shared::ipc::ROOT_DIR).join("nodes");
     let id = "123456789012345678901234567890";
     std::fs::create_dir_all(nodes.join(id)).unwrap();
     for suffix in [
@@ -2093,7 +2093,8 @@ fn a_run_removes_what_half_created_services_left_when_it_ends() {
     let ns = namespace();
     let (mut run, _) = endless_run(&ns);
     let stray = std::path::PathBuf::from(format!(
-        "/tmp/iceoryx2/services/iox2_ap-{ns}_0000000000000000000000000000000000000000.service"
+        "{}/services/iox2_ap-{ns}_0000000000000000000000000000000000000000.service",
+        shared::ipc::ROOT_DIR
     ));
     std::fs::write(&stray, b"half-created").unwrap();
     run.signal(libc::SIGINT);

@@ -28,9 +28,10 @@ pub struct CleanupArgs {
     pub namespace: String,
 }
 
-/// iceoryx2's service directory (its default root path) and the shared
+/// iceoryx2's service directory of our runs (`ipc::ROOT_DIR`), its default
+/// one (runs of earlier builds kept their files there) and the shared
 /// memory folder.
-const ROOTS: [&str; 2] = ["/tmp/iceoryx2", "/dev/shm"];
+const ROOTS: [&str; 3] = [shared::ipc::ROOT_DIR, "/tmp/iceoryx2", "/dev/shm"];
 
 /// Removes the resources of the dead processes of a run; leaves a live run
 /// alone.
@@ -100,11 +101,14 @@ fn remove_files(files: &[PathBuf], mut say: impl FnMut(String)) -> usize {
             }
         }
     }
-    let nodes = Path::new(ROOTS[0]).join("nodes");
+    let nodes: Vec<PathBuf> = ROOTS[..2]
+        .iter()
+        .map(|r| Path::new(r).join("nodes"))
+        .collect();
     let emptied: BTreeSet<&Path> = files
         .iter()
         .filter_map(|f| f.parent())
-        .filter(|dir| dir.parent() == Some(nodes.as_path()))
+        .filter(|dir| dir.parent().is_some_and(|p| nodes.iter().any(|n| n == p)))
         .collect();
     for dir in emptied {
         if std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_none()) {
@@ -143,7 +147,8 @@ pub fn sweep_after_run(namespace: &Namespace) -> usize {
 }
 
 /// Every file whose name starts with `prefix` in `/dev/shm` and anywhere
-/// under `/tmp/iceoryx2` (not following symbolic links), sorted.
+/// under iceoryx2's service directories (not following symbolic links),
+/// sorted.
 fn run_files(prefix: &str) -> Vec<PathBuf> {
     let mut found = BTreeSet::new();
     let mut dirs: Vec<PathBuf> = ROOTS.iter().map(PathBuf::from).collect();
@@ -156,8 +161,8 @@ fn run_files(prefix: &str) -> Vec<PathBuf> {
                 continue;
             };
             if kind.is_dir() {
-                // /dev/shm holds no folders of ours.
-                if !dir.starts_with("/dev/shm") {
+                // /dev/shm itself holds no folders of ours but the root.
+                if dir != Path::new("/dev/shm") {
                     dirs.push(entry.path());
                 }
             } else if entry.file_name().to_string_lossy().starts_with(prefix) {

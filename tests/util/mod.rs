@@ -122,7 +122,8 @@ impl Drop for TempPath {
 }
 
 /// The iceoryx2 files of a namespace: in `/dev/shm` and in iceoryx2's
-/// service directory (`/tmp/iceoryx2`: services, nodes, event sockets).
+/// service directories (`ipc::ROOT_DIR`: services, nodes, event sockets;
+/// `/tmp/iceoryx2`, iceoryx2's default, must stay empty of ours).
 pub fn shm_files(namespace: &str) -> Vec<String> {
     files_starting(&format!("iox2_ap-{namespace}_"))
 }
@@ -161,7 +162,11 @@ impl Drop for StudyNamespaces {
 /// The iceoryx2 files whose names start with `prefix`.
 fn files_starting(prefix: &str) -> Vec<String> {
     let mut found = Vec::new();
-    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
+    let mut dirs = vec![
+        PathBuf::from("/dev/shm"),
+        PathBuf::from(shared::ipc::ROOT_DIR),
+        PathBuf::from("/tmp/iceoryx2"),
+    ];
     while let Some(dir) = dirs.pop() {
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;

@@ -126,10 +126,10 @@ pub fn fd_count(pid: u32) -> Option<u64> {
 /// Where iceoryx2 keeps a run's files.
 pub const SHM_DIR: &str = "/dev/shm";
 /// See [`SHM_DIR`]: services, nodes and event sockets.
-pub const IOX_DIR: &str = "/tmp/iceoryx2";
+pub const IOX_DIR: &str = shared::ipc::ROOT_DIR;
 
 /// The files whose name starts with `prefix` in `/dev/shm` and, at any
-/// depth, under `/tmp/iceoryx2`.
+/// depth, under [`IOX_DIR`].
 pub fn run_files(prefix: &str) -> (Vec<PathBuf>, Vec<PathBuf>) {
     let shm = files_with(Path::new(SHM_DIR), prefix, false);
     let iox = files_with(Path::new(IOX_DIR), prefix, true);

@@ -232,7 +232,7 @@ impl Report {
             ("orchestrator fds flat", "orchestrator_fds", self.fd_slack),
             ("robot fds flat", "robot_fds", self.fd_slack),
             ("/dev/shm files flat", "shm_files", 0),
-            ("/tmp/iceoryx2 files flat", "iceoryx2_files", 0),
+            ("iceoryx2 service files flat", "iceoryx2_files", 0),
         ] {
             let m = self.metric(metric);
             let growth = m.and_then(|m| m.growth);

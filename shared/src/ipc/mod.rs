@@ -49,6 +49,14 @@ use iceoryx2::prelude::*;
 
 use crate::limits::MAX_UAVS;
 
+/// Where iceoryx2 keeps a run's service, node and event-socket files (its
+/// `root_path`): on the shared-memory tmpfs, beside its shared memory.
+/// iceoryx2's default, `/tmp/iceoryx2`, is on the root file system, where
+/// creating files in folders of many recently deleted ones costs each UAV
+/// process a third of its start-up in ext4's inode allocation (measured:
+/// `recently_deleted`, `find_get_block_common`), plus a dozen `fsync`s.
+pub const ROOT_DIR: &str = "/dev/shm/ap-iceoryx2";
+
 /// The robot's requests to the orchestrator.
 pub const CONTROL: &str = "ap/control";
 /// UAV announcements (join and leave).
@@ -142,6 +150,9 @@ pub enum Role {
 /// only in the orchestrator.
 pub fn config(namespace: &Namespace, role: Role) -> Result<Config, IpcError> {
     let mut config = Config::default();
+    let root = Path::new(format!("{ROOT_DIR}/").as_bytes())
+        .map_err(|e| IpcError::from_iox("building the iceoryx2 root path", e))?;
+    config.global.set_root_path(&root);
     config.global.prefix = FileName::new(namespace.prefix().as_bytes())
         .map_err(|e| IpcError::from_iox("building the iceoryx2 prefix", e))?;
     let scans = role == Role::Orchestrator;
