@@ -278,7 +278,7 @@ mod tests {
         for (reason, _) in RunStats::default().refusals.by_reason() {
             assert!(missing.contains(&format!("refusals.{reason}")), "{reason}");
         }
-        assert_eq!(missing.len(), 14 + 10, "{missing:?}");
+        assert_eq!(missing.len(), 14 + 11, "{missing:?}");
     }
 
     #[test]
