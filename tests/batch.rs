@@ -44,7 +44,16 @@ fn every_entry_of_a_batch_is_checked_and_charged_on_its_own() {
     let ns = namespace();
     let mut run = Proc::start(
         "orchestrator",
-        &["run", "--namespace", &ns, "--no-robot", "--batch", "3"],
+        &[
+            "run",
+            "--namespace",
+            &ns,
+            "--no-robot",
+            "--episodes",
+            "0",
+            "--batch",
+            "3",
+        ],
         Some(&ns),
     );
     run.wait_for_line("waiting for a robot");
@@ -171,6 +180,7 @@ fn a_uav_that_dies_mid_batch_is_missing_once_and_the_run_goes_on() {
         ],
         Some(&ns),
     );
+    run.wait_for_line("to join");
     let mut uav = Proc::start(
         "uav-swarm",
         &[
