@@ -5,7 +5,8 @@
 //! dead node). Then, if no node of the run is alive and no process holds any
 //! of the run's files (open, mapped or bound as a socket), every file left
 //! with the run's prefix (`iox2_ap-<namespace>_`, [`Namespace::prefix`]) in
-//! `/dev/shm` and under `/tmp/iceoryx2`: among them the files of processes
+//! `/dev/shm` and under iceoryx2's roots (`ipc::ROOT_DIR`, and `/tmp/iceoryx2`
+//! of earlier builds): among them the files of processes
 //! killed while they were creating their node (a `node_monitor*` without node
 //! details, or a `service_tag` whose node never finished), which iceoryx2
 //! reports as neither alive nor dead and cannot remove. It prints every file

@@ -47,7 +47,7 @@ use summary::ArmSummary;
 
 /// Episodes in flight per block by default (`--batch`), chosen by
 /// measurement: README, "Batched episodes".
-pub const DEFAULT_BATCH: usize = 16;
+pub const DEFAULT_BATCH: usize = 64;
 
 /// `orchestrator experiment`.
 #[derive(Clone, Debug, ClapArgs)]

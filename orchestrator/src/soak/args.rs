@@ -44,6 +44,10 @@ pub struct Args {
     /// caps refuse under `optimal` and `random-K`.
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub extra_cost: f64,
+    /// The run's `--batch`: episodes in flight (1 to 256), so that the
+    /// chaos meets batched exchanges.
+    #[arg(long, default_value_t = 1, value_parser = crate::run::parse_batch)]
+    pub batch: usize,
     /// Busy-loop threads beside the run (CPU load), until the soak ends.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=64))]
     pub hogs: u32,
@@ -80,6 +84,7 @@ pub(super) struct Config {
     pub(super) interval: Duration,
     pub(super) max_extra: u32,
     pub(super) extra_cost: f64,
+    pub(super) batch: usize,
     pub(super) hogs: u32,
     pub(super) scenario: Scenario,
     pub(super) scenario_path: Option<PathBuf>,
@@ -99,7 +104,7 @@ impl Config {
         let (shm, iox) = procs::run_files(&namespace.prefix());
         if !shm.is_empty() || !iox.is_empty() {
             bail!(
-                "--namespace {namespace} is in use ({} file(s) in /dev/shm and /tmp/iceoryx2): give an unused one, or remove a dead run's files with `orchestrator cleanup --namespace {namespace}`",
+                "--namespace {namespace} is in use ({} file(s) in /dev/shm and /dev/shm/ap-iceoryx2): give an unused one, or remove a dead run's files with `orchestrator cleanup --namespace {namespace}`",
                 shm.len() + iox.len()
             );
         }
@@ -135,6 +140,7 @@ impl Config {
             interval: args.interval,
             max_extra: args.max_extra,
             extra_cost: args.extra_cost,
+            batch: args.batch,
             hogs: args.hogs,
             scenario,
             scenario_path: args.scenario.clone(),

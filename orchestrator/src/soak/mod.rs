@@ -193,6 +193,8 @@ impl<'a> Soak<'a> {
             .arg(cfg.policy.to_string())
             .arg("--uav-deadline")
             .arg(format!("{}ms", cfg.uav_deadline.as_secs_f64() * 1e3))
+            .arg("--batch")
+            .arg(cfg.batch.to_string())
             .arg("--stats")
             .arg(&stats_path);
         if let Some(path) = &cfg.scenario_path {
@@ -576,7 +578,7 @@ impl Drop for Soak<'_> {
     }
 }
 
-/// The run's files still in /dev/shm and /tmp/iceoryx2 once every process
+/// The run's files still in /dev/shm (and iceoryx2's root there) once every process
 /// has ended; removes them (the dead nodes' resources through iceoryx2, then
 /// whatever remains: the namespace is the soak's alone).
 fn remove_leftovers(namespace: &Namespace) -> Vec<String> {

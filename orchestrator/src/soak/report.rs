@@ -174,7 +174,7 @@ pub struct Report {
     pub robot_rss_growth_kb_per_million_steps: Option<f64>,
     /// Descriptors the fd counts may grow by between baseline and final.
     pub fd_slack: u64,
-    /// The run's files left in /dev/shm and /tmp/iceoryx2 once every
+    /// The run's files left in /dev/shm and iceoryx2's root once every
     /// process had ended (the soak then removed them).
     pub leftover_files: Vec<String>,
     /// The checks.
@@ -260,8 +260,9 @@ impl Report {
             name: "nothing left behind",
             ok: self.leftover_files.is_empty(),
             detail: format!(
-                "{} file(s) in /dev/shm and /tmp/iceoryx2",
-                self.leftover_files.len()
+                "{} file(s) in /dev/shm and {}",
+                self.leftover_files.len(),
+                shared::ipc::ROOT_DIR
             ),
         });
         self.ok = checks.iter().all(|c| c.ok);

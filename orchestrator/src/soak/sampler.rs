@@ -105,7 +105,7 @@ pub struct Sample {
     pub robot_fds: Option<u64>,
     /// The run's files in /dev/shm.
     pub shm_files: u64,
-    /// The run's files under /tmp/iceoryx2.
+    /// The run's files under iceoryx2's root (`ipc::ROOT_DIR`).
     pub iceoryx2_files: u64,
     /// UAV processes alive (stopped ones included).
     pub uavs: u64,
