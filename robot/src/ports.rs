@@ -25,12 +25,11 @@ impl Ports {
         // Look before creating a node: a node leaves the namespace's node
         // counter file in /dev/shm, which a robot without a run must not.
         let control_name = ipc::service_name(ipc::CONTROL)?;
-        let exists = <ipc::Transport as iceoryx2::prelude::Service>::does_exist(
-            &control_name,
+        let exists = ipc::service_exists::<ipc::Transport>(
             &config,
+            &control_name,
             iceoryx2::prelude::MessagingPattern::RequestResponse,
-        )
-        .map_err(|e| ipc::IpcError::from_iox("looking for the control service", e))?;
+        );
         if !exists {
             bail!(
                 "no orchestrator is running in namespace {namespace}: start one with `orchestrator run --namespace {namespace}`"

@@ -17,7 +17,6 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use iceoryx2::prelude::*;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
 use shared::exit;
 use shared::ipc::inbox::Waiter;
@@ -167,10 +166,11 @@ pub fn no_orchestrator(ns: &Namespace) -> anyhow::Error {
 pub fn run_exists(namespace: &Namespace) -> anyhow::Result<bool> {
     let config = ipc::config(namespace, Role::Peer)?;
     let roster_name = ipc::service_name(ipc::ROSTER)?;
-    Ok(
-        ipc::Transport::does_exist(&roster_name, &config, MessagingPattern::RequestResponse)
-            .map_err(|e| ipc::IpcError::from_iox("looking for the roster service", e))?,
-    )
+    Ok(ipc::service_exists::<ipc::Transport>(
+        &config,
+        &roster_name,
+        MessagingPattern::RequestResponse,
+    ))
 }
 
 /// Runs one UAV. Exit codes: 0 after a clean leave or the end of the run, 1

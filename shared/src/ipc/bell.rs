@@ -150,12 +150,7 @@ impl Wakes {
     pub fn detect(config: &Config) -> Result<WakePath, IpcError> {
         let name =
             super::service_name(&inbox_name(WakePath::Semaphore, super::ORCHESTRATOR_INBOX))?;
-        let semaphore = <SemService as iceoryx2::service::Service>::does_exist(
-            &name,
-            config,
-            MessagingPattern::Event,
-        )
-        .map_err(|e| IpcError::from_iox("looking for the run's inbox", e))?;
+        let semaphore = super::service_exists::<SemService>(config, &name, MessagingPattern::Event);
         Ok(if semaphore {
             WakePath::Semaphore
         } else {

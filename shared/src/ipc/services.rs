@@ -83,6 +83,39 @@ pub type ObservePending = Pending<[ObserveRequest], [ObserveReply]>;
 /// An observe request as a UAV holds it until it replies.
 pub type ObserveActive = Active<[ObserveRequest], [ObserveReply]>;
 
+/// Whether the service `name` of `pattern` exists under `config`: its
+/// static config file is there (one `stat`). iceoryx2's
+/// `Service::does_exist` reads the details of every node attached to the
+/// service (a TOML file each) on the way: with a swarm of n UAVs attached,
+/// each UAV's start-up paid n parses for the roster and n for the
+/// orchestrator's inbox, and a swarm's attach grew as n² (40 ms a UAV at
+/// 256 against 10 ms at 12). A service being created may already have the
+/// file: the caller's open then says what is wrong.
+pub fn service_exists<S: iceoryx2::service::Service>(
+    config: &Config,
+    name: &ServiceName,
+    pattern: MessagingPattern,
+) -> bool {
+    let hash =
+        iceoryx2::service::service_hash::ServiceHash::new::<S::ServiceNameHasher>(name, pattern);
+    let text = |bytes: &[u8]| String::from_utf8_lossy(bytes).into_owned();
+    let file = format!(
+        "{}{}{}",
+        text(config.global.prefix.as_bytes()),
+        hash.as_str(),
+        text(
+            config
+                .global
+                .service
+                .static_config_storage_suffix
+                .as_bytes()
+        )
+    );
+    std::path::Path::new(&text(config.global.service_dir().as_bytes()))
+        .join(file)
+        .is_file()
+}
+
 /// The robot's control channel ([`CONTROL`]).
 pub fn control_service(
     node: &RunNode,
