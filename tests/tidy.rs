@@ -192,6 +192,27 @@ fn services_are_declared_in_one_place() {
     );
 }
 
+// `Service::does_exist` and `Service::details` parse the details file of
+// every node attached to the service: called by each UAV, they made a
+// swarm's attach grow as n². Only the orchestrator's scans list nodes.
+#[test]
+fn no_peer_asks_iceoryx2_for_a_services_nodes() {
+    let files = sources();
+    let code: Vec<_> = files
+        .iter()
+        .filter(|(path, _)| path.ends_with(".rs") && path != "tests/tidy.rs")
+        .collect();
+    let found = uses(&code, &["does_exist", "details"])
+        .into_iter()
+        .filter(|hit| hit.contains("::does_exist") || hit.contains("::details("))
+        .collect::<Vec<_>>();
+    assert!(
+        found.is_empty(),
+        "use shared::ipc::service_exists (one stat), not iceoryx2's node-listing calls:\n{}",
+        found.join("\n")
+    );
+}
+
 #[test]
 fn every_source_file_says_what_it_is_for() {
     let files = sources();

@@ -1,13 +1,11 @@
 //! The event loop that ties the run's parts together: one wait (spinning
 //! first with `--wait` other than blocking, then blocked in the WaitSet,
-//! never longer than `RECHECK` or the next timer), then one pass over the
-//! sources in a fixed order: deaths and the roster when a wake-up says so
-//! (`Due`), the UAVs' readings, the robot, the paced reply; each pass timed
-//! for the watchdog.
+//! never longer than `RECHECK` or the next timer), then one pass over every
+//! source in a fixed order: deaths, the roster, the UAVs' readings, the
+//! robot, the paced reply; each pass timed for the watchdog.
 
 use std::time::{Duration, Instant};
 
-use shared::ipc::Wake;
 use shared::ipc::inbox;
 use shared::ipc::wait::Spinner;
 
@@ -21,34 +19,6 @@ pub(super) enum Ended {
     Interrupted,
     /// The reader of standard output went away (`run | head -1`).
     OutputClosed,
-}
-
-/// The sources a pass looks at besides the robot and the readings (which
-/// every pass serves: they are the step's own messages, and cheap to look
-/// at): the death watch (one `epoll_wait` each time) and the roster (a scan
-/// of every UAV's connection), only when a wake-up says so: a watched
-/// descriptor, an announcement, the watcher's tick, a wait that timed out
-/// (the re-check after a lost wake-up) or work found by spinning.
-#[derive(Clone, Copy, Default)]
-struct Due {
-    deaths: bool,
-    roster: bool,
-}
-
-impl Due {
-    const ALL: Due = Due {
-        deaths: true,
-        roster: true,
-    };
-
-    /// What the event `id` on the orchestrator's inbox makes due.
-    fn note(&mut self, id: iceoryx2::prelude::EventId) {
-        if id == Wake::Announce.id() {
-            self.roster = true;
-        } else if id == Wake::Watched.id() || id == Wake::Tick.id() {
-            *self = Due::ALL;
-        }
-    }
 }
 
 /// How long each part of one pass of the event loop took (the watchdog's
@@ -94,25 +64,18 @@ impl Run<'_, '_> {
             let timeout = self
                 .next_timer()
                 .map(|t| t.saturating_duration_since(Instant::now()));
-            let mut due = Due::default();
             if self.roster_backlog {
                 // Announcements left by the last pass: no wait (their
                 // wake-ups may have been drained already).
-                due.roster = true;
             } else if self.spin_for_work(&mut spinner, timeout)? {
                 // Found by spinning: no wait, no drain.
-                due = Due::ALL;
             } else {
                 spinner.drained();
                 // Bounded (RECHECK): a lost wake-up costs one re-check.
                 let wait_started = Instant::now();
-                let woke = self.waiter.wait_with(timeout, |id| due.note(id))?;
+                let woke = self.waiter.wait(timeout)?;
                 self.note_frozen(wait_started.elapsed());
-                let events =
-                    inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, |id| due.note(id))?;
-                if woke.watched || !woke.waited.woken() {
-                    due = Due::ALL;
-                }
+                let events = inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, |_| {})?;
                 if !woke.waited.woken() && self.health.wakes.record(woke, events, self.work_ready())
                 {
                     self.note_lost_wakeup();
@@ -122,7 +85,7 @@ impl Run<'_, '_> {
                 self.shutdown.acknowledge();
                 return Ok(Ended::Interrupted);
             }
-            if let Some(ended) = self.pass(due)? {
+            if let Some(ended) = self.pass()? {
                 return Ok(ended);
             }
             self.check_progress();
@@ -134,15 +97,11 @@ impl Run<'_, '_> {
     /// that blocks (a slow iceoryx2 call, a starved process) stalls the run
     /// as surely as a peer that does not answer, and must show in the
     /// counts.
-    fn pass(&mut self, due: Due) -> anyhow::Result<Option<Ended>> {
+    fn pass(&mut self) -> anyhow::Result<Option<Ended>> {
         let mut pass = PassTimes::start();
-        if due.deaths {
-            self.handle_deaths()?;
-        }
+        self.handle_deaths()?;
         pass.mark(0);
-        if due.roster {
-            self.roster_backlog = self.serve_roster()?;
-        }
+        self.roster_backlog = self.serve_roster()?;
         pass.mark(1);
         self.collect_readings()?;
         pass.mark(2);
