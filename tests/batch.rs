@@ -399,3 +399,62 @@ fn a_model_files_study_gives_the_same_files_for_any_batch() {
     ];
     same_for_every_batch("batch-tiger", &args, &["1", "5", "64"]);
 }
+
+// A traced run holds later episodes' lines until every earlier one has
+// ended: with the longest horizon, a batch of 256 would hold millions of
+// lines, so the run says so and keeps the batch within its cap; the trace
+// is still the in-process run's.
+#[test]
+fn a_traced_run_keeps_its_held_back_lines_bounded() {
+    let ns = namespace();
+    let mut scenario = shared::scenario::Scenario::paper();
+    scenario.horizon = shared::limits::MAX_HORIZON;
+    let path = temp_path(&format!("long-horizon-{ns}.toml"));
+    std::fs::write(&path, scenario.to_toml()).unwrap();
+    let (run_trace, sim_trace) = (temp_path("lh-run.jsonl"), temp_path("lh-sim.jsonl"));
+    let common = ["--scenario", path.to_str().unwrap(), "--seed", "4"];
+    let mut run = Proc::start(
+        "orchestrator",
+        &[
+            &[
+                "run",
+                "--namespace",
+                &ns,
+                "--episodes",
+                "3",
+                "--batch",
+                "256",
+            ][..],
+            &common,
+            &["--trace", run_trace.to_str().unwrap()],
+        ]
+        .concat(),
+        Some(&ns),
+    );
+    let (status, _) = run.wait();
+    let log = run.stderr.join("\n");
+    assert!(status.success(), "{log}");
+    assert!(log.contains("running 2 episode(s) at once"), "{log}");
+    let mut sim = Proc::start(
+        "orchestrator",
+        &[
+            &["simulate", "--episodes", "3"][..],
+            &common,
+            &["--trace", sim_trace.to_str().unwrap()],
+        ]
+        .concat(),
+        None,
+    );
+    let (status, _) = sim.wait();
+    assert!(status.success(), "{}", sim.stderr.join("\n"));
+    let steps = |p: &std::path::Path| {
+        read_trace(p)
+            .iter()
+            .map(|l| serde_json::json!([l["episode"], l["step"]]))
+            .collect::<Vec<_>>()
+    };
+    let got = steps(&run_trace);
+    assert!(!got.is_empty());
+    assert_eq!(got, steps(&sim_trace));
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}

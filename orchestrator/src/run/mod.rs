@@ -243,7 +243,9 @@ fn serve_run(
         expected_uavs: task.source_count(),
         roster: RosterLog::default(),
         robot: RobotLink::default(),
-        slots: (0..args.batch_size()).map(|_| Slot::default()).collect(),
+        slots: (0..batch_size(args, task))
+            .map(|_| Slot::default())
+            .collect(),
         next_episode: args.first_episode,
         outstanding: None,
         pacing: Pacing::new(args.pacing()),
@@ -268,6 +270,32 @@ fn serve_run(
             log_failure: run.children.close_log(),
         },
     ))
+}
+
+/// Most trace lines held back at once (later episodes' lines wait until
+/// every earlier episode has ended, [`trace::OrderedTrace`]): at most the
+/// batch's episodes of a horizon each wait, so a traced run keeps the batch
+/// at most this many lines over the horizon (a few hundred bytes a line).
+const MAX_WAITING_TRACE_LINES: usize = 1 << 18;
+
+/// The run's episode slots: `--batch` (1 when paced), and, with `--trace`,
+/// no more than keeps the held-back trace lines within
+/// [`MAX_WAITING_TRACE_LINES`] (said once).
+fn batch_size(args: &RunArgs, task: &dyn Task) -> usize {
+    let asked = args.batch_size();
+    if args.experiment.trace.is_none() {
+        return asked;
+    }
+    let fits = (MAX_WAITING_TRACE_LINES / task.horizon().max(1)).max(1);
+    if asked > fits {
+        log::warn!(
+            "orchestrator: warning: --batch {asked} with --trace and a horizon of {} would hold up to {} trace lines in memory; running {fits} episode(s) at once",
+            task.horizon(),
+            asked.saturating_mul(task.horizon())
+        );
+        return fits;
+    }
+    asked
 }
 
 /// `--scenario`, `--pomdp` with `--sources`, or the paper's; a scenario's
