@@ -80,33 +80,9 @@ impl Link<'_, '_> {
             .collect();
         let mut next_episode = welcome.episode;
         let mut last_act: Option<Instant> = None;
+        let start = |episode| Robot::new(problem.task(), policy, selection, welcome.seed, episode);
         loop {
-            // Step 1 of every live slot: one Act entry each.
-            let mut acts = Vec::with_capacity(batch);
-            for (i, slot) in slots.iter_mut().enumerate() {
-                if slot.done {
-                    continue;
-                }
-                let playing = slot.playing.get_or_insert_with(|| {
-                    let episode = next_episode;
-                    next_episode += 1;
-                    Playing {
-                        robot: Robot::new(problem.task(), policy, selection, welcome.seed, episode),
-                        episode,
-                        t: 0,
-                        action: 0,
-                        last_step: false,
-                    }
-                });
-                playing.action = playing.robot.act();
-                let mut act = RobotRequest::new(RequestKind::Act);
-                act.slot = i as u32;
-                act.episode = playing.episode;
-                act.step = playing.t;
-                act.action = playing.action as u32;
-                act.entropy = slot.last_entropy;
-                acts.push(act);
-            }
+            let acts = acts(&mut slots, &mut next_episode, &start);
             if acts.is_empty() {
                 return Ok(End::Shutdown);
             }
@@ -125,35 +101,7 @@ impl Link<'_, '_> {
             };
             let moved_at = Instant::now();
             current.act = nanos(moved_at - act_sent);
-            // Steps 2 and 3: each slot's own reading.
-            let mut epoch = 0;
-            let mut moving = Vec::with_capacity(acts.len());
-            for (act, reply) in acts.iter().zip(&moved) {
-                let slot = &mut slots[act.slot as usize];
-                match ReplyKind::from_code(reply.kind)? {
-                    ReplyKind::Moved => {}
-                    ReplyKind::Shutdown => {
-                        slot.done = true;
-                        slot.playing = None;
-                        continue;
-                    }
-                    other => bail!(
-                        "unexpected reply {other:?} to the action of episode {} step {}: {}",
-                        act.episode,
-                        act.step,
-                        ipc::Refusal::from_code(reply.refusal)?.describe()
-                    ),
-                }
-                let Some(playing) = slot.playing.as_mut() else {
-                    bail!("internal error: slot {} moved without an episode", act.slot);
-                };
-                playing
-                    .robot
-                    .observe_own(playing.action, reply.own_reading as usize)?;
-                playing.last_step = reply.last_step != 0;
-                epoch = epoch.max(reply.roster_epoch);
-                moving.push(act.slot as usize);
-            }
+            let (moving, epoch) = own_readings(&mut slots, &acts, &moved)?;
             if moving.is_empty() {
                 continue;
             }
@@ -171,31 +119,40 @@ impl Link<'_, '_> {
                 return Ok(end);
             }
             let entropy_from = Instant::now();
-            for &i in &moving {
-                let slot = &mut slots[i];
-                let Some(playing) = slot.playing.as_mut() else {
-                    continue;
-                };
-                slot.last_entropy = playing.robot.belief().entropy();
-                self.publish_belief(
-                    &playing.robot,
-                    playing.episode,
-                    playing.t + 1,
-                    slot.last_entropy,
-                );
-                if playing.last_step {
-                    slot.playing = None;
-                } else {
-                    playing.t += 1;
-                }
-            }
-            self.last_entropy = slots[moving[0]].last_entropy;
+            self.close_round(&mut slots, &moving);
             let done = Instant::now();
             current.update += nanos(done - entropy_from);
             current.step = nanos(done - act_sent);
             if let Some(phases) = self.phases.as_mut() {
                 phases.push(current);
             }
+        }
+    }
+
+    /// The end of a round for the slots in `moving`: each slot's entropy
+    /// (sent with its next `Act`), its belief to the live view, its next
+    /// step, or its slot freed after the episode's last step.
+    fn close_round(&mut self, slots: &mut [Slot<'_>], moving: &[usize]) {
+        for &i in moving {
+            let slot = &mut slots[i];
+            let Some(playing) = slot.playing.as_mut() else {
+                continue;
+            };
+            slot.last_entropy = playing.robot.belief().entropy();
+            self.publish_belief(
+                &playing.robot,
+                playing.episode,
+                playing.t + 1,
+                slot.last_entropy,
+            );
+            if playing.last_step {
+                slot.playing = None;
+            } else {
+                playing.t += 1;
+            }
+        }
+        if let Some(&first) = moving.first() {
+            self.last_entropy = slots[first].last_entropy;
         }
     }
 
@@ -239,77 +196,18 @@ impl Link<'_, '_> {
             let Some(playing) = slots[i].playing.as_ref() else {
                 continue;
             };
-            let (episode, t) = (playing.episode, playing.t);
-            // Only the UAVs whose source is known at `t`: `chosen` indexes
-            // both vectors alike.
-            let (listed, candidates): (Vec<Listed>, Vec<Candidate<'_>>) = listed
-                .into_iter()
-                .filter_map(|listed| {
-                    let source = roster::source_of(&this.sources, &listed, problem, t)?;
-                    let cost = listed.cost;
-                    Some((listed, Candidate { source, cost }))
-                })
-                .unzip();
-            // The run goes on whatever the roster: a policy that cannot
-            // choose at a step (the orchestrator admits no join that would
-            // take `optimal` or `random-K` past the selection caps, but a
-            // robot started by hand may run another policy than the
-            // orchestrator's) asks nothing there.
-            let selection = match playing.robot.choose(t as usize, &candidates, budget) {
-                Ok(selection) => selection,
-                Err(e) => {
-                    selection_failures += 1;
-                    if this.selection_failures + selection_failures == 1 {
-                        log::warn!(
-                            "robot: episode {episode} step {t}: the policy cannot choose among {} UAV(s): {e}; it asks no UAV at such steps, and the run goes on",
-                            candidates.len()
-                        );
-                    }
-                    Selection::empty()
-                }
-            };
-            if selection.chosen.is_empty() {
+            let Some((request, ask)) = this.choose_for(
+                i,
+                playing,
+                listed,
+                (problem, budget),
+                &mut selection_failures,
+            ) else {
                 continue;
-            }
-            let mut request = RobotRequest::new(RequestKind::Perceive);
-            request.slot = i as u32;
-            request.episode = episode;
-            request.step = t;
-            request.mutual_information = selection.mutual_information;
-            if this.audit_optimal && !this.audit_failed.get() {
-                match playing
-                    .robot
-                    .optimal_mutual_information(&candidates, budget)
-                {
-                    Ok(v) => request.optimal_mutual_information = v,
-                    Err(e) => {
-                        log::warn!(
-                            "robot: --audit-optimal skipped from episode {episode} step {t}: {e}"
-                        );
-                        this.audit_failed.set(true);
-                    }
-                }
-            }
-            if selection.chosen.len() > MAX_UAVS_PER_REQUEST {
-                log::warn!(
-                    "robot: episode {episode} step {t}: the policy chose {} UAVs; a request carries at most {MAX_UAVS_PER_REQUEST}: asking the first {MAX_UAVS_PER_REQUEST}",
-                    selection.chosen.len()
-                );
-            }
-            let chosen =
-                selection.chosen[..selection.chosen.len().min(MAX_UAVS_PER_REQUEST)].to_vec();
-            for (slot, &k) in request.uav_ids.iter_mut().zip(&chosen) {
-                *slot = listed[k].id;
-            }
-            request.n_uavs = chosen.len() as u32;
+            };
             current.asked += request.n_uavs;
             requests.push(request);
-            asking.push(Asking {
-                slot: i,
-                listed,
-                candidates,
-                chosen,
-            });
+            asking.push(ask);
         }
         let perceive_sent = Instant::now();
         current.select = nanos(perceive_sent - select_from);
@@ -323,29 +221,201 @@ impl Link<'_, '_> {
         };
         let readings_at = Instant::now();
         current.perceive = nanos(readings_at - perceive_sent);
-        for ((ask, request), reply) in asking.iter().zip(&requests).zip(&replies) {
-            let (episode, t) = (request.episode, request.step);
-            let refusal = ipc::Refusal::from_code(reply.refusal)?;
-            if refusal != ipc::Refusal::None {
-                log::warn!(
-                    "robot: episode {episode} step {t}: perception request refused: {}",
-                    refusal.describe()
-                );
-                continue;
-            }
-            let readings = readings_of(reply, ask, (episode, t));
-            let Some(playing) = slots[ask.slot].playing.as_mut() else {
-                continue;
-            };
-            if let Err(e) = playing.robot.fold_readings(readings) {
-                log::warn!("robot: episode {episode} step {t}: readings ignored: {e}");
-            }
-        }
+        fold_replies(slots, &asking, &requests, &replies)?;
         current.update += nanos(readings_at.elapsed());
         drop(asking);
         self.selection_failures += selection_failures;
         Ok(None)
     }
+
+    /// Step 4 of one slot: its selection (Algorithm 1) among the UAVs
+    /// `listed` at its step, on its belief; the `Perceive` entry and what
+    /// folding its readings needs, or `None` if it asks nobody. A policy
+    /// that cannot choose at a step (the orchestrator admits no join that
+    /// would take `optimal` or `random-K` past the selection caps, but a
+    /// robot started by hand may run another policy than the
+    /// orchestrator's) asks nothing there: said the first time, counted in
+    /// `failures`.
+    fn choose_for<'s>(
+        &'s self,
+        slot: usize,
+        playing: &Playing<'_>,
+        listed: Vec<Listed>,
+        (problem, budget): (&'s Problem, f64),
+        failures: &mut u64,
+    ) -> Option<(RobotRequest, Asking<'s>)> {
+        let (episode, t) = (playing.episode, playing.t);
+        // Only the UAVs whose source is known at `t`: `chosen` indexes both
+        // vectors alike.
+        let (listed, candidates): (Vec<Listed>, Vec<Candidate<'s>>) = listed
+            .into_iter()
+            .filter_map(|listed| {
+                let source = roster::source_of(&self.sources, &listed, problem, t)?;
+                let cost = listed.cost;
+                Some((listed, Candidate { source, cost }))
+            })
+            .unzip();
+        let selection = match playing.robot.choose(t as usize, &candidates, budget) {
+            Ok(selection) => selection,
+            Err(e) => {
+                *failures += 1;
+                if self.selection_failures + *failures == 1 {
+                    log::warn!(
+                        "robot: episode {episode} step {t}: the policy cannot choose among {} UAV(s): {e}; it asks no UAV at such steps, and the run goes on",
+                        candidates.len()
+                    );
+                }
+                Selection::empty()
+            }
+        };
+        if selection.chosen.is_empty() {
+            return None;
+        }
+        let mut request = RobotRequest::new(RequestKind::Perceive);
+        request.slot = slot as u32;
+        request.episode = episode;
+        request.step = t;
+        request.mutual_information = selection.mutual_information;
+        if self.audit_optimal && !self.audit_failed.get() {
+            match playing
+                .robot
+                .optimal_mutual_information(&candidates, budget)
+            {
+                Ok(v) => request.optimal_mutual_information = v,
+                Err(e) => {
+                    log::warn!(
+                        "robot: --audit-optimal skipped from episode {episode} step {t}: {e}"
+                    );
+                    self.audit_failed.set(true);
+                }
+            }
+        }
+        if selection.chosen.len() > MAX_UAVS_PER_REQUEST {
+            log::warn!(
+                "robot: episode {episode} step {t}: the policy chose {} UAVs; a request carries at most {MAX_UAVS_PER_REQUEST}: asking the first {MAX_UAVS_PER_REQUEST}",
+                selection.chosen.len()
+            );
+        }
+        let chosen = selection.chosen[..selection.chosen.len().min(MAX_UAVS_PER_REQUEST)].to_vec();
+        for (id, &k) in request.uav_ids.iter_mut().zip(&chosen) {
+            *id = listed[k].id;
+        }
+        request.n_uavs = chosen.len() as u32;
+        Some((
+            request,
+            Asking {
+                slot,
+                listed,
+                candidates,
+                chosen,
+            },
+        ))
+    }
+}
+
+/// Step 1 of every live slot: one `Act` entry each, `a_t = π(b_t)`; a slot
+/// without an episode starts the run's next one (`start`), numbered in slot
+/// order as the orchestrator numbers them.
+fn acts<'p>(
+    slots: &mut [Slot<'p>],
+    next_episode: &mut u64,
+    start: &impl Fn(u64) -> Robot<'p>,
+) -> Vec<RobotRequest> {
+    let mut acts = Vec::with_capacity(slots.len());
+    for (i, slot) in slots.iter_mut().enumerate() {
+        if slot.done {
+            continue;
+        }
+        let playing = slot.playing.get_or_insert_with(|| {
+            let episode = *next_episode;
+            *next_episode += 1;
+            Playing {
+                robot: start(episode),
+                episode,
+                t: 0,
+                action: 0,
+                last_step: false,
+            }
+        });
+        playing.action = playing.robot.act();
+        let mut act = RobotRequest::new(RequestKind::Act);
+        act.slot = i as u32;
+        act.episode = playing.episode;
+        act.step = playing.t;
+        act.action = playing.action as u32;
+        act.entropy = slot.last_entropy;
+        acts.push(act);
+    }
+    acts
+}
+
+/// Steps 2 and 3 of every slot the `moved` replies answer: equation (1)
+/// with its own reading, or the slot done on `Shutdown`. The slots that
+/// moved, and the roster epoch to read up to.
+fn own_readings(
+    slots: &mut [Slot<'_>],
+    acts: &[RobotRequest],
+    moved: &[OrchestratorReply],
+) -> anyhow::Result<(Vec<usize>, u64)> {
+    let mut epoch = 0;
+    let mut moving = Vec::with_capacity(acts.len());
+    for (act, reply) in acts.iter().zip(moved) {
+        let slot = &mut slots[act.slot as usize];
+        match ReplyKind::from_code(reply.kind)? {
+            ReplyKind::Moved => {}
+            ReplyKind::Shutdown => {
+                slot.done = true;
+                slot.playing = None;
+                continue;
+            }
+            other => bail!(
+                "unexpected reply {other:?} to the action of episode {} step {}: {}",
+                act.episode,
+                act.step,
+                ipc::Refusal::from_code(reply.refusal)?.describe()
+            ),
+        }
+        let Some(playing) = slot.playing.as_mut() else {
+            bail!("internal error: slot {} moved without an episode", act.slot);
+        };
+        playing
+            .robot
+            .observe_own(playing.action, reply.own_reading as usize)?;
+        playing.last_step = reply.last_step != 0;
+        epoch = epoch.max(reply.roster_epoch);
+        moving.push(act.slot as usize);
+    }
+    Ok((moving, epoch))
+}
+
+/// Step 6 of every slot that asked: equation (4) with the readings its
+/// entry of the reply carries (a refused entry, or readings its belief
+/// cannot take, are said and left out).
+fn fold_replies(
+    slots: &mut [Slot<'_>],
+    asking: &[Asking<'_>],
+    requests: &[RobotRequest],
+    replies: &[OrchestratorReply],
+) -> anyhow::Result<()> {
+    for ((ask, request), reply) in asking.iter().zip(requests).zip(replies) {
+        let (episode, t) = (request.episode, request.step);
+        let refusal = ipc::Refusal::from_code(reply.refusal)?;
+        if refusal != ipc::Refusal::None {
+            log::warn!(
+                "robot: episode {episode} step {t}: perception request refused: {}",
+                refusal.describe()
+            );
+            continue;
+        }
+        let readings = readings_of(reply, ask, (episode, t));
+        let Some(playing) = slots[ask.slot].playing.as_mut() else {
+            continue;
+        };
+        if let Err(e) = playing.robot.fold_readings(readings) {
+            log::warn!("robot: episode {episode} step {t}: readings ignored: {e}");
+        }
+    }
+    Ok(())
 }
 
 /// The readings `reply` carries for the slot's chosen candidates, each with
