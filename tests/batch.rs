@@ -1,6 +1,7 @@
 //! End-to-end tests of batched episodes (`--batch K`): every entry of a
 //! batch is checked, charged and refused on its own; a UAV's fault makes its
-//! entries of one exchange missing and the rest is served; the results do
+//! entries of one exchange missing and the rest is served (a hung swarm with
+//! episodes in flight: `tests.rs`, beside its one-episode twin); the results do
 //! not depend on K (grid and model file, K = 1, 3, 64 and more than a
 //! block's runs).
 
@@ -12,7 +13,7 @@ mod util;
 use shared::ipc::{OrchestratorReply, Refusal, ReplyKind, RequestKind, RobotRequest};
 use util::fake_robot::FakeRobot;
 use util::{
-    Proc, StudyNamespaces, namespace, read_trace, shm_files, stats_when, study_files, temp_path,
+    Proc, StudyNamespaces, comparable, namespace, read_trace, shm_files, study_files, temp_path,
     uav_pid,
 };
 
@@ -223,57 +224,6 @@ fn a_uav_that_dies_mid_batch_is_missing_once_and_the_run_goes_on() {
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 
-// Every UAV hung (SIGSTOP) with eight episodes in flight: each costs one
-// deadline (its entries of that exchange missing), is suspended, and is back
-// when it answers (SIGCONT); the run goes on meanwhile.
-#[test]
-fn hung_uavs_with_episodes_in_flight_cost_one_deadline_each() {
-    let ns = namespace();
-    let stats = temp_path("hung-batch-stats.json");
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--episodes",
-            "0",
-            "--batch",
-            "8",
-            "--uav-deadline",
-            "300ms",
-            "--stats",
-            stats.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
-    run.wait_for_line("episode 0 starts");
-    let uavs: Vec<u32> = (0..12).map(|id| uav_pid(&run, id)).collect();
-    for &pid in &uavs {
-        // SAFETY: kill by the pid of a UAV this test's run started.
-        unsafe { libc::kill(pid as i32, libc::SIGSTOP) };
-    }
-    let before = stats_when(&stats, |s| s["suspensions"].as_u64() >= Some(2));
-    let steps = before["steps"].as_u64().unwrap();
-    let after = stats_when(&stats, |s| s["steps"].as_u64() >= Some(steps + 400));
-    let suspended = after["suspensions"].as_u64().unwrap();
-    assert!((2..=12).contains(&suspended), "{after}");
-    let missing = after["missing_readings"].as_u64().unwrap();
-    assert!(
-        (suspended..=8 * suspended).contains(&missing),
-        "one exchange's entries per suspension: {after}"
-    );
-    for &pid in &uavs {
-        // SAFETY: as above.
-        unsafe { libc::kill(pid as i32, libc::SIGCONT) };
-    }
-    let back = stats_when(&stats, |s| s["resumptions"] == s["suspensions"]);
-    assert_eq!(back["steps_over_budget"], 0);
-    run.signal(libc::SIGINT);
-    let (status, _) = run.wait();
-    assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
-}
-
 /// `orchestrator experiment` with `args` into `out`, which must succeed and
 /// leave nothing behind.
 fn study(args: &[&str], out: &std::path::Path) {
@@ -318,22 +268,6 @@ fn outputs(out: &std::path::Path) -> Vec<(String, Vec<u8>)> {
     }
     files.sort();
     files
-}
-
-/// `text` without the wall time line and the lost wake-ups' count (both
-/// measured, not computed).
-fn comparable(text: &str) -> String {
-    text.lines()
-        .filter(|l| !l.contains("Wall time "))
-        .map(|l| match l.split_once("lost wake-ups recovered ") {
-            Some((head, tail)) => {
-                let rest = tail.trim_start_matches(|c: char| c.is_ascii_digit());
-                format!("{head}lost wake-ups recovered N{rest}")
-            }
-            None => l.to_string(),
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
 }
 
 /// The study of `args` at every batch size of `batches`: the same files,

@@ -7,7 +7,9 @@
 #[allow(dead_code)]
 mod util;
 
-use util::{Proc, StudyNamespaces, namespace, read_trace, shm_files, study_files, temp_path};
+use util::{
+    Proc, StudyNamespaces, comparable, namespace, read_trace, shm_files, study_files, temp_path,
+};
 
 // Episodes 2 and 3 through the processes, started at episode 2, are the
 // in-process run's episodes 2 and 3, step for step (random-2: the robot's
@@ -58,23 +60,6 @@ fn a_run_from_episode_e_plays_episode_e() {
     assert!(!got.is_empty());
     assert_eq!(got, want, "episodes 2 and 3 differ");
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
-}
-
-/// `text` without what may differ between two runs of one study: the wall
-/// time line and the count of lost wake-ups recovered (both measured, not
-/// computed).
-fn comparable(text: &str) -> String {
-    text.lines()
-        .filter(|l| !l.starts_with("Wall time "))
-        .map(|l| match l.split_once("lost wake-ups recovered ") {
-            Some((head, tail)) => {
-                let rest = tail.trim_start_matches(|c: char| c.is_ascii_digit());
-                format!("{head}lost wake-ups recovered N{rest}")
-            }
-            None => l.to_string(),
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
 }
 
 // The same study on one job and on three, with each arm cut into blocks of

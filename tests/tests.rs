@@ -9,8 +9,8 @@
 mod util;
 
 use util::{
-    Proc, StudyNamespaces, namespace, read_trace, shm_files, stats_when, study_files, temp_path,
-    uav_pid,
+    Proc, StudyNamespaces, comparable, namespace, read_trace, shm_files, stats_when, study_files,
+    temp_path, uav_pid,
 };
 
 /// The `step` objects of a trace, in order.
@@ -914,7 +914,8 @@ fn an_experiment_is_reproducible() {
         let (status, _) = exp.wait();
         assert!(status.success(), "{}", exp.stderr.join("\n"));
         let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
-        tables.push(csv);
+        let table = std::fs::read_to_string(out.join("table.txt")).unwrap();
+        tables.push((csv, comparable(&table)));
         let _ = std::fs::remove_dir_all(&out);
     }
     assert_eq!(tables[0], tables[1]);
@@ -1392,8 +1393,24 @@ fn a_soak_with_bad_input_exits_with_code_2() {
 // speed; once it answers (SIGCONT) it is back.
 #[test]
 fn a_hung_uav_costs_one_deadline_then_is_suspended_until_it_answers() {
+    hung_uavs_cost_one_deadline_each(1);
+}
+
+// The same with eight episodes in flight: each hung UAV's entries of that
+// one exchange are missing (at most one per episode in flight).
+#[test]
+fn hung_uavs_with_episodes_in_flight_cost_one_deadline_each() {
+    hung_uavs_cost_one_deadline_each(8);
+}
+
+/// Every UAV of an endless run with `batch` episodes in flight SIGSTOPped,
+/// then SIGCONTed: each suspended after one missed deadline (its entries of
+/// that exchange missing), the run going on meanwhile, each back when it
+/// answers.
+fn hung_uavs_cost_one_deadline_each(batch: u64) {
     let ns = namespace();
-    let stats = temp_path("hung-stats.json");
+    let stats = temp_path(&format!("hung-stats-{batch}.json"));
+    let batch_arg = batch.to_string();
     let mut run = Proc::start(
         "orchestrator",
         &[
@@ -1402,6 +1419,8 @@ fn a_hung_uav_costs_one_deadline_then_is_suspended_until_it_answers() {
             &ns,
             "--episodes",
             "0",
+            "--batch",
+            &batch_arg,
             "--uav-deadline",
             "300ms",
             "--stats",
@@ -1424,9 +1443,10 @@ fn a_hung_uav_costs_one_deadline_then_is_suspended_until_it_answers() {
         (2..=12).contains(&suspended),
         "{suspended} suspensions: {after}"
     );
-    assert_eq!(
-        after["missing_readings"], suspended,
-        "one missed deadline each"
+    let missing = after["missing_readings"].as_u64().unwrap();
+    assert!(
+        (suspended..=batch * suspended).contains(&missing),
+        "one missed deadline each, one exchange's entries: {after}"
     );
     assert_eq!(after["resumptions"], 0);
     for &pid in &uavs {

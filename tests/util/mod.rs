@@ -535,3 +535,20 @@ pub fn stats_when(path: &Path, ready: impl Fn(&serde_json::Value) -> bool) -> se
         std::thread::sleep(Duration::from_millis(50));
     }
 }
+
+/// `text` without what may differ between two runs of one study: the wall
+/// time line and the count of lost wake-ups recovered (both measured, not
+/// computed).
+pub fn comparable(text: &str) -> String {
+    text.lines()
+        .filter(|l| !l.starts_with("Wall time "))
+        .map(|l| match l.split_once("lost wake-ups recovered ") {
+            Some((head, tail)) => {
+                let rest = tail.trim_start_matches(|c: char| c.is_ascii_digit());
+                format!("{head}lost wake-ups recovered N{rest}")
+            }
+            None => l.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}

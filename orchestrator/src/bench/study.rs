@@ -44,18 +44,7 @@ pub fn measure(
 ) -> anyhow::Result<StudyTimes> {
     let exe = std::env::current_exe().context("locating the orchestrator executable")?;
     let arms = Arm::parse_list(PAPER_ARMS, PAPER_BUDGET).map_err(anyhow::Error::msg)?;
-    let mut simulate = Duration::ZERO;
-    for arm in &arms {
-        log::info!("orchestrator bench: simulate {runs} episodes of {arm} in one process",);
-        let mut cmd = Command::new(&exe);
-        cmd.args(["simulate", "--policy"])
-            .arg(arm.policy.to_string())
-            .arg("--budget")
-            .arg(arm.budget.to_string())
-            .arg("--episodes")
-            .arg(runs.to_string());
-        simulate += timed(cmd, shutdown).with_context(|| format!("simulate of {arm}"))?;
-    }
+    let simulate = simulate_arms(&exe, &arms, runs, shutdown)?.wall;
     let mut experiment = Vec::new();
     for &j in jobs {
         log::info!(
@@ -124,17 +113,7 @@ pub fn sweep_batches(
 ) -> anyhow::Result<BatchSweep> {
     let exe = std::env::current_exe().context("locating the orchestrator executable")?;
     let arms = Arm::parse_list(SWEEP_ARMS, PAPER_BUDGET).map_err(anyhow::Error::msg)?;
-    let mut simulate = Cost::default();
-    for arm in &arms {
-        let mut cmd = Command::new(&exe);
-        cmd.args(["simulate", "--policy"])
-            .arg(arm.policy.to_string())
-            .arg("--budget")
-            .arg(arm.budget.to_string())
-            .arg("--episodes")
-            .arg(runs.to_string());
-        simulate += costed(cmd, shutdown).with_context(|| format!("simulate of {arm}"))?;
-    }
+    let simulate = simulate_arms(&exe, &arms, runs, shutdown)?;
     let mut by_batch = Vec::new();
     let mut steps = 0;
     for &k in batches {
@@ -171,6 +150,29 @@ pub fn sweep_batches(
         simulate,
         by_batch,
     })
+}
+
+/// `orchestrator simulate` of `runs` episodes of each of `arms`, one after
+/// the other: what they cost together.
+fn simulate_arms(
+    exe: &Path,
+    arms: &[Arm],
+    runs: u64,
+    shutdown: &ShutdownSignal,
+) -> anyhow::Result<Cost> {
+    let mut total = Cost::default();
+    for arm in arms {
+        log::info!("orchestrator bench: simulate {runs} episodes of {arm} in one process");
+        let mut cmd = Command::new(exe);
+        cmd.args(["simulate", "--policy"])
+            .arg(arm.policy.to_string())
+            .arg("--budget")
+            .arg(arm.budget.to_string())
+            .arg("--episodes")
+            .arg(runs.to_string());
+        total += costed(cmd, shutdown).with_context(|| format!("simulate of {arm}"))?;
+    }
+    Ok(total)
 }
 
 /// The episode-steps of a study: the sum of runs.csv's `steps` column.

@@ -400,7 +400,7 @@ impl Run<'_, '_> {
 }
 
 /// A `Refused` entry answering `request`.
-fn refused(request: &RobotRequest, refusal: Refusal) -> OrchestratorReply {
+pub(super) fn refused(request: &RobotRequest, refusal: Refusal) -> OrchestratorReply {
     let mut reply = OrchestratorReply::new(ReplyKind::Refused);
     reply.refusal = refusal.code();
     reply.episode = request.episode;

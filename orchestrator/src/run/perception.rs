@@ -297,11 +297,7 @@ impl Run<'_, '_> {
                 .and_then(|s| s.step.as_ref())
                 .map_or(0.0, |s| s.ledger.spent);
             if let Some(refusal) = entry.refusal {
-                let mut reply = OrchestratorReply::new(ReplyKind::Refused);
-                reply.refusal = refusal.code();
-                reply.episode = request.episode;
-                reply.step = request.step;
-                reply.slot = request.slot;
+                let mut reply = super::control::refused(request, refusal);
                 reply.spent = spent;
                 reply.budget = self.budget;
                 replies.push(reply);
