@@ -28,6 +28,7 @@ mod solve;
 use cli::{Cli, Command};
 
 fn main() -> ExitCode {
+    shared::ipc::os::die_with_parent_if_asked();
     if let Err(code) = shared::ipc::os::init_logging("orchestrator") {
         return code;
     }

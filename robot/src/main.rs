@@ -39,6 +39,7 @@ use phases::write_phases;
 use ports::Ports;
 
 fn main() -> ExitCode {
+    shared::ipc::os::die_with_parent_if_asked();
     if let Err(code) = shared::ipc::os::init_logging("robot") {
         return code;
     }

@@ -20,6 +20,7 @@ mod uav;
 use cli::{Cli, Command};
 
 fn main() -> ExitCode {
+    shared::ipc::os::die_with_parent_if_asked();
     if let Err(code) = shared::ipc::os::init_logging("uav-swarm") {
         return code;
     }

@@ -9,7 +9,8 @@
 //!   process can watch hundreds of peers with a single WaitSet attachment and
 //!   add or drop peers while it waits.
 //! - [`DyingWithParent`]: a [`Command`](std::process::Command) whose child
-//!   gets `PR_SET_PDEATHSIG` and none of the parent's descriptors.
+//!   ([`die_with_parent_if_asked`]) gets `PR_SET_PDEATHSIG` and keeps none
+//!   of the parent's descriptors.
 //! - [`init_logging`]: the process's logger behind the [`log`] facade
 //!   (`log::info!` and the like), filtered by `ACTIVE_PERCEPTION_LOG`
 //!   ([`crate::logging`]); each record is one line to stderr in one `write`
@@ -370,58 +371,69 @@ impl DeathWatch {
     }
 }
 
+/// The variable through which a parent started with [`DyingWithParent`]
+/// tells its child its process id.
+pub const PARENT_PID_VARIABLE: &str = "AP_PARENT_PID";
+
 /// A child that dies with its parent: every process of a run starts its
 /// children through this, so none outlives the process that started it.
 pub trait DyingWithParent {
-    /// Makes the child started by this command receive SIGTERM when the
-    /// spawning thread dies (`PR_SET_PDEATHSIG`), and exit at once if this
-    /// process is already gone by the time it runs; and keeps this process's
-    /// descriptors out of it: every descriptor above stderr is marked
-    /// close-on-exec (iceoryx2 opens some without it, so every robot and UAV
-    /// used to hold the orchestrator's inbox socket). Spawn from a thread
-    /// that lives as long as the child should.
+    /// Marks the child started by this command as one that must not
+    /// outlive this process: it is told this process's id
+    /// ([`PARENT_PID_VARIABLE`]) and, first thing in its `main`
+    /// ([`die_with_parent_if_asked`]), asks for SIGTERM when the spawning
+    /// thread dies, exits if this process is already gone, and closes the
+    /// descriptors it inherited above stderr (iceoryx2 opens some without
+    /// close-on-exec, so every robot and UAV used to hold the
+    /// orchestrator's inbox socket). The child is one of this project's
+    /// binaries. Spawn from a thread that lives as long as the child should.
+    ///
+    /// No `pre_exec` hook: with one, the standard library forks, which
+    /// copies the page tables of the whole parent (an experiment holds every
+    /// block's shared memory) for each of a block's 14 children; without,
+    /// it uses `posix_spawn`, which shares the address space until the exec.
     fn dying_with_parent(&mut self) -> &mut Self;
 }
 
 impl DyingWithParent for std::process::Command {
     fn dying_with_parent(&mut self) -> &mut Self {
-        use std::os::unix::process::CommandExt;
-        let parent = std::process::id();
-        // SAFETY: the closure runs in the child between fork and exec and
-        // only calls `die_with_parent`, which makes raw system calls only
-        // and allocates nothing.
-        unsafe { self.pre_exec(move || die_with_parent(parent)) }
+        self.env(PARENT_PID_VARIABLE, std::process::id().to_string())
     }
 }
 
-/// The child's half of [`DyingWithParent`], run between fork and exec with
-/// `parent` the pid of the spawning process.
-///
-/// # Safety
-/// Must only be called where `pre_exec` closures may run: it makes only
-/// raw system calls (`prctl`, `close_range`, `getppid`, `_exit`), no
-/// allocation and no lock. `close_range` and `_exit` are the two calls rustix
-/// does not offer (or offers only behind its experimental runtime): libc.
-unsafe fn die_with_parent(parent: u32) -> io::Result<()> {
-    rustix::process::set_parent_process_death_signal(Some(Signal::TERM))?;
-    // Close-on-exec rather than closed: the standard library's own pipe
-    // that reports a failed exec must stay open until the exec. A kernel
-    // without close_range (before 5.11) leaves the descriptors inherited.
-    // SAFETY: close_range takes two descriptor numbers and flags.
-    unsafe {
-        libc::syscall(
-            libc::SYS_close_range,
-            3u32,
-            u32::MAX,
-            libc::CLOSE_RANGE_CLOEXEC,
-        )
+/// The child's half of [`DyingWithParent`]: call it first in `main`,
+/// before any thread starts or any descriptor is opened. Without
+/// [`PARENT_PID_VARIABLE`] (a process started by hand) it does nothing.
+/// With it: removes the variable (so that the grandchildren this process
+/// starts another way do not inherit a parent that is not theirs), closes
+/// every descriptor above stderr, asks for SIGTERM when the parent thread
+/// dies (`PR_SET_PDEATHSIG`), and exits at once (status 1) if the parent is
+/// already gone, when the kernel would not send it.
+pub fn die_with_parent_if_asked() {
+    let Some(value) = std::env::var_os(PARENT_PID_VARIABLE) else {
+        return;
     };
-    let parent_now = rustix::process::getppid().map(|p| p.as_raw_nonzero().get());
-    if parent_now != i32::try_from(parent).ok() {
-        // SAFETY: _exit is async-signal-safe and ends the child at once.
-        unsafe { libc::_exit(1) };
+    // SAFETY: called first in `main`, while this process has one thread:
+    // nothing reads the environment at the same time.
+    unsafe { std::env::remove_var(PARENT_PID_VARIABLE) };
+    // SAFETY: close_range takes two descriptor numbers and flags; nothing in
+    // this process holds a descriptor above stderr yet. A kernel without it
+    // (before 5.11) leaves the inherited descriptors open.
+    unsafe { libc::syscall(libc::SYS_close_range, 3u32, u32::MAX, 0u32) };
+    let Some(parent) = value.to_str().and_then(|v| v.parse::<i32>().ok()) else {
+        stderr_line(format_args!(
+            "error: {PARENT_PID_VARIABLE}={} is not a process id: it is set by the process that starts this one; unset it to run by hand",
+            crate::limits::echo(&value.to_string_lossy())
+        ));
+        std::process::exit(i32::from(crate::exit::BAD_INPUT));
+    };
+    if rustix::process::set_parent_process_death_signal(Some(Signal::TERM)).is_err() {
+        return;
     }
-    Ok(())
+    let parent_now = rustix::process::getppid().map(|p| p.as_raw_nonzero().get());
+    if parent_now != Some(parent) {
+        std::process::exit(1);
+    }
 }
 
 /// Whether process `pid` exists (a signal-0 probe).
