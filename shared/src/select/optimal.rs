@@ -8,7 +8,7 @@ use super::{
     BUDGET_TOLERANCE, Candidate, MAX_OPTIMAL_CANDIDATES, SelectError, Selection, fits, validate,
 };
 use crate::limits;
-use crate::mi::JointReadings;
+use crate::mi::{JointReadings, Scratch};
 use crate::source::Source;
 
 /// The optimum of equation (8) by brute force: every feasible subset is
@@ -119,6 +119,11 @@ fn optimal_dfs(
 /// than the best value found: by submodularity (the Lemma) `f(S ∪ R) ≤ f(S) +
 /// Σ_{j ∈ R} Δ_j(S)`, so no set in it is better. Same limits and errors as
 /// [`optimal_select`].
+///
+/// A node's children are evaluated in one batch with reused buffers, and
+/// each candidate's noise term `H(ω^j | s)` (independent of the set) is
+/// computed once: bit for bit what one [`JointReadings::value_with`] per
+/// set gives.
 pub fn optimal_value(
     b: &[f64],
     candidates: &[Candidate<'_>],
@@ -126,26 +131,26 @@ pub fn optimal_value(
 ) -> Result<f64, SelectError> {
     validate_optimal(b, candidates, budget)?;
     let root = JointReadings::new(b);
-    let mut values = vec![f64::NEG_INFINITY; candidates.len()];
-    for (j, c) in candidates.iter().enumerate() {
-        if fits(c.cost, budget) {
-            values[j] = root.value_with(c.source);
-        }
-    }
-    let mut order: Vec<usize> = (0..candidates.len())
-        .filter(|&j| values[j] > f64::NEG_INFINITY)
+    let fitting: Vec<usize> = (0..candidates.len())
+        .filter(|&j| fits(candidates[j].cost, budget))
         .collect();
-    order.sort_by(|&x, &y| values[y].total_cmp(&values[x]).then(x.cmp(&y)));
-    let gains: Vec<f64> = order.iter().map(|&j| values[j]).collect();
-    let mut best = 0.0;
     let mut search = Bound {
         candidates,
         budget,
-        order: &order,
-        best: &mut best,
+        order: Vec::new(),
+        noises: vec![f64::NAN; candidates.len()],
+        best: 0.0,
+        scratch: Scratch::default(),
+        batch_noise: Vec::new(),
+        batch_value: Vec::new(),
     };
+    let singles = search.values(&root, &fitting);
+    let mut order: Vec<(usize, f64)> = fitting.into_iter().zip(singles).collect();
+    order.sort_by(|x, y| y.1.total_cmp(&x.1).then(x.0.cmp(&y.0)));
+    let gains: Vec<f64> = order.iter().map(|&(_, v)| v).collect();
+    search.order = order.into_iter().map(|(j, _)| j).collect();
     search.branch(&root, 0.0, 0.0, 0, &gains, 0)?;
-    Ok(best)
+    Ok(search.best)
 }
 
 /// The state of [`optimal_value`]'s search.
@@ -153,11 +158,54 @@ struct Bound<'a, 'c> {
     candidates: &'a [Candidate<'c>],
     budget: f64,
     /// Candidate indices in decreasing singleton value.
-    order: &'a [usize],
-    best: &'a mut f64,
+    order: Vec<usize>,
+    /// Per candidate: `H(ω^j | s)`, NaN until its first evaluation.
+    noises: Vec<f64>,
+    best: f64,
+    scratch: Scratch,
+    batch_noise: Vec<f64>,
+    batch_value: Vec<f64>,
 }
 
 impl Bound<'_, '_> {
+    /// `f(S ∪ {j})` for each `j` of `which` (`f_s`: `S`), in batches of at
+    /// most `MAX_JOINT_ENTRIES / |S|` terms (as the greedy's); the noises
+    /// are learnt on the way.
+    fn values(&mut self, f_s: &JointReadings, which: &[usize]) -> Vec<f64> {
+        let candidates = self.candidates;
+        self.batch_noise.clear();
+        self.batch_noise
+            .extend(which.iter().map(|&j| self.noises[j]));
+        self.batch_value.clear();
+        self.batch_value.resize(which.len(), 0.0);
+        let limit = (limits::MAX_JOINT_ENTRIES / f_s.n_states().max(1)).max(1);
+        let na = f_s.n_classes();
+        let mut start = 0;
+        while start < which.len() {
+            let (mut end, mut terms) = (start, 0usize);
+            while end < which.len() {
+                let t = na.saturating_mul(candidates[which[end]].source.n_classes());
+                if end > start && terms.saturating_add(t) > limit {
+                    break;
+                }
+                terms = terms.saturating_add(t);
+                end += 1;
+            }
+            let part = &which[start..end];
+            f_s.values_with_batch_by(
+                |r| candidates[part[r]].source,
+                &mut self.batch_noise[start..end],
+                &mut self.batch_value[start..end],
+                &mut self.scratch,
+            );
+            start = end;
+        }
+        for (&j, &noise) in which.iter().zip(&self.batch_noise) {
+            self.noises[j] = noise;
+        }
+        self.batch_value.clone()
+    }
+
     /// Explores the sets `S ∪ {order[p]} ∪ ...` for `p ≥ start`, where `S`
     /// (`f_s`, value `v_s`, cost `spent`, `depth` sources) has gains
     /// `gains[p - start] = Δ_{order[p]}(S)` (−∞ where it does not fit).
@@ -176,13 +224,13 @@ impl Bound<'_, '_> {
                 continue;
             }
             // Every set left at this level holds order[p..] only.
-            if v_s + self.knapsack(&gains[p - start..], p, spent) <= *self.best {
+            if v_s + self.knapsack(&gains[p - start..], p, spent) <= self.best {
                 return Ok(());
             }
             let j = self.order[p];
             let v_j = v_s + gain;
-            if v_j > *self.best {
-                *self.best = v_j;
+            if v_j > self.best {
+                self.best = v_j;
             }
             let spent_j = spent + self.candidates[j].cost;
             let rest = p + 1;
@@ -204,7 +252,7 @@ impl Bound<'_, '_> {
                     }
                 })
                 .collect();
-            if v_j + self.knapsack(&inherited, rest, spent_j) <= *self.best {
+            if v_j + self.knapsack(&inherited, rest, spent_j) <= self.best {
                 continue;
             }
             let src = self.candidates[j].source;
@@ -216,14 +264,17 @@ impl Bound<'_, '_> {
             }
             let mut child = f_s.clone();
             child.push_known(src, v_j);
-            let child_gains: Vec<f64> = (rest..self.order.len())
+            let fitting: Vec<usize> = (rest..self.order.len())
                 .zip(&child_fits)
-                .map(|(q, &f)| {
-                    if f {
-                        child.value_with(self.candidates[self.order[q]].source) - v_j
-                    } else {
-                        f64::NEG_INFINITY
-                    }
+                .filter(|&(_, &f)| f)
+                .map(|(q, _)| self.order[q])
+                .collect();
+            let mut values = self.values(&child, &fitting).into_iter();
+            let child_gains: Vec<f64> = child_fits
+                .iter()
+                .map(|&f| match f.then(|| values.next()).flatten() {
+                    Some(v) => v - v_j,
+                    None => f64::NEG_INFINITY,
                 })
                 .collect();
             self.branch(&child, v_j, spent_j, rest, &child_gains, depth + 1)?;
