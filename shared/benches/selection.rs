@@ -87,6 +87,10 @@ fn paper_uavs(c: &mut Criterion) {
     group.bench_function("lazy_selector", |bench| {
         bench.iter(|| selector.lazy(black_box(&b), &cands, 2.0, 1.0).unwrap())
     });
+    // The experiment's audit of every greedy step (the exact optimum's value).
+    group.bench_function("optimal_value", |bench| {
+        bench.iter(|| shared::select::optimal_value(black_box(&b), &cands, 2.0).unwrap())
+    });
     group.sample_size(10);
     group.bench_function("textbook_greedy", |bench| {
         bench.iter(|| textbook::mi::greedy_select(black_box(&b), &all, &[1.0; 12], 2.0, 1.0))

@@ -269,6 +269,15 @@ impl Bound<'_, '_> {
                 .filter(|&(_, &f)| f)
                 .map(|(q, _)| self.order[q])
                 .collect();
+            if self.no_two_fit(spent_j, &fitting) {
+                let leaves = (rest..self.order.len())
+                    .zip(&child_fits)
+                    .filter(|&(_, &f)| f)
+                    .map(|(q, _)| (gains[q - start], self.order[q]))
+                    .collect();
+                self.best_leaf(&child, v_j, leaves);
+                continue;
+            }
             let mut values = self.values(&child, &fitting).into_iter();
             let child_gains: Vec<f64> = child_fits
                 .iter()
@@ -280,6 +289,42 @@ impl Bound<'_, '_> {
             self.branch(&child, v_j, spent_j, rest, &child_gains, depth + 1)?;
         }
         Ok(())
+    }
+
+    /// Whether no two of the candidates `which` fit together after
+    /// `spent`: then they are leaves of the search.
+    fn no_two_fit(&self, spent: f64, which: &[usize]) -> bool {
+        let (mut c1, mut c2) = (f64::INFINITY, f64::INFINITY);
+        for &j in which {
+            let c = self.candidates[j].cost;
+            if c < c1 {
+                (c1, c2) = (c, c1);
+            } else if c < c2 {
+                c2 = c;
+            }
+        }
+        which.len() < 2 || !fits(spent + c1 + c2, self.budget)
+    }
+
+    /// The best of the sets `S ∪ {j}` (`f_s`: `S`, value `v_s`) for the
+    /// `leaves` `(bound, j)`, lazily as the lazy greedy does: in decreasing
+    /// bound (the parent's gain of `j`, which by submodularity bounds its
+    /// gain here), until the bound cannot beat the best value found. Only
+    /// the best leaf matters, and the first evaluations usually settle it.
+    fn best_leaf(&mut self, f_s: &JointReadings, v_s: f64, mut leaves: Vec<(f64, usize)>) {
+        // Stable: equal bounds keep the search's order.
+        leaves.sort_by(|x, y| y.0.total_cmp(&x.0));
+        for (bound, j) in leaves {
+            if v_s + bound <= self.best {
+                break;
+            }
+            let v = self.values(f_s, &[j])[0];
+            // As a leaf's branch would: `f(S) + Δ_j(S)`.
+            let v_j = v_s + (v - v_s);
+            if v_j > self.best {
+                self.best = v_j;
+            }
+        }
     }
 
     /// The fractional knapsack of `gains` (those of `order[first..]`, −∞ for
