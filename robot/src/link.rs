@@ -3,7 +3,9 @@
 //! blocked and bounded), the watchdog's and the timeout's messages, and the
 //! best-effort goodbye.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
+
+use rustc_hash::FxHashMap;
 use std::time::{Duration, Instant};
 
 use anyhow::bail;
@@ -26,7 +28,7 @@ pub struct Link<'a, 'w> {
     pub timeout: Duration,
     pub roster_epoch: u64,
     pub uavs: BTreeMap<u32, KnownUav>,
-    pub sources: HashMap<SourceKey, Source>,
+    pub sources: FxHashMap<SourceKey, Source>,
     /// `H(b)` of the first slot's last step (the goodbye carries it).
     pub last_entropy: f64,
     pub audit_optimal: bool,

@@ -18,7 +18,9 @@ mod ports;
 mod roster;
 mod steps;
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
+
+use rustc_hash::FxHashMap;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -83,7 +85,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         timeout: Duration::from_secs_f64(cli.reply_timeout),
         roster_epoch: 0,
         uavs: BTreeMap::new(),
-        sources: HashMap::new(),
+        sources: FxHashMap::default(),
         last_entropy: f64::NAN,
         audit_optimal: cli.audit_optimal,
         audit_failed: std::cell::Cell::new(false),

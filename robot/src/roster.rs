@@ -3,10 +3,10 @@
 //! grid UAV's built from its sensor and patrol on the map (and cached), a
 //! model file's declared source taken from the problem's sources file.
 
-use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use anyhow::bail;
+use rustc_hash::FxHashMap;
 use shared::grid;
 use shared::ipc::{self, GRID_SENSOR, RosterChange};
 use shared::scenario::UavSensor;
@@ -144,7 +144,7 @@ impl Link<'_, '_> {
 /// The source of `listed` at step `t`: from the grid UAVs' cache `sources`
 /// or the problem's declared ones.
 pub fn source_of<'a>(
-    sources: &'a HashMap<SourceKey, Source>,
+    sources: &'a FxHashMap<SourceKey, Source>,
     listed: &Listed,
     problem: &'a Problem,
     t: u64,

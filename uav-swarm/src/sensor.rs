@@ -5,9 +5,8 @@
 //! through this one type, so that the same id, sensor and patrol give the
 //! same readings wherever the UAV runs.
 
-use std::collections::HashMap;
-
 use anyhow::{Context, bail};
+use rustc_hash::FxHashMap;
 use shared::episode::uav_reading;
 use shared::grid::uav_source_on;
 use shared::ipc::{PatrolKind, PatrolWire};
@@ -22,7 +21,7 @@ pub struct Sensor {
     n_cells: usize,
     patrol: PatrolWire,
     /// One source per cell of the patrol.
-    sources: HashMap<usize, Source>,
+    sources: FxHashMap<usize, Source>,
 }
 
 impl Sensor {
@@ -49,7 +48,7 @@ impl Sensor {
                 describe_patrol(&patrol)
             ),
         }
-        let mut sources = HashMap::new();
+        let mut sources = FxHashMap::default();
         for &cell in patrol.cells() {
             let cell = usize::from(cell);
             if let std::collections::hash_map::Entry::Vacant(slot) = sources.entry(cell) {
