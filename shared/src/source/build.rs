@@ -3,7 +3,7 @@
 //! evaluation of `f` needs that does not depend on the belief (Assumption 1:
 //! one source's likelihood, whatever the others'). Each step is a function.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use super::divergence::atom_divergences;
 use super::key::{canonical_key, fingerprint};
@@ -188,7 +188,7 @@ fn lump_readings(
     likelihood: impl Fn(usize, usize) -> f64,
 ) -> Result<ReadingClasses, SourceError> {
     let mut column_sum = vec![0.0; n_states];
-    let mut classes: HashMap<Vec<u64>, u32> = HashMap::new();
+    let mut classes: FxHashMap<Vec<u64>, u32> = FxHashMap::default();
     let mut class_of_reading = Vec::with_capacity(n_readings);
     let mut readings_of_class: Vec<Vec<u32>> = Vec::new();
     let mut rows: Vec<f64> = Vec::new();
@@ -257,7 +257,7 @@ fn entropy_given_state(classes: &ReadingClasses, n_states: usize) -> Vec<f64> {
 /// Lumps states with identical columns of the class-major `rows` into atoms
 /// (numbered in order of first appearance) and finds the biggest.
 fn lump_states(rows: &[f64], n_classes: usize, n_states: usize) -> StateAtoms {
-    let mut atoms: HashMap<Vec<u64>, u32> = HashMap::new();
+    let mut atoms: FxHashMap<Vec<u64>, u32> = FxHashMap::default();
     let mut atom_rep: Vec<u32> = Vec::new();
     let mut atom_size: Vec<usize> = Vec::new();
     let state_atom: Vec<u32> = (0..n_states)
