@@ -10,6 +10,14 @@
 //! calling [`run::execute`] for one block at a time; the blocks' episodes are
 //! put back together in that order.
 //!
+//! By default a block is a whole arm, and a worker that finds no block left
+//! to start takes the second half of what the running block with the most
+//! episodes left has yet to start ([`EpisodeSpan::steal`], at least
+//! [`MIN_STOLEN_RUNS`] for each part): a block's processes cost 0.1 to 0.3 s
+//! of CPU to start, so arms of different costs end together with few blocks
+//! (the default study on 2 CPUs: 6 or 7 blocks, where halving every arm made
+//! 10). `--block-runs` cuts fixed blocks instead, with no stealing.
+//!
 //! Why threads and not child `orchestrator run` processes: `run::execute` is
 //! the run's library entry point and hands back every collected step, which
 //! a child process would have to serialise; and it is safe to call from
@@ -43,8 +51,8 @@ use std::fs;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -54,19 +62,15 @@ use shared::ipc::os::ShutdownSignal;
 use super::arms::Arm;
 use super::{Args, file_safe};
 use crate::flags::ExperimentArgs;
-use crate::run::{self, CollectedEpisode, Hooks, RunArgs};
+use crate::run::{self, CollectedEpisode, EpisodeSpan, Hooks, RunArgs};
 
 /// The most jobs `--jobs` accepts: every job is a run of `2 + UAVs`
 /// processes.
 pub const MAX_JOBS: usize = 64;
 
-/// Blocks per job over the whole study: enough for the jobs to stay busy
-/// while arms of different costs end at different times.
-const BLOCKS_PER_JOB: u64 = 4;
-
-/// The fewest runs in a block cut from an arm: a block's processes take
-/// 0.1 to 0.3 s to start, a run about 3 ms.
-const MIN_BLOCK_RUNS: u64 = 100;
+/// The fewest runs a steal leaves on either side ([`EpisodeSpan::steal`]):
+/// a block's processes take 0.1 to 0.3 s of CPU to start, a run about 1 ms.
+pub const MIN_STOLEN_RUNS: u64 = 100;
 
 /// `--jobs`: a whole number in `1..=MAX_JOBS`.
 pub fn parse_jobs(s: &str) -> Result<usize, String> {
@@ -113,19 +117,6 @@ impl Block {
     }
 }
 
-/// Runs per block for `jobs` jobs: with one job a whole arm (one run per
-/// arm); else about [`BLOCKS_PER_JOB`] blocks per job over the study, none
-/// cut below [`MIN_BLOCK_RUNS`] runs.
-pub fn block_runs(arms: usize, runs: u64, jobs: usize) -> u64 {
-    if jobs <= 1 || arms == 0 {
-        return runs.max(1);
-    }
-    let wanted = (jobs as u64).saturating_mul(BLOCKS_PER_JOB);
-    let per_arm = wanted.div_ceil(arms as u64);
-    let most = (runs / MIN_BLOCK_RUNS).max(1);
-    runs.div_ceil(per_arm.clamp(1, most)).max(1)
-}
-
 /// The study's blocks in study order: arm by arm, each arm's `episodes`
 /// (all of them, or a shard's) cut into blocks of `block_runs` (the last
 /// may be shorter).
@@ -160,12 +151,18 @@ pub struct Study<'a> {
     pub logs: &'a Path,
     pub bar: &'a ProgressBar,
     pub shutdown: &'a ShutdownSignal,
-    /// Blocks per arm (a lone block keeps the arm's log name).
+    /// Blocks per arm at the start (a lone block keeps the arm's log name).
     pub blocks_per_arm: Vec<usize>,
+    /// The fewest runs a steal leaves on either side; 0: no stealing.
+    pub steal_min: u64,
 }
 
 /// One block's results.
 pub struct BlockRun {
+    /// The block, with the episodes it played (a steal may have cut it).
+    pub block: Block,
+    /// Its log file.
+    pub log: PathBuf,
     /// Its episodes, in order.
     pub episodes: Vec<CollectedEpisode>,
     /// Its run's counters.
@@ -181,10 +178,10 @@ impl Study<'_> {
     }
 
     /// Block `block`'s log file: `ARM.log`, or `ARM.FIRST-END.log` for an
-    /// arm cut into several blocks.
-    fn log_file(&self, block: &Block) -> PathBuf {
+    /// arm cut into several blocks (`blocks` of them).
+    fn log_file(&self, block: &Block, blocks: usize) -> PathBuf {
         let label = file_safe(&self.arms[block.arm].label);
-        if self.blocks_per_arm.get(block.arm).copied().unwrap_or(1) > 1 {
+        if blocks > 1 {
             self.logs
                 .join(format!("{label}.{}-{}.log", block.first, block.end))
         } else {
@@ -192,23 +189,50 @@ impl Study<'_> {
         }
     }
 
-    /// Every block through the processes on `jobs` workers: their results
-    /// in study order, or `None` if interrupted (said, the bar abandoned).
+    /// Renames the logs of blocks a steal cut, or of an arm a steal split,
+    /// to the names their final blocks give ([`Study::log_file`]).
+    fn rename_logs(&self, done: &mut [BlockRun]) {
+        let mut per_arm = vec![0; self.arms.len()];
+        for run in done.iter() {
+            if let Some(n) = per_arm.get_mut(run.block.arm) {
+                *n += 1;
+            }
+        }
+        for run in done.iter_mut() {
+            let want = self.log_file(&run.block, per_arm[run.block.arm]);
+            if want != run.log {
+                match fs::rename(&run.log, &want) {
+                    Ok(()) => run.log = want,
+                    Err(e) => log::warn!(
+                        "experiment: could not rename {} to {}: {e}",
+                        run.log.display(),
+                        want.display()
+                    ),
+                }
+            }
+        }
+    }
+
+    /// Every block through the processes on `jobs` workers, with steals
+    /// once none is left to start: their results in study order (arm, then
+    /// first episode), or `None` if interrupted (said, the bar abandoned).
     pub fn run_blocks(
         &self,
         blocks: &[Block],
         jobs: usize,
     ) -> anyhow::Result<Option<Vec<BlockRun>>> {
-        type Slot = Mutex<Option<anyhow::Result<Option<BlockRun>>>>;
-        let slots: Vec<Slot> = blocks.iter().map(|_| Mutex::new(None)).collect();
-        let next = AtomicUsize::new(0);
+        let queue = Mutex::new(Queue::new(blocks, self.arms.len()));
+        type Done = Vec<(Block, anyhow::Result<Option<BlockRun>>)>;
+        let results: Mutex<Done> = Mutex::new(Vec::new());
         // A block failed (not interrupted): the others are stopped.
         let failed = AtomicBool::new(false);
         let work = || {
             while !self.shutdown.requested() {
-                let i = next.fetch_add(1, Ordering::SeqCst);
-                let Some(block) = blocks.get(i) else { break };
-                let result = self.run_block(block);
+                let Some((block, span)) = lock(&queue).take(self.steal_min) else {
+                    break;
+                };
+                let result = self.run_block(&block, &span);
+                lock(&queue).finished(&block);
                 if result.is_err() && !self.shutdown.requested() {
                     failed.store(true, Ordering::SeqCst);
                     if jobs > 1 {
@@ -216,7 +240,7 @@ impl Study<'_> {
                     }
                     self.shutdown.request();
                 }
-                *slots[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(result);
+                lock(&results).push((block, result));
             }
         };
         std::thread::scope(|scope| {
@@ -226,22 +250,24 @@ impl Study<'_> {
             while self.bar.position() == 0 && !first.is_finished() && !self.shutdown.requested() {
                 std::thread::sleep(Duration::from_millis(5));
             }
-            for _ in 1..jobs.min(blocks.len()) {
+            for _ in 1..jobs {
                 scope.spawn(work);
             }
         });
-        let mut done = Vec::with_capacity(blocks.len());
+        let mut results = results.into_inner().unwrap_or_else(|e| e.into_inner());
+        results.sort_by_key(|(b, _)| (b.arm, b.first));
+        let unstarted: Vec<usize> = lock(&queue).unstarted.iter().map(|b| b.arm).collect();
+        let mut done = Vec::with_capacity(results.len());
         // The arms of the blocks cut short, then of those never started.
-        let (mut cut, mut unstarted) = (Vec::new(), Vec::new());
-        for (block, slot) in blocks.iter().zip(slots) {
-            match slot.into_inner().unwrap_or_else(|e| e.into_inner()) {
-                Some(Ok(Some(run))) => done.push(run),
-                Some(Err(e)) if failed.load(Ordering::SeqCst) => return Err(e),
-                Some(_) => cut.push(block.arm),
-                None => unstarted.push(block.arm),
+        let mut cut = Vec::new();
+        for (block, result) in results {
+            match result {
+                Ok(Some(run)) => done.push(run),
+                Err(e) if failed.load(Ordering::SeqCst) => return Err(e),
+                _ => cut.push(block.arm),
             }
         }
-        if done.len() < blocks.len() || self.shutdown.requested() {
+        if !cut.is_empty() || !unstarted.is_empty() || self.shutdown.requested() {
             self.bar.abandon();
             cut.dedup();
             let when = match (cut.is_empty(), unstarted.first()) {
@@ -258,11 +284,16 @@ impl Study<'_> {
             log::info!("experiment: interrupted {when}; nothing written");
             return Ok(None);
         }
+        self.rename_logs(&mut done);
         Ok(Some(done))
     }
 
     /// One block through the processes; `None` if interrupted.
-    fn run_block(&self, block: &Block) -> anyhow::Result<Option<BlockRun>> {
+    fn run_block(
+        &self,
+        block: &Block,
+        span: &Arc<EpisodeSpan>,
+    ) -> anyhow::Result<Option<BlockRun>> {
         let started = Instant::now();
         let args = self.args;
         let arm = &self.arms[block.arm];
@@ -284,7 +315,8 @@ impl Study<'_> {
             batch: args.batch,
             ..RunArgs::default()
         };
-        let log = self.log_file(block);
+        let blocks = self.blocks_per_arm.get(block.arm).copied().unwrap_or(1);
+        let log = self.log_file(block, if block.index > 0 { 2 } else { blocks });
         // A fresh log per study.
         fs::write(&log, "").with_context(|| format!("creating the log file {}", log.display()))?;
         self.bar.set_prefix(arm.label.clone());
@@ -294,6 +326,7 @@ impl Study<'_> {
             child_log: Some(log.clone()),
             audit_optimal: arm.audited() && !args.no_audit,
             collect: true,
+            span: Some(Arc::clone(span)),
         };
         let what = format!(
             "arm {}, runs {}..{} (run {})",
@@ -304,6 +337,11 @@ impl Study<'_> {
         if self.shutdown.requested() {
             return Ok(None);
         }
+        // What it played: to the end a steal may have moved.
+        let block = &Block {
+            end: span.end(),
+            ..*block
+        };
         if code != ExitCode::SUCCESS || outcome.episodes.len() as u64 != block.runs() {
             let see = match &outcome.log_failure {
                 None => format!("see {} and the messages above", log.display()),
@@ -335,11 +373,81 @@ impl Study<'_> {
             )));
         }
         Ok(Some(BlockRun {
+            block: *block,
+            log,
             episodes: outcome.episodes,
             stats: outcome.stats,
             busy: started.elapsed(),
         }))
     }
+}
+
+/// The blocks not started yet and those running (their spans, for
+/// steals).
+struct Queue {
+    unstarted: std::collections::VecDeque<Block>,
+    running: Vec<(Block, Arc<EpisodeSpan>)>,
+    /// Per arm: the index of its next block.
+    next_index: Vec<usize>,
+}
+
+impl Queue {
+    fn new(blocks: &[Block], arms: usize) -> Queue {
+        let mut next_index = vec![0; arms];
+        for b in blocks {
+            if let Some(n) = next_index.get_mut(b.arm) {
+                *n = (*n).max(b.index + 1);
+            }
+        }
+        Queue {
+            unstarted: blocks.iter().copied().collect(),
+            running: Vec::new(),
+            next_index,
+        }
+    }
+
+    /// The next block to run: the first not started, else (if `steal_min`
+    /// is not 0) the second half of the running block with the most left.
+    fn take(&mut self, steal_min: u64) -> Option<(Block, Arc<EpisodeSpan>)> {
+        let block = match self.unstarted.pop_front() {
+            Some(block) => block,
+            None => {
+                let (from, _) = self
+                    .running
+                    .iter()
+                    .max_by_key(|(b, span)| (span.left(), std::cmp::Reverse((b.arm, b.first))))?;
+                let arm = from.arm;
+                let stolen = self
+                    .running
+                    .iter()
+                    .find(|(b, _)| b == from)
+                    .and_then(|(_, span)| span.steal(steal_min))?;
+                let index = self.next_index.get(arm).copied().unwrap_or(0);
+                if let Some(n) = self.next_index.get_mut(arm) {
+                    *n += 1;
+                }
+                Block {
+                    arm,
+                    index,
+                    first: stolen.start,
+                    end: stolen.end,
+                }
+            }
+        };
+        let span = Arc::new(EpisodeSpan::new(block.first..block.end));
+        self.running.push((block, Arc::clone(&span)));
+        Some((block, span))
+    }
+
+    /// `block` (as taken) has ended.
+    fn finished(&mut self, block: &Block) {
+        self.running
+            .retain(|(b, _)| (b.arm, b.index) != (block.arm, block.index));
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 #[cfg(test)]
@@ -373,10 +481,6 @@ mod tests {
         for arms in [1, 2, 5] {
             for runs in [1, 2, 7, 12, 100, 1000, 1001] {
                 for size in [1, 3, 4, 12, 250, 333, 5000] {
-                    assert_covers(&partition(arms, 0..runs, size), arms, runs);
-                }
-                for jobs in [1, 2, 3, 8, MAX_JOBS] {
-                    let size = block_runs(arms, runs, jobs);
                     assert_covers(&partition(arms, 0..runs, size), arms, runs);
                 }
             }
@@ -414,17 +518,48 @@ mod tests {
         assert!(partition(3, 5..5, 4).is_empty());
     }
 
+    fn block(arm: usize, index: usize, episodes: Range<u64>) -> Block {
+        Block {
+            arm,
+            index,
+            first: episodes.start,
+            end: episodes.end,
+        }
+    }
+
+    // Blocks in study order, then steals from the running block with the
+    // most left, numbered after its arm's others; none below the minimum.
     #[test]
-    fn block_sizes_keep_the_jobs_busy_without_tiny_blocks() {
-        // One job: one run per arm, as before --jobs.
-        assert_eq!(block_runs(5, 1000, 1), 1000);
-        // The default study on 2 CPUs: 8 blocks wanted, 2 per arm.
-        assert_eq!(block_runs(5, 1000, 2), 500);
-        assert_eq!(block_runs(5, 1000, 4), 250);
-        // Never below MIN_BLOCK_RUNS once cut.
-        assert_eq!(block_runs(5, 1000, MAX_JOBS), 100);
-        assert_eq!(block_runs(2, 150, 8), 150);
-        assert_eq!(block_runs(1, 12, 3), 12);
+    fn an_idle_worker_steals_half_of_the_biggest_remainder() {
+        let blocks = partition(2, 0..1000, 1000);
+        let mut queue = Queue::new(&blocks, 2);
+        let (a, span_a) = queue.take(100).unwrap();
+        let (b, span_b) = queue.take(100).unwrap();
+        assert_eq!((a, b), (block(0, 0, 0..1000), block(1, 0, 0..1000)));
+        for e in 0..600 {
+            assert!(span_a.start(e));
+        }
+        assert!(span_b.start(0));
+        // Arm 1 has 999 left (1..1000), arm 0 400: arm 1's second half.
+        let (c, span_c) = queue.take(100).unwrap();
+        assert_eq!(c, block(1, 1, 501..1000));
+        assert_eq!(span_b.end(), 501);
+        queue.finished(&b);
+        // Arm 0 has 400 left, the stolen block all its 499: its half.
+        let (d, _) = queue.take(100).unwrap();
+        assert_eq!(d, block(1, 2, 751..1000));
+        assert_eq!(span_c.end(), 751);
+        for e in 600..900 {
+            assert!(span_a.start(e));
+        }
+        queue.finished(&c);
+        queue.finished(&d);
+        // 100 left in arm 0: too few to cut in two parts of 100.
+        assert!(queue.take(100).is_none());
+        // No stealing at all with a minimum of 0.
+        let mut fixed = Queue::new(&partition(1, 0..1000, 1000), 1);
+        assert!(fixed.take(0).is_some());
+        assert!(fixed.take(0).is_none());
     }
 
     #[test]

@@ -125,6 +125,9 @@ pub struct Args {
     /// Runs per block (default: from --jobs, a whole arm with one job).
     #[arg(long, hide = true, value_name = "RUNS", value_parser = clap::value_parser!(u64).range(1..))]
     pub block_runs: Option<u64>,
+    /// The fewest runs a steal leaves on either side (0: no steals).
+    #[arg(long, hide = true, value_name = "RUNS", default_value_t = jobs::MIN_STOLEN_RUNS)]
+    pub steal_runs: u64,
     /// Run only the I-th of N disjoint parts of every arm's episodes (I
     /// from 1 to N; the same seeds as the whole study) and write a shard
     /// folder; `experiment merge` puts the N folders together.
@@ -264,11 +267,17 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let episodes = args.episodes()?;
     let jobs = args.jobs.unwrap_or_else(jobs::default_jobs);
     let span = episodes.end - episodes.start;
-    let block_runs = args
-        .block_runs
-        .unwrap_or_else(|| jobs::block_runs(arms.len(), span, jobs));
+    // Fixed blocks with --block-runs; else a block per arm, cut by steals.
+    let (block_runs, steal_min) = match args.block_runs {
+        Some(runs) => (runs, 0),
+        None => (span, args.steal_runs),
+    };
     let blocks = jobs::partition(arms.len(), episodes.clone(), block_runs);
-    let prefix = namespace_prefix(args, &blocks)?;
+    let most_blocks = match steal_min {
+        0 => 1,
+        min => span / min + 1,
+    };
+    let prefix = namespace_prefix(args, &blocks, most_blocks)?;
     let out = args.out();
     let (logs, policy_file) = prepare_out(&out, args.shard.is_some())?;
     let bar = progress_bar(args, arms.len() as u64 * span)?;
@@ -297,15 +306,16 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         bar: &bar,
         shutdown: &shutdown,
         blocks_per_arm: blocks_per_arm(&blocks, arms.len()),
+        steal_min,
     };
-    let Some(results) = run_arms(&study, &blocks, jobs, &problem)? else {
+    let Some((results, blocks_run)) = run_arms(&study, &blocks, jobs, &problem)? else {
         return Ok(ExitCode::from(130));
     };
     bar.finish_and_clear();
     let timing = report::Timing {
         wall: started.elapsed(),
         jobs,
-        blocks: blocks.len(),
+        blocks: blocks_run,
         shards: 1,
     };
     if let Some(spec) = args.shard {
@@ -496,14 +506,26 @@ fn progress_bar(args: &Args, total: u64) -> anyhow::Result<ProgressBar> {
 
 /// The namespaces' prefix (`--namespace`, or `exp<pid>`), checked with the
 /// longest block suffix before any process starts.
-fn namespace_prefix(args: &Args, blocks: &[jobs::Block]) -> anyhow::Result<String> {
+fn namespace_prefix(
+    args: &Args,
+    blocks: &[jobs::Block],
+    most_blocks: u64,
+) -> anyhow::Result<String> {
     let prefix = args
         .namespace
         .clone()
         .unwrap_or_else(|| format!("exp{}", std::process::id()));
+    // A steal numbers its block after the arm's others: at most
+    // `most_blocks` per arm.
     let longest = blocks
         .iter()
-        .map(|b| format!("{prefix}-{}-{}", b.arm, b.index))
+        .map(|b| {
+            format!(
+                "{prefix}-{}-{}",
+                b.arm,
+                (b.index as u64).max(most_blocks - 1)
+            )
+        })
         .max_by_key(String::len)
         .unwrap_or_else(|| prefix.clone());
     shared::ipc::Namespace::new(&longest).with_context(|| {
@@ -533,7 +555,7 @@ fn run_arms(
     blocks: &[jobs::Block],
     jobs: usize,
     problem: &Problem,
-) -> anyhow::Result<Option<Vec<ArmResult>>> {
+) -> anyhow::Result<Option<(Vec<ArmResult>, usize)>> {
     let Some(done) = study.run_blocks(blocks, jobs)? else {
         return Ok(None);
     };
@@ -542,7 +564,7 @@ fn run_arms(
         let mut episodes = Vec::new();
         let mut busy = Duration::ZERO;
         let mut counters = run::RunStats::default();
-        for (_, block) in blocks.iter().zip(&done).filter(|(b, _)| b.arm == i) {
+        for block in done.iter().filter(|run| run.block.arm == i) {
             episodes.extend(block.episodes.iter().cloned());
             busy += block.busy;
             add_counters(&mut counters, &block.stats);
@@ -555,7 +577,7 @@ fn run_arms(
             problem,
         ));
     }
-    Ok(Some(results))
+    Ok(Some((results, done.len())))
 }
 
 /// A label as a file name.

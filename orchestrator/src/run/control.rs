@@ -273,11 +273,7 @@ impl Run<'_, '_> {
             let reply = self.act_entry(request, &mut named)?;
             replies.push(reply);
         }
-        let no_more = self
-            .args
-            .end_episode()
-            .is_some_and(|end| self.next_episode >= end);
-        if no_more && self.slots.iter().all(|s| s.world.is_none()) {
+        if self.no_more_episodes() && self.slots.iter().all(|s| s.world.is_none()) {
             self.reply_robot(active, &replies)?;
             return Ok(Some(Ended::Done));
         }
@@ -308,10 +304,7 @@ impl Run<'_, '_> {
         // episode, or step 0 of the run's next one after its last step.
         let s: &Slot<'_> = &self.slots[slot];
         let starts = s.world.is_none() || s.step.as_ref().is_some_and(|st| st.last);
-        let no_more = self
-            .args
-            .end_episode()
-            .is_some_and(|end| self.next_episode >= end);
+        let no_more = self.no_more_episodes();
         let expected = match &s.step {
             // Once no episode is left, the robot's later numbers (it counts
             // the slots answered `Shutdown` too) are all past the end.
@@ -338,7 +331,13 @@ impl Run<'_, '_> {
             }
         }
         if starts {
-            if no_more {
+            if no_more
+                || !self
+                    .hooks
+                    .span
+                    .as_ref()
+                    .is_none_or(|s| s.start(self.next_episode))
+            {
                 self.slots[slot].done = true;
                 return Ok(shutdown(request));
             }
@@ -386,6 +385,16 @@ impl Run<'_, '_> {
         let name = self.task.action_name(action);
         s.record = Some(OpenRecord::new(s.episode, t, name, &transition));
         Ok(reply)
+    }
+
+    /// Whether the run's episodes are all started: its end is `RunArgs`'s,
+    /// or its span's as it stands (a worker may have cut it).
+    fn no_more_episodes(&self) -> bool {
+        let end = match &self.hooks.span {
+            Some(span) => Some(span.end()),
+            None => self.args.end_episode(),
+        };
+        end.is_some_and(|end| self.next_episode >= end)
     }
 
     /// Sends the held `Moved` reply once it is due.

@@ -40,6 +40,7 @@ mod perception;
 mod ports;
 mod report;
 mod roster;
+mod span;
 mod stats;
 mod swarm;
 mod trace;
@@ -72,6 +73,7 @@ use pacing::Pacing;
 use perception::Outstanding;
 use ports::Ports;
 use roster::RosterLog;
+pub use span::EpisodeSpan;
 use stats::ReportedTotals;
 pub use stats::RunStats;
 use swarm::Attached;
@@ -111,6 +113,9 @@ pub struct Hooks {
     pub audit_optimal: bool,
     /// Keep every step of every episode ([`Outcome::episodes`]).
     pub collect: bool,
+    /// The episodes this run may still start, shared with a worker that
+    /// may cut its end ([`EpisodeSpan`]); `None`: `RunArgs`'s, fixed.
+    pub span: Option<std::sync::Arc<EpisodeSpan>>,
 }
 
 /// One step as the orchestrator saw it.
