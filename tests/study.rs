@@ -62,17 +62,20 @@ fn a_run_from_episode_e_plays_episode_e() {
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 
-// The same study on one job and on three, with each arm cut into blocks of
-// 5 runs ([0, 5), [5, 10), [10, 12)): the same runs.csv and results.csv,
+// The same study on one job, on three with each arm cut into blocks of 5
+// runs ([0, 5), [5, 10), [10, 12)), and on three with a block per arm and
+// steals of at least 2 runs (the first worker ends `none` while the others
+// are starting theirs, so it steals): the same runs.csv and results.csv,
 // byte for byte, the same table and results.json but for the measured
-// times; a log file per block; nothing left in shared memory.
+// times; a log file per block, the stolen ones named by what they played;
+// nothing left in shared memory.
 #[test]
 fn a_study_gives_the_same_results_on_any_number_of_jobs() {
     let ns = namespace();
     let _cleanup = StudyNamespaces(ns.clone());
     let mut outs = Vec::new();
-    for jobs in ["1", "3"] {
-        let out = temp_path(&format!("study-jobs-{jobs}"));
+    for (k, jobs) in ["1", "3", "3"].into_iter().enumerate() {
+        let out = temp_path(&format!("study-jobs-{k}"));
         let _ = std::fs::remove_dir_all(&out);
         let mut args = vec![
             "experiment",
@@ -91,8 +94,12 @@ fn a_study_gives_the_same_results_on_any_number_of_jobs() {
             "--out",
             out.to_str().unwrap(),
         ];
-        if jobs != "1" {
-            args.extend(["--block-runs", "5"]);
+        match k {
+            1 => args.extend(["--block-runs", "5"]),
+            // One episode in flight: a block claims its episodes one by
+            // one, so a block still starting has them all left to steal.
+            2 => args.extend(["--steal-runs", "2", "--batch", "1"]),
+            _ => {}
         }
         let mut exp = Proc::start("orchestrator", &args, None);
         let (status, _) = exp.wait();
@@ -104,6 +111,7 @@ fn a_study_gives_the_same_results_on_any_number_of_jobs() {
     let read = |i: usize, name: &str| std::fs::read_to_string(outs[i].join(name)).unwrap();
     for name in ["runs.csv", "results.csv"] {
         assert_eq!(read(0, name), read(1, name), "{name} differs");
+        assert_eq!(read(0, name), read(2, name), "{name} differs with steals");
     }
     assert_eq!(read(0, "runs.csv").lines().count(), 1 + 3 * 12);
     let (one, three) = (read(0, "table.txt"), read(1, "table.txt"));
@@ -118,6 +126,8 @@ fn a_study_gives_the_same_results_on_any_number_of_jobs() {
         comparable(&serde_json::to_string_pretty(&v).unwrap())
     };
     assert_eq!(json(0), json(1), "results.json differs");
+    assert_eq!(json(0), json(2), "results.json differs with steals");
+    assert_eq!(comparable(&one), comparable(&read(2, "table.txt")));
     // One log per block: an arm cut in three has three.
     for arm in ["none", "random-2", "greedy-2"] {
         assert!(outs[0].join(format!("logs/{arm}.log")).is_file(), "{arm}");
@@ -126,6 +136,35 @@ fn a_study_gives_the_same_results_on_any_number_of_jobs() {
             assert!(log.is_file(), "{}", log.display());
         }
     }
+    // With steals: an arm's logs name ranges that cover its 12 runs once.
+    let logs: Vec<String> = std::fs::read_dir(outs[2].join("logs"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    let mut stolen = 0;
+    for arm in ["none", "random-2", "greedy-2"] {
+        let mut spans: Vec<(u64, u64)> = logs
+            .iter()
+            .filter_map(|l| l.strip_prefix(&format!("{arm}."))?.strip_suffix(".log"))
+            .filter_map(|r| {
+                let (a, b) = r.split_once('-')?;
+                Some((a.parse().ok()?, b.parse().ok()?))
+            })
+            .collect();
+        spans.sort_unstable();
+        if spans.is_empty() {
+            assert!(logs.contains(&format!("{arm}.log")), "{arm}: {logs:?}");
+            continue;
+        }
+        stolen += spans.len() - 1;
+        assert_eq!(spans.first().map(|s| s.0), Some(0), "{arm}: {logs:?}");
+        assert_eq!(spans.last().map(|s| s.1), Some(12), "{arm}: {logs:?}");
+        assert!(
+            spans.windows(2).all(|w| w[0].1 == w[1].0),
+            "{arm}: {logs:?}"
+        );
+    }
+    assert!(stolen > 0, "no block was stolen from: {logs:?}");
 }
 
 /// `orchestrator experiment ARGS...`, which must succeed.

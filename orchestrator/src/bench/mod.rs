@@ -317,7 +317,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         let batches: &[usize] = if args.quick {
             &[1, crate::experiment::DEFAULT_BATCH]
         } else {
-            &[1, 2, 4, 8, 16, 32, 64, 128]
+            &[1, 2, 4, 8, 16, 32, 64, 128, 256]
         };
         let sweep = study::sweep_batches(
             &scratch.0,
