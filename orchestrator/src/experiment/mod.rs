@@ -47,7 +47,7 @@ use summary::ArmSummary;
 
 /// Episodes in flight per block by default (`--batch`), chosen by
 /// measurement: README, "Batched episodes".
-pub const DEFAULT_BATCH: usize = 64;
+pub const DEFAULT_BATCH: usize = 256;
 
 /// `orchestrator experiment`.
 #[derive(Clone, Debug, ClapArgs)]
