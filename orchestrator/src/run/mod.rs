@@ -23,7 +23,8 @@
 //! totals, pure), [`trace`] (the trace line, pure), [`pacing`] (the held
 //! `Moved` reply, pure), [`view`] (the live view's feed, drawn by [`watch`], pure), [`report`] (what
 //! the run says about itself), [`finish`] (the end of the run), [`janitor`]
-//! (dead nodes' resources, off the loop).
+//! (dead nodes' resources, off the loop), [`span`] (the episodes a run may
+//! still start, which an experiment's idle worker may cut).
 
 mod args;
 mod child_log;
