@@ -5,6 +5,8 @@
 //! through this one type, so that the same id, sensor and patrol give the
 //! same readings wherever the UAV runs.
 
+use std::cell::OnceCell;
+
 use anyhow::{Context, bail};
 use rustc_hash::FxHashMap;
 use shared::episode::uav_reading;
@@ -18,16 +20,20 @@ use shared::source::Source;
 pub struct Sensor {
     id: u32,
     seed: u64,
-    n_cells: usize,
+    map: (usize, usize),
+    sensor: UavSensor,
     patrol: PatrolWire,
-    /// One source per cell of the patrol.
-    sources: FxHashMap<usize, Source>,
+    /// One source per cell of the patrol, built when first read (a block's
+    /// UAV processes start by the dozen, and many are never asked at most
+    /// of their cells).
+    sources: FxHashMap<usize, OnceCell<Source>>,
 }
 
 impl Sensor {
-    /// Builds the source at every cell of `patrol` (as the orchestrator
-    /// resolved it) on a `width` x `height` map, which also checks the map
-    /// and the patrol the orchestrator sent.
+    /// The sensor over every cell of `patrol` (as the orchestrator resolved
+    /// it) on a `width` x `height` map: checks the map, the patrol's cells
+    /// and (building the source at its first cell) the sensor; the other
+    /// cells' sources are built when first read.
     pub fn new(
         id: u32,
         seed: u64,
@@ -48,19 +54,29 @@ impl Sensor {
                 describe_patrol(&patrol)
             ),
         }
-        let mut sources = FxHashMap::default();
+        let mut sources: FxHashMap<usize, OnceCell<Source>> = FxHashMap::default();
         for &cell in patrol.cells() {
             let cell = usize::from(cell);
-            if let std::collections::hash_map::Entry::Vacant(slot) = sources.entry(cell) {
-                let source = uav_source_on(width, height, sensor, cell)
-                    .with_context(|| format!("UAV {id} at cell {cell}"))?;
-                slot.insert(source);
+            if cell >= width * height {
+                bail!(
+                    "UAV {id}: the orchestrator sent a patrol over cell {cell}, off the {width} x {height} map"
+                );
             }
+            sources.entry(cell).or_default();
+        }
+        let Some(first) = patrol.cells().first().map(|&c| usize::from(c)) else {
+            bail!("the orchestrator sent an empty patrol");
+        };
+        let source = uav_source_on(width, height, sensor, first)
+            .with_context(|| format!("UAV {id} at cell {first}"))?;
+        if let Some(slot) = sources.get(&first) {
+            let _ = slot.set(source);
         }
         Ok(Sensor {
             id,
             seed,
-            n_cells: width * height,
+            map: (width, height),
+            sensor: sensor.clone(),
             patrol,
             sources,
         })
@@ -70,18 +86,27 @@ impl Sensor {
     /// is none (a true cell off the map, a step without a position).
     pub fn reading(&self, episode: u64, step: u64, true_cell: u32) -> Result<u32, String> {
         let true_cell = true_cell as usize;
-        if true_cell >= self.n_cells {
+        let (width, height) = self.map;
+        if true_cell >= width * height {
             return Err(format!(
                 "true cell {true_cell} is off the map (cells 0..{})",
-                self.n_cells
+                width * height
             ));
         }
-        let source = self
+        let at = self
             .patrol
             .position(step)
-            .and_then(|cell| self.sources.get(&cell));
-        let (Some(source), Ok(t)) = (source, usize::try_from(step)) else {
+            .and_then(|cell| Some((cell, self.sources.get(&cell)?)));
+        let (Some((cell, slot)), Ok(t)) = (at, usize::try_from(step)) else {
             return Err("no position".to_string());
+        };
+        let source = match slot.get() {
+            Some(source) => source,
+            None => {
+                let built = uav_source_on(width, height, &self.sensor, cell)
+                    .map_err(|e| format!("no source at cell {cell}: {e}"))?;
+                slot.get_or_init(|| built)
+            }
         };
         let reading = uav_reading(self.seed, self.id, episode, t, source, true_cell);
         u32::try_from(reading).map_err(|_| format!("reading {reading} does not fit the wire"))
@@ -101,5 +126,47 @@ pub fn describe_patrol(p: &PatrolWire) -> String {
         Ok(PatrolKind::Ring) => format!("ring [{cells}] phase {}", p.phase),
         Ok(PatrolKind::NamedRing) => format!("ring {:?} phase {}", p.ring_name(), p.phase),
         Err(e) => format!("({e})"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared::scenario::Scenario;
+
+    // Sources built when first read give the readings of sources built
+    // from the definition at once, at every cell of the patrol, in any
+    // order of reads.
+    #[test]
+    fn a_lazily_built_sensor_reads_as_the_definition_says() {
+        let scenario = Scenario::paper();
+        let (w, h) = (8, 8);
+        let ring: Vec<usize> = (0..8).chain([15, 23, 31, 39]).collect();
+        let patrol = PatrolWire::ring(&ring, 3).unwrap();
+        let sensor = &scenario.uav_sensor;
+        let s = Sensor::new(4, 77, (w, h), sensor, patrol).unwrap();
+        for step in (0..40u64).rev() {
+            for true_cell in [0usize, 9, 27, 63] {
+                let cell = patrol.position(step).unwrap();
+                let source = uav_source_on(w, h, sensor, cell).unwrap();
+                let want = uav_reading(77, 4, 5, step as usize, &source, true_cell);
+                let got = s.reading(5, step, true_cell as u32).unwrap();
+                assert_eq!(got as usize, want, "step {step} true cell {true_cell}");
+            }
+        }
+        assert!(s.reading(5, 0, 64).unwrap_err().contains("off the map"));
+    }
+
+    #[test]
+    fn a_patrol_off_the_map_is_refused_at_the_join() {
+        let scenario = Scenario::paper();
+        let patrol = PatrolWire::ring(&[3, 64], 0).unwrap();
+        let err = Sensor::new(1, 1, (8, 8), &scenario.uav_sensor, patrol)
+            .err()
+            .unwrap();
+        assert!(
+            err.to_string().contains("cell 64, off the 8 x 8 map"),
+            "{err}"
+        );
     }
 }
