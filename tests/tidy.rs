@@ -10,6 +10,9 @@
 //!   service name is spelled, outside `shared/src/ipc/`.
 //! - Every source file of a crate starts with a doc comment saying what it is
 //!   for.
+//! - Every binary's `main` first asks to die with its parent
+//!   (`shared::ipc::os::die_with_parent_if_asked`), and no code sets a
+//!   `pre_exec` hook (children start by `posix_spawn`, not `fork`).
 //! - Zenoh lives in one place: only `uav-swarm` depends on it, and only its
 //!   `src/remote/` names it (the orchestrator, the robot and `shared` know
 //!   nothing of the network). And only where it is asked for: the default
@@ -210,6 +213,43 @@ fn no_peer_asks_iceoryx2_for_a_services_nodes() {
         found.is_empty(),
         "use shared::ipc::service_exists (one stat), not iceoryx2's node-listing calls:\n{}",
         found.join("\n")
+    );
+}
+
+// A child started with `DyingWithParent` relies on its own `main` to ask
+// for the parent-death signal (no `pre_exec` hook: that made std fork the
+// whole parent): every binary's `main` does it first, and no code sets a
+// `pre_exec` hook.
+#[test]
+fn every_binary_dies_with_its_parent_and_no_child_is_forked() {
+    let files = sources();
+    let mut wrong = Vec::new();
+    for main in [
+        "orchestrator/src/main.rs",
+        "robot/src/main.rs",
+        "uav-swarm/src/main.rs",
+    ] {
+        let text = files
+            .iter()
+            .find(|(path, _)| path == main)
+            .map(|(_, text)| text.as_str())
+            .unwrap_or_default();
+        let first = text
+            .split_once("fn main() -> ExitCode {")
+            .and_then(|(_, body)| body.lines().map(str::trim).find(|l| !l.is_empty()));
+        if first != Some("shared::ipc::os::die_with_parent_if_asked();") {
+            wrong.push(format!("{main}: main starts with {first:?}"));
+        }
+    }
+    let code: Vec<_> = files
+        .iter()
+        .filter(|(path, _)| path.ends_with(".rs") && path != "tests/tidy.rs")
+        .collect();
+    wrong.extend(uses(&code, &["pre_exec"]));
+    assert!(
+        wrong.is_empty(),
+        "start every binary's main with shared::ipc::os::die_with_parent_if_asked() and set no pre_exec hook:\n{}",
+        wrong.join("\n")
     );
 }
 

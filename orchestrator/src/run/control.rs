@@ -331,13 +331,7 @@ impl Run<'_, '_> {
             }
         }
         if starts {
-            if no_more
-                || !self
-                    .hooks
-                    .span
-                    .as_ref()
-                    .is_none_or(|s| s.start(self.next_episode))
-            {
+            if no_more || !self.claim_next_episode() {
                 self.slots[slot].done = true;
                 return Ok(shutdown(request));
             }
@@ -395,6 +389,15 @@ impl Run<'_, '_> {
             None => self.args.end_episode(),
         };
         end.is_some_and(|end| self.next_episode >= end)
+    }
+
+    /// Whether the run may start its next episode; with a span, that
+    /// episode is then the run's and no steal can take it.
+    fn claim_next_episode(&self) -> bool {
+        match &self.hooks.span {
+            Some(span) => span.start(self.next_episode),
+            None => true,
+        }
     }
 
     /// Sends the held `Moved` reply once it is due.
