@@ -123,7 +123,9 @@ fn optimal_dfs(
 /// A node's children are evaluated in one batch with reused buffers, and
 /// each candidate's noise term `H(ω^j | s)` (independent of the set) is
 /// computed once: bit for bit what one [`JointReadings::value_with`] per
-/// set gives.
+/// set gives. Children no two of which fit together are leaves: only the
+/// best matters, so they are evaluated one by one in decreasing bound until
+/// none can beat the best found (the lazy greedy's rule).
 pub fn optimal_value(
     b: &[f64],
     candidates: &[Candidate<'_>],
