@@ -565,9 +565,20 @@ fn a_robot_whose_policy_cannot_choose_asks_nothing_and_the_run_goes_on() {
         "{}",
         robot.stderr.join("\n")
     );
+    // The run ends on its own SIGINT (130), or, if it saw the robot's
+    // goodbye or exit first, on the robot's leaving (1, said so): the robot
+    // was stopped first.
     run.signal(libc::SIGINT);
     let (status, _) = run.wait();
-    assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
+    let left = run
+        .stderr
+        .iter()
+        .any(|l| l.contains("the robot left the run") || l.contains("the robot process exited"));
+    assert!(
+        status.code() == Some(130) || (status.code() == Some(1) && left),
+        "{status:?}: {}",
+        run.stderr.join("\n")
+    );
     for mut uav in uavs {
         let (status, _) = uav.wait();
         assert!(status.success(), "{}", uav.stderr.join("\n"));
