@@ -315,8 +315,10 @@ impl Study<'_> {
             batch: args.batch,
             ..RunArgs::default()
         };
+        // A stolen block (index > 0) is one of several; the names are
+        // settled once every block has ended (`rename_logs`).
         let blocks = self.blocks_per_arm.get(block.arm).copied().unwrap_or(1);
-        let log = self.log_file(block, if block.index > 0 { 2 } else { blocks });
+        let log = self.log_file(block, blocks.max(block.index + 1));
         // A fresh log per study.
         fs::write(&log, "").with_context(|| format!("creating the log file {}", log.display()))?;
         self.bar.set_prefix(arm.label.clone());
@@ -412,16 +414,12 @@ impl Queue {
         let block = match self.unstarted.pop_front() {
             Some(block) => block,
             None => {
-                let (from, _) = self
+                let (from, span) = self
                     .running
                     .iter()
                     .max_by_key(|(b, span)| (span.left(), std::cmp::Reverse((b.arm, b.first))))?;
                 let arm = from.arm;
-                let stolen = self
-                    .running
-                    .iter()
-                    .find(|(b, _)| b == from)
-                    .and_then(|(_, span)| span.steal(steal_min))?;
+                let stolen = span.steal(steal_min)?;
                 let index = self.next_index.get(arm).copied().unwrap_or(0);
                 if let Some(n) = self.next_index.get_mut(arm) {
                     *n += 1;
