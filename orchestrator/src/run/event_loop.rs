@@ -3,13 +3,28 @@
 //! never longer than `RECHECK` or the next timer), then one pass over every
 //! source in a fixed order: deaths, the roster, the UAVs' readings, the
 //! robot, the paced reply; each pass timed for the watchdog.
+//!
+//! The roster is served only when it may have work: a wake-up named it
+//! ([`Wake::Announce`]), a wait ended without naming anything (a timeout, a
+//! signal, a spin), the last pass left a backlog, or [`ROSTER_SWEEP`] passed
+//! since it was last served. Its receive scans every UAV's connection, so
+//! serving it on every pass made each hand-off of a step cost more the
+//! larger the swarm; the sweep bounds what a lost or eaten wake-up costs a
+//! join or a leave.
 
 use std::time::{Duration, Instant};
 
+use iceoryx2::prelude::EventId;
+use shared::ipc::Wake;
 use shared::ipc::inbox;
 use shared::ipc::wait::Spinner;
 
 use super::{Run, watchdog};
+
+/// The longest the roster goes unserved while passes run (a UAV's join or
+/// leave whose wake-up was lost waits at most this, or [`inbox::RECHECK`]
+/// when nothing else wakes the loop).
+pub(super) const ROSTER_SWEEP: Duration = Duration::from_millis(10);
 
 /// How the event loop ended.
 pub(super) enum Ended {
@@ -60,10 +75,13 @@ impl Run<'_, '_> {
         // every DRAIN_EVERY, the spinner does not spin and the blocking path
         // drains them).
         let mut spinner = Spinner::new(self.args.wait);
+        let mut roster_served = Instant::now();
         loop {
             let timeout = self
                 .next_timer()
                 .map(|t| t.saturating_duration_since(Instant::now()));
+            // Whether this pass serves the roster (the module docs).
+            let mut roster_due = true;
             if self.roster_backlog {
                 // Announcements left by the last pass: no wait (their
                 // wake-ups may have been drained already).
@@ -73,9 +91,15 @@ impl Run<'_, '_> {
                 spinner.drained();
                 // Bounded (RECHECK): a lost wake-up costs one re-check.
                 let wait_started = Instant::now();
-                let woke = self.waiter.wait(timeout)?;
+                let mut named = false;
+                let mut note = |id: EventId| named |= id == Wake::Announce.id();
+                let woke = self.waiter.wait_with(timeout, &mut note)?;
                 self.note_frozen(wait_started.elapsed());
-                let events = inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, |_| {})?;
+                let events = inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, note)?;
+                roster_due = named
+                    || !woke.waited.woken()
+                    || woke.watched
+                    || roster_served.elapsed() >= ROSTER_SWEEP;
                 if !woke.waited.woken() && self.health.wakes.record(woke, events, self.work_ready())
                 {
                     self.note_lost_wakeup();
@@ -85,7 +109,10 @@ impl Run<'_, '_> {
                 self.shutdown.acknowledge();
                 return Ok(Ended::Interrupted);
             }
-            if let Some(ended) = self.pass()? {
+            if roster_due {
+                roster_served = Instant::now();
+            }
+            if let Some(ended) = self.pass(roster_due)? {
                 return Ok(ended);
             }
             self.check_progress();
@@ -93,15 +120,17 @@ impl Run<'_, '_> {
         }
     }
 
-    /// One pass over every source. Each part of a pass is timed: a pass
-    /// that blocks (a slow iceoryx2 call, a starved process) stalls the run
-    /// as surely as a peer that does not answer, and must show in the
-    /// counts.
-    fn pass(&mut self) -> anyhow::Result<Option<Ended>> {
+    /// One pass over every source (the roster only if `roster_due`). Each
+    /// part of a pass is timed: a pass that blocks (a slow iceoryx2 call, a
+    /// starved process) stalls the run as surely as a peer that does not
+    /// answer, and must show in the counts.
+    fn pass(&mut self, roster_due: bool) -> anyhow::Result<Option<Ended>> {
         let mut pass = PassTimes::start();
         self.handle_deaths()?;
         pass.mark(0);
-        self.roster_backlog = self.serve_roster()?;
+        if roster_due {
+            self.roster_backlog = self.serve_roster()?;
+        }
         pass.mark(1);
         self.collect_readings()?;
         pass.mark(2);
