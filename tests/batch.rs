@@ -10,7 +10,7 @@
 #[allow(dead_code)]
 mod util;
 
-use shared::ipc::{OrchestratorReply, Refusal, ReplyKind, RequestKind, RobotRequest};
+use ipc::{OrchestratorReply, Refusal, ReplyKind, RequestKind, RobotRequest};
 use util::fake_robot::FakeRobot;
 use util::{
     Proc, StudyNamespaces, comparable, namespace, read_trace, shm_files, study_files, temp_path,
@@ -141,7 +141,7 @@ fn every_entry_of_a_batch_is_checked_and_charged_on_its_own() {
     let (status, _) = run.wait();
     assert_eq!(status.code(), Some(1), "{}", run.stderr.join("\n"));
     drop(robot);
-    shared::ipc::remove_run_leftovers(&shared::ipc::Namespace::new(&ns).unwrap());
+    ipc::remove_run_leftovers(&ipc::Namespace::new(&ns).unwrap());
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 

@@ -1,4 +1,4 @@
-//! The exit-code table (README "Exit codes", `shared::exit`), end to end:
+//! The exit-code table (README "Exit codes", `cmdline::exit`), end to end:
 //! the same codes from every binary for the same kind of ending.
 
 // Test code: a failed unwrap is a failed test.

@@ -160,7 +160,7 @@ fn bad_command_line_input_exits_with_code_2() {
 // a refused request costs nothing; the ledger never exceeds the budget.
 #[test]
 fn the_orchestrator_refuses_bad_perception_requests_with_their_reason() {
-    use shared::ipc::{Refusal, ReplyKind, RequestKind};
+    use ipc::{Refusal, ReplyKind, RequestKind};
     use util::fake_robot::FakeRobot;
 
     let ns = namespace();
@@ -189,7 +189,7 @@ fn the_orchestrator_refuses_bad_perception_requests_with_their_reason() {
     assert_eq!(welcome.budget, 2.0);
     let moved = robot.exchange(FakeRobot::request(RequestKind::Act, 0, 0));
     assert_eq!(moved.kind, ReplyKind::Moved.code());
-    let refusal = |r: &shared::ipc::OrchestratorReply| Refusal::from_code(r.refusal).unwrap();
+    let refusal = |r: &ipc::OrchestratorReply| Refusal::from_code(r.refusal).unwrap();
     for (uavs, step, expect) in [
         (vec![0, 1, 2], 0, Refusal::OverBudget),
         (vec![3, 3], 0, Refusal::DuplicateUav),
@@ -234,7 +234,7 @@ fn the_orchestrator_refuses_bad_perception_requests_with_their_reason() {
     // The fake robot is this test's own node: drop it (and the node counter
     // file every node of a namespace shares) before looking.
     drop(robot);
-    shared::ipc::remove_run_leftovers(&shared::ipc::Namespace::new(&ns).unwrap());
+    ipc::remove_run_leftovers(&ipc::Namespace::new(&ns).unwrap());
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
     let _ = std::fs::remove_file(trace);
 }
@@ -1483,7 +1483,7 @@ fn hung_uavs_cost_one_deadline_each(batch: u64) {
 // chosen), instead of the whole request being refused.
 #[test]
 fn a_uav_that_died_after_the_choice_is_missing_and_the_rest_is_served() {
-    use shared::ipc::{Refusal, ReplyKind, RequestKind};
+    use ipc::{Refusal, ReplyKind, RequestKind};
     use util::fake_robot::FakeRobot;
 
     let ns = namespace();
@@ -1524,14 +1524,14 @@ fn a_uav_that_died_after_the_choice_is_missing_and_the_rest_is_served() {
     let (status, _) = run.wait();
     assert_eq!(status.code(), Some(1), "{}", run.stderr.join("\n"));
     drop(robot);
-    shared::ipc::remove_run_leftovers(&shared::ipc::Namespace::new(&ns).unwrap());
+    ipc::remove_run_leftovers(&ipc::Namespace::new(&ns).unwrap());
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 
 /// Sends one announcement on run `ns`'s roster from this test process (a
 /// process that is no UAV of the run) and returns the orchestrator's status.
-fn forged_announcement(ns: &str, announce: shared::ipc::Announce) -> shared::ipc::AnnounceStatus {
-    use shared::ipc::{self, Capacity, Open, Wake};
+fn forged_announcement(ns: &str, announce: ipc::Announce) -> ipc::AnnounceStatus {
+    use ipc::{self, Capacity, Open, Wake};
     let node = util::peer_node(ns, "forger");
     let client = ipc::roster_service(&node, Capacity::new(1).unwrap(), Open::Existing)
         .unwrap()
@@ -1563,8 +1563,8 @@ fn forged_announcement(ns: &str, announce: shared::ipc::Announce) -> shared::ipc
 // and counted, and the run goes on untouched.
 #[test]
 fn only_the_runs_own_processes_act_in_it() {
-    use shared::ipc::{Announce, AnnounceKind, AnnounceStatus, PatrolWire, Refusal, ReplyKind};
-    use shared::ipc::{RequestKind, SensorWire};
+    use ipc::{Announce, AnnounceKind, AnnounceStatus, PatrolWire, Refusal, ReplyKind};
+    use ipc::{RequestKind, SensorWire};
     use util::fake_robot::FakeRobot;
 
     let ns = namespace();
@@ -1596,7 +1596,7 @@ fn only_the_runs_own_processes_act_in_it() {
     );
     // A second robot: its Hello and 50 perception requests are refused.
     let intruder = FakeRobot::connect(&ns);
-    let refusal = |r: &shared::ipc::OrchestratorReply| Refusal::from_code(r.refusal).unwrap();
+    let refusal = |r: &ipc::OrchestratorReply| Refusal::from_code(r.refusal).unwrap();
     assert_eq!(refusal(&intruder.exchange(hello)), Refusal::NotTheRobot);
     for _ in 0..50 {
         let r = intruder.exchange(FakeRobot::perceive(0, 0, &[0, 1]));
@@ -1618,7 +1618,7 @@ fn only_the_runs_own_processes_act_in_it() {
         kind: AnnounceKind::Leave.code(),
         uav_id: 3,
         pid: uav_pid(&run, 3),
-        source: shared::ipc::GRID_SENSOR,
+        source: ipc::GRID_SENSOR,
         fingerprint: 0,
         cost: 1.0,
         sensor,
@@ -1658,7 +1658,7 @@ fn only_the_runs_own_processes_act_in_it() {
     assert_eq!(stats["leaves"], 0);
     drop(robot);
     drop(intruder);
-    shared::ipc::remove_run_leftovers(&shared::ipc::Namespace::new(&ns).unwrap());
+    ipc::remove_run_leftovers(&ipc::Namespace::new(&ns).unwrap());
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 
@@ -1774,7 +1774,7 @@ fn a_robot_without_an_orchestrator_leaves_nothing_behind() {
     );
     let left = shm_files(&ns);
     // Whatever the outcome, leave nothing for the next test.
-    shared::ipc::remove_run_leftovers(&shared::ipc::Namespace::new(&ns).unwrap());
+    ipc::remove_run_leftovers(&ipc::Namespace::new(&ns).unwrap());
     assert!(left.is_empty(), "left {left:?}");
 }
 
@@ -1799,7 +1799,7 @@ fn a_closed_stdout_ends_the_run_cleanly() {
         fn drop(&mut self) {
             // SAFETY: kill of the child's own process group.
             unsafe { libc::kill(-(self.0 as i32), libc::SIGKILL) };
-            shared::ipc::remove_run_leftovers(&shared::ipc::Namespace::new(&self.1).unwrap());
+            ipc::remove_run_leftovers(&ipc::Namespace::new(&self.1).unwrap());
         }
     }
     let _group = Group(child.id(), ns.clone());
@@ -2074,7 +2074,7 @@ fn cleanup_removes_what_uavs_killed_during_start_up_left() {
     run.wait();
     // What such a kill can leave, made certain: the monitor files of a node
     // that never wrote its details, and a service tag in its folder.
-    let nodes = std::path::Path::new(shared::ipc::ROOT_DIR).join("nodes");
+    let nodes = std::path::Path::new(ipc::ROOT_DIR).join("nodes");
     let id = "123456789012345678901234567890";
     std::fs::create_dir_all(nodes.join(id)).unwrap();
     for suffix in [
@@ -2125,7 +2125,7 @@ fn a_run_removes_what_half_created_services_left_when_it_ends() {
     let (mut run, _) = endless_run(&ns);
     let stray = std::path::PathBuf::from(format!(
         "{}/services/iox2_ap-{ns}_0000000000000000000000000000000000000000.service",
-        shared::ipc::ROOT_DIR
+        ipc::ROOT_DIR
     ));
     std::fs::write(&stray, b"half-created").unwrap();
     run.signal(libc::SIGINT);

@@ -1,17 +1,18 @@
 //! Tidy checks: rules of ARCHITECTURE.md that a program can check, over the
 //! workspace's own source files (tests and benches included).
 //!
-//! - The maths knows nothing of iceoryx2, the OS or the clock: outside
-//!   `shared/src/ipc/`, the `shared` crate (its sources, tests and maths
-//!   benches) names no `iceoryx2`, `libc` or `ctrlc`, and its sources and
-//!   tests no `Instant`, `SystemTime` or `std::time` (benches time
-//!   themselves).
+//! - The maths knows nothing of iceoryx2, the OS or the clock: the `shared`
+//!   crate and `cmdline` depend on no `iceoryx2`, `libc`, `rustix` or
+//!   `ctrlc` (`cargo tree`: Cargo holds the boundary, this checks that the
+//!   manifests keep it), and the sources and tests of `shared` name no
+//!   `Instant`, `SystemTime` or `std::time` (what Cargo cannot check;
+//!   benches time themselves).
 //! - One place declares the services: no iceoryx2 service is built, and no
-//!   service name is spelled, outside `shared/src/ipc/`.
+//!   service name is spelled, outside the `ipc` crate (`shared/ipc/`).
 //! - Every source file of a crate starts with a doc comment saying what it is
 //!   for.
 //! - Every binary's `main` first asks to die with its parent
-//!   (`shared::ipc::os::die_with_parent_if_asked`), and no code sets a
+//!   (`ipc::os::die_with_parent_if_asked`), and no code sets a
 //!   `pre_exec` hook (children start by `posix_spawn`, not `fork`).
 //! - Zenoh lives in one place: only `uav-swarm` depends on it, and only its
 //!   `src/remote/` names it (the orchestrator, the robot and `shared` know
@@ -140,35 +141,49 @@ fn uses(files: &[&(String, String)], words: &[&str]) -> Vec<String> {
 }
 
 fn in_ipc_layer(path: &str) -> bool {
-    path.starts_with("shared/src/ipc/")
+    path.starts_with("shared/ipc/")
+}
+
+/// The OS and IPC packages the maths must not depend on.
+const OS_PACKAGES: [&str; 4] = ["iceoryx2", "libc", "rustix", "ctrlc"];
+
+#[test]
+fn the_maths_depends_on_no_os_or_ipc_package() {
+    for package in ["shared", "cmdline"] {
+        let tree = package_tree(package);
+        assert!(tree.contains(&format!("{package} v")), "{tree}");
+        let os: Vec<_> = tree
+            .lines()
+            .filter(|l| OS_PACKAGES.iter().any(|p| l.starts_with(&format!("{p} v"))))
+            .collect();
+        assert!(
+            os.is_empty(),
+            "{package} must not depend on the OS or IPC layer (move this into the ipc \
+             crate, or take the value as an argument): {os:?}"
+        );
+    }
+    // The check can fail: the ipc crate does depend on them.
+    let ipc = package_tree("ipc");
+    assert!(
+        OS_PACKAGES
+            .iter()
+            .all(|p| ipc.contains(&format!("\n{p} v"))),
+        "{ipc}"
+    );
 }
 
 #[test]
-fn the_maths_knows_nothing_of_iceoryx2_the_os_or_the_clock() {
+fn the_maths_reads_no_clock() {
     let files = sources();
     let maths: Vec<_> = files
         .iter()
-        .filter(|(path, _)| {
-            let in_shared = path.starts_with("shared/src/")
-                || path.starts_with("shared/tests/")
-                || path == "shared/benches/selection.rs"
-                || path == "shared/benches/pbvi.rs";
-            in_shared && !in_ipc_layer(path)
-        })
+        .filter(|(path, _)| path.starts_with("shared/src/") || path.starts_with("shared/tests/"))
         .collect();
     assert!(maths.len() > 15, "{} maths files?", maths.len());
-    let mut found = uses(&maths, &["iceoryx2", "libc", "ctrlc"]);
-    // A benchmark times itself; the maths and its tests never read a clock.
-    let timed: Vec<_> = maths
-        .iter()
-        .copied()
-        .filter(|(path, _)| !path.starts_with("shared/benches/"))
-        .collect();
-    found.extend(uses(&timed, &["Instant", "SystemTime", "std::time"]));
+    let found = uses(&maths, &["Instant", "SystemTime", "std::time"]);
     assert!(
         found.is_empty(),
-        "the maths must not use the IPC or OS layer (move this into shared::ipc, or \
-         take the value as an argument):\n{}",
+        "the maths must not read a clock (take the value as an argument):\n{}",
         found.join("\n")
     );
 }
@@ -190,7 +205,7 @@ fn services_are_declared_in_one_place() {
     }
     assert!(
         found.is_empty(),
-        "services and their names belong in shared/src/ipc (add a function there):\n{}",
+        "services and their names belong in the ipc crate (shared/ipc; add a function there):\n{}",
         found.join("\n")
     );
 }
@@ -211,7 +226,7 @@ fn no_peer_asks_iceoryx2_for_a_services_nodes() {
         .collect::<Vec<_>>();
     assert!(
         found.is_empty(),
-        "use shared::ipc::service_exists (one stat), not iceoryx2's node-listing calls:\n{}",
+        "use ipc::service_exists (one stat), not iceoryx2's node-listing calls:\n{}",
         found.join("\n")
     );
 }
@@ -237,7 +252,7 @@ fn every_binary_dies_with_its_parent_and_no_child_is_forked() {
         let first = text
             .split_once("fn main() -> ExitCode {")
             .and_then(|(_, body)| body.lines().map(str::trim).find(|l| !l.is_empty()));
-        if first != Some("shared::ipc::os::die_with_parent_if_asked();") {
+        if first != Some("ipc::os::die_with_parent_if_asked();") {
             wrong.push(format!("{main}: main starts with {first:?}"));
         }
     }
@@ -248,7 +263,7 @@ fn every_binary_dies_with_its_parent_and_no_child_is_forked() {
     wrong.extend(uses(&code, &["pre_exec"]));
     assert!(
         wrong.is_empty(),
-        "start every binary's main with shared::ipc::os::die_with_parent_if_asked() and set no pre_exec hook:\n{}",
+        "start every binary's main with ipc::os::die_with_parent_if_asked() and set no pre_exec hook:\n{}",
         wrong.join("\n")
     );
 }
@@ -300,6 +315,23 @@ fn build_tree(features: &[&str]) -> String {
         .args(["tree", "--workspace", "--locked", "-e", "normal,build"])
         .args(["--prefix", "none"])
         .args(features)
+        .current_dir(root())
+        .output()
+        .expect("running cargo tree");
+    assert!(
+        out.status.success(),
+        "cargo tree failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The packages `package` depends on (normal and build dependencies, all
+/// features), one `name vVERSION` a line, itself first.
+fn package_tree(package: &str) -> String {
+    let out = std::process::Command::new(env!("CARGO"))
+        .args(["tree", "--locked", "-e", "normal,build", "--all-features"])
+        .args(["--prefix", "none", "-p", package])
         .current_dir(root())
         .output()
         .expect("running cargo tree");

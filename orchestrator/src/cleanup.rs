@@ -19,20 +19,20 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Args;
 use iceoryx2::prelude::{CallbackProgression, Node, NodeState};
-use shared::ipc::{self, Namespace};
+use ipc::{self, Namespace};
 
 /// `orchestrator cleanup`.
 #[derive(Clone, Debug, Args)]
 pub struct CleanupArgs {
     /// The run whose leftovers to remove.
-    #[arg(long, default_value = shared::ipc::DEFAULT_NAMESPACE)]
+    #[arg(long, default_value = ipc::DEFAULT_NAMESPACE)]
     pub namespace: String,
 }
 
 /// iceoryx2's service directory of our runs (`ipc::ROOT_DIR`), its default
 /// one (runs of earlier builds kept their files there) and the shared
 /// memory folder.
-const ROOTS: [&str; 3] = [shared::ipc::ROOT_DIR, "/tmp/iceoryx2", "/dev/shm"];
+const ROOTS: [&str; 3] = [ipc::ROOT_DIR, "/tmp/iceoryx2", "/dev/shm"];
 
 /// Removes the resources of the dead processes of a run; leaves a live run
 /// alone.

@@ -28,11 +28,11 @@ mod solve;
 use cli::{Cli, Command};
 
 fn main() -> ExitCode {
-    shared::ipc::os::die_with_parent_if_asked();
-    if let Err(code) = shared::ipc::os::init_logging("orchestrator") {
+    ipc::os::die_with_parent_if_asked();
+    if let Err(code) = ipc::os::init_logging("orchestrator") {
         return code;
     }
-    let cli = match shared::exit::parse_command_line::<Cli>("orchestrator") {
+    let cli = match cmdline::exit::parse_command_line::<Cli>("orchestrator") {
         Ok(cli) => cli,
         Err(code) => return code,
     };
@@ -43,7 +43,7 @@ fn main() -> ExitCode {
         Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             log::error!("orchestrator: error: {err:#}");
-            shared::exit::code(&err)
+            cmdline::exit::code(&err)
         }
     }
 }

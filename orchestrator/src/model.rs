@@ -103,7 +103,7 @@ mod tests {
             format!("{err:#}"),
             "invalid RockSample size: k = 4 rocks: at most 16, and fewer than the 4 cells"
         );
-        assert_eq!(shared::exit::code_number(&err), 2);
+        assert_eq!(cmdline::exit::code_number(&err), 2);
     }
 
     #[test]

@@ -9,8 +9,8 @@ use anyhow::Context;
 use clap::Args;
 use shared::episode::{self, EpisodeTrace};
 use shared::pbvi::Policy;
+use shared::problem::Problem;
 use shared::stats::Summary;
-use shared::task::Problem;
 use shared::trace::TraceLine;
 
 use crate::flags::ExperimentArgs;

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Args;
-use shared::ipc::os::ShutdownSignal;
+use ipc::os::ShutdownSignal;
 use shared::pomdp::Pomdp;
 use shared::pomdp_file::{self, ModelFile};
 use shared::solver::{self, Progress, SolverConfig, Stop, simulate};

@@ -2,8 +2,7 @@
 
 use std::path::PathBuf;
 
-use shared::ipc;
-use shared::ipc::wait::WaitMode;
+use ipc::wait::WaitMode;
 use shared::select::SelectionPolicy;
 
 /// The robot of a run: plans, then follows the orchestrator's steps.
@@ -13,18 +12,9 @@ pub struct Cli {
     /// The run to join (its iceoryx2 namespace).
     #[arg(long, default_value = ipc::DEFAULT_NAMESPACE)]
     pub namespace: String,
-    /// Scenario file (TOML); default: the paper's experiment. Must be the
-    /// orchestrator's.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["pomdp", "sources"])]
-    pub scenario: Option<PathBuf>,
-    /// A model in Cassandra's `.pomdp` format instead of a grid scenario
-    /// (with `--sources`). Must be the orchestrator's.
-    #[arg(long, value_name = "FILE", requires = "sources")]
-    pub pomdp: Option<PathBuf>,
-    /// The information sources of `--pomdp`'s model (TOML). Must be the
-    /// orchestrator's.
-    #[arg(long, value_name = "FILE", requires = "pomdp")]
-    pub sources: Option<PathBuf>,
+    /// The run's problem: the orchestrator's.
+    #[command(flatten)]
+    pub problem: cmdline::problem::ProblemArgs,
     /// Perception policy: none, random-K, greedy, greedy-beta=B, lazy,
     /// lazy-beta=B, optimal.
     #[arg(long, default_value = "greedy")]

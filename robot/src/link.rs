@@ -9,10 +9,10 @@ use rustc_hash::FxHashMap;
 use std::time::{Duration, Instant};
 
 use anyhow::bail;
-use shared::ipc::inbox::{self, Waiter, WakeStats};
-use shared::ipc::os::{PidWatch, ShutdownSignal};
-use shared::ipc::wait::Spinner;
-use shared::ipc::{self, OrchestratorReply, RequestKind, RobotRequest, Wake};
+use ipc::inbox::{self, Waiter, WakeStats};
+use ipc::os::{PidWatch, ShutdownSignal};
+use ipc::wait::Spinner;
+use ipc::{self, OrchestratorReply, RequestKind, RobotRequest, Wake};
 use shared::source::Source;
 
 use crate::End;

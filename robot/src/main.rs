@@ -4,7 +4,7 @@
 //!
 //! It knows the UAVs only from what they announce at runtime (the roster the
 //! orchestrator publishes), and it talks only to the orchestrator, over
-//! iceoryx2 (see `shared::ipc`).
+//! iceoryx2 (see `ipc`).
 //!
 //! Here: `main`, the run (`run`, `plan`, `Link::follow`); the batched step
 //! loop in `steps`; the command line in `cli`, the ports in `ports`,
@@ -25,15 +25,15 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use cmdline::exit;
+use ipc::inbox::{Waiter, WakeStats};
+use ipc::os::{PidWatch, ShutdownSignal};
+use ipc::wait::Spinner;
+use ipc::{self, Namespace, OrchestratorReply, ReplyKind, RequestKind, RobotRequest};
 use shared::episode;
-use shared::exit;
-use shared::ipc::inbox::{Waiter, WakeStats};
-use shared::ipc::os::{PidWatch, ShutdownSignal};
-use shared::ipc::wait::Spinner;
-use shared::ipc::{self, Namespace, OrchestratorReply, ReplyKind, RequestKind, RobotRequest};
 use shared::pbvi::Policy;
+use shared::problem::Problem;
 use shared::select::SelectionPolicy;
-use shared::task::{Problem, ProblemSpec};
 
 use cli::Cli;
 use link::Link;
@@ -41,11 +41,11 @@ use phases::write_phases;
 use ports::Ports;
 
 fn main() -> ExitCode {
-    shared::ipc::os::die_with_parent_if_asked();
-    if let Err(code) = shared::ipc::os::init_logging("robot") {
+    ipc::os::die_with_parent_if_asked();
+    if let Err(code) = ipc::os::init_logging("robot") {
         return code;
     }
-    let cli = match shared::exit::parse_command_line::<Cli>("robot") {
+    let cli = match cmdline::exit::parse_command_line::<Cli>("robot") {
         Ok(cli) => cli,
         Err(code) => return code,
     };
@@ -64,12 +64,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     if !(cli.reply_timeout.is_finite() && cli.reply_timeout > 0.0) {
         bail!("--reply-timeout must be a positive number of seconds");
     }
-    let spec = ProblemSpec {
-        scenario: cli.scenario.clone(),
-        pomdp: cli.pomdp.clone(),
-        sources: cli.sources.clone(),
-    };
-    let problem = spec.load()?;
+    let problem = cli.problem.load()?;
     let Some(policy) = plan(&problem, cli.policy_file.as_deref(), &shutdown)? else {
         log::info!("robot: interrupted while planning");
         return Ok(ExitCode::from(exit::INTERRUPTED));
@@ -218,7 +213,7 @@ enum End {
 impl Link<'_, '_> {
     /// Follows the run: joins it, then plays episodes until the orchestrator
     /// says it is over. Errors before the join are the user's (exit code 2);
-    /// after it, the run's (exit code 1, [`shared::exit::failed`]).
+    /// after it, the run's (exit code 1, [`cmdline::exit::failed`]).
     fn follow(
         &mut self,
         problem: &Problem,

@@ -2,7 +2,7 @@
 //! namespace, after checking that an orchestrator is there.
 
 use anyhow::bail;
-use shared::ipc::{self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, RosterEntry};
+use ipc::{self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, RosterEntry};
 
 /// The robot's iceoryx2 ports.
 pub struct Ports {

@@ -6,12 +6,12 @@
 use std::time::{Duration, Instant};
 
 use anyhow::bail;
+use ipc::{self, GRID_SENSOR, RosterChange};
 use rustc_hash::FxHashMap;
 use shared::grid;
-use shared::ipc::{self, GRID_SENSOR, RosterChange};
+use shared::problem::Problem;
 use shared::scenario::UavSensor;
 use shared::source::Source;
-use shared::task::Problem;
 
 use crate::link::Link;
 

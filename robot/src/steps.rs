@@ -14,13 +14,13 @@
 use std::time::Instant;
 
 use anyhow::bail;
+use ipc::{self, BeliefSnapshot, OrchestratorReply, ReplyKind, RequestKind, RobotRequest};
 use shared::episode::Robot;
-use shared::ipc::{self, BeliefSnapshot, OrchestratorReply, ReplyKind, RequestKind, RobotRequest};
 use shared::limits::MAX_UAVS_PER_REQUEST;
 use shared::pbvi::Policy;
+use shared::problem::Problem;
 use shared::select::{Candidate, Selection, SelectionPolicy};
 use shared::source::Source;
-use shared::task::Problem;
 
 use crate::End;
 use crate::link::Link;

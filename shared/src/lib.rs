@@ -3,15 +3,14 @@ The mathematics of budget-constrained online active perception, after
 Ghasemi and Topcu, "Online Active Perception for Partially Observable Markov
 Decision Processes with Limited Budget" (CDC 2019).
 
-The `robot`, `uav-swarm` and `orchestrator` binaries call it. Two layers:
-
-- the mathematics (every module but [`ipc`], [`exit`] and [`logging`]):
-  deterministic computation that knows nothing of iceoryx2, the OS or the
-  clock (its only IO reads and writes the files it is given: a scenario, a
-  policy). The tidy test `tests/tidy.rs` checks this.
-- [`ipc`], the inter-process layer of the binaries (iceoryx2 services and
-  payloads, OS handles, waiting, the logger), [`exit`], their exit codes,
-  and [`logging`], their log filter (`ACTIVE_PERCEPTION_LOG`).
+The `robot`, `uav-swarm` and `orchestrator` binaries call it, through the
+two crates beside it: `ipc` (`shared/ipc`: iceoryx2 services and payloads,
+OS handles, waiting, the logger) and `cli` (`shared/cli`: the problem flags,
+the exit codes, the log filter). This crate is deterministic computation
+that knows nothing of iceoryx2, the OS or the clock: it does not depend on
+them (Cargo enforces it), and its only IO reads and writes the files it is
+given (a scenario, a policy). The tidy test `tests/tidy.rs` checks the one
+rule Cargo cannot: no clock (`Instant`, `SystemTime`).
 
 - [`pomdp::Pomdp`]: a finite POMDP `(S, A, T, Ω, O, R, γ)`, validated on
   construction.
@@ -52,18 +51,16 @@ assert!(both >= one && one > 0.0);
 
 pub mod belief;
 pub mod episode;
-pub mod exit;
 pub mod fastmath;
 pub mod files;
 pub mod grid;
-pub mod ipc;
 pub mod limits;
-pub mod logging;
 pub mod mi;
 pub mod pbvi;
 pub mod phases;
 pub mod pomdp;
 pub mod pomdp_file;
+pub mod problem;
 pub mod problems;
 pub mod rng;
 pub mod scenario;

@@ -164,7 +164,7 @@ fn files_starting(prefix: &str) -> Vec<String> {
     let mut found = Vec::new();
     let mut dirs = vec![
         PathBuf::from("/dev/shm"),
-        PathBuf::from(shared::ipc::ROOT_DIR),
+        PathBuf::from(ipc::ROOT_DIR),
         PathBuf::from("/tmp/iceoryx2"),
     ];
     while let Some(dir) = dirs.pop() {
@@ -230,8 +230,8 @@ impl Proc {
         let _serial = SPAWN.lock().unwrap_or_else(|e| e.into_inner());
         let mut cmd = Command::new(bin_dir().join(bin));
         match filter {
-            Some(filter) => cmd.env(shared::logging::VARIABLE, filter),
-            None => cmd.env_remove(shared::logging::VARIABLE),
+            Some(filter) => cmd.env(cmdline::logging::VARIABLE, filter),
+            None => cmd.env_remove(cmdline::logging::VARIABLE),
         };
         cmd.args(args)
             .stdin(Stdio::null())
@@ -368,27 +368,24 @@ pub fn read_trace(path: &Path) -> Vec<serde_json::Value> {
 
 /// A node of this test process in run `namespace`, as a peer (the role of
 /// the run's robot and UAVs).
-pub fn peer_node(namespace: &str, name: &str) -> shared::ipc::RunNode {
-    use shared::ipc::{self, Namespace};
+pub fn peer_node(namespace: &str, name: &str) -> ipc::RunNode {
+    use ipc::{self, Namespace};
     let config = ipc::config(&Namespace::new(namespace).unwrap(), ipc::Role::Peer).unwrap();
     ipc::node(&config, name).unwrap()
 }
 
 /// This test process's handle on run `namespace`'s wake-up path (found
 /// out, as the robot and the UAVs do).
-pub fn peer_wakes(namespace: &str, name: &str) -> shared::ipc::Wakes {
-    use shared::ipc::{self, Namespace};
+pub fn peer_wakes(namespace: &str, name: &str) -> ipc::Wakes {
+    use ipc::{self, Namespace};
     let config = ipc::config(&Namespace::new(namespace).unwrap(), ipc::Role::Peer).unwrap();
     ipc::Wakes::new(ipc::Wakes::detect(&config).unwrap(), &config, name).unwrap()
 }
 
 /// A notifier of the orchestrator's inbox of `node`'s run (the run must have
 /// created it): how a peer wakes the orchestrator after a request.
-pub fn orchestrator_notifier(
-    node: &shared::ipc::RunNode,
-    wakes: &shared::ipc::Wakes,
-) -> shared::ipc::Bell {
-    use shared::ipc::{Capacity, Open};
+pub fn orchestrator_notifier(node: &ipc::RunNode, wakes: &ipc::Wakes) -> ipc::Bell {
+    use ipc::{Capacity, Open};
     wakes
         .orchestrator_inbox(node, Capacity::new(1).unwrap(), Open::Existing)
         .unwrap()
@@ -401,8 +398,8 @@ pub fn orchestrator_notifier(
 pub mod fake_robot {
     use std::time::{Duration, Instant};
 
-    use shared::ipc::inbox::Waiter;
-    use shared::ipc::{self, Capacity, Open, OrchestratorReply, RequestKind, RobotRequest, Wake};
+    use ipc::inbox::Waiter;
+    use ipc::{self, Capacity, Open, OrchestratorReply, RequestKind, RobotRequest, Wake};
 
     /// The fake robot's ports.
     pub struct FakeRobot {

@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use clap::{ArgGroup, Args, Parser, Subcommand};
-use shared::ipc::{DEFAULT_NAMESPACE, Namespace};
+use ipc::{DEFAULT_NAMESPACE, Namespace};
 use shared::limits::{MAX_COST, MAX_FOV, MAX_RING_LEN, MAX_RING_NAME, MIN_COST, echo, echo_number};
 
 /// Tolerance on `hit + in_view_other <= 1`, the same as the scenario
@@ -61,7 +61,7 @@ pub struct GatewayArgs {
     pub namespace: Namespace,
     /// The Zenoh endpoint to listen on, `tcp/HOST:PORT` (port 0: any free
     /// port, printed once bound). Loopback unless told otherwise: see the
-    /// README on securing it before listening on a network.
+    /// docs/remote.md on securing it before listening on a network.
     #[arg(long, default_value = crate::endpoint::DEFAULT_LISTEN, value_parser = parse_endpoint)]
     pub listen: crate::endpoint::Endpoint,
     /// A Zenoh configuration file (JSON5) to start from, e.g. for TLS or
@@ -72,7 +72,7 @@ pub struct GatewayArgs {
     /// How every remote UAV's stand-in waits for requests (the
     /// orchestrator's `--wait`).
     #[arg(long, default_value = "blocking")]
-    pub wait: shared::ipc::wait::WaitMode,
+    pub wait: ipc::wait::WaitMode,
 }
 
 /// `uav-swarm launch`.
@@ -81,21 +81,14 @@ pub struct LaunchArgs {
     /// The run to join (the orchestrator's `--namespace`).
     #[arg(long, default_value = DEFAULT_NAMESPACE, value_parser = parse_namespace)]
     pub namespace: Namespace,
-    /// Scenario file (TOML) whose UAVs to start; default: the paper's
-    /// experiment.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["pomdp", "sources"])]
-    pub scenario: Option<PathBuf>,
-    /// A model file's run: start one UAV per declared source of
-    /// `--sources` (the orchestrator's `--pomdp` and `--sources`).
-    #[arg(long, value_name = "FILE", requires = "sources")]
-    pub pomdp: Option<PathBuf>,
-    /// The run's sources file, with `--pomdp`.
-    #[arg(long, value_name = "FILE", requires = "pomdp")]
-    pub sources: Option<PathBuf>,
+    /// The run's problem (the orchestrator's): a scenario's UAVs, or one
+    /// UAV per declared source of a model file's sources.
+    #[command(flatten)]
+    pub problem: cmdline::problem::ProblemArgs,
     /// How every UAV waits for requests: blocking (the WaitSet), busy-poll
     /// or spin-then-block[=DURATION] (the orchestrator's `--wait`).
     #[arg(long, default_value = "blocking")]
-    pub wait: shared::ipc::wait::WaitMode,
+    pub wait: ipc::wait::WaitMode,
 }
 
 /// One UAV: its id, patrol (exactly one of `--ring`, `--ring-cells`,
@@ -164,7 +157,7 @@ pub struct UavArgs {
     /// How to wait for requests: blocking (the WaitSet), busy-poll or
     /// spin-then-block[=DURATION].
     #[arg(long, default_value = "blocking")]
-    pub wait: shared::ipc::wait::WaitMode,
+    pub wait: ipc::wait::WaitMode,
     /// Join from another host: connect to the run's gateway (`uav-swarm
     /// gateway` on the run's host) at this Zenoh endpoint, `tcp/HOST:PORT`.
     /// The run is the gateway's (no `--namespace`).

@@ -4,8 +4,8 @@
 //! check) and its readings, drawn from its table at the step.
 
 use anyhow::Context;
+use ipc::{AnnounceReply, ObserveRequest, PatrolWire};
 use shared::episode::uav_reading;
-use shared::ipc::{AnnounceReply, ObserveRequest, PatrolWire};
 use shared::scenario::UavSensor;
 use shared::task::{FileTask, Task};
 

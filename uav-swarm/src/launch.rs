@@ -4,14 +4,15 @@
 
 use std::io::Write;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, ExitCode, ExitStatus};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use shared::exit;
-use shared::ipc::os::{DeathWatch, DyingWithParent, ShutdownSignal, send_signal};
-use shared::ipc::{self, Namespace};
+use cmdline::exit;
+use ipc::os::{DeathWatch, DyingWithParent, ShutdownSignal, send_signal};
+use ipc::{self, Namespace};
+use shared::problem::ProblemSpec;
 use shared::scenario::{Patrol, Scenario, Uav};
 
 use crate::cli::LaunchArgs;
@@ -38,7 +39,7 @@ fn spec(
     namespace: &Namespace,
     scenario: &Scenario,
     uav: &Uav,
-    wait: shared::ipc::wait::WaitMode,
+    wait: ipc::wait::WaitMode,
 ) -> anyhow::Result<Spec> {
     let mut args = vec![
         "--namespace".to_string(),
@@ -181,21 +182,17 @@ fn declared_specs(
         .collect())
 }
 
-fn load(path: &Option<PathBuf>) -> anyhow::Result<Scenario> {
-    let Some(path) = path else {
-        return Ok(Scenario::paper());
-    };
-    Scenario::load_named(path)
-}
-
 /// Runs the launcher. Exit code 0 if every UAV exited with 0, 130 after
 /// Ctrl-C if every UAV then stopped cleanly, 1 if any failed or had to be
-/// killed, 2 on the launcher's own errors (see [`shared::exit`]).
+/// killed, 2 on the launcher's own errors (see [`cmdline::exit`]).
 pub fn run(args: &LaunchArgs) -> anyhow::Result<ExitCode> {
-    let specs = match (&args.pomdp, &args.sources) {
-        (Some(pomdp), Some(sources)) => declared_specs(args, pomdp, sources)?,
-        _ => {
-            let scenario = load(&args.scenario)?;
+    let specs = match args.problem.spec()? {
+        ProblemSpec::File { pomdp, sources } => declared_specs(args, &pomdp, &sources)?,
+        grid => {
+            let scenario = match grid {
+                ProblemSpec::Scenario(path) => Scenario::load_named(&path)?,
+                _ => Scenario::paper(),
+            };
             scenario
                 .uavs
                 .iter()

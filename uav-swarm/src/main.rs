@@ -20,11 +20,11 @@ mod uav;
 use cli::{Cli, Command};
 
 fn main() -> ExitCode {
-    shared::ipc::os::die_with_parent_if_asked();
-    if let Err(code) = shared::ipc::os::init_logging("uav-swarm") {
+    ipc::os::die_with_parent_if_asked();
+    if let Err(code) = ipc::os::init_logging("uav-swarm") {
         return code;
     }
-    let cli = match shared::exit::parse_command_line::<Cli>("uav-swarm") {
+    let cli = match cmdline::exit::parse_command_line::<Cli>("uav-swarm") {
         Ok(cli) => cli,
         Err(code) => return code,
     };
@@ -37,7 +37,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(err) => {
             log::error!("{tag}: error: {err:#}");
-            shared::exit::code(&err)
+            cmdline::exit::code(&err)
         }
     }
 }
@@ -68,7 +68,7 @@ fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
 #[cfg_attr(feature = "remote", allow(dead_code))]
 fn without_remote(what: &str) -> anyhow::Error {
     anyhow::anyhow!(
-        "{what}: this uav-swarm was built without remote UAVs (Zenoh); build the one that has them with `cargo build --release -p uav-swarm --features remote` (target/release/uav-swarm; README, \"Remote UAVs over Zenoh\")"
+        "{what}: this uav-swarm was built without remote UAVs (Zenoh); build the one that has them with `cargo build --release -p uav-swarm --features remote` (target/release/uav-swarm; docs/remote.md)"
     )
 }
 
@@ -77,7 +77,7 @@ mod tests {
     #[test]
     fn a_build_without_remote_uavs_names_the_one_that_has_them() {
         let err = super::without_remote("--connect");
-        assert_eq!(shared::exit::code_number(&err), shared::exit::BAD_INPUT);
+        assert_eq!(cmdline::exit::code_number(&err), cmdline::exit::BAD_INPUT);
         let said = err.to_string();
         assert!(said.starts_with("--connect: "), "{said}");
         assert!(

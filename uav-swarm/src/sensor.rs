@@ -8,10 +8,10 @@
 use std::cell::OnceCell;
 
 use anyhow::{Context, bail};
+use ipc::{PatrolKind, PatrolWire};
 use rustc_hash::FxHashMap;
 use shared::episode::uav_reading;
 use shared::grid::uav_source_on;
-use shared::ipc::{PatrolKind, PatrolWire};
 use shared::limits::{MAX_CELLS, MAX_MAP_SIDE};
 use shared::scenario::UavSensor;
 use shared::source::Source;

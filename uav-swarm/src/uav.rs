@@ -7,7 +7,7 @@
 //! (`crate::remote::gateway`), which presents each remote UAV to the run
 //! exactly as this process presents a local one.
 //!
-//! The process blocks in one `Waiter` (`shared::ipc::inbox`) on its inbox
+//! The process blocks in one `Waiter` (`ipc::inbox`) on its inbox
 //! (wake-up events from the orchestrator), the shutdown eventfd (SIGINT,
 //! SIGTERM) and, once joined, a pidfd of the orchestrator; on the run's
 //! wake-up path (`--wake` of the orchestrator, found out here). It never
@@ -17,12 +17,12 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use cmdline::exit;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
-use shared::exit;
-use shared::ipc::inbox::Waiter;
-use shared::ipc::os::{PidWatch, ShutdownSignal};
-use shared::ipc::wait::{Spinner, WaitMode};
-use shared::ipc::{
+use ipc::inbox::Waiter;
+use ipc::os::{PidWatch, ShutdownSignal};
+use ipc::wait::{Spinner, WaitMode};
+use ipc::{
     self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Capacity, IpcErrorKind, Namespace,
     ObserveReply, ObserveRequest, Open, PatrolWire, Role, SensorWire, Wake,
 };
@@ -349,7 +349,7 @@ struct Wakes {
     events: u64,
 }
 
-/// Drains the inbox until it is empty (`shared::ipc::inbox::drain`): after
+/// Drains the inbox until it is empty (`ipc::inbox::drain`): after
 /// every wait, woken or not, so that a stuck wake-up state is reset.
 fn drain(listener: &Listener) -> anyhow::Result<Wakes> {
     let mut wakes = Wakes::default();
@@ -540,7 +540,7 @@ impl<'a> Observer<'a> {
             self.received += 1;
             if self.die_on_request == Some(self.received) {
                 // Fault injection (`--die-on-request`): a UAV lost mid-step.
-                let _ = shared::ipc::os::send_signal(std::process::id(), libc::SIGKILL);
+                let _ = ipc::os::send_signal(std::process::id(), libc::SIGKILL);
             }
             replies.clear();
             for request in active.payload() {

@@ -5,7 +5,7 @@
 //! against plain greedy).
 
 use hdrhistogram::Histogram;
-use shared::ipc::WakePath;
+use ipc::WakePath;
 
 use super::handoffs::{self, REAL_STEP, Shape};
 use super::report::{Floor, Ratio, Row, ScaleRow};

@@ -29,15 +29,15 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use clap::Args;
-use shared::ipc::os::ShutdownSignal;
-use shared::ipc::{Namespace, WakePath};
+use ipc::os::ShutdownSignal;
+use ipc::{Namespace, WakePath};
 
 use findings::{Baselines, Findings, Twins};
 use handoffs::Shape;
+use ipc::wait::WaitMode;
 use pingpong::{REPLY_BYTES, REQUEST_BYTES, Transport};
 use placement::{PinGuard, Placement};
 use report::{Machine, Report, Row, ScaleRow};
-use shared::ipc::wait::WaitMode;
 use shared::select::SelectionPolicy;
 use steps::StepStats;
 
@@ -96,11 +96,11 @@ pub struct BenchArgs {
     /// iceoryx2's examples do) or until-empty (what every process of a run
     /// does).
     #[arg(long, default_value = "until-empty")]
-    pub drain: shared::ipc::inbox::DrainMode,
+    pub drain: ipc::inbox::DrainMode,
 }
 
 fn parse_stress_duration(s: &str) -> Result<std::time::Duration, String> {
-    let d = shared::ipc::wait::parse_duration(s)?;
+    let d = ipc::wait::parse_duration(s)?;
     if d < std::time::Duration::from_millis(100) || d > std::time::Duration::from_secs(3600) {
         return Err(format!("the stress test runs from 100ms to 3600s, got {s}"));
     }
@@ -625,7 +625,7 @@ fn remote_pair(
 /// `orchestrator bench --wakeups`: prints the stress test's counts.
 fn wakeup_stress(
     duration: std::time::Duration,
-    drain: shared::ipc::inbox::DrainMode,
+    drain: ipc::inbox::DrainMode,
     shutdown: &ShutdownSignal,
 ) -> anyhow::Result<ExitCode> {
     let namespace = Namespace::new(&format!("wake-{}", std::process::id()))?;

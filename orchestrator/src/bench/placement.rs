@@ -60,7 +60,7 @@ impl Placement {
     }
 }
 
-pub use shared::ipc::os::{allowed_cpus, pin_to};
+pub use ipc::os::{allowed_cpus, pin_to};
 
 /// Pins the calling process for as long as the guard lives, then restores
 /// the CPUs it had.

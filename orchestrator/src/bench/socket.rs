@@ -11,9 +11,9 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use shared::ipc::os::ShutdownSignal;
-use shared::ipc::wait::{WaitMode, spin_until};
-use shared::ipc::{ReplyKind, RequestKind};
+use ipc::os::ShutdownSignal;
+use ipc::wait::{WaitMode, spin_until};
+use ipc::{ReplyKind, RequestKind};
 
 use super::pingpong::{
     Measured, PATIENCE, Peer, REPLY_BYTES, REQUEST_BYTES, histogram, record, say_ready,

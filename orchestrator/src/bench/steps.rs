@@ -6,7 +6,7 @@
 //! gateway` on loopback TCP (both found next to this executable, as the
 //! local UAVs are; this binary knows nothing of the network).
 
-use shared::ipc::os::DyingWithParent;
+use ipc::os::DyingWithParent;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -15,9 +15,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use hdrhistogram::Histogram;
-use shared::ipc::os::ShutdownSignal;
-use shared::ipc::wait::WaitMode;
-use shared::ipc::{self, Namespace};
+use ipc::os::ShutdownSignal;
+use ipc::wait::WaitMode;
+use ipc::{self, Namespace};
 use shared::scenario::{Patrol, Scenario, Uav};
 
 use super::pingpong::{histogram, record};
@@ -262,9 +262,9 @@ fn run_command(exe: &Path, spec: &RunSpec) -> Command {
     // UAVs joined`, `orchestrator: UAV N joined ...`, logged by
     // `orchestrator::run`): the user's log filter, already checked by this
     // process, must not hide them.
-    let filter = std::env::var(shared::logging::VARIABLE).unwrap_or_default();
+    let filter = std::env::var(cmdline::logging::VARIABLE).unwrap_or_default();
     cmd.env(
-        shared::logging::VARIABLE,
+        cmdline::logging::VARIABLE,
         format!("{filter},orchestrator::run=info"),
     );
     cmd
@@ -292,7 +292,7 @@ fn extra_uav_command(uav_exe: &Path, spec: &RunSpec) -> Command {
 /// ended first): ask the extra UAV to leave, then kill it (its guard).
 fn stop_extra_uav(mut uav: Guard) {
     if matches!(uav.0.try_wait(), Ok(None)) {
-        let _ = shared::ipc::os::send_signal(uav.0.id(), libc::SIGTERM);
+        let _ = ipc::os::send_signal(uav.0.id(), libc::SIGTERM);
     }
     let until = Instant::now() + Duration::from_secs(3);
     while matches!(uav.0.try_wait(), Ok(None)) && Instant::now() < until {
@@ -345,7 +345,7 @@ fn start_remote_swarm(uav_exe: &Path, spec: &RunSpec) -> anyhow::Result<RemoteSw
     cmd.args(["gateway", "--namespace", &spec.namespace])
         .args(["--listen", "tcp/127.0.0.1:0", "--wait"])
         .arg(spec.wait.to_string())
-        .env(shared::logging::VARIABLE, "info")
+        .env(cmdline::logging::VARIABLE, "info")
         .stdout(Stdio::null())
         .stderr(Stdio::piped());
     let mut gateway = spawn(cmd)?;

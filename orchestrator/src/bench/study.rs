@@ -9,7 +9,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use shared::ipc::os::{DyingWithParent, ShutdownSignal};
+use ipc::os::{DyingWithParent, ShutdownSignal};
 
 use crate::experiment::arms::{Arm, PAPER_ARMS};
 
@@ -280,7 +280,7 @@ impl Drop for Stopping {
         if !matches!(self.0.try_wait(), Ok(None)) {
             return;
         }
-        let _ = shared::ipc::os::send_signal(self.0.id(), libc::SIGTERM);
+        let _ = ipc::os::send_signal(self.0.id(), libc::SIGTERM);
         let until = Instant::now() + Duration::from_secs(10);
         while matches!(self.0.try_wait(), Ok(None)) && Instant::now() < until {
             std::thread::sleep(Duration::from_millis(10));

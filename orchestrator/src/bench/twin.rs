@@ -1,7 +1,7 @@
 //! The socket twin of the whole step: the step's four processes (a robot,
 //! an orchestrator, [`STEP_UAVS`] UAVs; each `bench-peer --transport twin
 //! --role R`), their roles, payload sizes (`size_of` of the wire types of
-//! [`shared::ipc`]) and sequential hand-offs, over blocking Unix stream
+//! [`ipc`]) and sequential hand-offs, over blocking Unix stream
 //! sockets: the floor a step of the same [`Shape`] could reach if every
 //! hand-off were a socket message.
 //!
@@ -26,8 +26,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use hdrhistogram::Histogram;
-use shared::ipc::wait::WaitMode;
-use shared::ipc::{ObserveReply, ObserveRequest, ReplyKind, RequestKind};
+use ipc::wait::WaitMode;
+use ipc::{ObserveReply, ObserveRequest, ReplyKind, RequestKind};
 
 use super::handoffs::{STEP_UAVS, Shape};
 use super::pingpong::{PATIENCE, Peer, REPLY_BYTES, REQUEST_BYTES, histogram, record, say_ready};

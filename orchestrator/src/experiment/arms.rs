@@ -45,13 +45,8 @@ impl Arm {
         if let Some((policy, budget)) = text.split_once('@') {
             let policy: SelectionPolicy =
                 policy.parse().map_err(|e| format!("arm '{shown}': {e}"))?;
-            let budget = parse_budget(budget).ok_or_else(|| {
-                format!(
-                    "arm '{shown}': '{}' is not a budget (a number in [0, {}])",
-                    shared::limits::echo(budget),
-                    shared::limits::MAX_BUDGET
-                )
-            })?;
+            let budget =
+                cmdline::parse_budget(budget.trim()).map_err(|e| format!("arm '{shown}': {e}"))?;
             return Ok(Arm {
                 label,
                 policy,
@@ -64,7 +59,7 @@ impl Arm {
             ("optimal-", SelectionPolicy::Optimal),
         ] {
             if let Some(k) = text.strip_prefix(prefix)
-                && let Some(budget) = parse_budget(k)
+                && let Ok(budget) = cmdline::parse_budget(k.trim())
             {
                 return Ok(Arm {
                     label,
@@ -120,13 +115,6 @@ impl Arm {
                 | SelectionPolicy::Optimal
         )
     }
-}
-
-fn parse_budget(text: &str) -> Option<f64> {
-    text.trim()
-        .parse::<f64>()
-        .ok()
-        .filter(|b| (0.0..=shared::limits::MAX_BUDGET).contains(b))
 }
 
 /// Parses `--beta-sweep 0,0.5,1,2`: distinct values in
@@ -204,7 +192,7 @@ mod tests {
             "{e}"
         );
         let e = Arm::parse("greedy@-1", 2.0).expect_err("rejected");
-        assert!(e.contains("'-1' is not a budget"), "{e}");
+        assert!(e.contains("-1 is not a budget"), "{e}");
         let e = Arm::parse("fancy@1", 2.0).expect_err("rejected");
         assert!(e.contains("unknown selection policy"), "{e}");
         let e = Arm::parse_list("none,none", 2.0).expect_err("rejected");

@@ -86,7 +86,7 @@ pub(super) fn checks(results: &[ArmResult]) -> Vec<Check> {
                 && s.missing == 0,
         });
         // Lost wake-ups are measured, not hidden: each cost one bounded
-        // re-check (shared::ipc::inbox::RECHECK); a stall would be a step
+        // re-check (ipc::inbox::RECHECK); a stall would be a step
         // without progress for over a second.
         out.push(Check {
             what: format!(
@@ -95,7 +95,7 @@ pub(super) fn checks(results: &[ArmResult]) -> Vec<Check> {
                 r.run.stalls,
                 r.run.steps_over_budget,
                 r.run.lost_wakeups_recovered,
-                shared::ipc::inbox::RECHECK.as_millis()
+                ipc::inbox::RECHECK.as_millis()
             ),
             passed: r.run.stalls == 0 && r.run.steps_over_budget == 0,
         });

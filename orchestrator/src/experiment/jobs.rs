@@ -57,7 +57,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use indicatif::ProgressBar;
-use shared::ipc::os::ShutdownSignal;
+use ipc::os::ShutdownSignal;
 
 use super::arms::Arm;
 use super::{Args, file_safe};
@@ -90,7 +90,7 @@ pub fn parse_jobs(s: &str) -> Result<usize, String> {
 /// The default `--jobs`: the CPUs this process may run on (its affinity
 /// mask), at most [`MAX_JOBS`].
 pub fn default_jobs() -> usize {
-    let cpus = match shared::ipc::os::allowed_cpus() {
+    let cpus = match ipc::os::allowed_cpus() {
         Ok(cpus) => cpus.len(),
         Err(_) => std::thread::available_parallelism().map_or(1, usize::from),
     };
@@ -300,9 +300,7 @@ impl Study<'_> {
         let run_args = RunArgs {
             namespace: self.namespace(block),
             experiment: ExperimentArgs {
-                scenario: args.scenario.clone(),
-                pomdp: args.pomdp.clone(),
-                sources: args.sources.clone(),
+                problem: args.problem.clone(),
                 policy: arm.policy,
                 budget: Some(arm.budget),
                 seed: args.seed,
@@ -356,10 +354,10 @@ impl Study<'_> {
                 outcome.episodes.len(),
                 block.runs(),
             );
-            return Err(if code == ExitCode::from(shared::exit::OUT_OF_ROOM) {
-                shared::exit::out_of_room(why)
+            return Err(if code == ExitCode::from(cmdline::exit::OUT_OF_ROOM) {
+                cmdline::exit::out_of_room(why)
             } else {
-                shared::exit::failed(anyhow::anyhow!(why))
+                cmdline::exit::failed(anyhow::anyhow!(why))
             });
         }
         let numbered = outcome
@@ -368,7 +366,7 @@ impl Study<'_> {
             .zip(block.first..)
             .all(|(e, n)| e.episode == n);
         if !numbered {
-            return Err(shared::exit::failed(anyhow::anyhow!(
+            return Err(cmdline::exit::failed(anyhow::anyhow!(
                 "internal error: {what}: the run's episodes are not numbered {}..{}",
                 block.first,
                 block.end

@@ -14,8 +14,9 @@ use std::time::Duration;
 use anyhow::Context;
 use clap::Args as ClapArgs;
 use shared::grid::GridWorld;
+use shared::problem::Problem;
 use shared::scenario::Scenario;
-use shared::task::{FileTask, Problem};
+use shared::task::FileTask;
 
 use super::arms::Arm;
 use super::shard::{self, ShardFile};

@@ -24,10 +24,11 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use clap::{Args as ClapArgs, Subcommand};
+use cmdline::problem::ProblemArgs;
 use indicatif::{ProgressBar, ProgressStyle};
+use ipc::os::ShutdownSignal;
 use shared::belief::Belief;
-use shared::ipc::os::ShutdownSignal;
-use shared::task::{Problem, ProblemSpec};
+use shared::problem::Problem;
 
 use crate::run::{self, CollectedEpisode};
 
@@ -46,7 +47,7 @@ use shard::ShardSpec;
 use summary::ArmSummary;
 
 /// Episodes in flight per block by default (`--batch`), chosen by
-/// measurement: README, "Batched episodes".
+/// measurement: docs/batched-episodes.md.
 pub const DEFAULT_BATCH: usize = 256;
 
 /// `orchestrator experiment`.
@@ -56,17 +57,8 @@ pub struct Args {
     /// `merge`: put the folders of a sharded study together.
     #[command(subcommand)]
     pub command: Option<Command>,
-    /// Scenario file (TOML); default: the paper's experiment.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["pomdp", "sources"])]
-    pub scenario: Option<PathBuf>,
-    /// A model in Cassandra's `.pomdp` format instead of a grid scenario
-    /// (with `--sources`; docs/pomdp-format.md).
-    #[arg(long, value_name = "FILE", requires = "sources")]
-    pub pomdp: Option<PathBuf>,
-    /// The information sources of `--pomdp`'s model, with the run's horizon,
-    /// budget and planning (TOML; docs/sources.md).
-    #[arg(long, value_name = "FILE", requires = "pomdp")]
-    pub sources: Option<PathBuf>,
+    #[command(flatten)]
+    pub problem: ProblemArgs,
     /// Runs (episodes) per arm; the paper used 50 (1 to 1000000, and at
     /// most 1000000 episodes over all arms).
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=shared::limits::MAX_RUNS))]
@@ -111,7 +103,7 @@ pub struct Args {
     /// (the default) or once (iceoryx2's examples; for measuring how often
     /// that loses a wake-up, shown in the checks).
     #[arg(long, hide = true, default_value = "until-empty")]
-    pub inbox_drain: shared::ipc::inbox::DrainMode,
+    pub inbox_drain: ipc::inbox::DrainMode,
     /// Runs at most N blocks of episodes side by side, each with its own
     /// processes (1 to 64; default: the number of CPUs this process may
     /// use). The results are the same for every N.
@@ -144,24 +136,19 @@ pub enum Command {
 }
 
 impl Args {
-    /// Where the problem comes from.
-    pub(crate) fn problem_spec(&self) -> ProblemSpec {
-        ProblemSpec {
-            scenario: self.scenario.clone(),
-            pomdp: self.pomdp.clone(),
-            sources: self.sources.clone(),
-        }
-    }
-
     /// The problem's files as the outputs name them (`None`: the embedded
     /// scenario).
     fn problem_file(&self) -> Option<String> {
-        (self.scenario.is_some() || self.pomdp.is_some()).then(|| self.problem_name())
+        (self.problem != ProblemArgs::default()).then(|| self.problem_name())
     }
 
     /// The problem as the captions and the log name it.
     fn problem_name(&self) -> String {
-        match (&self.scenario, &self.pomdp, &self.sources) {
+        match (
+            &self.problem.scenario,
+            &self.problem.pomdp,
+            &self.problem.sources,
+        ) {
             (_, Some(pomdp), Some(sources)) => {
                 format!("{} with {}", pomdp.display(), sources.display())
             }
@@ -259,7 +246,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         return merge::run(merge_args);
     }
     let started = Instant::now();
-    let problem = args.problem_spec().load()?;
+    let problem = args.problem.load()?;
     for warning in problem.warnings() {
         log::warn!("orchestrator: warning: {warning}");
     }
@@ -335,7 +322,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
 /// A model file's study: the texts of its two files, for the shard's key
 /// (read again: the merge rebuilds the problem from them).
 fn model_text(args: &Args) -> anyhow::Result<Option<shard::ModelText>> {
-    let (Some(pomdp), Some(sources)) = (&args.pomdp, &args.sources) else {
+    let (Some(pomdp), Some(sources)) = (&args.problem.pomdp, &args.problem.sources) else {
         return Ok(None);
     };
     let read = |path: &Path, cap| {
@@ -528,7 +515,7 @@ fn namespace_prefix(
         })
         .max_by_key(String::len)
         .unwrap_or_else(|| prefix.clone());
-    shared::ipc::Namespace::new(&longest).with_context(|| {
+    ipc::Namespace::new(&longest).with_context(|| {
         format!(
             "--namespace {}: the blocks' runs are named PREFIX-ARM-BLOCK (the longest here {longest})",
             shared::limits::echo(&prefix)

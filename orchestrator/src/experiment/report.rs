@@ -10,8 +10,8 @@ use std::time::Duration;
 
 use anyhow::Context;
 use shared::grid::GridWorld;
+use shared::problem::Problem;
 use shared::scenario::Patrol;
-use shared::task::Problem;
 
 use super::checks::{self, Check};
 use super::summary::{self, ENTROPY_STEPS, Paired, RunRow};

@@ -13,7 +13,7 @@ use crate::flags::{ExperimentArgs, parse_duration};
 pub struct RunArgs {
     /// The run's name (its iceoryx2 namespace); other processes join with
     /// the same `--namespace`.
-    #[arg(long, default_value = shared::ipc::DEFAULT_NAMESPACE)]
+    #[arg(long, default_value = ipc::DEFAULT_NAMESPACE)]
     pub namespace: String,
     /// The experiment.
     #[command(flatten)]
@@ -70,14 +70,14 @@ pub struct RunArgs {
     /// or spin-then-block[=DURATION] (check for DURATION, default 100us, then
     /// block).
     #[arg(long, default_value = "blocking")]
-    pub wait: shared::ipc::wait::WaitMode,
+    pub wait: ipc::wait::WaitMode,
     /// How the processes wake each other: semaphore (a futex in shared
     /// memory; each process blocks on its inbox, a watcher thread covers
     /// Ctrl-C, deaths and timers) or socket-event (iceoryx2's event, a Unix
     /// datagram per wake-up, and a WaitSet). The robot and the UAVs follow
     /// the run's choice.
     #[arg(long, default_value = "semaphore")]
-    pub wake: shared::ipc::WakePath,
+    pub wake: ipc::WakePath,
     /// Have the robot write every step's phase durations to FILE at the end
     /// (for `orchestrator bench`).
     #[arg(long, value_name = "FILE", hide = true)]
@@ -92,7 +92,7 @@ pub struct RunArgs {
     /// (the default) or once (iceoryx2's examples; loses wake-ups, which the
     /// bounded waits then recover and count: for measuring).
     #[arg(long, hide = true, default_value = "until-empty")]
-    pub inbox_drain: shared::ipc::inbox::DrainMode,
+    pub inbox_drain: ipc::inbox::DrainMode,
 }
 
 impl RunArgs {
@@ -133,7 +133,7 @@ impl RunArgs {
 impl Default for RunArgs {
     fn default() -> Self {
         RunArgs {
-            namespace: shared::ipc::DEFAULT_NAMESPACE.to_string(),
+            namespace: ipc::DEFAULT_NAMESPACE.to_string(),
             experiment: ExperimentArgs::default(),
             episodes: 1,
             first_episode: 0,
@@ -146,11 +146,11 @@ impl Default for RunArgs {
             policy_file: None,
             no_robot: false,
             no_uavs: false,
-            wait: shared::ipc::wait::WaitMode::Blocking,
-            wake: shared::ipc::WakePath::default(),
+            wait: ipc::wait::WaitMode::Blocking,
+            wake: ipc::WakePath::default(),
             robot_phase_times: None,
             stats: None,
-            inbox_drain: shared::ipc::inbox::DrainMode::UntilEmpty,
+            inbox_drain: ipc::inbox::DrainMode::UntilEmpty,
         }
     }
 }

@@ -3,15 +3,15 @@
 //! watched through their pidfds ([`DeathWatch`]), and at the end stopped and
 //! reaped.
 
-use shared::ipc::os::DyingWithParent;
+use ipc::os::DyingWithParent;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
 use anyhow::{Context, bail};
-use shared::ipc::os::{DeathWatch, send_signal};
-use shared::ipc::wait::WaitMode;
+use ipc::os::{DeathWatch, send_signal};
+use ipc::wait::WaitMode;
+use shared::problem::Problem;
 use shared::scenario::{Scenario, Uav};
-use shared::task::Problem;
 
 use super::child_log::ChildLog;
 use super::{Hooks, RunArgs};
@@ -62,7 +62,7 @@ impl Children {
             self.start_robot(args, hooks, deaths)?;
         }
         if args.no_uavs {
-            let spec = args.experiment.problem_spec();
+            let spec = &args.experiment.problem;
             match (&spec.pomdp, &spec.sources) {
                 (Some(pomdp), Some(sources)) => log::info!(
                     "orchestrator: waiting for the model file's {uavs} declared source(s) to join: start them with `uav-swarm launch --namespace {} --pomdp {} --sources {}`",
@@ -105,7 +105,7 @@ impl Children {
                     .arg(&args.namespace)
                     .arg("--wait")
                     .arg(args.wait.to_string())
-                    .args(args.experiment.problem_spec().flags())
+                    .args(args.experiment.problem.flags())
                     .arg("--source")
                     .arg(&spec.name);
                 (cmd, spec.id)
@@ -152,7 +152,7 @@ impl Children {
     /// (counted as a leave) after the run is over; one that does not exit
     /// is killed by [`Children::reap`].
     ///
-    /// [`Wake::Shutdown`]: shared::ipc::Wake::Shutdown
+    /// [`Wake::Shutdown`]: ipc::Wake::Shutdown
     pub(super) fn terminate_robot(&self) {
         let Some(robot) = self.robot_pid else { return };
         if let Some(child) = self.procs.iter().find(|c| c.id() == robot) {
@@ -224,7 +224,7 @@ fn robot_command(robot: &Path, args: &RunArgs, hooks: &Hooks) -> Command {
         .arg(&args.namespace)
         .arg("--policy")
         .arg(args.experiment.policy.to_string());
-    cmd.args(args.experiment.problem_spec().flags());
+    cmd.args(args.experiment.problem.flags());
     if let Some(path) = &args.policy_file {
         cmd.arg("--policy-file").arg(path);
     }

@@ -10,10 +10,10 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use iceoryx2::identifiers::UniqueClientId;
-use shared::episode::World;
-use shared::ipc::{
+use ipc::{
     self, ControlRequest, OrchestratorReply, Refusal, ReplyKind, RequestKind, RobotRequest, Wake,
 };
+use shared::episode::World;
 
 use super::children::ROBOT_KEY;
 use super::event_loop::Ended;

@@ -15,9 +15,9 @@
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::EventId;
-use shared::ipc::Wake;
-use shared::ipc::inbox;
-use shared::ipc::wait::Spinner;
+use ipc::Wake;
+use ipc::inbox;
+use ipc::wait::Spinner;
 
 use super::{Run, watchdog};
 

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use shared::ipc::{ObservePending, RosterChange};
+use ipc::{ObservePending, RosterChange};
 
 use super::Run;
 

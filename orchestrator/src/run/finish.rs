@@ -6,7 +6,7 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use shared::ipc::{Wake, inbox};
+use ipc::{Wake, inbox};
 
 use super::Run;
 use super::event_loop::Ended;
@@ -97,9 +97,9 @@ impl Run<'_, '_> {
                 self.janitor.failures()
             );
         }
-        let cleaned = shared::ipc::Namespace::new(&self.args.namespace)
-            .and_then(|ns| shared::ipc::config(&ns, shared::ipc::Role::Orchestrator))
-            .and_then(|config| shared::ipc::sweep_dead_nodes(&config, self.args.wake));
+        let cleaned = ipc::Namespace::new(&self.args.namespace)
+            .and_then(|ns| ipc::config(&ns, ipc::Role::Orchestrator))
+            .and_then(|config| ipc::sweep_dead_nodes(&config, self.args.wake));
         if let Ok(cleaned) = cleaned
             && cleaned.removed > 0
         {
@@ -142,12 +142,12 @@ fn exit_code(result: anyhow::Result<Ended>) -> ExitCode {
         }
         Ok(Ended::Interrupted) => {
             log::info!("orchestrator: interrupted; all processes of the run stopped");
-            ExitCode::from(shared::exit::INTERRUPTED)
+            ExitCode::from(cmdline::exit::INTERRUPTED)
         }
         Err(e) => {
             log::error!("orchestrator: error: {e:#}");
             // Failed (1), or out of room (74) if that was the cause.
-            shared::exit::code(&shared::exit::failed(e))
+            cmdline::exit::code(&cmdline::exit::failed(e))
         }
     }
 }

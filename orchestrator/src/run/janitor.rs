@@ -13,7 +13,6 @@ use std::sync::mpsc::{Sender, channel};
 use std::thread::JoinHandle;
 
 use iceoryx2::prelude::Config;
-use shared::ipc;
 
 /// The janitor thread, ended (and joined) on drop.
 pub struct Janitor {

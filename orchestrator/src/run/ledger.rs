@@ -5,8 +5,8 @@
 
 use std::fmt;
 
+use ipc::{self, Refusal, RobotRequest};
 use shared::episode::EpisodeTrace;
-use shared::ipc::{self, Refusal, RobotRequest};
 use shared::trace::LedgerRequest;
 
 /// One step's ledger.
@@ -186,7 +186,7 @@ impl Totals {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared::ipc::RequestKind;
+    use ipc::RequestKind;
 
     fn perceive(uavs: &[u32]) -> RobotRequest {
         let mut r = RobotRequest::new(RequestKind::Perceive);

@@ -1,14 +1,14 @@
 //! `orchestrator run`: the multi-process run. The orchestrator owns the
 //! ground truth (true cell, step counter, rewards), the roster of attached
 //! UAVs and the budget ledger; the robot and every UAV are separate
-//! processes that talk to it over iceoryx2 (`shared::ipc`).
+//! processes that talk to it over iceoryx2 (`ipc`).
 //!
 //! One event loop ([`event_loop`]), blocked in a WaitSet on three things:
 //! the inbox (every request of the robot and the UAVs is followed by a
 //! wake-up event), the Ctrl-C eventfd and an epoll set of the pidfds of the
 //! robot and every UAV. Each wake-up drains the inbox and serves whatever is
 //! ready. No wait trusts a single wake-up to arrive: each is bounded by
-//! `shared::ipc::inbox::RECHECK`, after which the loop looks at every source
+//! `ipc::inbox::RECHECK`, after which the loop looks at every source
 //! itself and counts work found then as a lost wake-up recovered
 //! ([`stats`]); the [`watchdog`] says what a step waits for when it makes no
 //! progress.
@@ -57,13 +57,12 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use iceoryx2::prelude::Config;
+use ipc::inbox::{Waiter, WakeStats};
+use ipc::os::{DeathWatch, ShutdownSignal};
+use ipc::{self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply};
 use shared::episode::{StepRecord, Transition, World};
-use shared::ipc::inbox::{Waiter, WakeStats};
-use shared::ipc::os::{DeathWatch, ShutdownSignal};
-use shared::ipc::{
-    self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply,
-};
-use shared::task::{Problem, Task};
+use shared::problem::Problem;
+use shared::task::Task;
 
 pub use args::{RunArgs, parse_batch};
 use children::Children;
@@ -307,7 +306,7 @@ fn batch_size(args: &RunArgs, task: &dyn Task) -> usize {
 /// `--scenario`, `--pomdp` with `--sources`, or the paper's; a scenario's
 /// warnings said.
 fn load_problem(args: &RunArgs) -> anyhow::Result<Problem> {
-    let problem = args.experiment.problem_spec().load()?;
+    let problem = args.experiment.problem.load()?;
     for warning in problem.warnings() {
         log::warn!("orchestrator: warning: {warning}");
     }

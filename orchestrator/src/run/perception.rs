@@ -10,7 +10,7 @@
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use shared::ipc::{
+use ipc::{
     self, ControlRequest, ObservePending, ObserveRequest, OrchestratorReply, Refusal, ReplyKind,
     RobotRequest, Wake,
 };

@@ -2,9 +2,7 @@
 //! orchestrator creates every service of the run (the robot and the UAVs
 //! open them), and holds them open as long as the run.
 
-use shared::ipc::{
-    self, Announce, AnnounceReply, Capacity, InboxService, Open, RosterEntry, Wakes,
-};
+use ipc::{self, Announce, AnnounceReply, Capacity, InboxService, Open, RosterEntry, Wakes};
 
 /// The orchestrator's ports: it creates every shared service.
 pub(super) struct Ports {

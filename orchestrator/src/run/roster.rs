@@ -3,13 +3,13 @@
 //! all), and the checks a UAV's join must pass before the orchestrator
 //! opens its services (id, room, cost, patrol, sensor).
 
-use shared::grid::{self, GridWorld};
-use shared::ipc::{
+use ipc::{
     Announce, AnnounceStatus, GRID_SENSOR, IpcError, PatrolKind, PatrolWire, RosterChange,
     RosterEntry, SensorWire,
 };
+use shared::grid::{self, GridWorld};
+use shared::problem::Problem;
 use shared::select::SelectionPolicy;
-use shared::task::Problem;
 
 /// What a joined UAV is: its source ([`GRID_SENSOR`] or a declared
 /// source's index + 1), its sensor and its resolved patrol.
@@ -236,7 +236,7 @@ pub(super) fn resolve_patrol(grid: &GridWorld, p: &PatrolWire) -> Result<PatrolW
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared::ipc::AnnounceKind;
+    use ipc::AnnounceKind;
     use shared::scenario::Scenario;
 
     fn grid() -> GridWorld {
@@ -385,10 +385,9 @@ mod tests {
 
     fn tiger_posts() -> Problem {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-        let spec = shared::task::ProblemSpec {
-            scenario: None,
-            pomdp: Some(root.join("models/tiger.pomdp")),
-            sources: Some(root.join("models/tiger-posts.toml")),
+        let spec = shared::problem::ProblemSpec::File {
+            pomdp: root.join("models/tiger.pomdp"),
+            sources: root.join("models/tiger-posts.toml"),
         };
         spec.load().expect("the Tiger posts")
     }

@@ -6,8 +6,8 @@
 use std::path::Path;
 
 use anyhow::Context;
+use ipc::Refusal;
 use serde::{Deserialize, Serialize};
-use shared::ipc::Refusal;
 
 /// Refused perception and control requests of the robot, by reason. On
 /// reading, a missing reason reads as 0.

@@ -7,7 +7,7 @@
 use std::time::Instant;
 
 use anyhow::bail;
-use shared::ipc::{
+use ipc::{
     self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Open, PatrolWire, RosterChange,
     RosterEntry, SensorWire, Wake,
 };
@@ -39,13 +39,13 @@ pub(super) struct Attached {
 }
 
 /// The run's error when its robot is gone: how it exited, if it was ours;
-/// out of room ([`shared::exit::OUT_OF_ROOM`]) if it found none.
+/// out of room ([`cmdline::exit::OUT_OF_ROOM`]) if it found none.
 fn robot_died(status: Option<std::process::ExitStatus>) -> anyhow::Error {
     use std::os::unix::process::ExitStatusExt;
     let see = "see its messages above";
     match status.map(|s| (s.code(), s.signal())) {
-        Some((Some(code), _)) if code == i32::from(shared::exit::OUT_OF_ROOM) => {
-            shared::exit::out_of_room(format!(
+        Some((Some(code), _)) if code == i32::from(cmdline::exit::OUT_OF_ROOM) => {
+            cmdline::exit::out_of_room(format!(
                 "the robot process found no room for an output (exit code {code}; {see})"
             ))
         }

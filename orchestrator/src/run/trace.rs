@@ -201,7 +201,7 @@ impl OrderedTrace {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared::ipc::Refusal;
+    use ipc::Refusal;
 
     use crate::run::ledger::StepLedger;
 

@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use clap::Args as ClapArgs;
-use shared::ipc::Namespace;
+use ipc::Namespace;
 use shared::scenario::Scenario;
 use shared::select::SelectionPolicy;
 

@@ -24,8 +24,8 @@ use std::process::{Child, Command, ExitCode, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use shared::ipc::os::ShutdownSignal;
-use shared::ipc::{self, Namespace};
+use ipc::os::ShutdownSignal;
+use ipc::{self, Namespace};
 
 mod args;
 mod hogs;
@@ -495,7 +495,7 @@ impl<'a> Soak<'a> {
         let mut run_killed = false;
         if self.run_status.is_none() {
             self.sigint_sent = true;
-            let _ = shared::ipc::os::send_signal(self.run_pid, libc::SIGINT);
+            let _ = ipc::os::send_signal(self.run_pid, libc::SIGINT);
             match swarm::wait_for(&mut self.run, EXIT_LIMIT) {
                 Some(status) => self.run_status = Some(status),
                 None => {

@@ -60,7 +60,7 @@ impl ProcId {
 
     /// Sends `signal` if it is still running; whether it was sent.
     pub fn signal(&self, signal: i32) -> bool {
-        self.alive() && shared::ipc::os::send_signal(self.pid, signal).is_ok()
+        self.alive() && ipc::os::send_signal(self.pid, signal).is_ok()
     }
 }
 
@@ -126,7 +126,7 @@ pub fn fd_count(pid: u32) -> Option<u64> {
 /// Where iceoryx2 keeps a run's files.
 pub const SHM_DIR: &str = "/dev/shm";
 /// See [`SHM_DIR`]: services, nodes and event sockets.
-pub const IOX_DIR: &str = shared::ipc::ROOT_DIR;
+pub const IOX_DIR: &str = ipc::ROOT_DIR;
 
 /// The files whose name starts with `prefix` in `/dev/shm` and, at any
 /// depth, under [`IOX_DIR`].

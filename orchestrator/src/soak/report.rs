@@ -262,7 +262,7 @@ impl Report {
             detail: format!(
                 "{} file(s) in /dev/shm and {}",
                 self.leftover_files.len(),
-                shared::ipc::ROOT_DIR
+                ipc::ROOT_DIR
             ),
         });
         self.ok = checks.iter().all(|c| c.ok);

@@ -4,7 +4,7 @@
 //! order; every signal goes to one process by its own pid, checked against
 //! its start time.
 
-use shared::ipc::os::DyingWithParent;
+use ipc::os::DyingWithParent;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
 use std::path::PathBuf;
@@ -461,7 +461,7 @@ impl Swarm {
                 Some(mut child) => {
                     let left = until.saturating_duration_since(Instant::now());
                     if wait_for(&mut child, left).is_none() {
-                        let _ = shared::ipc::os::send_signal(child.id(), libc::SIGTERM);
+                        let _ = ipc::os::send_signal(child.id(), libc::SIGTERM);
                         if wait_for(&mut child, Duration::from_secs(2)).is_none() {
                             let _ = child.kill();
                             let _ = child.wait();

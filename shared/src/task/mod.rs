@@ -20,7 +20,7 @@
 
 mod file;
 
-pub use file::{FileTask, Problem, ProblemSpec};
+pub use file::FileTask;
 
 use crate::pomdp::Pomdp;
 use crate::rng::{Stream, stream_rng, uniform01};

@@ -24,8 +24,8 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use anyhow::Context;
-use shared::exit;
-use shared::ipc::Namespace;
+use cmdline::exit;
+use ipc::Namespace;
 use zenoh::Wait;
 use zenoh::sample::SampleKind;
 use zenoh::session::ZenohId;
@@ -140,7 +140,7 @@ fn bound_endpoint(listen: &Endpoint) -> anyhow::Result<Endpoint> {
 struct Gateway<'a> {
     session: &'a zenoh::Session,
     run: &'a Namespace,
-    wait: shared::ipc::wait::WaitMode,
+    wait: ipc::wait::WaitMode,
     ended: mpsc::Sender<Ended>,
     served: HashMap<u32, Served>,
     /// A session whose token came while the id's last stand-in was still

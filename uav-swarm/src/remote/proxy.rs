@@ -17,10 +17,10 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use anyhow::Context;
+use ipc::os::{ShutdownSignal, ShutdownTrigger};
+use ipc::wait::WaitMode;
+use ipc::{AnnounceReply, Namespace, ObserveRequest};
 use serde::de::DeserializeOwned;
-use shared::ipc::os::{ShutdownSignal, ShutdownTrigger};
-use shared::ipc::wait::WaitMode;
-use shared::ipc::{AnnounceReply, Namespace, ObserveRequest};
 use zenoh::Wait;
 use zenoh::session::ZenohId;
 
@@ -157,7 +157,7 @@ impl RemoteUav {
             patrol,
             die_on_request: None,
             drop_wakeups: None,
-            source: shared::ipc::GRID_SENSOR,
+            source: ipc::GRID_SENSOR,
             fingerprint: 0,
         };
         log::info!(

@@ -15,7 +15,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use shared::exit;
+use cmdline::exit;
 use zenoh::Wait;
 use zenoh::query::Query;
 use zenoh::sample::SampleKind;
@@ -204,7 +204,7 @@ impl Remote {
                 self.received += 1;
                 if self.die_on_request == Some(self.received) {
                     // Fault injection (`--die-on-request`): lost mid-step.
-                    let _ = shared::ipc::os::send_signal(std::process::id(), libc::SIGKILL);
+                    let _ = ipc::os::send_signal(std::process::id(), libc::SIGKILL);
                 }
                 let result = wire::decode::<Observe>(&payload).and_then(|o| match &self.sensor {
                     Some(sensor) => sensor.reading(o.episode, o.step, o.true_cell),

@@ -3,8 +3,8 @@
 //! ([`MAX_PAYLOAD`]) and the gateway checks an announcement as the
 //! orchestrator checks a local UAV's (it becomes one).
 
+use ipc::{PatrolKind, PatrolWire};
 use serde::{Deserialize, Serialize};
-use shared::ipc::{PatrolKind, PatrolWire};
 use shared::scenario::UavSensor;
 
 use crate::cli::PatrolArg;

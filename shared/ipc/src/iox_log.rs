@@ -43,7 +43,7 @@ impl Log for Adapter {
 /// Routes iceoryx2's messages to the `log` logger as `binary`'s, at the
 /// level that `filter` gives the target `iceoryx2`. Once per process, before
 /// iceoryx2 logs anything (later calls change nothing).
-pub(crate) fn install(binary: &str, filter: &crate::logging::Filter) {
+pub(crate) fn install(binary: &str, filter: &cmdline::logging::Filter) {
     let level = match filter.level_for(TARGET) {
         log::LevelFilter::Off | log::LevelFilter::Error => LogLevel::Error,
         log::LevelFilter::Warn => LogLevel::Warn,

@@ -1,5 +1,5 @@
 //! Micro-benchmarks of the message path pieces that are not processes:
-//! building the step's payloads (`shared::ipc`) and the orchestrator's
+//! building the step's payloads (`ipc`) and the orchestrator's
 //! per-request ledger check (the budget rule `select::fits` on the request's
 //! UAVs, with the checks `orchestrator run` makes before it: duplicates,
 //! unknown ids, costs summed in increasing id).
@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use shared::ipc::{
+use ipc::{
     ObserveRequest, OrchestratorReply, PatrolWire, Refusal, ReplyKind, RequestKind, RobotRequest,
     RosterChange, RosterEntry, SensorWire,
 };
@@ -109,7 +109,7 @@ fn ledger_check(
     spent: f64,
     budget: f64,
 ) -> Refusal {
-    shared::ipc::check_uavs(request, |id| uavs.get(&id).copied(), spent, budget)
+    ipc::check_uavs(request, |id| uavs.get(&id).copied(), spent, budget)
 }
 
 fn ledger(c: &mut Criterion) {

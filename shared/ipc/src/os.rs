@@ -13,7 +13,7 @@
 //!   of the parent's descriptors.
 //! - [`init_logging`]: the process's logger behind the [`log`] facade
 //!   (`log::info!` and the like), filtered by `ACTIVE_PERCEPTION_LOG`
-//!   ([`crate::logging`]); each record is one line to stderr in one `write`
+//!   ([`cmdline::logging`]); each record is one line to stderr in one `write`
 //!   ([`stderr_line`]), so that the processes of a run sharing a terminal or
 //!   pipe never interleave within a line.
 
@@ -58,7 +58,7 @@ fn write_line(out: &mut impl io::Write, message: std::fmt::Arguments<'_>) -> io:
 /// as its message alone (no prefix: the message says who speaks, as in
 /// `orchestrator: UAV 3 left`) in one [`stderr_line`].
 struct StderrLogger {
-    filter: crate::logging::Filter,
+    filter: cmdline::logging::Filter,
 }
 
 impl log::Log for StderrLogger {
@@ -77,7 +77,7 @@ impl log::Log for StderrLogger {
 
 /// Installs a logger of `filter` (each record one [`stderr_line`]) as the
 /// process's logger (a second call keeps the first logger).
-pub fn install_logger(filter: crate::logging::Filter) {
+pub fn install_logger(filter: cmdline::logging::Filter) {
     let max = filter.max_level();
     if log::set_boxed_logger(Box::new(StderrLogger { filter })).is_ok() {
         log::set_max_level(max);
@@ -85,12 +85,12 @@ pub fn install_logger(filter: crate::logging::Filter) {
 }
 
 /// What a binary does first: reads `ACTIVE_PERCEPTION_LOG`
-/// ([`crate::logging::VARIABLE`]) and installs the logger it asks for. A bad
+/// ([`cmdline::logging::VARIABLE`]) and installs the logger it asks for. A bad
 /// value prints `<binary>: error: ACTIVE_PERCEPTION_LOG: ...` (the part at
 /// fault and what is allowed) and gives exit code 2
-/// ([`crate::exit::BAD_INPUT`]) before the binary has done anything.
+/// ([`cmdline::exit::BAD_INPUT`]) before the binary has done anything.
 pub fn init_logging(binary: &str) -> Result<(), std::process::ExitCode> {
-    use crate::logging::{Filter, FilterError, VARIABLE};
+    use cmdline::logging::{Filter, FilterError, VARIABLE};
     let filter = match std::env::var(VARIABLE) {
         Ok(spec) => Filter::parse(&spec),
         Err(std::env::VarError::NotPresent) => Ok(Filter::default()),
@@ -104,7 +104,7 @@ pub fn init_logging(binary: &str) -> Result<(), std::process::ExitCode> {
         }
         Err(e) => {
             stderr_line(format_args!("{binary}: error: {e}"));
-            Err(std::process::ExitCode::from(crate::exit::BAD_INPUT))
+            Err(std::process::ExitCode::from(cmdline::exit::BAD_INPUT))
         }
     }
 }
@@ -423,9 +423,9 @@ pub fn die_with_parent_if_asked() {
     let Some(parent) = value.to_str().and_then(|v| v.parse::<i32>().ok()) else {
         stderr_line(format_args!(
             "error: {PARENT_PID_VARIABLE}={} is not a process id: it is set by the process that starts this one; unset it to run by hand",
-            crate::limits::echo(&value.to_string_lossy())
+            shared::limits::echo(&value.to_string_lossy())
         ));
-        std::process::exit(i32::from(crate::exit::BAD_INPUT));
+        std::process::exit(i32::from(cmdline::exit::BAD_INPUT));
     };
     if rustix::process::set_parent_process_death_signal(Some(Signal::TERM)).is_err() {
         return;
@@ -498,7 +498,7 @@ mod tests {
     /// Through the facade and the binaries' logger; the debug lines are
     /// filtered out.
     fn log_line_child_lines(id: &str) {
-        install_logger(crate::logging::Filter::default());
+        install_logger(cmdline::logging::Filter::default());
         let pad = "x".repeat(300);
         for i in 0..2000 {
             log::info!("child {id}: line {i} {pad} end");

@@ -60,7 +60,7 @@ impl std::str::FromStr for DrainMode {
             "until-empty" => Ok(DrainMode::UntilEmpty),
             _ => Err(format!(
                 "unknown drain '{}': use once or until-empty",
-                crate::limits::echo(s)
+                shared::limits::echo(s)
             )),
         }
     }
@@ -370,8 +370,8 @@ impl WakeStats {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ipc::watcher::Watcher;
-    use crate::ipc::{Capacity, Inbox, InboxService, Namespace, Open, Role, WakePath, Wakes};
+    use crate::watcher::Watcher;
+    use crate::{Capacity, Inbox, InboxService, Namespace, Open, Role, WakePath, Wakes};
 
     /// Removes a test namespace's last file, also when the test panics
     /// (bound first, dropped after the nodes).
@@ -379,30 +379,30 @@ mod tests {
 
     impl Drop for Leftovers {
         fn drop(&mut self) {
-            crate::ipc::remove_run_leftovers(&self.0);
+            crate::remove_run_leftovers(&self.0);
         }
     }
 
     /// A namespace of its own for test `tag`, on the semaphore path: its
     /// guard, a node and its wake-ups.
-    fn semaphore_run(tag: &str) -> (Leftovers, crate::ipc::RunNode, Wakes) {
+    fn semaphore_run(tag: &str) -> (Leftovers, crate::RunNode, Wakes) {
         let namespace = Namespace::new(&format!("t-{tag}-{}", std::process::id())).unwrap();
         let leftovers = Leftovers(namespace.clone());
-        let config = crate::ipc::config(&namespace, Role::Orchestrator).unwrap();
-        let node = crate::ipc::node(&config, "test").unwrap();
+        let config = crate::config(&namespace, Role::Orchestrator).unwrap();
+        let node = crate::node(&config, "test").unwrap();
         let wakes = Wakes::new(WakePath::Semaphore, &config, "test").unwrap();
         (leftovers, node, wakes)
     }
 
     /// The semaphore path's waiter on a robot inbox of a namespace of its
     /// own; `body` gets the waiter and a bell of the inbox.
-    fn with_semaphore_waiter(tag: &str, body: impl FnOnce(&Waiter<'_>, &crate::ipc::Bell)) {
+    fn with_semaphore_waiter(tag: &str, body: impl FnOnce(&Waiter<'_>, &crate::Bell)) {
         let (_leftovers, node, wakes) = semaphore_run(tag);
         let capacity = Capacity::new(1).unwrap();
         let service = wakes.robot_inbox(&node, capacity, Open::Create).unwrap();
         let inbox = service.listener().unwrap();
         let bell = service.bell().unwrap();
-        let waitset = crate::ipc::waitset().unwrap();
+        let waitset = crate::waitset().unwrap();
         let waiter = Waiter::new(&waitset, &inbox, &service).unwrap();
         body(&waiter, &bell);
     }

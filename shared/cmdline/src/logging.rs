@@ -23,7 +23,7 @@
 //! Example: `ACTIVE_PERCEPTION_LOG=warn,orchestrator::run::swarm=info`.
 //!
 //! The logger that applies it, one write per line to stderr, is
-//! [`crate::ipc::os::init_logging`]; here only the parsing and matching.
+//! `ipc::os::init_logging`; here only the parsing and matching.
 
 use log::LevelFilter;
 
@@ -76,7 +76,7 @@ impl FilterError {
 
 /// `part` quoted for an error message, cut if long.
 fn quoted(part: &str) -> String {
-    format!("`{}`", crate::limits::echo(part))
+    format!("`{}`", shared::limits::echo(part))
 }
 
 fn parse_level(text: &str) -> Result<LevelFilter, FilterError> {

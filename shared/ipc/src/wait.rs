@@ -101,7 +101,7 @@ pub fn parse_duration(s: &str) -> Result<Duration, String> {
     let bad = || {
         format!(
             "'{}' is not a duration: write a number and a unit (ns, us, ms, s, m, h), e.g. 50us, 200ms, 1.5s or 2m",
-            crate::limits::echo(s)
+            shared::limits::echo(s)
         )
     };
     let (number, scale) = units

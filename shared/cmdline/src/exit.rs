@@ -63,9 +63,8 @@ pub fn code(err: &anyhow::Error) -> ExitCode {
 
 /// Parses the command line of `binary` with clap: a bad flag prints
 /// `<binary>: error: ...` (clap's message, a long value cut, see
-/// [`crate::limits::bad_command_line`]) and gives [`BAD_INPUT`]; `--help`
+/// [`shared::limits::bad_command_line`]) and gives [`BAD_INPUT`]; `--help`
 /// and `--version` print and give [`SUCCESS`].
-#[cfg(feature = "cli")]
 pub fn parse_command_line<C: clap::Parser>(binary: &str) -> Result<C, ExitCode> {
     use clap::error::{ContextKind, ContextValue};
     C::try_parse().map_err(|err| {
@@ -77,7 +76,7 @@ pub fn parse_command_line<C: clap::Parser>(binary: &str) -> Result<C, ExitCode> 
             Some(ContextValue::String(value)) => Some(value.as_str()),
             _ => None,
         };
-        crate::limits::bad_command_line(binary, &err.render().to_string(), value)
+        shared::limits::bad_command_line(binary, &err.render().to_string(), value)
     })
 }
 

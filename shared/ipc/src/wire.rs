@@ -5,7 +5,7 @@
 //! **Batches.** The control channel and every UAV's observe service carry
 //! slices of these entries (iceoryx2 dynamic slice payloads, loaned at the
 //! batch's length and written in place, at most
-//! [`MAX_BATCH`](crate::limits::MAX_BATCH) entries; `ipc::batch`):
+//! [`MAX_BATCH`](shared::limits::MAX_BATCH) entries; `ipc::batch`):
 //!
 //! | service | request | reply |
 //! | --- | --- | --- |
@@ -21,8 +21,8 @@
 
 use iceoryx2::prelude::*;
 
-use crate::limits::{MAX_CELLS, MAX_RING_LEN, MAX_RING_NAME, MAX_UAVS_PER_REQUEST};
-use crate::scenario::UavSensor;
+use shared::limits::{MAX_CELLS, MAX_RING_LEN, MAX_RING_NAME, MAX_UAVS_PER_REQUEST};
+use shared::scenario::UavSensor;
 
 use super::IpcError;
 
@@ -164,7 +164,7 @@ pub fn request_cost(ids: &[u32], cost_of: impl Fn(u32) -> Option<f64>) -> f64 {
 /// The orchestrator's checks of the UAVs of a perception request, with
 /// `spent` of `budget` already spent this step: at most
 /// [`MAX_UAVS_PER_REQUEST`], none twice, all attached (`cost_of`), within
-/// the budget ([`crate::select::fits`]).
+/// the budget ([`shared::select::fits`]).
 pub fn check_uavs(
     request: &RobotRequest,
     cost_of: impl Fn(u32) -> Option<f64>,
@@ -183,7 +183,7 @@ pub fn check_uavs(
     if ids.iter().any(|&id| cost_of(id).is_none()) {
         return Refusal::UnknownUav;
     }
-    if !crate::select::fits(spent + request_cost(ids, cost_of), budget) {
+    if !shared::select::fits(spent + request_cost(ids, cost_of), budget) {
         return Refusal::OverBudget;
     }
     Refusal::None
@@ -339,7 +339,7 @@ impl OrchestratorReply {
     }
 }
 
-/// A UAV sensor on the wire (see [`crate::scenario::UavSensor`]).
+/// A UAV sensor on the wire (see [`shared::scenario::UavSensor`]).
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("ap.SensorWire.v1")]
@@ -449,7 +449,7 @@ impl PatrolWire {
         if bytes.is_empty() || bytes.len() > MAX_RING_NAME {
             return Err(IpcError::new(format!(
                 "ring name {:?} must have 1 to {MAX_RING_NAME} bytes",
-                crate::limits::echo(name)
+                shared::limits::echo(name)
             )));
         }
         let mut w = PatrolWire::empty(PatrolKind::NamedRing, phase);

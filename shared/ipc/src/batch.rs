@@ -12,7 +12,7 @@ use core::fmt::Debug;
 use iceoryx2::prelude::*;
 
 use super::*;
-use crate::limits::MAX_BATCH;
+use shared::limits::MAX_BATCH;
 
 /// The robot's client on the control channel.
 pub fn control_client(service: &ControlService) -> Result<ControlClient, IpcError> {

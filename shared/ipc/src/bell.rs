@@ -62,7 +62,7 @@ impl FromStr for WakePath {
             "semaphore" => Ok(WakePath::Semaphore),
             _ => Err(format!(
                 "unknown wake-up path '{}': use semaphore (a futex in shared memory, the default) or socket-event (iceoryx2's Unix-datagram event and a WaitSet)",
-                crate::limits::echo(s)
+                shared::limits::echo(s)
             )),
         }
     }

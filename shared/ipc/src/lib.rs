@@ -4,7 +4,7 @@
 //! Nothing else in the workspace names a service or defines a message.
 //! Payloads are fixed-layout `#[repr(C)]` structs of integers, floats and
 //! arrays, loaned from shared memory and written in place (no serialisation
-//! on the hot path); their capacities are the caps of [`crate::limits`].
+//! on the hot path); their capacities are the caps of [`shared::limits`].
 //!
 //! Services of a run (all under the run's iceoryx2 prefix, see [`Namespace`]):
 //!
@@ -47,7 +47,7 @@ pub use wire::*;
 
 use iceoryx2::prelude::*;
 
-use crate::limits::MAX_UAVS;
+use shared::limits::MAX_UAVS;
 
 /// Where iceoryx2 keeps a run's service, node and event-socket files (its
 /// `root_path`): on the shared-memory tmpfs, beside its shared memory.
@@ -111,7 +111,7 @@ impl Namespace {
         } else {
             Err(IpcError::new(format!(
                 "namespace {:?} is not valid: use 1 to {MAX_NAMESPACE_LEN} ASCII letters, digits or '-'",
-                crate::limits::echo(name)
+                shared::limits::echo(name)
             )))
         }
     }
