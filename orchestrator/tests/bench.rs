@@ -1,5 +1,5 @@
 //! `orchestrator bench`'s flags: bad values are errors with code 2. (Its
-//! smoke test through the processes is the workspace's `tests/bench.rs`.)
+//! smoke test through the processes is the workspace's `tests/e2e/bench.rs`.)
 
 use std::process::Command;
 

@@ -9,7 +9,7 @@ OS handles, waiting, the logger) and `cli` (`shared/cli`: the problem flags,
 the exit codes, the log filter). This crate is deterministic computation
 that knows nothing of iceoryx2, the OS or the clock: it does not depend on
 them (Cargo enforces it), and its only IO reads and writes the files it is
-given (a scenario, a policy). The tidy test `tests/tidy.rs` checks the one
+given (a scenario, a policy). The tidy test `tests/e2e/tidy.rs` checks the one
 rule Cargo cannot: no clock (`Instant`, `SystemTime`).
 
 - [`pomdp::Pomdp`]: a finite POMDP `(S, A, T, Ω, O, R, γ)`, validated on

@@ -547,7 +547,7 @@ mod tests {
             return;
         }
         let exe = std::env::current_exe().unwrap();
-        let name = "ipc::os::tests::log_lines_of_processes_sharing_a_pipe_never_interleave";
+        let name = "os::tests::log_lines_of_processes_sharing_a_pipe_never_interleave";
         let (reader, writer) = io::pipe().unwrap();
         let children: Vec<_> = (0..4)
             .map(|id| {

@@ -5,17 +5,12 @@
 //! need remote UAVs in the build: `cargo test --workspace --features
 //! remote` (the README's test command).
 #![cfg(feature = "remote")]
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
 
-#[allow(dead_code)]
-mod util;
-
-use util::{Proc, namespace, read_trace, shm_files, stats_when, temp_path};
+use crate::util::{Proc, namespace, read_trace, shm_files, stats_when, temp_path};
 
 /// The paper's scenario with `uavs` of its UAVs (the first ones), written to
 /// a file.
-fn scenario_with_uavs(uavs: usize) -> util::TempPath {
+fn scenario_with_uavs(uavs: usize) -> crate::util::TempPath {
     let mut scenario = shared::scenario::Scenario::paper();
     scenario.uavs.truncate(uavs);
     let path = temp_path(&format!("remote-scenario-{}.toml", namespace()));
@@ -51,7 +46,11 @@ fn remote(endpoint: &str, args: &[&str]) -> Proc {
 
 /// A run of the paper's scenario without UAVs, paced, with a trace; once
 /// its first episode has started.
-fn paced_run(ns: &str, episodes: &str, interval: &str) -> (Proc, util::TempPath, util::TempPath) {
+fn paced_run(
+    ns: &str,
+    episodes: &str,
+    interval: &str,
+) -> (Proc, crate::util::TempPath, crate::util::TempPath) {
     let scenario = scenario_with_uavs(0);
     let trace = temp_path(&format!("remote-trace-{ns}.jsonl"));
     let mut run = Proc::start(

@@ -6,18 +6,14 @@
 //! ratio and writes well-formed files, and leaves nothing in shared memory.
 //! No timing is checked: benchmarks are not tests. And every waiting mode
 //! and wake-up path gives one trace for one seed.
-#![allow(clippy::unwrap_used)]
-
-#[allow(dead_code)]
-mod util;
 
 use std::process::{Command, Stdio};
 
 #[test]
 fn a_quick_bench_through_the_processes_reports_every_phase() {
-    let dir = util::temp_path("bench-out");
+    let dir = crate::util::temp_path("bench-out");
     let _ = std::fs::remove_dir_all(&dir);
-    let child = Command::new(util::bin_dir().join("orchestrator"))
+    let child = Command::new(crate::util::bin_dir().join("orchestrator"))
         .args(["bench", "--quick", "--round-trips", "50", "--out"])
         .arg(&dir)
         .stdin(Stdio::null())
@@ -191,18 +187,18 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
     );
     let prefix = format!("bench-{pid}");
     assert!(
-        util::shm_files(&prefix).is_empty(),
+        crate::util::shm_files(&prefix).is_empty(),
         "{:?}",
-        util::shm_files(&prefix)
+        crate::util::shm_files(&prefix)
     );
-    let study = util::study_files(&format!("{prefix}-j"));
+    let study = crate::util::study_files(&format!("{prefix}-j"));
     assert!(study.is_empty(), "{study:?}");
     for suffix in ["-p0", "-p1", "-s0", "-s1"] {
         let ns = format!("{prefix}{suffix}");
         assert!(
-            util::shm_files(&ns).is_empty(),
+            crate::util::shm_files(&ns).is_empty(),
             "{:?}",
-            util::shm_files(&ns)
+            crate::util::shm_files(&ns)
         );
     }
     // The scratch folder (policy, phase files, the twin's sockets) is gone.
@@ -222,9 +218,9 @@ fn every_waiting_mode_and_wake_path_gives_one_trace_bit_for_bit() {
         ("blocking", "socket-event"),
         ("spin-then-block=20us", "socket-event"),
     ] {
-        let ns = util::namespace();
-        let trace = util::temp_path(&format!("wait-{ns}.jsonl"));
-        let output = Command::new(util::bin_dir().join("orchestrator"))
+        let ns = crate::util::namespace();
+        let trace = crate::util::temp_path(&format!("wait-{ns}.jsonl"));
+        let output = Command::new(crate::util::bin_dir().join("orchestrator"))
             .args(["run", "--namespace", &ns, "--episodes", "2", "--wait", wait])
             .args(["--wake", wake])
             .arg("--trace")
@@ -238,11 +234,11 @@ fn every_waiting_mode_and_wake_path_gives_one_trace_bit_for_bit() {
             String::from_utf8_lossy(&output.stderr)
         );
         assert!(
-            util::shm_files(&ns).is_empty(),
+            crate::util::shm_files(&ns).is_empty(),
             "{:?}",
-            util::shm_files(&ns)
+            crate::util::shm_files(&ns)
         );
-        traces.push(timeless(&util::read_trace(&trace)));
+        traces.push(timeless(&crate::util::read_trace(&trace)));
         std::fs::remove_file(&trace).unwrap();
     }
     assert!(!traces[0].is_empty());

@@ -193,7 +193,7 @@ fn services_are_declared_in_one_place() {
     let files = sources();
     let outside: Vec<_> = files
         .iter()
-        .filter(|(path, _)| !in_ipc_layer(path) && path != "tests/tidy.rs")
+        .filter(|(path, _)| !in_ipc_layer(path) && path != "tests/e2e/tidy.rs")
         .collect();
     let mut found = uses(&outside, &["service_builder", "ServiceName"]);
     for (path, text) in &outside {
@@ -218,7 +218,7 @@ fn no_peer_asks_iceoryx2_for_a_services_nodes() {
     let files = sources();
     let code: Vec<_> = files
         .iter()
-        .filter(|(path, _)| path.ends_with(".rs") && path != "tests/tidy.rs")
+        .filter(|(path, _)| path.ends_with(".rs") && path != "tests/e2e/tidy.rs")
         .collect();
     let found = uses(&code, &["does_exist", "details"])
         .into_iter()
@@ -258,7 +258,7 @@ fn every_binary_dies_with_its_parent_and_no_child_is_forked() {
     }
     let code: Vec<_> = files
         .iter()
-        .filter(|(path, _)| path.ends_with(".rs") && path != "tests/tidy.rs")
+        .filter(|(path, _)| path.ends_with(".rs") && path != "tests/e2e/tidy.rs")
         .collect();
     wrong.extend(uses(&code, &["pre_exec"]));
     assert!(
@@ -291,7 +291,9 @@ fn zenoh_lives_in_uav_swarm_alone() {
     let files = sources();
     let outside: Vec<_> = files
         .iter()
-        .filter(|(path, _)| !path.starts_with("uav-swarm/src/remote/") && path != "tests/tidy.rs")
+        .filter(|(path, _)| {
+            !path.starts_with("uav-swarm/src/remote/") && path != "tests/e2e/tidy.rs"
+        })
         .collect();
     let mut found = uses(&outside, &["zenoh"]);
     for manifest in ["shared", "robot", "orchestrator"] {

@@ -1,14 +1,9 @@
 //! The exit-code table (README "Exit codes", `cmdline::exit`), end to end:
 //! the same codes from every binary for the same kind of ending.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
 // Shared with the other end-to-end tests, which use more of it.
-#[allow(dead_code)]
-mod util;
 
-use util::{Proc, namespace, shm_files};
+use crate::util::{Proc, namespace, shm_files};
 
 // A run with no processes of its own: a UAV launcher and a robot started by
 // hand join it. Ctrl-C of the launcher: it and its UAVs say "interrupted"

@@ -2,6 +2,9 @@
 //! guard that ends every process a test starts, even when an assertion
 //! fails.
 
+mod runs;
+pub use runs::*;
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};

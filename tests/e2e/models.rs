@@ -3,12 +3,9 @@
 //! posts and on RockSample(4,4) with its remote rock sensors, the same
 //! steps as in one process, greedy against random, and the refusals.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-#[allow(dead_code)]
-mod util;
-
-use util::{Proc, StudyNamespaces, namespace, read_trace, shm_files, study_files, temp_path};
+use crate::util::{
+    Proc, StudyNamespaces, namespace, read_trace, shm_files, study_files, temp_path,
+};
 
 /// A file of the repository's `models/`.
 fn model(name: &str) -> String {

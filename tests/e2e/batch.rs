@@ -1,21 +1,16 @@
 //! End-to-end tests of batched episodes (`--batch K`): every entry of a
 //! batch is checked, charged and refused on its own; a UAV's fault makes its
 //! entries of one exchange missing and the rest is served (a hung swarm with
-//! episodes in flight: `tests.rs`, beside its one-episode twin); the results do
+//! episodes in flight: `faults.rs`, beside its one-episode twin); the results do
 //! not depend on K (grid and model file, K = 1, 3, 64 and more than a
 //! block's runs).
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-#[allow(dead_code)]
-mod util;
-
-use ipc::{OrchestratorReply, Refusal, ReplyKind, RequestKind, RobotRequest};
-use util::fake_robot::FakeRobot;
-use util::{
+use crate::util::fake_robot::FakeRobot;
+use crate::util::{
     Proc, StudyNamespaces, comparable, namespace, read_trace, shm_files, study_files, temp_path,
     uav_pid,
 };
+use ipc::{OrchestratorReply, Refusal, ReplyKind, RequestKind, RobotRequest};
 
 fn refusal(r: &OrchestratorReply) -> Refusal {
     Refusal::from_code(r.refusal).unwrap()
@@ -146,7 +141,7 @@ fn every_entry_of_a_batch_is_checked_and_charged_on_its_own() {
 }
 
 /// The paper's scenario with its first UAV only, written to a file.
-fn scenario_with_one_uav() -> util::TempPath {
+fn scenario_with_one_uav() -> crate::util::TempPath {
     let mut scenario = shared::scenario::Scenario::paper();
     scenario.uavs.truncate(1);
     let path = temp_path(&format!("one-uav-{}.toml", namespace()));

@@ -2,12 +2,7 @@
 //! of what it rests on: a run that starts at episode `e` (`run
 //! --first-episode`) plays episode `e` exactly as a run from episode 0 does.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-#[allow(dead_code)]
-mod util;
-
-use util::{
+use crate::util::{
     Proc, StudyNamespaces, comparable, namespace, read_trace, shm_files, study_files, temp_path,
 };
 

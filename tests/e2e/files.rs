@@ -4,15 +4,10 @@
 //! machine ran out of memory) and never replaced as an output (before,
 //! `--stats` renamed a regular file over it); a policy file that is empty
 //! or truncated is planned again and replaced.
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-
-#[allow(dead_code)]
-mod util;
 
 use std::path::{Path, PathBuf};
 
-use util::{Proc, namespace, temp_path};
+use crate::util::{Proc, namespace, temp_path};
 
 /// Runs `bin args` to its end: (exit code, stderr).
 fn ends(bin: &str, args: &[&str]) -> (i32, String) {
@@ -46,7 +41,7 @@ fn model(name: &str) -> String {
         .into_owned()
 }
 
-fn scratch(name: &str) -> util::TempPath {
+fn scratch(name: &str) -> crate::util::TempPath {
     let dir = temp_path(name);
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
@@ -115,9 +110,9 @@ fn outputs_never_replace_a_fifo_or_a_device() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--stats") && err.contains("a FIFO"), "{err}");
     assert!(
-        util::shm_files(&ns).is_empty(),
+        crate::util::shm_files(&ns).is_empty(),
         "{:?}",
-        util::shm_files(&ns)
+        crate::util::shm_files(&ns)
     );
     let (code, err) = ends(
         "orchestrator",
@@ -169,10 +164,10 @@ fn an_empty_policy_file_is_planned_again_and_replaced() {
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
 
-/// Waits for `child` (at most [`util::PATIENCE`], then kills it and fails
+/// Waits for `child` (at most [`crate::util::PATIENCE`], then kills it and fails
 /// the test, naming `what`).
 fn ended(child: &mut std::process::Child, what: &str) -> std::process::ExitStatus {
-    let deadline = std::time::Instant::now() + util::PATIENCE;
+    let deadline = std::time::Instant::now() + crate::util::PATIENCE;
     loop {
         if let Some(status) = child.try_wait().unwrap() {
             return status;
@@ -195,7 +190,7 @@ fn an_output_that_finds_no_room_exits_74_and_leaves_nothing() {
     let mut child = std::process::Command::new("bash")
         .arg("-c")
         .arg("trap '' XFSZ; ulimit -f 0 && exec \"$0\" \"$@\"")
-        .arg(util::bin_dir().join("orchestrator"))
+        .arg(crate::util::bin_dir().join("orchestrator"))
         .args(["solve", &model("tiger.pomdp"), "--out", s(&out)])
         .stdin(std::process::Stdio::null())
         .stdout(std::process::Stdio::null())
@@ -272,8 +267,8 @@ fn on_a_full_disk(dir: &Path, argv: &[&str]) -> Option<(i32, String)> {
 fn a_study_on_a_full_disk_says_why_on_the_terminal_and_exits_74() {
     let dir = scratch("full-disk-study");
     let prefix = namespace();
-    let _cleanup = util::StudyNamespaces(prefix.clone());
-    let orchestrator = util::bin_dir().join("orchestrator");
+    let _cleanup = crate::util::StudyNamespaces(prefix.clone());
+    let orchestrator = crate::util::bin_dir().join("orchestrator");
     let out = dir.join("out");
     let argv = [
         s(&orchestrator),
@@ -310,5 +305,5 @@ fn a_study_on_a_full_disk_says_why_on_the_terminal_and_exits_74() {
     // Said by the log's copier, the robot (once: no cause repeated in a
     // chain) and the study.
     assert_eq!(text.matches("No space left on device").count(), 3, "{text}");
-    assert!(util::study_files(&prefix).is_empty());
+    assert!(crate::util::study_files(&prefix).is_empty());
 }

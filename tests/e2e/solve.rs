@@ -1,12 +1,7 @@
 //! End-to-end tests of `orchestrator solve`: the model files through the
 //! solver, the policy file, the check by simulation, Ctrl-C and bad input.
 
-// Test code: a failed unwrap is a failed test.
-#![allow(clippy::unwrap_used)]
-#[allow(dead_code)]
-mod util;
-
-use util::{Proc, temp_path};
+use crate::util::{Proc, temp_path};
 
 /// A model file of the repository.
 fn model(name: &str) -> String {
