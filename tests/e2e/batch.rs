@@ -7,7 +7,7 @@
 
 use crate::util::fake_robot::FakeRobot;
 use crate::util::{
-    Proc, StudyNamespaces, comparable, namespace, read_trace, shm_files, study_files, temp_path,
+    Cmd, StudyNamespaces, comparable, namespace, read_trace, shm_files, study_files, temp_path,
     uav_pid,
 };
 use ipc::{OrchestratorReply, Refusal, ReplyKind, RequestKind, RobotRequest};
@@ -38,20 +38,7 @@ fn ask(slot: u32, episode: u64, step: u64, uavs: &[u32]) -> RobotRequest {
 #[test]
 fn every_entry_of_a_batch_is_checked_and_charged_on_its_own() {
     let ns = namespace();
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--no-robot",
-            "--episodes",
-            "0",
-            "--batch",
-            "3",
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns).arg("--no-robot").episodes(0).batch(3).start();
     run.wait_for_line("waiting for a robot");
     let robot = FakeRobot::connect(&ns);
     let grid = shared::grid::GridWorld::new(&shared::scenario::Scenario::paper()).unwrap();
@@ -158,39 +145,19 @@ fn a_uav_that_dies_mid_batch_is_missing_once_and_the_run_goes_on() {
     let ns = namespace();
     let scenario = scenario_with_one_uav();
     let trace = temp_path("die-batch.jsonl");
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--scenario",
-            scenario.to_str().unwrap(),
-            "--no-uavs",
-            "--episodes",
-            "8",
-            "--batch",
-            "4",
-            "--trace",
-            trace.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .scenario(scenario.display())
+        .arg("--no-uavs")
+        .episodes(8)
+        .batch(4)
+        .trace(trace.display())
+        .start();
     run.wait_for_line("to join");
-    let mut uav = Proc::start(
-        "uav-swarm",
-        &[
-            "--namespace",
-            &ns,
-            "--id",
-            "0",
-            "--cell",
-            "27",
-            "--die-on-request",
-            "3",
-        ],
-        None,
-    );
+    let mut uav = Cmd::uav(&ns)
+        .id(0)
+        .flag("--cell", 27)
+        .flag("--die-on-request", 3)
+        .start();
     let (status, _) = uav.wait();
     assert_eq!(status.code(), None, "killed by a signal");
     let (status, stdout) = run.wait();
@@ -225,16 +192,12 @@ fn study(args: &[&str], out: &std::path::Path) {
     let ns = namespace();
     let _cleanup = StudyNamespaces(ns.clone());
     let _ = std::fs::remove_dir_all(out);
-    let mut exp = Proc::start(
-        "orchestrator",
-        &[
-            &["experiment", "--namespace", &ns, "--quiet"][..],
-            args,
-            &["--out", out.to_str().unwrap()],
-        ]
-        .concat(),
-        None,
-    );
+    let mut exp = Cmd::experiment()
+        .namespace(&ns)
+        .arg("--quiet")
+        .extend(args)
+        .out(out.display())
+        .start();
     let (status, _) = exp.wait();
     assert!(status.success(), "{args:?}: {}", exp.stderr.join("\n"));
     assert!(study_files(&ns).is_empty(), "{:?}", study_files(&ns));
@@ -254,7 +217,7 @@ fn outputs(out: &std::path::Path) -> Vec<(String, Vec<u8>)> {
                 for key in ["wall_seconds", "jobs", "blocks"] {
                     v.as_object_mut().unwrap().remove(key);
                 }
-                comparable(&v.to_string()).into_bytes()
+                comparable(&serde_json::to_string_pretty(&v).unwrap()).into_bytes()
             }
             _ if entry.path().is_dir() => continue,
             _ => bytes,
@@ -263,6 +226,20 @@ fn outputs(out: &std::path::Path) -> Vec<(String, Vec<u8>)> {
     }
     files.sort();
     files
+}
+
+/// Where two outputs first differ: the line and both versions of it.
+fn first_difference(got: &[u8], want: &[u8]) -> String {
+    let (got, want) = (String::from_utf8_lossy(got), String::from_utf8_lossy(want));
+    let mut lines = got.lines().zip(want.lines()).enumerate();
+    match lines.find(|(_, (a, b))| a != b) {
+        Some((i, (a, b))) => format!("line {}: {a:?} against {b:?}", i + 1),
+        None => format!(
+            "the end: {} lines against {}",
+            got.lines().count(),
+            want.lines().count()
+        ),
+    }
 }
 
 /// The study of `args` at every batch size of `batches`: the same files,
@@ -284,7 +261,11 @@ fn same_for_every_batch(name: &str, args: &[&str], batches: &[&str]) {
                     |f: &[(String, Vec<u8>)]| f.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
                 assert_eq!(names(&files), names(want), "--batch {batch}");
                 for ((n, got), (_, want)) in files.iter().zip(want) {
-                    assert!(got == want, "--batch {batch}: {n} differs");
+                    assert!(
+                        got == want,
+                        "--batch {batch}: {n} differs, first at {}",
+                        first_difference(got, want)
+                    );
                 }
             }
         }
@@ -342,38 +323,21 @@ fn a_traced_run_keeps_its_held_back_lines_bounded() {
     std::fs::write(&path, scenario.to_toml()).unwrap();
     let (run_trace, sim_trace) = (temp_path("lh-run.jsonl"), temp_path("lh-sim.jsonl"));
     let common = ["--scenario", path.to_str().unwrap(), "--seed", "4"];
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            &[
-                "run",
-                "--namespace",
-                &ns,
-                "--episodes",
-                "3",
-                "--batch",
-                "256",
-            ][..],
-            &common,
-            &["--trace", run_trace.to_str().unwrap()],
-        ]
-        .concat(),
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .episodes(3)
+        .batch(256)
+        .extend(common)
+        .trace(run_trace.display())
+        .start();
     let (status, _) = run.wait();
     let log = run.stderr.join("\n");
     assert!(status.success(), "{log}");
     assert!(log.contains("running 2 episode(s) at once"), "{log}");
-    let mut sim = Proc::start(
-        "orchestrator",
-        &[
-            &["simulate", "--episodes", "3"][..],
-            &common,
-            &["--trace", sim_trace.to_str().unwrap()],
-        ]
-        .concat(),
-        None,
-    );
+    let mut sim = Cmd::simulate()
+        .episodes(3)
+        .extend(common)
+        .trace(sim_trace.display())
+        .start();
     let (status, _) = sim.wait();
     assert!(status.success(), "{}", sim.stderr.join("\n"));
     let steps = |p: &std::path::Path| {

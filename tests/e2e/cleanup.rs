@@ -2,7 +2,7 @@
 //! orchestrator, a robot without a run leaves nothing, `cleanup` and the run
 //! itself remove what dead or half-started processes left.
 
-use crate::util::{Proc, endless_run, endless_run_with, namespace, shm_files};
+use crate::util::{Cmd, endless_run, endless_run_with, namespace, shm_files};
 
 /// What the descriptors of `pid` point at that only their owner should hold:
 /// sockets (by inode) and the files of its iceoryx2 nodes (the node monitor
@@ -60,7 +60,7 @@ fn children_inherit_none_of_the_orchestrators_descriptors() {
 #[test]
 fn a_robot_without_an_orchestrator_leaves_nothing_behind() {
     let ns = namespace();
-    let mut robot = Proc::start("robot", &["--namespace", &ns], None);
+    let mut robot = Cmd::robot(&ns).start();
     let (status, _) = robot.wait();
     assert_eq!(status.code(), Some(2), "{}", robot.stderr.join("\n"));
     assert!(
@@ -84,11 +84,7 @@ fn a_robot_without_an_orchestrator_leaves_nothing_behind() {
 #[test]
 fn cleanup_removes_what_uavs_killed_during_start_up_left() {
     let ns = namespace();
-    let mut run = Proc::start(
-        "orchestrator",
-        &["run", "--namespace", &ns, "--step-interval", "1s"],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns).step_interval("1s").start();
     // Kill every UAV process as soon as it appears, until 1 s after the
     // first (at most 60 s).
     let started = std::time::Instant::now();
@@ -137,7 +133,7 @@ fn cleanup_removes_what_uavs_killed_during_start_up_left() {
     std::fs::write(&tag, b"").unwrap();
     let left = shm_files(&ns);
     assert!(left.len() >= 4, "{left:?}");
-    let mut cleanup = Proc::start("orchestrator", &["cleanup", "--namespace", &ns], None);
+    let mut cleanup = Cmd::orchestrator("cleanup").namespace(&ns).start();
     let (status, stdout) = cleanup.wait();
     assert_eq!(
         status.code(),

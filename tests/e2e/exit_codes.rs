@@ -3,7 +3,7 @@
 
 // Shared with the other end-to-end tests, which use more of it.
 
-use crate::util::{Proc, namespace, shm_files};
+use crate::util::{Cmd, Proc, namespace, shm_files};
 
 // A run with no processes of its own: a UAV launcher and a robot started by
 // hand join it. Ctrl-C of the launcher: it and its UAVs say "interrupted"
@@ -13,31 +13,25 @@ use crate::util::{Proc, namespace, shm_files};
 #[test]
 fn every_binary_ends_with_the_tables_codes() {
     let ns = namespace();
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--no-uavs",
-            "--no-robot",
-            "--episodes",
-            "0",
-            "--step-interval",
-            "5ms",
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .arg("--no-uavs")
+        .arg("--no-robot")
+        .episodes(0)
+        .step_interval("5ms")
+        .start();
     run.wait_for_line("waiting for a robot");
-    let mut swarm = Proc::start("uav-swarm", &["launch", "--namespace", &ns], Some(&ns));
+    let mut swarm = Cmd::new("uav-swarm")
+        .arg("launch")
+        .namespace(&ns)
+        .guard(&ns)
+        .start();
     swarm.wait_for_line("joined run");
-    let mut robot = Proc::start(
-        "robot",
-        &["--namespace", &ns, "--reply-timeout", "1"],
-        Some(&ns),
-    );
+    let mut robot = Cmd::robot(&ns)
+        .flag("--reply-timeout", 1)
+        .guard(&ns)
+        .start();
     robot.wait_for_line("robot: joined");
-    let mut second = Proc::start("robot", &["--namespace", &ns], Some(&ns));
+    let mut second = Cmd::robot(&ns).guard(&ns).start();
     let (status, _) = second.wait();
     assert_eq!(status.code(), Some(2), "{}", second.stderr.join("\n"));
 
@@ -137,7 +131,11 @@ fn the_log_filter_covers_every_process_of_a_run() {
 #[test]
 fn a_launch_without_a_run_is_refused_once_with_code_2() {
     let ns = namespace();
-    let mut launch = Proc::start("uav-swarm", &["launch", "--namespace", &ns], Some(&ns));
+    let mut launch = Cmd::new("uav-swarm")
+        .arg("launch")
+        .namespace(&ns)
+        .guard(&ns)
+        .start();
     let (status, stdout) = launch.wait();
     let text = launch.stderr.join("\n");
     assert_eq!(status.code(), Some(2), "{text}");

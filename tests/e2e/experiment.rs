@@ -2,7 +2,7 @@
 //! agree with each other and the table, one seed gives one table, Ctrl-C
 //! stops it cleanly.
 
-use crate::util::{Proc, StudyNamespaces, comparable, namespace, study_files, temp_path};
+use crate::util::{Cmd, StudyNamespaces, comparable, namespace, study_files, temp_path};
 
 /// The numbers of one CSV line.
 fn csv_rows(text: &str) -> Vec<std::collections::BTreeMap<String, String>> {
@@ -30,23 +30,13 @@ fn a_small_experiment_writes_files_that_agree() {
     let _cleanup = StudyNamespaces(ns.clone());
     let out = temp_path("experiment");
     let _ = std::fs::remove_dir_all(&out);
-    let mut exp = Proc::start(
-        "orchestrator",
-        &[
-            "experiment",
-            "--runs",
-            "4",
-            "--seed",
-            "3",
-            "--arms",
-            &arms.join(","),
-            "--namespace",
-            &ns,
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        None,
-    );
+    let mut exp = Cmd::experiment()
+        .flag("--runs", 4)
+        .seed(3)
+        .flag("--arms", arms.join(","))
+        .namespace(&ns)
+        .out(out.display())
+        .start();
     let (status, table) = exp.wait();
     assert!(
         status.success(),
@@ -160,25 +150,15 @@ fn an_experiment_is_reproducible() {
     let mut tables = Vec::new();
     for round in 0..2 {
         let out = temp_path(&format!("experiment-repro-{round}"));
-        let mut exp = Proc::start(
-            "orchestrator",
-            &[
-                "experiment",
-                "--runs",
-                "3",
-                "--seed",
-                "11",
-                "--arms",
-                "random-1,greedy-2",
-                "--namespace",
-                &ns,
-                "--no-figures",
-                "--quiet",
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            None,
-        );
+        let mut exp = Cmd::experiment()
+            .flag("--runs", 3)
+            .seed(11)
+            .flag("--arms", "random-1,greedy-2")
+            .namespace(&ns)
+            .arg("--no-figures")
+            .arg("--quiet")
+            .out(out.display())
+            .start();
         let (status, _) = exp.wait();
         assert!(status.success(), "{}", exp.stderr.join("\n"));
         let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
@@ -197,20 +177,12 @@ fn an_interrupted_experiment_stops_cleanly() {
     let _cleanup = StudyNamespaces(ns.clone());
     let out = temp_path("experiment-interrupted");
     let _ = std::fs::remove_dir_all(&out);
-    let mut exp = Proc::start(
-        "orchestrator",
-        &[
-            "experiment",
-            "--runs",
-            "100000",
-            "--namespace",
-            &ns,
-            "--no-figures",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        None,
-    );
+    let mut exp = Cmd::experiment()
+        .flag("--runs", 100000)
+        .namespace(&ns)
+        .arg("--no-figures")
+        .out(out.display())
+        .start();
     exp.wait_for_line("experiment: 5 arm(s)");
     std::thread::sleep(std::time::Duration::from_millis(1500));
     exp.signal(libc::SIGINT);

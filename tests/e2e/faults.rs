@@ -4,7 +4,7 @@
 //! orchestrator's own too).
 
 use crate::util::{
-    Proc, asked_steps, child_pids, namespace, paced_run_without_uavs, read_trace, shm_files,
+    Cmd, asked_steps, child_pids, namespace, paced_run_without_uavs, read_trace, shm_files,
     stats_when, temp_path, uav_pid,
 };
 
@@ -16,20 +16,11 @@ fn a_uav_killed_mid_step_is_reported_missing_and_the_run_goes_on() {
     let ns = namespace();
     let (mut run, scenario, trace) = paced_run_without_uavs(&ns, "3", "10ms");
     // Dies by SIGKILL on its 3rd request, without replying.
-    let mut uav = Proc::start(
-        "uav-swarm",
-        &[
-            "--namespace",
-            &ns,
-            "--id",
-            "5",
-            "--cell",
-            "27",
-            "--die-on-request",
-            "3",
-        ],
-        None,
-    );
+    let mut uav = Cmd::uav(&ns)
+        .id(5)
+        .flag("--cell", 27)
+        .flag("--die-on-request", 3)
+        .start();
     run.wait_for_line("died; it is dropped from the roster");
     let (status, _) = uav.wait();
     assert_eq!(status.code(), None, "killed by a signal");
@@ -54,30 +45,15 @@ fn a_uav_killed_mid_step_is_reported_missing_and_the_run_goes_on() {
 fn a_lost_wake_up_is_recovered_and_counted() {
     let ns = namespace();
     let (trace, stats) = (temp_path("lost.jsonl"), temp_path("lost-stats.json"));
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--no-robot",
-            "--episodes",
-            "2",
-            "--seed",
-            "4",
-            "--trace",
-            trace.to_str().unwrap(),
-            "--stats",
-            stats.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .arg("--no-robot")
+        .episodes(2)
+        .seed(4)
+        .trace(trace.display())
+        .flag("--stats", stats.display())
+        .start();
     run.wait_for_line("waiting for a robot");
-    let mut robot = Proc::start(
-        "robot",
-        &["--namespace", &ns, "--drop-wakeups", "5"],
-        Some(&ns),
-    );
+    let mut robot = Cmd::robot(&ns).flag("--drop-wakeups", 5).guard(&ns).start();
     let (status, stdout) = run.wait();
     assert!(status.success(), "{}", run.stderr.join("\n"));
     let (robot_status, _) = robot.wait();
@@ -133,21 +109,11 @@ fn a_lost_wake_up_is_recovered_and_counted() {
 fn a_stalled_step_is_reported_by_the_watchdog() {
     let ns = namespace();
     let stats = temp_path("stall-stats.json");
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--episodes",
-            "0",
-            "--uav-deadline",
-            "20s",
-            "--stats",
-            stats.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .episodes(0)
+        .flag("--uav-deadline", "20s")
+        .flag("--stats", stats.display())
+        .start();
     run.wait_for_line("episode 0 starts");
     let uavs: Vec<u32> = child_pids(&run).into_iter().skip(1).collect();
     assert_eq!(uavs.len(), 12, "{}", run.stderr.join("\n"));
@@ -189,19 +155,10 @@ fn a_stalled_step_is_reported_by_the_watchdog() {
 fn a_stopped_orchestrator_is_a_stall_of_its_own() {
     let ns = namespace();
     let stats = temp_path("frozen-stats.json");
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--episodes",
-            "0",
-            "--stats",
-            stats.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .episodes(0)
+        .flag("--stats", stats.display())
+        .start();
     run.wait_for_line("episode 0 starts");
     stats_when(&stats, |s| s["steps"].as_u64() > Some(10));
     run.signal(libc::SIGSTOP);
@@ -253,23 +210,12 @@ fn hung_uavs_cost_one_deadline_each(batch: u64) {
     let ns = namespace();
     let stats = temp_path(&format!("hung-stats-{batch}.json"));
     let batch_arg = batch.to_string();
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--episodes",
-            "0",
-            "--batch",
-            &batch_arg,
-            "--uav-deadline",
-            "300ms",
-            "--stats",
-            stats.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .episodes(0)
+        .batch(&batch_arg)
+        .flag("--uav-deadline", "300ms")
+        .flag("--stats", stats.display())
+        .start();
     run.wait_for_line("episode 0 starts");
     let uavs: Vec<u32> = (0..12).map(|id| uav_pid(&run, id)).collect();
     for &pid in &uavs {
@@ -318,11 +264,7 @@ fn a_uav_that_died_after_the_choice_is_missing_and_the_rest_is_served() {
     use ipc::{Refusal, ReplyKind, RequestKind};
 
     let ns = namespace();
-    let mut run = Proc::start(
-        "orchestrator",
-        &["run", "--namespace", &ns, "--no-robot"],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns).arg("--no-robot").start();
     run.wait_for_line("waiting for a robot");
     let robot = FakeRobot::connect(&ns);
     let grid = shared::grid::GridWorld::new(&shared::scenario::Scenario::paper()).unwrap();

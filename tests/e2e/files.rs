@@ -7,7 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::util::{Proc, namespace, temp_path};
+use crate::util::{Cmd, Proc, namespace, temp_path};
 
 /// Runs `bin args` to its end: (exit code, stderr).
 fn ends(bin: &str, args: &[&str]) -> (i32, String) {
@@ -130,19 +130,10 @@ fn an_empty_policy_file_is_planned_again_and_replaced() {
     // What a full disk's plain write left.
     std::fs::write(&policy, b"").unwrap();
     let run = |ns: &str| {
-        let mut p = Proc::start(
-            "orchestrator",
-            &[
-                "run",
-                "--namespace",
-                ns,
-                "--episodes",
-                "1",
-                "--policy-file",
-                s(&policy),
-            ],
-            Some(ns),
-        );
+        let mut p = Cmd::run(ns)
+            .episodes(1)
+            .flag("--policy-file", s(&policy))
+            .start();
         let (status, _) = p.wait();
         assert!(status.success(), "{}", p.stderr.join("\n"));
         p.stderr.join("\n")

@@ -4,7 +4,7 @@
 //! steps as in one process, greedy against random, and the refusals.
 
 use crate::util::{
-    Proc, StudyNamespaces, namespace, read_trace, shm_files, study_files, temp_path,
+    Cmd, Proc, StudyNamespaces, namespace, read_trace, shm_files, study_files, temp_path,
 };
 
 /// A file of the repository's `models/`.
@@ -35,30 +35,20 @@ fn a_model_files_run_through_the_processes_is_the_in_process_run() {
     let (run_trace, sim_trace) = (temp_path("tiger-run.jsonl"), temp_path("tiger-sim.jsonl"));
     let files = tiger_posts();
     let common = [&strs(&files)[..], &["--seed", "5", "--policy", "random-1"]].concat();
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            &["run", "--namespace", &ns, "--episodes", "3"],
-            &common[..],
-            &["--trace", run_trace.to_str().unwrap()],
-        ]
-        .concat(),
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .episodes(3)
+        .extend(&common[..])
+        .trace(run_trace.display())
+        .start();
     let (status, stdout) = run.wait();
     let log = run.stderr.join("\n");
     assert!(status.success(), "{stdout}\n{log}");
     assert!(log.contains("started 2 UAV process(es)"), "{log}");
-    let mut sim = Proc::start(
-        "orchestrator",
-        &[
-            &["simulate", "--episodes", "3"],
-            &common[..],
-            &["--trace", sim_trace.to_str().unwrap()],
-        ]
-        .concat(),
-        None,
-    );
+    let mut sim = Cmd::simulate()
+        .episodes(3)
+        .extend(&common[..])
+        .trace(sim_trace.display())
+        .start();
     let (status, _) = sim.wait();
     assert!(status.success(), "{}", sim.stderr.join("\n"));
     let got = read_trace(&run_trace);
@@ -94,17 +84,13 @@ fn paired(results: &serde_json::Value, a: &str, b: &str) -> (f64, f64) {
 fn run_study(files: &[String], more: &[&str], out: &std::path::Path) {
     let ns = namespace();
     let _cleanup = StudyNamespaces(ns.clone());
-    let mut exp = Proc::start(
-        "orchestrator",
-        &[
-            &["experiment", "--namespace", &ns, "--quiet"][..],
-            &strs(files),
-            more,
-            &["--out", out.to_str().unwrap()],
-        ]
-        .concat(),
-        None,
-    );
+    let mut exp = Cmd::experiment()
+        .namespace(&ns)
+        .arg("--quiet")
+        .extend(strs(files))
+        .extend(more)
+        .out(out.display())
+        .start();
     let (status, _) = exp.wait();
     assert!(status.success(), "{}", exp.stderr.join("\n"));
     assert!(study_files(&ns).is_empty(), "{:?}", study_files(&ns));
@@ -145,19 +131,13 @@ fn a_model_files_sharded_study_merges_into_the_whole_one() {
         run_study(&files, &more, &root.join(format!("s{i}")));
     }
     let dir = |name: &str| root.join(name).to_str().unwrap().to_string();
-    let mut merge = Proc::start(
-        "orchestrator",
-        &[
-            "experiment",
-            "merge",
-            &dir("s2"),
-            &dir("s1"),
-            "--out",
-            &dir("merged"),
-            "--quiet",
-        ],
-        None,
-    );
+    let mut merge = Cmd::experiment()
+        .arg("merge")
+        .arg(dir("s2"))
+        .arg(dir("s1"))
+        .out(dir("merged"))
+        .arg("--quiet")
+        .start();
     let (status, _) = merge.wait();
     assert!(status.success(), "{}", merge.stderr.join("\n"));
     let read = |name: &str, file: &str| std::fs::read(root.join(name).join(file)).unwrap();
@@ -276,11 +256,7 @@ fn model_file_flags_are_checked_before_anything_runs() {
 #[test]
 fn a_declared_source_joins_only_its_own_run() {
     let ns = namespace();
-    let mut run = Proc::start(
-        "orchestrator",
-        &["run", "--namespace", &ns, "--episodes", "0", "--no-uavs"],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns).episodes(0).arg("--no-uavs").start();
     run.wait_for_line("waiting for the scenario's");
     let (code, err) = fails("uav-swarm", &strs(&source_uav(&ns, "post-near")));
     assert_eq!(code, 2, "{err}");
@@ -294,15 +270,11 @@ fn a_declared_source_joins_only_its_own_run() {
 
     let ns = namespace();
     let files = tiger_posts();
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            &["run", "--namespace", &ns, "--episodes", "0", "--no-uavs"][..],
-            &strs(&files),
-        ]
-        .concat(),
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .episodes(0)
+        .arg("--no-uavs")
+        .extend(strs(&files))
+        .start();
     run.wait_for_line("waiting for the model file's");
     let (code, err) = fails(
         "uav-swarm",
@@ -322,21 +294,17 @@ fn a_declared_source_joins_only_its_own_run() {
 fn launch_starts_a_model_files_declared_sources() {
     let ns = namespace();
     let files = tiger_posts();
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            &["run", "--namespace", &ns, "--episodes", "2", "--no-uavs"][..],
-            &strs(&files),
-        ]
-        .concat(),
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .episodes(2)
+        .arg("--no-uavs")
+        .extend(strs(&files))
+        .start();
     run.wait_for_line("waiting for the model file's 2 declared source(s)");
-    let mut swarm = Proc::start(
-        "uav-swarm",
-        &[&["launch", "--namespace", &ns][..], &strs(&files)].concat(),
-        None,
-    );
+    let mut swarm = Cmd::new("uav-swarm")
+        .arg("launch")
+        .namespace(&ns)
+        .extend(strs(&files))
+        .start();
     let (status, stdout) = run.wait();
     assert!(status.success(), "{stdout}\n{}", run.stderr.join("\n"));
     assert!(stdout.contains("episode 1: return"), "{stdout}");

@@ -6,7 +6,7 @@
 //! remote` (the README's test command).
 #![cfg(feature = "remote")]
 
-use crate::util::{Proc, namespace, read_trace, shm_files, stats_when, temp_path};
+use crate::util::{Cmd, Proc, namespace, read_trace, shm_files, stats_when, temp_path};
 
 /// The paper's scenario with `uavs` of its UAVs (the first ones), written to
 /// a file.
@@ -21,11 +21,11 @@ fn scenario_with_uavs(uavs: usize) -> crate::util::TempPath {
 /// Starts the gateway of run `ns` on a free loopback port; returns it and
 /// the endpoint it printed.
 fn gateway(ns: &str) -> (Proc, String) {
-    let mut gateway = Proc::start(
-        "uav-swarm",
-        &["gateway", "--namespace", ns, "--listen", "tcp/127.0.0.1:0"],
-        None,
-    );
+    let mut gateway = Cmd::new("uav-swarm")
+        .arg("gateway")
+        .namespace(ns)
+        .flag("--listen", "tcp/127.0.0.1:0")
+        .start();
     let line = gateway.wait_for_line("listening on ");
     let endpoint = line
         .split("listening on ")
@@ -53,23 +53,12 @@ fn paced_run(
 ) -> (Proc, crate::util::TempPath, crate::util::TempPath) {
     let scenario = scenario_with_uavs(0);
     let trace = temp_path(&format!("remote-trace-{ns}.jsonl"));
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            ns,
-            "--scenario",
-            scenario.to_str().expect("utf-8"),
-            "--episodes",
-            episodes,
-            "--step-interval",
-            interval,
-            "--trace",
-            trace.to_str().expect("utf-8"),
-        ],
-        Some(ns),
-    );
+    let mut run = Cmd::run(ns)
+        .scenario(scenario.to_str().expect("utf-8"))
+        .episodes(episodes)
+        .step_interval(interval)
+        .trace(trace.to_str().expect("utf-8"))
+        .start();
     run.wait_for_line("episode 0 starts");
     (run, scenario, trace)
 }
@@ -328,25 +317,13 @@ fn a_stopped_gateway_costs_one_deadline_for_all_its_uavs() {
     let ns = namespace();
     let scenario = scenario_with_uavs(0);
     let stats = temp_path(&format!("remote-stats-{ns}.json"));
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--scenario",
-            scenario.to_str().expect("utf-8"),
-            "--episodes",
-            "0",
-            "--step-interval",
-            "10ms",
-            "--uav-deadline",
-            "300ms",
-            "--stats",
-            stats.to_str().expect("utf-8"),
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .scenario(scenario.to_str().expect("utf-8"))
+        .episodes(0)
+        .step_interval("10ms")
+        .flag("--uav-deadline", "300ms")
+        .flag("--stats", stats.to_str().expect("utf-8"))
+        .start();
     run.wait_for_line("episode 0 starts");
     let (gateway, endpoint) = gateway(&ns);
     let mut uavs = Vec::new();

@@ -5,8 +5,8 @@
 //! output ends the run.
 
 use crate::util::{
-    Proc, asked_steps, namespace, paced_run_without_uavs, paced_run_without_uavs_with, read_trace,
-    scenario_without_uavs, shm_files, stats_when, steps, temp_path,
+    Cmd, Proc, asked_steps, namespace, paced_run_without_uavs, paced_run_without_uavs_with,
+    read_trace, scenario_without_uavs, shm_files, stats_when, steps, temp_path,
 };
 
 // The default episode through the processes equals the in-process run of the
@@ -15,21 +15,11 @@ use crate::util::{
 fn a_run_through_the_processes_matches_the_in_process_run() {
     let ns = namespace();
     let (process_trace, simulated_trace) = (temp_path("run.jsonl"), temp_path("sim.jsonl"));
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--seed",
-            "7",
-            "--episodes",
-            "3",
-            "--trace",
-            process_trace.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .seed(7)
+        .episodes(3)
+        .trace(process_trace.display())
+        .start();
     let (status, stdout) = run.wait();
     assert!(
         status.success(),
@@ -38,19 +28,11 @@ fn a_run_through_the_processes_matches_the_in_process_run() {
     );
     assert!(stdout.contains("summary: run"), "{stdout}");
     assert!(stdout.contains("refusals 0"), "{stdout}");
-    let mut sim = Proc::start(
-        "orchestrator",
-        &[
-            "simulate",
-            "--seed",
-            "7",
-            "--episodes",
-            "3",
-            "--trace",
-            simulated_trace.to_str().unwrap(),
-        ],
-        None,
-    );
+    let mut sim = Cmd::simulate()
+        .seed(7)
+        .episodes(3)
+        .trace(simulated_trace.display())
+        .start();
     let (status, _) = sim.wait();
     assert!(status.success());
     let a = steps(&read_trace(&process_trace));
@@ -76,20 +58,11 @@ fn a_run_through_the_processes_matches_the_in_process_run() {
 fn a_uav_attached_mid_run_is_asked_from_the_next_step() {
     let ns = namespace();
     let (mut run, scenario, trace) = paced_run_without_uavs(&ns, "4", "25ms");
-    let mut uav = Proc::start(
-        "uav-swarm",
-        &[
-            "--namespace",
-            &ns,
-            "--id",
-            "13",
-            "--ring",
-            "outer",
-            "--phase",
-            "3",
-        ],
-        None,
-    );
+    let mut uav = Cmd::uav(&ns)
+        .id(13)
+        .flag("--ring", "outer")
+        .flag("--phase", 3)
+        .start();
     uav.wait_for_line("joined run");
     run.wait_for_line("UAV 13 joined");
     let (status, stdout) = run.wait();
@@ -202,37 +175,19 @@ fn a_robot_whose_policy_cannot_choose_asks_nothing_and_the_run_goes_on() {
     let ns = namespace();
     let scenario = scenario_without_uavs();
     let stats = temp_path(&format!("stats-{ns}.json"));
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--scenario",
-            scenario.to_str().unwrap(),
-            "--no-robot",
-            "--episodes",
-            "0",
-            "--step-interval",
-            "5ms",
-            "--stats",
-            stats.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .scenario(scenario.display())
+        .arg("--no-robot")
+        .episodes(0)
+        .step_interval("5ms")
+        .flag("--stats", stats.display())
+        .start();
     run.wait_for_line("waiting for a robot");
-    let mut robot = Proc::start(
-        "robot",
-        &[
-            "--namespace",
-            &ns,
-            "--scenario",
-            scenario.to_str().unwrap(),
-            "--policy",
-            "optimal",
-        ],
-        Some(&ns),
-    );
+    let mut robot = Cmd::robot(&ns)
+        .scenario(scenario.display())
+        .policy("optimal")
+        .guard(&ns)
+        .start();
     run.wait_for_line("episode 0 starts");
     // Optimal fails to extend a set of 4 (64 x 50^4 entries) when a fifth
     // candidate is there.
@@ -332,20 +287,11 @@ fn two_runs_at_once_with_one_seed_give_one_trace() {
 #[test]
 fn the_live_view_draws_every_step() {
     let ns = namespace();
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--watch",
-            "--step-interval",
-            "1ms",
-            "--seed",
-            "4",
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .arg("--watch")
+        .step_interval("1ms")
+        .seed(4)
+        .start();
     let (status, stdout) = run.wait();
     assert!(status.success(), "{}", run.stderr.join("\n"));
     assert!(!stdout.contains('\u{1b}'), "escape codes in a pipe");

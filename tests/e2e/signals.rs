@@ -2,7 +2,7 @@
 //! also while the robot plans; a SIGKILLed orchestrator takes its run down
 //! and `cleanup` recovers.
 
-use crate::util::{Proc, child_pids, endless_run, namespace, shm_files, temp_path};
+use crate::util::{Cmd, child_pids, endless_run, namespace, shm_files, temp_path};
 
 // Ctrl-C (SIGINT to the whole process group, as a terminal sends it) or
 // SIGTERM of the orchestrator alone: every process of the run stops and
@@ -53,11 +53,11 @@ fn a_killed_orchestrator_takes_its_run_down_and_cleanup_recovers() {
         !shm_files(&ns).is_empty(),
         "a SIGKILLed orchestrator leaves its files"
     );
-    let mut cleanup = Proc::start("orchestrator", &["cleanup", "--namespace", &ns], None);
+    let mut cleanup = Cmd::orchestrator("cleanup").namespace(&ns).start();
     let (status, stdout) = cleanup.wait();
     assert!(status.success(), "{stdout}");
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
-    let mut again = Proc::start("orchestrator", &["run", "--namespace", &ns], Some(&ns));
+    let mut again = Cmd::run(&ns).start();
     let (status, _) = again.wait();
     assert!(status.success(), "{}", again.stderr.join("\n"));
 }
@@ -78,17 +78,7 @@ fn ctrl_c_while_the_robot_plans_stops_everything() {
     scenario.planning.max_iterations = 100;
     let path = temp_path(&format!("slow-plan-{ns}.toml"));
     std::fs::write(&path, scenario.to_toml()).unwrap();
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--scenario",
-            path.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns).scenario(path.display()).start();
     run.wait_for_line("all scenario UAVs joined");
     assert!(
         !run.stderr.iter().any(|l| l.contains("robot: planned")),

@@ -1,7 +1,7 @@
 //! The chaos soak (`orchestrator soak`): every check holds through kills
 //! and stops, Ctrl-C ends everything, bad input exits 2.
 
-use crate::util::{Proc, namespace, shm_files, temp_path};
+use crate::util::{Cmd, Proc, namespace, shm_files, temp_path};
 
 /// The pids a soak's `run.log` names: the run's (from the soak's own stderr
 /// line), the robot's and every UAV's that joined.
@@ -26,23 +26,14 @@ fn soak_pids(soak: &Proc, log: &std::path::Path) -> Vec<u32> {
 fn a_short_soak_survives_kills_and_stops_and_every_check_holds() {
     let ns = namespace();
     let out = temp_path("soak");
-    let mut soak = Proc::start(
-        "orchestrator",
-        &[
-            "soak",
-            "--namespace",
-            &ns,
-            "--duration",
-            "8s",
-            "--seed",
-            "5",
-            "--interval",
-            "400ms",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut soak = Cmd::orchestrator("soak")
+        .namespace(&ns)
+        .flag("--duration", "8s")
+        .seed(5)
+        .flag("--interval", "400ms")
+        .out(out.display())
+        .guard(&ns)
+        .start();
     let (status, stdout) = soak.wait();
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("soak.json")).expect("soak.json"))
@@ -135,23 +126,14 @@ fn a_short_soak_survives_kills_and_stops_and_every_check_holds() {
 fn an_interrupted_soak_ends_everything_and_exits_130() {
     let ns = namespace();
     let out = temp_path("soak-int");
-    let mut soak = Proc::start(
-        "orchestrator",
-        &[
-            "soak",
-            "--namespace",
-            &ns,
-            "--duration",
-            "10m",
-            "--interval",
-            "200ms",
-            "--hogs",
-            "1",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut soak = Cmd::orchestrator("soak")
+        .namespace(&ns)
+        .flag("--duration", "10m")
+        .flag("--interval", "200ms")
+        .flag("--hogs", 1)
+        .out(out.display())
+        .guard(&ns)
+        .start();
     soak.wait_for_line("chaos begins");
     std::thread::sleep(std::time::Duration::from_millis(1500));
     soak.signal(libc::SIGINT);

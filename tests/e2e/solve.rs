@@ -1,7 +1,7 @@
 //! End-to-end tests of `orchestrator solve`: the model files through the
 //! solver, the policy file, the check by simulation, Ctrl-C and bad input.
 
-use crate::util::{Proc, temp_path};
+use crate::util::{Cmd, Proc, temp_path};
 
 /// A model file of the repository.
 fn model(name: &str) -> String {
@@ -14,22 +14,13 @@ fn model(name: &str) -> String {
 #[test]
 fn tiger_is_solved_to_its_known_value_and_checked_by_simulation() {
     let out = temp_path("tiger.policy.json");
-    let mut solve = Proc::start(
-        "orchestrator",
-        &[
-            "solve",
-            &model("tiger.pomdp"),
-            "--precision",
-            "1e-3",
-            "--out",
-            out.to_str().unwrap(),
-            "--simulate",
-            "3000",
-            "--seed",
-            "4",
-        ],
-        None,
-    );
+    let mut solve = Cmd::orchestrator("solve")
+        .arg(model("tiger.pomdp"))
+        .flag("--precision", "1e-3")
+        .out(out.display())
+        .flag("--simulate", 3000)
+        .seed(4)
+        .start();
     let (status, _) = solve.wait();
     let text = solve.stderr.join("\n");
     assert!(status.success(), "{text}");
@@ -61,20 +52,12 @@ fn tiger_is_solved_to_its_known_value_and_checked_by_simulation() {
 #[test]
 fn ctrl_c_keeps_the_policy() {
     let out = temp_path("tag.policy.json");
-    let mut solve = Proc::start(
-        "orchestrator",
-        &[
-            "solve",
-            &model("tag.pomdp"),
-            "--precision",
-            "1e-9",
-            "--timeout",
-            "10m",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        None,
-    );
+    let mut solve = Cmd::orchestrator("solve")
+        .arg(model("tag.pomdp"))
+        .flag("--precision", "1e-9")
+        .flag("--timeout", "10m")
+        .out(out.display())
+        .start();
     solve.wait_for_line("trial      2");
     solve.signal(libc::SIGINT);
     let (status, _) = solve.wait();

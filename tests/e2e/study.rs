@@ -3,7 +3,8 @@
 //! --first-episode`) plays episode `e` exactly as a run from episode 0 does.
 
 use crate::util::{
-    Proc, StudyNamespaces, comparable, namespace, read_trace, shm_files, study_files, temp_path,
+    Cmd, Proc, StudyNamespaces, comparable, namespace, read_trace, shm_files, study_files,
+    temp_path,
 };
 
 // Episodes 2 and 3 through the processes, started at episode 2, are the
@@ -14,35 +15,21 @@ fn a_run_from_episode_e_plays_episode_e() {
     let ns = namespace();
     let (process_trace, simulated_trace) = (temp_path("from2.jsonl"), temp_path("sim4.jsonl"));
     let common = ["--seed", "7", "--policy", "random-2"];
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            &["run", "--namespace", &ns, "--first-episode", "2"],
-            &common[..],
-            &[
-                "--episodes",
-                "2",
-                "--trace",
-                process_trace.to_str().unwrap(),
-            ],
-        ]
-        .concat(),
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .flag("--first-episode", 2)
+        .extend(&common[..])
+        .episodes(2)
+        .trace(process_trace.display())
+        .start();
     let (status, stdout) = run.wait();
     assert!(status.success(), "{stdout}\n{}", run.stderr.join("\n"));
     assert!(stdout.contains("episode 2: return"), "{stdout}");
     assert!(stdout.contains("episode 3: return"), "{stdout}");
-    let mut sim = Proc::start(
-        "orchestrator",
-        &[
-            &["simulate", "--episodes", "4"],
-            &common[..],
-            &["--trace", simulated_trace.to_str().unwrap()],
-        ]
-        .concat(),
-        None,
-    );
+    let mut sim = Cmd::simulate()
+        .episodes(4)
+        .extend(&common[..])
+        .trace(simulated_trace.display())
+        .start();
     let (status, _) = sim.wait();
     assert!(status.success(), "{}", sim.stderr.join("\n"));
     let record = |l: &serde_json::Value| serde_json::json!([l["episode"], l["step"]]);
@@ -164,7 +151,7 @@ fn a_study_gives_the_same_results_on_any_number_of_jobs() {
 
 /// `orchestrator experiment ARGS...`, which must succeed.
 fn study(args: &[&str]) {
-    let mut exp = Proc::start("orchestrator", &[&["experiment"], args].concat(), None);
+    let mut exp = Cmd::experiment().extend(args).start();
     let (status, _) = exp.wait();
     assert!(status.success(), "{args:?}: {}", exp.stderr.join("\n"));
 }
@@ -215,20 +202,14 @@ fn a_sharded_study_merges_into_the_unsharded_one() {
     let left = study_files(&ns);
     assert!(left.is_empty(), "the studies left {left:?}");
     let (s1, s2, s3, merged) = (dir("s1"), dir("s2"), dir("s3"), dir("merged"));
-    let mut merge = Proc::start(
-        "orchestrator",
-        &[
-            "experiment",
-            "merge",
-            &s3,
-            &s1,
-            &s2,
-            "--out",
-            &merged,
-            "--quiet",
-        ],
-        None,
-    );
+    let mut merge = Cmd::experiment()
+        .arg("merge")
+        .arg(&s3)
+        .arg(&s1)
+        .arg(&s2)
+        .out(&merged)
+        .arg("--quiet")
+        .start();
     let (status, _) = merge.wait();
     assert!(status.success(), "{}", merge.stderr.join("\n"));
 

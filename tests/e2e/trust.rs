@@ -3,7 +3,7 @@
 //! act in it (a second robot, forged announcements and foreign clients are
 //! refused and counted).
 
-use crate::util::{Proc, namespace, read_trace, shm_files, stats_when, temp_path, uav_pid};
+use crate::util::{Cmd, namespace, read_trace, shm_files, stats_when, temp_path, uav_pid};
 
 // The orchestrator is the only budget authority: over-budget, duplicate,
 // unknown-id, wrong-step and too-many requests are refused with their reason;
@@ -15,20 +15,11 @@ fn the_orchestrator_refuses_bad_perception_requests_with_their_reason() {
 
     let ns = namespace();
     let trace = temp_path("refusals.jsonl");
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--no-robot",
-            "--max-requests-per-step",
-            "6",
-            "--trace",
-            trace.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .arg("--no-robot")
+        .flag("--max-requests-per-step", 6)
+        .trace(trace.display())
+        .start();
     run.wait_for_line("waiting for a robot");
     let robot = FakeRobot::connect(&ns);
     let grid = shared::grid::GridWorld::new(&shared::scenario::Scenario::paper()).unwrap();
@@ -130,18 +121,10 @@ fn only_the_runs_own_processes_act_in_it() {
 
     let ns = namespace();
     let stats = temp_path("rogue-stats.json");
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--no-robot",
-            "--stats",
-            stats.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .arg("--no-robot")
+        .flag("--stats", stats.display())
+        .start();
     run.wait_for_line("waiting for a robot");
     let robot = FakeRobot::connect(&ns);
     let grid = shared::grid::GridWorld::new(&shared::scenario::Scenario::paper()).unwrap();
@@ -229,23 +212,13 @@ fn only_the_runs_own_processes_act_in_it() {
 fn a_second_robot_cannot_end_a_live_run() {
     let ns = namespace();
     let stats = temp_path("second-robot-stats.json");
-    let mut run = Proc::start(
-        "orchestrator",
-        &[
-            "run",
-            "--namespace",
-            &ns,
-            "--episodes",
-            "0",
-            "--step-interval",
-            "5ms",
-            "--stats",
-            stats.to_str().unwrap(),
-        ],
-        Some(&ns),
-    );
+    let mut run = Cmd::run(&ns)
+        .episodes(0)
+        .step_interval("5ms")
+        .flag("--stats", stats.display())
+        .start();
     run.wait_for_line("episode 0 starts");
-    let mut second = Proc::start("robot", &["--namespace", &ns], Some(&ns));
+    let mut second = Cmd::robot(&ns).guard(&ns).start();
     let (status, _) = second.wait();
     assert!(!status.success(), "the second robot was accepted");
     assert!(

@@ -2,7 +2,9 @@
 //! guard that ends every process a test starts, even when an assertion
 //! fails.
 
+mod cmd;
 mod runs;
+pub use cmd::Cmd;
 pub use runs::*;
 
 use std::io::{BufRead, BufReader};
