@@ -61,8 +61,8 @@ impl ExperimentArgs {
 }
 
 /// Every duration flag's parser: the one grammar of
-/// [`ipc::wait::parse_duration`].
-pub use ipc::wait::parse_duration;
+/// [`ipc::wake::mode::parse_duration`].
+pub use ipc::wake::mode::parse_duration;
 
 /// Every budget flag's parser.
 pub use cmdline::parse_budget;

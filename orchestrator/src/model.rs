@@ -9,7 +9,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
-use shared::problems::{TIGER_POMDP, maze::Maze, rocksample::RockSample, tag::Tag};
+use shared::models::{TIGER_POMDP, maze::Maze, rocksample::RockSample, tag::Tag};
 
 /// `orchestrator model`.
 #[derive(Debug, Args)]
@@ -122,7 +122,7 @@ mod tests {
         assert_eq!(written, rs.default_sensors_toml().unwrap());
         let model = shared::pomdp_file::parse(&rs.to_pomdp_text()).unwrap();
         assert_eq!(
-            shared::sources::parse(&written, &model)
+            shared::sources_file::parse(&written, &model)
                 .unwrap()
                 .sources
                 .len(),

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use ipc::wait::WaitMode;
+use ipc::wake::mode::WaitMode;
 use shared::select::SelectionPolicy;
 
 /// The robot of a run: plans, then follows the orchestrator's steps.

@@ -9,9 +9,9 @@ use rustc_hash::FxHashMap;
 use std::time::{Duration, Instant};
 
 use anyhow::bail;
-use ipc::inbox::{self, Waiter, WakeStats};
 use ipc::os::{PidWatch, ShutdownSignal};
-use ipc::wait::Spinner;
+use ipc::wake::inbox::{self, Waiter, WakeStats};
+use ipc::wake::mode::Spinner;
 use ipc::{self, OrchestratorReply, RequestKind, RobotRequest, Wake};
 use shared::source::Source;
 

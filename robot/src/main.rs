@@ -26,9 +26,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use cmdline::exit;
-use ipc::inbox::{Waiter, WakeStats};
 use ipc::os::{PidWatch, ShutdownSignal};
-use ipc::wait::Spinner;
+use ipc::wake::inbox::{Waiter, WakeStats};
+use ipc::wake::mode::Spinner;
 use ipc::{self, Namespace, OrchestratorReply, ReplyKind, RequestKind, RobotRequest};
 use shared::episode;
 use shared::pbvi::Policy;

@@ -8,8 +8,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use shared::models::rocksample::RockSample;
 use shared::pomdp_file;
-use shared::problems::rocksample::RockSample;
 use shared::solver::lower::LowerBound;
 use shared::solver::sparse::{Scratch, from_dense, successors};
 use shared::solver::upper::UpperBound;

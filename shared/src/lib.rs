@@ -21,7 +21,7 @@ rule Cargo cannot: no clock (`Instant`, `SystemTime`).
   [`pbvi::Policy`] of alpha vectors.
 - [`source::Source`]: an information source (a UAV's likelihood `P(ω | s)`) in
   lumped form.
-- [`sources`]: the information sources file (TOML) of any `.pomdp` model:
+- [`sources_file`]: the information sources file (TOML) of any `.pomdp` model:
   the sources' costs and likelihoods (fixed or patrolling) and the run's
   settings, read into a [`sources::SourcesFile`].
 - [`mi`]: exact mutual information `I(s; ω^ι)` between the state and a set of
@@ -56,18 +56,18 @@ pub mod files;
 pub mod grid;
 pub mod limits;
 pub mod mi;
+pub mod models;
 pub mod pbvi;
 pub mod phases;
 pub mod pomdp;
 pub mod pomdp_file;
 pub mod problem;
-pub mod problems;
 pub mod rng;
 pub mod scenario;
 pub mod select;
 pub mod solver;
 pub mod source;
-pub mod sources;
+pub mod sources_file;
 pub mod stats;
 pub mod task;
 pub mod textbook;

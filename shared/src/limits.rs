@@ -98,8 +98,8 @@ pub const MAX_POMDP_ENTRIES: usize = 1 << 25;
 /// when the file's rewards depend on `s'` or `o` (the sum over the non-zero
 /// `T(s, a, s') O(s', a, o)` of every `(s, a)`).
 pub const MAX_POMDP_REWARD_TERMS: usize = 1 << 28;
-/// Largest information sources file ([`crate::sources`]), in bytes (checked
-/// before it is read by [`crate::sources::load`]; [`crate::sources::parse`]
+/// Largest information sources file ([`crate::sources_file`]), in bytes (checked
+/// before it is read by [`crate::sources_file::load`]; [`crate::sources_file::parse`]
 /// checks the text's length). 16 MiB: RockSample(4, 4)'s sensors file is
 /// about 40 kB.
 pub const MAX_SOURCES_FILE_BYTES: u64 = 1 << 24;

@@ -17,9 +17,9 @@ mod paper_grid;
 
 use proptest::prelude::*;
 use shared::grid::GridWorld;
+use shared::models::tiger;
 use shared::pbvi::{self, BeliefSet, PbviConfig, Policy, PolicyError, Solution};
 use shared::pomdp::{Pomdp, PomdpBuilder};
-use shared::problems::tiger;
 use shared::rng::{Stream, stream_rng};
 use shared::scenario::Scenario;
 use shared::textbook;
@@ -84,10 +84,7 @@ fn tiger_converges_to_the_known_value_with_a_sampled_belief_set() {
     let v = solution.policy.value(&uniform(2));
     assert!((v - 19.37).abs() < 1e-2, "V(uniform) = {v}");
     assert!(solution.converged);
-    assert_eq!(
-        solution.policy.action(&uniform(2)),
-        shared::problems::LISTEN
-    );
+    assert_eq!(solution.policy.action(&uniform(2)), shared::models::LISTEN);
 }
 
 /// Exact value iteration on Tiger (no belief points): `V_0 = −2000` (the

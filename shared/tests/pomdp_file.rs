@@ -10,10 +10,10 @@
 use std::path::{Path, PathBuf};
 
 use proptest::prelude::*;
+use shared::models::{maze::Maze, rocksample::RockSample, tag::Tag};
 use shared::pbvi::{self, BeliefSet, PbviConfig};
 use shared::pomdp::{Pomdp, PomdpBuilder};
 use shared::pomdp_file::{self, PomdpFileError};
-use shared::problems::{maze::Maze, rocksample::RockSample, tag::Tag};
 use shared::rng::{Stream, stream_rng};
 
 fn models() -> PathBuf {
@@ -27,7 +27,7 @@ fn tiger_from_its_file_solves_to_the_known_value() {
     let file = pomdp_file::load(models().join("tiger.pomdp")).unwrap();
     assert_eq!(
         file.pomdp.fingerprint(),
-        shared::problems::tiger().fingerprint()
+        shared::models::tiger().fingerprint()
     );
     let mut rng = stream_rng(7, Stream::BeliefSampling, 0, 0, 0);
     let beliefs = BeliefSet::uniform(2, 100, &mut rng).with_corners();

@@ -1,4 +1,4 @@
-//! The sources file reader (`shared::sources`) on the files of `models/`:
+//! The sources file reader (`shared::sources_file`) on the files of `models/`:
 //! each example reads against its model (and Tiger's posts make the choice
 //! its header says), the RockSample sensors file is its generator's output,
 //! every file of `models/malformed-sources/` is refused with the message
@@ -11,10 +11,10 @@ use std::path::{Path, PathBuf};
 
 use proptest::prelude::*;
 use shared::mi::mutual_information;
+use shared::models::rocksample::RockSample;
 use shared::pomdp_file::{self, ModelFile};
-use shared::problems::rocksample::RockSample;
 use shared::select::{Candidate, greedy_select, optimal_select};
-use shared::sources::{self, SourcesFile};
+use shared::sources_file::{self, SourcesFile};
 
 fn models() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../models")
@@ -26,7 +26,7 @@ fn tiger() -> ModelFile {
 
 #[test]
 fn tiger_posts_read_and_make_the_choice_their_header_says() {
-    let file = sources::load(&models().join("tiger-posts.toml"), &tiger()).unwrap();
+    let file = sources_file::load(&models().join("tiger-posts.toml"), &tiger()).unwrap();
     assert_eq!(
         (file.run.horizon, file.run.budget, file.run.beta),
         (40, 1.0, 1.0)
@@ -76,7 +76,7 @@ fn rocksample_sensors_file_is_its_generators_output_and_reads() {
         path.display()
     );
     let model = pomdp_file::load(models().join("rocksample-4-4.pomdp")).unwrap();
-    let file = sources::parse(&shipped, &model).unwrap();
+    let file = sources_file::parse(&shipped, &model).unwrap();
     let layout = rs.default_sensor_layout();
     assert_eq!(file.sources.len(), layout.fixed.len() + 1);
     let patrol = file.sources.last().unwrap();
@@ -181,7 +181,7 @@ fn every_malformed_file_is_refused_with_its_message() {
     );
     let model = tiger();
     for (file, expected) in MALFORMED {
-        let message = sources::load(&dir.join(file), &model)
+        let message = sources_file::load(&dir.join(file), &model)
             .unwrap_err()
             .to_string();
         assert!(
@@ -297,7 +297,7 @@ proptest! {
         let star = distribution(&weights(&seed_rows[6]));
         let text = random_file(&rows, keyed.then_some(&named[..n_states]), &star, patrol.saturating_sub(1), patrol);
         let model = model_of(n_states);
-        let file: SourcesFile = sources::parse(&text, &model).unwrap();
+        let file: SourcesFile = sources_file::parse(&text, &model).unwrap();
         let value: toml::Value = toml::from_str(&text).unwrap();
         let source = &value["source"][0];
         let spec = &file.sources[0];
@@ -325,7 +325,10 @@ fn a_bad_sources_file_is_named_on_the_command_line() {
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("posts.toml");
     std::fs::write(&bad, "not = [toml\n").unwrap();
-    let message = format!("{:#}", sources::load_named(&bad, &tiger()).unwrap_err());
+    let message = format!(
+        "{:#}",
+        sources_file::load_named(&bad, &tiger()).unwrap_err()
+    );
     assert!(
         message.starts_with(&format!(
             "{} is not a valid sources file: TOML parse error at line 1, column 12",
@@ -334,7 +337,10 @@ fn a_bad_sources_file_is_named_on_the_command_line() {
         "{message}"
     );
     let missing = dir.join("missing.toml");
-    let message = format!("{:#}", sources::load_named(&missing, &tiger()).unwrap_err());
+    let message = format!(
+        "{:#}",
+        sources_file::load_named(&missing, &tiger()).unwrap_err()
+    );
     assert_eq!(message.matches("missing.toml").count(), 1, "{message}");
     let _ = std::fs::remove_dir_all(&dir);
 }

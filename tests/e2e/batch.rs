@@ -214,7 +214,7 @@ fn outputs(out: &std::path::Path) -> Vec<(String, Vec<u8>)> {
             "table.txt" => comparable(&String::from_utf8(bytes).unwrap()).into_bytes(),
             "results.json" => {
                 let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
-                for key in ["wall_seconds", "jobs", "blocks"] {
+                for key in ["wall_seconds", "jobs", "blocks", "lost_wakeups_recovered"] {
                     v.as_object_mut().unwrap().remove(key);
                 }
                 comparable(&serde_json::to_string_pretty(&v).unwrap()).into_bytes()

@@ -102,7 +102,7 @@ fn a_study_gives_the_same_results_on_any_number_of_jobs() {
     assert!(three.contains("in 9 block(s) on 3 job(s)"), "{three}");
     let json = |i: usize| {
         let mut v: serde_json::Value = serde_json::from_str(&read(i, "results.json")).unwrap();
-        for key in ["wall_seconds", "jobs", "blocks"] {
+        for key in ["wall_seconds", "jobs", "blocks", "lost_wakeups_recovered"] {
             v.as_object_mut().unwrap().remove(key);
         }
         comparable(&serde_json::to_string_pretty(&v).unwrap())
@@ -236,7 +236,13 @@ fn a_sharded_study_merges_into_the_unsharded_one() {
     let json = |name: &str| {
         let mut v: serde_json::Value = serde_json::from_str(&text(name, "results.json")).unwrap();
         assert!(v["shards"].is_u64());
-        for key in ["wall_seconds", "jobs", "blocks", "shards"] {
+        for key in [
+            "wall_seconds",
+            "jobs",
+            "blocks",
+            "shards",
+            "lost_wakeups_recovered",
+        ] {
             v.as_object_mut().unwrap().remove(key);
         }
         comparable(&serde_json::to_string_pretty(&v).unwrap())

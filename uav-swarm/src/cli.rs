@@ -72,7 +72,7 @@ pub struct GatewayArgs {
     /// How every remote UAV's stand-in waits for requests (the
     /// orchestrator's `--wait`).
     #[arg(long, default_value = "blocking")]
-    pub wait: ipc::wait::WaitMode,
+    pub wait: ipc::wake::mode::WaitMode,
 }
 
 /// `uav-swarm launch`.
@@ -88,7 +88,7 @@ pub struct LaunchArgs {
     /// How every UAV waits for requests: blocking (the WaitSet), busy-poll
     /// or spin-then-block[=DURATION] (the orchestrator's `--wait`).
     #[arg(long, default_value = "blocking")]
-    pub wait: ipc::wait::WaitMode,
+    pub wait: ipc::wake::mode::WaitMode,
 }
 
 /// One UAV: its id, patrol (exactly one of `--ring`, `--ring-cells`,
@@ -157,7 +157,7 @@ pub struct UavArgs {
     /// How to wait for requests: blocking (the WaitSet), busy-poll or
     /// spin-then-block[=DURATION].
     #[arg(long, default_value = "blocking")]
-    pub wait: ipc::wait::WaitMode,
+    pub wait: ipc::wake::mode::WaitMode,
     /// Join from another host: connect to the run's gateway (`uav-swarm
     /// gateway` on the run's host) at this Zenoh endpoint, `tcp/HOST:PORT`.
     /// The run is the gateway's (no `--namespace`).

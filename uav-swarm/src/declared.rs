@@ -13,7 +13,7 @@ use crate::cli::UavArgs;
 use crate::uav::{Plan, Readings};
 
 /// A model file's declared source's readings: its table at each step
-/// ([`shared::sources::SourceSpec::at`]), drawn from the run seed's stream
+/// ([`shared::sources_file::SourceSpec::at`]), drawn from the run seed's stream
 /// for this UAV, episode and step, as any UAV's.
 pub struct DeclaredSource {
     task: FileTask,

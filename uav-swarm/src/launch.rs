@@ -39,7 +39,7 @@ fn spec(
     namespace: &Namespace,
     scenario: &Scenario,
     uav: &Uav,
-    wait: ipc::wait::WaitMode,
+    wait: ipc::wake::mode::WaitMode,
 ) -> anyhow::Result<Spec> {
     let mut args = vec![
         "--namespace".to_string(),
@@ -302,7 +302,7 @@ fn wait_for_children(
     };
     let mut stop = false;
     // Deaths are read from the pidfds afterwards, not from the callback.
-    ipc::inbox::wait_bounded(waitset, timeout, |id| {
+    ipc::wake::inbox::wait_bounded(waitset, timeout, |id| {
         if stop_guard.as_ref().is_some_and(|g| id.has_event_from(g)) {
             stop = true;
         }

@@ -7,7 +7,7 @@
 //! (`crate::remote::gateway`), which presents each remote UAV to the run
 //! exactly as this process presents a local one.
 //!
-//! The process blocks in one `Waiter` (`ipc::inbox`) on its inbox
+//! The process blocks in one `Waiter` (`ipc::wake::inbox`) on its inbox
 //! (wake-up events from the orchestrator), the shutdown eventfd (SIGINT,
 //! SIGTERM) and, once joined, a pidfd of the orchestrator; on the run's
 //! wake-up path (`--wake` of the orchestrator, found out here). It never
@@ -19,9 +19,9 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use cmdline::exit;
 use iceoryx2::service::messaging_pattern::MessagingPattern;
-use ipc::inbox::Waiter;
 use ipc::os::{PidWatch, ShutdownSignal};
-use ipc::wait::{Spinner, WaitMode};
+use ipc::wake::inbox::Waiter;
+use ipc::wake::mode::{Spinner, WaitMode};
 use ipc::{
     self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Capacity, IpcErrorKind, Namespace,
     ObserveReply, ObserveRequest, Open, PatrolWire, Role, SensorWire, Wake,
@@ -349,11 +349,11 @@ struct Wakes {
     events: u64,
 }
 
-/// Drains the inbox until it is empty (`ipc::inbox::drain`): after
+/// Drains the inbox until it is empty (`ipc::wake::inbox::drain`): after
 /// every wait, woken or not, so that a stuck wake-up state is reset.
 fn drain(listener: &Listener) -> anyhow::Result<Wakes> {
     let mut wakes = Wakes::default();
-    wakes.events = ipc::inbox::drain(listener, |id| {
+    wakes.events = ipc::wake::inbox::drain(listener, |id| {
         // `Wake::Reply` needs no action: the reply is read from the
         // pending response after every wake-up.
         if id == Wake::Shutdown.id() {
@@ -500,7 +500,7 @@ struct Observer<'a> {
     drop_wakeups: Option<u64>,
     /// What this process's waits saw (its lost wake-ups go to the
     /// orchestrator with every reading).
-    wakes: ipc::inbox::WakeStats,
+    wakes: ipc::wake::inbox::WakeStats,
 }
 
 impl<'a> Observer<'a> {
@@ -519,7 +519,7 @@ impl<'a> Observer<'a> {
             received: 0,
             die_on_request: plan.die_on_request,
             drop_wakeups: plan.drop_wakeups,
-            wakes: ipc::inbox::WakeStats::default(),
+            wakes: ipc::wake::inbox::WakeStats::default(),
         }
     }
 

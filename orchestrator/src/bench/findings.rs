@@ -8,7 +8,7 @@ use hdrhistogram::Histogram;
 use ipc::WakePath;
 
 use super::handoffs::{self, REAL_STEP, Shape};
-use super::report::{Floor, Ratio, Row, ScaleRow};
+use super::results::{Floor, Ratio, Row, ScaleRow};
 use super::steps::StepStats;
 
 /// Three round trips: the old floor of a step (the action, and the two

@@ -11,13 +11,13 @@
 //! floors, one-way wake-ups times the step's sequential hand-offs
 //! ([`handoffs`]). Then the runs through the real processes ([`steps`]): the
 //! paper's scenario, and the swarm scaling with plain and lazy greedy. What
-//! is compared with what: [`findings`]; the table and files: [`report`].
+//! is compared with what: [`findings`]; the table and files: [`results`].
 
 mod findings;
 mod handoffs;
 mod pingpong;
 mod placement;
-mod report;
+mod results;
 mod socket;
 mod steps;
 mod study;
@@ -34,10 +34,10 @@ use ipc::{Namespace, WakePath};
 
 use findings::{Baselines, Findings, Twins};
 use handoffs::Shape;
-use ipc::wait::WaitMode;
+use ipc::wake::mode::WaitMode;
 use pingpong::{REPLY_BYTES, REQUEST_BYTES, Transport};
 use placement::{PinGuard, Placement};
-use report::{Machine, Report, Row, ScaleRow};
+use results::{Machine, Report, Row, ScaleRow};
 use shared::select::SelectionPolicy;
 use steps::StepStats;
 
@@ -96,11 +96,11 @@ pub struct BenchArgs {
     /// iceoryx2's examples do) or until-empty (what every process of a run
     /// does).
     #[arg(long, default_value = "until-empty")]
-    pub drain: ipc::inbox::DrainMode,
+    pub drain: ipc::wake::inbox::DrainMode,
 }
 
 fn parse_stress_duration(s: &str) -> Result<std::time::Duration, String> {
-    let d = ipc::wait::parse_duration(s)?;
+    let d = ipc::wake::mode::parse_duration(s)?;
     if d < std::time::Duration::from_millis(100) || d > std::time::Duration::from_secs(3600) {
         return Err(format!("the stress test runs from 100ms to 3600s, got {s}"));
     }
@@ -625,7 +625,7 @@ fn remote_pair(
 /// `orchestrator bench --wakeups`: prints the stress test's counts.
 fn wakeup_stress(
     duration: std::time::Duration,
-    drain: ipc::inbox::DrainMode,
+    drain: ipc::wake::inbox::DrainMode,
     shutdown: &ShutdownSignal,
 ) -> anyhow::Result<ExitCode> {
     let namespace = Namespace::new(&format!("wake-{}", std::process::id()))?;

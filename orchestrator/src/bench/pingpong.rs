@@ -17,14 +17,14 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use hdrhistogram::Histogram;
-use ipc::inbox::{self, Waiter};
 use ipc::os::{PidWatch, ShutdownSignal};
+use ipc::wake::inbox::{self, Waiter};
 use ipc::{
     self, Capacity, Inbox, Namespace, Open, OrchestratorReply, ReplyKind, RequestKind,
     RobotRequest, Wake, WakePath, Wakes,
 };
 
-use ipc::wait::{Spinner, WaitMode};
+use ipc::wake::mode::{Spinner, WaitMode};
 
 /// How long either side waits for the other before giving up.
 pub const PATIENCE: Duration = Duration::from_secs(10);
@@ -163,7 +163,7 @@ pub struct Measured {
 /// Receives with `mode`: spin on `check` (no syscalls) for the mode's spin,
 /// then block in `waiter` until `check` succeeds. `inbox` is the listener
 /// the waiter blocks on; it is drained after every wake-up, and after every
-/// [`DRAIN_EVERY`](ipc::wait::DRAIN_EVERY) receives found by
+/// [`DRAIN_EVERY`](ipc::wake::mode::DRAIN_EVERY) receives found by
 /// spinning.
 struct Receiver<'a, 'w> {
     spinner: Spinner,

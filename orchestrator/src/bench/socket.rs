@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use ipc::os::ShutdownSignal;
-use ipc::wait::{WaitMode, spin_until};
+use ipc::wake::mode::{WaitMode, spin_until};
 use ipc::{ReplyKind, RequestKind};
 
 use super::pingpong::{

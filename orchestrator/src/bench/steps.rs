@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use hdrhistogram::Histogram;
 use ipc::os::ShutdownSignal;
-use ipc::wait::WaitMode;
+use ipc::wake::mode::WaitMode;
 use ipc::{self, Namespace};
 use shared::scenario::{Patrol, Scenario, Uav};
 

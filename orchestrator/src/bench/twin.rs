@@ -26,7 +26,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use hdrhistogram::Histogram;
-use ipc::wait::WaitMode;
+use ipc::wake::mode::WaitMode;
 use ipc::{ObserveReply, ObserveRequest, ReplyKind, RequestKind};
 
 use super::handoffs::{STEP_UAVS, Shape};

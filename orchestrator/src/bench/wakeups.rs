@@ -1,5 +1,5 @@
 //! `orchestrator bench --wakeups DURATION`: the lost wake-up of iceoryx2
-//! 0.10's IPC event, reproduced (see `ipc::inbox`).
+//! 0.10's IPC event, reproduced (see `ipc::wake::inbox`).
 //!
 //! One listener (this process) blocks in a WaitSet on the orchestrator's
 //! inbox with a 50 ms timeout and drains after every wake; four notifier
@@ -12,8 +12,8 @@
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use ipc::inbox::{self, DrainMode};
 use ipc::os::ShutdownSignal;
+use ipc::wake::inbox::{self, DrainMode};
 use ipc::{self, Capacity, Namespace, Open, Wake};
 
 use super::pingpong::Peer;

@@ -85,17 +85,15 @@ pub(super) fn checks(results: &[ArmResult]) -> Vec<Check> {
                 && shared::select::fits(s.max_spent, s.budget)
                 && s.missing == 0,
         });
-        // Lost wake-ups are measured, not hidden: each cost one bounded
-        // re-check (ipc::inbox::RECHECK); a stall would be a step
-        // without progress for over a second.
+        // A stall would be a step without progress for over a second. The
+        // lost wake-ups recovered are measured, not checked: they depend on
+        // the machine's timing, so they go with the wall time (the table's
+        // last line, results.json's `lost_wakeups_recovered`), never in a
+        // check's text, which one seed reproduces byte for byte.
         out.push(Check {
             what: format!(
-                "{}: no stalled step and no step over budget in the processes (stalls {}, steps over budget {}; lost wake-ups recovered {}, each after a {} ms re-check)",
-                s.arm,
-                r.run.stalls,
-                r.run.steps_over_budget,
-                r.run.lost_wakeups_recovered,
-                ipc::inbox::RECHECK.as_millis()
+                "{}: no stalled step and no step over budget in the processes (stalls {}, steps over budget {})",
+                s.arm, r.run.stalls, r.run.steps_over_budget,
             ),
             passed: r.run.stalls == 0 && r.run.steps_over_budget == 0,
         });

@@ -30,7 +30,7 @@
 //! once by the experiment and shared: every run's WaitSet watches the same
 //! eventfd, and a run that acknowledges it (reads it) first leaves the
 //! others to notice the request flag within their bounded wait
-//! (`ipc::inbox::RECHECK`). A child's `PR_SET_PDEATHSIG` follows the thread
+//! (`ipc::wake::inbox::RECHECK`). A child's `PR_SET_PDEATHSIG` follows the thread
 //! that started it, and a worker outlives its run's children (`execute`
 //! reaps them before it returns).
 //!

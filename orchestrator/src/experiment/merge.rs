@@ -1,9 +1,10 @@
 //! `orchestrator experiment merge DIR...`: the folders of every shard of a
 //! study (`experiment --shard I/N`, [`super::shard`]) into the files the
-//! unsharded study writes (`report`): the same runs.csv row for row, the
+//! unsharded study writes (`outputs`): the same runs.csv row for row, the
 //! same results.csv, table, results.json, paired differences, checks and
 //! figures, and the shards' policy. Only the timing differs: the table's
-//! last line and results.json's `wall_seconds`, `jobs`, `blocks` and
+//! last line and results.json's `wall_seconds`, `jobs`, `blocks`,
+//! `lost_wakeups_recovered` and
 //! `shards` say how the shards ran. The logs stay in the shard folders.
 
 use std::fs;
@@ -20,7 +21,7 @@ use shared::task::FileTask;
 
 use super::arms::Arm;
 use super::shard::{self, ShardFile};
-use super::{ArmResult, add_counters, report};
+use super::{ArmResult, add_counters, outputs};
 
 /// `experiment merge`.
 #[derive(Clone, Debug, ClapArgs)]
@@ -77,7 +78,7 @@ pub fn run(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         results.push(ArmResult::new(arm, episodes, busy, counters, &problem));
     }
     let parts = assembled.shards.iter().map(|(_, s)| &s.part);
-    let timing = report::Timing {
+    let timing = outputs::Timing {
         wall: Duration::try_from_secs_f64(parts.clone().map(|p| p.wall_seconds).sum())
             .unwrap_or_default(),
         jobs: parts.clone().map(|p| p.jobs as usize).max().unwrap_or(1),
@@ -96,7 +97,7 @@ pub fn run(args: &MergeArgs) -> anyhow::Result<ExitCode> {
             key.seed
         );
     }
-    let report = report::Report {
+    let report = outputs::Report {
         seed: key.seed,
         runs: key.runs,
         scenario_file: first.part.scenario_file.clone(),
@@ -104,7 +105,7 @@ pub fn run(args: &MergeArgs) -> anyhow::Result<ExitCode> {
         quiet: args.quiet,
         no_figures: args.no_figures,
     };
-    report::finish(&report, &problem, &results, &timing)
+    outputs::finish(&report, &problem, &results, &timing)
 }
 
 /// The shards' problem, rebuilt from their key: the scenario's TOML, or the
@@ -120,7 +121,7 @@ fn problem_of(key: &shard::StudyKey) -> anyhow::Result<Problem> {
         Some(text) => {
             let model = shared::pomdp_file::parse(&text.pomdp)
                 .with_context(|| format!("the shards' model ({again})"))?;
-            let sources = shared::sources::parse(&text.sources, &model)
+            let sources = shared::sources_file::parse(&text.sources, &model)
                 .with_context(|| format!("the shards' sources file ({again})"))?;
             Problem::File(Box::new(FileTask::new(model, sources)))
         }

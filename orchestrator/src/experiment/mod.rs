@@ -14,7 +14,7 @@
 //! With `--shard I/N` the study runs only the I-th of N disjoint parts of
 //! every arm's episodes and writes a shard folder ([`shard`]);
 //! `experiment merge` ([`merge`]) turns the N folders into the files of the
-//! unsharded study ([`report`]), with the same results.
+//! unsharded study ([`outputs`]), with the same results.
 
 use std::fs;
 use std::ops::Range;
@@ -37,8 +37,8 @@ mod checks;
 mod csv_out;
 pub(crate) mod jobs;
 mod merge;
+mod outputs;
 mod plots;
-mod report;
 mod shard;
 mod summary;
 
@@ -103,7 +103,7 @@ pub struct Args {
     /// (the default) or once (iceoryx2's examples; for measuring how often
     /// that loses a wake-up, shown in the checks).
     #[arg(long, hide = true, default_value = "until-empty")]
-    pub inbox_drain: ipc::inbox::DrainMode,
+    pub inbox_drain: ipc::wake::inbox::DrainMode,
     /// Runs at most N blocks of episodes side by side, each with its own
     /// processes (1 to 64; default: the number of CPUs this process may
     /// use). The results are the same for every N.
@@ -299,7 +299,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(130));
     };
     bar.finish_and_clear();
-    let timing = report::Timing {
+    let timing = outputs::Timing {
         wall: started.elapsed(),
         jobs,
         blocks: blocks_run,
@@ -308,7 +308,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     if let Some(spec) = args.shard {
         return write_shard(args, spec, &problem, &results, &timing, &out);
     }
-    let report = report::Report {
+    let report = outputs::Report {
         seed: args.seed,
         runs: args.runs,
         scenario_file: args.problem_file(),
@@ -316,7 +316,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         quiet: args.quiet,
         no_figures: args.no_figures,
     };
-    report::finish(&report, &problem, &results, &timing)
+    outputs::finish(&report, &problem, &results, &timing)
 }
 
 /// A model file's study: the texts of its two files, for the shard's key
@@ -347,7 +347,7 @@ fn write_shard(
     spec: ShardSpec,
     problem: &Problem,
     results: &[ArmResult],
-    timing: &report::Timing,
+    timing: &outputs::Timing,
     out: &Path,
 ) -> anyhow::Result<ExitCode> {
     let policy = out.join("policy.postcard");

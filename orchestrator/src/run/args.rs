@@ -70,7 +70,7 @@ pub struct RunArgs {
     /// or spin-then-block[=DURATION] (check for DURATION, default 100us, then
     /// block).
     #[arg(long, default_value = "blocking")]
-    pub wait: ipc::wait::WaitMode,
+    pub wait: ipc::wake::mode::WaitMode,
     /// How the processes wake each other: semaphore (a futex in shared
     /// memory; each process blocks on its inbox, a watcher thread covers
     /// Ctrl-C, deaths and timers) or socket-event (iceoryx2's event, a Unix
@@ -92,7 +92,7 @@ pub struct RunArgs {
     /// (the default) or once (iceoryx2's examples; loses wake-ups, which the
     /// bounded waits then recover and count: for measuring).
     #[arg(long, hide = true, default_value = "until-empty")]
-    pub inbox_drain: ipc::inbox::DrainMode,
+    pub inbox_drain: ipc::wake::inbox::DrainMode,
 }
 
 impl RunArgs {
@@ -146,11 +146,11 @@ impl Default for RunArgs {
             policy_file: None,
             no_robot: false,
             no_uavs: false,
-            wait: ipc::wait::WaitMode::Blocking,
+            wait: ipc::wake::mode::WaitMode::Blocking,
             wake: ipc::WakePath::default(),
             robot_phase_times: None,
             stats: None,
-            inbox_drain: ipc::inbox::DrainMode::UntilEmpty,
+            inbox_drain: ipc::wake::inbox::DrainMode::UntilEmpty,
         }
     }
 }

@@ -9,7 +9,7 @@ use std::process::{Child, Command, Stdio};
 
 use anyhow::{Context, bail};
 use ipc::os::{DeathWatch, send_signal};
-use ipc::wait::WaitMode;
+use ipc::wake::mode::WaitMode;
 use shared::problem::Problem;
 use shared::scenario::{Scenario, Uav};
 

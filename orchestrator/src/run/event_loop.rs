@@ -16,8 +16,8 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::EventId;
 use ipc::Wake;
-use ipc::inbox;
-use ipc::wait::Spinner;
+use ipc::wake::inbox;
+use ipc::wake::mode::Spinner;
 
 use super::{Run, watchdog};
 

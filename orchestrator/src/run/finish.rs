@@ -6,7 +6,8 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use ipc::{Wake, inbox};
+use ipc::Wake;
+use ipc::wake::inbox;
 
 use super::Run;
 use super::event_loop::Ended;

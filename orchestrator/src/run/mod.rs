@@ -8,7 +8,7 @@
 //! wake-up event), the Ctrl-C eventfd and an epoll set of the pidfds of the
 //! robot and every UAV. Each wake-up drains the inbox and serves whatever is
 //! ready. No wait trusts a single wake-up to arrive: each is bounded by
-//! `ipc::inbox::RECHECK`, after which the loop looks at every source
+//! `ipc::wake::inbox::RECHECK`, after which the loop looks at every source
 //! itself and counts work found then as a lost wake-up recovered
 //! ([`stats`]); the [`watchdog`] says what a step waits for when it makes no
 //! progress.
@@ -21,7 +21,7 @@
 //! `Act`), [`perception`] (a `Perceive` served: the budget check, the UAVs
 //! asked, their readings), [`ledger`] (the budget ledger and the episodes'
 //! totals, pure), [`trace`] (the trace line, pure), [`pacing`] (the held
-//! `Moved` reply, pure), [`view`] (the live view's feed, drawn by [`watch`], pure), [`report`] (what
+//! `Moved` reply, pure), [`view`] (the live view's feed, drawn by [`watch`], pure), [`health`] (what
 //! the run says about itself), [`finish`] (the end of the run), [`janitor`]
 //! (dead nodes' resources, off the loop), [`span`] (the episodes a run may
 //! still start, which an experiment's idle worker may cut).
@@ -34,12 +34,12 @@ mod episode;
 mod event_loop;
 mod faults;
 mod finish;
+mod health;
 mod janitor;
 mod ledger;
 mod pacing;
 mod perception;
 mod ports;
-mod report;
 mod roster;
 mod span;
 mod stats;
@@ -57,8 +57,8 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use iceoryx2::prelude::Config;
-use ipc::inbox::{Waiter, WakeStats};
 use ipc::os::{DeathWatch, ShutdownSignal};
+use ipc::wake::inbox::{Waiter, WakeStats};
 use ipc::{self, BeliefSnapshot, Capacity, IpcErrorKind, Namespace, Open, OrchestratorReply};
 use shared::episode::{StepRecord, Transition, World};
 use shared::problem::Problem;

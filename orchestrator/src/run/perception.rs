@@ -101,7 +101,7 @@ impl Run<'_, '_> {
         named[slot] = true;
         let refusal = self.check_perception(slot, request);
         let ids: Vec<u32> = request.uavs().to_vec();
-        let cost = ipc::request_cost(&ids, |id| self.cost_this_step(slot, id));
+        let cost = shared::select::request_cost(&ids, |id| self.cost_this_step(slot, id));
         let s = &mut self.slots[slot];
         let Some(step) = s.step.as_mut() else {
             return Refusal::OutOfOrder;

@@ -30,19 +30,16 @@
 //! the OS handles (pidfds, signals, child processes).
 
 pub mod batch;
-pub mod bell;
 mod error;
-pub mod inbox;
 mod iox_log;
 pub mod os;
 mod services;
-pub mod wait;
-pub mod watcher;
+pub mod wake;
 mod wire;
 
-pub use bell::{Bell, Inbox, InboxService, NodeCensus, WakePath, Wakes, sweep_dead_nodes};
 pub use error::{IpcError, IpcErrorKind};
 pub use services::*;
+pub use wake::path::{Bell, Inbox, InboxService, NodeCensus, WakePath, Wakes, sweep_dead_nodes};
 pub use wire::*;
 
 use iceoryx2::prelude::*;
@@ -214,7 +211,7 @@ pub enum Wake {
     /// The semaphore path's watcher thread saw a descriptor fire (Ctrl-C, a
     /// death): look at them.
     Watched = 7,
-    /// The semaphore path's watcher thread: a [`inbox::RECHECK`] passed, or
+    /// The semaphore path's watcher thread: a [`wake::inbox::RECHECK`] passed, or
     /// the deadline the waiting thread asked for.
     Tick = 8,
 }

@@ -7,11 +7,11 @@ use super::error::service_error;
 use super::*;
 
 /// The iceoryx2 service flavour of every port: inter-process, shared
-/// memory ([`SemService`](super::bell::SemService): iceoryx2's IPC service
+/// memory ([`SemService`](super::wake::path::SemService): iceoryx2's IPC service
 /// with the semaphore event, so that on the default wake-up path a process
 /// needs one node for its data and its inbox). Only the socket path's
 /// inboxes are of `ipc::Service` ([`SocketNode`]).
-pub type Transport = super::bell::SemService;
+pub type Transport = super::wake::path::SemService;
 /// A client port.
 pub type Client<Req, Resp> = iceoryx2::port::client::Client<Transport, Req, (), Resp, ()>;
 /// A server port.
@@ -213,7 +213,7 @@ pub fn orchestrator_inbox_service(
     capacity: Capacity,
     open: Open,
 ) -> Result<EventService, IpcError> {
-    super::bell::event_service(
+    super::wake::path::event_service(
         node,
         ORCHESTRATOR_INBOX,
         capacity.nodes(),

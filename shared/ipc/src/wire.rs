@@ -149,44 +149,29 @@ impl Refusal {
     }
 }
 
-/// The cost of asking `ids`, summed in increasing UAV id (the one order of
-/// the budget rule); `cost_of` gives an attached UAV's cost (`None`: not
-/// attached, which costs infinitely much).
-pub fn request_cost(ids: &[u32], cost_of: impl Fn(u32) -> Option<f64>) -> f64 {
-    let mut sorted = ids.to_vec();
-    sorted.sort_unstable();
-    sorted
-        .iter()
-        .map(|&id| cost_of(id).unwrap_or(f64::INFINITY))
-        .sum()
-}
-
 /// The orchestrator's checks of the UAVs of a perception request, with
-/// `spent` of `budget` already spent this step: at most
-/// [`MAX_UAVS_PER_REQUEST`], none twice, all attached (`cost_of`), within
-/// the budget ([`shared::select::fits`]).
+/// `spent` of `budget` already spent this step: the selection's rule
+/// ([`shared::select::check_request`], at most [`MAX_UAVS_PER_REQUEST`]),
+/// its fault as the wire's refusal.
 pub fn check_uavs(
     request: &RobotRequest,
     cost_of: impl Fn(u32) -> Option<f64>,
     spent: f64,
     budget: f64,
 ) -> Refusal {
+    use shared::select::RequestFault;
     if request.n_uavs as usize > MAX_UAVS_PER_REQUEST {
         return Refusal::TooManyUavs;
     }
-    let ids = request.uavs();
-    for (i, id) in ids.iter().enumerate() {
-        if ids[..i].contains(id) {
-            return Refusal::DuplicateUav;
-        }
+    let checked =
+        shared::select::check_request(request.uavs(), MAX_UAVS_PER_REQUEST, cost_of, spent, budget);
+    match checked {
+        Ok(()) => Refusal::None,
+        Err(RequestFault::TooMany) => Refusal::TooManyUavs,
+        Err(RequestFault::Duplicate) => Refusal::DuplicateUav,
+        Err(RequestFault::Unknown) => Refusal::UnknownUav,
+        Err(RequestFault::OverBudget) => Refusal::OverBudget,
     }
-    if ids.iter().any(|&id| cost_of(id).is_none()) {
-        return Refusal::UnknownUav;
-    }
-    if !shared::select::fits(spent + request_cost(ids, cost_of), budget) {
-        return Refusal::OverBudget;
-    }
-    Refusal::None
 }
 
 /// The robot's request on [`CONTROL`](super::CONTROL).
@@ -228,7 +213,7 @@ pub struct RobotRequest {
     /// previous step's trace record.
     pub entropy: f64,
     /// Lost wake-ups the robot has recovered so far in this run (every
-    /// request; see [`inbox`](super::inbox)).
+    /// request; see [`inbox`](super::wake::inbox)).
     pub lost_wakeups: u64,
 }
 
@@ -695,7 +680,7 @@ pub struct ObserveReply {
     /// The reported cell.
     pub reading: u32,
     /// Lost wake-ups this UAV process has recovered so far (see
-    /// [`inbox`](super::inbox)).
+    /// [`inbox`](super::wake::inbox)).
     pub lost_wakeups: u64,
 }
 
@@ -731,8 +716,6 @@ mod tests {
             check_uavs(&too_many, cost_of, 0.0, 9.0),
             Refusal::TooManyUavs
         );
-        assert_eq!(request_cost(&[2, 0], cost_of), 1.5);
-        assert_eq!(request_cost(&[7], cost_of), f64::INFINITY);
     }
 
     #[test]

@@ -69,7 +69,7 @@ fn bad_belief_sets_are_errors() {
     assert!(matches!(err, PbviError::BadBeliefPoint { index: 1, .. }));
     let err = BeliefSet::from_points(vec![vec![0.5, 0.5], vec![1.0]]).unwrap_err();
     assert!(matches!(err, PbviError::BadBeliefPoint { index: 1, .. }));
-    let model = crate::problems::tiger();
+    let model = crate::models::tiger();
     let err = solve(&model, &BeliefSet::one_hot(3), &PbviConfig::authors()).unwrap_err();
     assert!(matches!(
         err,

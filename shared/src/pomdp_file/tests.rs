@@ -14,7 +14,7 @@ fn err(text: &str) -> String {
 #[test]
 fn tiger_reads_to_the_built_in_model() {
     let file = parse(TIGER).unwrap();
-    let built = crate::problems::tiger();
+    let built = crate::models::tiger();
     assert_eq!(file.pomdp, built);
     assert_eq!(file.pomdp.fingerprint(), built.fingerprint());
     assert_eq!(file.states, ["tiger-left", "tiger-right"]);
@@ -169,10 +169,7 @@ fn the_built_in_tiger_written_with_other_forms_reads_the_same() {
         O: 0 : 0\n0.85 0.15\nO: 0 : 1 : 0 0.15\nO: 0 : 1 : 1 0.85\nO: 1 : * : * 0.5\nO: 2 uniform\n\
         R: * : * : * : * 10\nR: 0 : * : * : * -1\nR: 1 : 0\n-100 -100\n-100 -100\nR: 2 : 1 : * : * -100\n";
     let m = parse(text).unwrap();
-    assert_eq!(
-        m.pomdp.fingerprint(),
-        crate::problems::tiger().fingerprint()
-    );
+    assert_eq!(m.pomdp.fingerprint(), crate::models::tiger().fingerprint());
 }
 
 #[test]
@@ -220,5 +217,5 @@ fn sizes_over_a_cap_are_refused_naming_it() {
 #[test]
 fn windows_line_endings_and_tabs_read_the_same() {
     let crlf = TIGER.replace('\n', "\r\n").replace(' ', "\t");
-    assert_eq!(parse(&crlf).unwrap().pomdp, crate::problems::tiger());
+    assert_eq!(parse(&crlf).unwrap().pomdp, crate::models::tiger());
 }

@@ -46,6 +46,7 @@ mod lazy;
 mod optimal;
 mod policy;
 mod random;
+mod request;
 mod selector;
 
 pub use greedy::greedy_select;
@@ -53,6 +54,7 @@ pub use lazy::lazy_greedy_select;
 pub use optimal::{optimal_select, optimal_value};
 pub use policy::{ParsePolicyError, SelectionPolicy};
 pub use random::random_select;
+pub use request::{RequestFault, check_request, request_cost};
 pub use selector::Selector;
 
 /// Slack on the budget: a set fits if its total cost is at most

@@ -139,7 +139,7 @@ pub fn successors(
 mod tests {
     use super::*;
     use crate::belief::Belief;
-    use crate::problems::{LISTEN, OPEN_LEFT, tiger};
+    use crate::models::{LISTEN, OPEN_LEFT, tiger};
 
     // The successors agree with Belief::update (equation 1) and their
     // probabilities with P(o | b, a) computed from the definitions.

@@ -6,8 +6,8 @@ use std::cell::Cell;
 use proptest::prelude::*;
 
 use super::*;
+use crate::models::tiger;
 use crate::pomdp::PomdpBuilder;
-use crate::problems::tiger;
 
 fn run(model: &Pomdp, config: &SolverConfig) -> (Solved, Vec<Progress>) {
     let mut seen = Vec::new();

@@ -8,7 +8,7 @@ use crate::pomdp::Pomdp;
 use crate::pomdp_file::{self, ModelFile};
 use crate::solver::{self, SolverConfig, Stop};
 use crate::source::Source;
-use crate::sources::{self, SourcesFile};
+use crate::sources_file::{self, SourcesFile};
 use crate::task::{Task, sample_start};
 
 /// A model file and its sources: episodes of the sources file's horizon,
@@ -35,7 +35,7 @@ impl FileTask {
     /// Reads `pomdp` and `sources` (the sources checked against the model).
     pub fn load(pomdp: &Path, sources: &Path) -> anyhow::Result<FileTask> {
         let model = pomdp_file::load(pomdp)?;
-        let sources = sources::load_named(sources, &model)?;
+        let sources = sources_file::load_named(sources, &model)?;
         Ok(FileTask::new(model, sources))
     }
 

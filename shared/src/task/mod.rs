@@ -11,7 +11,7 @@
 //!   start cell, the goal ends an episode and its reward is counted once more
 //!   at the end, the scenario's UAVs on their patrols;
 //! - [`FileTask`], a `.pomdp` model with a sources
-//!   file ([`crate::sources`]): the start state drawn from the model's start
+//!   file ([`crate::sources_file`]): the start state drawn from the model's start
 //!   distribution, episodes of a fixed horizon, `R(s, a)` per step.
 //!
 //! The sources here are the run's *declared* ones. A grid run also admits
@@ -122,7 +122,7 @@ mod tests {
     fn start_states_follow_the_start_distribution() {
         // Tiger's uniform start: about half of many episodes start left,
         // and one (seed, episode) always gives the same state.
-        let tiger = crate::problems::tiger();
+        let tiger = crate::models::tiger();
         let n = 4000;
         let left = (0..n).filter(|&e| sample_start(&tiger, 1, e) == 0).count();
         let share = left as f64 / n as f64;

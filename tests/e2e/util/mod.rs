@@ -403,7 +403,7 @@ pub fn orchestrator_notifier(node: &ipc::RunNode, wakes: &ipc::Wakes) -> ipc::Be
 pub mod fake_robot {
     use std::time::{Duration, Instant};
 
-    use ipc::inbox::Waiter;
+    use ipc::wake::inbox::Waiter;
     use ipc::{self, Capacity, Open, OrchestratorReply, RequestKind, RobotRequest, Wake};
 
     /// The fake robot's ports.
@@ -476,7 +476,7 @@ pub mod fake_robot {
                 }
                 assert!(Instant::now() < deadline, "no reply");
                 waiter.wait(Some(Duration::from_millis(200))).unwrap();
-                ipc::inbox::drain(&self.listener, |_| {}).unwrap();
+                ipc::wake::inbox::drain(&self.listener, |_| {}).unwrap();
             }
         }
 
@@ -539,18 +539,10 @@ pub fn stats_when(path: &Path, ready: impl Fn(&serde_json::Value) -> bool) -> se
 }
 
 /// `text` without what may differ between two runs of one study: the wall
-/// time line and the count of lost wake-ups recovered (both measured, not
-/// computed).
+/// time line (with the lost wake-ups recovered: measured, not computed).
 pub fn comparable(text: &str) -> String {
     text.lines()
         .filter(|l| !l.starts_with("Wall time "))
-        .map(|l| match l.split_once("lost wake-ups recovered ") {
-            Some((head, tail)) => {
-                let rest = tail.trim_start_matches(|c: char| c.is_ascii_digit());
-                format!("{head}lost wake-ups recovered N{rest}")
-            }
-            None => l.to_string(),
-        })
         .collect::<Vec<_>>()
         .join("\n")
 }

@@ -140,7 +140,7 @@ fn bound_endpoint(listen: &Endpoint) -> anyhow::Result<Endpoint> {
 struct Gateway<'a> {
     session: &'a zenoh::Session,
     run: &'a Namespace,
-    wait: ipc::wait::WaitMode,
+    wait: ipc::wake::mode::WaitMode,
     ended: mpsc::Sender<Ended>,
     served: HashMap<u32, Served>,
     /// A session whose token came while the id's last stand-in was still

@@ -18,7 +18,7 @@ use std::time::Duration;
 
 use anyhow::Context;
 use ipc::os::{ShutdownSignal, ShutdownTrigger};
-use ipc::wait::WaitMode;
+use ipc::wake::mode::WaitMode;
 use ipc::{AnnounceReply, Namespace, ObserveRequest};
 use serde::de::DeserializeOwned;
 use zenoh::Wait;

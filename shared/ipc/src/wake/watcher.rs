@@ -1,4 +1,4 @@
-//! The watcher thread of the semaphore path ([`super::bell`]): a process
+//! The watcher thread of the semaphore path ([`super::path`]): a process
 //! that blocks on its one semaphore inbox still has to notice Ctrl-C, the
 //! death of a process it watches, and its own timers. The watcher blocks in
 //! an epoll set of duplicates of those descriptors (edge-triggered: each
@@ -33,9 +33,9 @@ use std::time::{Duration, Instant};
 
 use rustix::event::epoll;
 
-use super::Wake;
-use super::bell::SemService;
 use super::inbox::RECHECK;
+use super::path::SemService;
+use crate::Wake;
 
 /// The semaphore notifier the watcher rings (its ports may move threads).
 type SemNotifier = iceoryx2::port::notifier::Notifier<SemService>;

@@ -5,7 +5,7 @@
 use std::io::Write;
 use std::time::{Duration, Instant};
 
-use ipc::inbox::{self, WakeStats};
+use ipc::wake::inbox::{self, WakeStats};
 
 use super::stats::ReportedTotals;
 use super::watchdog::{Verdict, Watchdog};

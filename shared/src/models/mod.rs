@@ -8,7 +8,7 @@
 //!   with a writer of its `.pomdp` text (`to_pomdp_text`, deterministic)
 //!   and [`definition::build`], the same model built directly.
 //! - [`rocksample_sensors`]: remote rock sensors for RockSample, a sources
-//!   file ([`crate::sources`]; `models/rocksample-4-4-sensors.toml`).
+//!   file ([`crate::sources_file`]; `models/rocksample-4-4-sensors.toml`).
 
 use crate::pomdp::{Pomdp, PomdpBuilder};
 

@@ -234,20 +234,28 @@ fn render_table(
         .collect::<Vec<_>>()
         .join(", ");
     let (arms, runs, blocks, jobs) = (results.len(), report.runs, timing.blocks, timing.jobs);
+    let lost = lost_wakeups(results);
+    let recheck = ipc::wake::inbox::RECHECK.as_millis();
     let wall = timing.wall.as_secs_f64();
     let _ = if timing.shards > 1 {
         writeln!(
             t,
-            "\nWall time {wall:.1} s summed over {} shards for {arms} arm(s) x {runs} run(s) in {blocks} block(s) on up to {jobs} job(s) per shard, each shard's PBVI and process start-up included (per arm, its blocks' summed time: {per_arm}).",
+            "\nWall time {wall:.1} s summed over {} shards for {arms} arm(s) x {runs} run(s) in {blocks} block(s) on up to {jobs} job(s) per shard, each shard's PBVI and process start-up included (per arm, its blocks' summed time: {per_arm}); lost wake-ups recovered {lost}, each after a {recheck} ms re-check.",
             timing.shards
         )
     } else {
         writeln!(
             t,
-            "\nWall time {wall:.1} s for {arms} arm(s) x {runs} run(s) in {blocks} block(s) on {jobs} job(s), PBVI and process start-up included (per arm, its blocks' summed time, overlapping other arms' with more than one job: {per_arm})."
+            "\nWall time {wall:.1} s for {arms} arm(s) x {runs} run(s) in {blocks} block(s) on {jobs} job(s), PBVI and process start-up included (per arm, its blocks' summed time, overlapping other arms' with more than one job: {per_arm}); lost wake-ups recovered {lost}, each after a {recheck} ms re-check."
         )
     };
     t
+}
+
+/// The lost wake-ups the study's runs recovered (measured, like the wall
+/// time: they depend on the machine's timing, not on the seed).
+fn lost_wakeups(results: &[ArmResult]) -> u64 {
+    results.iter().map(|r| r.run.lost_wakeups_recovered).sum()
 }
 
 fn write_files(
@@ -271,6 +279,7 @@ fn write_files(
         "wall_seconds": timing.wall.as_secs_f64(),
         "jobs": timing.jobs,
         "blocks": timing.blocks,
+        "lost_wakeups_recovered": lost_wakeups(results),
         "shards": timing.shards,
         "entropy_steps": ENTROPY_STEPS,
         "summary": results.iter().map(|r| &r.summary).collect::<Vec<_>>(),

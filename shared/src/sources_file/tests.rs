@@ -1,8 +1,8 @@
 //! Tests of the sources file reader: parsing, every refusal, patrols and the fingerprint.
 
 use super::*;
+use crate::models::TIGER_POMDP;
 use crate::pomdp_file;
-use crate::problems::TIGER_POMDP;
 
 fn tiger() -> ModelFile {
     pomdp_file::parse(TIGER_POMDP).unwrap()

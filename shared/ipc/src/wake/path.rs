@@ -25,8 +25,8 @@ use std::str::FromStr;
 
 use iceoryx2::prelude::*;
 
-use super::error::service_error;
-use super::{Capacity, IpcError, Open, Wake};
+use crate::error::service_error;
+use crate::{Capacity, IpcError, Open, Wake};
 
 /// How the processes of a run wake each other (`--wake`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -130,7 +130,7 @@ pub fn inbox_name(path: WakePath, socket_name: &str) -> String {
 /// are all of [`SemService`]).
 pub struct Wakes {
     path: WakePath,
-    socket_node: Option<super::SocketNode>,
+    socket_node: Option<crate::SocketNode>,
 }
 
 impl Wakes {
@@ -138,7 +138,7 @@ impl Wakes {
     /// creates a second node (`name`-wake) beside the process's own.
     pub fn new(path: WakePath, config: &Config, name: &str) -> Result<Wakes, IpcError> {
         let socket_node = match path {
-            WakePath::SocketEvent => Some(super::socket_node(config, &format!("{name}-wake"))?),
+            WakePath::SocketEvent => Some(crate::socket_node(config, &format!("{name}-wake"))?),
             WakePath::Semaphore => None,
         };
         Ok(Wakes { path, socket_node })
@@ -149,8 +149,8 @@ impl Wakes {
     /// then fails with the run's usual "no orchestrator" error).
     pub fn detect(config: &Config) -> Result<WakePath, IpcError> {
         let name =
-            super::service_name(&inbox_name(WakePath::Semaphore, super::ORCHESTRATOR_INBOX))?;
-        let semaphore = super::service_exists::<SemService>(config, &name, MessagingPattern::Event);
+            crate::service_name(&inbox_name(WakePath::Semaphore, crate::ORCHESTRATOR_INBOX))?;
+        let semaphore = crate::service_exists::<SemService>(config, &name, MessagingPattern::Event);
         Ok(if semaphore {
             WakePath::Semaphore
         } else {
@@ -163,40 +163,40 @@ impl Wakes {
         self.path
     }
 
-    /// The orchestrator's inbox ([`super::ORCHESTRATOR_INBOX`]).
+    /// The orchestrator's inbox ([`crate::ORCHESTRATOR_INBOX`]).
     pub fn orchestrator_inbox(
         &self,
-        node: &super::RunNode,
+        node: &crate::RunNode,
         capacity: Capacity,
         open: Open,
     ) -> Result<InboxService, IpcError> {
         let n = capacity.nodes();
-        self.inbox(node, super::ORCHESTRATOR_INBOX, n, n, open)
+        self.inbox(node, crate::ORCHESTRATOR_INBOX, n, n, open)
     }
 
-    /// The robot's inbox ([`super::ROBOT_INBOX`]).
+    /// The robot's inbox ([`crate::ROBOT_INBOX`]).
     pub fn robot_inbox(
         &self,
-        node: &super::RunNode,
+        node: &crate::RunNode,
         capacity: Capacity,
         open: Open,
     ) -> Result<InboxService, IpcError> {
-        self.inbox(node, super::ROBOT_INBOX, 4, capacity.nodes(), open)
+        self.inbox(node, crate::ROBOT_INBOX, 4, capacity.nodes(), open)
     }
 
-    /// UAV `id`'s inbox ([`super::uav_inbox`]); the UAV creates it.
+    /// UAV `id`'s inbox ([`crate::uav_inbox`]); the UAV creates it.
     pub fn uav_inbox(
         &self,
-        node: &super::RunNode,
+        node: &crate::RunNode,
         id: u32,
         open: Open,
     ) -> Result<InboxService, IpcError> {
-        self.inbox(node, &super::uav_inbox(id), 4, 4, open)
+        self.inbox(node, &crate::uav_inbox(id), 4, 4, open)
     }
 
     fn inbox(
         &self,
-        node: &super::RunNode,
+        node: &crate::RunNode,
         socket_name: &str,
         notifiers: usize,
         nodes: usize,
@@ -260,14 +260,14 @@ fn census<S: iceoryx2::service::Service>(config: &Config) -> Result<NodeCensus, 
 
 /// An inbox on `node` (either service type), for at most two listeners,
 /// `notifiers` notifiers and `nodes` nodes.
-pub(super) fn event_service<S: iceoryx2::service::Service>(
+pub(crate) fn event_service<S: iceoryx2::service::Service>(
     node: &Node<S>,
     name: &str,
     notifiers: usize,
     nodes: usize,
     open: Open,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, IpcError> {
-    let builder = node.service_builder(&super::service_name(name)?).event();
+    let builder = node.service_builder(&crate::service_name(name)?).event();
     match open {
         Open::Create => builder
             .max_listeners(2)
@@ -283,7 +283,7 @@ pub(super) fn event_service<S: iceoryx2::service::Service>(
 /// An inbox service of either path.
 pub enum InboxService {
     /// iceoryx2's IPC event.
-    Socket(super::EventService),
+    Socket(crate::EventService),
     /// The semaphore event.
     Semaphore(iceoryx2::service::port_factory::event::PortFactory<SemService>),
 }
@@ -315,7 +315,7 @@ impl InboxService {
 /// An inbox's listener, of either path.
 pub enum Inbox {
     /// iceoryx2's IPC event (waited on in a WaitSet).
-    Socket(super::Listener),
+    Socket(crate::Listener),
     /// The semaphore event (waited on by itself).
     Semaphore(iceoryx2::port::listener::Listener<SemService>),
 }
@@ -335,7 +335,7 @@ impl Inbox {
 /// A notifier of an inbox, of either path: what a sender rings.
 pub enum Bell {
     /// iceoryx2's IPC event.
-    Socket(super::Notifier),
+    Socket(crate::Notifier),
     /// The semaphore event.
     Semaphore(iceoryx2::port::notifier::Notifier<SemService>),
 }
@@ -368,7 +368,7 @@ mod tests {
 
     #[test]
     fn each_path_has_its_own_inbox_names() {
-        use super::super::{ORCHESTRATOR_INBOX, ROBOT_INBOX, uav_inbox};
+        use crate::{ORCHESTRATOR_INBOX, ROBOT_INBOX, uav_inbox};
         for name in [
             ORCHESTRATOR_INBOX.to_string(),
             ROBOT_INBOX.to_string(),
@@ -377,7 +377,7 @@ mod tests {
             let sem = inbox_name(WakePath::Semaphore, &name);
             assert_eq!(inbox_name(WakePath::SocketEvent, &name), name);
             assert_ne!(sem, name);
-            assert!(super::super::service_name(&sem).is_ok(), "{sem}");
+            assert!(crate::service_name(&sem).is_ok(), "{sem}");
         }
     }
 }

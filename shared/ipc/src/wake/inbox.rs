@@ -27,10 +27,10 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 
-use super::bell::{Inbox, InboxService};
-use super::os::Attachment;
+use super::path::{Inbox, InboxService};
 use super::watcher::{Watched, Watcher};
-use super::{IpcError, Listener, RunWaitSet, Transport, Wake};
+use crate::os::Attachment;
+use crate::{IpcError, Listener, RunWaitSet, Transport, Wake};
 
 /// The longest a process blocks before it re-checks its sources itself
 /// (a lost wake-up costs at most this).
@@ -137,7 +137,7 @@ impl Waited {
 pub fn wait_bounded(
     waitset: &RunWaitSet,
     timeout: Option<Duration>,
-    mut on_fired: impl FnMut(WaitSetAttachmentId<super::Transport>),
+    mut on_fired: impl FnMut(WaitSetAttachmentId<crate::Transport>),
 ) -> Result<Waited, IpcError> {
     let timeout = timeout.map_or(RECHECK, |t| t.min(RECHECK));
     let mut fired = false;
@@ -175,7 +175,7 @@ pub struct Woke {
 }
 
 /// A process's one place to block: its inbox and the descriptors it
-/// watches, on the run's wake-up path ([`super::WakePath`]). On the socket
+/// watches, on the run's wake-up path ([`crate::WakePath`]). On the socket
 /// path a WaitSet holds them all; on the semaphore path the thread blocks on
 /// the inbox itself and a [`Watcher`] thread rings it for the descriptors
 /// and the timers. Either way no wait lasts longer than [`RECHECK`].
@@ -189,7 +189,7 @@ enum WaiterKind<'w> {
         inbox: iceoryx2::waitset::WaitSetGuard<'w, 'w, Transport>,
     },
     Semaphore {
-        listener: &'w iceoryx2::port::listener::Listener<super::bell::SemService>,
+        listener: &'w iceoryx2::port::listener::Listener<super::path::SemService>,
         watcher: Watcher,
     },
 }
@@ -370,7 +370,7 @@ impl WakeStats {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::watcher::Watcher;
+    use crate::wake::watcher::Watcher;
     use crate::{Capacity, Inbox, InboxService, Namespace, Open, Role, WakePath, Wakes};
 
     /// Removes a test namespace's last file, also when the test panics
