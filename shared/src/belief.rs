@@ -11,6 +11,7 @@
 //! reading is ignored); it never produces NaN. Each factor of equation (4) is
 //! normalised as it is folded in, so a long product cannot underflow.
 
+use crate::distribution::validate_distribution;
 use crate::pomdp::Pomdp;
 
 /// Why a belief update or construction failed.
@@ -29,29 +30,6 @@ pub enum BeliefError {
     /// A vector that is not a distribution over the states.
     #[error("not a belief: {0}")]
     NotADistribution(String),
-}
-
-/// Checks that `p` is a probability distribution over `n` states (within
-/// 1e-9). The error text says what is wrong.
-pub(crate) fn validate_distribution(p: &[f64], n: usize) -> Result<(), String> {
-    if p.len() != n {
-        return Err(format!(
-            "it has {} entries, the model has {n} states",
-            p.len()
-        ));
-    }
-    if let Some((s, &x)) = p
-        .iter()
-        .enumerate()
-        .find(|&(_, &x)| !(0.0..=1.0).contains(&x))
-    {
-        return Err(format!("entry {s} is {x}, not in [0, 1]"));
-    }
-    let sum: f64 = p.iter().sum();
-    if (sum - 1.0).abs() > 1e-9 {
-        return Err(format!("its entries sum to {sum}, not 1"));
-    }
-    Ok(())
 }
 
 /// A belief `b`: a probability distribution over the states `S`.

@@ -50,6 +50,7 @@ assert!(both >= one && one > 0.0);
 #![deny(missing_docs)]
 
 pub mod belief;
+mod distribution;
 pub mod episode;
 pub mod fastmath;
 pub mod files;

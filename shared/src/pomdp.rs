@@ -540,7 +540,8 @@ impl PomdpBuilder {
         }
         let initial_belief = match &self.initial_belief {
             Some(b0) => {
-                crate::belief::validate_distribution(b0, n_s).map_err(ModelError::InitialBelief)?;
+                crate::distribution::validate_distribution(b0, n_s)
+                    .map_err(ModelError::InitialBelief)?;
                 b0.clone()
             }
             None => vec![1.0 / n_s as f64; n_s],

@@ -296,7 +296,13 @@ fn zenoh_lives_in_uav_swarm_alone() {
         })
         .collect();
     let mut found = uses(&outside, &["zenoh"]);
-    for manifest in ["shared", "robot", "orchestrator"] {
+    for manifest in [
+        "shared",
+        "shared/cmdline",
+        "shared/ipc",
+        "robot",
+        "orchestrator",
+    ] {
         let path = root().join(manifest).join("Cargo.toml");
         let text = std::fs::read_to_string(&path).expect("reading a manifest");
         if text.lines().any(|l| l.trim_start().starts_with("zenoh")) {
@@ -306,6 +312,52 @@ fn zenoh_lives_in_uav_swarm_alone() {
     assert!(
         found.is_empty(),
         "Zenoh belongs in uav-swarm/src/remote (ARCHITECTURE.md, \"Where Zenoh lives\"):\n{}",
+        found.join("\n")
+    );
+}
+
+/// The most lines of a source file outside the tests: one a reader takes in
+/// at once (a longer one is two jobs, or a job that wants a folder).
+const MAX_FILE_LINES: usize = 800;
+
+/// A test file: a crate's `tests/` folders, `tests.rs` beside the code.
+fn is_test_file(path: &str) -> bool {
+    path.starts_with("tests/") || path.contains("/tests/") || path.ends_with("/tests.rs")
+}
+
+#[test]
+fn no_source_file_outside_the_tests_is_over_800_lines() {
+    let long: Vec<_> = sources()
+        .into_iter()
+        .filter(|(path, _)| !is_test_file(path))
+        .map(|(path, text)| (path, text.lines().count()))
+        .filter(|&(_, n)| n > MAX_FILE_LINES)
+        .map(|(path, n)| format!("{path}: {n} lines"))
+        .collect();
+    assert!(
+        long.is_empty(),
+        "split these files (at most {MAX_FILE_LINES} lines; a module per job):\n{}",
+        long.join("\n")
+    );
+    assert!(is_test_file("shared/src/grid/tests.rs") && !is_test_file("shared/src/grid/mod.rs"));
+}
+
+#[test]
+fn the_run_and_the_study_use_no_tooling() {
+    let files = sources();
+    let core: Vec<_> = files
+        .iter()
+        .filter(|(path, _)| {
+            path.starts_with("orchestrator/src/run/")
+                || path.starts_with("orchestrator/src/experiment/")
+                || path == "orchestrator/src/simulate.rs"
+        })
+        .collect();
+    assert!(core.len() > 20, "{} core files?", core.len());
+    let found = uses(&core, &["bench", "soak"]);
+    assert!(
+        found.is_empty(),
+        "the run and the study must not use the bench or the soak (ARCHITECTURE.md: they are tooling around the run):\n{}",
         found.join("\n")
     );
 }

@@ -57,8 +57,10 @@
 
 #[cfg(target_arch = "x86_64")]
 mod sse2;
+pub(crate) mod sum;
 mod table;
 
+pub(crate) use sum::Sum;
 use table::{D, HI_MASK, INDEX_BITS, LN2_HI, LN2_LO, N, TABLE, TWO_52, TWO_52_BITS, TWO_54};
 
 /// `ln(1 + r) − r` for `|r| < 2^-8`: the Taylor series to degree 8

@@ -24,43 +24,13 @@ thread_local! {
     pub(super) static SCALAR_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
-/// A compensated sum (Knuth's two-sum): about twice the working precision,
-/// so that the same terms summed in another order round to the same value
-/// (in all but astronomically rare cases). This is what makes mathematically
-/// tied candidates, such as UAVs with mirror-image views under a uniform
-/// belief, tie exactly, so that the lowest index wins.
-#[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct Sum {
-    pub(crate) hi: f64,
-    pub(crate) lo: f64,
-}
+pub(crate) use crate::fastmath::sum::{Sum, two_sum};
 
 /// `max(x, 0)` with `0` for a NaN, in the form of SSE2's `maxpd(x, 0)` (so
 /// that a loop of them vectorises; `f64::max` must return a non-NaN operand).
 #[inline(always)]
 pub(super) fn clamp0(x: f64) -> f64 {
     if x > 0.0 { x } else { 0.0 }
-}
-
-/// `(hi, lo) += x`, compensated (Knuth's two-sum).
-#[inline(always)]
-pub(super) fn two_sum(hi: &mut f64, lo: &mut f64, x: f64) {
-    let s = *hi + x;
-    let bp = s - *hi;
-    *lo += (*hi - (s - bp)) + (x - bp);
-    *hi = s;
-}
-
-impl Sum {
-    #[inline(always)]
-    pub(crate) fn add(&mut self, x: f64) {
-        two_sum(&mut self.hi, &mut self.lo, x);
-    }
-
-    #[inline(always)]
-    pub(crate) fn value(self) -> f64 {
-        self.hi + self.lo
-    }
 }
 
 /// `−Σ_k w_k p_k l_k`, compensated: four independent two-sum accumulators

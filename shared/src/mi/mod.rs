@@ -138,7 +138,6 @@ mod walk;
 pub use bound::mutual_information_bound;
 pub(crate) use bound::{quick_bound, single_bound};
 pub use joint::JointReadings;
-pub(crate) use kernels::Sum;
 pub use scratch::Scratch;
 
 #[cfg(test)]

@@ -56,7 +56,7 @@ impl BeliefSet {
             return Err(PbviError::EmptyBeliefSet);
         }
         for (index, b) in points.iter().enumerate() {
-            crate::belief::validate_distribution(b, n_states).map_err(|reason| {
+            crate::distribution::validate_distribution(b, n_states).map_err(|reason| {
                 PbviError::BadBeliefPoint {
                     index,
                     n_states,
@@ -105,7 +105,7 @@ impl BeliefSet {
             return Err(PbviError::EmptyBeliefSet);
         }
         for (index, b) in self.points.iter().enumerate() {
-            crate::belief::validate_distribution(b, model.n_states()).map_err(|reason| {
+            crate::distribution::validate_distribution(b, model.n_states()).map_err(|reason| {
                 PbviError::BadBeliefPoint {
                     index,
                     n_states: model.n_states(),

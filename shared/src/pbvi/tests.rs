@@ -87,7 +87,7 @@ fn uniform_points_are_beliefs_and_corners_are_appended_once() {
     let set = BeliefSet::uniform(5, 20, &mut rng).with_corners();
     assert_eq!(set.len(), 25);
     for b in set.points() {
-        assert!(crate::belief::validate_distribution(b, 5).is_ok());
+        assert!(crate::distribution::validate_distribution(b, 5).is_ok());
     }
     assert_eq!(BeliefSet::one_hot(3).with_corners().len(), 3);
 }

@@ -36,7 +36,7 @@
 //! the branch and bound of [`optimal_value`]) and `policy`
 //! ([`SelectionPolicy`] and its names).
 
-use crate::belief::validate_distribution;
+use crate::distribution::validate_distribution;
 use crate::source::Source;
 
 mod common;

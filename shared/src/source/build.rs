@@ -9,7 +9,7 @@ use super::divergence::atom_divergences;
 use super::key::{canonical_key, fingerprint};
 use super::sums::ClassSums;
 use super::{DIVERGENCE_MAX_ATOMS, Source, SourceError};
-use crate::mi::Sum;
+use crate::fastmath::Sum;
 
 /// Readings with identical rows `P(ω | ·)`, lumped.
 struct ReadingClasses {

@@ -32,9 +32,7 @@ use super::watcher::{Watched, Watcher};
 use crate::os::Attachment;
 use crate::{IpcError, Listener, RunWaitSet, Transport, Wake};
 
-/// The longest a process blocks before it re-checks its sources itself
-/// (a lost wake-up costs at most this).
-pub const RECHECK: Duration = Duration::from_millis(100);
+pub use super::RECHECK;
 
 /// Most `try_wait` passes of one [`drain`]: notifiers that keep notifying
 /// cannot hold a drain for ever (the caller serves, then drains again).

@@ -11,6 +11,13 @@
 //! - [`watcher`]: the semaphore path's watcher thread, which turns Ctrl-C,
 //!   deaths and timers into rings of the process's own inbox.
 
+use std::time::Duration;
+
+/// The longest a process blocks before it re-checks its sources itself (a
+/// lost wake-up costs at most this): the bound of every wait ([`inbox`]) and
+/// the watcher's tick ([`watcher`]).
+pub const RECHECK: Duration = Duration::from_millis(100);
+
 pub mod inbox;
 pub mod mode;
 pub mod path;

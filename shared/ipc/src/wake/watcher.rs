@@ -33,7 +33,7 @@ use std::time::{Duration, Instant};
 
 use rustix::event::epoll;
 
-use super::inbox::RECHECK;
+use super::RECHECK;
 use super::path::SemService;
 use crate::Wake;
 
