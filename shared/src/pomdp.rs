@@ -479,6 +479,8 @@ impl PomdpBuilder {
     }
 
     /// Validates the entries and builds the model.
+    // Long: the model's validation in one pass (sizes, γ, the rows of T and O,
+    // R, b_0), each refusal with its own `ModelError`.
     pub fn build(&self) -> Result<Pomdp, ModelError> {
         if let Some(e) = &self.error {
             return Err(e.clone());

@@ -342,6 +342,89 @@ fn no_source_file_outside_the_tests_is_over_800_lines() {
     assert!(is_test_file("shared/src/grid/tests.rs") && !is_test_file("shared/src/grid/mod.rs"));
 }
 
+/// The most lines of a function outside the tests without a comment that
+/// starts with `// Long` saying why (above it, among its docs and
+/// attributes).
+const MAX_FN_LINES: usize = 80;
+
+/// The functions of `text` longer than [`MAX_FN_LINES`] with no `// Long`
+/// comment: (line, name, lines). A function ends at the first `}` line at
+/// its own indentation; the file's `#[cfg(test)]` module is not looked at.
+fn long_functions(text: &str) -> Vec<(usize, String, usize)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let tests_start = lines
+        .windows(2)
+        .position(|w| w[0] == "#[cfg(test)]" && w[1].starts_with("mod "))
+        .unwrap_or(lines.len());
+    let mut out = Vec::new();
+    for (i, line) in lines[..tests_start].iter().enumerate() {
+        let body = line.trim_start();
+        let indent = &line[..line.len() - body.len()];
+        let signature = body
+            .strip_prefix("pub ")
+            .or_else(|| body.strip_prefix("pub(crate) "))
+            .or_else(|| body.strip_prefix("pub(super) "))
+            .or_else(|| body.strip_prefix("pub(in crate::pomdp_file) "))
+            .unwrap_or(body);
+        let Some(rest) = signature.strip_prefix("fn ") else {
+            continue;
+        };
+        let name: String = rest
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect();
+        let Some(open) = (i..lines.len()).find(|&j| {
+            let l = lines[j].trim_end();
+            l.ends_with('{') || l.ends_with(';')
+        }) else {
+            continue;
+        };
+        if lines[open].trim_end().ends_with(';') {
+            continue;
+        }
+        let close = format!("{indent}}}");
+        let Some(end) = (open + 1..lines.len()).find(|&j| lines[j] == close) else {
+            continue;
+        };
+        let n = end - i + 1;
+        let above = lines[..i]
+            .iter()
+            .rev()
+            .take_while(|l| {
+                let t = l.trim_start();
+                t.starts_with("//") || t.starts_with("#[")
+            })
+            .any(|l| l.trim_start().starts_with("// Long"));
+        if n > MAX_FN_LINES && !above {
+            out.push((i + 1, name, n));
+        }
+    }
+    out
+}
+
+#[test]
+fn no_function_outside_the_tests_is_over_80_lines_unexplained() {
+    let long: Vec<_> = sources()
+        .into_iter()
+        .filter(|(path, _)| !is_test_file(path) && !path.contains("/benches/"))
+        .flat_map(|(path, text)| {
+            long_functions(&text)
+                .into_iter()
+                .map(move |(line, name, n)| format!("{path}:{line}: fn {name}, {n} lines"))
+        })
+        .collect();
+    assert!(
+        long.is_empty(),
+        "split these functions (at most {MAX_FN_LINES} lines), or say why not in a `// Long: ...` comment above:\n{}",
+        long.join("\n")
+    );
+    // The check can fail: a planted long function is found, its reason heard.
+    let body = "    x();\n".repeat(MAX_FN_LINES);
+    let planted = format!("fn f() {{\n{body}}}\n");
+    assert_eq!(long_functions(&planted).len(), 1);
+    assert!(long_functions(&format!("// Long: a table.\n{planted}")).is_empty());
+}
+
 #[test]
 fn the_run_and_the_study_use_no_tooling() {
     let files = sources();

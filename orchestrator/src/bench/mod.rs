@@ -469,6 +469,8 @@ const SCALING_POLICIES: [SelectionPolicy; 2] = [
 /// path (its step's phases; returns each path's step IPC median, us), then
 /// every swarm size and budget with plain and lazy greedy on the path under
 /// test.
+// Long: every run through the processes in the order of the log (the paper's
+// step on each path, then each size, budget and policy), numbered as they go.
 fn runs(
     args: &BenchArgs,
     plan: &Plan,

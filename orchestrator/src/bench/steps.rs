@@ -383,6 +383,9 @@ fn start_remote_swarm(uav_exe: &Path, spec: &RunSpec) -> anyhow::Result<RemoteSw
 }
 
 /// Runs `spec` through the processes and collects the robot's phases.
+// Long: one run's child processes (the run, the swarm's extra UAV, the remote
+// UAVs) watched in one loop over its log lines until its end, then its phases
+// read.
 pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<RunResult> {
     let exe = std::env::current_exe().context("locating the orchestrator executable")?;
     let uav_exe = exe.with_file_name("uav-swarm");

@@ -289,6 +289,8 @@ impl Study<'_> {
     }
 
     /// One block through the processes; `None` if interrupted.
+    // Long: one block's run arguments, hooks and logs set up in order around
+    // the run that borrows them, then its results.
     fn run_block(
         &self,
         block: &Block,

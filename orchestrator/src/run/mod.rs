@@ -183,6 +183,8 @@ pub fn execute(
 
 /// Sets the run up (scenario, node, services, waits, trace, live view,
 /// janitor), starts its processes, serves it to its end.
+// Long: the run's node, services, waits and guards in one scope, created in
+// order and dropped in reverse after the event loop that borrows them.
 fn serve_run(
     args: &RunArgs,
     hooks: &Hooks,

@@ -76,6 +76,8 @@ impl RockSample {
     /// No rocks, a cell off the grid, two fixed sensors on one cell, or
     /// more sensors or patrol cells than [`limits::MAX_UAVS`] and
     /// [`limits::MAX_RING_LEN`] allow.
+    // Long: the layout's checks, then the file written section by section in
+    // its order (its text is the committed models/rocksample-4-4-sensors.toml).
     pub fn sensors_toml(&self, layout: &SensorLayout) -> Result<String, String> {
         if self.rocks.is_empty() {
             return Err("RockSample with no rocks has nothing to sense".to_owned());

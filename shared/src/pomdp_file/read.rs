@@ -278,6 +278,8 @@ impl<'a> Reader<'a> {
         Ok(())
     }
 
+    // Long: one declaration's forms (a count, a list of names, the values of
+    // `values:`) with their caps and messages, in the grammar's order.
     fn declare(
         &mut self,
         set: Set,

@@ -211,6 +211,9 @@ impl Bound<'_, '_> {
     /// Explores the sets `S ∪ {order[p]} ∪ ...` for `p ≥ start`, where `S`
     /// (`f_s`, value `v_s`, cost `spent`, `depth` sources) has gains
     /// `gains[p - start] = Δ_{order[p]}(S)` (−∞ where it does not fit).
+    // Long: the branch and bound's step (the children's values in one batch,
+    // the bounds, the recursion) over buffers it reuses; split, each part would
+    // take the same eight arguments.
     fn branch(
         &mut self,
         f_s: &JointReadings,

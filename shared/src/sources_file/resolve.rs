@@ -17,6 +17,8 @@ use crate::source::Source;
 /// Most names a message lists (of the model's states, a source's readings).
 const LIST_NAMES: usize = 6;
 
+// Long: the file's checks in its own order (settings, the sources' count, each
+// source against the model), each refusal naming its field.
 pub(super) fn resolve(raw: RawFile, model: &ModelFile) -> Result<SourcesFile, SourcesError> {
     let run = settings(&raw)?;
     let count = raw.source.len();
@@ -186,6 +188,8 @@ fn bad_name(name: &str) -> Option<String> {
 }
 
 /// Every check of a source but its tables; its readings' names.
+// Long: every check of one source's fields in the file's order, each refusal
+// naming its field.
 fn header(source: &RawSource) -> Result<Vec<String>, String> {
     if let Some(why) = bad_name(&source.name) {
         return Err(format!("name {why}"));

@@ -43,6 +43,8 @@ enum Event {
 /// Runs a remote UAV. Exit codes: 0 when the run is over, 1 if the gateway
 /// or the run died, 2 on bad input, no gateway or a refused join, 130 on
 /// Ctrl-C.
+// Long: the remote UAV's session, subscriptions and join in one scope, set up
+// in order and dropped in reverse after the serve loop that borrows them.
 pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
     let endpoint = args.connect.as_ref().context("--connect is required")?;
     if endpoint.port() == 0 {

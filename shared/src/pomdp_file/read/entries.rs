@@ -5,6 +5,9 @@
 use super::*;
 
 impl<'a> Reader<'a> {
+    // Long: an entry's checks in the order the reader meets them (the preamble
+    // given, the caps, the elements, the numbers' count), each refusal with its
+    // own message; the next candidate for a split.
     pub(super) fn entry(
         &mut self,
         table: Table,
@@ -193,6 +196,8 @@ impl<'a> Reader<'a> {
         self.store(table, at, &sel, depth, value)
     }
 
+    // Long: one match over the tables' entry shapes (a number, a row, a
+    // matrix), each writing its cells with its own count against the cap.
     fn store(
         &mut self,
         table: Table,

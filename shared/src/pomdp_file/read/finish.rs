@@ -7,6 +7,10 @@ use super::*;
 
 impl Reader<'_> {
     /// The model, once every statement has been applied.
+    // Long: the model built in one pass over the reader's tables (T rows, O
+    // rows shared or per action, the expected rewards, the start, the names),
+    // each part using the locals of the parts before it; a split would pass a
+    // dozen of them around.
     pub(in crate::pomdp_file) fn finish(mut self) -> Result<ModelFile, Located> {
         let end = self.text.len();
         let missing: Vec<&str> = [
