@@ -445,13 +445,12 @@ fn the_run_and_the_study_use_no_tooling() {
     );
 }
 
-/// The packages `cargo build --workspace` compiles with `features` (normal
-/// and build dependencies), one `name vVERSION` a line.
-fn build_tree(features: &[&str]) -> String {
+/// What `cargo tree` lists with `args` (normal and build dependencies),
+/// one `name vVERSION` a line.
+fn cargo_tree(args: &[&str]) -> String {
     let out = std::process::Command::new(env!("CARGO"))
-        .args(["tree", "--workspace", "--locked", "-e", "normal,build"])
-        .args(["--prefix", "none"])
-        .args(features)
+        .args(["tree", "--locked", "-e", "normal,build", "--prefix", "none"])
+        .args(args)
         .current_dir(root())
         .output()
         .expect("running cargo tree");
@@ -463,21 +462,14 @@ fn build_tree(features: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-/// The packages `package` depends on (normal and build dependencies, all
-/// features), one `name vVERSION` a line, itself first.
+/// The packages `cargo build --workspace` compiles with `features`.
+fn build_tree(features: &[&str]) -> String {
+    cargo_tree(&[&["--workspace"], features].concat())
+}
+
+/// The packages `package` depends on (all features), itself first.
 fn package_tree(package: &str) -> String {
-    let out = std::process::Command::new(env!("CARGO"))
-        .args(["tree", "--locked", "-e", "normal,build", "--all-features"])
-        .args(["--prefix", "none", "-p", package])
-        .current_dir(root())
-        .output()
-        .expect("running cargo tree");
-    assert!(
-        out.status.success(),
-        "cargo tree failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
+    cargo_tree(&["--all-features", "-p", package])
 }
 
 #[test]
