@@ -35,18 +35,37 @@ impl ProblemSpec {
     }
 
     /// Loads the problem: the two files, the scenario, or the paper's. The
-    /// errors name the file and what is wrong in it.
-    pub fn load(&self) -> anyhow::Result<Problem> {
+    /// errors name the file and what is wrong in it, never a flag (the
+    /// binaries' command lines say which flag gave the file).
+    pub fn load(&self) -> Result<Problem, ProblemError> {
+        let grid = |scenario: &Scenario| GridWorld::new(scenario).map_err(ProblemError::Grid);
         Ok(match self {
-            ProblemSpec::Paper => Problem::Grid(Box::new(GridWorld::new(&Scenario::paper())?)),
+            ProblemSpec::Paper => Problem::Grid(Box::new(grid(&Scenario::paper())?)),
             ProblemSpec::Scenario(path) => {
-                Problem::Grid(Box::new(GridWorld::new(&Scenario::load_named(path)?)?))
+                let scenario = Scenario::load_named(path).map_err(ProblemError::Scenario)?;
+                Problem::Grid(Box::new(grid(&scenario)?))
             }
-            ProblemSpec::File { pomdp, sources } => {
-                Problem::File(Box::new(FileTask::load(pomdp, sources)?))
-            }
+            ProblemSpec::File { pomdp, sources } => Problem::File(Box::new(
+                FileTask::load(pomdp, sources).map_err(ProblemError::Model)?,
+            )),
         })
     }
+}
+
+/// Why a problem could not be loaded (the message is the reader's: the
+/// file, the place, what is wrong).
+#[derive(Debug, thiserror::Error)]
+pub enum ProblemError {
+    /// The scenario file cannot be read, or is not a scenario.
+    #[error(transparent)]
+    Scenario(anyhow::Error),
+    /// The scenario's grid cannot be built.
+    #[error(transparent)]
+    Grid(crate::scenario::ScenarioError),
+    /// The model file or its sources file cannot be read, or they do not
+    /// agree.
+    #[error(transparent)]
+    Model(anyhow::Error),
 }
 
 /// A run's problem: the grid of a scenario, or a model file's task.

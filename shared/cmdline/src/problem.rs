@@ -67,7 +67,7 @@ impl ProblemArgs {
 
     /// Loads the problem the flags name.
     pub fn load(&self) -> anyhow::Result<Problem> {
-        self.spec()?.load()
+        Ok(self.spec()?.load()?)
     }
 
     /// The command-line flags that give this problem to another process.
