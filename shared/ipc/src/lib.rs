@@ -29,6 +29,7 @@
 //! [`inbox`] drains and bounds waits, [`wait`] spins or blocks, [`os`] holds
 //! the OS handles (pidfds, signals, child processes).
 
+pub mod abi;
 pub mod batch;
 mod error;
 mod iox_log;
