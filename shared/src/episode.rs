@@ -148,8 +148,18 @@ impl<'g> World<'g> {
     }
 }
 
+/// The uniform draw in `[0, 1)` of UAV `uav_id`'s reading at step `t` of
+/// `episode`: the stream of `(seed, UAV reading, id, episode, t)`. The
+/// orchestrator sends it with each observe request, so that a reading is a
+/// pure function of the UAV's source, the true state and this draw,
+/// whatever process (or language) makes it.
+pub fn uav_draw(seed: u64, uav_id: u32, episode: u64, t: u64) -> f64 {
+    let mut rng = stream_rng(seed, Stream::UavReading, u64::from(uav_id), episode, t);
+    uniform01(&mut rng)
+}
+
 /// A UAV's reading of the true cell `s_{t+1}` at step `t`, drawn from its own
-/// source with the stream of `(seed, UAV id, episode, t)`.
+/// source with [`uav_draw`].
 pub fn uav_reading(
     seed: u64,
     uav_id: u32,
@@ -158,14 +168,7 @@ pub fn uav_reading(
     source: &Source,
     true_cell: usize,
 ) -> usize {
-    let mut rng = stream_rng(
-        seed,
-        Stream::UavReading,
-        u64::from(uav_id),
-        episode,
-        t as u64,
-    );
-    source.reading_for_uniform(true_cell, uniform01(&mut rng))
+    source.reading_for_uniform(true_cell, uav_draw(seed, uav_id, episode, t as u64))
 }
 
 /// The robot's side of a step: its belief, its plan and its perception

@@ -5,7 +5,6 @@
 
 use anyhow::Context;
 use ipc::{AnnounceReply, ObserveRequest, PatrolWire};
-use shared::episode::uav_reading;
 use shared::scenario::UavSensor;
 use shared::task::{FileTask, Task};
 
@@ -36,8 +35,11 @@ impl Readings for DeclaredSource {
             ));
         }
         let t = usize::try_from(request.step).map_err(|_| "no step".to_string())?;
+        if !(0.0..1.0).contains(&request.draw) {
+            return Err(format!("draw {} is not in [0, 1)", request.draw));
+        }
         let spec = &self.task.sources().sources[self.k];
-        let reading = uav_reading(self.seed, spec.id, request.episode, t, spec.at(t), state);
+        let reading = spec.at(t).reading_for_uniform(state, request.draw);
         u32::try_from(reading).map_err(|_| format!("reading {reading} does not fit the wire"))
     }
 }

@@ -10,7 +10,7 @@ use std::cell::OnceCell;
 use anyhow::{Context, bail};
 use ipc::{PatrolKind, PatrolWire};
 use rustc_hash::FxHashMap;
-use shared::episode::uav_reading;
+use shared::episode::uav_draw;
 use shared::grid::uav_source_on;
 use shared::limits::{MAX_CELLS, MAX_MAP_SIDE};
 use shared::scenario::UavSensor;
@@ -82,9 +82,20 @@ impl Sensor {
         })
     }
 
-    /// The reading of `true_cell` at step `step` of `episode`, or why there
-    /// is none (a true cell off the map, a step without a position).
-    pub fn reading(&self, episode: u64, step: u64, true_cell: u32) -> Result<u32, String> {
+    /// The draw of this UAV's reading at `step` of `episode` (what the
+    /// orchestrator sends with a request; a remote UAV, which gets none,
+    /// makes the same one).
+    pub fn draw(&self, episode: u64, step: u64) -> f64 {
+        uav_draw(self.seed, self.id, episode, step)
+    }
+
+    /// The reading of `true_cell` at step `step` for the uniform `draw`, or
+    /// why there is none (a true cell off the map, a step without a
+    /// position, a draw outside `[0, 1)`).
+    pub fn reading(&self, step: u64, true_cell: u32, draw: f64) -> Result<u32, String> {
+        if !(0.0..1.0).contains(&draw) {
+            return Err(format!("draw {draw} is not in [0, 1)"));
+        }
         let true_cell = true_cell as usize;
         let (width, height) = self.map;
         if true_cell >= width * height {
@@ -97,7 +108,7 @@ impl Sensor {
             .patrol
             .position(step)
             .and_then(|cell| Some((cell, self.sources.get(&cell)?)));
-        let (Some((cell, slot)), Ok(t)) = (at, usize::try_from(step)) else {
+        let Some((cell, slot)) = at else {
             return Err("no position".to_string());
         };
         let source = match slot.get() {
@@ -108,7 +119,7 @@ impl Sensor {
                 slot.get_or_init(|| built)
             }
         };
-        let reading = uav_reading(self.seed, self.id, episode, t, source, true_cell);
+        let reading = source.reading_for_uniform(true_cell, draw);
         u32::try_from(reading).map_err(|_| format!("reading {reading} does not fit the wire"))
     }
 }
@@ -132,6 +143,7 @@ pub fn describe_patrol(p: &PatrolWire) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use shared::episode::uav_reading;
     use shared::scenario::Scenario;
 
     // Sources built when first read give the readings of sources built
@@ -150,11 +162,17 @@ mod tests {
                 let cell = patrol.position(step).unwrap();
                 let source = uav_source_on(w, h, sensor, cell).unwrap();
                 let want = uav_reading(77, 4, 5, step as usize, &source, true_cell);
-                let got = s.reading(5, step, true_cell as u32).unwrap();
+                let got = s.reading(step, true_cell as u32, s.draw(5, step)).unwrap();
                 assert_eq!(got as usize, want, "step {step} true cell {true_cell}");
             }
         }
-        assert!(s.reading(5, 0, 64).unwrap_err().contains("off the map"));
+        assert!(s.reading(0, 64, 0.5).unwrap_err().contains("off the map"));
+        assert!(s.reading(0, 0, 1.0).unwrap_err().contains("not in [0, 1)"));
+        assert!(
+            s.reading(0, 0, f64::NAN)
+                .unwrap_err()
+                .contains("not in [0, 1)")
+        );
     }
 
     #[test]

@@ -100,7 +100,7 @@ impl Readings for OwnSensor {
 
     fn reading(&mut self, request: &ObserveRequest) -> Result<u32, String> {
         match &self.0 {
-            Some(sensor) => sensor.reading(request.episode, request.step, request.true_cell),
+            Some(sensor) => sensor.reading(request.step, request.true_cell, request.draw),
             None => Err("not joined".to_string()),
         }
     }

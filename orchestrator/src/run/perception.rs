@@ -160,7 +160,7 @@ impl Run<'_, '_> {
                     let batch: Vec<ObserveRequest> = uav
                         .wanted
                         .iter()
-                        .map(|&(i, _)| self.observe_request(&entries[i].request))
+                        .map(|&(i, _)| self.observe_request(&entries[i].request, id))
                         .collect();
                     match ipc::batch::send(&attached.client, &batch) {
                         Ok(pending) => {
@@ -180,9 +180,9 @@ impl Run<'_, '_> {
         asked
     }
 
-    /// The `ObserveRequest` of a granted entry: its slot's step and true
-    /// cell `s_{t+1}`.
-    fn observe_request(&self, request: &RobotRequest) -> ObserveRequest {
+    /// The `ObserveRequest` of a granted entry to UAV `uav_id`: its slot's
+    /// step, true cell `s_{t+1}` and the reading's draw.
+    fn observe_request(&self, request: &RobotRequest, uav_id: u32) -> ObserveRequest {
         let true_cell = self.slots[request.slot as usize]
             .step
             .as_ref()
@@ -192,6 +192,12 @@ impl Run<'_, '_> {
             step: request.step,
             true_cell,
             reserved: 0,
+            draw: shared::episode::uav_draw(
+                self.args.experiment.seed,
+                uav_id,
+                request.episode,
+                request.step,
+            ),
         }
     }
 

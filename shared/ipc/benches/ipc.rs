@@ -70,6 +70,7 @@ fn payloads(c: &mut Criterion) {
                 step: black_box(17),
                 true_cell: black_box(42),
                 reserved: 0,
+                draw: black_box(0.25),
             })
         })
     });

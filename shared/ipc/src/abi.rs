@@ -143,6 +143,7 @@ pub fn uav_payloads() -> Vec<Layout> {
             step: u64 => "the step `t` (the UAV is at its step-`t` position)",
             true_cell: u32 => "the robot's true cell after the move",
             reserved: u32 => "zero",
+            draw: f64 => "the reading's uniform draw in [0, 1): report the reading its inverse CDF picks",
         }),
         layout!(ObserveReply {
             episode: u64 => "the request entry's episode",

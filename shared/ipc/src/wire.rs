@@ -654,7 +654,7 @@ impl BeliefSnapshot {
 /// The orchestrator's request to one UAV: report on the true cell.
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
-#[type_name("ap.ObserveRequest.v1")]
+#[type_name("ap.ObserveRequest.v2")]
 pub struct ObserveRequest {
     /// The episode.
     pub episode: u64,
@@ -664,6 +664,11 @@ pub struct ObserveRequest {
     pub true_cell: u32,
     /// Reserved (zero).
     pub reserved: u32,
+    /// The uniform draw in `[0, 1)` of this reading
+    /// (`shared::episode::uav_draw`): the UAV reports the reading its
+    /// likelihood gives this draw by inverse CDF, so that any UAV's reading
+    /// is reproducible.
+    pub draw: f64,
 }
 
 /// A UAV's reading.

@@ -209,7 +209,9 @@ impl Remote {
                     let _ = ipc::os::send_signal(std::process::id(), libc::SIGKILL);
                 }
                 let result = wire::decode::<Observe>(&payload).and_then(|o| match &self.sensor {
-                    Some(sensor) => sensor.reading(o.episode, o.step, o.true_cell),
+                    Some(sensor) => {
+                        sensor.reading(o.step, o.true_cell, sensor.draw(o.episode, o.step))
+                    }
                     None => Err("not welcomed yet".to_string()),
                 });
                 if let Err(why) = &result {
