@@ -1,25 +1,23 @@
 //! A UAV's own sensor once it has joined a run: its information source at
-//! every cell of its resolved patrol, and its seeded reading of the robot's
-//! true cell (`shared::episode::uav_reading`, the run seed's stream for this
-//! UAV, episode and step). A local UAV and a remote one (`--connect`) read
-//! through this one type, so that the same id, sensor and patrol give the
-//! same readings wherever the UAV runs.
+//! every cell of its resolved patrol, and its reading of the robot's true
+//! cell for a uniform draw (the inverse CDF of its likelihood; the draw is
+//! the run seed's stream for this UAV, episode and step,
+//! `shared::episode::uav_draw`, sent by the orchestrator). A local UAV and a
+//! remote one (`--connect`) read through this one type, so that the same
+//! id, sensor and patrol give the same readings wherever the UAV runs.
 
 use std::cell::OnceCell;
 
 use anyhow::{Context, bail};
 use ipc::{PatrolKind, PatrolWire};
 use rustc_hash::FxHashMap;
-use shared::episode::uav_draw;
 use shared::grid::uav_source_on;
 use shared::limits::{MAX_CELLS, MAX_MAP_SIDE};
 use shared::scenario::UavSensor;
 use shared::source::Source;
 
-/// The sensor of UAV `id` in a run of seed `seed`.
+/// A UAV's sensor over its patrol.
 pub struct Sensor {
-    id: u32,
-    seed: u64,
     map: (usize, usize),
     sensor: UavSensor,
     patrol: PatrolWire,
@@ -36,7 +34,6 @@ impl Sensor {
     /// cells' sources are built when first read.
     pub fn new(
         id: u32,
-        seed: u64,
         (width, height): (usize, usize),
         sensor: &UavSensor,
         patrol: PatrolWire,
@@ -73,20 +70,11 @@ impl Sensor {
             let _ = slot.set(source);
         }
         Ok(Sensor {
-            id,
-            seed,
             map: (width, height),
             sensor: sensor.clone(),
             patrol,
             sources,
         })
-    }
-
-    /// The draw of this UAV's reading at `step` of `episode` (what the
-    /// orchestrator sends with a request; a remote UAV, which gets none,
-    /// makes the same one).
-    pub fn draw(&self, episode: u64, step: u64) -> f64 {
-        uav_draw(self.seed, self.id, episode, step)
     }
 
     /// The reading of `true_cell` at step `step` for the uniform `draw`, or
@@ -156,13 +144,14 @@ mod tests {
         let ring: Vec<usize> = (0..8).chain([15, 23, 31, 39]).collect();
         let patrol = PatrolWire::ring(&ring, 3).unwrap();
         let sensor = &scenario.uav_sensor;
-        let s = Sensor::new(4, 77, (w, h), sensor, patrol).unwrap();
+        let s = Sensor::new(4, (w, h), sensor, patrol).unwrap();
         for step in (0..40u64).rev() {
             for true_cell in [0usize, 9, 27, 63] {
                 let cell = patrol.position(step).unwrap();
                 let source = uav_source_on(w, h, sensor, cell).unwrap();
                 let want = uav_reading(77, 4, 5, step as usize, &source, true_cell);
-                let got = s.reading(step, true_cell as u32, s.draw(5, step)).unwrap();
+                let draw = shared::episode::uav_draw(77, 4, 5, step);
+                let got = s.reading(step, true_cell as u32, draw).unwrap();
                 assert_eq!(got as usize, want, "step {step} true cell {true_cell}");
             }
         }
@@ -179,7 +168,7 @@ mod tests {
     fn a_patrol_off_the_map_is_refused_at_the_join() {
         let scenario = Scenario::paper();
         let patrol = PatrolWire::ring(&[3, 64], 0).unwrap();
-        let err = Sensor::new(1, 1, (8, 8), &scenario.uav_sensor, patrol)
+        let err = Sensor::new(1, (8, 8), &scenario.uav_sensor, patrol)
             .err()
             .unwrap();
         assert!(

@@ -88,13 +88,7 @@ pub struct OwnSensor(Option<Sensor>);
 impl Readings for OwnSensor {
     fn joined(&mut self, plan: &Plan, reply: &AnnounceReply) -> anyhow::Result<()> {
         let map = (reply.width as usize, reply.height as usize);
-        self.0 = Some(Sensor::new(
-            plan.id,
-            reply.seed,
-            map,
-            &plan.sensor,
-            reply.patrol,
-        )?);
+        self.0 = Some(Sensor::new(plan.id, map, &plan.sensor, reply.patrol)?);
         Ok(())
     }
 

@@ -183,8 +183,10 @@ pub fn run(args: &UavArgs) -> anyhow::Result<ExitCode> {
 struct Remote {
     id: u32,
     announcement: Announcement,
-    /// Once welcomed.
-    sensor: Option<Sensor>,
+    /// Once welcomed: its sensor and the run's seed (a remote UAV gets no
+    /// draw with its requests: it makes the orchestrator's,
+    /// `shared::episode::uav_draw`).
+    sensor: Option<(Sensor, u64)>,
     received: u64,
     answered: u64,
     die_on_request: Option<u64>,
@@ -209,8 +211,9 @@ impl Remote {
                     let _ = ipc::os::send_signal(std::process::id(), libc::SIGKILL);
                 }
                 let result = wire::decode::<Observe>(&payload).and_then(|o| match &self.sensor {
-                    Some(sensor) => {
-                        sensor.reading(o.step, o.true_cell, sensor.draw(o.episode, o.step))
+                    Some((sensor, seed)) => {
+                        let draw = shared::episode::uav_draw(*seed, id, o.episode, o.step);
+                        sensor.reading(o.step, o.true_cell, draw)
                     }
                     None => Err("not welcomed yet".to_string()),
                 });
@@ -264,14 +267,14 @@ impl Remote {
     fn welcome(&mut self, w: &Welcome) -> anyhow::Result<()> {
         let patrol = w.patrol()?;
         let map = (w.width as usize, w.height as usize);
-        let sensor = Sensor::new(self.id, w.seed, map, &self.announcement.sensor(), patrol)?;
+        let sensor = Sensor::new(self.id, map, &self.announcement.sensor(), patrol)?;
         log::info!(
             "uav-swarm[{}]: joined run {}, patrol {}",
             self.id,
             w.run,
             describe_patrol(&patrol)
         );
-        self.sensor = Some(sensor);
+        self.sensor = Some((sensor, w.seed));
         Ok(())
     }
 }

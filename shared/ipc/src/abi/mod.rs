@@ -2,7 +2,10 @@
 //! from the Rust types themselves (`offset_of!`, `size_of`, the iceoryx2
 //! type names) and the wire's codes: the generated part of `docs/abi.md`,
 //! which a test keeps equal to it (`AP_BLESS=1 cargo test -p ipc abi`
-//! rewrites it after a deliberate change).
+//! rewrites it after a deliberate change), and the C header and Python
+//! module of [`bindings`].
+
+pub mod bindings;
 
 use core::mem::{align_of, offset_of, size_of};
 use std::fmt::Write as _;
