@@ -9,47 +9,48 @@ use std::fmt::Write as _;
 
 use super::{Layout, uav_codes, uav_payloads};
 
-/// The C spelling of a Rust field type: `(type, array suffix)`.
-fn c_type(ty: &str) -> (String, String) {
-    let scalar = |t: &str| -> String {
-        match t {
-            "u8" => "uint8_t".into(),
-            "u16" => "uint16_t".into(),
-            "u32" => "uint32_t".into(),
-            "u64" => "uint64_t".into(),
-            "f32" => "float".into(),
-            "f64" => "double".into(),
-            other => format!("ap_{other}"),
-        }
-    };
+/// A Rust field type as `(scalar, array length)`: `[u16; 256]` is
+/// `("u16", Some("256"))`, `u32` is `("u32", None)`.
+fn split_array(ty: &str) -> (&str, Option<&str>) {
     match ty.strip_prefix('[').and_then(|t| t.strip_suffix(']')) {
         Some(inner) => {
             let (t, n) = inner.split_once(';').unwrap_or((inner, "0"));
-            (scalar(t.trim()), format!("[{}]", n.trim()))
+            (t.trim(), Some(n.trim()))
         }
-        None => (scalar(ty), String::new()),
+        None => (ty, None),
     }
+}
+
+/// The C spelling of a Rust field type: `(type, array suffix)`.
+fn c_type(ty: &str) -> (String, String) {
+    let (scalar, n) = split_array(ty);
+    let c = match scalar {
+        "u8" => "uint8_t".into(),
+        "u16" => "uint16_t".into(),
+        "u32" => "uint32_t".into(),
+        "u64" => "uint64_t".into(),
+        "f32" => "float".into(),
+        "f64" => "double".into(),
+        other => format!("ap_{other}"),
+    };
+    (c, n.map_or_else(String::new, |n| format!("[{n}]")))
 }
 
 /// The `ctypes` spelling of a Rust field type.
 fn py_type(ty: &str) -> String {
-    let scalar = |t: &str| -> String {
-        match t {
-            "u8" => "ctypes.c_uint8".into(),
-            "u16" => "ctypes.c_uint16".into(),
-            "u32" => "ctypes.c_uint32".into(),
-            "u64" => "ctypes.c_uint64".into(),
-            "f32" => "ctypes.c_float".into(),
-            "f64" => "ctypes.c_double".into(),
-            other => other.to_string(),
-        }
+    let (scalar, n) = split_array(ty);
+    let py = match scalar {
+        "u8" => "ctypes.c_uint8",
+        "u16" => "ctypes.c_uint16",
+        "u32" => "ctypes.c_uint32",
+        "u64" => "ctypes.c_uint64",
+        "f32" => "ctypes.c_float",
+        "f64" => "ctypes.c_double",
+        other => other,
     };
-    match ty.strip_prefix('[').and_then(|t| t.strip_suffix(']')) {
-        Some(inner) => {
-            let (t, n) = inner.split_once(';').unwrap_or((inner, "0"));
-            format!("{} * {}", scalar(t.trim()), n.trim())
-        }
-        None => scalar(ty),
+    match n {
+        Some(n) => format!("{py} * {n}"),
+        None => py.to_string(),
     }
 }
 
