@@ -8,6 +8,47 @@ use crate::util::{
     stats_when, temp_path, uav_pid,
 };
 
+// A UAV that answers garbage (a reading no source has): the orchestrator
+// refuses it and counts it, the entry is missing (never folded into the
+// belief), the UAV stays on the roster and is asked again, the run ends
+// normally.
+#[test]
+fn a_garbage_reading_is_refused_counted_and_missing() {
+    let ns = namespace();
+    let stats = temp_path("garbage-stats.json");
+    let stats_flag = stats.display().to_string();
+    let (mut run, scenario, trace) =
+        crate::util::paced_run_without_uavs_with(&ns, "3", "10ms", &["--stats", &stats_flag]);
+    // Garbage on its 2nd request.
+    let mut uav = Cmd::uav(&ns)
+        .id(5)
+        .flag("--cell", 27)
+        .flag("--garbage-on-request", 2)
+        .start();
+    run.wait_for_line("UAV 5 joined");
+    let (status, stdout) = run.wait();
+    assert!(status.success(), "{stdout}\n{}", run.stderr.join("\n"));
+    assert!(
+        stdout.contains("missing readings 1 (1 refused as garbage)"),
+        "{stdout}"
+    );
+    let log = run.stderr.join("\n");
+    assert!(log.contains("refused a reply of UAV 5"), "{log}");
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    assert_eq!(stats["bad_readings"], 1, "{stats}");
+    let lines = read_trace(&trace);
+    let (asked, missing) = asked_steps(&lines, 5);
+    assert!(asked.len() >= 3, "asked again after the garbage: {asked:?}");
+    assert_eq!(missing, vec![asked[1]], "only the garbage step is missing");
+    let (status, _) = uav.wait();
+    assert!(status.success(), "the UAV leaves cleanly");
+    drop(run);
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+    let _ = std::fs::remove_file(trace);
+    let _ = std::fs::remove_file(scenario);
+}
+
 // A UAV SIGKILLed while the orchestrator waits for its reading: the step
 // completes with the reading marked missing, the roster drops the UAV, its
 // shared memory is reclaimed, and the run goes on to its end.

@@ -149,6 +149,11 @@ pub struct UavArgs {
     /// by SIGKILL, without replying (a UAV lost mid-step).
     #[arg(long, value_name = "N", hide = true)]
     pub die_on_request: Option<u64>,
+    /// Fault injection for tests: answer the N-th observe request with
+    /// garbage (a reading no source has), which the orchestrator must
+    /// refuse and count.
+    #[arg(long, value_name = "N", hide = true)]
+    pub garbage_on_request: Option<u64>,
     /// Fault injection for tests: send every N-th reading without its
     /// wake-up event (a lost wake-up), to show the run recovers and counts
     /// it.

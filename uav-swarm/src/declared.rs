@@ -71,6 +71,7 @@ impl Plan {
             sensor: UavSensor::default(),
             patrol: PatrolWire::fixed(0).context("a placeholder patrol")?,
             die_on_request: args.die_on_request,
+            garbage_on_request: args.garbage_on_request,
             drop_wakeups: args.drop_wakeups,
             source: u32::try_from(k + 1).context("too many sources")?,
             fingerprint: task.fingerprint(),

@@ -61,6 +61,8 @@ pub struct Plan {
     pub patrol: PatrolWire,
     /// `--die-on-request` (local UAVs only).
     pub die_on_request: Option<u64>,
+    /// `--garbage-on-request` (local UAVs only).
+    pub garbage_on_request: Option<u64>,
     /// `--drop-wakeups` (local UAVs only).
     pub drop_wakeups: Option<u64>,
     /// [`ipc::GRID_SENSOR`], or a model file's declared source's index + 1
@@ -123,6 +125,7 @@ impl Plan {
             sensor: args.sensor(),
             patrol,
             die_on_request: args.die_on_request,
+            garbage_on_request: args.garbage_on_request,
             drop_wakeups: args.drop_wakeups,
             source: ipc::GRID_SENSOR,
             fingerprint: 0,
@@ -490,6 +493,8 @@ struct Observer<'a> {
     answered: u64,
     received: u64,
     die_on_request: Option<u64>,
+    /// `--garbage-on-request`: the N-th request's replies carry garbage.
+    garbage_on_request: Option<u64>,
     /// `--drop-wakeups`: every Nth reply goes without its wake-up.
     drop_wakeups: Option<u64>,
     /// What this process's waits saw (its lost wake-ups go to the
@@ -512,6 +517,7 @@ impl<'a> Observer<'a> {
             answered: 0,
             received: 0,
             die_on_request: plan.die_on_request,
+            garbage_on_request: plan.garbage_on_request,
             drop_wakeups: plan.drop_wakeups,
             wakes: ipc::wake::inbox::WakeStats::default(),
         }
@@ -537,8 +543,12 @@ impl<'a> Observer<'a> {
                 let _ = ipc::os::send_signal(std::process::id(), libc::SIGKILL);
             }
             replies.clear();
+            // Fault injection (`--garbage-on-request`): a reading no
+            // source has.
+            let garbage = self.garbage_on_request == Some(self.received);
             for request in active.payload() {
                 if let Some(reading) = self.reading(request) {
+                    let reading = if garbage { u32::MAX } else { reading };
                     replies.push(ObserveReply {
                         episode: request.episode,
                         step: request.step,

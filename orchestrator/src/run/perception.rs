@@ -14,8 +14,10 @@ use ipc::{
     self, ControlRequest, ObservePending, ObserveRequest, OrchestratorReply, Refusal, ReplyKind,
     RobotRequest, Wake,
 };
+use shared::problem::Problem;
 
 use super::Run;
+use super::swarm::Attached;
 
 /// One UAV asked in the outstanding batch: one request for all the entries
 /// that name it.
@@ -240,10 +242,32 @@ impl Run<'_, '_> {
                     Ok(Some(replies)) => {
                         asked.answered = true;
                         asked.pending = None;
+                        let uav = self.uavs.get(&asked.uav_id);
                         for reply in &replies {
                             self.health
                                 .uav_lost
                                 .update(u64::from(asked.uav_id), reply.lost_wakeups);
+                            // Garbage (a reading outside the UAV's source,
+                            // an entry for another UAV) is refused and
+                            // counted: its entry stays missing, never folded.
+                            let bound =
+                                uav.and_then(|u| reading_bound(self.problem, u, reply.step));
+                            let fits = bound.is_some_and(|n| (reply.reading as usize) < n);
+                            if !fits || reply.uav_id != asked.uav_id {
+                                self.health.stats.bad_readings += 1;
+                                if self.health.stats.bad_readings <= 10 {
+                                    log::warn!(
+                                        "orchestrator: refused a reply of UAV {} (episode {} step {}): reading {} of UAV {}, readings 0..{}",
+                                        asked.uav_id,
+                                        reply.episode,
+                                        reply.step,
+                                        reply.reading,
+                                        reply.uav_id,
+                                        bound.unwrap_or(0)
+                                    );
+                                }
+                                continue;
+                            }
                             // The reply's entries name their episode and
                             // step; an entry it lacks stays missing.
                             for &(i, k) in &asked.wanted {
@@ -335,5 +359,20 @@ impl Run<'_, '_> {
             replies.push(reply);
         }
         self.reply_robot(outstanding.active, &replies)
+    }
+}
+
+/// How many readings UAV `uav`'s source has at `step`: the grid's cells for
+/// a grid UAV (it reports a cell), a declared source's readings at that
+/// step on a model file. `None`: the UAV serves no source the problem has.
+fn reading_bound(problem: &Problem, uav: &Attached, step: u64) -> Option<usize> {
+    match problem {
+        Problem::Grid(grid) => Some(grid.n_cells()),
+        Problem::File(_) => {
+            let task = problem.task();
+            let k = (uav.source as usize).checked_sub(1)?;
+            let t = usize::try_from(step).ok()?;
+            (k < task.source_count()).then(|| task.source_at(k, t).n_readings())
+        }
     }
 }

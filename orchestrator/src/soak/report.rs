@@ -345,6 +345,10 @@ impl Report {
         );
         row("run: steps over budget", s.steps_over_budget.to_string());
         row("run: missing readings", s.missing_readings.to_string());
+        row(
+            "run: readings refused as garbage",
+            s.bad_readings.to_string(),
+        );
         row("run: rogue requests", s.rogue_requests.to_string());
         // By name, as the stats file's keys sort.
         let mut by_reason = s.refusals.by_reason();

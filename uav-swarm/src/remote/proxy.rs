@@ -156,6 +156,7 @@ impl RemoteUav {
             sensor: announcement.sensor(),
             patrol,
             die_on_request: None,
+            garbage_on_request: None,
             drop_wakeups: None,
             source: ipc::GRID_SENSOR,
             fingerprint: 0,
