@@ -105,7 +105,6 @@ pub struct RunStats {
     pub missing_readings: u64,
     /// UAV replies refused as garbage (a reading outside the UAV's source,
     /// an entry for another UAV): their readings count as missing.
-    #[serde(default)]
     pub bad_readings: u64,
     /// The robot's refused requests, by reason.
     pub refusals: Refusals,
