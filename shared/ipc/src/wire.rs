@@ -46,6 +46,9 @@ macro_rules! wire_enum {
         }
 
         impl $name {
+            /// Every variant, in the order of their codes.
+            pub const ALL: &'static [$name] = &[$($name::$variant),+];
+
             /// The value sent on the wire.
             pub fn code(self) -> u32 {
                 self as u32

@@ -13,7 +13,6 @@ pub struct Cmd {
     bin: &'static str,
     args: Vec<String>,
     guard: Option<String>,
-    log: Option<String>,
 }
 
 impl Cmd {
@@ -23,7 +22,6 @@ impl Cmd {
             bin,
             args: Vec::new(),
             guard: None,
-            log: None,
         }
     }
 
@@ -131,12 +129,6 @@ impl Cmd {
         self
     }
 
-    /// `ACTIVE_PERCEPTION_LOG` for the process (default: unset).
-    pub fn log(mut self, filter: &str) -> Cmd {
-        self.log = Some(filter.to_string());
-        self
-    }
-
     /// The arguments so far.
     pub fn args(&self) -> Vec<&str> {
         self.args.iter().map(String::as_str).collect()
@@ -144,11 +136,6 @@ impl Cmd {
 
     /// Starts the process.
     pub fn start(&self) -> Proc {
-        Proc::start_logging(
-            self.bin,
-            &self.args(),
-            self.guard.as_deref(),
-            self.log.as_deref(),
-        )
+        Proc::start(self.bin, &self.args(), self.guard.as_deref())
     }
 }

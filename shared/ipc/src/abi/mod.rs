@@ -165,39 +165,19 @@ pub fn uav_codes() -> Vec<(&'static str, String, u32)> {
     let mut add = |what: &'static str, pairs: Vec<(String, u32)>| {
         out.extend(pairs.into_iter().map(|(name, code)| (what, name, code)));
     };
-    let each = |from: &dyn Fn(u32) -> Option<(String, u32)>| (0..64).filter_map(from).collect();
-    add(
-        "AnnounceKind",
-        each(&|c| {
-            AnnounceKind::from_code(c)
-                .ok()
+    /// An enum's variants as (name, code).
+    macro_rules! codes {
+        ($e:ident) => {
+            $e::ALL
+                .iter()
                 .map(|v| (format!("{v:?}"), v.code()))
-        }),
-    );
-    add(
-        "AnnounceStatus",
-        each(&|c| {
-            AnnounceStatus::from_code(c)
-                .ok()
-                .map(|v| (format!("{v:?}"), v.code()))
-        }),
-    );
-    add(
-        "RosterChange",
-        each(&|c| {
-            RosterChange::from_code(c)
-                .ok()
-                .map(|v| (format!("{v:?}"), v.code()))
-        }),
-    );
-    add(
-        "PatrolKind",
-        each(&|c| {
-            PatrolKind::from_code(c)
-                .ok()
-                .map(|v| (format!("{v:?}"), v.code()))
-        }),
-    );
+                .collect()
+        };
+    }
+    add("AnnounceKind", codes!(AnnounceKind));
+    add("AnnounceStatus", codes!(AnnounceStatus));
+    add("RosterChange", codes!(RosterChange));
+    add("PatrolKind", codes!(PatrolKind));
     let wakes = [
         Wake::RobotRequest,
         Wake::Announce,
