@@ -167,6 +167,8 @@ fn only_the_runs_own_processes_act_in_it() {
         cost: 1.0,
         sensor,
         patrol,
+        inbox: ipc::InboxKind::RunPath.code(),
+        reserved: 0,
     };
     assert_eq!(forged_announcement(&ns, leave), AnnounceStatus::NotYours);
     let ghost = Announce {

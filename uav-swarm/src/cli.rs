@@ -159,6 +159,11 @@ pub struct UavArgs {
     /// it.
     #[arg(long, value_name = "N", hide = true, value_parser = clap::value_parser!(u64).range(1..))]
     pub drop_wakeups: Option<u64>,
+    /// For tests and the bench: wake and be woken through iceoryx2's
+    /// standard event, whatever the run's `--wake` (`InboxKind::Standard`),
+    /// as a UAV written with iceoryx2's C, C++ or Python bindings does.
+    #[arg(long, hide = true)]
+    pub standard_inbox: bool,
     /// How to wait for requests: blocking (the WaitSet), busy-poll or
     /// spin-then-block[=DURATION].
     #[arg(long, default_value = "blocking")]
@@ -170,7 +175,7 @@ pub struct UavArgs {
         long,
         value_name = "ENDPOINT",
         value_parser = parse_endpoint,
-        conflicts_with_all = ["namespace", "wait", "drop_wakeups"]
+        conflicts_with_all = ["namespace", "wait", "drop_wakeups", "standard_inbox"]
     )]
     pub connect: Option<crate::endpoint::Endpoint>,
     /// With `--connect`: a Zenoh configuration file (JSON5) to start from,

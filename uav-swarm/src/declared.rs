@@ -73,6 +73,7 @@ impl Plan {
             die_on_request: args.die_on_request,
             garbage_on_request: args.garbage_on_request,
             drop_wakeups: args.drop_wakeups,
+            standard_inbox: args.standard_inbox,
             source: u32::try_from(k + 1).context("too many sources")?,
             fingerprint: task.fingerprint(),
         };

@@ -23,8 +23,8 @@ use ipc::os::{PidWatch, ShutdownSignal};
 use ipc::wake::inbox::Waiter;
 use ipc::wake::mode::{Spinner, WaitMode};
 use ipc::{
-    self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Capacity, IpcErrorKind, Namespace,
-    ObserveReply, ObserveRequest, Open, PatrolWire, Role, SensorWire, Wake,
+    self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Capacity, InboxKind, IpcErrorKind,
+    Namespace, ObserveReply, ObserveRequest, Open, PatrolWire, Role, SensorWire, Wake,
 };
 use shared::scenario::UavSensor;
 
@@ -65,6 +65,9 @@ pub struct Plan {
     pub garbage_on_request: Option<u64>,
     /// `--drop-wakeups` (local UAVs only).
     pub drop_wakeups: Option<u64>,
+    /// `--standard-inbox` (local UAVs only): iceoryx2's standard event for
+    /// the wake-ups, as a UAV of another language's bindings.
+    pub standard_inbox: bool,
     /// [`ipc::GRID_SENSOR`], or a model file's declared source's index + 1
     /// (`--source`).
     pub source: u32,
@@ -127,6 +130,7 @@ impl Plan {
             die_on_request: args.die_on_request,
             garbage_on_request: args.garbage_on_request,
             drop_wakeups: args.drop_wakeups,
+            standard_inbox: args.standard_inbox,
             source: ipc::GRID_SENSOR,
             fingerprint: 0,
         })
@@ -142,6 +146,17 @@ impl Plan {
             cost: self.cost,
             sensor: SensorWire::from_sensor(&self.sensor),
             patrol: self.patrol,
+            inbox: self.inbox().code(),
+            reserved: 0,
+        }
+    }
+
+    /// The inbox this UAV listens on.
+    fn inbox(&self) -> InboxKind {
+        if self.standard_inbox {
+            InboxKind::Standard
+        } else {
+            InboxKind::RunPath
         }
     }
 
@@ -224,11 +239,12 @@ pub fn attend(
     }
 
     let node = ipc::node(&config, &format!("uav-{}", plan.id))?;
-    let wakes = ipc::Wakes::new(
-        ipc::Wakes::detect(&config)?,
-        &config,
-        &format!("uav-{}", plan.id),
-    )?;
+    // A standard inbox is the socket path's, wherever the run's is.
+    let path = match plan.inbox() {
+        InboxKind::Standard => ipc::WakePath::SocketEvent,
+        InboxKind::RunPath => ipc::Wakes::detect(&config)?,
+    };
+    let wakes = ipc::Wakes::new(path, &config, &format!("uav-{}", plan.id))?;
     let capacity = Capacity::new(1)?;
     let not_found = |e: ipc::IpcError| {
         if e.kind == IpcErrorKind::NotFound {
@@ -260,7 +276,7 @@ pub fn attend(
     };
     let observe = ipc::uav_observe_service(&node, plan.id, Open::Create).map_err(taken)?;
     let inbox = wakes
-        .uav_inbox(&node, plan.id, Open::Create)
+        .uav_inbox(&node, plan.id, plan.inbox(), Open::Create)
         .map_err(taken)?;
     let server = ipc::batch::observe_server(&observe)?;
     let listener = inbox.listener()?;

@@ -95,7 +95,16 @@ impl Run<'_, '_> {
                 let mut note = |id: EventId| named |= id == Wake::Announce.id();
                 let woke = self.waiter.wait_with(timeout, &mut note)?;
                 self.note_frozen(wait_started.elapsed());
-                let events = inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, note)?;
+                let mut events =
+                    inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, &mut note)?;
+                // The standard inbox rings the own one only through the
+                // watcher (`Watched`); a timeout drains it too, in case
+                // that was lost.
+                if let Some(standard) = &self.ports.standard
+                    && (woke.watched || !woke.waited.woken())
+                {
+                    events += inbox::drain_with(&standard.listener, self.args.inbox_drain, note)?;
+                }
                 roster_due = named
                     || !woke.waited.woken()
                     || woke.watched

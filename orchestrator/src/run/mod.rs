@@ -203,7 +203,7 @@ fn serve_run(
         .budget
         .unwrap_or(problem.budget_and_beta().0);
     let (config, node) = create_node(namespace)?;
-    let wakes = ipc::Wakes::new(args.wake, &config, "orchestrator")?;
+    let wakes = ipc::Wakes::serving_standard(args.wake, &config, "orchestrator")?;
     let ports = create_ports(&node, &wakes, capacity, namespace)?;
     if !hooks.quiet {
         print_banner(args, namespace, budget, task);
@@ -213,6 +213,10 @@ fn serve_run(
     let waiter = Waiter::new(&waitset, &ports.inbox, &ports.inbox_service)?;
     let _shutdown_guard = waiter.watch(shutdown.attachment())?;
     let _deaths_guard = waiter.watch(deaths.attachment())?;
+    let _standard_guard = match &ports.standard {
+        Some(standard) => Some(waiter.watch(&standard.attachment)?),
+        None => None,
+    };
     let trace = match &args.experiment.trace {
         Some(path) => Some(TraceFile::create(path)?),
         None => None,

@@ -13,7 +13,38 @@ pub(super) struct Ports {
     pub(super) robot_inbox: ipc::Bell,
     /// The orchestrator's inbox service (the wake-up watcher rings it too).
     pub(super) inbox_service: InboxService,
+    /// On the semaphore path, the inbox that UAVs of iceoryx2's standard
+    /// event ring (`InboxKind::Standard`), and its descriptor, which the
+    /// watcher thread watches: a wake-up there ends the wait as `Watched`,
+    /// and the event loop drains it as the own inbox.
+    pub(super) standard: Option<StandardInbox>,
     _services: SharedServices,
+}
+
+/// The orchestrator's standard-event inbox on the semaphore path.
+pub(super) struct StandardInbox {
+    pub(super) listener: ipc::Inbox,
+    pub(super) attachment: ipc::os::Attachment,
+    _service: ipc::EventService,
+}
+
+impl StandardInbox {
+    fn create(wakes: &Wakes, capacity: Capacity) -> Result<Option<StandardInbox>, ipc::IpcError> {
+        let Some(service) = wakes.standard_orchestrator_inbox(capacity, Open::Create)? else {
+            return Ok(None);
+        };
+        let listener = service
+            .listener_builder()
+            .create()
+            .map_err(|e| ipc::IpcError::from_iox("creating the standard inbox's listener", e))?;
+        let attachment = ipc::os::Attachment::of_listener(&listener)
+            .map_err(|e| ipc::IpcError::new(format!("watching the standard inbox: {e}")))?;
+        Ok(Some(StandardInbox {
+            listener: ipc::Inbox::Socket(listener),
+            attachment,
+            _service: service,
+        }))
+    }
 }
 
 /// The shared services, open as long as the run.
@@ -51,6 +82,7 @@ impl Ports {
                 .create()
                 .map_err(|e| err("the roster publisher")(&e))?,
             inbox: inbox_service.listener()?,
+            standard: StandardInbox::create(wakes, capacity)?,
             robot_inbox: robot_inbox_service.bell()?,
             inbox_service,
             _services: SharedServices {

@@ -254,6 +254,8 @@ mod tests {
             cost: 1.0,
             sensor: SensorWire::from_sensor(&scenario.uav_sensor),
             patrol,
+            inbox: ipc::InboxKind::RunPath.code(),
+            reserved: 0,
         }
     }
 

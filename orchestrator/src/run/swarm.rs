@@ -8,8 +8,8 @@ use std::time::Instant;
 
 use anyhow::bail;
 use ipc::{
-    self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, Open, PatrolWire, RosterChange,
-    RosterEntry, SensorWire, Wake,
+    self, Announce, AnnounceKind, AnnounceReply, AnnounceStatus, InboxKind, Open, PatrolWire,
+    RosterChange, RosterEntry, SensorWire, Wake,
 };
 
 use super::Run;
@@ -234,7 +234,7 @@ impl Run<'_, '_> {
                     announce.uav_id
                 );
             }
-            self.wake_announcer(announce.uav_id, departed.as_ref());
+            self.wake_announcer(&announce, departed.as_ref());
             drop(departed);
         }
         Ok(self.ports.roster.has_requests().unwrap_or(true))
@@ -243,16 +243,20 @@ impl Run<'_, '_> {
     /// Wakes the UAV through its own inbox: the notifier we hold (or held,
     /// `departed`), or, for a UAV refused before it was attached, a passing
     /// one.
-    fn wake_announcer(&self, uav_id: u32, departed: Option<&Attached>) {
-        match departed.or_else(|| self.uavs.get(&uav_id)) {
+    fn wake_announcer(&self, announce: &Announce, departed: Option<&Attached>) {
+        match departed.or_else(|| self.uavs.get(&announce.uav_id)) {
             Some(uav) => {
                 let _ = uav.notifier.ring(Wake::Reply);
             }
             None => {
-                let passing = self
-                    .wakes
-                    .uav_inbox(self.node, uav_id, Open::Existing)
+                let passing = InboxKind::from_code(announce.inbox)
                     .ok()
+                    .and_then(|kind| {
+                        let inbox =
+                            self.wakes
+                                .uav_inbox(self.node, announce.uav_id, kind, Open::Existing);
+                        inbox.ok()
+                    })
                     .and_then(|s| s.bell().ok());
                 if let Some(n) = passing {
                     let _ = n.ring(Wake::Reply);
@@ -328,8 +332,14 @@ impl Run<'_, '_> {
         patrol: PatrolWire,
     ) -> Result<Attached, (AnnounceStatus, String)> {
         let id = a.uav_id;
+        let kind = InboxKind::from_code(a.inbox).map_err(|e| {
+            (
+                AnnounceStatus::Unreachable,
+                format!("{e} (1: the run's wake-up path, 2: iceoryx2's standard event)"),
+            )
+        })?;
         let observe = ipc::uav_observe_service(self.node, id, Open::Existing);
-        let inbox = self.wakes.uav_inbox(self.node, id, Open::Existing);
+        let inbox = self.wakes.uav_inbox(self.node, id, kind, Open::Existing);
         let (Ok(observe), Ok(inbox)) = (observe, inbox) else {
             return Err((
                 AnnounceStatus::Unreachable,

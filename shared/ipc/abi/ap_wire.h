@@ -70,7 +70,7 @@ _Static_assert(offsetof(ap_ObserveReply, reading) == 20, "ap_ObserveReply.readin
 _Static_assert(offsetof(ap_ObserveReply, lost_wakeups) == 24, "ap_ObserveReply.lost_wakeups at 24");
 #define AP_OBSERVEREPLY_TYPE_NAME "ap.ObserveReply.v2"
 
-/* ap.Announce.v2: 616 bytes, aligned to 8. */
+/* ap.Announce.v3: 624 bytes, aligned to 8. */
 typedef struct ap_Announce {
     uint32_t kind; /* `AnnounceKind` code */
     uint32_t uav_id; /* the UAV's id, unique in the run */
@@ -80,8 +80,10 @@ typedef struct ap_Announce {
     double cost; /* cost of one reading (budget units) */
     ap_SensorWire sensor; /* its sensor (a grid UAV) */
     ap_PatrolWire patrol; /* its patrol (a grid UAV) */
+    uint32_t inbox; /* `InboxKind` code: the inbox the orchestrator rings */
+    uint32_t reserved; /* zero */
 } ap_Announce;
-_Static_assert(sizeof(ap_Announce) == 616, "ap_Announce: 616 bytes");
+_Static_assert(sizeof(ap_Announce) == 624, "ap_Announce: 624 bytes");
 _Static_assert(offsetof(ap_Announce, kind) == 0, "ap_Announce.kind at 0");
 _Static_assert(offsetof(ap_Announce, uav_id) == 4, "ap_Announce.uav_id at 4");
 _Static_assert(offsetof(ap_Announce, pid) == 8, "ap_Announce.pid at 8");
@@ -90,7 +92,9 @@ _Static_assert(offsetof(ap_Announce, fingerprint) == 16, "ap_Announce.fingerprin
 _Static_assert(offsetof(ap_Announce, cost) == 24, "ap_Announce.cost at 24");
 _Static_assert(offsetof(ap_Announce, sensor) == 32, "ap_Announce.sensor at 32");
 _Static_assert(offsetof(ap_Announce, patrol) == 56, "ap_Announce.patrol at 56");
-#define AP_ANNOUNCE_TYPE_NAME "ap.Announce.v2"
+_Static_assert(offsetof(ap_Announce, inbox) == 616, "ap_Announce.inbox at 616");
+_Static_assert(offsetof(ap_Announce, reserved) == 620, "ap_Announce.reserved at 620");
+#define AP_ANNOUNCE_TYPE_NAME "ap.Announce.v3"
 
 /* ap.AnnounceReply.v1: 584 bytes, aligned to 8. */
 typedef struct ap_AnnounceReply {
@@ -136,26 +140,49 @@ _Static_assert(offsetof(ap_RosterEntry, sensor) == 48, "ap_RosterEntry.sensor at
 _Static_assert(offsetof(ap_RosterEntry, patrol) == 72, "ap_RosterEntry.patrol at 72");
 #define AP_ROSTERENTRY_TYPE_NAME "ap.RosterEntry.v2"
 
-#define AP_ANNOUNCEKIND_JOIN 1u
-#define AP_ANNOUNCEKIND_LEAVE 2u
-#define AP_ANNOUNCESTATUS_ACCEPTED 1u
-#define AP_ANNOUNCESTATUS_DUPLICATEID 2u
-#define AP_ANNOUNCESTATUS_SWARMFULL 3u
-#define AP_ANNOUNCESTATUS_BADPATROL 4u
-#define AP_ANNOUNCESTATUS_BADSENSOR 5u
-#define AP_ANNOUNCESTATUS_UNREACHABLE 6u
-#define AP_ANNOUNCESTATUS_NOTYOURS 7u
-#define AP_ANNOUNCESTATUS_WRONGSOURCE 8u
-#define AP_ANNOUNCESTATUS_SELECTIONCAP 9u
-#define AP_ROSTERCHANGE_JOINED 1u
-#define AP_ROSTERCHANGE_LEFT 2u
-#define AP_ROSTERCHANGE_DIED 3u
-#define AP_ROSTERCHANGE_SUSPENDED 4u
-#define AP_ROSTERCHANGE_RESUMED 5u
-#define AP_PATROLKIND_RING 1u
-#define AP_PATROLKIND_FIXED 2u
-#define AP_PATROLKIND_NAMEDRING 3u
-#define AP_WAKE_ROBOTREQUEST 1u
+/* iceoryx2's root path of every run */
+#define AP_ROOT_PATH "/dev/shm/ap-iceoryx2/"
+/* iceoryx2's file prefix of a run */
+#define AP_PREFIX "iox2_ap-%s_"
+/* the announcements' request-response service */
+#define AP_ROSTER "ap/roster"
+/* the orchestrator's inbox of iceoryx2's standard event */
+#define AP_ORCHESTRATOR_INBOX "ap/inbox/orchestrator"
+/* a UAV's observe service (request-response, slices) */
+#define AP_UAV_OBSERVE "ap/uav/%u/observe"
+/* a UAV's inbox of iceoryx2's standard event */
+#define AP_UAV_INBOX "ap/inbox/uav/%u"
+/* most entries of an observe request or reply */
+#define AP_MAX_BATCH 256u
+/* `Announce::source` of a grid UAV */
+#define AP_GRID_SENSOR 0u
+/* the inboxes' largest event id */
+#define AP_MAX_EVENT_ID 8u
+/* the longest a wait should block before the waiter looks for itself */
+#define AP_RECHECK_MS 100u
+
+#define AP_ANNOUNCE_KIND_JOIN 1u
+#define AP_ANNOUNCE_KIND_LEAVE 2u
+#define AP_ANNOUNCE_STATUS_ACCEPTED 1u
+#define AP_ANNOUNCE_STATUS_DUPLICATE_ID 2u
+#define AP_ANNOUNCE_STATUS_SWARM_FULL 3u
+#define AP_ANNOUNCE_STATUS_BAD_PATROL 4u
+#define AP_ANNOUNCE_STATUS_BAD_SENSOR 5u
+#define AP_ANNOUNCE_STATUS_UNREACHABLE 6u
+#define AP_ANNOUNCE_STATUS_NOT_YOURS 7u
+#define AP_ANNOUNCE_STATUS_WRONG_SOURCE 8u
+#define AP_ANNOUNCE_STATUS_SELECTION_CAP 9u
+#define AP_INBOX_KIND_RUN_PATH 1u
+#define AP_INBOX_KIND_STANDARD 2u
+#define AP_ROSTER_CHANGE_JOINED 1u
+#define AP_ROSTER_CHANGE_LEFT 2u
+#define AP_ROSTER_CHANGE_DIED 3u
+#define AP_ROSTER_CHANGE_SUSPENDED 4u
+#define AP_ROSTER_CHANGE_RESUMED 5u
+#define AP_PATROL_KIND_RING 1u
+#define AP_PATROL_KIND_FIXED 2u
+#define AP_PATROL_KIND_NAMED_RING 3u
+#define AP_WAKE_ROBOT_REQUEST 1u
 #define AP_WAKE_ANNOUNCE 2u
 #define AP_WAKE_READING 3u
 #define AP_WAKE_REPLY 4u

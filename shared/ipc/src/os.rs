@@ -132,6 +132,18 @@ impl Attachment {
             .ok_or_else(|| io::Error::other(format!("{what}: invalid file descriptor {raw}")))
     }
 
+    /// A duplicate of the descriptor of `listener`, a standard-event inbox
+    /// (a Unix datagram socket): readable while a wake-up is pending, so
+    /// that the semaphore path's watcher thread can watch it
+    /// ([`crate::wake::watcher`]).
+    pub fn of_listener(listener: &crate::Listener) -> io::Result<Attachment> {
+        // SAFETY: the listener owns the descriptor and outlives this call;
+        // the duplicate is ours.
+        let fd = unsafe { BorrowedFd::borrow_raw(listener.file_descriptor().native_handle()) }
+            .try_clone_to_owned()?;
+        Attachment::own(fd, "a standard inbox")
+    }
+
     /// The descriptor, borrowed for as long as `self` lives.
     pub(crate) fn fd(&self) -> BorrowedFd<'_> {
         // SAFETY: `self.fd` owns the descriptor and closes it only when

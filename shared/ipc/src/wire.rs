@@ -489,7 +489,7 @@ wire_enum! {
 /// A UAV's announcement on [`ROSTER`](super::ROSTER).
 #[derive(Clone, Copy, Debug, ZeroCopySend)]
 #[repr(C)]
-#[type_name("ap.Announce.v2")]
+#[type_name("ap.Announce.v3")]
 pub struct Announce {
     /// [`AnnounceKind`] code.
     pub kind: u32,
@@ -510,6 +510,25 @@ pub struct Announce {
     pub sensor: SensorWire,
     /// Its patrol.
     pub patrol: PatrolWire,
+    /// [`InboxKind`] code: how the orchestrator wakes this UAV.
+    pub inbox: u32,
+    /// Zero.
+    pub reserved: u32,
+}
+
+wire_enum! {
+    /// Which inbox a UAV listens on ([`Announce::inbox`]): the orchestrator
+    /// rings it there.
+    InboxKind, "inbox kind" {
+        /// The inbox of the run's wake-up path (`ap/inbox-sem/uav/<id>` on
+        /// the semaphore path, `ap/inbox/uav/<id>` on the socket path): this
+        /// project's processes.
+        RunPath = 1,
+        /// `ap/inbox/uav/<id>`, of iceoryx2's standard IPC event service,
+        /// whatever the run's path: a process that has only iceoryx2's
+        /// standard service types (its C, C++ or Python bindings).
+        Standard = 2,
+    }
 }
 
 wire_enum! {

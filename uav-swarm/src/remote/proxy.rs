@@ -158,6 +158,7 @@ impl RemoteUav {
             die_on_request: None,
             garbage_on_request: None,
             drop_wakeups: None,
+            standard_inbox: false,
             source: ipc::GRID_SENSOR,
             fingerprint: 0,
         };

@@ -13,7 +13,7 @@ use std::fmt::Write as _;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 use crate::{
-    Announce, AnnounceKind, AnnounceReply, AnnounceStatus, ObserveReply, ObserveRequest,
+    Announce, AnnounceKind, AnnounceReply, AnnounceStatus, InboxKind, ObserveReply, ObserveRequest,
     PatrolKind, PatrolWire, RosterChange, RosterEntry, SensorWire, Wake,
 };
 
@@ -106,6 +106,8 @@ pub fn uav_payloads() -> Vec<Layout> {
             cost: f64 => "cost of one reading (budget units)",
             sensor: SensorWire => "its sensor (a grid UAV)",
             patrol: PatrolWire => "its patrol (a grid UAV)",
+            inbox: u32 => "`InboxKind` code: the inbox the orchestrator rings",
+            reserved: u32 => "zero",
         }),
         layout!(AnnounceReply {
             status: u32 => "`AnnounceStatus` code",
@@ -176,6 +178,7 @@ pub fn uav_codes() -> Vec<(&'static str, String, u32)> {
     }
     add("AnnounceKind", codes!(AnnounceKind));
     add("AnnounceStatus", codes!(AnnounceStatus));
+    add("InboxKind", codes!(InboxKind));
     add("RosterChange", codes!(RosterChange));
     add("PatrolKind", codes!(PatrolKind));
     let wakes = [
@@ -197,6 +200,75 @@ pub fn uav_codes() -> Vec<(&'static str, String, u32)> {
             .collect(),
     );
     out
+}
+
+/// A value of [`uav_constants`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Constant {
+    /// A string; `{id}` and `{namespace}` stand for a UAV's id and the
+    /// run's namespace.
+    Text(String),
+    /// A number.
+    Number(u64),
+}
+
+/// The names and numbers a UAV needs beside the payloads, taken from the
+/// constants and functions the Rust processes use: (name, value, meaning).
+pub fn uav_constants() -> Vec<(&'static str, Constant, &'static str)> {
+    use Constant::{Number, Text};
+    const ID: u32 = u32::MAX;
+    let id = |name: String| Text(name.replace(&ID.to_string(), "{id}"));
+    let prefix = crate::Namespace::new("NAMESPACE")
+        .map(|ns| ns.prefix().replace("NAMESPACE", "{namespace}"))
+        .unwrap_or_default();
+    vec![
+        (
+            "ROOT_PATH",
+            Text(format!("{}/", crate::ROOT_DIR)),
+            "iceoryx2's root path of every run",
+        ),
+        ("PREFIX", Text(prefix), "iceoryx2's file prefix of a run"),
+        (
+            "ROSTER",
+            Text(crate::ROSTER.into()),
+            "the announcements' request-response service",
+        ),
+        (
+            "ORCHESTRATOR_INBOX",
+            Text(crate::ORCHESTRATOR_INBOX.into()),
+            "the orchestrator's inbox of iceoryx2's standard event",
+        ),
+        (
+            "UAV_OBSERVE",
+            id(crate::uav_observe(ID)),
+            "a UAV's observe service (request-response, slices)",
+        ),
+        (
+            "UAV_INBOX",
+            id(crate::uav_inbox(ID)),
+            "a UAV's inbox of iceoryx2's standard event",
+        ),
+        (
+            "MAX_BATCH",
+            Number(shared::limits::MAX_BATCH as u64),
+            "most entries of an observe request or reply",
+        ),
+        (
+            "GRID_SENSOR",
+            Number(u64::from(crate::GRID_SENSOR)),
+            "`Announce::source` of a grid UAV",
+        ),
+        (
+            "MAX_EVENT_ID",
+            Number(crate::Wake::MAX_ID as u64),
+            "the inboxes' largest event id",
+        ),
+        (
+            "RECHECK_MS",
+            Number(crate::wake::RECHECK.as_millis() as u64),
+            "the longest a wait should block before the waiter looks for itself",
+        ),
+    ]
 }
 
 /// The generated part of `docs/abi.md`: a table per payload, then the
@@ -239,7 +311,18 @@ pub fn markdown() -> String {
     }
     let _ = writeln!(
         t,
-        "### Codes\n\n| enum | variant | code |\n| --- | --- | ---: |"
+        "### Names and numbers\n\n| name | value | meaning |\n| --- | --- | --- |"
+    );
+    for (name, value, what) in uav_constants() {
+        let value = match value {
+            Constant::Text(s) => format!("`{s}`"),
+            Constant::Number(n) => n.to_string(),
+        };
+        let _ = writeln!(t, "| `{name}` | {value} | {what} |");
+    }
+    let _ = writeln!(
+        t,
+        "\n### Codes\n\n| enum | variant | code |\n| --- | --- | ---: |"
     );
     for (what, name, code) in uav_codes() {
         let _ = writeln!(t, "| `{what}` | `{name}` | {code} |");

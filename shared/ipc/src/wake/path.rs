@@ -26,7 +26,7 @@ use std::str::FromStr;
 use iceoryx2::prelude::*;
 
 use crate::error::service_error;
-use crate::{Capacity, IpcError, Open, Wake};
+use crate::{Capacity, InboxKind, IpcError, Open, Wake};
 
 /// How the processes of a run wake each other (`--wake`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -124,10 +124,12 @@ pub fn inbox_name(path: WakePath, socket_name: &str) -> String {
     }
 }
 
-/// One process's handle on the run's wake-up path: the path, and for the
-/// socket path the node its inbox services are opened through (on the
-/// semaphore path the process's own node opens them: the run's services
-/// are all of [`SemService`]).
+/// One process's handle on the run's wake-up path: the path, and the node
+/// its standard-event inboxes are opened through: the socket path's inboxes,
+/// and on the semaphore path the orchestrator's inboxes for processes that
+/// have only iceoryx2's standard service types ([`Wakes::serving_standard`]).
+/// On the semaphore path the process's own node opens the semaphore inboxes:
+/// the run's services are all of [`SemService`].
 pub struct Wakes {
     path: WakePath,
     socket_node: Option<crate::SocketNode>,
@@ -137,10 +139,25 @@ impl Wakes {
     /// The wake-up path `path` for a process with `config`; the socket path
     /// creates a second node (`name`-wake) beside the process's own.
     pub fn new(path: WakePath, config: &Config, name: &str) -> Result<Wakes, IpcError> {
-        let socket_node = match path {
-            WakePath::SocketEvent => Some(crate::socket_node(config, &format!("{name}-wake"))?),
-            WakePath::Semaphore => None,
-        };
+        match path {
+            WakePath::SocketEvent => Wakes::serving_standard(path, config, name),
+            WakePath::Semaphore => Ok(Wakes {
+                path,
+                socket_node: None,
+            }),
+        }
+    }
+
+    /// [`Wakes::new`] for the orchestrator: on either path it also has the
+    /// node (`name`-wake) of the standard-event inboxes, so that a UAV of
+    /// iceoryx2's standard types ([`InboxKind::Standard`]) can ring it
+    /// ([`Wakes::standard_orchestrator_inbox`]) and be rung.
+    pub fn serving_standard(
+        path: WakePath,
+        config: &Config,
+        name: &str,
+    ) -> Result<Wakes, IpcError> {
+        let socket_node = Some(crate::socket_node(config, &format!("{name}-wake"))?);
         Ok(Wakes { path, socket_node })
     }
 
@@ -171,7 +188,33 @@ impl Wakes {
         open: Open,
     ) -> Result<InboxService, IpcError> {
         let n = capacity.nodes();
-        self.inbox(node, crate::ORCHESTRATOR_INBOX, n, n, open)
+        self.inbox(
+            node,
+            crate::ORCHESTRATOR_INBOX,
+            n,
+            n,
+            open,
+            InboxKind::RunPath,
+        )
+    }
+
+    /// On the semaphore path, the orchestrator's second inbox, of iceoryx2's
+    /// standard event ([`crate::ORCHESTRATOR_INBOX`], the socket path's
+    /// name): the one a UAV of [`InboxKind::Standard`] rings. `None` on the
+    /// socket path, whose inbox is that one already, and for a process
+    /// without the standard node ([`Wakes::serving_standard`]).
+    pub fn standard_orchestrator_inbox(
+        &self,
+        capacity: Capacity,
+        open: Open,
+    ) -> Result<Option<crate::EventService>, IpcError> {
+        match (self.path, &self.socket_node) {
+            (WakePath::Semaphore, Some(socket)) => {
+                let n = capacity.nodes();
+                event_service(socket, crate::ORCHESTRATOR_INBOX, n, n, open).map(Some)
+            }
+            _ => Ok(None),
+        }
     }
 
     /// The robot's inbox ([`crate::ROBOT_INBOX`]).
@@ -181,17 +224,26 @@ impl Wakes {
         capacity: Capacity,
         open: Open,
     ) -> Result<InboxService, IpcError> {
-        self.inbox(node, crate::ROBOT_INBOX, 4, capacity.nodes(), open)
+        self.inbox(
+            node,
+            crate::ROBOT_INBOX,
+            4,
+            capacity.nodes(),
+            open,
+            InboxKind::RunPath,
+        )
     }
 
-    /// UAV `id`'s inbox ([`crate::uav_inbox`]); the UAV creates it.
+    /// UAV `id`'s inbox ([`crate::uav_inbox`]) of `kind`; the UAV creates
+    /// it.
     pub fn uav_inbox(
         &self,
         node: &crate::RunNode,
         id: u32,
+        kind: InboxKind,
         open: Open,
     ) -> Result<InboxService, IpcError> {
-        self.inbox(node, &crate::uav_inbox(id), 4, 4, open)
+        self.inbox(node, &crate::uav_inbox(id), 4, 4, open, kind)
     }
 
     fn inbox(
@@ -201,12 +253,17 @@ impl Wakes {
         notifiers: usize,
         nodes: usize,
         open: Open,
+        kind: InboxKind,
     ) -> Result<InboxService, IpcError> {
-        match &self.socket_node {
-            Some(socket) => {
+        let standard = self.path == WakePath::SocketEvent || kind == InboxKind::Standard;
+        match (&self.socket_node, standard) {
+            (Some(socket), true) => {
                 event_service(socket, socket_name, notifiers, nodes, open).map(InboxService::Socket)
             }
-            None => {
+            (None, true) => Err(IpcError::new(format!(
+                "{socket_name}: a standard-event inbox needs the standard node (a bug)"
+            ))),
+            (_, false) => {
                 let name = inbox_name(WakePath::Semaphore, socket_name);
                 // One more notifier: the process's own watcher thread.
                 event_service(node, &name, notifiers + 1, nodes, open).map(InboxService::Semaphore)

@@ -8,7 +8,11 @@ import enum
 class SensorWire(ctypes.Structure):
     """ap.SensorWire.v1: 24 bytes, aligned to 8."""
 
-    TYPE_NAME = "ap.SensorWire.v1"
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name."""
+        return "ap.SensorWire.v1"
+
     _fields_ = [
         ("fov", ctypes.c_uint32),  # side of the square field of view, cells (odd)
         ("reserved", ctypes.c_uint32),  # zero
@@ -26,7 +30,11 @@ assert SensorWire.in_view_other.offset == 16, "SensorWire.in_view_other at 16"
 class PatrolWire(ctypes.Structure):
     """ap.PatrolWire.v1: 560 bytes, aligned to 4."""
 
-    TYPE_NAME = "ap.PatrolWire.v1"
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name."""
+        return "ap.PatrolWire.v1"
+
     _fields_ = [
         ("kind", ctypes.c_uint32),  # `PatrolKind` code
         ("n_cells", ctypes.c_uint32),  # entries of `cells` used
@@ -48,7 +56,11 @@ assert PatrolWire.cells.offset == 48, "PatrolWire.cells at 48"
 class ObserveRequest(ctypes.Structure):
     """ap.ObserveRequest.v2: 32 bytes, aligned to 8."""
 
-    TYPE_NAME = "ap.ObserveRequest.v2"
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name."""
+        return "ap.ObserveRequest.v2"
+
     _fields_ = [
         ("episode", ctypes.c_uint64),  # the episode
         ("step", ctypes.c_uint64),  # the step `t` (the UAV is at its step-`t` position)
@@ -68,7 +80,11 @@ assert ObserveRequest.draw.offset == 24, "ObserveRequest.draw at 24"
 class ObserveReply(ctypes.Structure):
     """ap.ObserveReply.v2: 32 bytes, aligned to 8."""
 
-    TYPE_NAME = "ap.ObserveReply.v2"
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name."""
+        return "ap.ObserveReply.v2"
+
     _fields_ = [
         ("episode", ctypes.c_uint64),  # the request entry's episode
         ("step", ctypes.c_uint64),  # the request entry's step
@@ -86,9 +102,13 @@ assert ObserveReply.reading.offset == 20, "ObserveReply.reading at 20"
 assert ObserveReply.lost_wakeups.offset == 24, "ObserveReply.lost_wakeups at 24"
 
 class Announce(ctypes.Structure):
-    """ap.Announce.v2: 616 bytes, aligned to 8."""
+    """ap.Announce.v3: 624 bytes, aligned to 8."""
 
-    TYPE_NAME = "ap.Announce.v2"
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name."""
+        return "ap.Announce.v3"
+
     _fields_ = [
         ("kind", ctypes.c_uint32),  # `AnnounceKind` code
         ("uav_id", ctypes.c_uint32),  # the UAV's id, unique in the run
@@ -98,10 +118,12 @@ class Announce(ctypes.Structure):
         ("cost", ctypes.c_double),  # cost of one reading (budget units)
         ("sensor", SensorWire),  # its sensor (a grid UAV)
         ("patrol", PatrolWire),  # its patrol (a grid UAV)
+        ("inbox", ctypes.c_uint32),  # `InboxKind` code: the inbox the orchestrator rings
+        ("reserved", ctypes.c_uint32),  # zero
     ]
 
 
-assert ctypes.sizeof(Announce) == 616, "Announce: 616 bytes"
+assert ctypes.sizeof(Announce) == 624, "Announce: 624 bytes"
 assert Announce.kind.offset == 0, "Announce.kind at 0"
 assert Announce.uav_id.offset == 4, "Announce.uav_id at 4"
 assert Announce.pid.offset == 8, "Announce.pid at 8"
@@ -110,11 +132,17 @@ assert Announce.fingerprint.offset == 16, "Announce.fingerprint at 16"
 assert Announce.cost.offset == 24, "Announce.cost at 24"
 assert Announce.sensor.offset == 32, "Announce.sensor at 32"
 assert Announce.patrol.offset == 56, "Announce.patrol at 56"
+assert Announce.inbox.offset == 616, "Announce.inbox at 616"
+assert Announce.reserved.offset == 620, "Announce.reserved at 620"
 
 class AnnounceReply(ctypes.Structure):
     """ap.AnnounceReply.v1: 584 bytes, aligned to 8."""
 
-    TYPE_NAME = "ap.AnnounceReply.v1"
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name."""
+        return "ap.AnnounceReply.v1"
+
     _fields_ = [
         ("status", ctypes.c_uint32),  # `AnnounceStatus` code
         ("orchestrator_pid", ctypes.c_uint32),  # the orchestrator's process id (watch it: the run ends with it)
@@ -136,7 +164,11 @@ assert AnnounceReply.patrol.offset == 24, "AnnounceReply.patrol at 24"
 class RosterEntry(ctypes.Structure):
     """ap.RosterEntry.v2: 632 bytes, aligned to 8."""
 
-    TYPE_NAME = "ap.RosterEntry.v2"
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name."""
+        return "ap.RosterEntry.v2"
+
     _fields_ = [
         ("epoch", ctypes.c_uint64),  # 1, 2, 3, ... (none missing)
         ("change", ctypes.c_uint32),  # `RosterChange` code
@@ -164,6 +196,18 @@ assert RosterEntry.sensor.offset == 48, "RosterEntry.sensor at 48"
 assert RosterEntry.patrol.offset == 72, "RosterEntry.patrol at 72"
 
 
+ROOT_PATH = "/dev/shm/ap-iceoryx2/"  # iceoryx2's root path of every run
+PREFIX = "iox2_ap-{namespace}_"  # iceoryx2's file prefix of a run
+ROSTER = "ap/roster"  # the announcements' request-response service
+ORCHESTRATOR_INBOX = "ap/inbox/orchestrator"  # the orchestrator's inbox of iceoryx2's standard event
+UAV_OBSERVE = "ap/uav/{id}/observe"  # a UAV's observe service (request-response, slices)
+UAV_INBOX = "ap/inbox/uav/{id}"  # a UAV's inbox of iceoryx2's standard event
+MAX_BATCH = 256  # most entries of an observe request or reply
+GRID_SENSOR = 0  # `Announce::source` of a grid UAV
+MAX_EVENT_ID = 8  # the inboxes' largest event id
+RECHECK_MS = 100  # the longest a wait should block before the waiter looks for itself
+
+
 class AnnounceKind(enum.IntEnum):
     JOIN = 1
     LEAVE = 2
@@ -171,14 +215,19 @@ class AnnounceKind(enum.IntEnum):
 
 class AnnounceStatus(enum.IntEnum):
     ACCEPTED = 1
-    DUPLICATEID = 2
-    SWARMFULL = 3
-    BADPATROL = 4
-    BADSENSOR = 5
+    DUPLICATE_ID = 2
+    SWARM_FULL = 3
+    BAD_PATROL = 4
+    BAD_SENSOR = 5
     UNREACHABLE = 6
-    NOTYOURS = 7
-    WRONGSOURCE = 8
-    SELECTIONCAP = 9
+    NOT_YOURS = 7
+    WRONG_SOURCE = 8
+    SELECTION_CAP = 9
+
+
+class InboxKind(enum.IntEnum):
+    RUN_PATH = 1
+    STANDARD = 2
 
 
 class RosterChange(enum.IntEnum):
@@ -192,11 +241,11 @@ class RosterChange(enum.IntEnum):
 class PatrolKind(enum.IntEnum):
     RING = 1
     FIXED = 2
-    NAMEDRING = 3
+    NAMED_RING = 3
 
 
 class Wake(enum.IntEnum):
-    ROBOTREQUEST = 1
+    ROBOT_REQUEST = 1
     ANNOUNCE = 2
     READING = 3
     REPLY = 4
