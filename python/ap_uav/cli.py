@@ -93,7 +93,7 @@ def main(argv: Optional[List[str]] = None, model: Optional[SensorModel] = None) 
     elif args.ring_cells is not None:
         patrol = Patrol(cells=args.ring_cells, phase=args.phase)
     else:
-        patrol = Patrol(cells=[args.cell])
+        patrol = Patrol(cells=[args.cell], fixed=True)
     plan = Plan(
         namespace=args.namespace,
         uav_id=args.id,
@@ -113,3 +113,6 @@ def main(argv: Optional[List[str]] = None, model: Optional[SensorModel] = None) 
     except UavError as e:
         sys.stderr.write(f"ap_uav[{args.id}]: error: {e}\n")
         return BAD_INPUT
+    except Exception as e:  # noqa: BLE001 - the run's failure, said in one line
+        sys.stderr.write(f"ap_uav[{args.id}]: error: {type(e).__name__}: {e}\n")
+        return FAILED

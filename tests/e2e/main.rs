@@ -12,6 +12,7 @@
 //! - [`experiment`], [`study`]: the Monte Carlo study;
 //! - [`models`], [`solve`]: `.pomdp` models through the processes;
 //! - [`remote`]: remote UAVs over Zenoh (with the `remote` feature);
+//! - [`python`]: the Python UAV (`python/`) in a run;
 //! - [`soak`], [`bench`]: the chaos soak and the bench, smoke-run;
 //! - [`cleanup`]: nothing left behind;
 //! - [`tidy`]: the rules of ARCHITECTURE.md a program can check.
@@ -32,6 +33,7 @@ mod experiment;
 mod faults;
 mod files;
 mod models;
+mod python;
 mod remote;
 mod run;
 mod signals;

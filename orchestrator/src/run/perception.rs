@@ -269,11 +269,25 @@ impl Run<'_, '_> {
                                 continue;
                             }
                             // The reply's entries name their episode and
-                            // step; an entry it lacks stays missing.
+                            // step; an entry it lacks stays missing, and one
+                            // that names an exchange not asked is garbage.
+                            let mut matched = false;
                             for &(i, k) in &asked.wanted {
                                 let r = &outstanding.entries[i].request;
                                 if (r.episode, r.step) == (reply.episode, reply.step) {
                                     outstanding.entries[i].readings[k] = Some(reply.reading);
+                                    matched = true;
+                                }
+                            }
+                            if !matched {
+                                self.health.stats.bad_readings += 1;
+                                if self.health.stats.bad_readings <= 10 {
+                                    log::warn!(
+                                        "orchestrator: refused a reply of UAV {}: episode {} step {} was not asked of it",
+                                        asked.uav_id,
+                                        reply.episode,
+                                        reply.step
+                                    );
                                 }
                             }
                         }

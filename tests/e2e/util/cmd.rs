@@ -56,6 +56,11 @@ impl Cmd {
         Cmd::new("uav-swarm").namespace(ns)
     }
 
+    /// `python -m ap_uav --namespace NS`: the Python UAV.
+    pub fn python_uav(ns: &str) -> Cmd {
+        Cmd::new(super::PYTHON_UAV).namespace(ns)
+    }
+
     /// One more argument.
     pub fn arg(mut self, arg: impl Display) -> Cmd {
         self.args.push(arg.to_string());

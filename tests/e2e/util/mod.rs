@@ -3,8 +3,10 @@
 //! fails.
 
 mod cmd;
+mod python;
 mod runs;
 pub use cmd::Cmd;
+pub use python::python;
 pub use runs::*;
 
 use std::io::{BufRead, BufReader};
@@ -216,6 +218,10 @@ pub struct Proc {
 
 static SPAWN: Mutex<()> = Mutex::new(());
 
+/// The "binary" of the Python UAV: `python -m ap_uav` in the tests' virtual
+/// environment ([`python`]).
+pub const PYTHON_UAV: &str = "ap_uav";
+
 impl Proc {
     /// Starts `bin` (one of the workspace binaries) with `args`, at the
     /// default log level whatever the caller's `ACTIVE_PERCEPTION_LOG` (the
@@ -232,8 +238,14 @@ impl Proc {
         namespace: Option<&str>,
         filter: Option<&str>,
     ) -> Proc {
+        let mut cmd = if bin == PYTHON_UAV {
+            let mut cmd = Command::new(python());
+            cmd.args(["-m", "ap_uav"]);
+            cmd
+        } else {
+            Command::new(bin_dir().join(bin))
+        };
         let _serial = SPAWN.lock().unwrap_or_else(|e| e.into_inner());
-        let mut cmd = Command::new(bin_dir().join(bin));
         match filter {
             Some(filter) => cmd.env(cmdline::logging::VARIABLE, filter),
             None => cmd.env_remove(cmdline::logging::VARIABLE),

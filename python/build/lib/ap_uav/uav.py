@@ -41,6 +41,8 @@ class Patrol:
     ring: Optional[str] = None
     cells: List[int] = field(default_factory=list)
     phase: int = 0
+    #: One cell at every step (`--cell`), rather than a ring of cells.
+    fixed: bool = False
 
     def to_wire(self) -> wire.PatrolWire:
         p = wire.PatrolWire()
@@ -55,7 +57,7 @@ class Patrol:
             return p
         if not 1 <= len(self.cells) <= len(p.cells):
             raise UavError(f"a ring needs 1 to {len(p.cells)} cells, got {len(self.cells)}")
-        p.kind = wire.PatrolKind.RING if len(self.cells) > 1 or self.phase else wire.PatrolKind.FIXED
+        p.kind = wire.PatrolKind.FIXED if self.fixed else wire.PatrolKind.RING
         p.n_cells = len(self.cells)
         for i, c in enumerate(self.cells):
             p.cells[i] = c
@@ -131,7 +133,9 @@ class Uav:
         self.plan = plan
         self.cfg = run_config(plan.namespace)
         roster_name = iox2.ServiceName.new(wire.ROSTER)
-        if not iox2.Service.does_exist(roster_name, self.cfg, iox2.MessagingPattern.RequestResponse):
+        if not iox2.Service.does_exist(
+            roster_name, self.cfg, iox2.MessagingPattern.RequestResponse, iox2.ServiceType.Ipc
+        ):
             raise no_orchestrator(plan.namespace)
         self.node = (
             iox2.NodeBuilder.new()
@@ -209,7 +213,12 @@ class Uav:
     def wait(self) -> bool:
         """Blocks until the inbox is rung or RECHECK passes; whether the
         orchestrator rang Shutdown."""
-        events = self.inbox.timed_wait(RECHECK)
+        try:
+            events = self.inbox.timed_wait(RECHECK)
+        except iox2.ListenerWaitError:
+            # A signal interrupted the wait (SIGTERM, SIGCONT after a
+            # SIGSTOP): the caller looks at its sources, as after a wake-up.
+            return False
         return any(e.id.as_value == wire.Wake.SHUTDOWN for e in events)
 
     def exchange(self, kind: int, timeout: float, stop: Optional[Stop]):
@@ -264,7 +273,7 @@ class Uav:
                 break
             self.received += 1
             garbage = self.plan.faults.on == self.received
-            requests = active.payload()
+            requests = request_entries(active)
             replies = [self.reading(requests[i], garbage) for i in range(requests.len())]
             replies = [r for r in replies if r is not None]
             if replies:
@@ -276,6 +285,8 @@ class Uav:
                 sent += 1
             active.delete()
         if sent:
+            if not self.answered:
+                log(self.plan.uav_id, "answered its first request")
             self.answered += sent
             self.ring(wire.Wake.READING)
 
@@ -315,6 +326,15 @@ class Uav:
             elif kind == "uav":
                 entry.uav_id += 1
         return entry
+
+
+def request_entries(active) -> "iox2.Slice[wire.ObserveRequest]":
+    """An observe request's entries. The count comes from the request's
+    header: iceoryx2 0.10's Python `payload()` gives a slice's length in
+    bytes, not elements (iceoryx2 issue #1533), and the entries past the
+    real ones would be read from unused memory."""
+    n = active.header.number_of_elements
+    return iox2.Slice(active.payload().as_ptr(), n, wire.ObserveRequest)
 
 
 def refusal(plan: Plan, status: int) -> UavError:
