@@ -212,6 +212,46 @@ pub fn remote_rows(local: &StepStats, remote: &StepStats, n: usize, found: &mut 
     }
 }
 
+/// The language rows: the perception round trip and the whole step with
+/// `n` UAVs of each kind (`uav-perceive-<kind>`, `uav-step-<kind>`: rust,
+/// rust-standard, python), and a note with the medians' ratios to the Rust
+/// UAVs'.
+pub fn language_rows(arms: &[(&str, StepStats)], n: usize, found: &mut Findings) {
+    let what = |side: &str| match side {
+        "rust" => format!("{n} Rust UAVs"),
+        "rust-standard" => format!("{n} Rust UAVs on the standard event"),
+        other => format!("{n} {other} UAVs"),
+    };
+    let mut p50 = Vec::new();
+    for (side, stats) in arms {
+        let perceive = Row::from_histogram(
+            &format!("uav-perceive-{side}"),
+            &format!("{}: perception round trip", what(side)),
+            &stats.perceive,
+        );
+        p50.push((*side, perceive.p50_us));
+        found.rows.push(perceive);
+        found.rows.push(Row::from_histogram(
+            &format!("uav-step-{side}"),
+            &format!("{}: whole step", what(side)),
+            &stats.step,
+        ));
+    }
+    if let Some(&(_, base)) = p50.first()
+        && base > 0.0
+    {
+        let others: Vec<String> = p50[1..]
+            .iter()
+            .map(|(side, p)| format!("{} {p:.0} us ({:.1}x)", what(side), p / base))
+            .collect();
+        found.notes.push(format!(
+            "perception round trip p50, against {} {base:.0} us: {}",
+            what("rust"),
+            others.join(", ")
+        ));
+    }
+}
+
 /// The real step's IPC medians, by wake-up path (`ipc_p50`, the path under
 /// test first), against each other, the socket twin of the step's shape
 /// and the hand-off floors; the path under test also against three round

@@ -10,7 +10,8 @@
 //! sockets in the relay and the direct shape ([`twin`]); the hand-off
 //! floors, one-way wake-ups times the step's sequential hand-offs
 //! ([`handoffs`]). Then the runs through the real processes ([`steps`]): the
-//! paper's scenario, and the swarm scaling with plain and lazy greedy. What
+//! paper's scenario, the same step with remote UAVs and with UAVs of other
+//! bindings ([`uav_kinds`]), and the swarm scaling with plain and lazy greedy. What
 //! is compared with what: [`findings`]; the table and files: [`results`].
 
 mod findings;
@@ -22,6 +23,7 @@ mod socket;
 mod steps;
 mod study;
 mod twin;
+mod uav_kinds;
 mod wakeups;
 
 use std::path::PathBuf;
@@ -80,6 +82,11 @@ pub struct BenchArgs {
     /// unpinned.
     #[arg(long)]
     pub pin: Option<Placement>,
+    /// The Python with the Python UAV (python/) installed, for the rows of
+    /// Python UAVs; default: `target/py-venv/bin/python` beside this build,
+    /// if it is there (else those rows are skipped, and the bench says so).
+    #[arg(long, value_name = "PYTHON")]
+    pub python: Option<PathBuf>,
     /// Write bench.csv and bench.json into DIR.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -504,7 +511,7 @@ fn runs(
             policy_file: policy_file.clone(),
             phase_file: scratch.0.join(format!("phases-{name}.txt")),
             max_uavs: plan.sizes.iter().copied().max().unwrap_or(12).max(12) + 1,
-            remote: false,
+            uavs: steps::UavStart::Orchestrator,
         }
     };
     let mut ipc_p50 = Vec::new();
@@ -527,8 +534,17 @@ fn runs(
             findings::paper_rows(&StepStats::of(&paper.phases)?, path, found),
         ));
     }
-    remote_pair(
+    uav_kinds::remote_pair(
         |name, namespace, file| spec(name, namespace, tested, Some(file), None, None),
+        tested,
+        scratch,
+        run_cpu,
+        shutdown,
+        found,
+    )?;
+    uav_kinds::language_trio(
+        |name, namespace, file| spec(name, namespace, tested, Some(file), None, None),
+        args.python.as_deref(),
         tested,
         scratch,
         run_cpu,
@@ -574,54 +590,6 @@ fn runs(
         }
     }
     Ok(ipc_p50)
-}
-
-/// The UAVs of the remote rows: the paper's first two, so that greedy-2
-/// asks both at (almost) every step.
-const REMOTE_UAVS: usize = 2;
-
-/// The same step with the paper's first [`REMOTE_UAVS`] UAVs local, then
-/// remote (a gateway and `uav-swarm --connect` processes on loopback TCP),
-/// back to back: the remote rows.
-fn remote_pair(
-    spec: impl Fn(&str, &str, PathBuf) -> steps::RunSpec,
-    tested: WakePath,
-    scratch: &Scratch,
-    run_cpu: Option<usize>,
-    shutdown: &ShutdownSignal,
-    found: &mut Findings,
-) -> anyhow::Result<()> {
-    if let Some(why) = steps::remote_uavs_missing()? {
-        log::warn!("orchestrator bench: {why}");
-        found.notes.push(why);
-        return Ok(());
-    }
-    let file = scratch.0.join("remote-pair.toml");
-    let mut scenario = shared::scenario::Scenario::paper();
-    scenario.uavs.truncate(REMOTE_UAVS);
-    std::fs::write(&file, scenario.to_toml())
-        .with_context(|| format!("writing {}", file.display()))?;
-    let mut stats = Vec::new();
-    for (i, remote) in [false, true].into_iter().enumerate() {
-        if shutdown.requested() {
-            bail!("interrupted");
-        }
-        let side = if remote { "remote" } else { "local" };
-        log::info!(
-            "orchestrator bench: the paper's step with {REMOTE_UAVS} {side} UAVs ({tested})"
-        );
-        let mut run = spec(&format!("uavs-{side}"), &format!("r{i}"), file.clone());
-        run.extra_uav = false;
-        run.remote = remote;
-        let result = {
-            let _pinned = PinGuard::pin(run_cpu)?;
-            steps::measure_run(&run, shutdown)
-                .with_context(|| format!("the run with {REMOTE_UAVS} {side} UAVs"))?
-        };
-        stats.push(StepStats::of(&result.phases)?);
-    }
-    findings::remote_rows(&stats[0], &stats[1], REMOTE_UAVS, found);
-    Ok(())
 }
 
 /// `orchestrator bench --wakeups`: prints the stress test's counts.

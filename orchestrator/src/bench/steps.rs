@@ -4,7 +4,9 @@
 //! swarm's attach and one extra UAV's. A run may have its scenario's UAVs
 //! remote: started as `uav-swarm --connect` processes of a `uav-swarm
 //! gateway` on loopback TCP (both found next to this executable, as the
-//! local UAVs are; this binary knows nothing of the network).
+//! local UAVs are; this binary knows nothing of the network), or started by
+//! the bench on the standard event (`uav-swarm --standard-inbox`, the
+//! Python UAV) to compare a UAV of another language's bindings.
 
 use ipc::os::DyingWithParent;
 use std::io::{BufRead, BufReader, Read};
@@ -161,8 +163,30 @@ pub struct RunSpec {
     pub extra_uav: bool,
     /// Largest swarm.
     pub max_uavs: usize,
-    /// The scenario's UAVs remote, through a gateway on loopback TCP.
-    pub remote: bool,
+    /// Who starts the scenario's UAVs.
+    pub uavs: UavStart,
+}
+
+/// Who starts the scenario's UAVs of a measured run, and how they talk.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum UavStart {
+    /// The orchestrator, as its children (`uav-swarm` on the run's path).
+    Orchestrator,
+    /// The bench: `uav-swarm --connect` processes of a gateway on loopback
+    /// TCP.
+    Remote,
+    /// The bench: `uav-swarm --standard-inbox` processes (iceoryx2's
+    /// standard event for the wake-ups, as a UAV of other bindings).
+    StandardInbox,
+    /// The bench: the Python UAV (`PYTHON -m ap_uav`, python/).
+    Python(PathBuf),
+}
+
+impl UavStart {
+    /// Whether the run waits for UAVs the bench starts (`--no-uavs`).
+    fn by_bench(&self) -> bool {
+        *self != UavStart::Orchestrator
+    }
 }
 
 /// What a run measured.
@@ -252,7 +276,7 @@ fn run_command(exe: &Path, spec: &RunSpec) -> Command {
     if let Some(b) = spec.budget {
         cmd.arg("--budget").arg(b.to_string());
     }
-    if spec.remote {
+    if spec.uavs.by_bench() {
         cmd.arg("--no-uavs");
     }
     if let Some(policy) = &spec.policy {
@@ -382,6 +406,37 @@ fn start_remote_swarm(uav_exe: &Path, spec: &RunSpec) -> anyhow::Result<RemoteSw
     })
 }
 
+/// The UAVs of `spec`'s scenario, started by the bench as local processes
+/// of `start` ([`UavStart::StandardInbox`] or [`UavStart::Python`]).
+fn start_local_swarm(uav_exe: &Path, spec: &RunSpec) -> anyhow::Result<Vec<Guard>> {
+    let scenario = match &spec.scenario {
+        Some(path) => Scenario::load_named(path)?,
+        None => Scenario::paper(),
+    };
+    let mut uavs = Vec::new();
+    for uav in &scenario.uavs {
+        let mut cmd = match &spec.uavs {
+            UavStart::Python(python) => {
+                let mut cmd = Command::new(python);
+                cmd.args(["-m", "ap_uav"]);
+                cmd
+            }
+            _ => {
+                let mut cmd = Command::new(uav_exe);
+                cmd.args(["--standard-inbox", "--wait"])
+                    .arg(spec.wait.to_string());
+                cmd
+            }
+        };
+        cmd.args(["--namespace", &spec.namespace])
+            .args(uav.command_line(&scenario)?)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null());
+        uavs.push(spawn(cmd)?);
+    }
+    Ok(uavs)
+}
+
 /// Runs `spec` through the processes and collects the robot's phases.
 // Long: one run's child processes (the run, the swarm's extra UAV, the remote
 // UAVs) watched in one loop over its log lines until its end, then its phases
@@ -406,6 +461,7 @@ pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<
     let mut extra: Option<(Instant, Guard)> = None;
     let mut extra_attach = None;
     let mut remote: Option<RemoteSwarm> = None;
+    let mut local: Option<Vec<Guard>> = None;
     loop {
         if shutdown.requested() {
             bail!("interrupted");
@@ -423,11 +479,16 @@ pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<
         if line == "orchestrator: all scenario UAVs joined" {
             swarm_attach = Some(at - started);
         }
-        if spec.remote
-            && remote.is_none()
-            && line.starts_with("orchestrator: waiting for the scenario's")
-        {
-            remote = Some(start_remote_swarm(&uav_exe, spec)?);
+        if line.starts_with("orchestrator: waiting for the scenario's") {
+            match &spec.uavs {
+                UavStart::Remote if remote.is_none() => {
+                    remote = Some(start_remote_swarm(&uav_exe, spec)?);
+                }
+                UavStart::StandardInbox | UavStart::Python(_) if local.is_none() => {
+                    local = Some(start_local_swarm(&uav_exe, spec)?);
+                }
+                _ => {}
+            }
         }
         // As soon as the swarm is in (the robot is still loading its policy),
         // so that even a short run is still going when the UAV joins.
@@ -447,8 +508,9 @@ pub fn measure_run(spec: &RunSpec, shutdown: &ShutdownSignal) -> anyhow::Result<
         }
     }
     let status = run.0.wait().context("waiting for the run")?;
-    // The gateway and its UAVs end with the run; whatever is left is killed.
+    // The gateway and the UAVs end with the run; whatever is left is killed.
     drop(remote);
+    drop(local);
     if let Some((_, uav)) = extra.take() {
         stop_extra_uav(uav);
     }
