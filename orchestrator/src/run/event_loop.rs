@@ -12,6 +12,7 @@
 //! larger the swarm; the sweep bounds what a lost or eaten wake-up costs a
 //! join or a leave.
 
+use std::cell::Cell;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::EventId;
@@ -91,23 +92,31 @@ impl Run<'_, '_> {
                 spinner.drained();
                 // Bounded (RECHECK): a lost wake-up costs one re-check.
                 let wait_started = Instant::now();
-                let mut named = false;
-                let mut note = |id: EventId| named |= id == Wake::Announce.id();
-                let woke = self.waiter.wait_with(timeout, &mut note)?;
+                let (named, watched) = (Cell::new(false), Cell::new(false));
+                let note = |id: EventId| {
+                    named.set(named.get() || id == Wake::Announce.id());
+                    watched.set(watched.get() || id == Wake::Watched.id());
+                };
+                let woke = self.waiter.wait_with(timeout, note)?;
                 self.note_frozen(wait_started.elapsed());
-                let mut events =
-                    inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, &mut note)?;
+                let events = inbox::drain_with(&self.ports.inbox, self.args.inbox_drain, note)?;
+                let watched = watched.get() || woke.watched;
                 // The standard inbox rings the own one only through the
-                // watcher (`Watched`); a timeout drains it too, in case
-                // that was lost.
+                // watcher (`Watched`, whether the wait or the drain took
+                // it); a timeout drains it too, in case that was lost. Left
+                // undrained, it would stay "notified" and its notifiers
+                // would send nothing more (iceoryx2-cal's `event::common`:
+                // a notifier skips its send while the state is notified).
+                // Its events are not the wait's: work found after a timeout
+                // with only those is a lost wake-up.
                 if let Some(standard) = &self.ports.standard
-                    && (woke.watched || !woke.waited.woken())
+                    && (watched || !woke.waited.woken())
                 {
-                    events += inbox::drain_with(&standard.listener, self.args.inbox_drain, note)?;
+                    inbox::drain_with(&standard.listener, self.args.inbox_drain, note)?;
                 }
-                roster_due = named
+                roster_due = named.get()
                     || !woke.waited.woken()
-                    || woke.watched
+                    || watched
                     || roster_served.elapsed() >= ROSTER_SWEEP;
                 if !woke.waited.woken() && self.health.wakes.record(woke, events, self.work_ready())
                 {
