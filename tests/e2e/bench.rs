@@ -1,7 +1,8 @@
 //! Smoke test of `orchestrator bench` through the real processes: a quick
 //! run (baselines on both wake-up paths, the step's socket twin in both
 //! shapes, the paper's scenario on both paths, its first two UAVs local and
-//! remote (a gateway on loopback TCP), one small scaling run with
+//! remote (a gateway on loopback TCP), as Rust UAVs on the standard event
+//! and as Python UAVs, one small scaling run with
 //! greedy and lazy greedy, a tiny timed study) prints every row, floor and
 //! ratio and writes well-formed files, and leaves nothing in shared memory.
 //! No timing is checked: benchmarks are not tests. And every waiting mode
@@ -13,6 +14,9 @@ use std::process::{Command, Stdio};
 fn a_quick_bench_through_the_processes_reports_every_phase() {
     let dir = crate::util::temp_path("bench-out");
     let _ = std::fs::remove_dir_all(&dir);
+    // The Python UAV's virtual environment beside the build: the bench
+    // finds it there for its Python rows.
+    crate::util::python();
     let child = Command::new(crate::util::bin_dir().join("orchestrator"))
         .args(["bench", "--quick", "--round-trips", "50", "--out"])
         .arg(&dir)
@@ -48,6 +52,10 @@ fn a_quick_bench_through_the_processes_reports_every_phase() {
         "simulate, 5 arms x 4 episodes in one process (s)",
         "experiment --jobs 1, 5 arms x 4 runs (s)",
         "experiment --jobs 1 / simulate, wall time",
+        "2 Rust UAVs: perception round trip",
+        "2 Rust UAVs on the standard event: perception round trip",
+        "2 Python UAVs: perception round trip",
+        "2 Python UAVs: whole step",
     ];
     // The remote rows need a uav-swarm with remote UAVs (`--features
     // remote`); without it the bench says why it has none.

@@ -91,7 +91,6 @@ fn a_python_uav_joins_is_asked_and_its_readings_count() {
     assert_eq!(stats["joins"], 1, "{stats}");
     assert_eq!(stats["bad_readings"], 0, "{stats}");
     assert_eq!(stats["missing_readings"], 0, "{stats}");
-    drop(run);
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 
@@ -182,7 +181,6 @@ fn a_python_uav_stopped_killed_or_terminated_costs_at_most_a_deadline() {
     assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
     uavs[0].signal(libc::SIGTERM);
     assert!(uavs[0].wait().0.success(), "{}", uavs[0].stderr.join("\n"));
-    drop(run);
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 
@@ -234,7 +232,67 @@ fn garbage_from_a_python_uav_is_refused_and_counted() {
             "{kind}: only the garbage step is missing"
         );
         assert!(uav.wait().0.success(), "{kind}: {}", uav.stderr.join("\n"));
-        drop(run);
-        assert!(shm_files(&ns).is_empty(), "{kind}: {:?}", shm_files(&ns));
+            assert!(shm_files(&ns).is_empty(), "{kind}: {:?}", shm_files(&ns));
     }
+}
+
+// What a user gets wrong with the Python UAV: a clear error and exit code 2,
+// as with `uav-swarm`: no run to join, bad flags, an id already attached.
+#[test]
+fn a_python_uav_refuses_bad_input_with_exit_code_2() {
+    let ns = namespace();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["--id", "3", "--cell", "27"],
+            "no orchestrator is running",
+        ),
+        (
+            vec!["--id", "3", "--cell", "27", "--cost", "-1"],
+            "a cost is finite and > 0",
+        ),
+        (
+            vec!["--id", "3", "--cell", "27", "--fov", "4"],
+            "a field of view is odd",
+        ),
+        (vec!["--id", "99999999999", "--cell", "27"], "an id is 0 to"),
+        (vec!["--id", "3"], "one of the arguments"),
+    ];
+    for (args, needle) in cases {
+        let mut uav = Cmd::python_uav(&ns).extend(&args).start();
+        let (status, _) = uav.wait();
+        assert_eq!(
+            status.code(),
+            Some(2),
+            "{args:?}: {}",
+            uav.stderr.join("\n")
+        );
+        assert!(
+            uav.stderr.iter().any(|l| l.contains(needle)),
+            "{args:?}: no {needle:?} in {}",
+            uav.stderr.join("\n")
+        );
+    }
+    let mut bad_ns = Cmd::new(crate::util::PYTHON_UAV)
+        .flag("--namespace", "no/such")
+        .extend(["--id", "3", "--cell", "27"])
+        .start();
+    assert_eq!(bad_ns.wait().0.code(), Some(2));
+    assert!(bad_ns.stderr.iter().any(|l| l.contains("is not valid")));
+
+    // An id the run already has: the paper's UAV 3.
+    let mut run = Cmd::run(&ns).episodes(0).step_interval("10ms").start();
+    run.wait_for_line("episode 0 starts");
+    let mut twin = Cmd::python_uav(&ns)
+        .extend(["--id", "3", "--cell", "27"])
+        .start();
+    let (status, _) = twin.wait();
+    assert_eq!(status.code(), Some(2), "{}", twin.stderr.join("\n"));
+    assert!(
+        twin.stderr.iter().any(|l| l.contains("already attached")),
+        "{}",
+        twin.stderr.join("\n")
+    );
+    run.signal(libc::SIGINT);
+    assert_eq!(run.wait().0.code(), Some(130));
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }

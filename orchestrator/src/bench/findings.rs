@@ -220,6 +220,7 @@ pub fn language_rows(arms: &[(&str, StepStats)], n: usize, found: &mut Findings)
     let what = |side: &str| match side {
         "rust" => format!("{n} Rust UAVs"),
         "rust-standard" => format!("{n} Rust UAVs on the standard event"),
+        "python" => format!("{n} Python UAVs"),
         other => format!("{n} {other} UAVs"),
     };
     let mut p50 = Vec::new();
