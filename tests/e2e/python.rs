@@ -232,7 +232,7 @@ fn garbage_from_a_python_uav_is_refused_and_counted() {
             "{kind}: only the garbage step is missing"
         );
         assert!(uav.wait().0.success(), "{kind}: {}", uav.stderr.join("\n"));
-            assert!(shm_files(&ns).is_empty(), "{kind}: {:?}", shm_files(&ns));
+        assert!(shm_files(&ns).is_empty(), "{kind}: {:?}", shm_files(&ns));
     }
 }
 
@@ -295,4 +295,20 @@ fn a_python_uav_refuses_bad_input_with_exit_code_2() {
     run.signal(libc::SIGINT);
     assert_eq!(run.wait().0.code(), Some(130));
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
+
+// The Python package's own unit tests (python/tests: the sensor against its
+// definition, the inverse CDF against shared::rng's cases), in the tests'
+// virtual environment.
+#[test]
+fn the_python_packages_unit_tests_pass() {
+    let out = std::process::Command::new(crate::util::python())
+        .args(["-m", "unittest", "discover", "-s", "tests"])
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/python"))
+        .env("PYTHONDONTWRITEBYTECODE", "1")
+        .output()
+        .expect("running python -m unittest");
+    let text = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("OK"), "{text}");
 }

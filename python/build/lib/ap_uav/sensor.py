@@ -12,7 +12,8 @@ Replace it with any function of an `Observation` that returns a cell
 """
 
 from dataclasses import dataclass
-from typing import Callable, List, Sequence
+from functools import lru_cache
+from typing import Callable, List, Sequence, Tuple
 
 
 @dataclass(frozen=True)
@@ -76,14 +77,19 @@ class GridSensor:
         self.hit = hit
         self.in_view_other = in_view_other
         self._views = {}
+        # A pure function of its arguments: the rows a patrol reads again.
+        self._rows = lru_cache(maxsize=4096)(self._row)
 
-    def likelihood(self, width: int, height: int, position: int, true_cell: int) -> List[float]:
+    def likelihood(self, width: int, height: int, position: int, true_cell: int) -> Tuple[float, ...]:
         """P(reading | true_cell) for every reading (a cell) of a UAV at
         `position`."""
+        return self._rows(width, height, position, true_cell)
+
+    def _row(self, width: int, height: int, position: int, true_cell: int) -> Tuple[float, ...]:
         n = width * height
         in_view = self._in_view(width, height, position)
         if not in_view[true_cell]:
-            return [1.0 / n] * n
+            return (1.0 / n,) * n
         k = sum(in_view)
         rest = max(1.0 - self.hit - self.in_view_other, 0.0)
         hit = self.hit
@@ -97,10 +103,10 @@ class GridSensor:
         else:
             hit += rest
             per_outside = 0.0
-        return [
+        return tuple(
             hit if o == true_cell else per_other if in_view[o] else per_outside
             for o in range(n)
-        ]
+        )
 
     def __call__(self, obs: Observation) -> int:
         row = self.likelihood(obs.width, obs.height, obs.position, obs.true_cell)
