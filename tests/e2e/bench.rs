@@ -246,26 +246,11 @@ fn every_waiting_mode_and_wake_path_gives_one_trace_bit_for_bit() {
             "{:?}",
             crate::util::shm_files(&ns)
         );
-        traces.push(timeless(&crate::util::read_trace(&trace)));
+        traces.push(crate::util::timeless(&crate::util::read_trace(&trace)));
         std::fs::remove_file(&trace).unwrap();
     }
     assert!(!traces[0].is_empty());
     for other in &traces[1..] {
         assert_eq!(&traces[0], other);
     }
-}
-
-/// A trace without its one timing-dependent key, `lost_wakeups_recovered`
-/// (how often the orchestrator's inbox found data its wake-up missed).
-fn timeless(lines: &[serde_json::Value]) -> Vec<serde_json::Value> {
-    lines
-        .iter()
-        .map(|line| {
-            let mut line = line.clone();
-            if let Some(map) = line.as_object_mut() {
-                assert!(map.remove("lost_wakeups_recovered").is_some(), "{map:?}");
-            }
-            line
-        })
-        .collect()
 }

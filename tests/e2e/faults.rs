@@ -43,7 +43,7 @@ fn a_garbage_reading_is_refused_counted_and_missing() {
     assert_eq!(missing, vec![asked[1]], "only the garbage step is missing");
     let (status, _) = uav.wait();
     assert!(status.success(), "the UAV leaves cleanly");
-    drop(run);
+    // Before the guard's drop, which would clean what is left.
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
     let _ = std::fs::remove_file(trace);
     let _ = std::fs::remove_file(scenario);

@@ -265,7 +265,7 @@ fn a_declared_source_joins_only_its_own_run() {
     let _ = run.wait();
     let stderr = run.stderr.join("\n");
     assert!(stderr.contains("this run is a grid scenario's"), "{stderr}");
-    drop(run);
+    // Before the guard's drop, which would clean what is left.
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 
     let ns = namespace();
@@ -284,7 +284,7 @@ fn a_declared_source_joins_only_its_own_run() {
     assert!(err.contains("declared sources with --pomdp"), "{err}");
     run.signal(libc::SIGINT);
     let _ = run.wait();
-    drop(run);
+    // Before the guard's drop, which would clean what is left.
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 
@@ -310,6 +310,6 @@ fn launch_starts_a_model_files_declared_sources() {
     assert!(stdout.contains("episode 1: return"), "{stdout}");
     let (status, _) = swarm.wait();
     assert!(status.success(), "{}", swarm.stderr.join("\n"));
-    drop(run);
+    // Before the guard's drop, which would clean what is left.
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }

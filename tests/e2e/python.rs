@@ -118,15 +118,7 @@ fn a_python_uav_gives_the_trace_of_the_rust_uav() {
 
     // Every field of every line but the count of lost wake-ups recovered
     // (the processes' timing, not the episode's).
-    let lines = |path: &std::path::Path| -> Vec<serde_json::Value> {
-        let mut lines = read_trace(path);
-        for line in &mut lines {
-            line.as_object_mut()
-                .and_then(|o| o.remove("lost_wakeups_recovered"))
-                .expect("a wake-up count in every line");
-        }
-        lines
-    };
+    let lines = |path: &std::path::Path| crate::util::timeless(&read_trace(path));
     let (rust_lines, python_lines) = (lines(&rust_trace), lines(&python_trace));
     let (asked, _) = asked_steps(&rust_lines, u64::from(scenario.uavs[0].id));
     assert!(asked.len() > 5, "the UAV was asked only at {asked:?}");

@@ -215,15 +215,7 @@ fn a_remote_uav_gives_the_trace_of_a_local_one() {
     // Every field of every line, the ledger included, but the count of
     // lost wake-ups recovered: a health counter of the run's processes
     // (timing), not of the episode.
-    let lines = |path: &std::path::Path| -> Vec<serde_json::Value> {
-        let mut lines = read_trace(path);
-        for line in &mut lines {
-            line.as_object_mut()
-                .and_then(|o| o.remove("lost_wakeups_recovered"))
-                .expect("a wake-up count in every line");
-        }
-        lines
-    };
+    let lines = |path: &std::path::Path| crate::util::timeless(&read_trace(path));
     let (local_lines, remote_lines) = (lines(&local_trace), lines(&remote_trace));
     assert!(local_lines.len() > 10, "{local_lines:?}");
     assert_eq!(local_lines, remote_lines, "the traces differ");

@@ -534,23 +534,16 @@ fn runs(
             findings::paper_rows(&StepStats::of(&paper.phases)?, path, found),
         ));
     }
-    uav_kinds::remote_pair(
-        |name, namespace, file| spec(name, namespace, tested, Some(file), None, None),
+    let bench = uav_kinds::Bench {
+        spec: |name: &str, namespace: &str, file| {
+            spec(name, namespace, tested, Some(file), None, None)
+        },
         tested,
         scratch,
         run_cpu,
         shutdown,
-        found,
-    )?;
-    uav_kinds::language_trio(
-        |name, namespace, file| spec(name, namespace, tested, Some(file), None, None),
-        args.python.as_deref(),
-        tested,
-        scratch,
-        run_cpu,
-        shutdown,
-        found,
-    )?;
+    };
+    uav_kinds::measure(&bench, args.python.as_deref(), found)?;
     let mut ordinal = 0usize;
     for &n in &plan.sizes {
         for &budget in &plan.budgets {

@@ -19,49 +19,56 @@ use super::steps::{self, StepStats};
 /// asks both at (almost) every step.
 const REMOTE_UAVS: usize = 2;
 
-/// The same step with the paper's first [`REMOTE_UAVS`] UAVs local, then
-/// remote (a gateway and `uav-swarm --connect` processes on loopback TCP),
-/// back to back: the remote rows.
-pub(super) fn remote_pair(
-    spec: impl Fn(&str, &str, PathBuf) -> steps::RunSpec,
-    tested: WakePath,
-    scratch: &Scratch,
-    run_cpu: Option<usize>,
-    shutdown: &ShutdownSignal,
+/// The places of the bench these runs need.
+pub(super) struct Bench<'a, F: Fn(&str, &str, PathBuf) -> steps::RunSpec> {
+    /// A run of the scenario file (its name, namespace suffix, file).
+    pub(super) spec: F,
+    pub(super) tested: WakePath,
+    pub(super) scratch: &'a Scratch,
+    pub(super) run_cpu: Option<usize>,
+    pub(super) shutdown: &'a ShutdownSignal,
+}
+
+/// The remote rows (the paper's first [`REMOTE_UAVS`] UAVs local, then
+/// remote: a gateway and `uav-swarm --connect` processes on loopback TCP)
+/// and the language rows (the same UAVs as Rust children on the run's path,
+/// as Rust UAVs on iceoryx2's standard event, `--standard-inbox`, and as
+/// Python UAVs, python/ over iceoryx2's Python bindings); each set skipped,
+/// with a note, when its UAVs are not there.
+pub(super) fn measure<F: Fn(&str, &str, PathBuf) -> steps::RunSpec>(
+    bench: &Bench<'_, F>,
+    python: Option<&Path>,
     found: &mut Findings,
 ) -> anyhow::Result<()> {
-    if let Some(why) = steps::remote_uavs_missing()? {
+    let mut skip = |why: String| {
         log::warn!("orchestrator bench: {why}");
         found.notes.push(why);
-        return Ok(());
+    };
+    let remote = steps::remote_uavs_missing()?;
+    if let Some(why) = remote.clone() {
+        skip(why);
     }
-    let file = scratch.0.join("remote-pair.toml");
-    let mut scenario = shared::scenario::Scenario::paper();
-    scenario.uavs.truncate(REMOTE_UAVS);
-    std::fs::write(&file, scenario.to_toml())
-        .with_context(|| format!("writing {}", file.display()))?;
-    let mut stats = Vec::new();
-    for (i, remote) in [false, true].into_iter().enumerate() {
-        if shutdown.requested() {
-            bail!("interrupted");
-        }
-        let side = if remote { "remote" } else { "local" };
-        log::info!(
-            "orchestrator bench: the paper's step with {REMOTE_UAVS} {side} UAVs ({tested})"
-        );
-        let mut run = spec(&format!("uavs-{side}"), &format!("r{i}"), file.clone());
-        run.extra_uav = false;
-        if remote {
-            run.uavs = steps::UavStart::Remote;
-        }
-        let result = {
-            let _pinned = PinGuard::pin(run_cpu)?;
-            steps::measure_run(&run, shutdown)
-                .with_context(|| format!("the run with {REMOTE_UAVS} {side} UAVs"))?
-        };
-        stats.push(StepStats::of(&result.phases)?);
+    let python = python_uav(python)?;
+    if let Err(why) = python.clone() {
+        skip(why);
     }
-    findings::remote_rows(&stats[0], &stats[1], REMOTE_UAVS, found);
+    if remote.is_none() {
+        let arms = vec![
+            ("local", steps::UavStart::Orchestrator),
+            ("remote", steps::UavStart::Remote),
+        ];
+        let stats = measure_arms(bench, "r", arms)?;
+        findings::remote_rows(&stats[0].1, &stats[1].1, REMOTE_UAVS, found);
+    }
+    if let Ok(python) = python {
+        let arms = vec![
+            ("rust", steps::UavStart::Orchestrator),
+            ("rust-standard", steps::UavStart::StandardInbox),
+            ("python", steps::UavStart::Python(python)),
+        ];
+        let stats = measure_arms(bench, "l", arms)?;
+        findings::language_rows(&stats, REMOTE_UAVS, found);
+    }
     Ok(())
 }
 
@@ -104,37 +111,26 @@ fn python_uav(given: Option<&Path>) -> anyhow::Result<Result<PathBuf, String>> {
     })
 }
 
-/// The same step with the paper's first [`REMOTE_UAVS`] UAVs as Rust UAVs
-/// on the run's path, as Rust UAVs on iceoryx2's standard event
-/// (`--standard-inbox`), and as Python UAVs (python/, iceoryx2's Python
-/// bindings), back to back: the language rows.
-pub(super) fn language_trio(
-    spec: impl Fn(&str, &str, PathBuf) -> steps::RunSpec,
-    python: Option<&Path>,
-    tested: WakePath,
-    scratch: &Scratch,
-    run_cpu: Option<usize>,
-    shutdown: &ShutdownSignal,
-    found: &mut Findings,
-) -> anyhow::Result<()> {
-    let python = match python_uav(python)? {
-        Ok(p) => p,
-        Err(why) => {
-            log::warn!("orchestrator bench: {why}");
-            found.notes.push(why);
-            return Ok(());
-        }
-    };
-    let file = scratch.0.join("language-trio.toml");
+/// The paper's step with its first [`REMOTE_UAVS`] UAVs started as each of
+/// `arms` says, one run after the other (namespaces `<prefix>0`, ...): each
+/// arm's name and statistics.
+fn measure_arms<F: Fn(&str, &str, PathBuf) -> steps::RunSpec>(
+    bench: &Bench<'_, F>,
+    prefix: &str,
+    arms: Vec<(&'static str, steps::UavStart)>,
+) -> anyhow::Result<Vec<(&'static str, StepStats)>> {
+    let Bench {
+        spec,
+        tested,
+        scratch,
+        run_cpu,
+        shutdown,
+    } = bench;
+    let file = scratch.0.join(format!("first-{REMOTE_UAVS}-uavs.toml"));
     let mut scenario = shared::scenario::Scenario::paper();
     scenario.uavs.truncate(REMOTE_UAVS);
     std::fs::write(&file, scenario.to_toml())
         .with_context(|| format!("writing {}", file.display()))?;
-    let arms = [
-        ("rust", steps::UavStart::Orchestrator),
-        ("rust-standard", steps::UavStart::StandardInbox),
-        ("python", steps::UavStart::Python(python)),
-    ];
     let mut stats = Vec::new();
     for (i, (side, start)) in arms.into_iter().enumerate() {
         if shutdown.requested() {
@@ -143,16 +139,19 @@ pub(super) fn language_trio(
         log::info!(
             "orchestrator bench: the paper's step with {REMOTE_UAVS} {side} UAVs ({tested})"
         );
-        let mut run = spec(&format!("uavs-{side}"), &format!("l{i}"), file.clone());
+        let mut run = spec(
+            &format!("uavs-{side}"),
+            &format!("{prefix}{i}"),
+            file.clone(),
+        );
         run.extra_uav = false;
         run.uavs = start;
         let result = {
-            let _pinned = PinGuard::pin(run_cpu)?;
+            let _pinned = PinGuard::pin(*run_cpu)?;
             steps::measure_run(&run, shutdown)
                 .with_context(|| format!("the run with {REMOTE_UAVS} {side} UAVs"))?
         };
         stats.push((side, StepStats::of(&result.phases)?));
     }
-    findings::language_rows(&stats, REMOTE_UAVS, found);
-    Ok(())
+    Ok(stats)
 }

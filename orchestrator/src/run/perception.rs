@@ -247,50 +247,10 @@ impl Run<'_, '_> {
                             self.health
                                 .uav_lost
                                 .update(u64::from(asked.uav_id), reply.lost_wakeups);
-                            // Garbage (a reading outside the UAV's source,
-                            // an entry for another UAV) is refused and
-                            // counted: its entry stays missing, never folded.
-                            let bound =
-                                uav.and_then(|u| reading_bound(self.problem, u, reply.step));
-                            let fits = bound.is_some_and(|n| (reply.reading as usize) < n);
-                            if !fits || reply.uav_id != asked.uav_id {
-                                self.health.stats.bad_readings += 1;
-                                if self.health.stats.bad_readings <= 10 {
-                                    log::warn!(
-                                        "orchestrator: refused a reply of UAV {} (episode {} step {}): reading {} of UAV {}, readings 0..{}",
-                                        asked.uav_id,
-                                        reply.episode,
-                                        reply.step,
-                                        reply.reading,
-                                        reply.uav_id,
-                                        bound.unwrap_or(0)
-                                    );
-                                }
-                                continue;
-                            }
-                            // The reply's entries name their episode and
-                            // step; an entry it lacks stays missing, and one
-                            // that names an exchange not asked is garbage.
-                            let mut matched = false;
-                            for &(i, k) in &asked.wanted {
-                                let r = &outstanding.entries[i].request;
-                                if (r.episode, r.step) == (reply.episode, reply.step) {
-                                    outstanding.entries[i].readings[k] = Some(reply.reading);
-                                    matched = true;
-                                }
-                            }
-                            if !matched {
-                                self.health.stats.bad_readings += 1;
-                                if self.health.stats.bad_readings <= 10 {
-                                    log::warn!(
-                                        "orchestrator: refused a reply of UAV {}: episode {} step {} was not asked of it",
-                                        asked.uav_id,
-                                        reply.episode,
-                                        reply.step
-                                    );
-                                }
-                            }
                         }
+                        let bound = |step| uav.and_then(|u| reading_bound(self.problem, u, step));
+                        let bad = &mut self.health.stats.bad_readings;
+                        fold_replies(&replies, asked, &mut outstanding.entries, bound, bad);
                         if let Some(uav) = self.uavs.get_mut(&asked.uav_id) {
                             uav.last_reply = Some(now);
                         }
@@ -379,6 +339,57 @@ impl Run<'_, '_> {
 /// How many readings UAV `uav`'s source has at `step`: the grid's cells for
 /// a grid UAV (it reports a cell), a declared source's readings at that
 /// step on a model file. `None`: the UAV serves no source the problem has.
+/// Folds one UAV's reply batch into the outstanding `entries`: an entry
+/// lands in the slot of the exchange it names. Garbage, a reading outside
+/// the UAV's source (`bound` at the entry's step), an entry for another UAV
+/// or for an exchange not asked of it, is refused and counted in `bad`
+/// (logged, the first ten): its slot stays missing, never folded.
+fn fold_replies(
+    replies: &[ipc::ObserveReply],
+    asked: &Asked,
+    entries: &mut [Entry],
+    bound: impl Fn(u64) -> Option<usize>,
+    bad: &mut u64,
+) {
+    let mut refuse = |why: std::fmt::Arguments<'_>| {
+        *bad += 1;
+        if *bad <= 10 {
+            log::warn!(
+                "orchestrator: refused a reply of UAV {}: {why}",
+                asked.uav_id
+            );
+        }
+    };
+    for reply in replies {
+        let n = bound(reply.step);
+        if n.is_none_or(|n| (reply.reading as usize) >= n) || reply.uav_id != asked.uav_id {
+            refuse(format_args!(
+                "episode {} step {}: reading {} of UAV {}, readings 0..{}",
+                reply.episode,
+                reply.step,
+                reply.reading,
+                reply.uav_id,
+                n.unwrap_or(0)
+            ));
+            continue;
+        }
+        let mut matched = false;
+        for &(i, k) in &asked.wanted {
+            let r = &entries[i].request;
+            if (r.episode, r.step) == (reply.episode, reply.step) {
+                entries[i].readings[k] = Some(reply.reading);
+                matched = true;
+            }
+        }
+        if !matched {
+            refuse(format_args!(
+                "episode {} step {} was not asked of it",
+                reply.episode, reply.step
+            ));
+        }
+    }
+}
+
 fn reading_bound(problem: &Problem, uav: &Attached, step: u64) -> Option<usize> {
     match problem {
         Problem::Grid(grid) => Some(grid.n_cells()),

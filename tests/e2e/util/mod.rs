@@ -375,6 +375,21 @@ impl Drop for Proc {
     }
 }
 
+/// A trace without its one timing-dependent key, `lost_wakeups_recovered`
+/// (how often the orchestrator's inbox found data its wake-up missed).
+pub fn timeless(lines: &[serde_json::Value]) -> Vec<serde_json::Value> {
+    lines
+        .iter()
+        .map(|line| {
+            let mut line = line.clone();
+            if let Some(map) = line.as_object_mut() {
+                assert!(map.remove("lost_wakeups_recovered").is_some(), "{map:?}");
+            }
+            line
+        })
+        .collect()
+}
+
 /// Parses a JSON-lines trace.
 pub fn read_trace(path: &Path) -> Vec<serde_json::Value> {
     let text = std::fs::read_to_string(path).expect("reading a trace");
