@@ -18,6 +18,18 @@ use shared::solver::{self, Progress, SolverConfig, Stop, simulate};
 
 use crate::flags::parse_duration;
 
+/// `--timeout`: the duration grammar of every flag, or a bare number of
+/// seconds (pomdpsol's `--timeout 60`).
+fn parse_timeout(s: &str) -> Result<Duration, String> {
+    let bare = !s.is_empty() && s.chars().all(|c| c.is_ascii_digit() || c == '.');
+    let duration = if bare {
+        parse_duration(&format!("{s}s"))
+    } else {
+        parse_duration(s)
+    };
+    duration.map_err(|e| format!("{e}; or a number of seconds, e.g. 60"))
+}
+
 /// The most `--simulate` episodes.
 const MAX_SIMULATE: u64 = 10_000_000;
 
@@ -31,8 +43,9 @@ pub struct SolveArgs {
     /// most this.
     #[arg(long, default_value_t = 1e-3, value_parser = parse_precision)]
     pub precision: f64,
-    /// Stop after this long (e.g. 30s, 5m; the bounds' set-up included).
-    #[arg(long, default_value = "60s", value_parser = parse_duration)]
+    /// Stop after this long: a duration (30s, 5m) or, as pomdpsol takes
+    /// it, a number of seconds (60); the bounds' set-up included.
+    #[arg(long, default_value = "60s", value_parser = parse_timeout)]
     pub timeout: Duration,
     /// The deepest a trial walks from the start belief (1 to 100000).
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..=100_000))]
@@ -294,4 +307,21 @@ fn check_by_simulation(
     } else {
         ExitCode::from(1)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_timeout_is_a_duration_or_bare_seconds() {
+        assert_eq!(parse_timeout("60"), Ok(Duration::from_secs(60)));
+        assert_eq!(parse_timeout("1.5"), Ok(Duration::from_millis(1500)));
+        assert_eq!(parse_timeout("300s"), Ok(Duration::from_secs(300)));
+        assert_eq!(parse_timeout("5m"), Ok(Duration::from_secs(300)));
+        for bad in ["", "soon", "-1", "1.2.3", "inf", "nan", "60 s"] {
+            let e = parse_timeout(bad).unwrap_err();
+            assert!(e.contains("number of seconds"), "{bad}: {e}");
+        }
+    }
 }

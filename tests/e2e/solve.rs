@@ -17,6 +17,8 @@ fn tiger_is_solved_to_its_known_value_and_checked_by_simulation() {
     let mut solve = Cmd::orchestrator("solve")
         .arg(model("tiger.pomdp"))
         .flag("--precision", "1e-3")
+        // A bare number is seconds, as pomdpsol takes it.
+        .flag("--timeout", 60)
         .out(out.display())
         .flag("--simulate", 3000)
         .seed(4)
