@@ -65,6 +65,55 @@ fn a_model_files_run_through_the_processes_is_the_in_process_run() {
     assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 
+// A model file's terminal states (ZMDP's `E:` lines): every episode ends
+// on arriving at the corridor's exit, long before the horizon, said as the
+// goal reached; through the processes as in one.
+#[test]
+fn an_episode_ends_at_a_terminal_state() {
+    let ns = namespace();
+    let (run_trace, sim_trace) = (
+        temp_path("corridor-run.jsonl"),
+        temp_path("corridor-sim.jsonl"),
+    );
+    let files = [
+        "--pomdp".to_string(),
+        model("corridor.pomdp"),
+        "--sources".into(),
+        model("corridor-beacon.toml"),
+    ];
+    let mut run = Cmd::run(&ns)
+        .episodes(6)
+        .extend(&files)
+        .trace(run_trace.display())
+        .start();
+    let (status, stdout) = run.wait();
+    assert!(status.success(), "{stdout}\n{}", run.stderr.join("\n"));
+    let ended = stdout
+        .lines()
+        .filter(|l| l.starts_with("episode ") && l.contains("goal reached"));
+    assert_eq!(ended.count(), 6, "{stdout}");
+    let mut sim = Cmd::simulate()
+        .episodes(6)
+        .extend(&files)
+        .trace(sim_trace.display())
+        .start();
+    assert!(sim.wait().0.success(), "{}", sim.stderr.join("\n"));
+    let (got, want) = (read_trace(&run_trace), read_trace(&sim_trace));
+    assert_eq!(got.len(), want.len());
+    for (g, w) in got.iter().zip(&want) {
+        assert_eq!(g["step"], w["step"]);
+    }
+    // Each episode's last step arrives at the exit (state 3), no other does.
+    for (i, line) in got.iter().enumerate() {
+        let last = got
+            .get(i + 1)
+            .is_none_or(|next| next["episode"] != line["episode"]);
+        assert_eq!(line["step"]["next_cell"] == 3, last, "{line}");
+        assert!(line["step"]["t"].as_u64().unwrap() < 4, "{line}");
+    }
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
+}
+
 /// The paired difference `a - b` of a study's `results.json`: (mean, SE).
 fn paired(results: &serde_json::Value, a: &str, b: &str) -> (f64, f64) {
     let p = results["paired"]

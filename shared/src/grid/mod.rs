@@ -388,6 +388,10 @@ impl Task for GridWorld {
         s == self.goal()
     }
 
+    fn has_goal(&self) -> bool {
+        true
+    }
+
     fn final_reward(&self, s: usize) -> f64 {
         GridWorld::reward(self, s)
     }

@@ -28,6 +28,10 @@
 //!   `|Ω| = |S|`).
 //! - `R: a : s : s' : o r`, `R: a : s : s'` then `|Ω|` numbers, `R: a : s`
 //!   then `|S| × |Ω|` numbers.
+//! - `E: s...` (ZMDP's terminal states; any number of lines, anywhere after
+//!   `states:`): each listed state is made absorbing with reward 0 under
+//!   every action (its rows in the file are ignored), and an episode ends
+//!   on arriving in one ([`ModelFile::terminal`]).
 //! - `*` for any element of any entry; every element by name or by number;
 //!   a later entry overrides what earlier ones set, cell by cell (the
 //!   format's rule); `#` comments to the end of the line; numbers with a
@@ -36,7 +40,7 @@
 //! # Not supported
 //!
 //! - Undiscounted models (`discount: 1`): [`Pomdp`] needs `γ < 1`.
-//! - `E:` entries and any keyword but the above; `reset` rows; `inf`/`nan`.
+//! - Any keyword but the above and `E:`; `reset` rows; `inf`/`nan`.
 //! - Rewards that depend on `s'` or `o` are kept only through their
 //!   expectation (below), so a policy's value is exact but a simulated
 //!   episode's per-step reward is the expected one.
@@ -147,6 +151,10 @@ pub struct ModelFile {
     pub values: Values,
     /// The rows renormalised (see [`RENORMALISE_TOLERANCE`]).
     pub renormalised: Vec<Renormalised>,
+    /// The terminal states of the file's `E:` lines (ZMDP's extension):
+    /// absorbing with reward 0 in [`ModelFile::pomdp`], and an episode ends
+    /// on arriving in one.
+    pub terminal: Vec<bool>,
 }
 
 impl ModelFile {

@@ -98,6 +98,8 @@ pub(super) struct Reader<'a> {
     values: Option<(Values, usize)>,
     sets: [Option<(Names, usize)>; 3],
     start: Option<(Start, usize)>,
+    /// The terminal states of `E:` lines (ZMDP's extension), marked.
+    terminal: Option<Vec<bool>>,
     tables: Option<Tables>,
     first_entry: Option<usize>,
 }
@@ -117,6 +119,7 @@ impl<'a> Reader<'a> {
             values: None,
             sets: [None, None, None],
             start: None,
+            terminal: None,
             tables: None,
             first_entry: None,
         }
@@ -151,7 +154,9 @@ impl<'a> Reader<'a> {
                 args,
                 next,
             } => {
-                if let Some(first) = self.first_entry {
+                if let Some(first) = self.first_entry
+                    && keyword != Keyword::Terminal
+                {
                     return Err(Located::new(
                         at,
                         format!(
@@ -274,7 +279,45 @@ impl<'a> Reader<'a> {
                 let start = self.start_spec(keyword, args, next)?;
                 self.start = Some((start, at));
             }
+            Keyword::Terminal => self.terminal_states(at, args, next)?,
         }
+        Ok(())
+    }
+
+    /// `E: s...` (ZMDP's terminal states; any number of lines, anywhere
+    /// after `states:`): the states are marked.
+    fn terminal_states(
+        &mut self,
+        at: usize,
+        args: &[Word<'a>],
+        next: usize,
+    ) -> Result<(), Located> {
+        if self.set(Set::States).is_none() {
+            return Err(Located::new(
+                at,
+                "E: before states: (declare the states first)",
+            ));
+        }
+        if args.is_empty() {
+            return Err(Located::new(
+                next,
+                format!(
+                    "expected the terminal states after E: (names or numbers), found {}",
+                    found_at(self.text, next)
+                ),
+            ));
+        }
+        let mut marked = self
+            .terminal
+            .take()
+            .unwrap_or_else(|| vec![false; self.size(Set::States)]);
+        for w in args {
+            let Sel::One(s) = self.element(Set::States, w, false)? else {
+                unreachable!("no '*' allowed here")
+            };
+            marked[s as usize] = true;
+        }
+        self.terminal = Some(marked);
         Ok(())
     }
 

@@ -56,6 +56,8 @@ pub(super) enum Keyword {
     Start,
     StartInclude,
     StartExclude,
+    /// ZMDP's `E:`: terminal states.
+    Terminal,
 }
 
 impl Keyword {
@@ -69,6 +71,7 @@ impl Keyword {
             Keyword::Start => "start:",
             Keyword::StartInclude => "start include:",
             Keyword::StartExclude => "start exclude:",
+            Keyword::Terminal => "E:",
         }
     }
 }
@@ -95,7 +98,7 @@ pub(super) enum Stmt<'a> {
 }
 
 /// The keywords a statement may start with, for error messages.
-pub(super) const KEYWORDS: &str = "a keyword (discount:, values:, states:, actions:, observations:, start:, start include:, start exclude:, T:, O: or R:)";
+pub(super) const KEYWORDS: &str = "a keyword (discount:, values:, states:, actions:, observations:, start:, start include:, start exclude:, E:, T:, O: or R:)";
 
 fn expected(what: &'static str) -> StrContext {
     StrContext::Expected(StrContextValue::Description(what))
@@ -186,6 +189,7 @@ pub(super) fn statement<'a>(i: &mut Input<'a>) -> ModalResult<Stmt<'a>> {
         "states" => Some(Keyword::States),
         "actions" => Some(Keyword::Actions),
         "observations" => Some(Keyword::Observations),
+        "E" => Some(Keyword::Terminal),
         "start" => {
             let which = opt(preceded(
                 ws,

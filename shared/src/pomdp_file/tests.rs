@@ -219,3 +219,43 @@ fn windows_line_endings_and_tabs_read_the_same() {
     let crlf = TIGER.replace('\n', "\r\n").replace(' ', "\t");
     assert_eq!(parse(&crlf).unwrap().pomdp, crate::models::tiger());
 }
+
+// ZMDP's `E:` lines: the listed states become absorbing with reward 0 under
+// every action, whatever the file's rows for them say; any number of lines,
+// by name or number, before or after the entries.
+#[test]
+fn terminal_states_are_absorbing_with_zero_reward() {
+    let corridor = include_str!("../../../models/corridor.pomdp");
+    let file = parse(corridor).unwrap();
+    assert_eq!(file.terminal, [false, false, false, true]);
+    let m = &file.pomdp;
+    for a in 0..m.n_actions() {
+        // The file sends the exit to `left` and pays 5 there: neither holds.
+        assert_eq!(m.transition(3, a, 3), 1.0);
+        assert_eq!(m.transition(3, a, 0), 0.0);
+        assert_eq!(m.reward(3, a), 0.0);
+    }
+    assert_eq!(m.reward(2, 0), 10.0, "east from the right cell exits");
+    assert_eq!(m.transition(0, 0, 1), 1.0, "the other rows are the file's");
+
+    let t = with("E: 2\nE: 0\n").unwrap();
+    assert_eq!(t.terminal, [true, false, true]);
+    assert_eq!(t.pomdp.transition(2, 1, 2), 1.0);
+    let none = with("").unwrap();
+    assert_eq!(none.terminal, [false, false, false]);
+    // The model differs from the same file without its E: line.
+    let without = parse(&corridor.replace("E: exit", "")).unwrap();
+    assert_ne!(without.pomdp.fingerprint(), file.pomdp.fingerprint());
+}
+
+#[test]
+fn bad_terminal_lines_are_refused_where_they_are() {
+    let e = err("discount: 0.9\nE: 1\nstates: 3\nactions: a\nobservations: x\n");
+    assert!(e.contains("line 2") && e.contains("before states:"), "{e}");
+    let e = with("E: 7\n").unwrap_err().to_string();
+    assert!(e.contains("line 8") && e.contains("'7'"), "{e}");
+    let e = with("E:\n").unwrap_err().to_string();
+    assert!(e.contains("terminal states after E:"), "{e}");
+    let e = with("E: *\n").unwrap_err().to_string();
+    assert!(e.contains("line 8"), "{e}");
+}

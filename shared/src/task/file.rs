@@ -145,8 +145,12 @@ impl Task for FileTask {
         self.model.pomdp.reward(s, a)
     }
 
-    fn is_terminal(&self, _s: usize) -> bool {
-        false
+    fn is_terminal(&self, s: usize) -> bool {
+        self.model.terminal.get(s).copied().unwrap_or(false)
+    }
+
+    fn has_goal(&self) -> bool {
+        self.model.terminal.contains(&true)
     }
 
     fn final_reward(&self, _s: usize) -> f64 {

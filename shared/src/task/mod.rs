@@ -44,6 +44,11 @@ pub trait Task: std::fmt::Debug + Send + Sync {
     /// Whether arriving in `s` ends the episode (after completing the step).
     fn is_terminal(&self, s: usize) -> bool;
 
+    /// Whether the task has a goal, a state that ends an episode (the grid's
+    /// goal cell, a model file's `E:` states): the outputs say "goal" only
+    /// then.
+    fn has_goal(&self) -> bool;
+
     /// What the state an episode ends in adds, discounted by `γ^{t_end}`
     /// (the grid: `R(s)` once more; a file model: 0).
     fn final_reward(&self, s: usize) -> f64;

@@ -52,11 +52,18 @@ impl Reader<'_> {
             ));
         }
         let mut renormalised = Vec::new();
+        // `E:` states are absorbing with reward 0 under every action,
+        // whatever the file's rows for them say.
+        let terminal = self.terminal.take().unwrap_or_else(|| vec![false; n_s]);
         // T, row by row.
         let mut t_rows: Vec<Vec<Vec<(u32, f64)>>> = Vec::with_capacity(n_a);
         for a in 0..n_a {
             let mut rows = Vec::with_capacity(n_s);
             for s in 0..n_s {
+                if terminal[s] {
+                    rows.push(vec![(s as u32, 1.0)]);
+                    continue;
+                }
                 let row = tables.t.row(a, s);
                 rows.push(self.checked_row(
                     ModelTable::Transition,
@@ -122,7 +129,9 @@ impl Reader<'_> {
         let mut builder = PomdpBuilder::new(n_s, n_a, n_o);
         for (a, rows) in t_rows.iter().enumerate() {
             for (s, t_row) in rows.iter().enumerate() {
-                let reward = if !on_s_next {
+                let reward = if terminal[s] {
+                    0.0
+                } else if !on_s_next {
                     tables.r.get([a as u32, s as u32, ANY, ANY])
                 } else {
                     let mut total = 0.0;
@@ -238,6 +247,7 @@ impl Reader<'_> {
             observations: take(Set::Observations, &mut self.sets),
             values,
             renormalised,
+            terminal,
         })
     }
 
