@@ -59,8 +59,8 @@ impl Reader<'_> {
         let mut t_rows: Vec<Vec<Vec<(u32, f64)>>> = Vec::with_capacity(n_a);
         for a in 0..n_a {
             let mut rows = Vec::with_capacity(n_s);
-            for s in 0..n_s {
-                if terminal[s] {
+            for (s, &absorbing) in terminal.iter().enumerate() {
+                if absorbing {
                     rows.push(vec![(s as u32, 1.0)]);
                     continue;
                 }
