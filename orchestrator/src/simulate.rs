@@ -64,7 +64,7 @@ pub fn run(args: &SimulateArgs) -> anyhow::Result<ExitCode> {
             args.experiment.seed,
             e,
         )?;
-        print_summary(&mut out, &trace)?;
+        print_summary(&mut out, &trace, problem.task().has_goal())?;
         if let Some(out) = trace_out.as_mut() {
             write_trace(out, &trace)?;
         }
@@ -120,7 +120,11 @@ fn plan(problem: &Problem, out: &mut impl Write) -> anyhow::Result<Policy> {
     }
 }
 
-fn print_summary(out: &mut impl Write, trace: &EpisodeTrace) -> std::io::Result<()> {
+fn print_summary(
+    out: &mut impl Write,
+    trace: &EpisodeTrace,
+    has_goal: bool,
+) -> std::io::Result<()> {
     let final_entropy = trace
         .steps
         .last()
@@ -128,7 +132,7 @@ fn print_summary(out: &mut impl Write, trace: &EpisodeTrace) -> std::io::Result<
     writeln!(
         out,
         "{}, final belief entropy {final_entropy:.3} nats",
-        EpisodeSummary::of_trace(trace).head()
+        EpisodeSummary::of_trace(trace).head(has_goal)
     )
 }
 

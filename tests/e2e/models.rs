@@ -44,6 +44,11 @@ fn a_model_files_run_through_the_processes_is_the_in_process_run() {
     let log = run.stderr.join("\n");
     assert!(status.success(), "{stdout}\n{log}");
     assert!(log.contains("started 2 UAV process(es)"), "{log}");
+    // Tiger has no goal (no terminal state): its lines say nothing of one.
+    assert!(
+        stdout.contains("summary:") && !stdout.contains("goal"),
+        "{stdout}"
+    );
     let mut sim = Cmd::simulate()
         .episodes(3)
         .extend(&common[..])
@@ -151,6 +156,12 @@ fn study(files: &[String], arms: &str, runs: &str, name: &str) -> serde_json::Va
     run_study(files, &["--arms", arms, "--runs", runs], &out);
     let results: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    // No goal column for a model without terminal states.
+    let table = std::fs::read_to_string(out.join("table.txt")).unwrap();
+    assert!(
+        table.contains("return") && !table.contains("goal"),
+        "{table}"
+    );
     // No map, so no Fig. 2; the returns and the entropy are drawn.
     assert!(!out.join("fig2_visits.png").exists());
     assert!(out.join("fig3_returns.png").exists());

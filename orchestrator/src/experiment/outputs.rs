@@ -66,7 +66,8 @@ pub(super) fn finish(
 ) -> anyhow::Result<ExitCode> {
     let paired = checks::comparisons(results);
     let checks = checks::checks(results);
-    let table = render_table(results, &paired, &checks, report, timing);
+    let has_goal = problem.task().has_goal();
+    let table = render_table(results, &paired, &checks, report, timing, has_goal);
     if !report.quiet {
         print!("{table}");
     }
@@ -136,6 +137,7 @@ fn render_table(
     checks: &[Check],
     report: &Report,
     timing: &Timing,
+    has_goal: bool,
 ) -> String {
     let mut t = String::new();
     let _ = writeln!(
@@ -167,6 +169,14 @@ fn render_table(
         "MI/opt min",
         "MI/opt mean",
     ];
+    // A task without a goal has no goal column (Tiger).
+    let shown = |c: &usize| has_goal || *c != 4;
+    let header: Vec<&str> = header
+        .iter()
+        .enumerate()
+        .filter(|(c, _)| shown(c))
+        .map(|(_, h)| *h)
+        .collect();
     let mut rows: Vec<Vec<String>> = vec![header.iter().map(|h| (*h).to_string()).collect()];
     for r in results {
         let s = &r.summary;
@@ -187,6 +197,12 @@ fn render_table(
             opt(s.mi_ratio_min, 3),
             opt(s.mi_ratio_mean, 3),
         ]);
+        let row = row
+            .into_iter()
+            .enumerate()
+            .filter(|(c, _)| shown(c))
+            .map(|(_, v)| v)
+            .collect();
         rows.push(row);
     }
     let widths: Vec<usize> = (0..header.len())

@@ -80,7 +80,7 @@ impl Run<'_, '_> {
             bar.inc(1);
         }
         if !self.hooks.quiet {
-            self.out_line(format_args!("{done}"));
+            self.out_line(format_args!("{}", done.line(self.task.has_goal())));
         }
         self.health.stats.episodes += 1;
         self.episodes.totals.add(&done);

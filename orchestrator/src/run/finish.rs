@@ -122,8 +122,13 @@ impl Run<'_, '_> {
             let lost = self.health.lost_wakeups();
             let stalls = self.health.watchdog.stalls();
             let bad = self.health.stats.bad_readings;
+            let goals = if self.task.has_goal() {
+                format!(", goal reached {goals}/{n}")
+            } else {
+                String::new()
+            };
             self.out_line(format_args!(
-                "summary: run {} seed {}: {n} episode(s), mean return {mean:.3}, goal reached {goals}/{n}, refusals {refusals}, missing readings {missing} ({bad} refused as garbage), lost wake-ups recovered {lost}, stalls {stalls}",
+                "summary: run {} seed {}: {n} episode(s), mean return {mean:.3}{goals}, refusals {refusals}, missing readings {missing} ({bad} refused as garbage), lost wake-ups recovered {lost}, stalls {stalls}",
                 self.args.namespace, self.args.experiment.seed
             ));
         }

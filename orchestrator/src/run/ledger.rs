@@ -126,24 +126,30 @@ impl EpisodeSummary {
     }
 
     /// The episode's line up to its refusals; `run` ends it with the
-    /// missing readings ([`fmt::Display`]), `simulate` with the final
-    /// belief entropy.
-    pub fn head(&self) -> impl fmt::Display + '_ {
-        struct Head<'a>(&'a EpisodeSummary);
+    /// missing readings ([`EpisodeSummary::line`]), `simulate` with the
+    /// final belief entropy. Whether it reached the goal only for a task
+    /// that has one (`has_goal`: the grid, a model file with `E:` states).
+    pub fn head(&self, has_goal: bool) -> impl fmt::Display + '_ {
+        struct Head<'a>(&'a EpisodeSummary, bool);
         impl fmt::Display for Head<'_> {
             fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
                 let s = self.0;
                 write!(
                     f,
-                    "episode {}: return {:.3}, {} steps, goal {}, UAVs asked per step {:.2}, budget spent {} ({:.2} per step), refusals {}",
-                    s.episode,
-                    s.discounted_return,
-                    s.steps,
-                    if s.reached_goal {
+                    "episode {}: return {:.3}, {} steps, ",
+                    s.episode, s.discounted_return, s.steps
+                )?;
+                if self.1 {
+                    let reached = if s.reached_goal {
                         "reached"
                     } else {
                         "not reached"
-                    },
+                    };
+                    write!(f, "goal {reached}, ")?;
+                }
+                write!(
+                    f,
+                    "UAVs asked per step {:.2}, budget spent {} ({:.2} per step), refusals {}",
                     s.asked as f64 / s.steps.max(1) as f64,
                     s.spent,
                     s.spent / s.steps.max(1) as f64,
@@ -151,13 +157,24 @@ impl EpisodeSummary {
                 )
             }
         }
-        Head(self)
+        Head(self, has_goal)
     }
-}
 
-impl fmt::Display for EpisodeSummary {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}, missing readings {}", self.head(), self.missing)
+    /// `run`'s line of the episode: [`EpisodeSummary::head`], then the
+    /// missing readings.
+    pub fn line(&self, has_goal: bool) -> impl fmt::Display + '_ {
+        struct Line<'a>(&'a EpisodeSummary, bool);
+        impl fmt::Display for Line<'_> {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                write!(
+                    f,
+                    "{}, missing readings {}",
+                    self.0.head(self.1),
+                    self.0.missing
+                )
+            }
+        }
+        Line(self, has_goal)
     }
 }
 
@@ -256,8 +273,13 @@ mod tests {
         summary.add_step(&StepLedger::default(), true);
         summary.discounted_return = -1.5;
         assert_eq!(
-            summary.to_string(),
+            summary.line(true).to_string(),
             "episode 4: return -1.500, 2 steps, goal reached, UAVs asked per step 1.00, budget spent 2 (1.00 per step), refusals 1, missing readings 1"
+        );
+        // A task without a goal says nothing of one.
+        assert_eq!(
+            summary.line(false).to_string(),
+            "episode 4: return -1.500, 2 steps, UAVs asked per step 1.00, budget spent 2 (1.00 per step), refusals 1, missing readings 1"
         );
         let mut totals = Totals::default();
         totals.add(&summary);
@@ -277,7 +299,7 @@ mod tests {
     #[test]
     fn an_empty_episode_divides_by_one() {
         assert_eq!(
-            EpisodeSummary::new(0).to_string(),
+            EpisodeSummary::new(0).line(true).to_string(),
             "episode 0: return 0.000, 0 steps, goal not reached, UAVs asked per step 0.00, budget spent 0 (0.00 per step), refusals 0, missing readings 0"
         );
     }
