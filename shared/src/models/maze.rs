@@ -57,6 +57,8 @@ pub const SENSOR_ACCURACY: f64 = 0.9;
 /// once), and no reset is hidden in the model.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Maze {
+    /// The map, north row first (as [`MAP`]).
+    map: Vec<String>,
     cells: Vec<(usize, usize)>,
 }
 
@@ -69,23 +71,55 @@ impl Default for Maze {
 impl Maze {
     /// The maze of [`MAP`].
     pub fn new() -> Self {
+        Maze::with_map(&MAP).unwrap_or_else(|e| unreachable!("MAP is a maze: {e}"))
+    }
+
+    /// The maze of `map` (rows of equal length, north first, of `.`, `#`
+    /// and one `G`), e.g. a larger one for a benchmark.
+    ///
+    /// # Errors
+    ///
+    /// Rows of unequal length, another character, not exactly one goal.
+    pub fn with_map(map: &[&str]) -> Result<Self, String> {
+        let width = map.first().map_or(0, |r| r.len());
+        if width == 0 || map.iter().any(|r| r.len() != width) {
+            return Err("a maze's rows must be non-empty and of one length".into());
+        }
+        if let Some(c) = map
+            .iter()
+            .flat_map(|r| r.chars())
+            .find(|c| !".#G".contains(*c))
+        {
+            return Err(format!("a maze is made of '.', '#' and 'G', not {c:?}"));
+        }
+        let goals = map
+            .iter()
+            .flat_map(|r| r.chars())
+            .filter(|&c| c == 'G')
+            .count();
+        if goals != 1 {
+            return Err(format!("a maze has one goal 'G', not {goals}"));
+        }
         let mut cells = Vec::new();
-        for (row, line) in MAP.iter().enumerate() {
+        for (row, line) in map.iter().enumerate() {
             for (x, c) in line.chars().enumerate() {
                 if c != '#' {
-                    cells.push((x, MAP.len() - 1 - row));
+                    cells.push((x, map.len() - 1 - row));
                 }
             }
         }
-        Maze { cells }
+        Ok(Maze {
+            map: map.iter().map(|r| (*r).to_owned()).collect(),
+            cells,
+        })
     }
 
     /// Whether `(x, y)` is a free cell.
-    fn free(x: i64, y: i64) -> bool {
-        let (w, h) = (MAP[0].len() as i64, MAP.len() as i64);
+    fn free(&self, x: i64, y: i64) -> bool {
+        let (w, h) = (self.map[0].len() as i64, self.map.len() as i64);
         (0..w).contains(&x)
             && (0..h).contains(&y)
-            && MAP[(h - 1 - y) as usize].as_bytes()[x as usize] != b'#'
+            && self.map[(h - 1 - y) as usize].as_bytes()[x as usize] != b'#'
     }
 
     fn index(&self, x: i64, y: i64) -> Option<usize> {
@@ -96,10 +130,10 @@ impl Maze {
 
     /// The goal state.
     pub fn goal(&self) -> usize {
-        let h = MAP.len();
+        let h = self.map.len();
         let mut goal = 0;
         for (s, &(x, y)) in self.cells.iter().enumerate() {
-            if MAP[h - 1 - y].as_bytes()[x] == b'G' {
+            if self.map[h - 1 - y].as_bytes()[x] == b'G' {
                 goal = s;
             }
         }
@@ -110,7 +144,7 @@ impl Maze {
     fn step(&self, s: usize, d: usize) -> usize {
         let (x, y) = (self.cells[s].0 as i64, self.cells[s].1 as i64);
         let (dx, dy) = [(0, 1), (1, 0), (0, -1), (-1, 0)][d];
-        if Maze::free(x + dx, y + dy) {
+        if self.free(x + dx, y + dy) {
             self.index(x + dx, y + dy).unwrap_or(s)
         } else {
             s
@@ -123,7 +157,7 @@ impl Maze {
         [(0, 1), (1, 0), (0, -1), (-1, 0)]
             .iter()
             .enumerate()
-            .filter(|(_, (dx, dy))| !Maze::free(x + dx, y + dy))
+            .filter(|(_, (dx, dy))| !self.free(x + dx, y + dy))
             .fold(0, |bits, (i, _)| bits | (8 >> i))
     }
 
@@ -134,7 +168,7 @@ impl Maze {
         let actions = self.actions();
         let n = states.len();
         let goal = self.goal();
-        let map: String = MAP.iter().map(|l| format!("  {l}\n")).collect();
+        let map: String = self.map.iter().map(|l| format!("  {l}\n")).collect();
         let mut out = preamble(
             self,
             &format!(

@@ -174,3 +174,34 @@ proptest! {
         prop_assert!(p.lower <= p.upper + 1e-9);
     }
 }
+
+// The simulation that stops in an absorbing state and updates the belief
+// for the observed reading only gives the returns of the reference (every
+// step to the horizon, every successor computed), bit for bit: Tiger (no
+// absorbing state), the maze (its goal absorbing) and Tag (its tagged
+// state), with the policies of a few trials.
+#[test]
+fn the_fast_simulation_is_the_reference_bit_for_bit() {
+    use crate::models::{definition::build, maze::Maze, tag::Tag};
+    let maze = build(&Maze::new());
+    let tag = build(&Tag);
+    assert_eq!(
+        simulate::absorbing(&maze).iter().filter(|&&a| a).count(),
+        1,
+        "the maze's goal"
+    );
+    assert!(!simulate::absorbing(&tiger()).contains(&true));
+    for (name, m) in [("tiger", tiger()), ("maze", maze), ("tag", tag)] {
+        let trials = Cell::new(0);
+        let solved = solve(
+            &m,
+            &SolverConfig::default(),
+            &mut |p| trials.set(p.trial),
+            &|| (trials.get() >= 5).then_some(Stop::Interrupted),
+        )
+        .expect("solves");
+        let fast = simulate::returns(&m, &solved.policy, 0..60, 3);
+        let reference = simulate::returns_reference(&m, &solved.policy, 0..60, 3);
+        assert_eq!(fast, reference, "{name}");
+    }
+}
