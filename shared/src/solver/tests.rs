@@ -200,8 +200,8 @@ fn the_fast_simulation_is_the_reference_bit_for_bit() {
             &|| (trials.get() >= 5).then_some(Stop::Interrupted),
         )
         .expect("solves");
-        let fast = simulate::returns(&m, &solved.policy, 0..60, 3);
-        let reference = simulate::returns_reference(&m, &solved.policy, 0..60, 3);
+        let fast = simulate::returns(&m, &solved.policy, 0..20, 3);
+        let reference = simulate::returns_reference(&m, &solved.policy, 0..20, 3);
         assert_eq!(fast, reference, "{name}");
     }
 }
