@@ -76,15 +76,9 @@ pub fn dot(v: &[f64], b: &[(u32, f64)]) -> f64 {
     b.iter().map(|&(s, p)| p * v[s as usize]).sum()
 }
 
-/// The successors of `b` under `a` with `P(o | b, a) > 0`, in increasing
-/// `o`: `τ(b, a, o)(s') ∝ O(s', a, o) Σ_s T(s, a, s') b(s)` (equation 1).
-pub fn successors(
-    model: &Pomdp,
-    b: &[(u32, f64)],
-    a: usize,
-    scratch: &mut Scratch,
-) -> Vec<Successor> {
-    // b^a(s') = Σ_s T(s, a, s') b(s), accumulated in the dense array.
+/// `b^a(s') = Σ_s T(s, a, s') b(s)`, accumulated in `scratch`'s dense
+/// array, the states it reaches in `scratch.touched`, sorted.
+fn predict(model: &Pomdp, b: &[(u32, f64)], a: usize, scratch: &mut Scratch) {
     for &(s, p) in b {
         let (cols, probs) = model.transition_row(s as usize, a);
         for (&s2, &t) in cols.iter().zip(probs) {
@@ -96,6 +90,17 @@ pub fn successors(
         }
     }
     scratch.touched.sort_unstable();
+}
+
+/// The successors of `b` under `a` with `P(o | b, a) > 0`, in increasing
+/// `o`: `τ(b, a, o)(s') ∝ O(s', a, o) Σ_s T(s, a, s') b(s)` (equation 1).
+pub fn successors(
+    model: &Pomdp,
+    b: &[(u32, f64)],
+    a: usize,
+    scratch: &mut Scratch,
+) -> Vec<Successor> {
+    predict(model, b, a, scratch);
     scratch.triples.clear();
     for &s2 in &scratch.touched {
         let predicted = std::mem::take(&mut scratch.dense[s2 as usize]);
@@ -148,17 +153,7 @@ pub fn successor(
     scratch: &mut Scratch,
     out: &mut Vec<(u32, f64)>,
 ) -> f64 {
-    for &(s, p) in b {
-        let (cols, probs) = model.transition_row(s as usize, a);
-        for (&s2, &t) in cols.iter().zip(probs) {
-            let slot = &mut scratch.dense[s2 as usize];
-            if *slot == 0.0 {
-                scratch.touched.push(s2);
-            }
-            *slot += t * p;
-        }
-    }
-    scratch.touched.sort_unstable();
+    predict(model, b, a, scratch);
     out.clear();
     let mut total = 0.0;
     for &s2 in &scratch.touched {
