@@ -537,6 +537,13 @@ fn corrupt_or_truncated_bytes_are_errors() {
         Policy::load(b"hello", &model),
         Err(PolicyError::NotAPolicy)
     ));
+    // Another program's file is left alone; a write cut short is a cache.
+    assert!(!PolicyError::NotAPolicy.is_unreadable());
+    for cut in [&b""[..], b"APPO"] {
+        let err = Policy::load(cut, &model).unwrap_err();
+        assert!(matches!(err, PolicyError::Corrupt(_)), "{err}");
+        assert!(err.is_unreadable());
+    }
     for len in [10, 26, bytes.len() - 1] {
         let err = Policy::load(&bytes[..len], &model).unwrap_err();
         assert!(matches!(err, PolicyError::Corrupt(_)), "{len}: {err}");

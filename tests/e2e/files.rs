@@ -155,6 +155,26 @@ fn an_empty_policy_file_is_planned_again_and_replaced() {
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
 
+// A file of another program given as the robot's policy file (here
+// `orchestrator solve`'s JSON) is refused with exit code 2 and left as it
+// was: it is not a cache to plan again and overwrite.
+#[test]
+fn another_programs_file_as_the_policy_file_is_left_alone() {
+    let dir = scratch("foreign-policy");
+    let policy = dir.join("tiger.policy.json");
+    let text = "{\"model_fingerprint\": \"0123456789abcdef\", \"alpha_vectors\": []}\n";
+    std::fs::write(&policy, text).unwrap();
+    let ns = namespace();
+    let (code, err) = ends("robot", &["--namespace", &ns, "--policy-file", s(&policy)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not a policy file of the robot"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(&policy).unwrap(),
+        text,
+        "the file was replaced"
+    );
+}
+
 /// Waits for `child` (at most [`crate::util::PATIENCE`], then kills it and fails
 /// the test, naming `what`).
 fn ended(child: &mut std::process::Child, what: &str) -> std::process::ExitStatus {

@@ -95,8 +95,11 @@ pub enum PolicyError {
         /// Why its contents were rejected.
         source: Box<PolicyError>,
     },
-    /// The bytes do not start with the policy magic.
-    #[error("not a policy file (bad magic); expected a file written by Policy::save")]
+    /// The bytes do not start with the policy magic: another program's
+    /// file, which is never replaced.
+    #[error(
+        "not a policy file of the robot (bad magic): another file, left as it is (`orchestrator solve`'s JSON policies are not read here); give the robot's policy file a path of its own"
+    )]
     NotAPolicy,
     /// The file was written by an incompatible version of the format.
     #[error(
@@ -126,17 +129,18 @@ pub enum PolicyError {
 }
 
 impl PolicyError {
-    /// Whether a loaded file could not be read as a policy at all (empty,
-    /// truncated, another format or version): a cache to compute again,
-    /// unlike a policy of another model, or a file that is not a regular
-    /// file or too large, which the user must look at.
+    /// Whether a loaded policy file could not be read at all (empty,
+    /// truncated, corrupt, another version of the format): a cache to
+    /// compute again, unlike a policy of another model, another program's
+    /// file (another magic: it is not ours to replace), or a file that is not
+    /// a regular file or too large, which the user must look at.
     pub fn is_unreadable(&self) -> bool {
         match self {
             PolicyError::File { source, .. } => source.is_unreadable(),
-            PolicyError::NotAPolicy
-            | PolicyError::Corrupt(_)
-            | PolicyError::UnsupportedVersion { .. } => true,
-            PolicyError::Io { .. } | PolicyError::WrongModel { .. } => false,
+            PolicyError::Corrupt(_) | PolicyError::UnsupportedVersion { .. } => true,
+            PolicyError::NotAPolicy | PolicyError::Io { .. } | PolicyError::WrongModel { .. } => {
+                false
+            }
         }
     }
 }

@@ -133,6 +133,13 @@ impl Policy {
     /// Reads a policy written by [`save`](Self::save) and checks it was
     /// computed for `model` (same fingerprint, states and actions).
     pub fn load(bytes: &[u8], model: &Pomdp) -> Result<Policy, PolicyError> {
+        if bytes.len() < MAGIC.len() && MAGIC.starts_with(bytes) {
+            // Empty, or cut inside the magic: a write that did not finish.
+            return Err(PolicyError::Corrupt(format!(
+                "truncated: {} byte(s), shorter than the header",
+                bytes.len()
+            )));
+        }
         if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
             return Err(PolicyError::NotAPolicy);
         }
