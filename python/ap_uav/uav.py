@@ -8,7 +8,6 @@ SIGTERM, stops when the orchestrator shuts the run down, and notices the
 orchestrator's death (a pidfd) within one re-check.
 """
 
-import ctypes
 import os
 import select
 import signal

@@ -189,6 +189,16 @@ impl UavStart {
     }
 }
 
+impl RunSpec {
+    /// Its scenario, read again (the paper's if it has no file).
+    fn scenario_file(&self) -> anyhow::Result<Scenario> {
+        Ok(match &self.scenario {
+            Some(path) => Scenario::load_named(path)?,
+            None => Scenario::paper(),
+        })
+    }
+}
+
 /// What a run measured.
 pub struct RunResult {
     /// Every step's phases.
@@ -361,10 +371,7 @@ struct RemoteSwarm {
 /// Starts the gateway of `spec`'s run on a free loopback port and the
 /// scenario's UAVs as remote UAVs connected to it.
 fn start_remote_swarm(uav_exe: &Path, spec: &RunSpec) -> anyhow::Result<RemoteSwarm> {
-    let scenario = match &spec.scenario {
-        Some(path) => Scenario::load_named(path)?,
-        None => Scenario::paper(),
-    };
+    let scenario = spec.scenario_file()?;
     let mut cmd = Command::new(uav_exe);
     cmd.args(["gateway", "--namespace", &spec.namespace])
         .args(["--listen", "tcp/127.0.0.1:0", "--wait"])
@@ -409,10 +416,7 @@ fn start_remote_swarm(uav_exe: &Path, spec: &RunSpec) -> anyhow::Result<RemoteSw
 /// The UAVs of `spec`'s scenario, started by the bench as local processes
 /// of `start` ([`UavStart::StandardInbox`] or [`UavStart::Python`]).
 fn start_local_swarm(uav_exe: &Path, spec: &RunSpec) -> anyhow::Result<Vec<Guard>> {
-    let scenario = match &spec.scenario {
-        Some(path) => Scenario::load_named(path)?,
-        None => Scenario::paper(),
-    };
+    let scenario = spec.scenario_file()?;
     let mut uavs = Vec::new();
     for uav in &scenario.uavs {
         let mut cmd = match &spec.uavs {

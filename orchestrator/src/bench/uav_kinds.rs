@@ -40,36 +40,36 @@ pub(super) fn measure<F: Fn(&str, &str, PathBuf) -> steps::RunSpec>(
     python: Option<&Path>,
     found: &mut Findings,
 ) -> anyhow::Result<()> {
-    let mut skip = |why: String| {
-        log::warn!("orchestrator bench: {why}");
-        found.notes.push(why);
-    };
-    let remote = steps::remote_uavs_missing()?;
-    if let Some(why) = remote.clone() {
-        skip(why);
+    match steps::remote_uavs_missing()? {
+        Some(why) => skip(found, why),
+        None => {
+            let arms = vec![
+                ("local", steps::UavStart::Orchestrator),
+                ("remote", steps::UavStart::Remote),
+            ];
+            let stats = measure_arms(bench, "r", arms)?;
+            findings::remote_rows(&stats[0].1, &stats[1].1, REMOTE_UAVS, found);
+        }
     }
-    let python = python_uav(python)?;
-    if let Err(why) = python.clone() {
-        skip(why);
-    }
-    if remote.is_none() {
-        let arms = vec![
-            ("local", steps::UavStart::Orchestrator),
-            ("remote", steps::UavStart::Remote),
-        ];
-        let stats = measure_arms(bench, "r", arms)?;
-        findings::remote_rows(&stats[0].1, &stats[1].1, REMOTE_UAVS, found);
-    }
-    if let Ok(python) = python {
-        let arms = vec![
-            ("rust", steps::UavStart::Orchestrator),
-            ("rust-standard", steps::UavStart::StandardInbox),
-            ("python", steps::UavStart::Python(python)),
-        ];
-        let stats = measure_arms(bench, "l", arms)?;
-        findings::language_rows(&stats, REMOTE_UAVS, found);
+    match python_uav(python)? {
+        Err(why) => skip(found, why),
+        Ok(python) => {
+            let arms = vec![
+                ("rust", steps::UavStart::Orchestrator),
+                ("rust-standard", steps::UavStart::StandardInbox),
+                ("python", steps::UavStart::Python(python)),
+            ];
+            let stats = measure_arms(bench, "l", arms)?;
+            findings::language_rows(&stats, REMOTE_UAVS, found);
+        }
     }
     Ok(())
+}
+
+/// Rows not measured: why, in the log and the bench's notes.
+fn skip(found: &mut Findings, why: String) {
+    log::warn!("orchestrator bench: {why}");
+    found.notes.push(why);
 }
 
 /// The Python of `--python`, or the one of the tests' virtual environment

@@ -336,9 +336,6 @@ impl Run<'_, '_> {
     }
 }
 
-/// How many readings UAV `uav`'s source has at `step`: the grid's cells for
-/// a grid UAV (it reports a cell), a declared source's readings at that
-/// step on a model file. `None`: the UAV serves no source the problem has.
 /// Folds one UAV's reply batch into the outstanding `entries`: an entry
 /// lands in the slot of the exchange it names. Garbage, a reading outside
 /// the UAV's source (`bound` at the entry's step), an entry for another UAV
@@ -390,6 +387,9 @@ fn fold_replies(
     }
 }
 
+/// How many readings UAV `uav`'s source has at `step`: the grid's cells for
+/// a grid UAV (it reports a cell), a declared source's readings at that
+/// step on a model file. `None`: the UAV serves no source the problem has.
 fn reading_bound(problem: &Problem, uav: &Attached, step: u64) -> Option<usize> {
     match problem {
         Problem::Grid(grid) => Some(grid.n_cells()),

@@ -249,13 +249,13 @@ impl Run<'_, '_> {
                 let _ = uav.notifier.ring(Wake::Reply);
             }
             None => {
+                let id = announce.uav_id;
                 let passing = InboxKind::from_code(announce.inbox)
                     .ok()
                     .and_then(|kind| {
-                        let inbox =
-                            self.wakes
-                                .uav_inbox(self.node, announce.uav_id, kind, Open::Existing);
-                        inbox.ok()
+                        self.wakes
+                            .uav_inbox(self.node, id, kind, Open::Existing)
+                            .ok()
                     })
                     .and_then(|s| s.bell().ok());
                 if let Some(n) = passing {

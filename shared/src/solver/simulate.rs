@@ -86,18 +86,15 @@ pub fn returns(model: &Pomdp, policy: &Policy, episodes: Range<u64>, seed: u64) 
     };
     episodes
         .map(|e| {
-            let mut rng = stream_rng(seed, Stream::PolicySimulation, 0, e, 0);
-            let mut s = draw(
-                b0.iter().map(|&(s, p)| (s as usize, p)),
-                uniform01(&mut rng),
-            );
+            let mut s = start_state(&b0, seed, e);
             let mut b = b0.clone();
             let (mut total, mut discount) = (0.0, 1.0);
             for t in 0..h {
                 if absorbing[s] {
                     break;
                 }
-                let (a, o, next) = step(model, choose(&b), s, seed, e, t);
+                let a = choose(&b);
+                let (next, o) = step(model, a, s, seed, e, t);
                 total += discount * model.reward(s, a);
                 discount *= model.gamma();
                 s = next;
@@ -113,10 +110,20 @@ pub fn returns(model: &Pomdp, policy: &Policy, episodes: Range<u64>, seed: u64) 
         .collect()
 }
 
-/// One step's draws after the policy chose `a`: the next state from `s` and
+/// Episode `e`'s start state, drawn from `b0` (`stream_rng(seed,
+/// PolicySimulation, 0, e, 0)`).
+fn start_state(b0: &[(u32, f64)], seed: u64, e: u64) -> usize {
+    let mut rng = stream_rng(seed, Stream::PolicySimulation, 0, e, 0);
+    draw(
+        b0.iter().map(|&(s, p)| (s as usize, p)),
+        uniform01(&mut rng),
+    )
+}
+
+/// Step `t`'s draws after the policy chose `a` in `s`: the next state and
 /// the observation there (`stream_rng(seed, PolicySimulation, 0, e, t +
 /// 1)`).
-fn step(model: &Pomdp, a: usize, s: usize, seed: u64, e: u64, t: usize) -> (usize, usize, usize) {
+fn step(model: &Pomdp, a: usize, s: usize, seed: u64, e: u64, t: usize) -> (usize, usize) {
     let mut rng = stream_rng(seed, Stream::PolicySimulation, 0, e, t as u64 + 1);
     let (cols, probs) = model.transition_row(s, a);
     let next = draw(
@@ -128,7 +135,7 @@ fn step(model: &Pomdp, a: usize, s: usize, seed: u64, e: u64, t: usize) -> (usiz
         obs.iter().zip(qs).map(|(&o, &q)| (o as usize, q)),
         uniform01(&mut rng),
     );
-    (a, o, next)
+    (next, o)
 }
 
 /// [`returns`] as it was first written, the reference it is checked and
@@ -145,15 +152,12 @@ pub fn returns_reference(
     let b0 = from_dense(model.initial_belief());
     episodes
         .map(|e| {
-            let mut rng = stream_rng(seed, Stream::PolicySimulation, 0, e, 0);
-            let mut s = draw(
-                b0.iter().map(|&(s, p)| (s as usize, p)),
-                uniform01(&mut rng),
-            );
+            let mut s = start_state(&b0, seed, e);
             let mut b = b0.clone();
             let (mut total, mut discount) = (0.0, 1.0);
             for t in 0..h {
-                let (a, o, next) = step(model, best_action(policy, &b), s, seed, e, t);
+                let a = best_action(policy, &b);
+                let (next, o) = step(model, a, s, seed, e, t);
                 total += discount * model.reward(s, a);
                 discount *= model.gamma();
                 s = next;
