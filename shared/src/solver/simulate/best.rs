@@ -1,32 +1,30 @@
 //! The best alpha vector at a sparse belief, `argmax_i α_i · b` (lowest
-//! index on ties), found without computing every dot product in full when
-//! a bound rules a vector out: the same vector, so the same action, as the
-//! scan of every vector ([`super::best_action_reference`]).
+//! index on ties): the same vector, so the same action, as the scan of
+//! every vector ([`super::best_action_reference`]), found by computing in
+//! full only the vectors that cheaper sums cannot rule out.
 //!
-//! Every dot product that is compared is summed as
-//! [`super::super::sparse::dot`] sums it (from `-0.0`, over the support in
-//! its order): the same floats as the reference's. The states are cut in
-//! blocks of [`BLOCK`]; the first belief that needs a block has its values
-//! stored by state (a *column* per state: `α_i(s)` for every vector `i`,
-//! contiguous) with each vector's maximum on the block. Two ways, by the
-//! belief:
+//! Every dot product that is compared is the policy's values summed as
+//! [`super::super::sparse::dot`] sums them (from `-0.0`, over the support
+//! in its order): the same floats as the reference's. The cheaper sums are
+//! in single precision, over the values stored by state
+//! ([`super::columns`]), widened by a bound on their error
+//! ([`BestVector::margin`]). Two of them, by the belief:
 //!
-//! - **By state** (a support of at most [`BY_STATE_SUPPORT`] states, or
-//!   one whose mass is spread): a pass over a state's column adds its term
-//!   to every vector's sum; four states a pass, each sum still adding them
-//!   one by one in the support's order.
+//! - **Estimated** (a support of at most [`BY_STATE_SUPPORT`] states, or
+//!   one whose mass is spread): every `α_i · b` in single precision, four
+//!   states a pass over the columns; the candidates are the vectors whose
+//!   estimate is within the margin of the dot product of the vector of the
+//!   best estimate.
 //! - **Bounded** (a wider support with most of its mass on a few states: a
 //!   maze's belief, whose noisy sensors leave every cell a little mass):
 //!   split the support into the [`HEAVY`] heaviest states `H` and the rest
 //!   `L`. Then `α_i · b <= Σ_{s∈H} b(s) α_i(s) + Σ_B m_B max_{s∈B}
 //!   α_i(s)`, `m_B` the mass of `L` in block `B`: a bound of a few products
-//!   per vector. Only the vectors whose bound, widened by the rounding of
-//!   every sum involved, reaches the dot product of the vector of the
-//!   highest bound are computed in full ([`BestVector::bound_candidates`]
-//!   proves that the argmax is among them).
+//!   per vector, first for groups of vectors, then for the vectors of the
+//!   groups that can win ([`BestVector::bound_candidates`]).
 //!
-//! A policy too large for its columns ([`MAX_COLUMN_FLOATS`]) is scanned
-//! vector by vector, four at a time.
+//! Values too large for single precision, a policy too large for its
+//! columns or a NaN where it matters: every vector in full, four at a time.
 
 use crate::pbvi::AlphaVector;
 
@@ -36,17 +34,22 @@ use super::columns::{BLOCK, Columns, GROUP};
 /// States of the bound's exact part `H`.
 pub(super) const HEAVY: usize = 8;
 
-/// Supports up to this size are scanned by state: a bound would cost
-/// about as much.
+/// Supports up to this size are estimated, not bounded: the bound would
+/// cost more (measured on Tag, whose supports are of about 25 states).
 pub(super) const BY_STATE_SUPPORT: usize = 32;
 
 /// The most mass outside `H` for the bounded scan: above it the bound
-/// keeps most vectors, and the scan by state is cheaper.
+/// keeps most vectors, and the estimate is cheaper.
 pub(super) const MAX_TAIL: f64 = 0.25;
 
-/// Magnitudes of alpha values up to which the bounded scan's rounding
-/// analysis holds with room (no sum of a belief's products overflows).
-const MAX_MAGNITUDE: f64 = 1e250;
+/// Magnitudes of alpha values up to which single precision holds every
+/// sum of the estimates and bounds with room (`f32::MAX` is about
+/// `3.4e38`).
+const MAX_MAGNITUDE: f64 = 1e30;
+
+/// Supports up to which the error analysis of the single-precision sums
+/// holds with room (`k 2^-24` small).
+const MAX_SUPPORT: usize = 1 << 20;
 
 /// A policy's alpha vectors arranged for finding the best at a belief, with
 /// the work space of one search.
@@ -60,10 +63,10 @@ pub(super) struct BestVector<'p> {
     heavy: Vec<(u32, f64)>,
     /// The blocks that the tail touches, and its mass in each.
     tail: Vec<(u32, f64)>,
-    /// Per vector: the sums of the scan by state, or the bounds.
-    acc: Vec<f64>,
+    /// Per vector: the estimates or the bounds.
+    acc: Vec<f32>,
     /// Per group: the bounds.
-    group_acc: Vec<f64>,
+    group_acc: Vec<f32>,
     /// Positions in the belief, the [`HEAVY`] heaviest first.
     order: Vec<u32>,
     /// The vectors computed in full, in index order.
@@ -92,47 +95,14 @@ impl<'p> BestVector<'p> {
     pub(super) fn action(&mut self, b: &[(u32, f64)]) -> usize {
         let best = if self.vectors.is_empty() {
             None
-        } else if b.len() > BY_STATE_SUPPORT && self.bound_candidates(b, MAX_TAIL) {
+        } else if (b.len() > BY_STATE_SUPPORT && self.bound_candidates(b, MAX_TAIL))
+            || self.estimate_candidates(b)
+        {
             self.best_candidate(b)
         } else {
-            self.by_state(b)
+            self.by_vector(b)
         };
         best.map_or(0, |i| self.vectors[i].action)
-    }
-
-    /// The scan by state (the module's doc), or by vector if the columns
-    /// do not fit: `acc[i]` starts at `-0.0` and adds `b(s) α_i(s)` for
-    /// the support's states in order, as `sparse::dot`, block by block
-    /// (a block built just before its states are added, while its columns
-    /// are in the cache).
-    fn by_state(&mut self, b: &[(u32, f64)]) -> Option<usize> {
-        if !self.columns.fits(b) {
-            return self.by_vector(b);
-        }
-        let mut acc = std::mem::take(&mut self.acc);
-        acc.clear();
-        acc.resize(self.vectors.len(), -0.0);
-        if Columns::blocks_of(b).all(|block| self.columns.is_built(block)) {
-            add_states(&mut acc, b, |s| self.columns.column(s));
-            let best = first_max(acc.iter().copied().enumerate());
-            self.acc = acc;
-            return best;
-        }
-        let mut rest = b;
-        while let Some(&(s, _)) = rest.first() {
-            let block = s / BLOCK as u32;
-            let len = rest
-                .iter()
-                .take_while(|&&(t, _)| t / BLOCK as u32 == block)
-                .count();
-            let (run, after) = rest.split_at(len);
-            self.columns.ensure(block);
-            add_states(&mut acc, run, |s| self.columns.column(s));
-            rest = after;
-        }
-        let best = first_max(acc.iter().copied().enumerate());
-        self.acc = acc;
-        best
     }
 
     /// Every vector's dot product (the module's doc).
@@ -165,68 +135,140 @@ impl<'p> BestVector<'p> {
         best.0
     }
 
+    /// The bound on the error of every single-precision sum at `b`, whose
+    /// blocks' values are at most `big` in size: `A (Ŝ (k + 4) 2^-23 + (k +
+    /// 4) 2^-148) + (k + 4) 2^-148`; `None` if the values or the support
+    /// are too large for it.
+    ///
+    /// **Why.** Write `C_i` for the computed `sparse::dot(α_i, b)`, `E_i`
+    /// for its exact value, `u = 2^-24` (single precision's unit roundoff),
+    /// `A = big >= |α_i(s)|` on the support, `S = Σ_s b(s)` and `Ŝ` its
+    /// computed value, `k = |b|`. A stored value is `α_i(s)` rounded to
+    /// nearest, within `u |α_i(s)|` of it, and so is a mass rounded to
+    /// single precision (and a stored maximum of its block's maximum).
+    /// A sum of `m` products computed in any order is within `γ_m = mu /
+    /// (1 - mu)` times the sum of their magnitudes of its value (Higham,
+    /// *Accuracy and Stability of Numerical Algorithms*, 2nd ed., sections
+    /// 3.1 and 4.2), in either precision. The estimate `V_i`, a sum of `k`
+    /// products of rounded masses and values, is then within `(k + 2) u A
+    /// S` of `E_i` to first order, and `C_i` within `γ_k A S <= k 2^-53 A
+    /// S`; a bound of [`BestVector::bound_candidates`] sums `|H| + T <= k`
+    /// products, rounded the same way, of masses that add up to `S`. The
+    /// margin, `(2k + 8) u A Ŝ`, is more than twice `(k + 3) u A S` (which
+    /// covers both, `k u` being at most `2^-4`), so it covers the second
+    /// order terms and `S <= Ŝ (1 + γ_k)`; the `(k + 4) 2^-148 (A + 1)`
+    /// covers underflow (at most `2^-149 A` for a mass rounded to zero or a
+    /// subnormal, `2^-150` for a product).
+    fn margin(b: &[(u32, f64)], big: f64) -> Option<f64> {
+        let k = b.len();
+        if big > MAX_MAGNITUDE || big.is_nan() || k > MAX_SUPPORT {
+            return None;
+        }
+        let s_hat: f64 = b.iter().map(|&(_, p)| p).sum();
+        let tiny = (k + 4) as f64 * 2f64.powi(-148);
+        Some(big * (s_hat * (k + 4) as f64 * 2f64.powi(-23) + tiny) + tiny)
+    }
+
+    /// The estimated scan's [`BestVector::candidates`] at `b`: every
+    /// vector's estimate `V_i`, block by block (a block built just before
+    /// its states are added, while its columns are in the cache), then the
+    /// vectors with `V_i + margin >= C_j`, `j` the vector of the best
+    /// estimate. False (and no candidates) when the columns do not fit, the
+    /// margin does not apply or `C_j` is not finite.
+    ///
+    /// **Why a vector left out cannot be the argmax.** `|V_i - C_i|` is at
+    /// most the margin ([`BestVector::margin`]), and `C_j` at most the
+    /// largest `M` of every `C_i`. The argmax, the first `i` with `C_i =
+    /// M`, has `V_i + margin >= C_i >= C_j`: it is among the candidates,
+    /// which are taken in index order with a strict `>`, as the reference
+    /// does.
+    fn estimate_candidates(&mut self, b: &[(u32, f64)]) -> bool {
+        self.candidates.clear();
+        if !self.columns.fits(b) {
+            return false;
+        }
+        let mut acc = std::mem::take(&mut self.acc);
+        acc.clear();
+        acc.resize(self.vectors.len(), 0.0);
+        let mut rest = b;
+        if Columns::blocks_of(b).all(|block| self.columns.is_built(block)) {
+            let columns = &self.columns;
+            add_products(&mut acc, b, |s| columns.column(s));
+            rest = &[];
+        }
+        while let Some(&(s, _)) = rest.first() {
+            let block = s / BLOCK as u32;
+            let len = rest
+                .iter()
+                .take_while(|&&(t, _)| t / BLOCK as u32 == block)
+                .count();
+            let (run, after) = rest.split_at(len);
+            self.columns.ensure(block);
+            let columns = &self.columns;
+            add_products(&mut acc, run, |s| columns.column(s));
+            rest = after;
+        }
+        let n = acc.len();
+        let found = Self::margin(b, self.columns.big(b))
+            .zip(self.threshold(b, &acc, 0..n))
+            .map(|(margin, theta)| keep(&mut self.candidates, &acc, 0..n, margin, theta))
+            .is_some();
+        self.acc = acc;
+        found
+    }
+
+    /// `(j, C_j)` for `j` the first of the largest `acc` in `range`, if
+    /// `C_j` is finite.
+    fn threshold(
+        &self,
+        b: &[(u32, f64)],
+        acc: &[f32],
+        range: std::ops::Range<usize>,
+    ) -> Option<(usize, f64)> {
+        let j = range.start + first_max32(&acc[range]).unwrap_or(0);
+        let theta = dot(&self.vectors[j].values, b);
+        theta.is_finite().then_some((j, theta))
+    }
+
     /// The bounded scan's [`BestVector::candidates`] at `b` (a support
-    /// wider than [`HEAVY`], its blocks built), in two levels: the bound of
-    /// each group (its vectors' largest values taken as one vector's), and
-    /// within the groups whose bound reaches `θ` the bound of each vector;
-    /// the candidates are the vectors whose bound reaches `θ`, the dot
-    /// product of the vector of the highest bound in the group of the
-    /// highest bound. False (and no candidates) when the bound would not
-    /// pay: more mass outside `H` than `max_tail`, the tail over so many
-    /// blocks that the scan by state costs less, or a block's values out of
-    /// the range of the rounding analysis.
+    /// wider than [`HEAVY`]), in two levels: the bound of each group (its
+    /// vectors' largest values taken as one vector's), then within the
+    /// groups whose bound reaches `θ - margin` the bound of each vector;
+    /// the candidates are the vectors whose bound reaches `θ - margin`, `θ`
+    /// the dot product of the vector of the highest bound in the group of
+    /// the highest bound. False (and no candidates) when the bound would
+    /// not pay (more mass outside `H` than `max_tail`, or the tail over so
+    /// many blocks that the estimate costs less), the columns do not fit,
+    /// the margin does not apply or `θ` is not finite.
     ///
-    /// **Why a vector left out cannot be the argmax.** Write `C_i` for the
-    /// computed `sparse::dot(α_i, b)`, `E_i` for its exact value, `u =
-    /// 2^-53` (`ε = 2u`), `A >= |α_i(s)|` for every vector and every state
-    /// of the support's blocks, `S = Σ_s b(s)` and `Ŝ` its computed value,
-    /// `k = |b|`, `T` the number of blocks of `L`, `γ_m = mu / (1 - mu)`.
-    /// A group's values `max_{i ∈ g} α_i(s)` are values of its vectors, so
-    /// what follows holds for a group as for a vector, and a group's exact
-    /// bound is at least each of its vectors'.
-    ///
-    /// 1. Every `b(s) >= 0` and `α_i(s) <= hi_{B,i} = max_{s∈B} α_i(s)`,
-    ///    so exactly `E_i <= P_i + Σ_B m_B hi_{B,i}`, with `P_i` the exact
-    ///    sum over `H` and `m_B` the exact mass of `L` in block `B`.
-    /// 2. A sum of `m` products `x_r y_r` computed in any order is within
-    ///    `γ_m Σ |x_r y_r|` of its value (Higham, *Accuracy and Stability
-    ///    of Numerical Algorithms*, 2nd ed., sections 3.1 and 4.2): so
-    ///    `|C_i - E_i| <= γ_k A S`, `|P̂_i - P_i| <= γ_k A S` and `Σ_B
-    ///    |m̂_B - m_B| <= γ_k S`.
-    /// 3. With the products `m̂_B hi_{B,i}` and the `T + 2` additions of
-    ///    the bound rounded too, to first order `C_i` exceeds `P̂_i + Σ_B
-    ///    m̂_B hi_{B,i}` by at most `(3k + T + 3) u A S`, and `T <= k`.
-    ///    The margin `A Ŝ (k + 4) 4ε`, that is `(8k + 32) u A Ŝ`, is more
-    ///    than twice `(4k + 3) u A S`, which covers the second-order terms,
-    ///    the margin's own rounding and `S <= Ŝ (1 + γ_k)`; the term `(k +
-    ///    4) MIN_POSITIVE` covers any underflow (at most `2^-1074` a
-    ///    product). So the computed `ub_i`, that sum plus both, is at least
-    ///    `C_i`, and a group's computed bound is at least each of its
-    ///    vectors' `C_i`.
-    /// 4. `θ` is some `C_j`, at most the largest `M` of every `C_i`. The
-    ///    argmax, the first `i` with `C_i = M`, has `ub_i >= C_i >= θ` and
-    ///    so has its group: it is among the candidates, which are taken in
-    ///    index order with a strict `>`, as the reference does.
+    /// **Why a vector left out cannot be the argmax.** Every `b(s) >= 0`
+    /// and `α_i(s) <= max_{s∈B} α_i(s)`, so exactly `E_i <= Σ_{s∈H} b(s)
+    /// α_i(s) + Σ_B m_B max_{s∈B} α_i(s)`; a group's values are the largest
+    /// of its vectors', so its bound is at least each of theirs. The
+    /// computed bound is within the margin of that sum and `C_i` of `E_i`
+    /// ([`BestVector::margin`]), so `bound + margin >= C_i` for a vector
+    /// and for each vector of a group. `θ` is at most the largest `M` of
+    /// every `C_i`; the argmax, the first `i` with `C_i = M`, and its group
+    /// have `bound + margin >= M >= θ`: it is among the candidates, taken in
+    /// index order with a strict `>`, as the reference does.
     fn bound_candidates(&mut self, b: &[(u32, f64)], max_tail: f64) -> bool {
         let k = b.len();
         self.candidates.clear();
         self.split(b);
         let m_l: f64 = self.tail.iter().map(|&(_, m)| m).sum();
-        if m_l > max_tail || 2 * (HEAVY + self.tail.len()) > k || !self.columns.build(b) {
+        if m_l > max_tail || 2 * (HEAVY + self.tail.len()) > k || !self.columns.fits(b) {
             return false;
+        }
+        for block in Columns::blocks_of(b) {
+            self.columns.ensure(block);
         }
         self.columns.summarise(b);
-        let big = Columns::blocks_of(b)
-            .map(|block| self.columns.big(block))
-            .fold(0.0, f64::max);
-        if big > MAX_MAGNITUDE {
-            return false;
-        }
-        let s_hat: f64 = b.iter().map(|&(_, p)| p).sum();
-        let widen = big * (s_hat * (k + 4) as f64 * 4.0 * f64::EPSILON)
-            + (k + 4) as f64 * f64::MIN_POSITIVE;
+        let margin = match Self::margin(b, self.columns.big(b)) {
+            Some(m) => m,
+            None => return false,
+        };
+        let mut candidates = std::mem::take(&mut self.candidates);
         let (columns, heavy, tail) = (&self.columns, &self.heavy, &self.tail);
-        // The groups' bounds; θ from the best group's best vector.
         let mut group_acc = std::mem::take(&mut self.group_acc);
         group_acc.clear();
         group_acc.resize(columns.n_groups(), 0.0);
@@ -234,7 +276,6 @@ impl<'p> BestVector<'p> {
             &mut group_acc,
             heavy,
             tail,
-            widen,
             |s| columns.group_column(s),
             |block| columns.group_hi(block),
         );
@@ -243,56 +284,47 @@ impl<'p> BestVector<'p> {
         acc.clear();
         acc.resize(n, 0.0);
         let group = |g: usize| g * GROUP..((g + 1) * GROUP).min(n);
-        let vector_bounds = |acc: &mut [f64], groups: std::ops::Range<usize>| {
-            let range = group(groups.start).start..group(groups.end - 1).end;
+        let runs =
+            |groups: std::ops::Range<usize>| group(groups.start).start..group(groups.end - 1).end;
+        let vector_bounds = |acc: &mut [f32], range: std::ops::Range<usize>| {
             acc[range.clone()].fill(0.0);
             bounds(
                 &mut acc[range.clone()],
                 heavy,
                 tail,
-                widen,
                 |s| &columns.column(s)[range.clone()],
                 |block| &columns.hi(block)[range.clone()],
             );
         };
-        let top = first_max(group_acc.iter().copied().enumerate()).unwrap_or(0);
-        vector_bounds(&mut acc, top..top + 1);
-        let top_range = group(top);
-        let j =
-            top_range.start + first_max(acc[top_range].iter().copied().enumerate()).unwrap_or(0);
-        let theta = dot(&self.vectors[j].values, b);
-        if theta.is_nan() {
-            // Only a NaN in the vectors makes one; the scan by state then
-            // skips it as the reference does.
-            (self.acc, self.group_acc) = (acc, group_acc);
-            return false;
-        }
+        // θ from the best group's best vector.
+        let top = first_max32(&group_acc).unwrap_or(0);
+        vector_bounds(&mut acc, group(top));
+        let theta = self.threshold(b, &acc, group(top));
         // The groups to look into, by runs of consecutive ones (one pass of
         // the bound each).
-        let keep = |g: usize| g == top || group_acc[g] >= theta;
-        let mut g = 0;
-        while g < group_acc.len() {
-            if !keep(g) {
-                g += 1;
-                continue;
-            }
-            let run = g..(g..group_acc.len())
-                .find(|&h| !keep(h))
-                .unwrap_or(group_acc.len());
-            if run != (top..top + 1) {
-                vector_bounds(&mut acc, run.clone());
-            }
-            let range = group(run.start).start..group(run.end - 1).end;
-            for (i, &ub) in acc[range.clone()].iter().enumerate() {
-                let i = range.start + i;
-                if i == j || ub >= theta {
-                    self.candidates.push(i as u32);
+        if let Some(theta) = theta {
+            let look = |g: usize| g == top || f64::from(group_acc[g]) + margin >= theta.1;
+            let mut g = 0;
+            while g < group_acc.len() {
+                if !look(g) {
+                    g += 1;
+                    continue;
                 }
+                let end = (g..group_acc.len())
+                    .find(|&h| !look(h))
+                    .unwrap_or(group_acc.len());
+                let range = runs(g..end);
+                if range != group(top) {
+                    vector_bounds(&mut acc, range.clone());
+                }
+                keep(&mut candidates, &acc, range, margin, theta);
+                g = end;
             }
-            g = run.end;
         }
+        let found = theta.is_some();
+        self.candidates = candidates;
         (self.acc, self.group_acc) = (acc, group_acc);
-        true
+        found
     }
 
     /// `H` (the [`HEAVY`] heaviest states, in any order) into
@@ -323,115 +355,124 @@ impl<'p> BestVector<'p> {
         self.order = order;
     }
 
-    /// Every way's best vector at `b`, for the tests: by state, bounded
-    /// whatever the tail's mass (with how many vectors its bound kept;
-    /// `None` where it does not apply), and by vector.
+    /// Every way's best vector at `b`, for the tests: estimated, bounded
+    /// whatever the tail's mass (with how many vectors each kept; `None`
+    /// where it does not apply), and by vector.
     #[cfg(test)]
     pub(super) fn every_way(&mut self, b: &[(u32, f64)]) -> Ways {
-        let by_state = self.by_state(b);
+        let estimated = self
+            .estimate_candidates(b)
+            .then(|| (self.best_candidate(b), self.candidates.len()));
         let bounded = (b.len() > HEAVY && self.bound_candidates(b, f64::INFINITY))
             .then(|| (self.best_candidate(b), self.candidates.len()));
         Ways {
-            by_state,
+            estimated,
             bounded,
             by_vector: self.by_vector(b),
         }
     }
 }
 
-/// `acc[i] += b(s) α_i(s)` for the states of `run` in order, `α_i(s)` from
-/// `column(s)`: four states a pass (the last pass one to three), each sum
-/// still adding them one by one.
-fn add_states<'c>(acc: &mut [f64], run: &[(u32, f64)], column: impl Fn(u32) -> &'c [f64]) {
+/// Adds to `candidates` the vectors of `range` whose estimate or bound
+/// `acc[i]` reaches `θ - margin`, and `j`. The comparison is in single
+/// precision against `θ - margin` rounded down (the one rounding of that
+/// difference is far inside the margin's slack).
+fn keep(
+    candidates: &mut Vec<u32>,
+    acc: &[f32],
+    range: std::ops::Range<usize>,
+    margin: f64,
+    (j, theta): (usize, f64),
+) {
+    let low = theta - margin;
+    let mut low32 = low as f32;
+    if f64::from(low32) > low {
+        low32 = low32.next_down();
+    }
+    for (i, &v) in acc[range.clone()].iter().enumerate() {
+        let i = range.start + i;
+        if v >= low32 || i == j {
+            candidates.push(i as u32);
+        }
+    }
+}
+
+/// The first index of the largest value strictly above `-∞` (a NaN is
+/// never the largest).
+fn first_max32(values: &[f32]) -> Option<usize> {
+    let mut best = (None, f32::NEG_INFINITY);
+    for (i, &v) in values.iter().enumerate() {
+        if v > best.1 {
+            best = (Some(i), v);
+        }
+    }
+    best.0
+}
+
+/// `acc[i] += Σ_{(s, p) ∈ run} p α_i(s)` in single precision, `α_i(s)` from
+/// `column(s)`, four states a pass (an estimate: in any order).
+fn add_products<'c>(acc: &mut [f32], run: &[(u32, f64)], column: impl Fn(u32) -> &'c [f32]) {
     let mut quads = run.chunks_exact(4);
     for q in &mut quads {
         let [c0, c1, c2, c3] = [0, 1, 2, 3].map(|x| column(q[x].0));
-        let [p0, p1, p2, p3] = [0, 1, 2, 3].map(|x| q[x].1);
+        let [p0, p1, p2, p3] = [0, 1, 2, 3].map(|x| q[x].1 as f32);
         for ((((a, &v0), &v1), &v2), &v3) in acc.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
-            let mut x = *a;
-            x += p0 * v0;
-            x += p1 * v1;
-            x += p2 * v2;
-            x += p3 * v3;
-            *a = x;
+            *a += (p0 * v0 + p1 * v1) + (p2 * v2 + p3 * v3);
         }
     }
     match *quads.remainder() {
         [(s0, p0)] => {
+            let p0 = p0 as f32;
             for (a, &v0) in acc.iter_mut().zip(column(s0)) {
                 *a += p0 * v0;
             }
         }
         [(s0, p0), (s1, p1)] => {
+            let (p0, p1) = (p0 as f32, p1 as f32);
             for ((a, &v0), &v1) in acc.iter_mut().zip(column(s0)).zip(column(s1)) {
-                let mut x = *a;
-                x += p0 * v0;
-                x += p1 * v1;
-                *a = x;
+                *a += p0 * v0 + p1 * v1;
             }
         }
         [(s0, p0), (s1, p1), (s2, p2)] => {
+            let (p0, p1, p2) = (p0 as f32, p1 as f32, p2 as f32);
             let (c0, c1, c2) = (column(s0), column(s1), column(s2));
             for (((a, &v0), &v1), &v2) in acc.iter_mut().zip(c0).zip(c1).zip(c2) {
-                let mut x = *a;
-                x += p0 * v0;
-                x += p1 * v1;
-                x += p2 * v2;
-                *a = x;
+                *a += (p0 * v0 + p1 * v1) + p2 * v2;
             }
         }
         _ => {}
     }
 }
 
-/// `out = Σ_{(s, p) ∈ heavy} p x_s + Σ_{(B, m) ∈ tail} m hi_B + widen`,
-/// with `x_s = column(s)` and `hi_B = block_hi(B)` as long as `out`: `H`
-/// two states a pass, then a pass per block.
+/// `out += Σ_{(s, p) ∈ heavy} p x_s + Σ_{(B, m) ∈ tail} m hi_B` in single
+/// precision, with `x_s = column(s)` and `hi_B = block_hi(B)` as long as
+/// `out`: `H` four states a pass, then a pass per block.
 fn bounds<'c>(
-    out: &mut [f64],
+    out: &mut [f32],
     heavy: &[(u32, f64)],
     tail: &[(u32, f64)],
-    widen: f64,
-    column: impl Fn(u32) -> &'c [f64],
-    block_hi: impl Fn(u32) -> &'c [f64],
+    column: impl Fn(u32) -> &'c [f32],
+    block_hi: impl Fn(u32) -> &'c [f32],
 ) {
-    for pair in heavy.chunks(2) {
-        let ((s0, p0), (s1, p1)) = (pair[0], pair.get(1).copied().unwrap_or((pair[0].0, 0.0)));
-        let (c0, c1) = (column(s0), column(s1));
-        for ((a, &v0), &v1) in out.iter_mut().zip(c0).zip(c1) {
-            *a += p0 * v0 + p1 * v1;
-        }
-    }
+    add_products(out, heavy, column);
     for &(block, m_b) in tail {
+        let m_b = m_b as f32;
         for (a, &h) in out.iter_mut().zip(block_hi(block)) {
             *a += m_b * h;
         }
     }
-    out.iter_mut().for_each(|a| *a += widen);
 }
 
 /// What [`BestVector::every_way`] found.
 #[cfg(test)]
 #[derive(Debug)]
 pub(super) struct Ways {
-    /// By state.
-    pub by_state: Option<usize>,
+    /// Estimated, and how many vectors it kept.
+    pub estimated: Option<(Option<usize>, usize)>,
     /// Bounded, and how many vectors the bound kept.
     pub bounded: Option<(Option<usize>, usize)>,
     /// By vector.
     pub by_vector: Option<usize>,
-}
-
-/// The first index of the largest value strictly above `-∞` (a NaN is
-/// never the largest), as the reference's scan.
-fn first_max(values: impl Iterator<Item = (usize, f64)>) -> Option<usize> {
-    let mut best = (None, f64::NEG_INFINITY);
-    for (i, v) in values {
-        if v > best.1 {
-            best = (Some(i), v);
-        }
-    }
-    best.0
 }
 
 /// Four dot products `v_x · b` at once, each summed as `sparse::dot` does

@@ -9,7 +9,7 @@
 
 use std::ops::Range;
 
-pub mod best;
+mod best;
 mod columns;
 #[cfg(test)]
 mod tests;

@@ -118,7 +118,9 @@ proptest! {
             let want = first_best(&vs, &b);
             prop_assert!(want.is_some());
             let ways = best.every_way(&b);
-            prop_assert_eq!(ways.by_state, want, "{:?}", b);
+            if let Some((estimated, _)) = ways.estimated {
+                prop_assert_eq!(estimated, want, "{:?}", b);
+            }
             prop_assert_eq!(ways.by_vector, want);
             if let Some((bounded, _)) = ways.bounded {
                 prop_assert_eq!(bounded, want, "{:?}", b);
@@ -176,7 +178,8 @@ fn the_bounded_scan_breaks_ties_as_the_reference() {
         let mut best = BestVector::new(&vs, n_states);
         let ways = best.every_way(&b);
         assert_eq!(ways.bounded, Some((Some(0), 2)), "{heavy}");
-        assert_eq!((ways.by_state, ways.by_vector), (Some(0), Some(0)));
+        assert_eq!(ways.estimated.map(|w| w.0), Some(Some(0)));
+        assert_eq!(ways.by_vector, Some(0));
         assert_eq!(best.action(&b), 0);
     }
 }

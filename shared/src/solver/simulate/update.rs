@@ -44,15 +44,18 @@ impl Update {
     ) -> f64 {
         // The prediction, without a branch: every state reached is listed
         // (again each time it is reached), the bitmap keeps each once.
+        let transition = model.transition_matrix(a);
+        let observation = model.observation_matrix(a);
         self.touched.clear();
         for &(s, p) in b {
-            let (cols, probs) = model.transition_row(s as usize, a);
-            self.touched.extend_from_slice(cols);
+            let (cols, probs) = transition.row(s as usize);
             for (&s2, &t) in cols.iter().zip(probs) {
+                self.touched.push(s2);
                 self.dense[s2 as usize] += t * p;
             }
         }
         let (mut word, mut bits) = (usize::MAX, 0u64);
+        let (mut lo, mut hi) = (usize::MAX, 0);
         for &s2 in &self.touched {
             let w = s2 as usize / 64;
             if w != word {
@@ -60,6 +63,7 @@ impl Update {
                     self.marks[word] |= bits;
                 }
                 (word, bits) = (w, 0);
+                (lo, hi) = (lo.min(w), hi.max(w));
             }
             bits |= 1 << (s2 % 64);
         }
@@ -73,17 +77,14 @@ impl Update {
             if predicted <= 0.0 {
                 return;
             }
-            let q = model.observation(s2 as usize, a, o);
+            let q = observation.get(s2 as usize, o);
             if q > 0.0 {
                 let w = predicted * q;
                 out.push((s2, w));
                 total += w;
             }
         };
-        let (first, last) = match (self.touched.iter().min(), self.touched.iter().max()) {
-            (Some(&lo), Some(&hi)) => (lo as usize / 64, hi as usize / 64),
-            _ => (0, 0),
-        };
+        let (first, last) = if lo <= hi { (lo, hi) } else { (0, 0) };
         if last - first < WORDS_PER_STATE * self.touched.len() {
             for word in first..=last {
                 let mut bits = std::mem::take(&mut self.marks[word]);
