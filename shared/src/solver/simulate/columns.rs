@@ -122,6 +122,14 @@ impl<'p> Columns<'p> {
         let mut i = 0;
         while i + 4 <= n {
             let rows = [row(i), row(i + 1), row(i + 2), row(i + 3)];
+            #[cfg(target_arch = "x86_64")]
+            if width == BLOCK {
+                let full =
+                    |r: &'p [f64]| -> &'p [f64; BLOCK] { r.try_into().expect("a full block") };
+                sse2::four_rows(rows.map(full), out, n, i, &mut big);
+                i += 4;
+                continue;
+            }
             for d in 0..width {
                 let four = rows.map(|r| r[d] as f32);
                 out[d * n + i..d * n + i + 4].copy_from_slice(&four);
@@ -220,4 +228,61 @@ fn group_maxima(values: &[f32]) -> impl Iterator<Item = f32> + '_ {
     values
         .chunks(GROUP)
         .map(|g| g.iter().copied().fold(f32::NEG_INFINITY, max))
+}
+
+/// The transposition of [`Columns::ensure`] with SSE2 (part of the x86_64
+/// baseline): four rows of a full block at a time, each as four vectors of
+/// four singles, transposed in registers.
+#[cfg(target_arch = "x86_64")]
+mod sse2 {
+    use super::BLOCK;
+    use std::arch::x86_64::*;
+
+    /// Rows `i..i + 4` of a block (its [`BLOCK`] states each) rounded to
+    /// single precision into the block's columns `out` (`n` values each):
+    /// state `d`'s four values to `out[d * n + i..][..4]`; each lane's
+    /// largest magnitude into `big` (a NaN is never the largest).
+    pub(super) fn four_rows(
+        rows: [&[f64; BLOCK]; 4],
+        out: &mut [f32],
+        n: usize,
+        i: usize,
+        big: &mut [f32; 4],
+    ) {
+        assert!(i + 4 <= n && out.len() >= BLOCK * n);
+        // SAFETY: SSE2 is part of the x86_64 baseline. Each load reads two
+        // of a row's BLOCK values (`d + 4 <= BLOCK`); each store writes
+        // `out[(d + j) * n + i..][..4]`, inside `out` by the assertion
+        // (`(d + j) * n + i + 4 <= (BLOCK - 1) * n + n`).
+        unsafe {
+            let magnitude = _mm_castsi128_ps(_mm_set1_epi32(0x7fff_ffff));
+            let mut m = _mm_loadu_ps(big.as_ptr());
+            for d in (0..BLOCK).step_by(4) {
+                let four = |r: &[f64; BLOCK]| {
+                    let lo = _mm_cvtpd_ps(_mm_loadu_pd(r.as_ptr().add(d)));
+                    let hi = _mm_cvtpd_ps(_mm_loadu_pd(r.as_ptr().add(d + 2)));
+                    _mm_movelh_ps(lo, hi)
+                };
+                let [r0, r1, r2, r3] = rows.map(four);
+                for r in [r0, r1, r2, r3] {
+                    // The magnitude first: maxps returns its second operand
+                    // when either is NaN.
+                    m = _mm_max_ps(_mm_and_ps(r, magnitude), m);
+                }
+                let (t0, t1) = (_mm_unpacklo_ps(r0, r1), _mm_unpacklo_ps(r2, r3));
+                let (t2, t3) = (_mm_unpackhi_ps(r0, r1), _mm_unpackhi_ps(r2, r3));
+                let columns = [
+                    _mm_movelh_ps(t0, t1),
+                    _mm_movehl_ps(t1, t0),
+                    _mm_movelh_ps(t2, t3),
+                    _mm_movehl_ps(t3, t2),
+                ];
+                let at = out.as_mut_ptr().add(d * n + i);
+                for (j, c) in columns.into_iter().enumerate() {
+                    _mm_storeu_ps(at.add(j * n), c);
+                }
+            }
+            _mm_storeu_ps(big.as_mut_ptr(), m);
+        }
+    }
 }

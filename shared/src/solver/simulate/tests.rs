@@ -184,6 +184,41 @@ fn the_bounded_scan_breaks_ties_as_the_reference() {
     }
 }
 
+// Two vectors single precision cannot tell apart (both round to 1): the
+// estimate prefers the first, the second is higher by 2^-40, and only the
+// margin keeps it among the vectors computed in full (its estimate is
+// below the first's dot product). Twenty-two vectors far below are left
+// out.
+#[test]
+fn the_estimate_keeps_what_single_precision_cannot_tell_apart() {
+    let n_states = 32;
+    let c = 1.0 + 2f64.powi(-30);
+    let mut vs = vec![
+        AlphaVector {
+            action: 0,
+            values: vec![c; n_states],
+        },
+        AlphaVector {
+            action: 1,
+            values: vec![c + 2f64.powi(-40); n_states],
+        },
+    ];
+    vs.extend((0..22).map(|_| AlphaVector {
+        action: 2,
+        values: vec![0.5; n_states],
+    }));
+    // Over 25 states of mass 1/25 the single-precision sums come to
+    // 0.99999994, under `C_0`.
+    let b: Vec<(u32, f64)> = (0..25).map(|s| (s, 1.0 / 25.0)).collect();
+    assert!(dot(&vs[1].values, &b) > dot(&vs[0].values, &b));
+    assert!(dot(&vs[0].values, &b) > 1.0);
+    let mut best = BestVector::new(&vs, n_states);
+    let ways = best.every_way(&b);
+    assert_eq!(ways.estimated, Some((Some(1), 2)));
+    assert_eq!(ways.by_vector, Some(1));
+    assert_eq!(best.action(&b), 1);
+}
+
 /// A random model of up to 40 states: sparse transitions, noisy
 /// observations (so that beliefs keep wide supports), some states
 /// absorbing, a random start belief.
