@@ -140,41 +140,6 @@ pub fn successors(
     out
 }
 
-/// The one successor `τ(b, a, o)` of [`successors`], computed alone (the
-/// same sums in the same order, so the same numbers), into `out`; returns
-/// `P(o | b, a)`, 0 (and `out` empty) when `o` cannot follow. A simulated
-/// step needs only the observation that came: this skips the others' work
-/// and the sort of every (observation, state) pair.
-pub fn successor(
-    model: &Pomdp,
-    b: &[(u32, f64)],
-    a: usize,
-    o: usize,
-    scratch: &mut Scratch,
-    out: &mut Vec<(u32, f64)>,
-) -> f64 {
-    predict(model, b, a, scratch);
-    out.clear();
-    let mut total = 0.0;
-    for &s2 in &scratch.touched {
-        let predicted = std::mem::take(&mut scratch.dense[s2 as usize]);
-        if predicted <= 0.0 {
-            continue;
-        }
-        let q = model.observation(s2 as usize, a, o);
-        if q > 0.0 {
-            let w = predicted * q;
-            out.push((s2, w));
-            total += w;
-        }
-    }
-    scratch.touched.clear();
-    for entry in out.iter_mut() {
-        entry.1 /= total;
-    }
-    total
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,6 +6,14 @@
 //! longer matter: `γ^H max|R| / (1 - γ) <= TAIL` ([`horizon`]). Every draw
 //! comes from `stream_rng(seed, Stream::PolicySimulation, 0, episode,
 //! step)`: the same seed gives the same returns.
+//!
+//! [`returns_reference`] is the simulation as first written, the oracle
+//! of the tests and the benchmark (`benches/simulate.rs`); [`returns`]
+//! gives its returns bit for bit with less work, in parts: [`best`] (the
+//! best alpha vector at a belief, from cheaper sums that rule vectors
+//! out), [`columns`] (the policy's values by state in single precision,
+//! for those sums), [`tree`] (the beliefs and actions the episodes share)
+//! and [`update`] (the belief for the observation that came).
 
 use std::ops::Range;
 
@@ -88,8 +96,9 @@ pub fn absorbing(model: &Pomdp) -> Vec<bool> {
 /// - The beliefs reached and their actions are kept in a tree from the
 ///   start belief ([`tree`]): an episode that takes a path already taken
 ///   reads them off it.
-/// - The best alpha vector at a belief is found by a scan that skips the
-///   vectors a bound rules out ([`best`]).
+/// - The best alpha vector at a belief is computed in full only among the
+///   vectors that single-precision estimates or bounds, widened by their
+///   proven error, cannot rule out ([`best`]).
 pub fn returns(model: &Pomdp, policy: &Policy, episodes: Range<u64>, seed: u64) -> Vec<f64> {
     returns_with(model, policy, episodes, seed, tree::MAX_ENTRIES)
 }

@@ -2,7 +2,7 @@
 //! as a tree from the start belief: a node is a belief, its action once
 //! chosen, and its children by observation (the action being the node's
 //! own). A belief is a function of its parent, the action and the
-//! observation (the same sums in the same order, [`super::successor`]), and
+//! observation (the same sums in the same order, [`super::update`]), and
 //! the action a function of the belief, so an episode that comes down a
 //! path already taken reads them off the tree instead of computing them
 //! again: the same floats, so the same returns. Every episode starts at
