@@ -172,16 +172,16 @@ impl<'p> BestVector<'p> {
     /// The estimated scan's [`BestVector::candidates`] at `b`: every
     /// vector's estimate `V_i`, block by block (a block built just before
     /// its states are added, while its columns are in the cache), then the
-    /// vectors with `V_i + margin >= C_j`, `j` the vector of the best
-    /// estimate. False (and no candidates) when the columns do not fit, the
-    /// margin does not apply or `C_j` is not finite.
+    /// vectors with `V_i >= V* - 2 margin`, `V*` the best estimate. False
+    /// (and no candidates) when the columns do not fit, the margin does not
+    /// apply or `V*` is not finite.
     ///
     /// **Why a vector left out cannot be the argmax.** `|V_i - C_i|` is at
-    /// most the margin ([`BestVector::margin`]), and `C_j` at most the
-    /// largest `M` of every `C_i`. The argmax, the first `i` with `C_i =
-    /// M`, has `V_i + margin >= C_i >= C_j`: it is among the candidates,
-    /// which are taken in index order with a strict `>`, as the reference
-    /// does.
+    /// most the margin for every `i` ([`BestVector::margin`]); let `V* =
+    /// V_j`. The argmax, the first `i` with `C_i = M` (the largest of every
+    /// `C_i`), has `V_i >= M - margin >= C_j - margin >= V* - 2 margin`: it
+    /// is among the candidates, which are taken in index order with a
+    /// strict `>`, as the reference does.
     fn estimate_candidates(&mut self, b: &[(u32, f64)]) -> bool {
         self.candidates.clear();
         if !self.columns.fits(b) {
@@ -208,11 +208,20 @@ impl<'p> BestVector<'p> {
             add_products(&mut acc, run, |s| columns.column(s));
             rest = after;
         }
-        let n = acc.len();
-        let found = Self::margin(b, self.columns.big(b))
-            .zip(self.threshold(b, &acc, 0..n))
-            .map(|(margin, theta)| keep(&mut self.candidates, &acc, 0..n, margin, theta))
-            .is_some();
+        let top = f64::from(max32(&acc));
+        let found = match Self::margin(b, self.columns.big(b)) {
+            Some(margin) if top.is_finite() => {
+                keep(
+                    &mut self.candidates,
+                    &acc,
+                    0..acc.len(),
+                    top - 2.0 * margin,
+                    None,
+                );
+                true
+            }
+            _ => false,
+        };
         self.acc = acc;
         found
     }
@@ -317,7 +326,13 @@ impl<'p> BestVector<'p> {
                 if range != group(top) {
                     vector_bounds(&mut acc, range.clone());
                 }
-                keep(&mut candidates, &acc, range, margin, theta);
+                keep(
+                    &mut candidates,
+                    &acc,
+                    range,
+                    theta.1 - margin,
+                    Some(theta.0),
+                );
                 g = end;
             }
         }
@@ -373,28 +388,57 @@ impl<'p> BestVector<'p> {
     }
 }
 
-/// Adds to `candidates` the vectors of `range` whose estimate or bound
-/// `acc[i]` reaches `θ - margin`, and `j`. The comparison is in single
-/// precision against `θ - margin` rounded down (the one rounding of that
-/// difference is far inside the margin's slack).
+/// Adds to `candidates`, in index order, the vectors of `range` whose
+/// estimate or bound `acc[i]` reaches `low`, and `j` if given. The
+/// comparison is in single precision against `low` rounded down (the one
+/// rounding of `low` is far inside the margin's slack), 32 vectors a mask.
 fn keep(
     candidates: &mut Vec<u32>,
     acc: &[f32],
     range: std::ops::Range<usize>,
-    margin: f64,
-    (j, theta): (usize, f64),
+    low: f64,
+    j: Option<usize>,
 ) {
-    let low = theta - margin;
     let mut low32 = low as f32;
     if f64::from(low32) > low {
         low32 = low32.next_down();
     }
-    for (i, &v) in acc[range.clone()].iter().enumerate() {
-        let i = range.start + i;
-        if v >= low32 || i == j {
-            candidates.push(i as u32);
+    let first = candidates.len();
+    for (c, chunk) in acc[range.clone()].chunks(32).enumerate() {
+        let mut mask = 0u32;
+        for (l, &v) in chunk.iter().enumerate() {
+            mask |= u32::from(v >= low32) << l;
+        }
+        while mask != 0 {
+            candidates.push((range.start + c * 32 + mask.trailing_zeros() as usize) as u32);
+            mask &= mask - 1;
         }
     }
+    if let Some(j) = j {
+        let kept = &candidates[first..];
+        if let Err(at) = kept.binary_search(&(j as u32)) {
+            candidates.insert(first + at, j as u32);
+        }
+    }
+}
+
+/// The largest of `values` (a NaN is never the largest), eight lanes at a
+/// time.
+fn max32(values: &[f32]) -> f32 {
+    let max = |a: f32, b: f32| if a > b { a } else { b };
+    let mut m = [f32::NEG_INFINITY; 8];
+    let mut eights = values.chunks_exact(8);
+    for e in &mut eights {
+        for l in 0..8 {
+            m[l] = max(e[l], m[l]);
+        }
+    }
+    let rest = eights
+        .remainder()
+        .iter()
+        .copied()
+        .fold(f32::NEG_INFINITY, max);
+    m.into_iter().fold(rest, max)
 }
 
 /// The first index of the largest value strictly above `-∞` (a NaN is

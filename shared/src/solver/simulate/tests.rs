@@ -184,11 +184,10 @@ fn the_bounded_scan_breaks_ties_as_the_reference() {
     }
 }
 
-// Two vectors single precision cannot tell apart (both round to 1): the
-// estimate prefers the first, the second is higher by 2^-40, and only the
-// margin keeps it among the vectors computed in full (its estimate is
-// below the first's dot product). Twenty-two vectors far below are left
-// out.
+// Two vectors single precision cannot tell apart (both round to 1): their
+// estimates tie and the first is the first of the best, but the second is
+// higher by 2^-40 and must win, from its exact sum. Twenty-two vectors far
+// below are left out.
 #[test]
 fn the_estimate_keeps_what_single_precision_cannot_tell_apart() {
     let n_states = 32;
@@ -217,6 +216,47 @@ fn the_estimate_keeps_what_single_precision_cannot_tell_apart() {
     assert_eq!(ways.estimated, Some((Some(1), 2)));
     assert_eq!(ways.by_vector, Some(1));
     assert_eq!(best.action(&b), 1);
+}
+
+// The argmax with the lower estimate: over 25 states of mass 1/25,
+// vector 0's values round down in single precision and vector 1's up (but
+// at its last state, lower by 2^-30 than vector 0's and rounding to the
+// same), so vector 1 has the best estimate by two units in the last place
+// while vector 0's dot product is the higher. Only the margin keeps
+// vector 0.
+#[test]
+fn the_estimate_keeps_the_argmax_it_ranks_second() {
+    let n_states = 32;
+    let mid = 1.0 + 2f64.powi(-24);
+    let (mut first, mut second) = (vec![1.0; n_states], vec![1.0; n_states]);
+    for s in 0..24 {
+        (first[s], second[s]) = (mid - 2f64.powi(-40), mid + 2f64.powi(-40));
+    }
+    second[24] = 1.0 - 2f64.powi(-30);
+    let mut vs = vec![
+        AlphaVector {
+            action: 0,
+            values: first,
+        },
+        AlphaVector {
+            action: 1,
+            values: second,
+        },
+    ];
+    // Two more far below: four vectors, the columns' full groups of four.
+    vs.extend((0..2).map(|_| AlphaVector {
+        action: 2,
+        values: vec![0.5; n_states],
+    }));
+    let b: Vec<(u32, f64)> = (0..25).map(|s| (s, 1.0 / 25.0)).collect();
+    assert!(dot(&vs[0].values, &b) > dot(&vs[1].values, &b));
+    let rounded = |v: &AlphaVector| [0, 24].map(|s| v.values[s] as f32);
+    assert_eq!(rounded(&vs[0]), [1.0, 1.0]);
+    assert_eq!(rounded(&vs[1]), [1.0 + f32::EPSILON, 1.0]);
+    let mut best = BestVector::new(&vs, n_states);
+    let ways = best.every_way(&b);
+    assert_eq!(ways.estimated, Some((Some(0), 2)));
+    assert_eq!(best.action(&b), 0);
 }
 
 /// A random model of up to 40 states: sparse transitions, noisy
