@@ -151,10 +151,10 @@ impl Run<'_, '_> {
         // The belief's node while the episode is on the tree, else `self.b`.
         let mut at = Some(tree::ROOT);
         let (mut total, mut discount) = (0.0, 1.0);
+        if self.absorbing[s] {
+            return total;
+        }
         for t in 0..self.h {
-            if self.absorbing[s] {
-                break;
-            }
             let best = &mut self.best;
             let a = match at {
                 Some(n) => self.tree.action(n, |b| best.action(b)),
@@ -164,6 +164,11 @@ impl Run<'_, '_> {
             total += discount * model.reward(s, a);
             discount *= model.gamma();
             s = next;
+            if t + 1 == self.h || self.absorbing[s] {
+                // No more steps, or none that adds anything: the belief
+                // after this one is not needed.
+                break;
+            }
             if let Some(child) = at.and_then(|n| self.tree.child(n, o)) {
                 at = Some(child);
                 continue;
