@@ -118,7 +118,9 @@ proptest! {
             let want = first_best(&vs, &b);
             prop_assert!(want.is_some());
             let ways = best.every_way(&b);
-            prop_assert_eq!(ways.by_state, want, "{:?}", b);
+            if let Some((estimated, _)) = ways.estimated {
+                prop_assert_eq!(estimated, want, "{:?}", b);
+            }
             prop_assert_eq!(ways.by_vector, want);
             if let Some((bounded, _)) = ways.bounded {
                 prop_assert_eq!(bounded, want, "{:?}", b);
@@ -176,9 +178,85 @@ fn the_bounded_scan_breaks_ties_as_the_reference() {
         let mut best = BestVector::new(&vs, n_states);
         let ways = best.every_way(&b);
         assert_eq!(ways.bounded, Some((Some(0), 2)), "{heavy}");
-        assert_eq!((ways.by_state, ways.by_vector), (Some(0), Some(0)));
+        assert_eq!(ways.estimated.map(|w| w.0), Some(Some(0)));
+        assert_eq!(ways.by_vector, Some(0));
         assert_eq!(best.action(&b), 0);
     }
+}
+
+// Two vectors single precision cannot tell apart (both round to 1): their
+// estimates tie and the first is the first of the best, but the second is
+// higher by 2^-40 and must win, from its exact sum. Twenty-two vectors far
+// below are left out.
+#[test]
+fn the_estimate_keeps_what_single_precision_cannot_tell_apart() {
+    let n_states = 32;
+    let c = 1.0 + 2f64.powi(-30);
+    let mut vs = vec![
+        AlphaVector {
+            action: 0,
+            values: vec![c; n_states],
+        },
+        AlphaVector {
+            action: 1,
+            values: vec![c + 2f64.powi(-40); n_states],
+        },
+    ];
+    vs.extend((0..22).map(|_| AlphaVector {
+        action: 2,
+        values: vec![0.5; n_states],
+    }));
+    // Over 25 states of mass 1/25 the single-precision sums come to
+    // 0.99999994, under `C_0`.
+    let b: Vec<(u32, f64)> = (0..25).map(|s| (s, 1.0 / 25.0)).collect();
+    assert!(dot(&vs[1].values, &b) > dot(&vs[0].values, &b));
+    assert!(dot(&vs[0].values, &b) > 1.0);
+    let mut best = BestVector::new(&vs, n_states);
+    let ways = best.every_way(&b);
+    assert_eq!(ways.estimated, Some((Some(1), 2)));
+    assert_eq!(ways.by_vector, Some(1));
+    assert_eq!(best.action(&b), 1);
+}
+
+// The argmax with the lower estimate: over 25 states of mass 1/25,
+// vector 0's values round down in single precision and vector 1's up (but
+// at its last state, lower by 2^-30 than vector 0's and rounding to the
+// same), so vector 1 has the best estimate by two units in the last place
+// while vector 0's dot product is the higher. Only the margin keeps
+// vector 0.
+#[test]
+fn the_estimate_keeps_the_argmax_it_ranks_second() {
+    let n_states = 32;
+    let mid = 1.0 + 2f64.powi(-24);
+    let (mut first, mut second) = (vec![1.0; n_states], vec![1.0; n_states]);
+    for s in 0..24 {
+        (first[s], second[s]) = (mid - 2f64.powi(-40), mid + 2f64.powi(-40));
+    }
+    second[24] = 1.0 - 2f64.powi(-30);
+    let mut vs = vec![
+        AlphaVector {
+            action: 0,
+            values: first,
+        },
+        AlphaVector {
+            action: 1,
+            values: second,
+        },
+    ];
+    // Two more far below: four vectors, the columns' full groups of four.
+    vs.extend((0..2).map(|_| AlphaVector {
+        action: 2,
+        values: vec![0.5; n_states],
+    }));
+    let b: Vec<(u32, f64)> = (0..25).map(|s| (s, 1.0 / 25.0)).collect();
+    assert!(dot(&vs[0].values, &b) > dot(&vs[1].values, &b));
+    let rounded = |v: &AlphaVector| [0, 24].map(|s| v.values[s] as f32);
+    assert_eq!(rounded(&vs[0]), [1.0, 1.0]);
+    assert_eq!(rounded(&vs[1]), [1.0 + f32::EPSILON, 1.0]);
+    let mut best = BestVector::new(&vs, n_states);
+    let ways = best.every_way(&b);
+    assert_eq!(ways.estimated, Some((Some(0), 2)));
+    assert_eq!(best.action(&b), 0);
 }
 
 /// A random model of up to 40 states: sparse transitions, noisy
