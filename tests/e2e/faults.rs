@@ -1,7 +1,7 @@
 //! UAV and wake-up faults: a UAV killed mid-step or after the choice is
 //! missing and the rest is served, a hung UAV costs one deadline, a lost
 //! wake-up is recovered and counted, the watchdog reports stalls (the
-//! orchestrator's own too).
+//! orchestrator's own too, and a stopped robot's, which is no slow step).
 
 use crate::util::{
     Cmd, asked_steps, child_pids, namespace, paced_run_without_uavs, read_trace, shm_files,
@@ -190,6 +190,39 @@ fn a_stalled_step_is_reported_by_the_watchdog() {
     run.signal(libc::SIGINT);
     let (status, _) = run.wait();
     assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
+}
+
+// A SIGSTOPped robot uses no CPU: the step that waits for its next request
+// is a stall, reported as such, not a slow step of a robot that computes
+// (the watchdog reads the robot's CPU time to tell the two apart).
+#[test]
+fn a_stopped_robot_is_a_stall_not_a_slow_step() {
+    let ns = namespace();
+    let stats = temp_path("robot-stopped-stats.json");
+    let mut run = Cmd::run(&ns)
+        .episodes(0)
+        .flag("--stats", stats.display())
+        .start();
+    run.wait_for_line("episode 0 starts");
+    let robot = child_pids(&run)[0];
+    // SAFETY: kill by the pid of the robot this test's run started.
+    unsafe { libc::kill(robot as i32, libc::SIGSTOP) };
+    let line = run.wait_for_line("watchdog: ");
+    // SAFETY: as above.
+    unsafe { libc::kill(robot as i32, libc::SIGCONT) };
+    assert!(line.contains("no progress for"), "{line}");
+    assert!(
+        line.contains("waiting for the robot's next request"),
+        "{line}"
+    );
+    let after = stats_when(&stats, |s| s["stalls"].as_u64() >= Some(1));
+    let steps = after["steps"].as_u64().unwrap_or(0);
+    let later = stats_when(&stats, |s| s["steps"].as_u64() > Some(steps + 10));
+    assert_eq!(later["slow_robot_steps"].as_u64(), Some(0), "{later}");
+    run.signal(libc::SIGINT);
+    let (status, _) = run.wait();
+    assert_eq!(status.code(), Some(130), "{}", run.stderr.join("\n"));
+    assert!(shm_files(&ns).is_empty(), "{:?}", shm_files(&ns));
 }
 
 // A SIGSTOPped orchestrator holds up its run while no peer is late: the

@@ -4,7 +4,7 @@
 //! same results.csv, table, results.json, paired differences, checks and
 //! figures, and the shards' policy. Only the timing differs: the table's
 //! last line and results.json's `wall_seconds`, `jobs`, `blocks`,
-//! `lost_wakeups_recovered` and
+//! `lost_wakeups_recovered`, `slow_robot_steps` and
 //! `shards` say how the shards ran. The logs stay in the shard folders.
 
 use std::fs;

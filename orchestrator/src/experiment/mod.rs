@@ -243,6 +243,7 @@ fn add_counters(total: &mut run::RunStats, part: &run::RunStats) {
     total.episodes += part.episodes;
     total.steps += part.steps;
     total.stalls += part.stalls;
+    total.slow_robot_steps += part.slow_robot_steps;
     total.steps_over_budget += part.steps_over_budget;
     total.lost_wakeups_recovered += part.lost_wakeups_recovered;
 }

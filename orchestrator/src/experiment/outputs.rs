@@ -252,20 +252,30 @@ fn render_table(
     let (arms, runs, blocks, jobs) = (results.len(), report.runs, timing.blocks, timing.jobs);
     let lost = lost_wakeups(results);
     let recheck = ipc::wake::inbox::RECHECK.as_millis();
+    let slow = match slow_robot_steps(results) {
+        0 => String::new(),
+        n => format!("; {n} step(s) waited over a second for the robot's computation"),
+    };
     let wall = timing.wall.as_secs_f64();
     let _ = if timing.shards > 1 {
         writeln!(
             t,
-            "\nWall time {wall:.1} s summed over {} shards for {arms} arm(s) x {runs} run(s) in {blocks} block(s) on up to {jobs} job(s) per shard, each shard's PBVI and process start-up included (per arm, its blocks' summed time: {per_arm}); lost wake-ups recovered {lost}, each after a {recheck} ms re-check.",
+            "\nWall time {wall:.1} s summed over {} shards for {arms} arm(s) x {runs} run(s) in {blocks} block(s) on up to {jobs} job(s) per shard, each shard's PBVI and process start-up included (per arm, its blocks' summed time: {per_arm}); lost wake-ups recovered {lost}, each after a {recheck} ms re-check{slow}.",
             timing.shards
         )
     } else {
         writeln!(
             t,
-            "\nWall time {wall:.1} s for {arms} arm(s) x {runs} run(s) in {blocks} block(s) on {jobs} job(s), PBVI and process start-up included (per arm, its blocks' summed time, overlapping other arms' with more than one job: {per_arm}); lost wake-ups recovered {lost}, each after a {recheck} ms re-check."
+            "\nWall time {wall:.1} s for {arms} arm(s) x {runs} run(s) in {blocks} block(s) on {jobs} job(s), PBVI and process start-up included (per arm, its blocks' summed time, overlapping other arms' with more than one job: {per_arm}); lost wake-ups recovered {lost}, each after a {recheck} ms re-check{slow}."
         )
     };
     t
+}
+
+/// The steps of the study's runs that waited over a second for a robot
+/// that computed (measured, like the lost wake-ups).
+fn slow_robot_steps(results: &[ArmResult]) -> u64 {
+    results.iter().map(|r| r.run.slow_robot_steps).sum()
 }
 
 /// The lost wake-ups the study's runs recovered (measured, like the wall
@@ -296,6 +306,7 @@ fn write_files(
         "jobs": timing.jobs,
         "blocks": timing.blocks,
         "lost_wakeups_recovered": lost_wakeups(results),
+        "slow_robot_steps": slow_robot_steps(results),
         "shards": timing.shards,
         "entropy_steps": ENTROPY_STEPS,
         "summary": results.iter().map(|r| &r.summary).collect::<Vec<_>>(),

@@ -34,6 +34,9 @@ pub(super) struct RobotLink {
     /// Its last request: when, what, episode and step (the watchdog's
     /// report).
     pub(super) last_request: Option<(Instant, &'static str, u64, u64)>,
+    /// Its process, as iceoryx2 knows the sender of its `Hello` (the
+    /// watchdog reads its CPU time).
+    pub(super) pid: Option<u32>,
 }
 
 /// A request kind's name, for the watchdog's report.
@@ -179,6 +182,7 @@ impl Run<'_, '_> {
                 .context("watching the robot process")?;
         }
         self.robot.client = Some(active.origin());
+        self.robot.pid = from;
         self.connect_robot_to_roster()?;
         self.robot.welcome = Some(active);
         self.send_welcome_if_ready()

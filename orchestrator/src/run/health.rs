@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use ipc::wake::inbox::{self, WakeStats};
 
 use super::stats::ReportedTotals;
-use super::watchdog::{Verdict, Watchdog};
+use super::watchdog::{Verdict, Wait, Watchdog};
 use super::{Health, Run, RunStats};
 
 impl Health {
@@ -33,6 +33,7 @@ impl Health {
             elapsed_s: self.started.elapsed().as_secs_f64(),
             lost_wakeups_recovered: self.lost_wakeups(),
             stalls: self.watchdog.stalls(),
+            slow_robot_steps: self.watchdog.slow_steps(),
             ..self.stats
         }
     }
@@ -101,20 +102,35 @@ impl Run<'_, '_> {
     }
 
     /// Feeds the watchdog: a step under way that makes no progress is a
-    /// stall, and after a few seconds the log says what it waits for.
+    /// stall unless it waits for a robot that computes (the watchdog's
+    /// module doc), and after a few seconds the log says what it waits for.
     pub(super) fn check_progress(&mut self) {
         let now = Instant::now();
         if std::mem::take(&mut self.health.progressed) {
             self.health.watchdog.progress(now);
             return;
         }
-        let active = self.robot.ready && !self.pacing.is_holding();
-        if let Verdict::Report(gap) = self.health.watchdog.check(now, active) {
-            log::warn!(
+        let robot_pid = self.robot.pid;
+        let mut robot_cpu = || robot_pid.and_then(ipc::os::cpu_time);
+        let wait = if !self.robot.ready || self.pacing.is_holding() {
+            Wait::Nothing
+        } else if self.outstanding.is_some() {
+            Wait::Peer
+        } else {
+            Wait::Robot(&mut robot_cpu)
+        };
+        match self.health.watchdog.check(now, wait) {
+            Verdict::Quiet => {}
+            Verdict::Report(gap) => log::warn!(
                 "orchestrator: watchdog: no progress for {:.1} s: {}",
                 gap.as_secs_f64(),
                 self.describe_wait(now)
-            );
+            ),
+            Verdict::Computing(gap) => log::info!(
+                "orchestrator: watchdog: the robot has computed its next request for {:.1} s (it uses the CPU: a slow step, not a stall): {}",
+                gap.as_secs_f64(),
+                self.describe_wait(now)
+            ),
         }
     }
 

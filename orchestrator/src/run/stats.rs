@@ -96,6 +96,9 @@ pub struct RunStats {
     /// Gaps of more than [`super::watchdog::STALL`] without progress while
     /// a step was under way.
     pub stalls: u64,
+    /// Steps that waited over [`super::watchdog::STALL`] for a robot that
+    /// computed meanwhile (a heavy model's step): slow, not stalled.
+    pub slow_robot_steps: u64,
     /// Requests from processes that are not the run's robot or the UAV they
     /// name (refused, never charged).
     pub rogue_requests: u64,

@@ -16,6 +16,8 @@
 //!   ([`cmdline::logging`]); each record is one line to stderr in one `write`
 //!   ([`stderr_line`]), so that the processes of a run sharing a terminal or
 //!   pipe never interleave within a line.
+//! - [`cpu_time`]: the CPU time another process has used, which tells a
+//!   peer that computes from one that hangs.
 
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -24,6 +26,7 @@ use std::mem::MaybeUninit;
 use std::os::fd::{BorrowedFd, IntoRawFd, OwnedFd};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 use iceoryx2::prelude::{FileDescriptor, FileDescriptorBased, SynchronousMultiplexing};
 use rustix::event::{PollFd, PollFlags, Timespec, epoll};
@@ -461,6 +464,29 @@ pub fn send_signal(pid: u32, signal: i32) -> io::Result<()> {
     Ok(rustix::process::kill_process(pid, signal)?)
 }
 
+/// The CPU time process `pid` has used so far, all its threads, user and
+/// system (fields 14 and 15 of `/proc/PID/stat`, in clock ticks); `None`
+/// once it is gone or where that cannot be read.
+pub fn cpu_time(pid: u32) -> Option<Duration> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    cpu_time_of(&stat, rustix::param::clock_ticks_per_second())
+}
+
+/// [`cpu_time`]'s parse of a stat line (the command name may hold spaces
+/// and parentheses: the fields start after the last `)`).
+fn cpu_time_of(stat: &str, ticks_per_second: u64) -> Option<Duration> {
+    let mut fields = stat.get(stat.rfind(')')? + 1..)?.split_whitespace();
+    // The state is field 3: utime (14) is the 11th after it.
+    let user: u64 = fields.nth(11)?.parse().ok()?;
+    let system: u64 = fields.next()?.parse().ok()?;
+    let ticks = user.checked_add(system)?;
+    let per = ticks_per_second.max(1);
+    Some(
+        Duration::from_secs(ticks / per)
+            + Duration::from_nanos((ticks % per) * 1_000_000_000 / per),
+    )
+}
+
 /// The CPUs the calling process may run on (its affinity mask).
 pub fn allowed_cpus() -> io::Result<Vec<usize>> {
     let set = rustix::thread::sched_getaffinity(None)?;
@@ -485,6 +511,26 @@ pub fn pin_to(cpus: &[usize]) -> io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cpu_time_reads_user_and_system_ticks_after_the_name() {
+        // A name with spaces and a parenthesis; utime 250, stime 50 ticks.
+        let line =
+            "4242 (a (b) c) S 1 4242 4242 0 -1 4194560 100 0 0 0 250 50 0 0 20 0 3 0 123 0 0";
+        assert_eq!(cpu_time_of(line, 100), Some(Duration::from_secs(3)));
+        assert_eq!(cpu_time_of(line, 1000), Some(Duration::from_millis(300)));
+        assert_eq!(cpu_time_of("4242 (cut) S 1 2", 100), None);
+        // This process's own: a little, and it grows while it computes.
+        let me = std::process::id();
+        let before = cpu_time(me).unwrap();
+        let until = std::time::Instant::now() + Duration::from_millis(200);
+        let mut x = 0u64;
+        while std::time::Instant::now() < until {
+            x = std::hint::black_box(x.wrapping_add(1));
+        }
+        assert!(cpu_time(me).unwrap() > before);
+        assert_eq!(cpu_time(u32::MAX), None);
+    }
 
     #[test]
     fn a_thread_pinned_to_one_cpu_may_run_on_it_alone() {
