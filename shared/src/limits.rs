@@ -111,6 +111,10 @@ pub const MAX_SOURCE_READINGS: usize = 1024;
 /// `tables × states × readings` (2^24, 128 MiB of `f64`). Checked before
 /// any table is built.
 pub const MAX_SOURCES_NUMBERS: usize = 1 << 24;
+/// Most matches of a state name against a pattern key in a sources file:
+/// the sum over its tables of `patterns × states not named` (2^24; each
+/// match costs the name's length, so the check stays well under a second).
+pub const MAX_PATTERN_MATCHES: usize = 1 << 24;
 /// Longest ring name, in bytes (what a UAV's announcement carries).
 pub const MAX_RING_NAME: usize = 32;
 /// Most characters of a user's value that an error message repeats

@@ -99,6 +99,62 @@ fn rocksample_sensors_file_is_its_generators_output_and_reads() {
     assert_eq!(corner.cost, 0.368);
 }
 
+/// Every generated sensors file, whose rows of the good rock are one pattern
+/// a table, reads to the sensing law state by state: `P(good | s)` the
+/// accuracy of the rock nearest to the sensor's cell where the model says
+/// that rock is good, one minus it where bad, 1/2 in exit (the nearest rock
+/// found here again, by distance, the lowest index on ties).
+#[test]
+fn generated_sensors_files_read_to_the_sensing_law_in_every_state() {
+    let cases = [
+        RockSample::standard(4, 4).unwrap(),
+        RockSample::standard(5, 5).unwrap(),
+        RockSample::own(4, 4).unwrap(),
+        RockSample::own(3, 2).unwrap(),
+    ];
+    for rs in cases {
+        let model = pomdp_file::parse(&rs.to_pomdp_text()).unwrap();
+        let file = sources_file::parse(&rs.default_sensors_toml().unwrap(), &model).unwrap();
+        let layout = rs.default_sensor_layout();
+        let mut tables: Vec<((usize, usize), &shared::source::Source)> = Vec::new();
+        for (j, &cell) in layout.fixed.iter().enumerate() {
+            tables.push((cell, file.sources[j].at(0)));
+        }
+        let patrol = file.sources.last().unwrap();
+        for (t, &cell) in layout.patrol.iter().enumerate() {
+            tables.push((cell, patrol.at(t)));
+        }
+        for ((x, y), table) in tables {
+            let distance = |&(rx, ry): &(usize, usize)| {
+                ((x as f64 - rx as f64).powi(2) + (y as f64 - ry as f64).powi(2)).sqrt()
+            };
+            let mut nearest = 0;
+            for (i, rock) in rs.rocks.iter().enumerate() {
+                if distance(rock) < distance(&rs.rocks[nearest]) {
+                    nearest = i;
+                }
+            }
+            let p = rs.accuracy(x, y, nearest);
+            for s in 0..model.states.len() {
+                let want = if s == rs.exit() {
+                    0.5
+                } else if rs.rock_is_good(s, nearest) {
+                    p
+                } else {
+                    1.0 - p
+                };
+                assert_eq!(
+                    table.likelihood(0)[s],
+                    want,
+                    "{} at ({x}, {y}), state {}",
+                    rs.n,
+                    model.states[s]
+                );
+            }
+        }
+    }
+}
+
 /// Every file of `models/malformed-sources/`, and what its refusal says.
 const MALFORMED: &[(&str, &str)] = &[
     (
@@ -140,6 +196,14 @@ const MALFORMED: &[(&str, &str)] = &[
     (
         "patrol-phase.toml",
         "source[0] \"post\": phase 2 must be below the 2 table(s) of its cycle (0..=1)",
+    ),
+    (
+        "pattern-overlap.toml",
+        "source[0] \"post\": likelihood: state \"tiger-left\" matches both the pattern \"*-left\" and the pattern \"tiger-*\"; at most one pattern may match a state",
+    ),
+    (
+        "pattern-unmatched.toml",
+        "source[0] \"post\": likelihood has the pattern \"lion-*\", which matches no state the table does not name",
     ),
     (
         "row-length.toml",

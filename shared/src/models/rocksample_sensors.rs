@@ -9,7 +9,6 @@
 
 use std::fmt::Write as _;
 
-use super::definition::Definition;
 use super::rocksample::{RockSample, Rules};
 use crate::limits;
 
@@ -110,7 +109,6 @@ impl RockSample {
                 limits::MAX_RING_LEN
             ));
         }
-        let states = self.states();
         let k = self.rocks.len();
         let (model, command, sensors) = match self.rules {
             Rules::Standard => (
@@ -134,7 +132,8 @@ impl RockSample {
              # with probability (1 + eta) / 2, eta = {}, d its distance to the\n\
              # rock (the model's own check law); in exit, a coin flip. Its cost is eta\n\
              # rounded to 3 decimals (a patrol: the mean eta of its cells). Rows: \"*\"\n\
-             # for the states where the rock is bad, one row per state where it is good.\n\
+             # for the states where the rock is bad, exit's, and a pattern (? any one\n\
+             # character, * any run of them) for the states where it is good.\n\
              \n\
              horizon = 40\nbudget = 2.0\nbeta = 1.0\n\n\
              [planning]\nprecision = 0.01\nmax_trials = 2000\nmax_depth = 200\n",
@@ -151,7 +150,7 @@ impl RockSample {
                 j + 1,
                 cost(eta((x, y)))
             );
-            self.write_table(&mut out, &states, (x, y), "source.likelihood");
+            self.write_table(&mut out, (x, y), "source.likelihood");
         }
         if !layout.patrol.is_empty() {
             let mean =
@@ -172,30 +171,37 @@ impl RockSample {
             );
             for &cell in &layout.patrol {
                 out.push_str("\n[[source.patrol]]\n");
-                self.write_table(&mut out, &states, cell, "source.patrol.likelihood");
+                self.write_table(&mut out, cell, "source.patrol.likelihood");
             }
         }
         Ok(out)
     }
 
-    /// The table `[header]` of a sensor at `cell`, with a comment line.
-    fn write_table(&self, out: &mut String, states: &[String], cell: (usize, usize), header: &str) {
+    /// The table `[header]` of a sensor at `cell`, with a comment line: a
+    /// `"*"` row (the rock bad), `exit`'s, and the pattern of the states
+    /// where the rock is good ([`RockSample::good_pattern`]).
+    fn write_table(&self, out: &mut String, cell: (usize, usize), header: &str) {
         let (i, d) = self.nearest_rock(cell.0, cell.1);
         let p = self.accuracy(cell.0, cell.1, i);
         let q = 1.0 - p;
         let (rx, ry) = self.rocks[i];
         let _ = write!(
             out,
-            "# At ({}, {}): rock {} at ({rx}, {ry}), distance {d:.3}, accuracy {p:.6}.\n[{header}]\n\"*\" = [{q:?}, {p:?}]\nexit = [0.5, 0.5]\n",
+            "# At ({}, {}): rock {} at ({rx}, {ry}), distance {d:.3}, accuracy {p:.6}.\n[{header}]\n\"*\" = [{q:?}, {p:?}]\nexit = [0.5, 0.5]\n\"{}\" = [{p:?}, {q:?}]\n",
             cell.0,
             cell.1,
-            i + 1
+            i + 1,
+            self.good_pattern(i)
         );
-        let exit = self.exit();
-        for (s, name) in states.iter().enumerate().take(exit) {
-            if self.rock_is_good(s, i) {
-                let _ = writeln!(out, "{name} = [{p:?}, {q:?}]");
-            }
-        }
+    }
+
+    /// The pattern of the state names where rock `i` is good (a state's
+    /// name is `x<X>y<Y>-` then one `g` or `b` a rock; `docs/sources.md`'s
+    /// patterns): `x*-`, then `?` for every other rock and `g` for rock `i`.
+    pub fn good_pattern(&self, i: usize) -> String {
+        let rocks: String = (0..self.rocks.len())
+            .map(|j| if j == i { 'g' } else { '?' })
+            .collect();
+        format!("x*-{rocks}")
     }
 }

@@ -12,9 +12,10 @@
 //!
 //! A table gives `P(reading | state)` one row per state: either an array of
 //! rows in the model's state order, or a table keyed by state name with an
-//! optional `"*"` row for the states not named. Each row is a distribution
-//! over the source's readings (it sums to 1 within [`ROW_TOLERANCE`]; it is
-//! never renormalised).
+//! optional `"*"` row for the states not named, where a key with `?` or `*`
+//! is a pattern giving its row to every state it matches (`pattern`). Each
+//! row is a distribution over the source's readings (it sums to 1 within
+//! [`ROW_TOLERANCE`]; it is never renormalised).
 //!
 //! Every count is capped (`crate::limits`: [`limits::MAX_SOURCES_FILE_BYTES`],
 //! [`limits::MAX_UAVS`] sources, [`limits::MAX_RING_LEN`] tables a patrol,
@@ -25,8 +26,10 @@
 //! keep toml's line and column.
 //!
 //! The files: `raw` is the file as serde reads it, `resolve` checks it
-//! against the model and builds the tables.
+//! against the model and builds the tables, `pattern` matches state names
+//! against a pattern key.
 
+mod pattern;
 mod raw;
 mod resolve;
 #[cfg(test)]

@@ -5,6 +5,7 @@
 
 use std::collections::HashMap;
 
+use super::pattern::{self, Pattern};
 use super::raw::{RawFile, RawSource, Readings, Table};
 use super::{
     FilePlanning, MAX_DEPTH, MAX_NAME, MAX_TRIALS, ROW_TOLERANCE, RunSettings, SourceSpec,
@@ -71,6 +72,8 @@ pub(super) fn resolve(raw: RawFile, model: &ModelFile) -> Result<SourcesFile, So
         readings.push(names_of);
     }
     let states = StateNames::new(model);
+    // Pattern matches so far (limits::MAX_PATTERN_MATCHES).
+    let mut matches = 0usize;
     let mut sources = Vec::with_capacity(count);
     for ((index, source), readings) in raw.source.into_iter().enumerate().zip(readings) {
         let fail = |message: String| SourcesError::Source {
@@ -89,7 +92,7 @@ pub(super) fn resolve(raw: RawFile, model: &ModelFile) -> Result<SourcesFile, So
         };
         let mut cycle = Vec::with_capacity(tables.len());
         for (field, table) in tables {
-            let rows = rows(table, &field, &states, &readings).map_err(fail)?;
+            let rows = rows(table, &field, &states, &readings, &mut matches).map_err(fail)?;
             let built = Source::from_fn(readings.len(), n_states, |o, s| rows[s][o])
                 .map_err(|e| SourcesError::Internal(format!("source[{index}] {field}: {e}")))?;
             cycle.push(built);
@@ -307,6 +310,7 @@ fn rows<'t>(
     field: &str,
     states: &StateNames<'_>,
     readings: &[String],
+    matches: &mut usize,
 ) -> Result<Vec<&'t [f64]>, String> {
     let n_states = states.names.len();
     match table {
@@ -324,44 +328,106 @@ fn rows<'t>(
             }
             Ok(rows.iter().map(Vec::as_slice).collect())
         }
-        Table::ByState(entries) => {
-            let mut default = None;
-            let mut given: Vec<Option<&[f64]>> = vec![None; n_states];
-            for (key, row) in entries {
-                if key == "*" {
-                    check_row(&format!("{field} row \"*\""), row, readings)?;
-                    default = Some(row.as_slice());
-                    continue;
-                }
-                let Some(&s) = states.index.get(key.as_str()) else {
-                    return Err(format!(
-                        "{field} has a row for state \"{}\", which the model does not have (its {n_states} states: {}; \"*\" is the row of every state not named)",
-                        echo(key),
-                        some_names(states.names)
-                    ));
-                };
-                check_row(
-                    &format!("{field} row for state \"{}\"", echo(key)),
-                    row,
-                    readings,
-                )?;
-                given[s] = Some(row.as_slice());
-            }
-            let missing = given.iter().filter(|r| r.is_none()).count();
-            given
-                .into_iter()
+        Table::ByState(entries) => by_state(entries, field, states, readings, matches),
+    }
+}
+
+/// [`rows`] of a table keyed by state name: a state's own row, else the
+/// row of the one pattern that matches it, else the `"*"` row.
+// Long: the keys sorted into the three kinds, then each state's row, each
+// refusal naming the key or the state.
+fn by_state<'t>(
+    entries: &'t [(String, Vec<f64>)],
+    field: &str,
+    states: &StateNames<'_>,
+    readings: &[String],
+    matches: &mut usize,
+) -> Result<Vec<&'t [f64]>, String> {
+    let n_states = states.names.len();
+    let mut default = None;
+    let mut given: Vec<Option<&[f64]>> = vec![None; n_states];
+    let mut patterns: Vec<(&str, Pattern, &[f64])> = Vec::new();
+    for (key, row) in entries {
+        if key == "*" {
+            check_row(&format!("{field} row \"*\""), row, readings)?;
+            default = Some(row.as_slice());
+            continue;
+        }
+        if pattern::is_pattern(key) {
+            let compiled = Pattern::new(key)
+                .map_err(|e| format!("{field} has the pattern \"{}\", which {e}", echo(key)))?;
+            check_row(
+                &format!("{field} row for the pattern \"{}\"", echo(key)),
+                row,
+                readings,
+            )?;
+            patterns.push((key, compiled, row));
+            continue;
+        }
+        let Some(&s) = states.index.get(key.as_str()) else {
+            return Err(format!(
+                "{field} has a row for state \"{}\", which the model does not have (its {n_states} states: {}; \"*\" is the row of every state not named, and a key with '?' or '*' a pattern)",
+                echo(key),
+                some_names(states.names)
+            ));
+        };
+        check_row(
+            &format!("{field} row for state \"{}\"", echo(key)),
+            row,
+            readings,
+        )?;
+        given[s] = Some(row.as_slice());
+    }
+    if !patterns.is_empty() {
+        let unnamed = given.iter().filter(|r| r.is_none()).count();
+        *matches = matches.saturating_add(patterns.len().saturating_mul(unnamed));
+        if *matches > limits::MAX_PATTERN_MATCHES {
+            return Err(format!(
+                "{field}: the patterns up to this table stand for {matches} matches of a state name (patterns x states not named, summed over the tables), more than the limit of {} (limits::MAX_PATTERN_MATCHES); use fewer patterns, or give the rows by state",
+                limits::MAX_PATTERN_MATCHES
+            ));
+        }
+        let mut used = vec![false; patterns.len()];
+        for (s, row) in given.iter_mut().enumerate().filter(|(_, r)| r.is_none()) {
+            let name = &states.names[s];
+            let mut hits = patterns
+                .iter()
                 .enumerate()
-                .map(|(s, row)| {
-                    row.or(default).ok_or_else(|| {
-                        format!(
-                            "{field} has no row for state \"{}\" and no \"*\" row ({missing} of the {n_states} states have none; give each state a row, or a \"*\" row for the states not named)",
-                            echo(&states.names[s])
-                        )
-                    })
-                })
-                .collect()
+                .filter(|(_, p)| p.1.matches(name));
+            if let Some((j, first)) = hits.next() {
+                if let Some((_, second)) = hits.next() {
+                    return Err(format!(
+                        "{field}: state \"{}\" matches both the pattern \"{}\" and the pattern \"{}\"; at most one pattern may match a state (name the state to give it a row of its own)",
+                        echo(name),
+                        echo(first.0),
+                        echo(second.0)
+                    ));
+                }
+                *row = Some(first.2);
+                used[j] = true;
+            }
+        }
+        if let Some(j) = used.iter().position(|&u| !u) {
+            return Err(format!(
+                "{field} has the pattern \"{}\", which matches no state the table does not name (its {n_states} states: {}; '?' is any one character, '*' any run of them)",
+                echo(patterns[j].0),
+                some_names(states.names)
+            ));
         }
     }
+    let missing = given.iter().filter(|r| r.is_none()).count();
+    given
+        .into_iter()
+        .enumerate()
+        .map(|(s, row)| {
+            row.or(default).ok_or_else(|| {
+                format!(
+                    "{field} has no row for state \"{}\" and no \"*\" row ({missing} of the {n_states} states have none; give each state a row, or a \"*\" row for the states not named)",
+                    echo(&states.names[s])
+                )
+            })
+        })
+        .collect()
 }
 
 /// One row `P(· | s)`: one probability per reading, summing to 1.
