@@ -264,6 +264,7 @@ mod tests {
             "resumptions",
             "lost_wakeups_recovered",
             "stalls",
+            "slow_robot_steps",
             "rogue_requests",
             "steps_over_budget",
             "missing_readings",
@@ -272,14 +273,14 @@ mod tests {
         ] {
             assert!(missing.contains(&field.to_string()), "{field}: {missing:?}");
         }
-        assert_eq!(missing.len(), 16, "{missing:?}");
+        assert_eq!(missing.len(), 17, "{missing:?}");
         // Without `refusals` its reasons are not listed one by one; with an
         // empty one, every reason is.
         let missing = missing_fields(&serde_json::json!({ "refusals": {} }));
         for (reason, _) in RunStats::default().refusals.by_reason() {
             assert!(missing.contains(&format!("refusals.{reason}")), "{reason}");
         }
-        assert_eq!(missing.len(), 15 + 11, "{missing:?}");
+        assert_eq!(missing.len(), 16 + 11, "{missing:?}");
     }
 
     #[test]

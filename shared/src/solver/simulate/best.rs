@@ -260,6 +260,8 @@ impl<'p> BestVector<'p> {
     /// every `C_i`; the argmax, the first `i` with `C_i = M`, and its group
     /// have `bound + margin >= M >= θ`: it is among the candidates, taken in
     /// index order with a strict `>`, as the reference does.
+    // Long: the split of the belief, the groups' bounds, then the vectors'
+    // bounds in the groups that reach the threshold, in the proof's order.
     fn bound_candidates(&mut self, b: &[(u32, f64)], max_tail: f64) -> bool {
         let k = b.len();
         self.candidates.clear();
