@@ -24,7 +24,8 @@ fn close(got: f64, want: f64) -> bool {
 
 #[test]
 fn the_published_sizes_and_only_those() {
-    // |S| = n² 2^k + 1, |A| = k + 5, |O| = 2, as the papers list them.
+    // |S| = n² 2^k + 1, |A| = k + 5, |O| = 2: the sizes issue 26 quotes from
+    // the SARSOP paper's table (Kurniawati, Hsu and Lee, RSS 2008).
     for ((n, k), sizes) in PUBLISHED.into_iter().zip([
         (257, 9, 2),
         (801, 10, 2),
