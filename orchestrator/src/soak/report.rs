@@ -343,6 +343,10 @@ impl Report {
                 s.stalls, self.observed_stalls, self.longest_gap_s
             ),
         );
+        row(
+            "run: slow robot steps (no stalls)",
+            s.slow_robot_steps.to_string(),
+        );
         row("run: steps over budget", s.steps_over_budget.to_string());
         row("run: missing readings", s.missing_readings.to_string());
         row(
