@@ -313,6 +313,37 @@ impl RockSample {
     }
 }
 
+/// The rocks for a file's header: "rock 1 at (x, y), rock 2 at ...".
+fn rock_list(rs: &RockSample) -> String {
+    let rocks: Vec<String> = rs
+        .rocks
+        .iter()
+        .enumerate()
+        .map(|(i, (x, y))| format!("rock {} at ({x}, {y})", i + 1))
+        .collect();
+    rocks.join(", ")
+}
+
+/// A `.pomdp` text's rewards: an `R:` line for every state and action of
+/// non-zero `reward(s, a)`, after a comment line.
+fn write_rewards(
+    out: &mut String,
+    states: &[String],
+    actions: &[String],
+    reward: impl Fn(usize, usize) -> f64,
+) {
+    use std::fmt::Write as _;
+    out.push_str("\n# Rewards (0 where not given).\n");
+    for (s, name) in states.iter().enumerate() {
+        for (a, action) in actions.iter().enumerate() {
+            let r = reward(s, a);
+            if r != 0.0 {
+                let _ = writeln!(out, "R: {action} : {name} : * : * {r}");
+            }
+        }
+    }
+}
+
 /// The `k` low bits of `bits` in reverse order (bit `i` to bit `k - 1 - i`).
 fn reverse_bits(bits: usize, k: usize) -> usize {
     (0..k)

@@ -20,7 +20,7 @@
 use std::fmt::Write as _;
 
 use super::super::definition::{Definition, merge, preamble};
-use super::{RockSample, Rules};
+use super::{RockSample, Rules, rock_list, write_rewards};
 
 /// Action "move north" (`y + 1`).
 pub const NORTH: usize = 0;
@@ -102,12 +102,6 @@ pub(super) fn text(rs: &RockSample) -> String {
     let states = rs.states();
     let actions = rs.actions();
     let k = rs.k();
-    let rocks: Vec<String> = rs
-        .rocks
-        .iter()
-        .enumerate()
-        .map(|(i, (x, y))| format!("rock {} at ({x}, {y})", i + 1))
-        .collect();
     let mut out = preamble(
         rs,
         &format!(
@@ -117,7 +111,7 @@ pub(super) fn text(rs: &RockSample) -> String {
              model rocksample-own {n} {k}). Cells (x, y), x east, y north; {}.\n\
              Rover starts at ({}, {}); check accuracy (1 + {}) / 2.\n\
              States x<X>y<Y>-<rocks, g good, b bad>, and exit.",
-            rocks.join(", "),
+            rock_list(rs),
             rs.start.0,
             rs.start.1,
             rs.law,
@@ -167,14 +161,6 @@ pub(super) fn text(rs: &RockSample) -> String {
             );
         }
     }
-    out.push_str("\n# Rewards (0 where not given).\n");
-    for (s, name) in states.iter().enumerate() {
-        for (a, action) in actions.iter().enumerate() {
-            let r = reward(rs, s, a);
-            if r != 0.0 {
-                let _ = writeln!(out, "R: {action} : {name} : * : * {r}");
-            }
-        }
-    }
+    write_rewards(&mut out, &states, &actions, |s, a| reward(rs, s, a));
     out
 }

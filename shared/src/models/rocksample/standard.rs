@@ -33,7 +33,7 @@
 use std::fmt::Write as _;
 
 use super::super::definition::{Definition, merge, preamble};
-use super::{RockSample, Rules};
+use super::{RockSample, Rules, rock_list, write_rewards};
 
 /// Action "move north" (`y + 1`).
 pub const NORTH: usize = 0;
@@ -133,12 +133,6 @@ pub(super) fn text(rs: &RockSample) -> String {
     let states = rs.states();
     let actions = rs.actions();
     let k = rs.k();
-    let rocks: Vec<String> = rs
-        .rocks
-        .iter()
-        .enumerate()
-        .map(|(i, (x, y))| format!("rock {} at ({x}, {y})", i + 1))
-        .collect();
     let mut out = preamble(
         rs,
         &format!(
@@ -154,7 +148,7 @@ pub(super) fn text(rs: &RockSample) -> String {
              no rock here: -100, to exit. Sample a rock: +10 good, -10 bad; it becomes bad.\n\
              States x<X>y<Y>-<rocks 1..k, g good, b bad>, and exit (terminal); states,\n\
              actions and observations in ZMDP's order (its amn ame ams amw ac0.. as).",
-            rocks.join(", "),
+            rock_list(rs),
             rs.start.0,
             rs.start.1,
             rs.law,
@@ -193,14 +187,6 @@ pub(super) fn text(rs: &RockSample) -> String {
             let _ = writeln!(out, "O: {action} : {name}\n{} {}", row[GOOD], row[BAD]);
         }
     }
-    out.push_str("\n# Rewards (0 where not given).\n");
-    for (s, name) in states.iter().enumerate() {
-        for (a, action) in actions.iter().enumerate() {
-            let r = reward(rs, s, a);
-            if r != 0.0 {
-                let _ = writeln!(out, "R: {action} : {name} : * : * {r}");
-            }
-        }
-    }
+    write_rewards(&mut out, &states, &actions, |s, a| reward(rs, s, a));
     out
 }
