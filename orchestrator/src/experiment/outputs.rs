@@ -228,10 +228,14 @@ fn render_table(
             "\nPaired differences of the mean return (same seeds per run):\n"
         );
         for p in paired {
+            let z = match p.z {
+                Some(z) => format!("{z:+.1} SE"),
+                None => "the same in every run".to_owned(),
+            };
             let _ = writeln!(
                 t,
-                "  {:<24} - {:<24} {:+.3} ± {:.3}  ({:+.1} SE)",
-                p.a, p.b, p.mean_difference, p.se, p.z
+                "  {:<24} - {:<24} {:+.3} ± {:.3}  ({z})",
+                p.a, p.b, p.mean_difference, p.se
             );
         }
     }

@@ -87,8 +87,9 @@ pub struct Paired {
     pub mean_difference: f64,
     /// Its standard error.
     pub se: f64,
-    /// `mean / se`.
-    pub z: f64,
+    /// `mean / se`; `None` (`null` in results.json) when every run's
+    /// difference is the same (`se` = 0).
+    pub z: Option<f64>,
 }
 
 /// Per-run rows of one arm.
@@ -227,7 +228,7 @@ pub fn paired(a: (&str, &[CollectedEpisode]), b: (&str, &[CollectedEpisode])) ->
         b: nb.to_string(),
         mean_difference: d.mean,
         se: d.se,
-        z: if d.se > 0.0 { d.mean / d.se } else { f64::NAN },
+        z: (d.se > 0.0).then(|| d.mean / d.se),
     })
 }
 
@@ -328,8 +329,12 @@ mod tests {
         let p = paired(("a", &a), ("b", &b)).expect("same episodes");
         assert_eq!(p.mean_difference, 1.5);
         assert!((p.se - 0.5).abs() < 1e-12, "{}", p.se);
-        assert!((p.z - 3.0).abs() < 1e-9);
+        assert!((p.z.unwrap() - 3.0).abs() < 1e-9);
         assert!(paired(("a", &a), ("b", &b[..1])).is_none());
+        // The same difference in every run: no spread, no z (never NaN).
+        let c = vec![episode(0, 3.0, vec![], true), episode(1, 5.0, vec![], true)];
+        let p = paired(("c", &c), ("a", &a)).expect("same episodes");
+        assert_eq!((p.mean_difference, p.se, p.z), (1.0, 0.0, None));
         assert!(identical(&a, &a));
         assert!(!identical(&a, &b));
     }
