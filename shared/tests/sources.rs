@@ -1,6 +1,8 @@
 //! The sources file reader (`shared::sources_file`) on the files of `models/`:
 //! each example reads against its model (and Tiger's posts make the choice
-//! its header says), the RockSample sensors file is its generator's output,
+//! its header says), the RockSample sensors file is its generator's output
+//! and every generated one reads to the sensing law, pattern keys are
+//! counted, capped and ranked (a state's own row, a pattern's, `"*"`),
 //! every file of `models/malformed-sources/` is refused with the message
 //! its entry below expects, and random tables read to the probabilities
 //! written (the reference taken from the TOML values directly).
@@ -407,4 +409,60 @@ fn a_bad_sources_file_is_named_on_the_command_line() {
     );
     assert_eq!(message.matches("missing.toml").count(), 1, "{message}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Patterns whose matches (patterns x states not named, over the tables)
+/// pass `limits::MAX_PATTERN_MATCHES` are refused before any is matched;
+/// the states a table names are not counted.
+#[test]
+fn patterns_are_counted_and_capped() {
+    // 4096 states s0..s4095; the pattern "?<p>" matches state s<p> alone.
+    let n = 1 << 12;
+    let model = model_of(n);
+    let file = |patterns: usize, named: &[usize]| {
+        let mut text = String::from(
+            "[[source]]\nname = \"s\"\nid = 1\ncost = 1.0\nreadings = [\"a\", \"b\"]\n[source.likelihood]\n",
+        );
+        for p in 0..patterns {
+            let row = if p % 2 == 0 {
+                "[0.9, 0.1]"
+            } else {
+                "[0.2, 0.8]"
+            };
+            text.push_str(&format!("\"?{p}\" = {row}\n"));
+        }
+        for s in named {
+            text.push_str(&format!("s{s} = [0.5, 0.5]\n"));
+        }
+        text
+    };
+    // 4096 patterns x 4096 states is the cap itself: read, each state's row
+    // its own pattern's.
+    let read = sources_file::parse(&file(n, &[]), &model).unwrap();
+    let table = read.sources[0].at(0);
+    assert_eq!(table.likelihood(0)[0], 0.9);
+    assert_eq!(table.likelihood(0)[4095], 0.2);
+    // One pattern more (it would match nothing: there is no s4096): over
+    // the cap, refused as that, before any match.
+    let over = sources_file::parse(&file(n + 1, &[]), &model)
+        .unwrap_err()
+        .to_string();
+    assert!(over.contains("limits::MAX_PATTERN_MATCHES"), "{over}");
+    // With s7 named, 4097 x 4095 is under the cap: the refusal is then the
+    // pattern that matches no state left unnamed ("?7"; "?4096" comes
+    // after it in key order).
+    let under = sources_file::parse(&file(n + 1, &[7]), &model)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        under.contains("the pattern \"?4096\", which matches no state")
+            || under.contains("the pattern \"?7\", which matches no state"),
+        "{under}"
+    );
+    // A named state's own row wins over the pattern that matches it, and
+    // the pattern's over "*".
+    let text = "[[source]]\nname = \"s\"\nid = 1\ncost = 1.0\nreadings = [\"a\", \"b\"]\nlikelihood = { \"*\" = [0.5, 0.5], \"s1*\" = [0.9, 0.1], s10 = [0.7, 0.3] }\n";
+    let table = &sources_file::parse(text, &model).unwrap().sources[0];
+    let p = |s: usize| table.at(0).likelihood(0)[s];
+    assert_eq!((p(10), p(11), p(1999), p(2)), (0.7, 0.9, 0.9, 0.5));
 }
