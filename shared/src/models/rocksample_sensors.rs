@@ -67,8 +67,9 @@ impl RockSample {
     /// (the lowest index on ties) with the model's law: correct with
     /// probability `(1 + η) / 2`, `η` the model's [`super::rocksample::SensorLaw`] at `d`, the
     /// distance from the cell to the rock ([`RockSample::accuracy`]); the
-    /// rows of a rock's states come from [`RockSample::rock_is_good`], so
-    /// either rules' numbering of the states is right. In `exit` it reads
+    /// row of the states where the rock is good is a pattern over their
+    /// names ([`RockSample::good_pattern`]; both rules name their states
+    /// alike, whatever their numbering). In `exit` it reads
     /// `good` or `bad` with probability 1/2 (there is no rock to see). A
     /// sensor's cost is its efficiency `η` rounded to 3 decimals (at least
     /// 0.001): sharper sensors cost more, a sensor on its rock costs 1. The
