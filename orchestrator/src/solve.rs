@@ -235,16 +235,7 @@ fn write_policy(
         stopped: solved.stop.describe(),
         trials: p.trial,
         seconds,
-        alpha_vectors: solved
-            .policy
-            .alpha_vectors()
-            .iter()
-            .map(|alpha| SolveVector {
-                action: alpha.action,
-                action_name: file.actions.get(alpha.action).map(String::as_str),
-                values: &alpha.values,
-            })
-            .collect(),
+        alpha_vectors: SolveVector::all(solved.policy.alpha_vectors(), &file.actions),
     };
     let json = policy.encode().context("encoding the policy")?;
     shared::files::write_replacing(out, &json)

@@ -4,27 +4,17 @@
 //! the medians is printed on stderr.
 #![allow(clippy::unwrap_used)]
 
-use std::hint::black_box;
-use std::time::{Duration, Instant};
+mod common;
 
+use std::hint::black_box;
+use std::time::Duration;
+
+use common::median_of;
 use criterion::{Criterion, criterion_group, criterion_main};
 use shared::grid::GridWorld;
 use shared::pbvi::{self, BeliefSet, PbviConfig};
 use shared::scenario::Scenario;
 use shared::textbook;
-
-/// Median wall time of `runs` calls of `f`.
-fn median_of(runs: usize, mut f: impl FnMut()) -> Duration {
-    let mut times: Vec<Duration> = (0..runs)
-        .map(|_| {
-            let start = Instant::now();
-            f();
-            start.elapsed()
-        })
-        .collect();
-    times.sort();
-    times[runs / 2]
-}
 
 fn paper_pbvi(c: &mut Criterion) {
     let world = GridWorld::new(&Scenario::paper()).unwrap();

@@ -7,9 +7,12 @@
 //! stderr.
 #![allow(clippy::unwrap_used)]
 
-use std::hint::black_box;
-use std::time::{Duration, Instant};
+mod common;
 
+use std::hint::black_box;
+use std::time::Duration;
+
+use common::median_of;
 use criterion::{Criterion, criterion_group, criterion_main};
 use shared::pbvi::{AlphaVector, Policy, policy_from_alpha_vectors};
 use shared::policy_file::{self, SolveJson, SolveVector};
@@ -63,31 +66,10 @@ fn json_of(model: &Pomdp, policy: &Policy) -> Vec<u8> {
         stopped: "timeout",
         trials: 1,
         seconds: 1.0,
-        alpha_vectors: policy
-            .alpha_vectors()
-            .iter()
-            .map(|v| SolveVector {
-                action: v.action,
-                action_name: None,
-                values: &v.values,
-            })
-            .collect(),
+        alpha_vectors: SolveVector::all(policy.alpha_vectors(), &actions),
     }
     .encode()
     .unwrap()
-}
-
-/// Median wall time of `runs` calls of `f`.
-fn median_of(runs: usize, mut f: impl FnMut()) -> Duration {
-    let mut times: Vec<Duration> = (0..runs)
-        .map(|_| {
-            let start = Instant::now();
-            f();
-            start.elapsed()
-        })
-        .collect();
-    times.sort();
-    times[runs / 2]
 }
 
 fn reading(c: &mut Criterion) {

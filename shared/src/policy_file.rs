@@ -83,6 +83,20 @@ pub struct SolveVector<'a> {
     pub values: &'a [f64],
 }
 
+impl<'a> SolveVector<'a> {
+    /// Each of `vectors`, named by `actions` (no name past its end).
+    pub fn all(vectors: &'a [AlphaVector], actions: &'a [String]) -> Vec<SolveVector<'a>> {
+        vectors
+            .iter()
+            .map(|alpha| SolveVector {
+                action: alpha.action,
+                action_name: actions.get(alpha.action).map(String::as_str),
+                values: &alpha.values,
+            })
+            .collect()
+    }
+}
+
 impl SolveJson<'_> {
     /// The file's bytes: one line of JSON.
     pub fn encode(&self) -> Result<Vec<u8>, serde_json::Error> {
@@ -369,14 +383,7 @@ mod tests {
             stopped: "timeout",
             trials: 3,
             seconds: 0.5,
-            alpha_vectors: vectors
-                .iter()
-                .map(|v| SolveVector {
-                    action: v.action,
-                    action_name: None,
-                    values: &v.values,
-                })
-                .collect(),
+            alpha_vectors: SolveVector::all(vectors, &actions),
         }
         .encode()
         .unwrap()
@@ -438,7 +445,7 @@ mod tests {
             (whole.replace(&fp, "zz"), "not 16 hexadecimal digits"),
             (
                 whole.replace(
-                    "[{\"action\":0,\"action_name\":null,\"values\":[1.0,2.0]}]",
+                    "[{\"action\":0,\"action_name\":\"a0\",\"values\":[1.0,2.0]}]",
                     "[]",
                 ),
                 "no alpha vectors",

@@ -15,33 +15,12 @@ pub struct ProcId {
     pub start: u64,
 }
 
-/// The fields of `/proc/PID/stat` the soak uses.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Stat {
-    /// The command name (at most 15 bytes).
-    pub comm: String,
-    /// The state letter (`R`, `S`, `T`, `Z`, ...).
-    pub state: char,
-    /// The start time.
-    pub start: u64,
-}
-
-/// Parses a `/proc/PID/stat` line (the name may hold spaces and
-/// parentheses: it ends at the last `)`).
-pub fn parse_stat(text: &str) -> Option<Stat> {
-    let open = text.find('(')?;
-    let close = text.rfind(')')?;
-    let comm = text.get(open + 1..close)?.to_string();
-    let mut rest = text.get(close + 1..)?.split_whitespace();
-    let state = rest.next()?.chars().next()?;
-    // Fields 4 to 21 come between the state (3) and the start time (22).
-    let start = rest.nth(18)?.parse().ok()?;
-    Some(Stat { comm, state, start })
-}
+/// The fields of `/proc/PID/stat` the soak uses (`ipc::os`'s reader).
+pub use ipc::os::ProcStat as Stat;
 
 /// The stat of `pid`, if it exists.
 pub fn stat(pid: u32) -> Option<Stat> {
-    parse_stat(&std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?)
+    Stat::of(pid)
 }
 
 impl ProcId {
@@ -162,11 +141,11 @@ mod tests {
     #[test]
     fn stat_lines_parse_even_with_odd_names() {
         let line = "4242 (uav (x) y) S 10 4242 10 0 -1 4194560 200 0 0 0 1 2 0 0 20 0 1 0 987654 1000 50 18446744073709551615";
-        let s = parse_stat(line).unwrap();
+        let s = Stat::parse(line).unwrap();
         assert_eq!(s.comm, "uav (x) y");
         assert_eq!(s.state, 'S');
         assert_eq!(s.start, 987654);
-        assert!(parse_stat("12 (x) S 1 2").is_none());
+        assert!(Stat::parse("12 (x) S 1 2").is_none());
     }
 
     #[test]

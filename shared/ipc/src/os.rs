@@ -16,8 +16,9 @@
 //!   ([`cmdline::logging`]); each record is one line to stderr in one `write`
 //!   ([`stderr_line`]), so that the processes of a run sharing a terminal or
 //!   pipe never interleave within a line.
-//! - [`cpu_time`]: the CPU time another process has used, which tells a
-//!   peer that computes from one that hangs.
+//! - [`ProcStat`], [`cpu_time`]: what `/proc/PID/stat` says of a process
+//!   (its state, start time and CPU time, which tells a peer that computes
+//!   from one that hangs).
 
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -464,23 +465,56 @@ pub fn send_signal(pid: u32, signal: i32) -> io::Result<()> {
     Ok(rustix::process::kill_process(pid, signal)?)
 }
 
-/// The CPU time process `pid` has used so far, all its threads, user and
-/// system (fields 14 and 15 of `/proc/PID/stat`, in clock ticks); `None`
-/// once it is gone or where that cannot be read.
-pub fn cpu_time(pid: u32) -> Option<Duration> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    cpu_time_of(&stat, rustix::param::clock_ticks_per_second())
+/// The fields of `/proc/PID/stat` this project reads (the soak, the run's
+/// watchdog).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ProcStat {
+    /// The command name (at most 15 bytes).
+    pub comm: String,
+    /// The state letter (`R`, `S`, `T`, `Z`, ...).
+    pub state: char,
+    /// User plus system CPU time, all threads, in clock ticks (fields 14
+    /// and 15).
+    pub cpu_ticks: u64,
+    /// The start time, clock ticks since boot (field 22): with the pid, it
+    /// names a process for good.
+    pub start: u64,
 }
 
-/// [`cpu_time`]'s parse of a stat line (the command name may hold spaces
-/// and parentheses: the fields start after the last `)`).
-fn cpu_time_of(stat: &str, ticks_per_second: u64) -> Option<Duration> {
-    let mut fields = stat.get(stat.rfind(')')? + 1..)?.split_whitespace();
-    // The state is field 3: utime (14) is the 11th after it.
-    let user: u64 = fields.nth(11)?.parse().ok()?;
-    let system: u64 = fields.next()?.parse().ok()?;
-    let ticks = user.checked_add(system)?;
-    let per = ticks_per_second.max(1);
+impl ProcStat {
+    /// Parses a `/proc/PID/stat` line (the name may hold spaces and
+    /// parentheses: it ends at the last `)`).
+    pub fn parse(text: &str) -> Option<ProcStat> {
+        let open = text.find('(')?;
+        let close = text.rfind(')')?;
+        let comm = text.get(open + 1..close)?.to_string();
+        let mut rest = text.get(close + 1..)?.split_whitespace();
+        let state = rest.next()?.chars().next()?;
+        // Fields 4 to 13 come between the state (3) and utime (14).
+        let user: u64 = rest.nth(10)?.parse().ok()?;
+        let system: u64 = rest.next()?.parse().ok()?;
+        // Fields 16 to 21 come between stime (15) and the start time (22).
+        let start = rest.nth(6)?.parse().ok()?;
+        Some(ProcStat {
+            comm,
+            state,
+            cpu_ticks: user.checked_add(system)?,
+            start,
+        })
+    }
+
+    /// The stat of process `pid`, if it exists.
+    pub fn of(pid: u32) -> Option<ProcStat> {
+        ProcStat::parse(&std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?)
+    }
+}
+
+/// The CPU time process `pid` has used so far, all its threads, user and
+/// system ([`ProcStat::cpu_ticks`]); `None` once it is gone or where that
+/// cannot be read.
+pub fn cpu_time(pid: u32) -> Option<Duration> {
+    let ticks = ProcStat::of(pid)?.cpu_ticks;
+    let per = rustix::param::clock_ticks_per_second().max(1);
     Some(
         Duration::from_secs(ticks / per)
             + Duration::from_nanos((ticks % per) * 1_000_000_000 / per),
@@ -513,14 +547,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn cpu_time_reads_user_and_system_ticks_after_the_name() {
-        // A name with spaces and a parenthesis; utime 250, stime 50 ticks.
+    fn stat_lines_parse_after_the_name_and_cpu_time_grows() {
+        // A name with spaces and parentheses; utime 250, stime 50 ticks,
+        // start 123.
         let line =
             "4242 (a (b) c) S 1 4242 4242 0 -1 4194560 100 0 0 0 250 50 0 0 20 0 3 0 123 0 0";
-        assert_eq!(cpu_time_of(line, 100), Some(Duration::from_secs(3)));
-        assert_eq!(cpu_time_of(line, 1000), Some(Duration::from_millis(300)));
-        assert_eq!(cpu_time_of("4242 (cut) S 1 2", 100), None);
-        // This process's own: a little, and it grows while it computes.
+        let s = ProcStat::parse(line).unwrap();
+        assert_eq!((s.comm.as_str(), s.state), ("a (b) c", 'S'));
+        assert_eq!((s.cpu_ticks, s.start), (300, 123));
+        assert_eq!(ProcStat::parse("4242 (cut) S 1 2"), None);
+        // This process's own: it grows while it computes.
         let me = std::process::id();
         let before = cpu_time(me).unwrap();
         let until = std::time::Instant::now() + Duration::from_millis(200);

@@ -324,6 +324,25 @@ fn rock_list(rs: &RockSample) -> String {
     rocks.join(", ")
 }
 
+/// A `.pomdp` text's transitions of `moves`: a `T:` line for every state
+/// and successor of `transition(s, a)` (one single entry each).
+fn write_transitions(
+    out: &mut String,
+    states: &[String],
+    actions: &[String],
+    moves: &[usize],
+    transition: impl Fn(usize, usize) -> Vec<(usize, f64)>,
+) {
+    use std::fmt::Write as _;
+    for &a in moves {
+        for (s, name) in states.iter().enumerate() {
+            for (s_next, p) in transition(s, a) {
+                let _ = writeln!(out, "T: {} : {name} : {} {p}", actions[a], states[s_next]);
+            }
+        }
+    }
+}
+
 /// A `.pomdp` text's rewards: an `R:` line for every state and action of
 /// non-zero `reward(s, a)`, after a comment line.
 fn write_rewards(

@@ -20,7 +20,7 @@
 use std::fmt::Write as _;
 
 use super::super::definition::{Definition, merge, preamble};
-use super::{RockSample, Rules, rock_list, write_rewards};
+use super::{RockSample, Rules, rock_list, write_rewards, write_transitions};
 
 /// Action "move north" (`y + 1`).
 pub const NORTH: usize = 0;
@@ -125,13 +125,13 @@ pub(super) fn text(rs: &RockSample) -> String {
         out.push_str(&states[rs.state(rs.start.0, rs.start.1, good)]);
     }
     out.push_str("\n\n# Moves, one single entry per state.\n");
-    for a in [NORTH, SOUTH, EAST, WEST] {
-        for (s, name) in states.iter().enumerate() {
-            for (s_next, p) in transition(rs, s, a) {
-                let _ = writeln!(out, "T: {} : {name} : {} {p}", actions[a], states[s_next]);
-            }
-        }
-    }
+    write_transitions(
+        &mut out,
+        &states,
+        &actions,
+        &[NORTH, SOUTH, EAST, WEST],
+        |s, a| transition(rs, s, a),
+    );
     // Sampling and checking leave most states as they are: the identity,
     // then the rows of sampling on a good rock overridden.
     out.push_str("\n# Sample and checks: the identity, sampling a good rock makes it bad.\n");

@@ -33,7 +33,7 @@
 use std::fmt::Write as _;
 
 use super::super::definition::{Definition, merge, preamble};
-use super::{RockSample, Rules, rock_list, write_rewards};
+use super::{RockSample, Rules, rock_list, write_rewards, write_transitions};
 
 /// Action "move north" (`y + 1`).
 pub const NORTH: usize = 0;
@@ -166,13 +166,13 @@ pub(super) fn text(rs: &RockSample) -> String {
     }
     out.push_str("\n\n# The terminal state: absorbing, reward 0.\nE: exit\n");
     out.push_str("\n# Moves and sample, one single entry per state.\n");
-    for a in [NORTH, EAST, SOUTH, WEST, sample(k)] {
-        for (s, name) in states.iter().enumerate() {
-            for (s_next, p) in transition(rs, s, a) {
-                let _ = writeln!(out, "T: {} : {name} : {} {p}", actions[a], states[s_next]);
-            }
-        }
-    }
+    write_transitions(
+        &mut out,
+        &states,
+        &actions,
+        &[NORTH, EAST, SOUTH, WEST, sample(k)],
+        |s, a| transition(rs, s, a),
+    );
     out.push_str("\n# Checks leave the state as it is.\n");
     for action in &actions[CHECK..sample(k)] {
         let _ = writeln!(out, "T: {action}\nidentity");
